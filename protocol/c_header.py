@@ -22,8 +22,9 @@ KIND_PREFIX = {DeviceKind.BRIDGE: "BRG", DeviceKind.ACTUATOR: "ACT", DeviceKind.
 _FUNCTIONS = r"""
 /* ---- functions ----------------------------------------------------------------------------------- */
 
-/* CRC-16/CCITT-FALSE, bit by bit (no table). pneumo_crc16("123456789", 9) == PNEUMO_CRC_CHECK. */
-static inline uint16_t pneumo_crc16(const uint8_t *data, size_t len)
+/* CRC-16 register after len bytes from PNEUMO_CRC_INIT, bit by bit (no table), without the final XOR.
+ * Over an intact body including its CRC it equals PNEUMO_CRC_RESIDUE. */
+static inline uint16_t pneumo_crc16_register(const uint8_t *data, size_t len)
 {
     uint16_t crc = PNEUMO_CRC_INIT;
     size_t i;
@@ -38,7 +39,14 @@ static inline uint16_t pneumo_crc16(const uint8_t *data, size_t len)
             }
         }
     }
-    return (uint16_t)(crc ^ PNEUMO_CRC_XOROUT);
+    return crc;
+}
+
+/* CRC-16/GENIBUS: the value sent after a frame's header and payload.
+ * pneumo_crc16("123456789", 9) == PNEUMO_CRC_CHECK. */
+static inline uint16_t pneumo_crc16(const uint8_t *data, size_t len)
+{
+    return (uint16_t)(pneumo_crc16_register(data, len) ^ PNEUMO_CRC_XOROUT);
 }
 
 /* COBS-encode len bytes of src into dst (room for len + len / 254 + 1 bytes); no delimiter written.
@@ -134,6 +142,7 @@ static inline size_t pneumo_frame_encode(uint8_t address, uint8_t type, uint8_t 
     body[0] = address;
     body[1] = type;
     body[2] = seq;
+    body[PNEUMO_LENGTH_OFFSET] = (uint8_t)payload_len;
     for (i = 0; i < payload_len; i++) {
         body[PNEUMO_HEADER_SIZE + i] = payload[i];
     }
@@ -147,8 +156,8 @@ static inline size_t pneumo_frame_encode(uint8_t address, uint8_t type, uint8_t 
 }
 
 /* Decode one received frame (the bytes before its delimiter) into body (PNEUMO_MAX_BODY bytes).
- * Returns the body length (header + payload + CRC) if it is valid COBS, long enough and its CRC
- * matches, else 0. The payload is body[PNEUMO_HEADER_SIZE .. length - PNEUMO_CRC_SIZE). */
+ * Returns the body length (header + payload + CRC) if it is valid COBS, long enough, its CRC matches and
+ * its length byte agrees, else 0. The payload is body[PNEUMO_HEADER_SIZE .. length - PNEUMO_CRC_SIZE). */
 static inline size_t pneumo_frame_decode(const uint8_t *encoded, size_t len, uint8_t *body)
 {
     size_t n;
@@ -156,7 +165,10 @@ static inline size_t pneumo_frame_decode(const uint8_t *encoded, size_t len, uin
         return 0;
     }
     n = pneumo_cobs_decode(encoded, len, body);
-    if (n < PNEUMO_MIN_BODY || pneumo_crc16(body, n) != PNEUMO_CRC_RESIDUE) {
+    if (n < PNEUMO_MIN_BODY || pneumo_crc16_register(body, n) != PNEUMO_CRC_RESIDUE) {
+        return 0;
+    }
+    if ((size_t)body[PNEUMO_LENGTH_OFFSET] + PNEUMO_HEADER_SIZE + PNEUMO_CRC_SIZE != n) {
         return 0;
     }
     return n;
@@ -207,7 +219,8 @@ def _scalars() -> list[str]:
         ("MAX_ENCODED_FRAME", str(k.MAX_ENCODED_FRAME), "COBS bytes before the delimiter, at most"),
         ("MAX_BODY", str(k.MAX_BODY), "header + payload + CRC, at most"),
         ("MIN_BODY", str(k.MIN_BODY), "header + CRC"),
-        ("HEADER_SIZE", str(k.HEADER_SIZE), "address, type, seq"),
+        ("HEADER_SIZE", str(k.HEADER_SIZE), "address, type, seq, payload length"),
+        ("LENGTH_OFFSET", str(k.LENGTH_OFFSET), "offset of the payload-length byte in the body"),
         ("CRC_SIZE", str(k.CRC_SIZE), "CRC-16, big-endian, at the end of the body"),
         ("MAX_PAYLOAD", str(k.MAX_PAYLOAD), "payload bytes, at most"),
         ("WIRE_VALUE_SIZE", str(k.WIRE_VALUE_SIZE), "every register value: 4 bytes big-endian"),
@@ -215,14 +228,20 @@ def _scalars() -> list[str]:
         ("MAX_WRITE_REGISTERS", str(k.MAX_WRITE_REGISTERS), "registers per WriteRequest"),
         ("MAX_SYNC_ENTRIES", str(k.MAX_SYNC_ENTRIES), "entries per SyncWrite"),
         ("MAX_STREAM_BOARDS", str(k.MAX_STREAM_BOARDS), "boards per StreamConfig"),
+        ("MAX_KEEPALIVE_BOARDS", str(k.MAX_KEEPALIVE_BOARDS), "boards per KeepAlive"),
         ("MAX_TELEMETRY_SAMPLES", str(k.MAX_TELEMETRY_SAMPLES), "board-samples per Telemetry frame"),
         ("BOARD_SAMPLE_SIZE", str(k.BOARD_SAMPLE_SIZE), "bytes per telemetry board-sample"),
         ("SYNC_QUEUE_DEPTH", str(k.SYNC_QUEUE_DEPTH), "scheduled SyncWrites the bridge holds"),
-        ("CRC_POLY", _hex(k.CRC_POLY, 4), "CRC-16/CCITT-FALSE polynomial, not reflected"),
+        (
+            "HOST_HOLD_TIMEOUT_MS",
+            str(k.HOST_HOLD_TIMEOUT_MS),
+            "silence after which another host may take over",
+        ),
+        ("CRC_POLY", _hex(k.CRC_POLY, 4), f"{k.CRC_NAME} polynomial, not reflected"),
         ("CRC_INIT", _hex(k.CRC_INIT, 4), "initial value"),
         ("CRC_XOROUT", _hex(k.CRC_XOROUT, 4), "final XOR"),
         ("CRC_CHECK", _hex(k.CRC_CHECK, 4), 'CRC of "123456789"'),
-        ("CRC_RESIDUE", _hex(k.CRC_RESIDUE, 4), "CRC over body incl. its CRC when intact"),
+        ("CRC_RESIDUE", _hex(k.CRC_RESIDUE, 4), "CRC register over a body incl. its intact CRC"),
         ("GENERAL_CALL_ADDRESS", _hex(k.GENERAL_CALL_ADDRESS), "broadcast: SyncWrite"),
         ("BRIDGE_ADDRESS", _hex(k.BRIDGE_ADDRESS), "the bridge board"),
         ("ACTUATOR_ADDRESS_MIN", _hex(k.ACTUATOR_ADDRESS_MIN), "first actuator address"),
@@ -261,7 +280,7 @@ def render_c_header() -> str:
     lines = [
         "/* pneumo_protocol.h: the pneumo-hil board wire protocol for C firmware (C99).",
         " * GENERATED by `python -m protocol.export c-header` from protocol/ - do not edit by hand.",
-        " * Frame: COBS(body) 0x00, body = address, type, seq, payload, CRC-16/CCITT-FALSE (big-endian).",
+        f" * Frame: COBS(body) 0x00, body = address, type, seq, length, payload, {k.CRC_NAME} (big-endian).",
         " * Register values travel as 4 bytes big-endian; engineering value = raw * SCALE. */",
         "#ifndef PNEUMO_PROTOCOL_H",
         "#define PNEUMO_PROTOCOL_H",

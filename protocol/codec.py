@@ -1,8 +1,9 @@
 """Bytes <-> messages, sans-I/O (h11 style): ``encode(message) -> bytes``, ``Decoder.feed(data) -> events``.
 
-Frame on the wire: COBS(body) 0x00, body = [address u8][type u8][seq u8][payload][CRC-16 big-endian], the
-CRC (CCITT-FALSE) over everything before it, at most 64 bytes on the wire. Multi-byte fields big-endian.
-Register values always travel as 4 bytes (i32, or u32 for u32 registers).
+Frame on the wire: COBS(body) 0x00, body = [address u8][type u8][seq u8][length u8][payload][CRC-16
+big-endian], ``length`` the payload's byte count and the CRC (CRC-16/GENIBUS) over everything before it, at
+most 64 bytes on the wire. Multi-byte fields big-endian. Register values always travel as 4 bytes (i32, or
+u32 for u32 registers).
 
 The decoder never raises: every frame gives either one message or one ``FrameError`` event with a specific
 ``kind`` and the number of bytes it consumed, it resynchronises at the next 0x00, and it holds at most one
@@ -27,8 +28,10 @@ from protocol.constants import (
     GENERAL_CALL_ADDRESS,
     HEADER_SIZE,
     IDENTIFY_REPLY_SIZE,
+    LENGTH_OFFSET,
     MAX_BODY,
     MAX_ENCODED_FRAME,
+    MAX_KEEPALIVE_BOARDS,
     MIN_BODY,
     REGISTER_VALUE_SIZE,
     STREAM_HEADER_SIZE,
@@ -40,7 +43,7 @@ from protocol.constants import (
     ErrorCode,
     MessageType,
 )
-from protocol.crc import crc16
+from protocol.crc import crc16, crc_register
 from protocol.errors import EncodeError, MessageError
 from protocol.messages import (
     MESSAGE_CLASSES,
@@ -48,6 +51,7 @@ from protocol.messages import (
     ErrorReply,
     IdentifyReply,
     IdentifyRequest,
+    KeepAlive,
     Message,
     ReadReply,
     ReadRequest,
@@ -81,9 +85,11 @@ class FrameErrorKind(StrEnum):
     COBS_ERROR = "cobs_error"
     """The bytes between two delimiters are not valid COBS."""
     TOO_SHORT = "too_short"
-    """The body is shorter than header + CRC (5 bytes): a truncated frame."""
+    """The body is shorter than header + CRC (6 bytes): a truncated frame."""
     BAD_CRC = "bad_crc"
     """The CRC does not match: corrupted or truncated."""
+    LENGTH_MISMATCH = "length_mismatch"
+    """The CRC matches but the header's length byte disagrees with the body: bytes lost or gained."""
     OVERSIZE = "oversize"
     """More than 63 bytes before a delimiter; discarded up to it."""
     UNKNOWN_MESSAGE = "unknown_message"
@@ -188,19 +194,20 @@ _PACKERS: Final[dict[type, Callable[..., bytes]]] = {
     ErrorReply: lambda m: _ERROR.pack(int(m.code), m.register, m.board),
     SyncWrite: _pack_sync,
     StreamConfig: lambda m: _U16.pack(m.period_ticks) + bytes(m.boards),
+    KeepAlive: lambda m: bytes(m.boards),
     Telemetry: _pack_telemetry,
 }
 
 
 def frame_body(address: int, message_type: int, seq: int, payload: bytes) -> bytes:
-    """Header + payload + CRC-16 (big-endian): the body before COBS. Raises EncodeError if too long."""
+    """Header (with the payload length) + payload + CRC-16 (big-endian): the body before COBS. Raises
+    EncodeError if too long."""
     if not (0 <= address <= 0xFF and 0 <= message_type <= 0xFF and 0 <= seq <= 0xFF):
         raise EncodeError(f"header fields must be u8: address={address}, type={message_type}, seq={seq}")
-    body = bytes((address, message_type, seq)) + payload
-    if len(body) + CRC_SIZE > MAX_BODY:
-        raise EncodeError(
-            f"frame body of {len(body) + CRC_SIZE} bytes exceeds {MAX_BODY} (payload {len(payload)} bytes)"
-        )
+    size = HEADER_SIZE + len(payload) + CRC_SIZE
+    if size > MAX_BODY:
+        raise EncodeError(f"frame body of {size} bytes exceeds {MAX_BODY} (payload {len(payload)} bytes)")
+    body = bytes((address, message_type, seq, len(payload))) + payload
     return body + crc16(body).to_bytes(CRC_SIZE, "big")
 
 
@@ -304,6 +311,12 @@ def _parse_stream_config(address: int, seq: int, payload: bytes) -> Message:
     return StreamConfig(address, seq, _U16.unpack_from(payload)[0], tuple(payload[STREAM_HEADER_SIZE:]))
 
 
+def _parse_keepalive(address: int, seq: int, payload: bytes) -> Message:
+    if len(payload) > MAX_KEEPALIVE_BOARDS:
+        raise _PayloadLengthError(f"payload is {len(payload)} bytes, at most {MAX_KEEPALIVE_BOARDS}")
+    return KeepAlive(address, seq, tuple(payload))
+
+
 def _parse_telemetry(address: int, seq: int, payload: bytes) -> Message:
     _expect_multiple(payload, TELEMETRY_HEADER_SIZE, _SAMPLE.size)
     make = BoardSample._from_wire
@@ -321,6 +334,7 @@ _PARSERS: Final[dict[int, Callable[[int, int, bytes], Message]]] = {
     MessageType.ERROR_REPLY: _parse_error_reply,
     MessageType.SYNC_WRITE: _parse_sync_write,
     MessageType.STREAM_CONFIG: _parse_stream_config,
+    MessageType.KEEPALIVE: _parse_keepalive,
     MessageType.TELEMETRY: _parse_telemetry,
 }
 if set(_PARSERS) != set(MESSAGE_CLASSES) or set(_PACKERS) != set(MESSAGE_CLASSES.values()):
@@ -332,8 +346,12 @@ def decode_body(body: bytes, accept: frozenset[int] | None = None) -> Message | 
     size = len(body)
     if size < MIN_BODY:
         return FrameError(FrameErrorKind.TOO_SHORT, size, detail=f"body of {size} bytes, minimum {MIN_BODY}")
-    if crc16(body) != CRC_RESIDUE:
+    if crc_register(body) != CRC_RESIDUE:
         return FrameError(FrameErrorKind.BAD_CRC, size)
+    carried = size - HEADER_SIZE - CRC_SIZE
+    if body[LENGTH_OFFSET] != carried:
+        detail = f"length byte {body[LENGTH_OFFSET]}, body holds {carried} payload bytes"
+        return FrameError(FrameErrorKind.LENGTH_MISMATCH, size, detail=detail)
     address, message_type, seq = body[0], body[1], body[2]
     parser = _PARSERS.get(message_type)
     if parser is None or (accept is not None and message_type not in accept):

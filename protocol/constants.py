@@ -11,7 +11,7 @@ from enum import IntEnum, IntFlag, StrEnum
 from typing import Final
 
 # --- version ---------------------------------------------------------------------------------------------
-PROTOCOL_MAJOR: Final = 1
+PROTOCOL_MAJOR: Final = 2
 """Incremented on any change a peer of the previous major cannot parse or would misinterpret."""
 PROTOCOL_MINOR: Final = 0
 """Incremented on additions an older peer can ignore (new registers, new capability bits)."""
@@ -37,8 +37,11 @@ MAX_ENCODED_FRAME: Final = MAX_WIRE_FRAME - 1
 """Largest COBS-encoded frame without its delimiter: the decoder's buffer size."""
 MAX_BODY: Final = MAX_WIRE_FRAME - 1 - COBS_OVERHEAD
 """Largest frame body (header + payload + CRC) before COBS encoding."""
-HEADER_SIZE: Final = 3
-"""Body header: address u8, message type u8, sequence u8."""
+HEADER_SIZE: Final = 4
+"""Body header: address u8, message type u8, sequence u8, payload length u8."""
+LENGTH_OFFSET: Final = 3
+"""Offset of the payload-length byte in the body header. The CRC covers it, so a frame that lost or gained
+bytes on the wire (a different decoded body length) is refused whatever its CRC."""
 CRC_SIZE: Final = 2
 """CRC-16 at the end of the body, big-endian."""
 MIN_BODY: Final = HEADER_SIZE + CRC_SIZE
@@ -50,19 +53,23 @@ WIRE_VALUE_SIZE: Final = 4
 SEQUENCE_MODULUS: Final = 256
 """Sequence numbers are u8 and wrap."""
 
-# --- CRC-16/CCITT-FALSE ----------------------------------------------------------------------------------
+# --- CRC-16/GENIBUS ---------------------------------------------------------------------------------------
+CRC_NAME: Final = "CRC-16/GENIBUS"
+"""The catalogue name of the frame check."""
 CRC_POLY: Final = 0x1021
-"""CRC-16/CCITT-FALSE generator polynomial x^16 + x^12 + x^5 + 1 (not reflected)."""
+"""Generator polynomial x^16 + x^12 + x^5 + 1 (not reflected)."""
 CRC_INIT: Final = 0xFFFF
 """CRC register initial value."""
-CRC_XOROUT: Final = 0x0000
-"""Final XOR (none)."""
-CRC_CHECK: Final = 0x29B1
+CRC_XOROUT: Final = 0xFFFF
+"""Final XOR. Without one (protocol 1, CRC-16/CCITT-FALSE) appending a zero byte to an intact body keeps
+its residue, so a frame whose CRC ended in 0x00 and lost its last COBS byte still passed. It also makes
+protocol 1 and 2 peers reject each other's frames at the CRC."""
+CRC_CHECK: Final = 0xD64E
 """CRC of the ASCII bytes "123456789" (the catalogue's check value)."""
 CRC_CHECK_INPUT: Final = b"123456789"
 """The catalogue's check input."""
-CRC_RESIDUE: Final = 0x0000
-"""CRC over a body including its big-endian CRC: zero for an intact frame."""
+CRC_RESIDUE: Final = 0x1D0F
+"""CRC register (before the final XOR) after a whole intact body including its big-endian CRC."""
 
 # --- addresses (I2C 7-bit) -------------------------------------------------------------------------------
 GENERAL_CALL_ADDRESS: Final = 0x00
@@ -97,6 +104,8 @@ STREAM_HEADER_SIZE: Final = 2
 """StreamConfig payload header: period_ticks u16."""
 MAX_STREAM_BOARDS: Final = MAX_PAYLOAD - STREAM_HEADER_SIZE
 """Board addresses per StreamConfig."""
+MAX_KEEPALIVE_BOARDS: Final = MAX_PAYLOAD
+"""Board addresses per KeepAlive."""
 TELEMETRY_HEADER_SIZE: Final = 4
 """Telemetry payload header: tick u32 (the stream sequence is the frame's sequence byte)."""
 BOARD_SAMPLE_SIZE: Final = 12
@@ -115,6 +124,9 @@ SYNC_QUEUE_DEPTH: Final = 4
 """Scheduled SyncWrites the bridge holds; one more is refused with QUEUE_FULL."""
 IMMEDIATE_TICK: Final = 0
 """SyncWrite at_tick value meaning 'apply at the start of the next tick'."""
+HOST_HOLD_TIMEOUT_MS: Final = 2_000
+"""A link that spoke holds the bridge until it has been silent this long (wall time); meanwhile frames
+from any other link are answered OTHER_HOST and not served."""
 
 # --- physical quantities in the register map and telemetry -----------------------------------------------
 POSITION_COUNT_MM: Final = 0.01
@@ -164,6 +176,7 @@ class MessageType(IntEnum):
     WRITE_REQUEST = 0x03
     SYNC_WRITE = 0x04
     STREAM_CONFIG = 0x05
+    KEEPALIVE = 0x06
     IDENTIFY_REPLY = 0x81
     READ_REPLY = 0x82
     WRITE_REPLY = 0x83
@@ -177,9 +190,12 @@ MESSAGE_TYPE_DOCS: Final[dict[MessageType, str]] = {
     MessageType.WRITE_REQUEST: "Write up to 11 registers atomically: all checked, then all applied, or none.",
     MessageType.SYNC_WRITE: "Broadcast writes to several boards, applied together at one device tick.",
     MessageType.STREAM_CONFIG: "Telemetry period in ticks (0 = off) and the boards streamed, in order.",
+    MessageType.KEEPALIVE: "Feed the host watchdog of the listed boards (and no other); answered WriteReply.",
     MessageType.IDENTIFY_REPLY: "Versions, device kind, board id and capability bits.",
     MessageType.READ_REPLY: "(register, value) pairs in the order requested.",
-    MessageType.WRITE_REPLY: "Acknowledges WriteRequest, SyncWrite, StreamConfig; carries the device tick.",
+    MessageType.WRITE_REPLY: (
+        "Acknowledges WriteRequest, SyncWrite, StreamConfig, KeepAlive; carries the device tick."
+    ),
     MessageType.ERROR_REPLY: "The request was refused: error code, offending register, board concerned.",
     MessageType.TELEMETRY: "Unsolicited from the bridge: one sample of each streamed board at one tick.",
 }
@@ -206,6 +222,7 @@ class ErrorCode(IntEnum):
     BAD_VALUE = 13
     WRITE_ONLY = 14
     BAD_ADDRESS = 15
+    OTHER_HOST = 16
 
 
 ERROR_DOCS: Final[dict[ErrorCode, str]] = {
@@ -224,6 +241,10 @@ ERROR_DOCS: Final[dict[ErrorCode, str]] = {
     ErrorCode.BAD_VALUE: "A field of the request is invalid (e.g. a repeated register, a non-board address).",
     ErrorCode.WRITE_ONLY: "The register is a write-only command and cannot be read.",
     ErrorCode.BAD_ADDRESS: "This message type is not accepted at this address (e.g. a read to 0x00).",
+    ErrorCode.OTHER_HOST: (
+        "Another host holds the bridge: this link is not served until that one has been silent for "
+        "HOST_HOLD_TIMEOUT_MS."
+    ),
 }
 
 

@@ -44,12 +44,13 @@ def _numbers() -> list[str]:
         ("max payload", f"{k.MAX_PAYLOAD} bytes"),
         ("registers per ReadRequest / WriteRequest", f"{k.MAX_READ_REGISTERS} / {k.MAX_WRITE_REGISTERS}"),
         ("entries per SyncWrite", str(k.MAX_SYNC_ENTRIES)),
-        ("boards per StreamConfig", str(k.MAX_STREAM_BOARDS)),
+        ("boards per StreamConfig / KeepAlive", f"{k.MAX_STREAM_BOARDS} / {k.MAX_KEEPALIVE_BOARDS}"),
         ("board-samples per Telemetry frame", str(k.MAX_TELEMETRY_SAMPLES)),
         ("bytes per board-sample (payload)", str(k.BOARD_SAMPLE_SIZE)),
         ("SyncWrite queue depth", str(k.SYNC_QUEUE_DEPTH)),
-        ("CRC", f"CRC-16/CCITT-FALSE poly 0x{k.CRC_POLY:04X} init 0x{k.CRC_INIT:04X} "
-                f"xorout 0x{k.CRC_XOROUT:04X}"),
+        ("host hold timeout (another link refused OTHER_HOST)", f"{k.HOST_HOLD_TIMEOUT_MS} ms"),
+        ("CRC", f"{k.CRC_NAME} poly 0x{k.CRC_POLY:04X} init 0x{k.CRC_INIT:04X} "
+                f"xorout 0x{k.CRC_XOROUT:04X}, residue 0x{k.CRC_RESIDUE:04X}"),
         ("CRC check value (`123456789`)", f"0x{k.CRC_CHECK:04X}"),
         ("general call / bridge / fixture", f"0x{k.GENERAL_CALL_ADDRESS:02X} / 0x{k.BRIDGE_ADDRESS:02X} / "
                                             f"0x{k.FIXTURE_ADDRESS:02X}"),

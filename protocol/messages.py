@@ -14,6 +14,7 @@ from typing import ClassVar, NamedTuple
 from protocol.constants import (
     BRIDGE_ADDRESS,
     GENERAL_CALL_ADDRESS,
+    MAX_KEEPALIVE_BOARDS,
     MAX_READ_REGISTERS,
     MAX_STREAM_BOARDS,
     MAX_SYNC_ENTRIES,
@@ -288,6 +289,26 @@ class StreamConfig:
             _check_int(name, f"boards[{i}]", board, 0, U8_MAX)
 
 
+@dataclass(frozen=True, slots=True)
+class KeepAlive:
+    """Feed the host watchdog of exactly the ``boards`` listed (actuator addresses, each once); an empty list
+    is a ping. Answered with WriteReply, or ErrorReply NO_SUCH_BOARD / BAD_VALUE naming the board."""
+
+    TYPE: ClassVar[MessageType] = MessageType.KEEPALIVE
+    address: int
+    seq: int
+    boards: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        name = "KeepAlive"
+        _check_fixed_address(name, self.address, BRIDGE_ADDRESS)
+        _check_int(name, "seq", self.seq, 0, U8_MAX)
+        boards = _freeze(self, "boards", self.boards)
+        _check_count(name, "boards", boards, 0, MAX_KEEPALIVE_BOARDS)
+        for i, board in enumerate(boards):
+            _check_int(name, f"boards[{i}]", board, 0, U8_MAX)
+
+
 class _BoardSampleFields(NamedTuple):
     board: int
     position_counts: int
@@ -370,6 +391,7 @@ Message = (
     | ErrorReply
     | SyncWrite
     | StreamConfig
+    | KeepAlive
     | Telemetry
 )
 """Any message the codec encodes and decodes."""
@@ -386,6 +408,7 @@ MESSAGE_CLASSES: dict[MessageType, type[Message]] = {
         ErrorReply,
         SyncWrite,
         StreamConfig,
+        KeepAlive,
         Telemetry,
     )
 }

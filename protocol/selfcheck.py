@@ -15,6 +15,7 @@ from protocol.codec import Decoder, FrameError, encode
 from protocol.constants import (
     CRC_CHECK,
     CRC_CHECK_INPUT,
+    CRC_NAME,
     MAX_READ_REGISTERS,
     MAX_SYNC_ENTRIES,
     MAX_TELEMETRY_SAMPLES,
@@ -87,7 +88,7 @@ def _check_registers() -> list[str]:
 
 
 CHECKS: tuple[tuple[str, Callable[[], list[str]]], ...] = (
-    ("CRC-16/CCITT-FALSE check value, 3 implementations", _check_crc),
+    (f"{CRC_NAME} check value, 3 implementations", _check_crc),
     (f"{len(VECTORS)} test vectors (encode and decode)", _check_vectors),
     ("byte-by-byte stream with garbage, largest frames within 64 bytes", _check_stream),
     ("register table defaults within their ranges", _check_registers),

@@ -17,6 +17,7 @@ from protocol.messages import (
     ErrorReply,
     IdentifyReply,
     IdentifyRequest,
+    KeepAlive,
     Message,
     ReadReply,
     ReadRequest,
@@ -66,51 +67,57 @@ BOARD_CAPABILITIES: Final = int(
 )
 
 VECTORS: Final[tuple[TestVector, ...]] = (
-    TestVector("IdentifyRequest", IdentifyRequest(0x10, 0x01), "06100101acef00"),
+    TestVector("IdentifyRequest", IdentifyRequest(0x10, 0x01), "0410010103649900", "no payload: length 0."),
     TestVector(
         "IdentifyReply",
-        IdentifyReply(0x10, 0x01, 1, 0, int(DeviceKind.ACTUATOR), 0, 1, 0, 0x0000_1001, BOARD_CAPABILITIES),
-        "0510810101020102010101071001011fbeae00",
-        "protocol 1.0, actuator, firmware 0.1.0, board id 0x1001; zeros in the body are stuffed.",
+        IdentifyReply(0x10, 0x01, 2, 0, int(DeviceKind.ACTUATOR), 0, 1, 0, 0x0000_1001, BOARD_CAPABILITIES),
+        "061081010c02020102010101071001011feb8300",
+        "protocol 2.0, actuator, firmware 0.1.0, board id 0x1001; zeros in the body are stuffed.",
     ),
     TestVector(
         "ReadRequest",
         ReadRequest(0x10, 0x02, (MODE, POSITION_SETPOINT)),
-        "081002021013b77f00",
+        "091002020210130dc100",
         "read MODE and POSITION_SETPOINT.",
     ),
     TestVector(
         "ReadReply",
         ReadReply(0x10, 0x02, ((MODE, 2), (POSITION_SETPOINT, 10_000))),
-        "05108202100101030213010527104a5e00",
+        "061082020a10010103021301052710d3cd00",
         "MODE = 2 (position), POSITION_SETPOINT = 10000 (100.00 mm).",
     ),
     TestVector(
         "WriteRequest",
         WriteRequest(0x10, 0x03, ((MODE, 2), (POSITION_SETPOINT, 15_000))),
-        "0510030310010103021301053a985e6c00",
+        "061003030a10010103021301053a9845d400",
         "MODE = 2 and POSITION_SETPOINT = 15000 (150.00 mm), atomically. The C header test encodes this.",
     ),
     TestVector(
-        "WriteReply", WriteReply(0x10, 0x03, 1234), "04108303010504d2155c00", "acknowledged at tick 1234."
+        "WriteReply", WriteReply(0x10, 0x03, 1234), "0510830304010504d2e01300", "acknowledged at tick 1234."
     ),
     TestVector(
         "ErrorReply",
         ErrorReply(0x10, 0x04, ErrorCode.OUT_OF_RANGE, POSITION_SETPOINT),
-        "09108e040313102e5c00",
+        "0a108e0403031310625200",
         "OUT_OF_RANGE on POSITION_SETPOINT of board 0x10.",
     ),
     TestVector(
         "SyncWrite",
         SyncWrite(0x00, 0x05, 500, ((0x10, POSITION_SETPOINT, 12_000), (0x11, FORCE_SETPOINT, -5_000))),
-        "01030405010501f41013010b2ee01114ffffec78a13900",
+        "0104040510010501f41013010b2ee01114ffffec78ee5a00",
         "at tick 500: board 0x10 position 120.00 mm, board 0x11 force -50.00 N (two's complement).",
     ),
     TestVector(
         "StreamConfig",
         StreamConfig(0x01, 0x06, 1, (0x10, 0x11)),
-        "0401050606011011f17800",
+        "050105060406011011c20100",
         "every tick, boards 0x10 and 0x11.",
+    ),
+    TestVector(
+        "KeepAlive",
+        KeepAlive(0x01, 0x09, (0x10, 0x11)),
+        "09010609021011e5be00",
+        "feed the watchdogs of boards 0x10 and 0x11 only.",
     ),
     TestVector(
         "Telemetry",
@@ -123,13 +130,13 @@ VECTORS: Final[tuple[TestVector, ...]] = (
                 BoardSample(0x11, 9_876, 40, -255, -5_000, 3, 0x23, 0),
             ),
         ),
-        "04019007010801f4102ee0fff406572ee00221041126940828ff01ec78032303715b00",
+        "050190071c010801f4102ee0fff406572ee00221041126940828ff01ec780323034f6e00",
         "stream frame 7 at tick 500, two board-samples.",
     ),
     TestVector(
         "ReadReply (u32)",
         ReadReply(0x01, 0x08, ((_bridge("TICK"), 0xFFFF_FFF0), (_bridge("CRC_ERRORS"), 3))),
-        "0a01820805fffffff00a01010403fba800",
+        "0b0182080a05fffffff00a01010403930500",
         "bridge TICK = 4294967280: a u32 register travels unsigned.",
     ),
 )

@@ -24,6 +24,7 @@ from bench.client.fanout import TelemetryHub, TelemetryStats
 from bench.client.identity import DeviceIdentity, identity_from_reply
 from bench.client.requests import RequestChannel, RequestStats
 from bench.client.stream import TelemetryStream
+from bench.client.timing import reply_timeout_s
 from bench.constants import (
     DEFAULT_BAUDRATE,
     REPLY_MARGIN_S,
@@ -33,9 +34,17 @@ from bench.constants import (
     TICK_POLL_MAX_S,
     TICK_POLL_S,
 )
-from bench.errors import DeviceError, FixtureAbsent, LinkClosed, NoAnswer, UsageError, WrongDevice
+from bench.errors import (
+    DeviceError,
+    FixtureAbsent,
+    IncompatibleProtocol,
+    LinkClosed,
+    NoAnswer,
+    UsageError,
+    WrongDevice,
+)
 from bench.transport import Link, open_link
-from protocol.codec import Decoder, DecoderStats, FrameError
+from protocol.codec import DELIMITER, Decoder, DecoderStats, FrameError
 from protocol.constants import (
     BRIDGE_ADDRESS,
     FIXTURE_ADDRESS,
@@ -44,6 +53,8 @@ from protocol.constants import (
     MAX_SYNC_ENTRIES,
     MAX_WRITE_REGISTERS,
     NO_REGISTER,
+    PROTOCOL_MAJOR,
+    PROTOCOL_MINOR,
     REQUEST_TYPES,
     TICK_PERIOD_S,
     DeviceKind,
@@ -51,10 +62,12 @@ from protocol.constants import (
     MessageType,
     TimeMode,
 )
+from protocol.legacy import decode_identify_reply_v1, identify_request_v1
 from protocol.messages import (
     ErrorReply,
     IdentifyReply,
     IdentifyRequest,
+    KeepAlive,
     Message,
     ReadReply,
     ReadRequest,
@@ -100,6 +113,7 @@ class BoardClient:
         self._identities: dict[int, DeviceIdentity] = {}
         self._fixture: bool | None = None
         self._lost: BaseException | None = None
+        self._legacy_bytes: bytearray | None = None
         self.url: str | None = None
         self.frame_errors = 0
         self.tick_s: float = TICK_PERIOD_S
@@ -133,7 +147,11 @@ class BoardClient:
         )
         try:
             self._link.write(_FLUSH_RECEIVER)
-            bridge = await self.identify(BRIDGE_ADDRESS)
+            try:
+                bridge = await self.identify(BRIDGE_ADDRESS)
+            except NoAnswer:
+                await self._refuse_protocol_1_board()
+                raise
             state = await self.read_raw(BRIDGE_ADDRESS, ["TIME_MODE", "TELEMETRY_PERIOD"])
             try:
                 self.time_mode = TimeMode(state["TIME_MODE"])
@@ -144,6 +162,28 @@ class BoardClient:
             await self.close()
             raise
         return bridge
+
+    async def _refuse_protocol_1_board(self) -> None:
+        """After no answer in protocol 2: ask once in protocol 1 framing; a board that answers that is
+        refused by name (both versions) instead of a bare "no answer"."""
+        link = self._require_link()
+        request = identify_request_v1(BRIDGE_ADDRESS, 0)
+        self._legacy_bytes = bytearray()
+        try:
+            link.write(request)
+            await asyncio.sleep(reply_timeout_s(link.baudrate, len(request), margin_s=self._margin_s))
+            frames = bytes(self._legacy_bytes).split(DELIMITER)
+        finally:
+            self._legacy_bytes = None
+        for frame in frames:
+            reply = decode_identify_reply_v1(frame)
+            if reply is not None:
+                device = f"{reply.protocol_major}.{reply.protocol_minor}"
+                host = f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}"
+                raise IncompatibleProtocol(
+                    BRIDGE_ADDRESS,
+                    f"the device speaks protocol {device}, this bench protocol {host}: update its firmware",
+                )
 
     def _new_session(self) -> None:
         """Forget everything learnt on a previous link: a reconnected device may be another one."""
@@ -381,6 +421,18 @@ class BoardClient:
         """The newest device tick seen in telemetry or a reply."""
         return self._hub.latest_tick
 
+    # --- watchdogs ------------------------------------------------------------------------------------
+    async def keepalive(self, boards: Sequence[int]) -> int:
+        """Feed the host watchdog of exactly ``boards`` (one KeepAlive frame); return the device tick."""
+        addresses = tuple(boards)
+        for board in addresses:
+            if convert.device_kind(board) is not DeviceKind.ACTUATOR:
+                raise UsageError(f"only actuator boards have a host watchdog; 0x{board:02X} is not one")
+        reply = await self._request(lambda seq: KeepAlive(BRIDGE_ADDRESS, seq, addresses), "keep-alive")
+        if not isinstance(reply, WriteReply):
+            raise WrongDevice(BRIDGE_ADDRESS, f"answered a keep-alive with {type(reply).__name__}")
+        return reply.tick
+
     # --- device time ----------------------------------------------------------------------------------
     async def device_tick(self) -> int:
         """The bridge's TICK register (ticks run so far)."""
@@ -475,6 +527,8 @@ class BoardClient:
 
     # --- reader callbacks -----------------------------------------------------------------------------
     def _on_data(self, data: bytes) -> None:
+        if self._legacy_bytes is not None:
+            self._legacy_bytes += data
         for event in self._decoder.feed(data):
             if isinstance(event, Telemetry):
                 tick, seq = event.tick, event.seq

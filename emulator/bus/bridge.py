@@ -59,6 +59,7 @@ from protocol.constants import (
 from protocol.messages import (
     ErrorReply,
     IdentifyRequest,
+    KeepAlive,
     Message,
     ReadReply,
     ReadRequest,
@@ -299,7 +300,22 @@ class Bridge:
             return WriteReply(BRIDGE_ADDRESS, seq, self._tick & _U32_MASK)
         if isinstance(request, StreamConfig):
             return self._configure_stream(request)
+        if isinstance(request, KeepAlive):
+            return self._keep_alive(request)
         return ErrorReply(BRIDGE_ADDRESS, seq, ErrorCode.UNKNOWN_MESSAGE)
+
+    def _keep_alive(self, request: KeepAlive) -> Message:
+        """Feed the watchdog of exactly the listed boards, or (a board absent or repeated) none."""
+        seen: set[int] = set()
+        for address in request.boards:
+            if address not in self.boards:
+                return ErrorReply(BRIDGE_ADDRESS, request.seq, ErrorCode.NO_SUCH_BOARD, board=address)
+            if address in seen:
+                return ErrorReply(BRIDGE_ADDRESS, request.seq, ErrorCode.BAD_VALUE, board=address)
+            seen.add(address)
+        for address in request.boards:
+            self.boards[address].feed_watchdog()
+        return WriteReply(BRIDGE_ADDRESS, request.seq, self._tick & _U32_MASK)
 
     def _refresh_registers(self) -> None:
         regs = self.regs

@@ -15,6 +15,7 @@ import pytest
 from emulator_proc import running_emulator
 
 from bench.store import RunStore, SampleWriter
+from protocol.constants import PROTOCOL_MAJOR, PROTOCOL_MINOR
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
@@ -42,7 +43,8 @@ def test_info_without_port_starts_the_builtin_emulator() -> None:
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["builtin_emulator"] is True and report["fixture"] is True
-    assert report["bridge"]["kind"] == "bridge" and report["bridge"]["protocol"].startswith("1.")
+    assert report["bridge"]["kind"] == "bridge"
+    assert report["bridge"]["protocol"] == f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}"
     (board,) = report["boards"]
     assert board["address"] == "0x10" and board["mode"] == "idle" and board["simulated"] is True
 

@@ -5,7 +5,10 @@ losses and consumer drops, a device that disappears mid-request."""
 from __future__ import annotations
 
 import asyncio
+import binascii
 import itertools
+import os
+import struct
 from collections.abc import AsyncIterator
 
 import pytest
@@ -20,6 +23,7 @@ from bench.errors import (
     InvalidRegisterValue,
     NoAnswer,
 )
+from protocol import cobs
 from protocol.codec import encode
 from protocol.constants import (
     BRIDGE_ADDRESS,
@@ -28,9 +32,11 @@ from protocol.constants import (
     PROTOCOL_MINOR,
     DeviceKind,
     ErrorCode,
+    MessageType,
     Mode,
     TimeMode,
 )
+from protocol.legacy import identify_request_v1
 from protocol.messages import (
     BoardSample,
     ErrorReply,
@@ -179,6 +185,41 @@ async def test_incompatible_protocol_major_names_both_versions() -> None:
             await BoardClient.connect(peer.path, **FAST)
         text = str(info.value)
         assert f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}" in text and f"{PROTOCOL_MAJOR + 1}.0" in text
+    finally:
+        peer.close()
+
+
+class Protocol1Bridge(PtyPeer):
+    """A board of protocol 1 behind the pty: it drops protocol 2 frames at its CRC and answers only a
+    protocol 1 IdentifyRequest, in protocol 1 framing."""
+
+    def __init__(self) -> None:
+        super().__init__(lambda request: None)
+        self.answered = 0
+
+    def _readable(self) -> None:
+        try:
+            data = os.read(self.master, 4096)
+        except OSError:
+            return
+        for frame in data.split(b"\x00"):
+            if frame and frame == identify_request_v1(BRIDGE_ADDRESS, 0)[:-1]:
+                body = bytes((BRIDGE_ADDRESS, int(MessageType.IDENTIFY_REPLY), 0))
+                body += struct.pack(">BBBBBBIH", 1, 0, int(DeviceKind.BRIDGE), 1, 0, 0, 0x1001, 0xE0)
+                body += binascii.crc_hqx(body, 0xFFFF).to_bytes(2, "big")
+                self.send(cobs.encode(body) + b"\x00")
+                self.answered += 1
+
+
+async def test_a_protocol_1_board_is_refused_naming_both_versions() -> None:
+    peer = Protocol1Bridge()
+    try:
+        with pytest.raises(IncompatibleProtocol) as info:
+            await BoardClient.connect(peer.path, **FAST)
+        assert peer.answered == 1
+        assert "protocol 1.0" in str(info.value) and f"protocol {PROTOCOL_MAJOR}.{PROTOCOL_MINOR}" in str(
+            info.value
+        )
     finally:
         peer.close()
 

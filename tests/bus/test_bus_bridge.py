@@ -26,6 +26,7 @@ from protocol.messages import (
     ErrorReply,
     IdentifyReply,
     IdentifyRequest,
+    KeepAlive,
     Message,
     ReadReply,
     ReadRequest,
@@ -279,6 +280,23 @@ def test_host_frames_feed_the_watchdog_of_every_board(bridge: Bridge) -> None:
         bridge.tick()
     assert all(bridge.boards[x].faults & FaultBit.WATCHDOG for x in (0x10, 0x11))
     assert all(bridge.boards[x].mode == Mode.IDLE for x in (0x10, 0x11))
+
+
+def test_keepalive_is_answered_and_refuses_absent_or_repeated_boards(bridge: Bridge) -> None:
+    exchange(bridge, WriteRequest(0x10, 1, [(a("WATCHDOG_MS"), 100), (a("MODE"), Mode.OPEN_LOOP)]))
+    for k in range(40):  # a KeepAlive every 5 ticks keeps the 10-tick watchdog fed
+        if k % 5 == 0:
+            (reply,) = exchange(bridge, KeepAlive(BRIDGE_ADDRESS, k, (0x10,)))
+            assert isinstance(reply, WriteReply) and reply.tick == bridge.tick_count
+        bridge.tick()
+    assert bridge.boards[0x10].mode == Mode.OPEN_LOOP and not bridge.boards[0x10].faults
+    (absent,) = exchange(bridge, KeepAlive(BRIDGE_ADDRESS, 100, (0x10, 0x30)))
+    assert isinstance(absent, ErrorReply) and absent.code is ErrorCode.NO_SUCH_BOARD and absent.board == 0x30
+    (repeated,) = exchange(bridge, KeepAlive(BRIDGE_ADDRESS, 101, (0x11, 0x11)))
+    assert isinstance(repeated, ErrorReply) and repeated.code is ErrorCode.BAD_VALUE
+    assert repeated.board == 0x11
+    (ping,) = exchange(bridge, KeepAlive(BRIDGE_ADDRESS, 102, ()))
+    assert isinstance(ping, WriteReply)
 
 
 def test_fixture_acts_on_the_target_board_plant() -> None:

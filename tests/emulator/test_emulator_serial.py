@@ -27,6 +27,7 @@ from protocol.constants import (
 )
 from protocol.messages import ErrorReply, IdentifyRequest, ReadRequest, WriteRequest
 from protocol.registers import by_name
+from protocol.version import PROTOCOL_VERSION
 
 BOARD = 0x10
 OTHER_BOARD = 0x11
@@ -94,7 +95,7 @@ def test_identify_every_device_and_no_such_board_for_an_absent_address(client: H
     for board in (BOARD, OTHER_BOARD):
         reply = client.identify(board)
         assert reply.device_kind == DeviceKind.ACTUATOR
-        assert reply.protocol_version == (1, 0)
+        assert reply.protocol_version == PROTOCOL_VERSION
     assert client.identify(FIXTURE_ADDRESS).device_kind == DeviceKind.FIXTURE
     reply = client.request(IdentifyRequest(address=ABSENT_BOARD, seq=client.next_seq()))
     assert isinstance(reply, ErrorReply) and reply.code == ErrorCode.NO_SUCH_BOARD

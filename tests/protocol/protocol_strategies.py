@@ -10,6 +10,7 @@ from protocol.constants import (
     BRIDGE_ADDRESS,
     FIXTURE_ADDRESS,
     GENERAL_CALL_ADDRESS,
+    MAX_KEEPALIVE_BOARDS,
     MAX_READ_REGISTERS,
     MAX_STREAM_BOARDS,
     MAX_SYNC_ENTRIES,
@@ -22,6 +23,7 @@ from protocol.messages import (
     ErrorReply,
     IdentifyReply,
     IdentifyRequest,
+    KeepAlive,
     ReadReply,
     ReadRequest,
     StreamConfig,
@@ -90,6 +92,7 @@ messages = st.one_of(
     st.builds(ErrorReply, reply_addresses, u8, error_codes, u8, u8),
     sync_writes(),
     st.builds(StreamConfig, st.just(BRIDGE_ADDRESS), u8, u16, st.lists(u8, max_size=MAX_STREAM_BOARDS)),
+    st.builds(KeepAlive, st.just(BRIDGE_ADDRESS), u8, st.lists(u8, max_size=MAX_KEEPALIVE_BOARDS)),
     st.builds(
         Telemetry, st.just(BRIDGE_ADDRESS), u8, u32, st.lists(board_samples, max_size=MAX_TELEMETRY_SAMPLES)
     ),

@@ -10,6 +10,7 @@ from protocol_strategies import messages
 from protocol import cobs
 from protocol.codec import Decoder, FrameError, FrameErrorKind, decode_body, encode, encode_body, encode_frame
 from protocol.constants import (
+    CRC_RESIDUE,
     MAX_ENCODED_FRAME,
     MAX_WIRE_FRAME,
     MAX_WRITE_REGISTERS,
@@ -17,7 +18,7 @@ from protocol.constants import (
     ErrorCode,
     MessageType,
 )
-from protocol.crc import crc16
+from protocol.crc import crc_register
 from protocol.errors import EncodeError, MessageError
 from protocol.messages import (
     BoardSample,
@@ -223,7 +224,7 @@ def test_decode_body_never_raises_on_short_or_corrupt_bodies() -> None:
         assert isinstance(decode_body(body), FrameError)
     body = encode_body(ReadRequest(0x10, 1, [0x10]))
     assert decode_body(body) == ReadRequest(0x10, 1, (0x10,))
-    assert crc16(body) == 0  # the residue over an intact body
+    assert crc_register(body) == CRC_RESIDUE  # the residue over an intact body
 
 
 def test_u32_registers_travel_unsigned_and_others_signed() -> None:

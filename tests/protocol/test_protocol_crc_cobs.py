@@ -1,4 +1,4 @@
-"""CRC-16/CCITT-FALSE and COBS against published values and each other."""
+"""CRC-16/GENIBUS and COBS against published values and each other."""
 
 from __future__ import annotations
 
@@ -9,23 +9,31 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocol import cobs
-from protocol.constants import CRC_CHECK
-from protocol.crc import CRC_TABLE, crc16, crc16_bitwise, crc16_table
+from protocol.constants import CRC_CHECK, CRC_RESIDUE
+from protocol.crc import CRC_TABLE, crc16, crc16_bitwise, crc16_table, crc_register
 
 
 @pytest.mark.parametrize("crc", [crc16, crc16_table, crc16_bitwise])
 def test_crc_catalogue_check_value(crc: Callable[[bytes], int]) -> None:
-    # reveng catalogue, CRC-16/IBM-3740 (alias CCITT-FALSE): check=0x29b1 over "123456789"
-    assert crc(b"123456789") == CRC_CHECK == 0x29B1
-    assert crc(b"") == 0xFFFF
+    # reveng catalogue, CRC-16/GENIBUS: check=0xd64e, residue=0x1d0f over "123456789"
+    assert crc(b"123456789") == CRC_CHECK == 0xD64E
+    assert crc(b"") == 0x0000  # init 0xFFFF, final XOR 0xFFFF
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.binary(max_size=300), st.integers(0, 0xFFFF))
-def test_crc_implementations_agree_and_chain(data: bytes, start: int) -> None:
-    assert crc16(data, start) == crc16_table(data, start) == crc16_bitwise(data, start)
-    cut = len(data) // 2
-    assert crc16(data[cut:], crc16(data[:cut])) == crc16(data)
+@given(st.binary(max_size=300))
+def test_crc_implementations_agree_and_the_residue_is_constant(data: bytes) -> None:
+    value = crc16(data)
+    assert value == crc16_table(data) == crc16_bitwise(data)
+    assert crc_register(data + value.to_bytes(2, "big")) == CRC_RESIDUE == 0x1D0F
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(min_size=1, max_size=60))
+def test_a_trailing_zero_changes_the_residue(data: bytes) -> None:
+    """Without a final XOR an intact body plus a zero byte kept residue 0 (the protocol 1 truncation hole)."""
+    body = data + crc16(data).to_bytes(2, "big")
+    assert crc_register(body + b"\x00") != CRC_RESIDUE
 
 
 def test_crc_table_first_entries() -> None:

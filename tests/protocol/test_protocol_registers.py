@@ -204,6 +204,6 @@ def test_every_enum_member_has_a_doc() -> None:
 
 
 def test_the_frame_arithmetic_of_the_constants() -> None:
-    assert k.MAX_BODY == 62 and k.MAX_PAYLOAD == 57
+    assert k.MAX_BODY == 62 and k.MAX_PAYLOAD == 56 and k.HEADER_SIZE == 4
     assert k.MAX_READ_REGISTERS == k.MAX_WRITE_REGISTERS == 11
     assert k.MAX_SYNC_ENTRIES == 8 and k.MAX_TELEMETRY_SAMPLES == 4

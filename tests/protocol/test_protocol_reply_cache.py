@@ -62,4 +62,4 @@ def test_fingerprint_is_length_and_frame_crc() -> None:
     b = WriteRequest(0x10, 5, [(0x13, 2)])
     assert fingerprint(a) == fingerprint(WriteRequest(0x10, 5, [(0x13, 1)]))
     assert fingerprint(a) != fingerprint(b)
-    assert fingerprint(a)[0] == 3 + 5 + 2
+    assert fingerprint(a)[0] == 4 + 5 + 2  # header, one (register, value) pair, CRC

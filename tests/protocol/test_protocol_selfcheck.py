@@ -23,7 +23,9 @@ def test_selfcheck_passes_and_prints_a_summary() -> None:
 def test_selfcheck_fails_on_a_wrong_vector(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
-    bad = TestVector("broken", VECTORS[0].message, VECTORS[0].wire_hex.replace("ac", "ad"))
+    wire = bytearray(VECTORS[0].wire)
+    wire[-2] ^= 0x01  # the CRC's last byte: the message no longer matches its bytes
+    bad = TestVector("broken", VECTORS[0].message, wire.hex())
     monkeypatch.setattr(selfcheck, "VECTORS", (*VECTORS, bad))
     assert selfcheck.main([]) == 1
     out = capsys.readouterr().out
