@@ -46,7 +46,7 @@ from bench.mqtt.connection import NO_DELAY  # noqa: E402
 from bench.mqtt.payloads import TelemetryBatch, encode_telemetry  # noqa: E402
 from bench.mqtt.publisher import MqttPublisher  # noqa: E402
 from bench.mqtt.settings import parse_mqtt_url  # noqa: E402
-from bench.mqtt.sink import MqttSink, row_of  # noqa: E402
+from bench.mqtt.sink import MqttSink  # noqa: E402
 from bench.mqtt.topics import Topics  # noqa: E402
 from protocol.constants import Mode  # noqa: E402
 
@@ -220,7 +220,7 @@ async def capacity(port: int, samples: int, batch: int) -> dict[str, Any]:
                     board,
                     seq,
                     0,
-                    tuple(row_of(synthetic(board, t))[0] for t in range(seq * batch, (seq + 1) * batch)),
+                    tuple(synthetic(board, t) for t in range(seq * batch, (seq + 1) * batch)),
                 )
             ),
         )

@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 import math
+from typing import Final
 
-from protocol.constants import FORCE_ADC_OFFSET_N, FORCE_ADC_SLOPE_N, DeviceKind, ErrorCode
+from protocol.constants import (
+    FORCE_ADC_OFFSET_N,
+    FORCE_ADC_SLOPE_N,
+    FORCE_UNIT_N,
+    POSITION_COUNT_MM,
+    DeviceKind,
+    ErrorCode,
+    Mode,
+)
 from protocol.errors import RegisterError
 from protocol.register_model import Register
 from protocol.registers import require_raw, resolve
@@ -47,3 +56,22 @@ def to_engineering(register: str | Register, raw: int, kind: DeviceKind = Device
 def force_count_to_n(count: int) -> float:
     """Eq (40): force in N from the 11-bit ADC count n_p, Y = 104.9074 - 0.8437 n_p."""
     return FORCE_ADC_OFFSET_N - FORCE_ADC_SLOPE_N * count
+
+
+def position_counts_to_mm(counts: int) -> float:
+    """Encoder counts to mm (0.01 mm per count)."""
+    return counts * POSITION_COUNT_MM
+
+
+TELEMETRY_SETPOINT_SCALE: Final[dict[int, float]] = {
+    Mode.POSITION: POSITION_COUNT_MM,
+    Mode.COMPLIANCE: POSITION_COUNT_MM,
+    Mode.FORCE: FORCE_UNIT_N,
+}
+"""Unit of a telemetry board-sample's setpoint per mode (other modes carry the PWM, or 0, as is)."""
+
+
+def telemetry_setpoint(mode: int, raw: int) -> float:
+    """A board-sample's setpoint in its mode's engineering unit (mm, N, or PWM as sent)."""
+    scale = TELEMETRY_SETPOINT_SCALE.get(mode)
+    return raw * scale if scale is not None else float(raw)

@@ -19,18 +19,19 @@ from pathlib import Path
 from typing import Any
 
 from bench.campaign.layout import ResultsDir
-from bench.campaign.observer import CampaignObserver, NullObserver
 from bench.campaign.progress import ConsoleProgress
 from bench.campaign.schema import CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
 from bench.client import BoardClient
-from bench.constants import DEFAULT_BAUDRATE, RUN_STATUS_COMPLETED
+from bench.constants import DEFAULT_BAUDRATE
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
-from bench.experiments.executor import PlanExecutor, RunOutcome
+from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
 from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal
 from bench.launcher import launch_emulator
+from bench.recording import RecordStream
+from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
-from bench.store import RunStore, export_run_csv
+from bench.store import RUN_STATUS_COMPLETED, RunStore, export_run_csv
 from protocol.constants import Mode
 
 EMULATOR_SPEED = "max"
@@ -165,7 +166,7 @@ async def _one_run(
     hardware: bool,
     progress: ConsoleProgress,
     failures: list[tuple[str, str]],
-    observer: CampaignObserver,
+    stream: RecordStream,
     campaign: str,
 ) -> RunOutcome | None:
     """Execute one run into its database (an earlier attempt set aside); None when the board refused."""
@@ -174,10 +175,6 @@ async def _one_run(
     db.parent.mkdir(parents=True, exist_ok=True)
     plan = run.plan()
     progress.run_started(run.key, plan.device_s)
-    boards = [executor.board]
-    observer.event(
-        "experiment_started", campaign=campaign, experiment=run.experiment.name, run_id=run.key, boards=boards
-    )
     try:
         outcome = await executor.run(
             plan,
@@ -200,38 +197,13 @@ async def _one_run(
                 "campaign_source": str(results.info().get("source", "")),
             },
             progress=progress.ticks,
-            on_sample=observer.sample,
+            stream=stream,
+            labels=RunLabels(campaign=campaign, experiment=run.experiment.name, run=run.key),
         )
     except DeviceError as exc:  # the board refused a step: this run failed, the campaign goes on
         failures.append((run.key, str(exc)))
         progress.message(f"{run.key}: FAILED: {exc}")
-        observer.event(
-            "experiment_failed",
-            campaign=campaign,
-            experiment=run.experiment.name,
-            run_id=run.key,
-            boards=boards,
-            error=str(exc),
-        )
         return None
-    except BaseException as exc:
-        observer.event(
-            "experiment_failed",
-            campaign=campaign,
-            experiment=run.experiment.name,
-            run_id=run.key,
-            boards=boards,
-            error=str(exc) or type(exc).__name__,
-        )
-        raise
-    observer.event(
-        "experiment_finished",
-        campaign=campaign,
-        experiment=run.experiment.name,
-        run_id=run.key,
-        boards=boards,
-        detail={"status": outcome.status, "samples": outcome.samples, "lost": outcome.lost_samples},
-    )
     if outcome.status == RUN_STATUS_COMPLETED:
         _export_csv(run, results, outcome)
     progress.run_finished(run.key, outcome.status, outcome.samples, outcome.lost_samples, outcome.wall_s)
@@ -246,20 +218,22 @@ async def run_campaign(
     baudrate: int = DEFAULT_BAUDRATE,
     progress: ConsoleProgress | None = None,
     ask: Ask = ask_on_terminal,
-    observer: CampaignObserver | None = None,
+    stream: RecordStream | None = None,
 ) -> CampaignResult:
     """Run every run of ``spec`` not yet completed in ``results``, then build the report.
 
-    ``observer`` (e.g. an MQTT sink) sees the events and every recorded sample; it is never waited for.
+    ``stream``'s views (e.g. the MQTT view) see every recorded sample and every campaign and run event,
+    after the run databases have them; nothing waits for a view.
     """
-    observer = observer or NullObserver()
-    observer.event("campaign_started", campaign=spec.name, detail={"file": str(spec.path)})
+    stream = stream if stream is not None else RecordStream()
+    stream.publish(run_event("campaign_started", campaign=spec.name, detail={"file": str(spec.path)}))
     try:
-        result = await _run_campaign(spec, results, port, baudrate, progress, ask, observer)
+        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream)
     except BaseException as exc:
-        observer.event("campaign_failed", campaign=spec.name, error=str(exc) or type(exc).__name__)
+        error = str(exc) or type(exc).__name__
+        stream.publish(run_event("campaign_failed", campaign=spec.name, error=error))
         raise
-    observer.event("campaign_finished", campaign=spec.name)
+    stream.publish(run_event("campaign_finished", campaign=spec.name))
     return result
 
 
@@ -270,7 +244,7 @@ async def _run_campaign(
     baudrate: int,
     progress: ConsoleProgress | None,
     ask: Ask,
-    observer: CampaignObserver,
+    stream: RecordStream,
 ) -> CampaignResult:
     wall0 = time.monotonic()
     runs = spec.runs()
@@ -304,7 +278,7 @@ async def _run_campaign(
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
                     outcome = await _one_run(
-                        executor, run, column, results, hardware, progress, failures, observer, spec.name
+                        executor, run, column, results, hardware, progress, failures, stream, spec.name
                     )
                     if outcome is None:
                         continue

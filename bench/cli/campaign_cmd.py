@@ -23,10 +23,10 @@ from typing import Any
 from bench.campaign.errors import CampaignError
 from bench.campaign.layout import ResultsDir, default_out_dir
 from bench.campaign.loader import load_campaign
-from bench.campaign.observer import CampaignObserver
 from bench.campaign.runner import CampaignResult, report_inputs, run_campaign
 from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json, run
 from bench.constants import DEFAULT_BAUDRATE
+from bench.recording import RecordStream
 from bench.report.build import build_report
 
 
@@ -137,7 +137,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> int:
-    observer: CampaignObserver | None = None
+    stream = RecordStream()
     sink = None
     if args.mqtt:
         from bench.mqtt import MqttUrlError, TopicError, attach_mqtt
@@ -147,9 +147,9 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
         except (MqttUrlError, TopicError) as exc:
             fail(f"--mqtt {args.mqtt}: {exc}")
             return EXIT_USAGE
-        observer = sink
+        stream.subscribe(sink.on_record, "mqtt")
     try:
-        result = await run_campaign(spec, results, port=args.port, baudrate=args.baud, observer=observer)
+        result = await run_campaign(spec, results, port=args.port, baudrate=args.baud, stream=stream)
     finally:
         if sink is not None:
             await asyncio.shield(sink.close())

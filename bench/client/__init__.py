@@ -4,8 +4,8 @@ from bench.client.board_client import BoardClient
 from bench.client.fanout import TelemetryStats
 from bench.client.identity import DeviceIdentity
 from bench.client.requests import RequestStats
-from bench.client.samples import Gap, TelemetrySample
 from bench.client.stream import TelemetryStream
+from bench.records import Gap, TelemetrySample
 
 __all__ = [
     "BoardClient",

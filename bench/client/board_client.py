@@ -43,6 +43,7 @@ from bench.errors import (
     UsageError,
     WrongDevice,
 )
+from bench.records import sample_from_wire
 from bench.transport import Link, open_link
 from protocol.codec import DELIMITER, Decoder, DecoderStats, FrameError
 from protocol.constants import (
@@ -460,6 +461,15 @@ class BoardClient:
             n -= chunk
         return tick
 
+    async def wait_for_tick(self, tick: int, timeout_s: float) -> bool:
+        """True once the device is known (telemetry or a reply) to have run ``tick`` ticks; False if that is
+        not known within ``timeout_s``. Sends nothing."""
+        try:
+            await asyncio.wait_for(self._hub.tick_reached(tick), timeout_s)
+        except TimeoutError:
+            return False
+        return True
+
     async def run_until_tick(self, tick: int, *, poll_s: float = TICK_POLL_S) -> int:
         """Return once the device has run to ``tick`` (TICK >= tick); return the tick reached.
 
@@ -532,7 +542,7 @@ class BoardClient:
         for event in self._decoder.feed(data):
             if isinstance(event, Telemetry):
                 tick, seq = event.tick, event.seq
-                self._hub.publish(seq, tick, [convert.telemetry_sample(s, tick, seq) for s in event.samples])
+                self._hub.publish(seq, tick, [sample_from_wire(s, tick, seq) for s in event.samples])
             elif isinstance(event, FrameError):
                 self.frame_errors += 1
             elif self._channel is not None:

@@ -1,25 +1,16 @@
-"""Names, units and wire values: register names to addresses and engineering values to raw integers
-(through the protocol's table), and telemetry board-samples to engineering units."""
+"""Names, units and wire values: register names to addresses and engineering values to raw integers,
+through the protocol's table (telemetry samples are converted by :func:`bench.records.sample_from_wire`)."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
-from bench.client.samples import TelemetrySample
 from bench.errors import InvalidRegisterValue, UnknownRegister, UsageError
-from protocol.constants import FORCE_UNIT_N, POSITION_COUNT_MM, DeviceKind, ErrorCode, Mode
+from protocol.constants import DeviceKind, ErrorCode
 from protocol.errors import RegisterError
-from protocol.messages import BoardSample
 from protocol.register_model import Register
 from protocol.registers import by_name, device_kind_for_address, find
-from protocol.values import force_count_to_n, to_engineering, to_raw
-
-_SETPOINT_SCALE: dict[int, float] = {
-    Mode.POSITION: POSITION_COUNT_MM,
-    Mode.COMPLIANCE: POSITION_COUNT_MM,
-    Mode.FORCE: FORCE_UNIT_N,
-}
-"""Telemetry setpoint unit per mode (others carry PWM or 0 as is)."""
+from protocol.values import to_engineering, to_raw
 
 
 def device_kind(address: int) -> DeviceKind:
@@ -104,25 +95,3 @@ def register_name(address: int, register_address: int) -> str | None:
         return None
     reg = find(kind, register_address)
     return reg.name if reg is not None else None
-
-
-def setpoint_engineering(mode: int, raw: int) -> float:
-    """Telemetry setpoint in the mode's unit: mm (position, compliance), N (force), else as sent (PWM)."""
-    scale = _SETPOINT_SCALE.get(mode)
-    return raw * scale if scale is not None else float(raw)
-
-
-def telemetry_sample(board_sample: BoardSample, tick: int, sequence: int) -> TelemetrySample:
-    """A wire board-sample in engineering units: position = counts * 0.01 mm, force by eq (40)."""
-    return TelemetrySample(
-        board=board_sample.board,
-        tick=tick,
-        position_mm=board_sample.position_counts * POSITION_COUNT_MM,
-        force_n=force_count_to_n(board_sample.force_count),
-        pwm=board_sample.pwm,
-        setpoint=setpoint_engineering(board_sample.mode, board_sample.setpoint),
-        mode=board_sample.mode,
-        status=board_sample.status,
-        faults=board_sample.faults,
-        stream_sequence=sequence,
-    )

@@ -14,9 +14,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from bench.client.loss import BoardTickTracker, FrameSequenceTracker
-from bench.client.samples import TelemetrySample
 from bench.client.stream import TelemetryStream
 from bench.constants import TELEMETRY_QUEUE_SAMPLES
+from bench.records import TelemetrySample
 
 
 @dataclass

@@ -12,8 +12,8 @@ import asyncio
 import collections
 from collections.abc import Callable
 
-from bench.client.samples import Gap, TelemetrySample
 from bench.constants import TELEMETRY_QUEUE_SAMPLES
+from bench.records import Gap, TelemetrySample
 
 
 class TelemetryStream:

@@ -1,4 +1,4 @@
-"""Run one plan on a board over the client, streaming its record window into a run database.
+"""Run one plan on a board over the client, recording its window into a run database.
 
 Device time is the time base. On the emulator in lockstep the device only advances while the executor
 grants ticks, in chunks: it runs the device to each step's tick, then writes, so every write and fixture
@@ -8,9 +8,11 @@ and the rest of the plan is shifted by however long that took. While the plan ru
 keep-alive read feeds the board's host watchdog.
 
 The run's row is created just before the record window opens (its ``start_tick`` is the window's first
-tick, so ``time_s`` is 0 there); samples are committed in batches by the store's writer. A window that an
-operator's delay stretches grows by that delay, so the record still holds the whole plan. If anything
-fails the run ends ``failed`` (``aborted`` on Ctrl-C or cancellation); a SIGKILL leaves it ``started``
+tick, so ``time_s`` is 0 there); the window's records go through a :class:`bench.recording.RunRecorder`:
+the run database first, then the record stream's views. A window that an operator's delay stretches grows
+by that delay, so the record still holds the whole plan. Whatever fails - the board, the link, the store,
+the task that records the samples - ends the run ``failed`` with the reason in its metadata and its
+events, and propagates (``aborted`` on Ctrl-C or cancellation); a SIGKILL leaves it ``started``
 (interrupted).
 """
 
@@ -20,18 +22,15 @@ import asyncio
 import contextlib
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.client import BoardClient, Gap, TelemetrySample
+from bench.client import BoardClient, TelemetryStream
 from bench.constants import (
     KEEPALIVE_FRACTION,
     LOCKSTEP_CHUNK_TICKS,
     LOCKSTEP_LOOKAHEAD_TICKS,
-    RUN_STATUS_ABORTED,
-    RUN_STATUS_COMPLETED,
-    RUN_STATUS_FAILED,
     SCHEDULE_LEAD_TICKS,
     SCHEDULE_MIN_LEAD_TICKS,
     TELEMETRY_TAIL_TIMEOUT_S,
@@ -41,7 +40,16 @@ from bench.errors import DeviceError
 from bench.experiments import registers as reg
 from bench.experiments.hands import FixtureHands
 from bench.experiments.plan import Fixture, Plan, Step, Write
-from bench.store import RunStore, SampleWriter, run_metadata
+from bench.recording import RecordCounts, RecordStream, RunRecorder
+from bench.records import run_event
+from bench.store import (
+    RUN_STATUS_ABORTED,
+    RUN_STATUS_COMPLETED,
+    RUN_STATUS_FAILED,
+    RunStore,
+    SampleWriter,
+    run_metadata,
+)
 from protocol.constants import (
     BRIDGE_ADDRESS,
     MAX_SYNC_ENTRIES,
@@ -77,19 +85,13 @@ class RunOutcome:
     wall_s: float = 0.0
 
 
-class _Window:
-    """The record window in absolute device ticks (known once the executor reaches it), and the device
-    time seen in telemetry."""
+@dataclass(frozen=True, slots=True)
+class RunLabels:
+    """Who a run is in its campaign: named in the run's events (:func:`bench.records.run_event`)."""
 
-    def __init__(self) -> None:
-        self.start: int | None = None
-        self.end: int | None = None
-        self.done = asyncio.Event()
-        """Set once the window's last sample is stored."""
-        self.ticks_run = 0
-        """Ticks the device has run, as telemetry shows (the newest sample's tick + 1)."""
-        self.moved = asyncio.Event()
-        """Set whenever ``ticks_run`` grows (cleared by the waiter)."""
+    campaign: str | None = None
+    experiment: str | None = None
+    run: str | None = None
 
 
 def _chunks(values: Mapping[str, float], size: int) -> list[dict[str, float]]:
@@ -117,6 +119,131 @@ def lockstep_window(watchdog_ms: float, tick_s: float) -> tuple[int, int]:
     return chunk, lookahead
 
 
+def _describe(error: BaseException) -> str:
+    return f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+
+
+class _RecordedRun:
+    """The run a plan records into: opened when its window starts; the telemetry consumer feeds it."""
+
+    def __init__(self, executor: PlanExecutor, stream: RecordStream | None, labels: RunLabels) -> None:
+        self._executor = executor
+        self._stream = stream
+        self._labels = labels
+        self.store: RunStore | None = None
+        self.writer: SampleWriter | None = None
+        self.recorder: RunRecorder | None = None
+        self.run_id: int | None = None
+        self.start_tick: int | None = None
+        self.done = asyncio.Event()
+        """Set once the window's last sample is recorded."""
+        self.steps: list[dict[str, Any]] = []
+        self.consumer: asyncio.Task[None] | None = None
+
+    @property
+    def counts(self) -> RecordCounts:
+        return self.recorder.counts if self.recorder is not None else RecordCounts()
+
+    def _event(self, kind: str, **fields: Any) -> None:
+        labels = self._labels
+        event = run_event(
+            kind,
+            campaign=labels.campaign,
+            experiment=labels.experiment,
+            run=labels.run,
+            boards=(self._executor.board,),
+            **fields,
+        )
+        if self.recorder is not None:
+            self.recorder.event(event)
+        elif self._stream is not None:
+            self._stream.publish(event)
+
+    def open(self, db_path: Path, experiment: str, metadata: dict[str, Any], start: int, end: int) -> None:
+        executor = self._executor
+        tick_s = executor.client.tick_s
+        self.store = RunStore.create(db_path)
+        self.run_id = self.store.start_run(experiment, metadata, tick_s=tick_s, start_tick=start)
+        self.writer = SampleWriter(db_path, self.run_id, tick_s=tick_s, start_tick=start)
+        self.recorder = RunRecorder(
+            self.writer, self._stream, start, end, period_ticks=executor.period_ticks, tick_s=tick_s
+        )
+        self.start_tick = start
+        self._event("experiment_started")
+
+    def stretch(self, after_tick: int, ticks: int) -> None:
+        """An operator's delay at ``after_tick``: the window's end moves by ``ticks``."""
+        recorder = self.recorder
+        if recorder is not None and recorder.end_tick is not None and recorder.end_tick > after_tick:
+            recorder.end_tick += ticks
+
+    async def consume(self, telemetry: TelemetryStream) -> None:
+        """Record the window's samples as they come (the task ends when the window is complete)."""
+        async for sample in telemetry:
+            recorder = self.recorder
+            if recorder is not None and not self.done.is_set() and recorder.offer(sample):
+                self.done.set()
+
+    def check(self) -> None:
+        """Raise what the consumer died of, at once: a dead consumer must fail the run, not empty it."""
+        consumer = self.consumer
+        if consumer is not None and consumer.done() and not consumer.cancelled():
+            error = consumer.exception()
+            if error is not None:
+                raise error
+
+    def tail_gap(self) -> None:
+        if self.recorder is not None:
+            self.recorder.tail_gap(self._executor.board)
+
+    def announce_failure(self, error: BaseException) -> None:
+        """The run failed before its window opened: the views hear it (there is no run to store it in)."""
+        self._event("experiment_failed", error=_describe(error))
+
+    def close(self, status: str, error: BaseException | None, wall_s: float) -> None:
+        """Record the outcome, commit and end the run (its status the truth); close the database."""
+        counts = self.counts
+        problems: list[BaseException] = []
+        try:
+            if status == RUN_STATUS_COMPLETED:
+                detail = {"status": status, "samples": counts.samples, "lost": counts.lost}
+                self._event("experiment_finished", detail=detail)
+            else:
+                self._event("experiment_failed", error=_describe(error) if error else status,
+                            detail={"status": status})  # fmt: skip
+        except Exception as exc:  # the store could not take the event: the run fails
+            problems.append(exc)
+        if self.writer is not None:
+            try:
+                self.writer.close()
+            except Exception as exc:
+                problems.append(exc)
+        if self.store is not None:
+            try:
+                if self.run_id is not None:
+                    final = status if not problems else RUN_STATUS_FAILED
+                    reason = error or (problems[0] if problems else None)
+                    self.store.finish_run(
+                        self.run_id,
+                        final,
+                        extra_metadata={
+                            "events": self.steps,
+                            "record": {
+                                "start_tick": self.start_tick,
+                                "end_tick": None if self.recorder is None else self.recorder.end_tick,
+                            },
+                            "counts": {"samples": counts.samples, "gaps": counts.gaps, "lost": counts.lost},
+                            "first_fault": counts.first_fault,
+                            "error": None if reason is None else _describe(reason),
+                            "wall_s": wall_s,
+                        },
+                    )
+            finally:
+                self.store.close()
+        if problems and error is None:
+            raise problems[0]
+
+
 class PlanExecutor:
     """Executes plans on one board of one client (one executor per campaign column)."""
 
@@ -129,7 +256,7 @@ class PlanExecutor:
         self.period_ticks = period_ticks
         self.lockstep = client.time_mode is TimeMode.LOCKSTEP
         self._chunk, self._lookahead = LOCKSTEP_CHUNK_TICKS, LOCKSTEP_LOOKAHEAD_TICKS
-        self._window = _Window()
+        self._run: _RecordedRun | None = None
 
     async def run(
         self,
@@ -141,136 +268,130 @@ class PlanExecutor:
         campaign_path: Path | None = None,
         extra_metadata: Mapping[str, Any] | None = None,
         progress: Progress | None = None,
-        on_sample: Callable[[TelemetrySample], None] | None = None,
+        stream: RecordStream | None = None,
+        labels: RunLabels | None = None,
     ) -> RunOutcome:
-        """Prepare the board, run ``plan``, record its window into a new run in ``db_path``
-        (``on_sample`` sees every recorded sample, e.g. to publish it; it must not block).
+        """Prepare the board, run ``plan``, record its window into a new run in ``db_path``.
 
-        The run's metadata (:func:`bench.store.run_metadata`) holds the board's identity and every
-        register value after preparation, the campaign file and its hash, the plan, and ``extra_metadata``.
+        Every record (the window's samples and gaps, the run's started / finished / failed events) is
+        stored first, then published to ``stream``'s views. The run's metadata
+        (:func:`bench.store.run_metadata`) holds the board's identity and every register value after
+        preparation, the campaign file and its hash, the plan, and ``extra_metadata``. Anything that fails
+        while recording fails the run (status ``failed``, the reason in its metadata) and propagates.
         """
         wall0 = time.monotonic()
-        await prepare_board(self.client, self.board, registers)
-        identity = await self.client.identify(self.board)
-        snapshot = await self.client.snapshot(self.board)
-        await self.client.configure_stream(self.period_ticks, [self.board])
-        store = RunStore.create(db_path)
-        window = _Window()
-        stream = self.client.telemetry(self.board)
-        state: dict[str, Any] = {
-            "run_id": None,
-            "writer": None,
-            "samples": 0,
-            "gaps": 0,
-            "lost": 0,
-            "last_tick": None,
-            "fault": None,
-        }
-        events: list[dict[str, Any]] = []
+        run = _RecordedRun(self, stream, labels or RunLabels(experiment=experiment))
+        self._run = run
+        try:
+            await prepare_board(self.client, self.board, registers)
+            identity = await self.client.identify(self.board)
+            snapshot = await self.client.snapshot(self.board)
+            await self.client.configure_stream(self.period_ticks, [self.board])
+        except BaseException as exc:
+            run.announce_failure(exc)
+            raise
         watchdog_ms = float(snapshot.get("WATCHDOG_MS", 0.0))
         self._chunk, self._lookahead = lockstep_window(watchdog_ms, self.client.tick_s)
+        telemetry = self.client.telemetry(self.board)
+        run.consumer = asyncio.create_task(run.consume(telemetry), name=f"record {experiment}")
         keepalive = None
-        if not self.lockstep:
-            speed = 1.0
-            if self.client.time_mode is TimeMode.ACCELERATED:
-                speed = float((await self.client.read(BRIDGE_ADDRESS, ["SPEED_X100"]))["SPEED_X100"])
-            keepalive = asyncio.create_task(self._keepalive(watchdog_ms, speed))
-
-        def open_run(start_tick: int) -> None:
-            extra = {
-                **dict(extra_metadata or {}),
-                "plan": plan.describe(),
-                "time_mode": "lockstep" if self.lockstep else "realtime",
-            }
-            meta = run_metadata(
-                port=self.client.url or "",
-                boards={self.board: {"identity": identity.as_dict(), "registers": snapshot}},
-                campaign_path=campaign_path,
-                extra=extra,
-            )
-            run_id = store.start_run(experiment, meta, tick_s=self.client.tick_s, start_tick=start_tick)
-            state["run_id"] = run_id
-            state["writer"] = SampleWriter(db_path, run_id, tick_s=self.client.tick_s, start_tick=start_tick)
-
-        state["on_sample"] = on_sample
-        consumer = asyncio.create_task(self._consume(stream, window, state))
-        self._window = window
         status = RUN_STATUS_FAILED
+        error: BaseException | None = None
         try:
-            t0 = await self.client.device_tick()
             if not self.lockstep:
-                t0 += SCHEDULE_LEAD_TICKS
-            shift = 0
-            record_opened = False
-            total = plan.end_tick
-            for rel, steps in self._timeline(plan):
-                target = t0 + shift + rel
-                if not record_opened and rel >= plan.record.tick:
-                    # open the window before the device gets there: in real time it does not wait for us
-                    start = t0 + shift + plan.record.tick
-                    open_run(start)
-                    window.start, window.end = start, start + plan.record.duration
-                    record_opened = True
-                    await self._advance_to(start, t0 + shift, total, progress)
-                if not steps:
-                    await self._advance_to(target, t0 + shift, total, progress)
-                    continue
-                if self.lockstep or any(isinstance(s, Fixture) for s in steps):
-                    await self._advance_to(target, t0 + shift, total, progress)
-                else:  # real time: send the SyncWrite ahead, scheduled at its tick
-                    await self._advance_to(target - SCHEDULE_LEAD_TICKS, t0 + shift, total, progress)
-                actual = await self._apply(steps, target)
-                if actual > target:  # an operator (or the link) took time: everything after moves with it
-                    shift += actual - target
-                    if record_opened and window.end is not None and window.end > target:
-                        window.end += actual - target  # so does the end of the record window
-                for s in steps:
-                    events.append(self._event(s, rel, actual, window))
-            end = t0 + shift + plan.end_tick
-            await self._advance_to(end, t0 + shift, total, progress)
-            try:
-                await asyncio.wait_for(window.done.wait(), TELEMETRY_TAIL_TIMEOUT_S)
-            except TimeoutError:  # the window's last samples never came: a gap, not a failure
-                self._tail_gap(window, state)
+                speed = 1.0
+                if self.client.time_mode is TimeMode.ACCELERATED:
+                    speed = float((await self.client.read(BRIDGE_ADDRESS, ["SPEED_X100"]))["SPEED_X100"])
+                keepalive = asyncio.create_task(self._keepalive(watchdog_ms, speed))
+            meta = {
+                "identity": identity.as_dict(),
+                "registers": snapshot,
+                "extra": {
+                    **dict(extra_metadata or {}),
+                    "plan": plan.describe(),
+                    "time_mode": "lockstep" if self.lockstep else "realtime",
+                },
+            }
+            await self._execute(plan, run, db_path, experiment, campaign_path, meta, progress)
             status = RUN_STATUS_COMPLETED
-        except (asyncio.CancelledError, KeyboardInterrupt):
-            status = RUN_STATUS_ABORTED
+        except (asyncio.CancelledError, KeyboardInterrupt) as exc:
+            status, error = RUN_STATUS_ABORTED, exc
+            raise
+        except BaseException as exc:
+            error = exc
             raise
         finally:
             if keepalive is not None:
                 keepalive.cancel()
                 await asyncio.gather(keepalive, return_exceptions=True)
-            consumer.cancel()
-            await asyncio.gather(consumer, return_exceptions=True)
-            stream.close()
-            writer: SampleWriter | None = state["writer"]
-            if writer is not None:
-                writer.close()
-            if state["run_id"] is not None:
-                store.finish_run(
-                    state["run_id"],
-                    status,
-                    extra_metadata={
-                        "events": events,
-                        "record": {"start_tick": window.start, "end_tick": window.end},
-                        "counts": {"samples": state["samples"], "gaps": state["gaps"], "lost": state["lost"]},
-                        "first_fault": state["fault"],
-                        "wall_s": time.monotonic() - wall0,
-                    },
-                )
-            store.close()
+            run.consumer.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):  # its error was raised by check()
+                await run.consumer
+            telemetry.close()
+            self._run = None
+            run.close(status, error, time.monotonic() - wall0)
         return RunOutcome(
-            run_id=state["run_id"],
+            run_id=run.run_id,  # type: ignore[arg-type]
             db_path=db_path,
             status=status,
-            start_tick=window.start or 0,
-            samples=state["samples"],
-            gaps=state["gaps"],
-            lost_samples=state["lost"],
-            events=events,
+            start_tick=run.start_tick or 0,
+            samples=run.counts.samples,
+            gaps=run.counts.gaps,
+            lost_samples=run.counts.lost,
+            events=run.steps,
             device_s=plan.device_s,
             wall_s=time.monotonic() - wall0,
         )
+
+    async def _execute(
+        self,
+        plan: Plan,
+        run: _RecordedRun,
+        db_path: Path,
+        experiment: str,
+        campaign_path: Path | None,
+        meta: dict[str, Any],
+        progress: Progress | None,
+    ) -> None:
+        """The plan's timeline: open the window on time, advance device time, apply each tick's steps."""
+        t0 = await self.client.device_tick()
+        if not self.lockstep:
+            t0 += SCHEDULE_LEAD_TICKS
+        shift = 0
+        total = plan.end_tick
+        for rel, steps in self._timeline(plan):
+            target = t0 + shift + rel
+            if run.recorder is None and rel >= plan.record.tick:
+                # open the window before the device gets there: in real time it does not wait for us
+                start = t0 + shift + plan.record.tick
+                metadata = run_metadata(
+                    port=self.client.url or "",
+                    boards={self.board: {"identity": meta["identity"], "registers": meta["registers"]}},
+                    campaign_path=campaign_path,
+                    extra=meta["extra"],
+                )
+                run.open(db_path, experiment, metadata, start, start + plan.record.duration)
+                await self._advance_to(start, t0 + shift, total, progress)
+            if not steps:
+                await self._advance_to(target, t0 + shift, total, progress)
+                continue
+            if self.lockstep or any(isinstance(s, Fixture) for s in steps):
+                await self._advance_to(target, t0 + shift, total, progress)
+            else:  # real time: send the SyncWrite ahead, scheduled at its tick
+                await self._advance_to(target - SCHEDULE_LEAD_TICKS, t0 + shift, total, progress)
+            actual = await self._apply(steps, target)
+            if actual > target:  # an operator (or the link) took time: everything after moves with it
+                shift += actual - target
+                run.stretch(target, actual - target)
+            for s in steps:
+                run.steps.append(self._event(s, rel, actual, run.start_tick))
+        await self._advance_to(t0 + shift + plan.end_tick, t0 + shift, total, progress)
+        try:
+            await asyncio.wait_for(run.done.wait(), TELEMETRY_TAIL_TIMEOUT_S)
+        except TimeoutError:  # the window's last samples never came: a gap, not a failure
+            run.check()
+            run.tail_gap()
+        run.check()
 
     # --- timeline ---------------------------------------------------------------------------------------
     @staticmethod
@@ -284,6 +405,8 @@ class PlanExecutor:
 
     async def _advance_to(self, tick: int, t0: int, total: int, progress: Progress | None) -> None:
         """Let the device run to ``tick`` (TICK >= tick): lockstep grants, real time waits."""
+        if self._run is not None:
+            self._run.check()
         if not self.lockstep:
             await self.client.run_until_tick(max(tick, 0))
         else:
@@ -293,26 +416,25 @@ class PlanExecutor:
 
     async def _grant_to(self, tick: int, t0: int, total: int, progress: Progress | None) -> None:
         """Lockstep: grant credit up to ``tick`` in chunks, keeping at most the lookahead granted beyond
-        what telemetry shows has run (so a grant frame reaches the board within its watchdog), never
-        beyond ``tick``, so the next step lands exactly there."""
-        window = self._window
-        state = await self.client.read_raw(BRIDGE_ADDRESS, ["TICK", "CREDIT_REMAINING"])
+        what the device is known to have run (so a grant frame reaches the board within its watchdog),
+        never beyond ``tick``, so the next step lands exactly there."""
+        client = self.client
+        state = await client.read_raw(BRIDGE_ADDRESS, ["TICK", "CREDIT_REMAINING"])
         granted = state["TICK"] + state["CREDIT_REMAINING"]
-        window.ticks_run = max(window.ticks_run, state["TICK"])
         while granted < tick:
-            if granted - window.ticks_run < self._lookahead:
+            if self._run is not None:
+                self._run.check()
+            ticks_run = client.latest_tick or 0
+            if granted - ticks_run < self._lookahead:
                 n = min(self._chunk, tick - granted)
-                await self.client.grant_ticks(n)
+                await client.grant_ticks(n)
                 granted += n
                 if progress is not None:
-                    progress(min(max(window.ticks_run - t0, 0), total), total)
+                    progress(min(max(ticks_run - t0, 0), total), total)
                 continue
-            window.moved.clear()
-            try:
-                await asyncio.wait_for(window.moved.wait(), TICK_POLL_S)
-            except TimeoutError:  # no telemetry (lost, or not streaming): ask the device
-                window.ticks_run = max(window.ticks_run, await self.client.device_tick())
-        await self.client.run_until_tick(tick)
+            if not await client.wait_for_tick(granted - self._lookahead + 1, TICK_POLL_S):
+                await client.device_tick()  # no telemetry (lost, or not streaming): ask the device
+        await client.run_until_tick(tick)
 
     async def _apply(self, steps: tuple[Step, ...], target: int) -> int:
         """Carry out the steps of one tick; return the device tick at which they took effect.
@@ -354,9 +476,9 @@ class PlanExecutor:
         names = ", ".join(f.name or "" for f in FaultBit if f & faults) or "none latched now"
         return DeviceError(exc.address, exc.code, exc.code_name, exc.register, f"latched faults: {names}")
 
-    def _event(self, step: Step, rel: int, actual: int, window: _Window) -> dict[str, Any]:
+    def _event(self, step: Step, rel: int, actual: int, start_tick: int | None) -> dict[str, Any]:
         tick_s = self.client.tick_s
-        since = None if window.start is None else (actual - window.start) * tick_s
+        since = None if start_tick is None else (actual - start_tick) * tick_s
         base: dict[str, Any] = {"plan_tick": rel, "tick": actual, "time_s": since, "label": step.label}
         if isinstance(step, Write):
             base["write"] = dict(step.values)
@@ -366,60 +488,6 @@ class PlanExecutor:
         return base
 
     # --- tasks ----------------------------------------------------------------------------------------
-    async def _consume(self, stream: Any, window: _Window, state: dict[str, Any]) -> None:
-        """Follow device time in telemetry; store the samples inside the record window."""
-        async for sample in stream:
-            if sample.tick + 1 > window.ticks_run:
-                window.ticks_run = sample.tick + 1
-                window.moved.set()
-            start, end = window.start, window.end
-            if start is None or end is None or window.done.is_set() or sample.tick < start:
-                continue
-            if sample.tick < end:
-                self._store(sample, start, state)
-            if sample.tick >= end - self.period_ticks:
-                window.done.set()
-
-    def _store(self, sample: TelemetrySample, start: int, state: dict[str, Any]) -> None:
-        gap = sample.gap
-        if gap is not None and gap.first_tick < start:
-            # only the part of the gap inside the window is this run's
-            inside = (gap.last_tick - start) // self.period_ticks + 1 if gap.last_tick >= start else 0
-            dropped = min(gap.dropped, inside)
-            gap = (
-                replace(gap, first_tick=start, link_lost=inside - dropped, dropped=dropped)
-                if inside
-                else None
-            )
-            sample = replace(sample, gap=gap)
-        if gap is not None:
-            state["gaps"] += 1
-            state["lost"] += gap.lost
-        state["writer"].add(sample)
-        state["samples"] += 1
-        if state["on_sample"] is not None:
-            state["on_sample"](sample)
-        state["last_tick"] = sample.tick
-        if sample.faults and state["fault"] is None:
-            state["fault"] = {
-                "tick": sample.tick,
-                "time_s": (sample.tick - start) * self.client.tick_s,
-                "faults": [f.name for f in FaultBit if f & sample.faults],
-            }
-
-    def _tail_gap(self, window: _Window, state: dict[str, Any]) -> None:
-        """Record the window's missing last samples as a link gap."""
-        assert window.start is not None and window.end is not None
-        last = state["last_tick"]
-        first = window.start if last is None else last + self.period_ticks
-        final = window.end - self.period_ticks
-        if first > final or state["writer"] is None:
-            return
-        missing = (final - first) // self.period_ticks + 1
-        state["writer"].add_gap(Gap(self.board, first, final, missing, 0))
-        state["gaps"] += 1
-        state["lost"] += missing
-
     async def _keepalive(self, watchdog_ms: float, speed: float) -> None:
         """Real time (or accelerated ``speed`` times): read the bridge's tick often enough that the host
         watchdog (counted in device time) never trips, e.g. while an operator does a fixture step."""

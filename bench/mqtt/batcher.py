@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from bench.mqtt.payloads import TelemetryBatch, TelemetryRow
+from bench.mqtt.payloads import TelemetryBatch
+from bench.records import TelemetrySample
 
 
 @dataclass(slots=True)
 class _Pending:
-    rows: list[TelemetryRow] = field(default_factory=list)
+    rows: list[TelemetrySample] = field(default_factory=list)
     lost_samples: int = 0
     first_added_s: float = 0.0
     next_batch_seq: int = 0
@@ -34,7 +35,9 @@ class Batcher:
         self._max_age_s = max_age_s
         self._boards: dict[int, _Pending] = {}
 
-    def add(self, board: int, row: TelemetryRow, now_s: float, lost_before: int = 0) -> TelemetryBatch | None:
+    def add(
+        self, board: int, row: TelemetrySample, now_s: float, lost_before: int = 0
+    ) -> TelemetryBatch | None:
         """Add one sample; return the batch it completes, if any."""
         pending = self._boards.get(board)
         if pending is None:

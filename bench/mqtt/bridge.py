@@ -1,7 +1,8 @@
 """The ``pneumo-bench bridge`` service: stream boards' telemetry to MQTT and serve guarded commands.
 
-With a run database, every sample is written to it FIRST (the record of truth) and then handed to the
-MQTT sink (a view that never waits). The bridge also keeps the boards' host watchdog fed (a read of the
+Every record goes through a :class:`bench.recording.RunRecorder`: with a run database it is written there
+first (the record of truth), then the MQTT view - a subscriber of the record stream that never waits -
+gets it. The bridge also keeps the boards' host watchdog fed (a read of the
 bridge's TICK every :data:`HEARTBEAT_S`), so a board falls back to idle when the bridge process dies,
 and on a clean exit it stops (MODE idle) every board whose commands were enabled.
 
@@ -39,6 +40,8 @@ from bench.mqtt.publisher import MqttPublisher, PublisherStats
 from bench.mqtt.settings import MqttSettings, default_client_id
 from bench.mqtt.sink import MqttSink
 from bench.mqtt.topics import TopicError, Topics, format_board
+from bench.recording import RecordStream, RunRecorder
+from bench.records import Gap, RunEvent, TelemetrySample, run_event
 from bench.store import RunStore, SampleWriter, run_metadata
 from protocol.constants import Mode, TimeMode
 
@@ -184,13 +187,18 @@ async def run_bridge(
         start_tick = await client.device_tick()
         log_meta = {"mqtt": {"url": settings.redacted_url(), "bench_id": options.bench_id}}
         run_log = (
-            None
+            _RunLog(None, _ViewsOnly(), None)
             if options.db_path is None
             else _RunLog.open(options.db_path, client, boards_info, port_label, start_tick, log_meta)
         )
-        report.run_id = run_log.run_id if run_log else None
+        report.run_id = run_log.run_id
         report.db_path = options.db_path
-        await _stream(client, sink, run_log, options, stop, report, on_ready)
+        stream = RecordStream()
+        stream.subscribe(sink.on_record, "mqtt")
+        recorder = RunRecorder(
+            run_log.writer, stream, period_ticks=options.period_ticks, tick_s=client.tick_s
+        )
+        await _stream(client, recorder, run_log, options, stop, report, on_ready)
     finally:
         await service.close()
         report.commands = service.stats
@@ -198,13 +206,29 @@ async def run_bridge(
     return report
 
 
+class _ViewsOnly:
+    """The recorder's writer when the bridge keeps no run database: records go to the views only."""
+
+    def add(self, sample: TelemetrySample) -> None:
+        return None
+
+    def add_gap(self, gap: Gap) -> None:
+        return None
+
+    def add_event(self, event: RunEvent) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
 @dataclass(slots=True)
 class _RunLog:
-    """The bridge session's run in the run database (the record of truth)."""
+    """The bridge session's run in the run database (the record of truth), if it keeps one."""
 
-    store: RunStore
-    writer: SampleWriter
-    run_id: int
+    store: RunStore | None
+    writer: SampleWriter | _ViewsOnly
+    run_id: int | None
 
     @classmethod
     def open(
@@ -225,39 +249,38 @@ class _RunLog:
         try:
             self.writer.close()
         finally:
-            self.store.finish_run(self.run_id, status)
-            self.store.close()
+            if self.store is not None and self.run_id is not None:
+                self.store.finish_run(self.run_id, status)
+                self.store.close()
 
 
 async def _stream(
     client: BoardClient,
-    sink: MqttSink,
-    run_log: _RunLog | None,
+    recorder: RunRecorder,
+    run_log: _RunLog,
     options: BridgeOptions,
     stop: asyncio.Event,
     report: BridgeReport,
     on_ready: Callable[[BridgeReport], None] | None,
 ) -> None:
-    """Configure the stream, pump every board's samples (log first, then MQTT) and keep device time
-    going, until ``stop`` or ``until_tick``; then stop the stream, idle the command boards, close the log."""
+    """Configure the stream, pump every board's samples through the recorder (log first, then MQTT) and
+    keep device time going, until ``stop`` or ``until_tick``; then stop the stream, idle the command boards,
+    close the log."""
     streams = {board: client.telemetry(board) for board in options.boards}
-    writer = run_log.writer if run_log else None
     tasks: list[asyncio.Task[Any]] = []
     finished = asyncio.Event()
     event_fields: dict[str, Any] = {
         "experiment": BRIDGE_EXPERIMENT,
-        "run_id": report.run_id,
+        "run": None if report.run_id is None else str(report.run_id),
         "boards": options.boards,
     }
     try:
         await client.configure_stream(options.period_ticks, list(options.boards))
-        sink.event("experiment_started", **event_fields)
+        recorder.event(run_event("experiment_started", **event_fields))
         if on_ready is not None:
             on_ready(report)
         pumps = {
-            asyncio.create_task(
-                _pump(stream, writer, sink, report, options.until_tick), name=f"pump {b:#04x}"
-            )
+            asyncio.create_task(_pump(stream, recorder, report, options.until_tick), name=f"pump {b:#04x}")
             for b, stream in streams.items()
         }
         clock = asyncio.create_task(_keep_time(client, options.until_tick, finished), name="bridge time")
@@ -277,30 +300,23 @@ async def _stream(
         raise
     except BaseException as exc:
         report.status = "failed"
-        sink.event("experiment_failed", error=f"{type(exc).__name__}: {exc}", **event_fields)
+        recorder.event(run_event("experiment_failed", error=f"{type(exc).__name__}: {exc}", **event_fields))
         raise
     finally:
         finished.set()
         await _end_tasks(tasks)
         await _shutdown_boards(client, options, streams)
-        if run_log is not None:
-            run_log.close(report.status)
         if report.status != "failed":
             detail = {"status": report.status, "samples": sum(report.samples.values())}
-            sink.event("experiment_finished", detail=detail, **event_fields)
+            recorder.event(run_event("experiment_finished", detail=detail, **event_fields))
+        run_log.close(report.status)
 
 
 async def _pump(
-    stream: TelemetryStream,
-    writer: SampleWriter | None,
-    sink: MqttSink,
-    report: BridgeReport,
-    until_tick: int | None,
+    stream: TelemetryStream, recorder: RunRecorder, report: BridgeReport, until_tick: int | None
 ) -> None:
     async for sample in stream:
-        if writer is not None:
-            writer.add(sample)  # the record of truth first
-        sink.sample(sample)
+        recorder.offer(sample)  # the record of truth first, then the views
         report.samples[sample.board] += 1
         if sample.gap is not None:
             report.link_lost[sample.board] += sample.gap.lost

@@ -9,56 +9,26 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, Final
 
 from bench.constants import PAYLOAD_SCHEMA
 from bench.mqtt.topics import format_board, parse_board
+from bench.records import EVENT_FIELDS, SAMPLE_FIELDS, FieldType, RunEvent, TelemetrySample
 
-EVENT_KINDS: tuple[str, ...] = (
-    "campaign_started",
-    "campaign_finished",
-    "campaign_failed",
-    "experiment_started",
-    "experiment_finished",
-    "experiment_failed",
-)
-"""Kinds of the events published on ``pneumo/v1/<bench>/events``."""
-
-SAMPLE_FIELDS: tuple[str, ...] = (
-    "seq",
-    "tick",
-    "position_mm",
-    "force_n",
-    "pwm",
-    "setpoint",
-    "mode",
-    "status",
-    "faults",
-)
-"""Keys of one telemetry sample in a batch (the store's sample columns plus the stream sequence number and
-the latched fault bits)."""
+BATCH_KEY: Final = "board"
+"""The sample field every sample of a batch shares: it is in the batch's envelope, not in each sample."""
+_KEYED: Final = tuple((i, f.name) for i, f in enumerate(SAMPLE_FIELDS) if f.name != BATCH_KEY)
+SAMPLE_KEYS: Final[tuple[str, ...]] = tuple(name for _, name in _KEYED)
+"""Keys of one telemetry sample in a batch: every field of :data:`bench.records.SAMPLE_FIELDS` but the
+board (which the batch names once)."""
+EVENT_KEYS: Final[tuple[str, ...]] = tuple(f.name for f in EVENT_FIELDS)
+"""Keys of an event payload besides the envelope: :data:`bench.records.EVENT_FIELDS`."""
 
 
 class PayloadError(ValueError):
     """A payload that is not valid JSON of the expected layout; the message names the key that is wrong."""
-
-
-class TelemetryRow(NamedTuple):
-    """One sample as published: the telemetry stream's sequence number (None if unknown), the device tick,
-    engineering values (``setpoint`` in the unit of ``mode``: mm, N or PWM), and the raw MODE code, STATUS
-    and FAULTS bits of the protocol."""
-
-    seq: int | None
-    tick: int
-    position_mm: float
-    force_n: float
-    pwm: int
-    setpoint: float
-    mode: int
-    status: int
-    faults: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +41,7 @@ class TelemetryBatch:
     board: int
     batch_seq: int
     lost_samples: int
-    samples: tuple[TelemetryRow, ...]
+    samples: tuple[TelemetrySample, ...]
 
 
 def dumps(obj: Mapping[str, Any]) -> bytes:
@@ -89,10 +59,14 @@ def _envelope(bench: str, board: int | None = None) -> dict[str, Any]:
 # -- encoders ---------------------------------------------------------------------------------------------
 
 
+def sample_payload(sample: TelemetrySample) -> dict[str, Any]:
+    """One sample as a batch carries it: ``{key: value}`` for :data:`SAMPLE_KEYS`."""
+    return {name: sample[i] for i, name in _KEYED}
+
+
 def encode_telemetry(batch: TelemetryBatch) -> bytes:
     """``{"schema", "bench", "board", "batch_seq", "lost_samples", "first_tick", "last_tick", "count",
-    "samples": [{"seq", "tick", "position_mm", "force_n", "pwm", "setpoint", "mode", "status", "faults"},
-    ...]}``"""
+    "samples": [{key: value for SAMPLE_KEYS}, ...]}``"""
     if not batch.samples:
         raise ValueError("a telemetry batch needs at least one sample")
     body = _envelope(batch.bench, batch.board)
@@ -101,39 +75,17 @@ def encode_telemetry(batch: TelemetryBatch) -> bytes:
     body["first_tick"] = batch.samples[0].tick
     body["last_tick"] = batch.samples[-1].tick
     body["count"] = len(batch.samples)
-    body["samples"] = [row._asdict() for row in batch.samples]
+    body["samples"] = [sample_payload(sample) for sample in batch.samples]
     return dumps(body)
 
 
-def encode_event(
-    bench: str,
-    kind: str,
-    time_s: float,
-    *,
-    campaign: str | None = None,
-    experiment: str | None = None,
-    run_id: int | str | None = None,
-    boards: Sequence[int] = (),
-    error: str | None = None,
-    detail: Mapping[str, Any] | None = None,
-) -> bytes:
-    """``{"schema", "bench", "event", "time", "campaign", "experiment", "run_id", "boards", "error",
-    "detail"}``; ``time`` is host Unix time in seconds, ``boards`` are ``"0x10"`` strings."""
-    if kind not in EVENT_KINDS:
-        raise ValueError(f"event kind {kind!r} is not one of {', '.join(EVENT_KINDS)}")
-    if kind.endswith("_failed") and not error:
-        raise ValueError(f"event {kind!r} needs the error that caused it")
+def encode_event(bench: str, event: RunEvent) -> bytes:
+    """``{"schema", "bench", key: value for EVENT_KEYS}``; ``time`` is host Unix time in seconds, ``boards``
+    are ``"0x10"`` strings as in the topics."""
     body = _envelope(bench)
-    body.update(
-        event=kind,
-        time=time_s,
-        campaign=campaign,
-        experiment=experiment,
-        run_id=run_id,
-        boards=[format_board(b) for b in boards],
-        error=error,
-        detail=dict(detail) if detail else {},
-    )
+    values = event._asdict()
+    values["boards"] = [format_board(b) for b in event.boards]
+    body.update(_merge({}, values, "event"))
     return dumps(body)
 
 
@@ -217,18 +169,19 @@ def decode_telemetry(payload: bytes | bytearray | str) -> TelemetryBatch:
     raw_samples = _typed(body, "samples", list)
     rows = []
     for index, raw in enumerate(raw_samples):
-        if not isinstance(raw, dict) or set(raw) != set(SAMPLE_FIELDS):
-            raise PayloadError(f"samples[{index}] must be an object with keys {', '.join(SAMPLE_FIELDS)}")
-        seq = raw["seq"]
-        if seq is not None and not _is_int(seq):
-            raise PayloadError(f"samples[{index}].seq must be an integer or null")
-        for key in ("tick", "pwm", "mode", "status", "faults"):
-            if not _is_int(raw[key]):
-                raise PayloadError(f"samples[{index}].{key} must be an integer")
-        for key in ("position_mm", "force_n", "setpoint"):
-            if not _is_number(raw[key]):
-                raise PayloadError(f"samples[{index}].{key} must be a number")
-        rows.append(TelemetryRow(**raw))
+        if not isinstance(raw, dict) or set(raw) != set(SAMPLE_KEYS):
+            raise PayloadError(f"samples[{index}] must be an object with keys {', '.join(SAMPLE_KEYS)}")
+        for f in SAMPLE_FIELDS:
+            if f.name == BATCH_KEY:
+                continue
+            value = raw[f.name]
+            if value is None and f.nullable:
+                continue
+            if f.type is FieldType.INT and not _is_int(value):
+                raise PayloadError(f"samples[{index}].{f.name} must be an integer")
+            if f.type is FieldType.FLOAT and not _is_number(value):
+                raise PayloadError(f"samples[{index}].{f.name} must be a number")
+        rows.append(TelemetrySample(**{BATCH_KEY: board}, **raw))
     if _typed(body, "count", int) != len(rows):
         raise PayloadError(f"count is {body['count']} but the batch holds {len(rows)} samples")
     return TelemetryBatch(bench, board, batch_seq, lost, tuple(rows))

@@ -1,7 +1,7 @@
-"""The bench's MQTT view, as producers see it: hand it samples, board info and events; it never waits.
+"""The bench's MQTT view: a subscriber of the record stream (:meth:`MqttSink.on_record`); it never waits.
 
-:func:`attach_mqtt` is the hook the campaign runner calls for ``campaign run --mqtt URL``; the bridge
-service uses :class:`MqttSink` the same way. Every method except :meth:`MqttSink.start` /
+:func:`attach_mqtt` starts one for ``campaign run --mqtt URL``, which subscribes it to the campaign's record
+stream; the bridge service subscribes its own the same way. Every method except :meth:`MqttSink.start` /
 :meth:`MqttSink.close` is synchronous and returns at once: samples are batched here and queued in the
 publisher's bounded queue (oldest telemetry dropped first when the broker is away). Call them from the
 event loop's thread (the batcher is guarded by a lock, so another thread works too).
@@ -13,9 +13,9 @@ import asyncio
 import contextlib
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from types import TracebackType
-from typing import Any, Protocol
+from typing import Any
 
 from bench.constants import (
     BATCH_MAX_AGE_S,
@@ -31,7 +31,6 @@ from bench.constants import (
 from bench.mqtt.batcher import Batcher
 from bench.mqtt.payloads import (
     TelemetryBatch,
-    TelemetryRow,
     encode_event,
     encode_meta,
     encode_state,
@@ -40,40 +39,8 @@ from bench.mqtt.payloads import (
 from bench.mqtt.publisher import MqttPublisher, PublisherStats
 from bench.mqtt.settings import default_client_id, parse_mqtt_url
 from bench.mqtt.topics import Topics
+from bench.records import Gap, Record, RunEvent, TelemetrySample
 from protocol.constants import Mode
-
-
-class SampleLike(Protocol):
-    """What the sink reads from a sample (``bench.client.samples.TelemetrySample`` has all of it)."""
-
-    board: int
-    tick: int
-    position_mm: float
-    force_n: float
-    pwm: int
-    setpoint: float
-    mode: int
-    status: int
-    faults: int
-    stream_sequence: int
-
-
-def row_of(sample: SampleLike) -> tuple[TelemetryRow, int]:
-    """``(row, samples lost just before it)`` of a client sample; the loss is the sample's gap, if any."""
-    gap = getattr(sample, "gap", None)
-    lost = int(gap.lost) if gap is not None else 0
-    row = TelemetryRow(
-        seq=sample.stream_sequence,
-        tick=sample.tick,
-        position_mm=sample.position_mm,
-        force_n=sample.force_n,
-        pwm=sample.pwm,
-        setpoint=sample.setpoint,
-        mode=sample.mode,
-        status=sample.status,
-        faults=sample.faults,
-    )
-    return row, lost
 
 
 def mode_name(code: int) -> str:
@@ -111,7 +78,7 @@ class MqttSink:
         self._state_sent_s: dict[int, float] = {}
         self._state_dirty: set[int] = set()
         self._state_extra: dict[int, dict[str, Any]] = {}
-        self._last_sample: dict[int, TelemetryRow] = {}
+        self._last_sample: dict[int, TelemetrySample] = {}
         self.samples_in = 0
         self.batches_out = 0
 
@@ -121,15 +88,27 @@ class MqttSink:
 
     # -- producer API (never waits) ------------------------------------------------------------------
 
-    def sample(self, sample: SampleLike) -> None:
-        """One telemetry sample of one board."""
-        row, lost = row_of(sample)
+    def on_record(self, record: Record) -> None:
+        """The record stream's callback: samples are batched, a lone gap is carried by the next batch,
+        events are published."""
+        if isinstance(record, TelemetrySample):
+            self.sample(record)
+        elif isinstance(record, RunEvent):
+            self.event(record)
+        elif isinstance(record, Gap):
+            with self._lock:
+                self._batcher.note_lost(record.board, record.lost)
+
+    def sample(self, sample: TelemetrySample) -> None:
+        """One telemetry sample of one board (the gap before it, if any, counts as lost)."""
+        gap = sample.gap
+        lost = gap.lost if gap is not None else 0
         now = time.monotonic()
         with self._lock:
             self.samples_in += 1
-            batch = self._batcher.add(sample.board, row, now, lost_before=lost)
-            self._last_sample[sample.board] = row
-            key = (row.mode, row.setpoint, row.faults)
+            batch = self._batcher.add(sample.board, sample, now, lost_before=lost)
+            self._last_sample[sample.board] = sample
+            key = (sample.mode, sample.setpoint, sample.faults)
             if self._state_key.get(sample.board) != key:
                 self._state_key[sample.board] = key
                 self._state_dirty.add(sample.board)
@@ -151,35 +130,14 @@ class MqttSink:
             self._state_extra.setdefault(board, {}).update(fields)
         self._publish_state(board)
 
-    def event(
-        self,
-        kind: str,
-        *,
-        campaign: str | None = None,
-        experiment: str | None = None,
-        run_id: int | str | None = None,
-        boards: Sequence[int] = (),
-        error: str | None = None,
-        detail: Mapping[str, Any] | None = None,
-    ) -> None:
-        """A campaign or experiment event (``experiment_started``, ... see ``payloads.EVENT_KINDS``).
+    def event(self, event: RunEvent) -> None:
+        """A campaign or run event (:func:`bench.records.run_event`).
 
         Partly filled telemetry batches are sent first, so a subscriber that sees ``experiment_finished``
         has been sent every sample before it.
         """
         self.flush()
-        payload = encode_event(
-            self._bench,
-            kind,
-            time.time(),
-            campaign=campaign,
-            experiment=experiment,
-            run_id=run_id,
-            boards=boards,
-            error=error,
-            detail=detail,
-        )
-        self.publisher.publish(self.topics.events, payload, qos=QOS_CONTROL)
+        self.publisher.publish(self.topics.events, encode_event(self._bench, event), qos=QOS_CONTROL)
 
     def flush(self) -> None:
         """Send every partly filled batch and any state change not yet published, now."""

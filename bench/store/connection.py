@@ -5,18 +5,22 @@ from __future__ import annotations
 import sqlite3
 from pathlib import Path
 
-from bench.constants import SQLITE_BUSY_TIMEOUT_S
 from bench.errors import StoreError
-from bench.store.schema import SCHEMA_SQL, SCHEMA_VERSION
+from bench.store.schema import READABLE_SCHEMAS, SCHEMA_SQL, SCHEMA_VERSION
+
+SQLITE_BUSY_TIMEOUT_S: float = 5.0
+"""How long sqlite waits for a lock held by another connection (a reader exporting while we write)."""
 
 
 def connect(path: str | Path, *, create: bool) -> sqlite3.Connection:
-    """A connection to the run database at ``path`` in WAL mode.
+    """A connection to the run database at ``path`` in WAL mode (see :func:`schema_version` for the
+    schema it holds).
 
     ``synchronous=NORMAL`` in WAL mode makes every commit survive the process being killed (SIGKILL):
     the commit is in the WAL file the moment ``commit()`` returns; only a power cut can lose the last
     commits. With ``create=False`` a missing file or a file that is not a run database is refused with
-    :class:`StoreError`.
+    :class:`StoreError`. A database of an older readable schema opens for reading only: ``create=True``
+    (which writes) refuses it, and nothing in it is changed.
     """
     path = Path(path)
     if not create and not path.is_file():
@@ -28,25 +32,49 @@ def connect(path: str | Path, *, create: bool) -> sqlite3.Connection:
         conn.execute("PRAGMA journal_mode=WAL")
         conn.execute("PRAGMA synchronous=NORMAL")
         conn.execute("PRAGMA foreign_keys=ON")
-        if create:
+        if create and _stored_schema(conn) is None:
             conn.executescript(SCHEMA_SQL)
             conn.execute(
                 "INSERT OR IGNORE INTO store_meta (key, value) VALUES ('schema_version', ?)",
                 (str(SCHEMA_VERSION),),
             )
-        _check_schema(conn, path)
+        version = _check_schema(conn, path)
     except sqlite3.DatabaseError as exc:
         raise StoreError(f"{str(path)!r} is not a usable run database: {exc}") from exc
+    if create and version != SCHEMA_VERSION:
+        conn.close()
+        raise StoreError(
+            f"{str(path)!r} has run database schema {version}, which this bench reads but does not write: "
+            "record new runs into a new database"
+        )
     return conn
 
 
-def _check_schema(conn: sqlite3.Connection, path: Path) -> None:
+def schema_version(conn: sqlite3.Connection) -> int:
+    """The schema of an open run database."""
+    version = _stored_schema(conn)
+    assert version is not None
+    return version
+
+
+def _stored_schema(conn: sqlite3.Connection) -> int | None:
     try:
         row = conn.execute("SELECT value FROM store_meta WHERE key = 'schema_version'").fetchone()
-    except sqlite3.OperationalError as exc:
+    except sqlite3.OperationalError:
+        return None
+    try:
+        return None if row is None else int(row[0])
+    except ValueError:
+        return -1
+
+
+def _check_schema(conn: sqlite3.Connection, path: Path) -> int:
+    version = _stored_schema(conn)
+    if version is None:
         conn.close()
-        raise StoreError(f"{str(path)!r} is not a pneumo-bench run database (no store_meta table)") from exc
-    if row is None or row[0] != str(SCHEMA_VERSION):
+        raise StoreError(f"{str(path)!r} is not a pneumo-bench run database (no store_meta table)")
+    if version not in READABLE_SCHEMAS:
         conn.close()
-        found = row[0] if row else "none"
-        raise StoreError(f"{str(path)!r} has run database schema {found}, this bench reads {SCHEMA_VERSION}")
+        readable = ", ".join(str(v) for v in sorted(READABLE_SCHEMAS))
+        raise StoreError(f"{str(path)!r} has run database schema {version}, this bench reads {readable}")
+    return version

@@ -2,7 +2,7 @@
 
 Per run: ``<stem>-run<id>.csv`` (every sample, columns as the samples table), ``<stem>-run<id>-gaps.csv``
 (the lost-sample ranges; a header only when nothing was lost) and ``<stem>-run<id>-meta.json`` (the run
-row with its metadata). Files are written next to the database unless ``out_dir`` is given.
+row with its metadata and its events). Files are written next to the database unless ``out_dir`` is given.
 """
 
 from __future__ import annotations
@@ -27,36 +27,22 @@ def export_run_csv(store: RunStore, run_id: int, out_dir: Path) -> list[Path]:
     with samples_path.open("w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(SAMPLE_COLUMNS)
-        for sample in store.iter_samples(run_id):
-            writer.writerow(
-                (
-                    sample.run_id,
-                    sample.board,
-                    sample.tick,
-                    repr(sample.time_s),
-                    repr(sample.position_mm),
-                    repr(sample.force_n),
-                    sample.pwm,
-                    repr(sample.setpoint),
-                    sample.mode,
-                    sample.status,
-                )
-            )
+        writer.writerows(_csv_row(sample) for sample in store.iter_samples(run_id))
     with gaps_path.open("w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(GAP_COLUMNS)
-        for gap in store.gaps(run_id):
-            writer.writerow(_gap_row(gap))
+        writer.writerows(_csv_row(gap) for gap in store.gaps(run_id))
     meta = asdict(info)
     meta["interrupted"] = info.status == "started"
     meta["samples"] = store.sample_count(run_id)
+    meta["events"] = [event._asdict() for event in store.events(run_id)]
     meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
     return [samples_path, gaps_path, meta_path]
 
 
-def _gap_row(gap: object) -> tuple[object, ...]:
-    """A gap record's fields in :data:`GAP_COLUMNS` order."""
-    return tuple(getattr(gap, name) for name in GAP_COLUMNS)
+def _csv_row(record: tuple[object, ...]) -> list[object]:
+    """A stored row's values: floats in full precision (``repr``), a missing value as an empty cell."""
+    return ["" if v is None else repr(v) if isinstance(v, float) else v for v in record]
 
 
 def export_database_csv(db_path: str | Path, out_dir: str | Path | None = None) -> list[Path]:

@@ -1,62 +1,38 @@
-"""Plain records the store reads and writes (no I/O here)."""
+"""Rows the store reads back (no I/O here): one type per table, their fields the table's columns."""
 
 from __future__ import annotations
 
+import collections
 import json
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
+
+from bench.store.schema import EVENT_COLUMNS, GAP_COLUMNS, SAMPLE_COLUMNS
 
 
-class SampleLike(Protocol):
-    """What the writer needs of a telemetry sample (a :class:`bench.client.TelemetrySample` fits)."""
+class SampleRecord(collections.namedtuple("SampleRecord", SAMPLE_COLUMNS)):
+    """One stored sample (columns: :data:`bench.store.schema.SAMPLE_COLUMNS`); ``time_s = (tick -
+    start_tick) * tick_s`` of its run. Fields a schema 1 database lacks read as None."""
 
-    board: int
-    tick: int
-    position_mm: float
-    force_n: float
-    pwm: int
-    setpoint: float
-    mode: int
-    status: int
+    __slots__ = ()
 
 
-class GapLike(Protocol):
-    """What the writer needs of a gap (a :class:`bench.client.Gap` fits)."""
+class GapRecord(collections.namedtuple("GapRecord", GAP_COLUMNS)):
+    """Ticks ``first_tick..last_tick`` (inclusive) of ``board`` hold no sample: ``link_lost`` never arrived,
+    ``dropped`` were discarded by a full consumer queue (columns: :data:`bench.store.schema.GAP_COLUMNS`)."""
 
-    board: int
-    first_tick: int
-    last_tick: int
-    link_lost: int
-    dropped: int
+    __slots__ = ()
 
-
-@dataclass(frozen=True, slots=True)
-class SampleRecord:
-    """One stored sample; ``time_s = (tick - start_tick) * tick_s`` of its run."""
-
-    run_id: int
-    board: int
-    tick: int
-    time_s: float
-    position_mm: float
-    force_n: float
-    pwm: int
-    setpoint: float
-    mode: int
-    status: int
+    @property
+    def lost_samples(self) -> int:
+        """Samples missing in the gap, whatever the cause."""
+        return self.link_lost + self.dropped
 
 
-@dataclass(frozen=True, slots=True)
-class GapRecord:
-    """Ticks ``first_tick..last_tick`` (inclusive) of ``board`` hold no sample: ``lost_samples`` of them
-    were lost, on the link (``cause="link"``) or dropped by a slow consumer (``cause="consumer"``)."""
+class EventRecord(collections.namedtuple("EventRecord", EVENT_COLUMNS)):
+    """One stored run event (columns: :data:`bench.store.schema.EVENT_COLUMNS`)."""
 
-    run_id: int
-    board: int
-    first_tick: int
-    last_tick: int
-    lost_samples: int
-    cause: str
+    __slots__ = ()
 
 
 @dataclass(frozen=True, slots=True)

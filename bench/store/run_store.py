@@ -10,11 +10,20 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from bench.constants import RUN_STATUS_STARTED, RUN_STATUSES
 from bench.errors import StoreError, UsageError
-from bench.store.connection import connect
-from bench.store.records import GapRecord, RunInfo, SampleRecord
-from bench.store.schema import GAP_COLUMNS, SAMPLE_COLUMNS
+from bench.store.connection import connect, schema_version
+from bench.store.records import EventRecord, GapRecord, RunInfo, SampleRecord
+from bench.store.schema import (
+    EVENT_COLUMNS,
+    GAP_COLUMNS,
+    JSON_EVENT_COLUMNS,
+    LEGACY_GAP_COLUMNS,
+    LEGACY_SAMPLE_COLUMNS,
+    RUN_STATUS_STARTED,
+    RUN_STATUSES,
+    SAMPLE_COLUMNS,
+    SCHEMA_VERSION,
+)
 
 _RUN_COLUMNS = "run_id, experiment, status, started_at, ended_at, start_tick, tick_s, metadata"
 
@@ -31,6 +40,8 @@ class RunStore:
     def __init__(self, path: str | Path, *, create: bool = False) -> None:
         self.path = Path(path)
         self._conn: sqlite3.Connection | None = connect(self.path, create=create)
+        self.schema = schema_version(self._conn)
+        """The database's schema: :data:`bench.store.schema.SCHEMA_VERSION`, or an older one read only."""
 
     @classmethod
     def create(cls, path: str | Path) -> RunStore:
@@ -62,6 +73,10 @@ class RunStore:
             raise StoreError(f"run database {str(self.path)!r} is closed")
         return self._conn
 
+    def _require_writable(self) -> None:
+        if self.schema != SCHEMA_VERSION:
+            raise StoreError(f"run database {str(self.path)!r} has schema {self.schema}, read only here")
+
     # --- runs -------------------------------------------------------------------------------------------
     def start_run(
         self, experiment: str, metadata: dict[str, Any], *, tick_s: float, start_tick: int = 0
@@ -71,6 +86,7 @@ class RunStore:
         ``metadata`` must be JSON-serialisable (see :func:`bench.store.run_metadata`); ``start_tick`` is the
         device tick at which the run's ``time_s`` is 0, ``tick_s`` the device's sample time Ts in s.
         """
+        self._require_writable()
         if not isinstance(experiment, str) or not experiment:
             raise UsageError(f"experiment name must be a non-empty string, got {experiment!r}")
         if not (isinstance(tick_s, float | int) and tick_s > 0):
@@ -95,6 +111,7 @@ class RunStore:
         ``extra_metadata`` into its metadata. Finishing a run twice is refused."""
         if status not in RUN_STATUSES or status == RUN_STATUS_STARTED:
             raise UsageError(f"final run status must be one of completed, aborted, failed; got {status!r}")
+        self._require_writable()
         info = self.run(run_id)
         if info.status != RUN_STATUS_STARTED:
             raise StoreError(f"run {run_id} already ended with status {info.status!r}")
@@ -122,7 +139,9 @@ class RunStore:
     def iter_samples(self, run_id: int, board: int | None = None) -> Iterator[SampleRecord]:
         """The run's samples ordered by board then tick (one board only if ``board`` is given)."""
         self.run(run_id)
-        sql = f"SELECT {', '.join(SAMPLE_COLUMNS)} FROM samples WHERE run_id = ?"
+        stored = SAMPLE_COLUMNS if self.schema == SCHEMA_VERSION else LEGACY_SAMPLE_COLUMNS
+        columns = ", ".join(name if name in stored else "NULL" for name in SAMPLE_COLUMNS)
+        sql = f"SELECT {columns} FROM samples WHERE run_id = ?"
         params: tuple[int, ...] = (run_id,)
         if board is not None:
             sql += " AND board = ?"
@@ -150,8 +169,39 @@ class RunStore:
     def gaps(self, run_id: int) -> list[GapRecord]:
         """The run's lost-sample ranges ordered by board then first tick."""
         self.run(run_id)
+        if self.schema != SCHEMA_VERSION:
+            return self._legacy_gaps(run_id)
         rows = self.conn.execute(
             f"SELECT {', '.join(GAP_COLUMNS)} FROM gaps WHERE run_id = ? ORDER BY board, first_tick",
             (run_id,),
         )
         return [GapRecord(*row) for row in rows]
+
+    def _legacy_gaps(self, run_id: int) -> list[GapRecord]:
+        """Schema 1 held one row per cause; the rows of one range become one gap."""
+        rows = self.conn.execute(
+            f"SELECT {', '.join(LEGACY_GAP_COLUMNS)} FROM gaps WHERE run_id = ? ORDER BY board, first_tick",
+            (run_id,),
+        )
+        merged: dict[tuple[int, int, int], list[int]] = {}
+        for _, board, first, last, lost, cause in rows:
+            counts = merged.setdefault((board, first, last), [0, 0])
+            counts[0 if cause == "link" else 1] += lost
+        return [GapRecord(run_id, b, f, la, link, dropped) for (b, f, la), (link, dropped) in merged.items()]
+
+    def events(self, run_id: int) -> list[EventRecord]:
+        """The run's events in the order they were recorded (none in a schema 1 database)."""
+        self.run(run_id)
+        if self.schema != SCHEMA_VERSION:
+            return []
+        rows = self.conn.execute(
+            f"SELECT {', '.join(EVENT_COLUMNS)} FROM events WHERE run_id = ? ORDER BY rowid", (run_id,)
+        )
+        json_at = [i for i, name in enumerate(EVENT_COLUMNS) if name in JSON_EVENT_COLUMNS]
+        records = []
+        for row in rows:
+            values = list(row)
+            for at in json_at:
+                values[at] = json.loads(values[at])
+            records.append(EventRecord(*values))
+        return records

@@ -1,18 +1,95 @@
-"""The run database's tables (SQLite, WAL journal): runs, samples, gaps.
+"""The run database's tables (SQLite, WAL journal), generated from the record specification.
+
+Tables: ``runs`` (one row per run), ``samples``, ``gaps`` and ``events``; the last three hold every field of
+:data:`bench.records.SAMPLE_FIELDS`, :data:`~bench.records.GAP_FIELDS` and :data:`~bench.records.EVENT_FIELDS`
+(a field added there is a column here), keyed by ``run_id``. A sample also stores ``time_s``, the run's
+device time ``(tick - start_tick) * tick_s`` (``tick_s`` = Ts, stored with the run), so the device tick stays
+the time base.
 
 One database per run: the ``runs`` table normally holds one row, but nothing breaks if a caller stores
-several runs in one file. Samples are keyed by (run, board, device tick); ``time_s`` is the device time
-``(tick - start_tick) * tick_s`` of the run (``tick_s`` = Ts, stored with the run), so the device tick
-stays the time base. The ``setpoint`` column is in the unit of the sample's mode (mm for position and
-compliance, N for force, PWM for open loop and excitation).
+several runs in one file. Databases of schema 1 (before faults, the stream sequence number and events were
+stored) are read, never written: :data:`LEGACY_SAMPLE_COLUMNS` and :data:`LEGACY_GAP_COLUMNS` say what they
+hold.
 """
 
 from __future__ import annotations
 
-SCHEMA_VERSION: int = 1
-"""Bumped when a table changes; a database with another version is refused with a clear message."""
+from collections.abc import Sequence
+from typing import Final
 
-SCHEMA_SQL: str = """
+from bench.records import EVENT_FIELDS, GAP_FIELDS, SAMPLE_FIELDS, SQL_TYPES, RecordField
+
+SCHEMA_VERSION: Final = 2
+"""Bumped when a table changes. Schema 2 added samples.faults, samples.seq, the events table, and gaps with
+their link and consumer counts in one row."""
+READABLE_SCHEMAS: Final = frozenset({1, SCHEMA_VERSION})
+"""Schemas this bench reads; it writes only :data:`SCHEMA_VERSION`."""
+
+RUN_STATUS_STARTED: Final = "started"
+RUN_STATUS_COMPLETED: Final = "completed"
+RUN_STATUS_ABORTED: Final = "aborted"
+RUN_STATUS_FAILED: Final = "failed"
+RUN_STATUSES: Final = (RUN_STATUS_STARTED, RUN_STATUS_COMPLETED, RUN_STATUS_ABORTED, RUN_STATUS_FAILED)
+"""A run is ``started`` until it ends; one still ``started`` after its writer is gone was interrupted."""
+
+TIME_COLUMN: Final = "time_s"
+"""The derived device-time column of a sample, stored right after its tick."""
+
+
+def _sample_columns() -> tuple[str, ...]:
+    names = [f.name for f in SAMPLE_FIELDS]
+    names.insert(names.index("tick") + 1, TIME_COLUMN)
+    return ("run_id", *names)
+
+
+SAMPLE_COLUMNS: Final[tuple[str, ...]] = _sample_columns()
+"""Column order of the samples table (and of the samples CSV export)."""
+GAP_COLUMNS: Final[tuple[str, ...]] = ("run_id", *(f.name for f in GAP_FIELDS))
+"""Column order of the gaps table (and of its CSV export)."""
+EVENT_COLUMNS: Final[tuple[str, ...]] = ("run_id", *(f.name for f in EVENT_FIELDS))
+"""Column order of the events table."""
+JSON_EVENT_COLUMNS: Final[frozenset[str]] = frozenset(f.name for f in EVENT_FIELDS if f.type == "json")
+"""Event columns stored as JSON text."""
+
+LEGACY_SAMPLE_COLUMNS: Final[tuple[str, ...]] = (
+    "run_id", "board", "tick", "time_s", "position_mm", "force_n", "pwm", "setpoint", "mode", "status",
+)  # fmt: skip
+"""What a schema 1 samples table holds (the other columns read back as None)."""
+LEGACY_GAP_COLUMNS: Final[tuple[str, ...]] = (
+    "run_id",
+    "board",
+    "first_tick",
+    "last_tick",
+    "lost_samples",
+    "cause",
+)
+"""A schema 1 gaps table: one row per cause (``link`` or ``consumer``)."""
+
+
+def _column_sql(field: RecordField) -> str:
+    null = "" if field.nullable else " NOT NULL"
+    return f"    {field.name:<12} {SQL_TYPES[field.type]}{null}"
+
+
+def _table(name: str, fields: Sequence[RecordField], extra: Sequence[str] = (), tail: str = "") -> str:
+    columns = ["    run_id       INTEGER NOT NULL REFERENCES runs (run_id)", *extra]
+    columns += [_column_sql(f) for f in fields]
+    body = ",\n".join(columns + ([tail] if tail else []))
+    return f"CREATE TABLE IF NOT EXISTS {name} (\n{body}\n)"
+
+
+def _samples_table() -> str:
+    lines = []
+    for f in SAMPLE_FIELDS:
+        lines.append(_column_sql(f))
+        if f.name == "tick":
+            lines.append(f"    {TIME_COLUMN:<12} REAL NOT NULL")
+    columns = ["    run_id       INTEGER NOT NULL REFERENCES runs (run_id)", *lines]
+    columns.append("    PRIMARY KEY (run_id, board, tick)")
+    return "CREATE TABLE IF NOT EXISTS samples (\n" + ",\n".join(columns) + "\n) WITHOUT ROWID"
+
+
+SCHEMA_SQL: Final[str] = f"""
 CREATE TABLE IF NOT EXISTS store_meta (
     key   TEXT PRIMARY KEY,
     value TEXT NOT NULL
@@ -20,60 +97,27 @@ CREATE TABLE IF NOT EXISTS store_meta (
 CREATE TABLE IF NOT EXISTS runs (
     run_id      INTEGER PRIMARY KEY AUTOINCREMENT,
     experiment  TEXT    NOT NULL,
-    status      TEXT    NOT NULL CHECK (status IN ('started', 'completed', 'aborted', 'failed')),
+    status      TEXT    NOT NULL CHECK (status IN ({", ".join(f"'{s}'" for s in RUN_STATUSES)})),
     started_at  TEXT    NOT NULL,
     ended_at    TEXT,
     start_tick  INTEGER NOT NULL,
     tick_s      REAL    NOT NULL,
     metadata    TEXT    NOT NULL
 );
-CREATE TABLE IF NOT EXISTS samples (
-    run_id      INTEGER NOT NULL REFERENCES runs (run_id),
-    board       INTEGER NOT NULL,
-    tick        INTEGER NOT NULL,
-    time_s      REAL    NOT NULL,
-    position_mm REAL    NOT NULL,
-    force_n     REAL    NOT NULL,
-    pwm         INTEGER NOT NULL,
-    setpoint    REAL    NOT NULL,
-    mode        INTEGER NOT NULL,
-    status      INTEGER NOT NULL,
-    PRIMARY KEY (run_id, board, tick)
-) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS gaps (
-    run_id       INTEGER NOT NULL REFERENCES runs (run_id),
-    board        INTEGER NOT NULL,
-    first_tick   INTEGER NOT NULL,
-    last_tick    INTEGER NOT NULL,
-    lost_samples INTEGER NOT NULL,
-    cause        TEXT    NOT NULL CHECK (cause IN ('link', 'consumer'))
-);
+{_samples_table()};
+{_table("gaps", GAP_FIELDS)};
 CREATE INDEX IF NOT EXISTS gaps_by_run ON gaps (run_id, board, first_tick);
+{_table("events", EVENT_FIELDS)};
 """
+"""The schema 2 tables."""
 
-SAMPLE_COLUMNS: tuple[str, ...] = (
-    "run_id",
-    "board",
-    "tick",
-    "time_s",
-    "position_mm",
-    "force_n",
-    "pwm",
-    "setpoint",
-    "mode",
-    "status",
-)
-"""Column order of the samples table (and of the CSV export)."""
 
-GAP_COLUMNS: tuple[str, ...] = ("run_id", "board", "first_tick", "last_tick", "lost_samples", "cause")
-"""Column order of the gaps table (and of its CSV export)."""
+def insert_sql(table: str, columns: Sequence[str], verb: str = "INSERT") -> str:
+    """``INSERT INTO table (columns) VALUES (?, ...)``."""
+    return f"{verb} INTO {table} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
 
-INSERT_SAMPLE_SQL: str = (
-    f"INSERT OR IGNORE INTO samples ({', '.join(SAMPLE_COLUMNS)})"
-    f" VALUES ({', '.join('?' * len(SAMPLE_COLUMNS))})"
-)
+
+INSERT_SAMPLE_SQL: Final = insert_sql("samples", SAMPLE_COLUMNS, "INSERT OR IGNORE")
 """A sample at a (run, board, tick) already stored is ignored: the first one recorded wins."""
-
-INSERT_GAP_SQL: str = (
-    f"INSERT INTO gaps ({', '.join(GAP_COLUMNS)}) VALUES ({', '.join('?' * len(GAP_COLUMNS))})"
-)
+INSERT_GAP_SQL: Final = insert_sql("gaps", GAP_COLUMNS)
+INSERT_EVENT_SQL: Final = insert_sql("events", EVENT_COLUMNS)

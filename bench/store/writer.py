@@ -9,6 +9,7 @@ any moment loses at most the uncommitted batch; everything committed is in the W
 
 from __future__ import annotations
 
+import json
 import queue
 import threading
 import time
@@ -17,19 +18,34 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from bench.constants import COMMIT_INTERVAL_S, WRITER_QUEUE_POLL_S
 from bench.errors import StoreError, UsageError
+from bench.records import SAMPLE_FIELDS, Gap, RunEvent, TelemetrySample
 from bench.store.connection import connect
-from bench.store.records import GapLike, SampleLike
-from bench.store.schema import INSERT_GAP_SQL, INSERT_SAMPLE_SQL
+from bench.store.schema import (
+    EVENT_COLUMNS,
+    INSERT_EVENT_SQL,
+    INSERT_GAP_SQL,
+    INSERT_SAMPLE_SQL,
+    JSON_EVENT_COLUMNS,
+)
 
-GAP_CAUSE_LINK = "link"
-GAP_CAUSE_CONSUMER = "consumer"
+COMMIT_INTERVAL_S: float = 0.2
+"""Longest time a sample stays in memory before it is committed to the run database."""
+
+WRITER_QUEUE_POLL_S: float = 0.02
+"""How often the writer thread wakes when nothing arrives, to honour the commit interval."""
 
 _SAMPLE = 0
 _GAP = 1
-_FLUSH = 2
-_STOP = 3
+_EVENT = 2
+_FLUSH = 3
+_STOP = 4
+_ROWS = (_SAMPLE, _GAP, _EVENT)
+
+_N_SAMPLE_FIELDS = len(SAMPLE_FIELDS)
+_TIME_AT = [f.name for f in SAMPLE_FIELDS].index("tick") + 1
+"""A sample row is (run_id, the sample's fields with time_s inserted after its tick)."""
+_JSON_EVENT_AT = tuple(i for i, name in enumerate(EVENT_COLUMNS[1:]) if name in JSON_EVENT_COLUMNS)
 
 CommitCallback = Callable[[int, int], None]
 """Called in the writer thread after each commit with (samples committed so far, gaps committed so far)."""
@@ -80,37 +96,31 @@ class SampleWriter:
         self.close()
 
     # --- producer side (any thread) ---------------------------------------------------------------------
-    def add(self, sample: SampleLike) -> None:
+    def add(self, sample: TelemetrySample) -> None:
         """Queue one sample (and the gap before it, if the sample carries one in ``sample.gap``)."""
         self._check_usable()
-        tick = sample.tick
-        row = (
-            self.run_id,
-            sample.board,
-            tick,
-            (tick - self.start_tick) * self.tick_s,
-            float(sample.position_mm),
-            float(sample.force_n),
-            int(sample.pwm),
-            float(sample.setpoint),
-            int(sample.mode),
-            int(sample.status),
-        )
-        gap = getattr(sample, "gap", None)
+        values = [self.run_id, *sample[:_N_SAMPLE_FIELDS]]
+        values.insert(_TIME_AT + 1, (sample.tick - self.start_tick) * self.tick_s)
+        gap = sample.gap
         if gap is not None:
             self.add_gap(gap)
-        self._queue.put((_SAMPLE, row))
+        self._queue.put((_SAMPLE, values))
 
-    def add_gap(self, gap: GapLike) -> None:
-        """Queue a lost-sample range: one row per cause (link, consumer) with a non-zero count."""
+    def add_gap(self, gap: Gap) -> None:
+        """Queue a lost-sample range."""
         self._check_usable()
         if gap.last_tick < gap.first_tick:
             raise UsageError(f"gap last_tick {gap.last_tick} is before first_tick {gap.first_tick}")
-        for cause, count in ((GAP_CAUSE_LINK, gap.link_lost), (GAP_CAUSE_CONSUMER, gap.dropped)):
-            if count:
-                self._queue.put(
-                    (_GAP, (self.run_id, gap.board, gap.first_tick, gap.last_tick, int(count), cause))
-                )
+        if gap.link_lost or gap.dropped:
+            self._queue.put((_GAP, (self.run_id, *gap)))
+
+    def add_event(self, event: RunEvent) -> None:
+        """Queue a run event."""
+        self._check_usable()
+        values = list(event)
+        for at in _JSON_EVENT_AT:
+            values[at] = json.dumps(values[at], sort_keys=True)
+        self._queue.put((_EVENT, (self.run_id, *values)))
 
     def flush(self, timeout: float | None = None) -> None:
         """Block until everything queued so far is committed."""
@@ -146,12 +156,12 @@ class SampleWriter:
 
     # --- writer thread --------------------------------------------------------------------------------
     def _run(self, conn: Any) -> None:
-        samples: list[tuple[Any, ...]] = []
-        gaps: list[tuple[Any, ...]] = []
+        batch: tuple[list[Any], list[Any], list[Any]] = ([], [], [])
+        pending = 0
         oldest = 0.0
         try:
             while True:
-                if samples or gaps:
+                if pending:
                     wait = max(0.0, oldest + self.commit_interval_s - time.monotonic())
                 else:
                     wait = WRITER_QUEUE_POLL_S
@@ -159,16 +169,17 @@ class SampleWriter:
                     kind, item = self._queue.get(timeout=wait)
                 except queue.Empty:
                     kind, item = -1, None
-                if kind in (_SAMPLE, _GAP):
-                    if not samples and not gaps:
+                if kind in _ROWS:
+                    if not pending:
                         oldest = time.monotonic()
-                    (samples if kind == _SAMPLE else gaps).append(item)
+                    batch[kind].append(item)
+                    pending += 1
                     if time.monotonic() - oldest < self.commit_interval_s:
                         continue
                 due = kind in (_FLUSH, _STOP) or time.monotonic() - oldest >= self.commit_interval_s
-                if (samples or gaps) and due:
-                    self._commit(conn, samples, gaps)
-                    samples, gaps = [], []
+                if pending and due:
+                    self._commit(conn, *batch)
+                    batch, pending = ([], [], []), 0
                 if kind == _FLUSH:
                     item.set()
                 elif kind == _STOP:
@@ -179,13 +190,15 @@ class SampleWriter:
         finally:
             conn.close()
 
-    def _commit(self, conn: Any, samples: list[tuple[Any, ...]], gaps: list[tuple[Any, ...]]) -> None:
+    def _commit(self, conn: Any, samples: list[Any], gaps: list[Any], events: list[Any]) -> None:
         conn.execute("BEGIN")
         try:
             if samples:
                 conn.executemany(INSERT_SAMPLE_SQL, samples)
             if gaps:
                 conn.executemany(INSERT_GAP_SQL, gaps)
+            if events:
+                conn.executemany(INSERT_EVENT_SQL, events)
             conn.execute("COMMIT")
         except BaseException:
             conn.execute("ROLLBACK")

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bench.records import TelemetrySample
 from bench.report.reference import bank_from_registers, quantize_position_mm, simulate_step
 from bench.store import RunStore, SampleWriter
 from protocol.constants import DeviceKind, Mode
@@ -19,19 +19,6 @@ REGISTERS: dict[str, float] = {
     r.name: r.default * r.scale for r in registers(DeviceKind.ACTUATOR) if r.readable
 }
 """Every actuator register at its default: the paper's gains, offset-free law, no dead-zone compensation."""
-
-
-@dataclass
-class Sample:
-    board: int
-    tick: int
-    position_mm: float
-    force_n: float
-    pwm: int
-    setpoint: float
-    mode: int
-    status: int
-    gap: Any = None
 
 
 def write_run(
@@ -70,16 +57,19 @@ def write_run(
         run_id = store.start_run(experiment, meta, tick_s=TS, start_tick=start_tick)
         with SampleWriter(path, run_id, tick_s=TS, start_tick=start_tick) as writer:
             for i in range(n):
+                tick = start_tick + i
                 writer.add(
-                    Sample(
+                    TelemetrySample(
                         BOARD,
-                        start_tick + i,
+                        tick,
                         float(position_mm[i]),
                         float(force_n[i]),
                         int(pwm[i]),
                         float(setpoint[i]),
                         int(Mode.POSITION),
                         1,
+                        0,
+                        tick % 256,
                     )
                 )
         store.finish_run(run_id, "completed", extra_metadata={"events": events or []})

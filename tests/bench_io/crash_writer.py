@@ -8,21 +8,9 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 
+from bench.records import TelemetrySample
 from bench.store import RunStore, SampleWriter, run_metadata
-
-
-@dataclass
-class _Sample:
-    board: int
-    tick: int
-    position_mm: float
-    force_n: float
-    pwm: int
-    setpoint: float
-    mode: int
-    status: int
 
 
 def main(db_path: str) -> None:
@@ -37,7 +25,7 @@ def main(db_path: str) -> None:
     tick = 0
     while True:
         for _ in range(50):
-            writer.add(_Sample(0x10, tick, tick * 0.01, 1.5, tick % 255, 100.0, 2, 1))
+            writer.add(TelemetrySample(0x10, tick, tick * 0.01, 1.5, tick % 255, 100.0, 2, 1, 0, tick % 256))
             tick += 1
         time.sleep(0.005)
 

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bench.client.loss import BoardTickTracker, FrameSequenceTracker
-from bench.client.samples import TelemetrySample
 from bench.client.stream import TelemetryStream
 from bench.client.timing import attempt_timeouts, reply_timeout_s, wire_time_s
+from bench.records import TelemetrySample
 
 
 def test_reply_timeout_is_wire_time_of_both_frames_plus_margin() -> None:

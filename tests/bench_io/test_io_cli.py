@@ -8,12 +8,12 @@ import os
 import subprocess
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from emulator_proc import running_emulator
 
+from bench.records import TelemetrySample
 from bench.store import RunStore, SampleWriter
 from protocol.constants import PROTOCOL_MAJOR, PROTOCOL_MINOR
 
@@ -108,16 +108,8 @@ def test_errors_have_specific_messages_and_exit_codes(args: tuple[str, ...], cod
     assert message in out.stderr
 
 
-@dataclass
-class _Sample:
-    board: int
-    tick: int
-    position_mm: float = 50.0
-    force_n: float = 1.0
-    pwm: int = 0
-    setpoint: float = 50.0
-    mode: int = 2
-    status: int = 0
+def _sample(board: int, tick: int) -> TelemetrySample:
+    return TelemetrySample(board, tick, 50.0, 1.0, 0, 50.0, 2, 0, 0, tick % 256)
 
 
 def test_export_writes_csv_beside_or_into_out(tmp_path: Path) -> None:
@@ -126,7 +118,7 @@ def test_export_writes_csv_beside_or_into_out(tmp_path: Path) -> None:
         run_id = store.start_run("step", {}, tick_s=0.01)
         with SampleWriter(db, run_id, tick_s=0.01) as writer:
             for tick in range(5):
-                writer.add(_Sample(0x10, tick))
+                writer.add(_sample(0x10, tick))
         store.finish_run(run_id, "completed")
     out = bench("export", str(db), "--csv", "--out", str(tmp_path / "csv"), "--json")
     assert out.returncode == 0, out.stderr

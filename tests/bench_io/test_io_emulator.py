@@ -178,7 +178,7 @@ async def test_telemetry_counts_samples_lost_on_a_faulty_link_and_stores_the_gap
     with RunStore.open(db) as reopened:
         assert reopened.sample_count(run_id) == len(samples)
         stored = reopened.gaps(run_id)
-        assert sum(g.lost_samples for g in stored) == lost and {g.cause for g in stored} == {"link"}
+        assert sum(g.lost_samples for g in stored) == lost and all(g.dropped == 0 for g in stored)
         assert reopened.run(run_id).status == "started"
 
 

@@ -10,30 +10,28 @@ import sqlite3
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from bench.client.samples import Gap
 from bench.errors import StoreError, UsageError
+from bench.records import Gap, TelemetrySample
 from bench.store import RunStore, SampleWriter, export_database_csv, file_sha256, run_metadata
 
 ROOT = Path(__file__).resolve().parents[2]
 TICK_S = 0.01
 
 
-@dataclass
-class Sample:
-    board: int
-    tick: int
-    position_mm: float = 10.0
-    force_n: float = -2.5
-    pwm: int = 40
-    setpoint: float = 100.0
-    mode: int = 2
-    status: int = 1
-    gap: Gap | None = None
+def Sample(
+    board: int,
+    tick: int,
+    *,
+    position_mm: float = 10.0,
+    force_n: float = -2.5,
+    pwm: int = 40,
+    gap: Gap | None = None,
+) -> TelemetrySample:
+    return TelemetrySample(board, tick, position_mm, force_n, pwm, 100.0, 2, 1, 0, tick % 256, gap)
 
 
 def _new_run(tmp_path: Path, start_tick: int = 0) -> tuple[Path, RunStore, int]:
@@ -81,16 +79,13 @@ def test_samples_round_trip_with_device_time(tmp_path: Path) -> None:
     store.close()
 
 
-def test_gap_carried_by_a_sample_is_recorded_per_cause(tmp_path: Path) -> None:
+def test_gap_carried_by_a_sample_is_recorded_with_both_causes(tmp_path: Path) -> None:
     db, store, run_id = _new_run(tmp_path)
     with SampleWriter(db, run_id, tick_s=TICK_S) as writer:
         writer.add(Sample(0x10, 1))
         writer.add(Sample(0x10, 6, gap=Gap(0x10, 2, 5, link_lost=3, dropped=1)))
-    gaps = store.gaps(run_id)
-    assert {(g.first_tick, g.last_tick, g.lost_samples, g.cause) for g in gaps} == {
-        (2, 5, 3, "link"),
-        (2, 5, 1, "consumer"),
-    }
+    (gap,) = store.gaps(run_id)
+    assert (gap.first_tick, gap.last_tick, gap.link_lost, gap.dropped, gap.lost_samples) == (2, 5, 3, 1, 4)
     store.close()
 
 
@@ -190,7 +185,7 @@ def test_export_writes_samples_gaps_and_metadata(tmp_path: Path) -> None:
     assert [(r["tick"], float(r["position_mm"])) for r in rows] == [("0", 1.25), ("3", 1.5)]
     with (out / "run-run1-gaps.csv").open() as fh:
         (gap,) = list(csv.DictReader(fh))
-    assert (gap["first_tick"], gap["last_tick"], gap["lost_samples"], gap["cause"]) == ("1", "2", "2", "link")
+    assert (gap["first_tick"], gap["last_tick"], gap["link_lost"], gap["dropped"]) == ("1", "2", "2", "0")
     meta = json.loads((out / "run-run1-meta.json").read_text())
     assert meta["status"] == "started" and meta["interrupted"] is True and meta["samples"] == 2
 

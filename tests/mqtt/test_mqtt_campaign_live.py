@@ -11,7 +11,11 @@ from bench.campaign.loader import load_campaign
 from bench.campaign.runner import run_campaign
 from bench.mqtt import attach_mqtt
 from bench.mqtt.payloads import decode_telemetry
+from bench.recording import RecordStream
+from bench.records import SAMPLE_FIELDS
 from bench.store import RunStore
+
+FIELDS = tuple(f.name for f in SAMPLE_FIELDS)
 
 CAMPAIGN = """
 [campaign]
@@ -46,8 +50,10 @@ async def test_campaign_publishes_events_and_the_recorded_samples(
     results = ResultsDir.create(tmp_path / "out", spec, None)
     sub = await collector("pneumo/v1/lab-c/#")
     sink = await attach_mqtt(mqtt_broker.url, bench_id="lab-c")
+    stream = RecordStream()
+    stream.subscribe(sink.on_record, "mqtt")
     try:
-        result = await run_campaign(spec, results, observer=sink)
+        result = await run_campaign(spec, results, stream=stream)
     finally:
         stats = await sink.close()
     assert result.runs_done == 1 and not result.failures
@@ -63,13 +69,16 @@ async def test_campaign_publishes_events_and_the_recorded_samples(
     (run,) = spec.runs()
     with RunStore.open(results.db_path(run)) as store:
         (info,) = store.runs()
-        logged = [
-            (s.tick, s.position_mm, s.force_n, s.pwm, s.setpoint, s.mode) for s in store.samples(info.run_id)
-        ]
+        logged = [tuple(getattr(s, k) for k in FIELDS) for s in store.samples(info.run_id)]
+        stored_events = store.events(info.run_id)
     published = [
-        (r.tick, r.position_mm, r.force_n, r.pwm, r.setpoint, r.mode)
+        tuple(getattr(r, k) for k in FIELDS)
         for p in sub.on("/telemetry")
         for r in decode_telemetry(p).samples
     ]
-    assert len(logged) >= 100 and published == logged
+    assert len(logged) >= 100 and published == logged  # every field the view has, the store has
+    assert [e.event for e in stored_events] == ["experiment_started", "experiment_finished"]
+    assert [(e.event, e.run, e.detail) for e in stored_events] == [
+        (e["event"], e["run"], e["detail"]) for e in events[1:3]
+    ]
     assert stats.dropped_batches == 0 and stats.unsent_at_close == 0

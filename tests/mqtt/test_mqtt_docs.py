@@ -7,8 +7,9 @@ import re
 from pathlib import Path
 
 from bench.mqtt.commands import COMMANDS, CommandError, parse_command
-from bench.mqtt.payloads import EVENT_KINDS, SAMPLE_FIELDS, decode_telemetry
+from bench.mqtt.payloads import SAMPLE_KEYS, decode_telemetry
 from bench.mqtt.topics import Topics
+from bench.records import EVENT_KINDS
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "mqtt.md"
 
@@ -22,7 +23,7 @@ def test_examples_are_valid_payloads() -> None:
     assert all(b["schema"] == "pneumo/v1" for b in blocks)
     (telemetry,) = [b for b in blocks if "samples" in b]
     batch = decode_telemetry(json.dumps(telemetry))
-    assert list(telemetry["samples"][0]) == list(SAMPLE_FIELDS)
+    assert list(telemetry["samples"][0]) == list(SAMPLE_KEYS)
     assert batch.samples[-1].tick == telemetry["last_tick"]
     assert all(b["event"] in EVENT_KINDS for b in blocks if "event" in b)
 

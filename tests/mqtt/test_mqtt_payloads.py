@@ -12,7 +12,6 @@ from bench.mqtt.batcher import Batcher
 from bench.mqtt.payloads import (
     PayloadError,
     TelemetryBatch,
-    TelemetryRow,
     decode_telemetry,
     encode_event,
     encode_reply,
@@ -20,10 +19,12 @@ from bench.mqtt.payloads import (
     encode_telemetry,
     loads_object,
 )
+from bench.records import TelemetrySample, run_event
 
 rows = st.builds(
-    TelemetryRow,
-    seq=st.none() | st.integers(0, 2**32 - 1),
+    TelemetrySample,
+    board=st.just(0x10),
+    seq=st.integers(0, 255),
     tick=st.integers(0, 2**32 - 1),
     position_mm=st.floats(-10, 210, allow_nan=False),
     force_n=st.floats(-150, 150, allow_nan=False),
@@ -37,7 +38,7 @@ rows = st.builds(
 
 @given(st.lists(rows, min_size=1, max_size=20), st.integers(0, 10**6), st.integers(0, 10**4))
 @settings(max_examples=100, deadline=None)
-def test_telemetry_batch_round_trips(samples: list[TelemetryRow], batch_seq: int, lost: int) -> None:
+def test_telemetry_batch_round_trips(samples: list[TelemetrySample], batch_seq: int, lost: int) -> None:
     batch = TelemetryBatch("lab-a", 0x10, batch_seq, lost, tuple(samples))
     payload = encode_telemetry(batch)
     assert decode_telemetry(payload) == batch
@@ -51,9 +52,8 @@ def test_telemetry_batch_round_trips(samples: list[TelemetryRow], batch_seq: int
 
 
 def test_decoder_names_the_bad_key() -> None:
-    good = json.loads(
-        encode_telemetry(TelemetryBatch("b", 0x10, 0, 0, (TelemetryRow(1, 2, 3.0, 4.0, 5, 6.0, 2, 0, 0),)))
-    )
+    sample = TelemetrySample(0x10, 2, 3.0, 4.0, 5, 6.0, 2, 0, 0, 1)
+    good = json.loads(encode_telemetry(TelemetryBatch("b", 0x10, 0, 0, (sample,))))
     for mutate, fragment in [
         (lambda b: b.update(schema="pneumo/v0"), "schema"),
         (lambda b: b.pop("batch_seq"), "batch_seq"),
@@ -75,14 +75,14 @@ def test_decoder_names_the_bad_key() -> None:
 
 
 def test_event_reply_state_layouts() -> None:
-    ev = json.loads(
-        encode_event("b", "experiment_failed", 12.5, experiment="step", boards=[0x10], error="boom")
-    )
+    event = run_event("experiment_failed", time_s=12.5, experiment="step", boards=[0x10], error="boom")
+    ev = json.loads(encode_event("b", event))
     assert ev["event"] == "experiment_failed" and ev["boards"] == ["0x10"] and ev["error"] == "boom"
+    assert ev["time"] == 12.5 and ev["detail"] == {} and ev["run"] is None
     with pytest.raises(ValueError, match="needs the error"):
-        encode_event("b", "campaign_failed", 0.0)
+        run_event("campaign_failed")
     with pytest.raises(ValueError, match="not one of"):
-        encode_event("b", "campaign_exploded", 0.0)
+        run_event("campaign_exploded")
     ok = json.loads(encode_reply("b", 0x10, "ks", "42", applied={"KS": 1.0}))
     assert ok["ok"] is True and ok["id"] == "42" and ok["applied"] == {"KS": 1.0}
     err = json.loads(encode_reply("b", 0x10, "ks", None, error={"code": "OUT_OF_RANGE"}))
@@ -95,8 +95,8 @@ def test_event_reply_state_layouts() -> None:
         encode_state("b", 0x10, {"x": float("nan")})
 
 
-def row(tick: int) -> TelemetryRow:
-    return TelemetryRow(tick % 256, tick, 1.0, 2.0, 3, 4.0, 2, 0, 0)
+def row(tick: int) -> TelemetrySample:
+    return TelemetrySample(0x10, tick, 1.0, 2.0, 3, 4.0, 2, 0, 0, tick % 256)
 
 
 def test_batcher_cuts_by_count_and_numbers_batches_per_board() -> None:

@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-from dataclasses import dataclass
 
 import pytest
 
@@ -20,27 +19,11 @@ from bench.mqtt.publisher import MqttPublisher
 from bench.mqtt.settings import parse_mqtt_url
 from bench.mqtt.sink import MqttSink, attach_mqtt
 from bench.mqtt.topics import Topics
+from bench.records import TelemetrySample, run_event
 
 
-@dataclass(frozen=True)
-class Sample:
-    """Has the fields of bench.client.samples.TelemetrySample the sink reads."""
-
-    board: int
-    tick: int
-    position_mm: float
-    force_n: float
-    pwm: int
-    setpoint: float
-    mode: int
-    status: int
-    faults: int
-    stream_sequence: int
-    gap: object = None
-
-
-def synthetic(board: int, tick: int) -> Sample:
-    return Sample(board, tick, tick * 0.01, -tick * 0.5, tick % 255, 100.0, 2, 1, 0, tick % 256)
+def synthetic(board: int, tick: int) -> TelemetrySample:
+    return TelemetrySample(board, tick, tick * 0.01, -tick * 0.5, tick % 255, 100.0, 2, 1, 0, tick % 256)
 
 
 async def test_every_sample_arrives_in_order_in_batches(mqtt_broker, collector) -> None:
@@ -49,7 +32,7 @@ async def test_every_sample_arrives_in_order_in_batches(mqtt_broker, collector) 
         for tick in range(1, 506):
             for board in (0x10, 0x11):
                 sink.sample(synthetic(board, tick))
-        sink.event("experiment_finished", experiment="synthetic", boards=[0x10, 0x11])
+        sink.event(run_event("experiment_finished", experiment="synthetic", boards=[0x10, 0x11]))
         await sub.wait_for(lambda: len(sub.on("/events")) == 1, what="the finished event")
     for board in ("0x10", "0x11"):
         batches = [decode_telemetry(p) for p in sub.on(f"/{board}/telemetry")]
@@ -157,7 +140,7 @@ async def test_state_follows_the_telemetry_without_flooding(mqtt_broker, collect
     sub = await collector("pneumo/v1/state/0x10/state")
     async with await attach_mqtt(mqtt_broker.url, bench_id="state") as sink:
         for tick in range(200):  # excitation-like: the setpoint changes every sample
-            sink.sample(Sample(0x10, tick, 1.0, 0.0, tick, float(tick), 5, 1, 0, tick % 256))
+            sink.sample(TelemetrySample(0x10, tick, 1.0, 0.0, tick, float(tick), 5, 1, 0, tick % 256))
     await sub.wait_for(
         lambda: [json.loads(p)["setpoint"] for p in sub.on("/state")][-1:] == [199.0], what="the last state"
     )

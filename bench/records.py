@@ -1,0 +1,212 @@
+"""The record stream's one specification: a telemetry sample, a gap in the samples, a run event.
+
+Each record's fields are declared once, here. The run database's tables (``bench/store/schema.py``), the CSV
+export's headers and the MQTT JSON keys (``bench/mqtt/payloads.py``) are generated from these declarations:
+adding a field is one line in one of the tuples below, and the store keeps it, the CSV shows it and MQTT
+publishes it. A sample field also says how the host computes it from the wire board-sample
+(:class:`protocol.messages.BoardSample`, its frame's tick and sequence number).
+
+The records are named tuples: immutable, and about four times cheaper to create than frozen dataclasses,
+which matters at thousands of samples per second in lockstep. This module is a leaf: it imports only
+``protocol``.
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any, Final
+
+from protocol.messages import BoardSample
+from protocol.values import force_count_to_n, position_counts_to_mm, telemetry_setpoint
+
+
+class FieldType(StrEnum):
+    """What a record field holds (the SQL and JSON types follow from it)."""
+
+    INT = "int"
+    FLOAT = "float"
+    TEXT = "text"
+    JSON = "json"
+    """A list or an object, stored as JSON text."""
+
+
+SQL_TYPES: Final[dict[FieldType, str]] = {
+    FieldType.INT: "INTEGER",
+    FieldType.FLOAT: "REAL",
+    FieldType.TEXT: "TEXT",
+    FieldType.JSON: "TEXT",
+}
+
+WireSource = Callable[[BoardSample, int, int], Any]
+"""How the host computes a sample field from (board-sample, frame tick, frame sequence number)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RecordField:
+    """One field of a record: its name (also the SQL column, CSV column and JSON key), type, unit and doc;
+    ``nullable`` fields may be missing (None); ``source`` computes a sample field from the wire."""
+
+    name: str
+    type: FieldType
+    unit: str
+    doc: str
+    nullable: bool = False
+    source: WireSource | None = None
+
+
+INT, FLOAT, TEXT, JSON = FieldType.INT, FieldType.FLOAT, FieldType.TEXT, FieldType.JSON
+
+SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = (
+    RecordField("board", INT, "address", "I2C address of the board.", source=lambda s, tick, seq: s.board),
+    RecordField(
+        "tick",
+        INT,
+        "ticks",
+        "Device tick the sample was taken at, the time base (one tick per Ts = 0.01 s).",
+        source=lambda s, tick, seq: tick,
+    ),
+    RecordField(
+        "position_mm",
+        FLOAT,
+        "mm",
+        "Encoder position.",
+        source=lambda s, tick, seq: position_counts_to_mm(s.position_counts),
+    ),
+    RecordField(
+        "force_n",
+        FLOAT,
+        "N",
+        "Force from the ADC count by eq (40).",
+        source=lambda s, tick, seq: force_count_to_n(s.force_count),
+    ),
+    RecordField("pwm", INT, "PWM", "Duty sent to the valves, -255..255.", source=lambda s, tick, seq: s.pwm),
+    RecordField(
+        "setpoint",
+        FLOAT,
+        "mode's unit",
+        "Active setpoint in the unit of the sample's mode (docs/protocol.md, telemetry).",
+        source=lambda s, tick, seq: telemetry_setpoint(s.mode, s.setpoint),
+    ),
+    RecordField("mode", INT, "enum", "MODE code.", source=lambda s, tick, seq: s.mode),
+    RecordField("status", INT, "bits", "STATUS bits (live).", source=lambda s, tick, seq: s.status),
+    RecordField("faults", INT, "bits", "FAULTS bits (latched).", source=lambda s, tick, seq: s.faults),
+    RecordField(
+        "seq",
+        INT,
+        "frame",
+        "Sequence number of the telemetry frame that carried the sample (u8, wraps).",
+        source=lambda s, tick, seq: seq,
+    ),
+)
+"""A telemetry sample: one board's state at one device tick."""
+
+GAP_FIELDS: Final[tuple[RecordField, ...]] = (
+    RecordField("board", INT, "address", "I2C address of the board."),
+    RecordField("first_tick", INT, "ticks", "First tick without a sample."),
+    RecordField("last_tick", INT, "ticks", "Last tick without a sample (inclusive)."),
+    RecordField(
+        "link_lost", INT, "samples", "Samples that never arrived (lost on the link or by the device)."
+    ),
+    RecordField("dropped", INT, "samples", "Samples that arrived but a full consumer queue dropped."),
+)
+"""Ticks of one board that hold no sample, and why. Gaps are recorded, never interpolated."""
+
+EVENT_FIELDS: Final[tuple[RecordField, ...]] = (
+    RecordField("event", TEXT, "", "What happened (one of EVENT_KINDS)."),
+    RecordField("time", FLOAT, "s", "Host Unix time of the event."),
+    RecordField("campaign", TEXT, "", "Campaign name.", nullable=True),
+    RecordField("experiment", TEXT, "", "Experiment name.", nullable=True),
+    RecordField("run", TEXT, "", "The run's key in its campaign (column/experiment/repeat).", nullable=True),
+    RecordField("boards", JSON, "", "Board addresses concerned."),
+    RecordField("error", TEXT, "", "What failed (failure events only).", nullable=True),
+    RecordField("detail", JSON, "", "Further facts (status, sample counts, the campaign file, ...)."),
+)
+"""A campaign or run event: started, finished, failed."""
+
+EVENT_KINDS: Final[tuple[str, ...]] = (
+    "campaign_started",
+    "campaign_finished",
+    "campaign_failed",
+    "experiment_started",
+    "experiment_finished",
+    "experiment_failed",
+)
+"""The values of a RunEvent's ``event``."""
+
+
+def _names(fields: Sequence[RecordField]) -> tuple[str, ...]:
+    return tuple(f.name for f in fields)
+
+
+class TelemetrySample(
+    collections.namedtuple("TelemetrySample", (*_names(SAMPLE_FIELDS), "gap"), defaults=(None,))
+):
+    """One board's state at one device tick (fields: :data:`SAMPLE_FIELDS`). ``gap`` is set on the first
+    sample after missing ones: the :class:`Gap` before it."""
+
+    __slots__ = ()
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-friendly form (the gap as a dict or None)."""
+        record: dict[str, object] = self._asdict()
+        gap = self.gap
+        record["gap"] = None if gap is None else {**gap._asdict(), "lost": gap.lost}
+        return record
+
+
+class Gap(collections.namedtuple("Gap", _names(GAP_FIELDS))):
+    """Ticks ``first_tick..last_tick`` (inclusive) of ``board`` have no sample (:data:`GAP_FIELDS`)."""
+
+    __slots__ = ()
+
+    @property
+    def lost(self) -> int:
+        """Samples missing in the gap, whatever the cause."""
+        return self.link_lost + self.dropped
+
+
+class RunEvent(collections.namedtuple("RunEvent", _names(EVENT_FIELDS))):
+    """A campaign or run event (fields: :data:`EVENT_FIELDS`); build it with :func:`run_event`."""
+
+    __slots__ = ()
+
+
+Record = TelemetrySample | Gap | RunEvent
+"""Anything the record stream carries."""
+
+_SAMPLE_SOURCES: Final = tuple(f.source for f in SAMPLE_FIELDS)
+if any(source is None for source in _SAMPLE_SOURCES):
+    raise ImportError("every sample field needs its wire source")
+
+
+def sample_from_wire(board_sample: BoardSample, tick: int, seq: int) -> TelemetrySample:
+    """The sample the host records for one wire board-sample of the frame at ``tick``, sequence ``seq``."""
+    values = [source(board_sample, tick, seq) for source in _SAMPLE_SOURCES]  # type: ignore[misc]
+    values.append(None)
+    return tuple.__new__(TelemetrySample, values)
+
+
+def run_event(event: str, *, time_s: float | None = None, **fields: Any) -> RunEvent:
+    """A checked event: ``event`` must be one of :data:`EVENT_KINDS` and a failure must name its ``error``;
+    ``fields`` are the other :data:`EVENT_FIELDS` by name (missing ones are None, ``boards`` empty,
+    ``detail`` an empty object). ``time_s`` defaults to now."""
+    if event not in EVENT_KINDS:
+        raise ValueError(f"event {event!r} is not one of {', '.join(EVENT_KINDS)}")
+    if event.endswith("_failed") and not fields.get("error"):
+        raise ValueError(f"event {event!r} needs the error that caused it")
+    unknown = set(fields) - set(RunEvent._fields)
+    if unknown:
+        raise TypeError(
+            f"run_event got unknown fields {sorted(unknown)}; EVENT_FIELDS are {RunEvent._fields}"
+        )
+    values = {name: fields.get(name) for name in RunEvent._fields}
+    values["event"] = event
+    values["time"] = time.time() if time_s is None else float(time_s)
+    values["run"] = None if values["run"] is None else str(values["run"])
+    values["boards"] = tuple(int(b) for b in values["boards"] or ())
+    values["detail"] = dict(values["detail"] or {})
+    return RunEvent(**values)
