@@ -6,7 +6,8 @@ to exit code 1 and :class:`UsageError` to exit code 2.
 
 from __future__ import annotations
 
-from bench.constants import DIALOUT_HINT
+DIALOUT_HINT: str = "sudo usermod -aG dialout $USER, then log out and in again"
+"""How a Linux user gets access to serial devices (group ``dialout``)."""
 
 
 class BenchError(Exception):

@@ -20,20 +20,34 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.constants import (
-    DEFAULT_PLANT,
-    DEFAULT_SEED,
-    DEFAULT_SPEED,
-    EMULATOR_MODULE,
-    EMULATOR_START_TIMEOUT_S,
-    EMULATOR_STDERR_LINES,
-    EMULATOR_STOP_TIMEOUT_S,
-    PIPE_DRAIN_S,
-    PR_SET_PDEATHSIG,
-)
 from bench.errors import EmulatorStartError, UsageError
+from emulator import PLANT_KINDS
 
-PLANTS: tuple[str, ...] = ("nonlinear", "linear")
+EMULATOR_MODULE: str = "emulator"
+"""Module run with ``python -m`` to start the built-in emulator."""
+
+PR_SET_PDEATHSIG: int = 1
+"""prctl(2) option (linux/prctl.h): the signal the kernel sends the emulator when the bench dies."""
+
+EMULATOR_START_TIMEOUT_S: float = 30.0
+"""Longest wait for the emulator's JSON line (it imports numpy/scipy; a loaded CI machine is slow)."""
+
+EMULATOR_STOP_TIMEOUT_S: float = 5.0
+"""Wait after SIGTERM before the emulator is killed."""
+
+PIPE_DRAIN_S: float = 1.0
+"""After the emulator exited, how long to keep reading what is left in its stdout/stderr pipes."""
+
+EMULATOR_STDERR_LINES: int = 50
+"""Last lines of the emulator's stderr kept to explain a failure."""
+
+DEFAULT_PLANT: str = "nonlinear"
+DEFAULT_SPEED: str = "max"
+DEFAULT_SEED: int = 0
+"""128 + SIGINT, the shell's convention for a command stopped with Ctrl-C."""
+
+PLANTS: tuple[str, ...] = PLANT_KINDS
+"""Plant kinds the built-in emulator offers (``--plant``), as its public API states them."""
 
 
 @dataclass

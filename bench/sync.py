@@ -20,10 +20,9 @@ from types import TracebackType
 from typing import Any, TypeVar
 
 from bench.client import BoardClient, DeviceIdentity, TelemetrySample, TelemetryStats, TelemetryStream
-from bench.constants import DEFAULT_BAUDRATE, DEFAULT_PLANT, DEFAULT_SEED, DEFAULT_SPEED
 from bench.errors import LinkClosed
-from bench.launcher import EmulatorHandle, launch_emulator
-from protocol.constants import TimeMode
+from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, DEFAULT_SPEED, EmulatorHandle, launch_emulator
+from protocol.constants import DEFAULT_BAUD, TimeMode
 
 T = TypeVar("T")
 
@@ -36,7 +35,7 @@ class SyncBoardClient:
         self,
         url: str | None = None,
         *,
-        baudrate: int = DEFAULT_BAUDRATE,
+        baudrate: int = DEFAULT_BAUD,
         plant: str = DEFAULT_PLANT,
         boards: int = 1,
         seed: int = DEFAULT_SEED,

@@ -11,7 +11,7 @@
     credit 20 ticks at a time and decoding every tick's telemetry - and in-process without I/O (the same
     frames fed to ``Bridge.receive_bytes``, telemetry taken and discarded), the baseline of the pty figure.
 
-Targets (issue 4): p99 < 0.5 ms and no missed tick; >= 50x over a pty, >= 80x in-process.
+Targets: p99 < 0.5 ms and no missed tick; >= 50x over a pty, >= 80x in-process.
 Usage: ``python benchmarks/bench_emulator.py [--quick]``. The last line is one JSON object.
 """
 

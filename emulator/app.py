@@ -28,12 +28,14 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from emulator.config import EmulatorConfig
-from emulator.constants import MS_PER_S, SHUTDOWN_FLUSH_S, US_PER_S
 from emulator.devicetime import DeviceClock, wait_until
 from emulator.devicetime.runner import Waiter
 from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint, is_telemetry_frame
 from protocol.constants import FaultBit, Mode, TimeMode
 from protocol.meta import package_version
+
+SHUTDOWN_FLUSH_S: float = 0.2
+"""On shutdown, how long the emulator waits for the links to take the last frames (safe-state replies)."""
 
 log = logging.getLogger(__name__)
 
@@ -138,7 +140,7 @@ class Emulator:
     async def start(self) -> EndpointInfo:
         """Open the endpoints and start device time; returns where the emulator listens."""
         config = self.config
-        options = LinkOptions(seed=config.seed, baud=config.baud, latency_s=config.latency_ms / MS_PER_S)
+        options = LinkOptions(seed=config.seed, baud=config.baud, latency_s=config.latency_ms / 1e3)
         pty: PtyEndpoint | None = None
         tcp: TcpEndpoint | None = None
         try:
@@ -271,7 +273,7 @@ class Emulator:
             endpoint.poll_input()
 
     def _report_lateness(self, last_s: float, max_s: float) -> None:
-        self.bridge.set_tick_lateness(round(last_s * US_PER_S), round(max_s * US_PER_S))
+        self.bridge.set_tick_lateness(round(last_s * 1e6), round(max_s * 1e6))
 
 
 async def run(config: EmulatorConfig, on_ready: Callable[[EndpointInfo], None]) -> int:

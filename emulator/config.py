@@ -32,10 +32,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from emulator.constants import DEFAULT_BOARD_COUNT, DEFAULT_SPEED_FACTOR, MAX_BOARD_COUNT, TCP_DEFAULT_HOST
+from emulator.bus.builder import MAX_BOARD_COUNT
+from emulator.endpoints.tcp import TCP_DEFAULT_HOST
+from emulator.plant.factory import KINDS as PLANT_KINDS
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
 
-PLANT_KINDS = ("nonlinear", "linear")
+DEFAULT_SPEED_FACTOR: float = 1.0
+"""Device time runs at wall-clock speed unless told otherwise."""
+
+DEFAULT_BOARD_COUNT: int = 1
+"""Actuator boards on the emulated bus when the command line does not say."""
+
 SPEED_MAX = "max"
 """The ``speed`` value that selects lockstep device time (as fast as the host grants credit)."""
 SPEED_FACTOR_MIN = 0.01

@@ -10,7 +10,7 @@ from __future__ import annotations
 # Physical constants
 # ---------------------------------------------------------------------------------------------------------
 GRAVITY_M_S2: float = 9.81
-"""Standard gravity; ERRATA.md: Table 3 uses 9.81 m/s^2 (the text's 9.8 is not used)."""
+"""Standard gravity; docs/paper.md: Table 3 uses 9.81 m/s^2 (the text's 9.8 is not used)."""
 
 ATMOSPHERE_PA: float = 101_325.0
 """Standard atmosphere, absolute pressure of the exhaust and of the rod side's outside."""
@@ -77,73 +77,17 @@ MIN_STEP_S: float = 1e-7
 # ---------------------------------------------------------------------------------------------------------
 # Endpoints (pty, TCP), byte pacing, link faults and device time (emulator/endpoints, emulator/devicetime)
 # ---------------------------------------------------------------------------------------------------------
-TCP_DEFAULT_HOST: str = "127.0.0.1"
-"""TCP endpoints bind to the loopback interface unless told otherwise."""
 
-TCP_LISTEN_BACKLOG: int = 4
-"""Pending connections the TCP listener queues (one client is served at a time)."""
-
-READ_CHUNK_BYTES: int = 4096
-"""Largest read from a link in one call."""
-
-OUTBOX_TELEMETRY_LIMIT_BYTES: int = 4096
-"""A link's backlog (bytes queued by the emulator, not yet taken by the kernel) beyond which a new
-telemetry frame is dropped and counted instead of queued: the control loop never waits for a reader."""
-
-OUTBOX_REPLY_LIMIT_BYTES: int = 65536
-"""Backlog beyond which even a reply is dropped (and counted, and logged): only a host that sends
-requests and never reads the answers gets there."""
 
 UART_BITS_PER_BYTE: int = 10
 """8N1 framing: one start bit, 8 data bits, one stop bit; a line at B baud carries B/10 bytes/s."""
 
-PPM_PER_UNIT: float = 1e6
-"""Parts per million in one (fault rates are given in ppm)."""
 
 US_PER_S: float = 1e6
 """Microseconds per second."""
 
 MS_PER_S: float = 1e3
 """Milliseconds per second."""
-
-TICK_SLEEP_GUARD_S: float = 0.0025
-"""The tick loop sleeps in asyncio only until this long before a deadline, then finishes with a precise
-wait. Measured here: asyncio oversleeps by up to 2 ms (+ wake-up latency), not 1 ms, because the timeout is
-rounded up to whole milliseconds twice, by selectors and by select.epoll (see devicetime/waiting.py)."""
-
-TICK_SPIN_S: float = 0.0002
-"""The last part of the precise wait is a busy-wait on the monotonic clock (absorbs the kernel's timer
-slack and wake-up latency of time.sleep)."""
-
-MAX_CATCHUP_TICKS: int = 100
-"""A real-time or accelerated schedule that has fallen more than this many ticks behind (the process was
-stopped, the machine stalled) is re-anchored at the present instead of replaying the backlog at full
-speed; the skipped deadlines are counted as missed ticks."""
-
-LATENESS_HISTORY_TICKS: int = 1 << 20
-"""Tick lateness samples kept for percentiles (a ring; about 3 hours at 100 Hz)."""
-
-SHUTDOWN_FLUSH_S: float = 0.2
-"""On shutdown, how long the emulator waits for the links to take the last frames (safe-state replies)."""
-
-DEFAULT_SPEED_FACTOR: float = 1.0
-"""Device time runs at wall-clock speed unless told otherwise."""
-
-DEFAULT_BOARD_COUNT: int = 1
-"""Actuator boards on the emulated bus when the command line does not say."""
-
-MAX_BOARD_COUNT: int = 16
-"""Most actuator boards the bridge's I2C bus holds (issue 4)."""
-
-REALTIME_SCHED_PRIORITY: int = 10
-"""SCHED_FIFO priority of the device-clock thread in real-time mode (1..99; low among real-time tasks,
-above every normal one). Measured on the shared 2-core machine at load average 2.7: tick lateness p99
-6.2 ms under SCHED_OTHER, 0.012 ms under SCHED_FIFO (see emulator/devicetime/priority.py)."""
-
-LOCKSTEP_YIELD_S: float = 0.005
-"""In lockstep the clock runs granted ticks back to back for up to this long, then sends what they produced
-in one write and yields to the event loop. Every pty write wakes the reader, and on a loaded 2-core machine
-a wake-up costs the writer ~1 ms: 1 ms batches gave ~45x real time end to end, 5 ms batches ~53x."""
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -185,10 +129,3 @@ FIRMWARE_VERSION: tuple[int, int, int] = (1, 0, 0)
 
 BOARD_ID_BASE: int = 0x5045_0000
 """An emulated actuator board's BOARD_ID is this plus its I2C address ("PE" for pneumo emulator)."""
-
-PLANT_SEED_STRIDE: int = 1 << 8
-"""build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
-
-BUS_NACK_TIMEOUT_US: int = 1000
-"""How long the bridge retries an I2C address that NACKs before answering NO_SUCH_BOARD: shorter than one
-tick, so in device time the NACK reply is ready before the next tick (it costs no tick)."""

@@ -278,7 +278,9 @@ class ControlLaw(IntEnum):
 
 CONTROL_LAW_DOCS: Final[dict[ControlLaw, str]] = {
     ControlLaw.PAPER: "The paper's PFC-O: u = Pc r - Kc x_hat with the eq (20) observer.",
-    ControlLaw.OFFSET_FREE: "Independent-model PFC with the plant-model mismatch added (ERRATA 'Offset').",
+    ControlLaw.OFFSET_FREE: (
+        "Independent-model PFC with the plant-model mismatch added (docs/paper.md, Offset)."
+    ),
 }
 
 

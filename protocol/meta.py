@@ -1,8 +1,14 @@
-"""Package metadata shared by both sides of the wire (the distribution's version)."""
+"""What both programs of the distribution share: its version and the exit codes of their command lines."""
 
 from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
+
+EXIT_OK: int = 0
+EXIT_DEVICE_ERROR: int = 1
+EXIT_USAGE: int = 2
+EXIT_INTERRUPTED: int = 130
+"""128 + SIGINT, the shell's convention for a command stopped with Ctrl-C."""
 
 DISTRIBUTION = "pneumo-hil"
 

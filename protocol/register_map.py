@@ -4,7 +4,7 @@ Every value is a fixed-point integer as the 8-bit MCU holds it; engineering valu
 Ranges are raw and inclusive. Addresses 0x00..0x07 hold the identity block, the same on every device kind.
 
 Gain bank defaults are the paper's models (eq 6 position, eq 7 force and compliance) and the PFC-O gains
-designed from them with the paper's parameters (ERRATA.md: companion form of eq 35,
+designed from them with the paper's parameters (docs/paper.md: companion form of eq 35,
 K_ob = place(A^T, C^T, poles)^T, Kc = (C A^n - psi^n C) / S, Pc = (1 - psi^n) / S,
 S = C (I + ... + A^(n-1)) B), quantised to the bank's scales. ``tests/protocol/test_gain_defaults.py``
 recomputes them with numpy + python-control and fails if this table drifts.

@@ -21,9 +21,9 @@ from typing import Any
 
 from bench.campaign.errors import CampaignError
 from bench.campaign.schema import CampaignSpec, RunSpec
-from bench.constants import RUN_STATUS_COMPLETED
 from bench.errors import StoreError
 from bench.store import RunStore
+from bench.store.schema import RUN_STATUS_COMPLETED
 from protocol.meta import package_version
 
 CAMPAIGN_COPY = "campaign.toml"

@@ -26,17 +26,24 @@ from typing import Any
 
 from bench.campaign.errors import CampaignError
 from bench.campaign.registers import RegisterSettingError, bank_settings, check_settings
-from bench.campaign.schema import COLUMNS, PLANTS, CampaignSpec, ColumnSpec, ExperimentSpec, ReportSpec
-from bench.constants import (
-    DEFAULT_DEFLECTION_DELAYS_S,
-    DEFAULT_SEED,
-    DEFAULT_TELEMETRY_PERIOD_TICKS,
-    MAX_REPEATS,
-    MAX_TELEMETRY_PERIOD_TICKS,
-)
+from bench.campaign.schema import COLUMNS, CampaignSpec, ColumnSpec, ExperimentSpec, ReportSpec
 from bench.experiments.catalog import KINDS
 from bench.experiments.params import ParamError, check_params
+from bench.launcher import DEFAULT_SEED, PLANTS
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
+
+MAX_REPEATS: int = 100
+"""Most repeats of one experiment a campaign may ask for (a typo guard)."""
+
+DEFAULT_TELEMETRY_PERIOD_TICKS: int = 1
+"""Campaigns record every tick (100 Hz) unless their file says otherwise."""
+
+MAX_TELEMETRY_PERIOD_TICKS: int = 100
+"""Coarsest telemetry a campaign may ask for: one sample per second of device time."""
+
+DEFAULT_DEFLECTION_DELAYS_S: tuple[float, ...] = (0.5, 1.0, 2.0)
+"""Delays after the mass event at which the deflection is reported besides its peak (docs/paper.md,
+Compliance)."""
 
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 """Campaign and experiment names: lower case, digits, '_' and '-' (they become file names)."""

@@ -6,7 +6,11 @@ import sys
 import time
 from typing import TextIO
 
-from bench.constants import PROGRESS_BAR_WIDTH, PROGRESS_REFRESH_S
+PROGRESS_BAR_WIDTH: int = 30
+"""Characters of the campaign progress bar."""
+
+PROGRESS_REFRESH_S: float = 0.2
+"""Shortest wall time between two redraws of the progress line."""
 
 
 class ConsoleProgress:

@@ -43,7 +43,8 @@ BANK_REQUIRED: tuple[str, ...] = ("a", "b", "kc", "pc", "kob")
 
 DESIGN_KEY = "observer_poles"
 """With it, a bank is designed rather than given: ``a``, ``b``, ``psi``, ``n`` and the observer poles are
-stated, and Kc, Pc, K_ob are computed by :mod:`bench.design` (eq 19 with ERRATA's gains, eq 33)."""
+stated, and Kc, Pc, K_ob are computed by :mod:`bench.design` (eq 19 with the gains of docs/paper.md, PFC
+law; eq 33)."""
 
 DESIGN_REQUIRED: tuple[str, ...] = ("a", "b", "psi", "n", DESIGN_KEY)
 """What a designed bank states."""
@@ -136,7 +137,7 @@ def bank_settings(bank: str, table: Mapping[str, Any]) -> dict[str, float]:
 
 def designed_bank(bank: str, table: Mapping[str, Any]) -> dict[str, Any]:
     """A designed ``[gains.<bank>]`` table (``a``, ``b``, ``psi``, ``n``, ``observer_poles``) completed with
-    the gains the firmware runs: Kc, Pc for one coincidence point n (ERRATA "PFC law": Kc = (C A^n -
+    the gains the firmware runs: Kc, Pc for one coincidence point n (docs/paper.md "PFC law": Kc = (C A^n -
     psi^n C) / S, Pc = (1 - psi^n) / S) and K_ob = place(A^T, C^T, poles)^T (eq 33), on the companion form
     of eq 35 with delay 1. Refused, naming the key, when a value is missing or invalid, and naming the bank
     when the loop is not stable under either law (eq 22 and 23; the offset-free law also needs a stable

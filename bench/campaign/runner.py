@@ -22,7 +22,6 @@ from bench.campaign.layout import ResultsDir
 from bench.campaign.progress import ConsoleProgress
 from bench.campaign.schema import CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
 from bench.client import BoardClient
-from bench.constants import DEFAULT_BAUDRATE
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
 from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
@@ -32,7 +31,7 @@ from bench.recording import RecordStream
 from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
 from bench.store import RUN_STATUS_COMPLETED, RunStore, export_run_csv
-from protocol.constants import Mode
+from protocol.constants import DEFAULT_BAUD, Mode
 
 EMULATOR_SPEED = "max"
 """The built-in emulator runs in lockstep, as fast as the bench grants ticks."""
@@ -215,7 +214,7 @@ async def run_campaign(
     results: ResultsDir,
     *,
     port: str | None = None,
-    baudrate: int = DEFAULT_BAUDRATE,
+    baudrate: int = DEFAULT_BAUD,
     progress: ConsoleProgress | None = None,
     ask: Ask = ask_on_terminal,
     stream: RecordStream | None = None,

@@ -15,7 +15,6 @@ COLUMNS: tuple[str, ...] = ("simulation", "experiment")
 """The paper's two result columns, in the order they run: the linear plant (eq 6/7), then the nonlinear
 plant or the real hardware."""
 
-PLANTS: tuple[str, ...] = ("linear", "nonlinear")
 """Plants of the built-in emulator (``--plant``)."""
 
 

@@ -19,10 +19,9 @@ import sys
 from pathlib import Path
 
 from bench.cli.common import EXIT_OK, EXIT_USAGE, add_port_arguments, connected, fail, print_json, run
-from bench.constants import DEFAULT_BENCH_ID
 from bench.mqtt.bridge import BridgeOptions, BridgeReport, parse_board_list, run_bridge
 from bench.mqtt.settings import MqttSettings, MqttUrlError, parse_mqtt_url
-from bench.mqtt.topics import TopicError, format_board, validate_bench_id
+from bench.mqtt.topics import DEFAULT_BENCH_ID, TopicError, format_board, validate_bench_id
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS
 
 BRIDGE_DEFAULT_SPEED = "1"

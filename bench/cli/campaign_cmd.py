@@ -25,9 +25,9 @@ from bench.campaign.layout import ResultsDir, default_out_dir
 from bench.campaign.loader import load_campaign
 from bench.campaign.runner import CampaignResult, report_inputs, run_campaign
 from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json, run
-from bench.constants import DEFAULT_BAUDRATE
 from bench.recording import RecordStream
 from bench.report.build import build_report
+from protocol.constants import DEFAULT_BAUD
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -76,7 +76,7 @@ def _connection(parser: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="pyserial URL of the board for the experiment column (default: the built-in emulator)",
     )
-    parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE, help="baud rate (default %(default)s)")
+    parser.add_argument("--baud", type=int, default=DEFAULT_BAUD, help="baud rate (default %(default)s)")
     parser.add_argument("--mqtt", metavar="URL", help="also publish events and telemetry to this MQTT broker")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
 

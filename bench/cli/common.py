@@ -12,18 +12,10 @@ from pathlib import Path
 from typing import Any
 
 from bench.client import BoardClient
-from bench.constants import (
-    DEFAULT_BAUDRATE,
-    DEFAULT_PLANT,
-    DEFAULT_SEED,
-    EXIT_DEVICE_ERROR,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
-    EXIT_USAGE,
-)
 from bench.errors import BenchError, UsageError
-from bench.launcher import PLANTS, EmulatorHandle, launch_emulator
-from protocol.constants import DEFAULT_ACTUATOR_ADDRESS
+from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, PLANTS, EmulatorHandle, launch_emulator
+from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DEFAULT_BAUD
+from protocol.meta import EXIT_DEVICE_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 PROG = "pneumo-bench"
 
@@ -69,7 +61,7 @@ def add_port_arguments(parser: argparse.ArgumentParser, *, default_speed: str = 
         help="pyserial URL of the board: /dev/ttyUSB0, /dev/pts/N, socket://host:port, loop:// "
         "(default: start the built-in emulator on a pty)",
     )
-    group.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE, help="baud rate (default %(default)s)")
+    group.add_argument("--baud", type=int, default=DEFAULT_BAUD, help="baud rate (default %(default)s)")
     emu = parser.add_argument_group("built-in emulator (only without --port)")
     emu.add_argument(
         "--plant", choices=PLANTS, default=DEFAULT_PLANT, help="plant model (default %(default)s)"

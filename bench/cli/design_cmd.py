@@ -19,13 +19,10 @@ from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import EXIT_OK, add_board_argument, add_port_arguments, connected, run
 from bench.cli.identify_cmd import board_settings
-from bench.constants import (
-    DESIGN_FIRST_MOVE_FACTOR,
-    DESIGN_HORIZON_SEARCH_MAX,
-    DESIGN_REFERENCE_STEP,
-    DESIGN_RESPONSE_S,
-)
+from bench.design.design import DESIGN_FIRST_MOVE_FACTOR, DESIGN_REFERENCE_STEP
+from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX
 from bench.design.laws import ControlLaw, parse_law
+from bench.design.response import DESIGN_RESPONSE_S
 from bench.errors import UsageError
 from protocol.register_map import GAIN_BANKS
 from protocol.registers import by_name

@@ -22,32 +22,120 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from bench.cli.common import EXIT_OK, add_board_argument, add_port_arguments, connected, run
-from bench.constants import (
-    IDENT_CRITERIA,
-    IDENT_DEFAULT_CSV_DETREND,
-    IDENT_DEFAULT_STRUCTURES,
-    IDENT_DETRENDS,
-    IDENT_ESTIMATION_FRACTION,
-    IDENT_FORCE_DETREND,
-    IDENT_LINEAR_PLANT_REGISTERS,
-    IDENT_PILOT,
-    IDENT_PILOT_MIN_HALVES,
-    IDENT_PILOT_MIN_RATE_MM_S,
-    IDENT_PILOT_MIN_SAMPLES,
-    IDENT_PILOT_RATIO_RANGE,
-    IDENT_PILOT_STEADY_FRACTION,
-    IDENT_PILOT_STOP_MARGIN_MM,
-    IDENT_POSITION_DETREND,
-    IDENT_POSITION_EXCITATIONS,
-    IDENT_PRBS_PARAMS,
-    IDENT_PRBS_VALIDATION,
-    IDENT_SQUARE_BURSTS,
-    IDENT_SQUARE_SEED,
-    IDENT_TIME_TOLERANCE,
-    IDENT_VALIDATION_SEED_OFFSET,
-)
 from bench.errors import UsageError
+from bench.identify.options import IDENT_CRITERIA, IDENT_DETRENDS
 from protocol.constants import Mode
+
+IDENT_TIME_TOLERANCE: float = 0.5
+"""A CSV time column step longer than (1 + this) Ts is a gap; shorter than (1 - this) Ts is an error."""
+
+IDENT_ESTIMATION_FRACTION: float = 0.5
+"""First part of a record used for estimation; the rest is reserved for validation (Section 2)."""
+
+IDENT_DEFAULT_STRUCTURES: str = "2-2-1..3-3-1"
+"""ARX grid tried by default (the paper: 2-2-1 up to 3-3-1)."""
+
+IDENT_DEFAULT_CSV_DETREND: str = "mean"
+"""Operating-point removal for ``identify --from-csv`` (MATLAB's ``detrend(data, 0)``)."""
+
+IDENT_POSITION_DETREND: str = "bias"
+"""Position record: an input bias is estimated with each model (its rest position and the extend/retract
+asymmetry are not known beforehand)."""
+
+IDENT_FORCE_DETREND: str = "mean"
+"""Force record: PRBS around an operating point; the means of PWM and force are removed."""
+
+IDENT_SQUARE_BURSTS: dict[str, object] = {
+    "start_mm": 100.0,
+    "amplitude_pwm": 255,
+    "half_period_s": (0.25, 0.45),
+    "retract_ratio": 1.227,
+    "periods_per_burst": 5,
+    "bursts": 6,
+    "settle_s": 2.0,
+    "warmup_periods": 1,
+}
+"""``identify --model position``: the paper's square wave of +-255 ("the signal amplitude is set to 255 and
+-255", Section 2) with the rod free, in bursts from mid stroke. Each period extends for T_e drawn uniformly
+from half_period_s (once per burst on the board's generator, every period on the host-scheduled fallback)
+and retracts retract_ratio x T_e: the rod extends faster than it retracts (166 against
+142 mm/s on the default plant, the area ratio). retract_ratio is measured by the pilot run before the
+estimation run (IDENT_PILOT, ``bench/identify/pilot_rates.py``; ``--retract-ratio R`` gives it instead); the
+1.227 here is only the nominal one (the default plant's zero-drift ratio from scripts/calibrate_plant.py)
+that sizes bursts for ``--duration-s`` (a residual drift only moves the rod within a burst, which the hold
+between bursts undoes)."""
+
+IDENT_PILOT: dict[str, float] = {
+    "start_mm": 100.0,
+    "amplitude_pwm": 255,
+    "half_period_s": 0.3,
+    "periods": 3,
+    "settle_s": 2.0,
+}
+"""``identify --model position`` pilot run (before the estimation run, unless ``--retract-ratio``): a
+symmetric square wave of +-amplitude_pwm, ``periods`` periods of two half_period_s halves from start_mm,
+on the same generator as the excitation, the rod brought back in position mode after. From the excitation's
+own start_mm: the reversal lags depend on the chamber volumes (from 80 mm the default plant's ratio came out
+1.211, from 100 mm 1.228). 0.3 s reaches full speed (the transient is over in about 0.1 s; 0.25 s gave
+1.204) and, on the default plant, moves 50 mm out, 43 mm back: the rod drifts 7 mm a period and stays within
+100..170 mm (0.4 s reached 192 mm). A plant with a 10 mm rod (99 mm/s retracting) reaches 197 mm and is
+refused (IDENT_PILOT_STOP_MARGIN_MM): pass --retract-ratio there."""
+
+IDENT_PILOT_STEADY_FRACTION: float = 0.5
+"""Pilot: each half period's rate is the slope over its last half (the first part is the reversal)."""
+
+IDENT_PILOT_MIN_HALVES: int = 2
+"""Pilot: half periods of each sign needed (their medians are the rates and lags)."""
+
+IDENT_PILOT_MIN_SAMPLES: int = 5
+"""Pilot: samples a half period's steady part needs for its slope."""
+
+IDENT_PILOT_MIN_RATE_MM_S: float = 5.0
+"""Pilot: a full-duty rate below this (or of the wrong sign) is no motion, an error."""
+
+IDENT_PILOT_RATIO_RANGE: tuple[float, float] = (0.5, 2.0)
+"""Pilot: the measured retract ratio is clamped to this range (a cylinder's area ratio with its lags stays
+well inside it; the default plant's is 1.227); a clamped ratio is said in the output and model.json."""
+
+IDENT_PILOT_STOP_MARGIN_MM: float = 5.0
+"""Pilot: a rod within this of an end of the stroke reached a stop; the pilot is refused."""
+
+IDENT_POSITION_EXCITATIONS: tuple[str, ...] = ("board", "host")
+"""Who times ``identify --model position``'s square wave (``--excitation``; the first is the default): the
+board's generator with SQUARE_HIGH_TICKS, one period per burst (``board_square_plan``), or the host writing
+PWM_OPEN_LOOP at each switching tick, a new period every period (``balanced_square_plan``, the fallback for
+firmware without SQUARE_HIGH_TICKS)."""
+
+IDENT_VALIDATION_SEED_OFFSET: int = 1000
+"""The validation run of ``identify --model position`` draws its half periods from seeds this far from the
+estimation run's (a separate excitation, recorded in the same command)."""
+
+IDENT_SQUARE_SEED: int = 1
+"""Seed of the estimation run's half periods (burst i uses seed + i)."""
+
+IDENT_PRBS_PARAMS: dict[str, float] = {
+    "clamp_mm": 100.0,
+    "seed": 0x1AC,
+    "bits": 10,
+    "hold_ticks": 5,
+    "amplitude_pwm": 20,
+    "offset_pwm": 65,
+    "duration_s": 20.0,
+}
+"""``identify --model force`` estimation run: PRBS 65 +- 20 PWM with the rod clamped (``ident_prbs``). Both
+levels stay above the valves' dead zone (41 counts, docs/plant.md) with a margin of 4 counts: at 60 +- 20 the
+low level 40 never opened the valve, a clipping no linear model follows (validation fit 89 % instead of
+93 %). 20 s: the 0.84 N force quantisation needs the data (10 s fit the linear plant's eq 7 to only 84 %)."""
+
+IDENT_PRBS_VALIDATION: dict[str, float] = {"seed": 0x0B5, "bits": 9}
+"""``identify --model force`` validation run: the same PRBS levels and bit hold from another register length
+and seed, a different m-sequence (not a cyclic shift of the estimation run's), recorded in the same
+command after the estimation run."""
+
+IDENT_LINEAR_PLANT_REGISTERS: dict[str, float] = {"FORCE_LIMIT": 0.0, "PWM_DEADZONE": 0.0}
+"""Board settings for runs on the built-in emulator's linear plant (as campaigns/paper.toml's simulation
+column): its eq (7) force output reaches hundreds of newtons with the rod free, so the force limit is off,
+and it has no valve dead zone to compensate."""
 
 if TYPE_CHECKING:
     from bench.experiments.executor import PlanExecutor

@@ -24,8 +24,13 @@ from bench.cli.common import (
     run,
 )
 from bench.client import BoardClient, TelemetrySample, TelemetryStream
-from bench.constants import DEFAULT_MONITOR_PERIOD_TICKS, MONITOR_REFRESH_S
 from protocol.constants import FaultBit, Mode, StatusBit, TimeMode
+
+MONITOR_REFRESH_S: float = 0.1
+"""How often ``monitor`` redraws its line."""
+
+DEFAULT_MONITOR_PERIOD_TICKS: int = 1
+"""Telemetry period ``monitor`` asks for when the user gives none (every tick, 100 Hz)."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

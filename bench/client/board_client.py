@@ -23,16 +23,14 @@ from bench.client import convert
 from bench.client.fanout import TelemetryHub, TelemetryStats
 from bench.client.identity import DeviceIdentity, identity_from_reply
 from bench.client.requests import RequestChannel, RequestStats
-from bench.client.stream import TelemetryStream
-from bench.client.timing import reply_timeout_s
-from bench.constants import (
-    DEFAULT_BAUDRATE,
+from bench.client.stream import TELEMETRY_QUEUE_SAMPLES, TelemetryStream
+from bench.client.timing import (
     REPLY_MARGIN_S,
     RETRY_ATTEMPTS,
     RETRY_BACKOFF,
-    TELEMETRY_QUEUE_SAMPLES,
     TICK_POLL_MAX_S,
     TICK_POLL_S,
+    reply_timeout_s,
 )
 from bench.errors import (
     DeviceError,
@@ -48,6 +46,7 @@ from bench.transport import Link, open_link
 from protocol.codec import DELIMITER, Decoder, DecoderStats, FrameError
 from protocol.constants import (
     BRIDGE_ADDRESS,
+    DEFAULT_BAUD,
     FIXTURE_ADDRESS,
     MAX_READ_REGISTERS,
     MAX_STREAM_BOARDS,
@@ -124,13 +123,13 @@ class BoardClient:
 
     # --- lifecycle ------------------------------------------------------------------------------------
     @classmethod
-    async def connect(cls, url: str, baudrate: int = DEFAULT_BAUDRATE, **options: Any) -> BoardClient:
+    async def connect(cls, url: str, baudrate: int = DEFAULT_BAUD, **options: Any) -> BoardClient:
         """Open ``url`` and identify the bridge (see :meth:`open`)."""
         client = cls(**options)
         await client.open(url, baudrate)
         return client
 
-    async def open(self, url: str, baudrate: int = DEFAULT_BAUDRATE) -> DeviceIdentity:
+    async def open(self, url: str, baudrate: int = DEFAULT_BAUD) -> DeviceIdentity:
         """Open the link, identify the bridge, read its time mode and telemetry period; return the
         bridge's identity.
 
@@ -202,7 +201,7 @@ class BoardClient:
         Telemetry streams of the old link have ended; subscribe again."""
         if self.url is None:
             raise UsageError("reconnect needs a client that was opened before")
-        baudrate = self._link.baudrate if self._link is not None else DEFAULT_BAUDRATE
+        baudrate = self._link.baudrate if self._link is not None else DEFAULT_BAUD
         await self.close()
         return await self.open(self.url, baudrate)
 

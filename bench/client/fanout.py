@@ -14,8 +14,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from bench.client.loss import BoardTickTracker, FrameSequenceTracker
-from bench.client.stream import TelemetryStream
-from bench.constants import TELEMETRY_QUEUE_SAMPLES
+from bench.client.stream import TELEMETRY_QUEUE_SAMPLES, TelemetryStream
 from bench.records import TelemetrySample
 
 

@@ -19,8 +19,13 @@ import secrets
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from bench.client.timing import attempt_timeouts, reply_timeout_s
-from bench.constants import REPLY_MARGIN_S, RETRY_ATTEMPTS, RETRY_BACKOFF
+from bench.client.timing import (
+    REPLY_MARGIN_S,
+    RETRY_ATTEMPTS,
+    RETRY_BACKOFF,
+    attempt_timeouts,
+    reply_timeout_s,
+)
 from bench.errors import LinkClosed, NoAnswer
 from bench.transport import Link
 from protocol.codec import encode

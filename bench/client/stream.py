@@ -12,8 +12,10 @@ import asyncio
 import collections
 from collections.abc import Callable
 
-from bench.constants import TELEMETRY_QUEUE_SAMPLES
 from bench.records import Gap, TelemetrySample
+
+TELEMETRY_QUEUE_SAMPLES: int = 4096
+"""Capacity of each consumer's telemetry queue; beyond it new samples are dropped and counted."""
 
 
 class TelemetryStream:

@@ -8,20 +8,31 @@ the bridge's I2C transaction, USB-UART latency and host scheduling (:data:`bench
 
 from __future__ import annotations
 
-from bench.constants import (
-    BITS_PER_BYTE_ON_WIRE,
-    REPLY_MARGIN_S,
-    RETRY_ATTEMPTS,
-    RETRY_BACKOFF,
-)
-from protocol.constants import MAX_WIRE_FRAME
+from protocol.constants import MAX_WIRE_FRAME, UART_BITS_PER_BYTE
+
+REPLY_MARGIN_S: float = 0.1
+"""Allowance on top of the bytes' time on the wire for one request/reply: board turnaround, the bridge's
+I2C transaction and bus timeout, USB-UART latency (an FTDI adapter adds up to 16 ms per direction) and a
+loaded host scheduler."""
+
+RETRY_ATTEMPTS: int = 4
+"""Attempts per request (the first one included) before :class:`bench.errors.NoAnswer`."""
+
+RETRY_BACKOFF: float = 2.0
+"""Each retry waits this many times longer than the previous attempt."""
+
+TICK_POLL_S: float = 0.002
+"""First pause between reads of the device tick while waiting for it (telemetry wakes the wait sooner)."""
+
+TICK_POLL_MAX_S: float = 0.05
+"""The pause doubles per read up to this, so a long wait costs the device few requests."""
 
 
 def wire_time_s(n_bytes: int, baudrate: int) -> float:
     """Seconds ``n_bytes`` take on an 8N1 UART: n * 10 / baud."""
     if baudrate <= 0:
         raise ValueError(f"baudrate must be positive, got {baudrate}")
-    return n_bytes * BITS_PER_BYTE_ON_WIRE / baudrate
+    return n_bytes * UART_BITS_PER_BYTE / baudrate
 
 
 def reply_timeout_s(

@@ -19,6 +19,13 @@ from bench.design.response import first_move
 from bench.design.stability import StabilityVerdict, assess_stability
 from bench.design.statespace import StateSpace
 
+DESIGN_FIRST_MOVE_FACTOR: float = 4.0
+"""A design is refused when its first move exceeds the PWM limit by more than this factor."""
+
+DESIGN_REFERENCE_STEP: dict[str, float] = {"position": 10.0, "force": 20.0, "compliance": 20.0}
+"""Reference step (mm for position, N for force and compliance) of the first-move check, per bank: the
+paper's position design moves 234 PWM for 10 mm (docs/paper.md: a step small enough not to saturate)."""
+
 
 class DesignRefused(ValueError):
     """The design is valid arithmetic but must not go to a board; ``reasons`` says why (each one line)."""

@@ -25,6 +25,9 @@ from bench.design.pfc import PfcGains, check_horizon, check_psi, pfc_gains
 from bench.design.stability import pfc_eigenvalues
 from bench.design.statespace import StateSpace
 
+DESIGN_HORIZON_SEARCH_MAX: int = 20
+"""The paper's procedure searches the coincidence point n = 1..this."""
+
 
 @dataclass(frozen=True)
 class HorizonCandidate:

@@ -1,4 +1,4 @@
-"""The two PFC-O control laws the firmware runs (ERRATA.md "PFC law" and "Offset"), by name."""
+"""The two PFC-O control laws the firmware runs (docs/paper.md "PFC law" and "Offset"), by name."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The observer gain by pole placement: K_ob = place(A^T, C^T, poles)^T (eq 33, ERRATA.md "Observer").
+"""The observer gain by pole placement: K_ob = place(A^T, C^T, poles)^T (eq 33, docs/paper.md, Observer).
 
 The observer is eq (20): x_hat(k+1) = A x_hat(k) + B u(k) + K_ob (y(k) - C x_hat(k)); its error obeys
 eq (21), x~(k+1) = (A - K_ob C) x~(k), whose eigenvalues (eq 22) are the chosen poles.

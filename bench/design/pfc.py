@@ -1,4 +1,4 @@
-"""PFC gains for one coincidence point n (eq 11, 15-19; eq 30 corrected in ERRATA.md "PFC law").
+"""PFC gains for one coincidence point n (eq 11, 15-19; eq 30 corrected in docs/paper.md "PFC law").
 
 With the input held constant over the horizon (u(k+i) = u(k)), eq (11) gives the prediction
 y(k+n) = C A^n x + S u with S = C (I + A + ... + A^(n-1)) B. Setting it equal to the reference trajectory of
@@ -69,7 +69,7 @@ def step_gain(model: StateSpace, n: int) -> float:
 
 
 def pfc_gains(model: StateSpace, psi: float, n: int) -> PfcGains:
-    """Kc and Pc of eq (19) (ERRATA form) for coincidence point n and trajectory pole psi.
+    """Kc and Pc of eq (19) (docs/paper.md form) for coincidence point n and trajectory pole psi.
 
     Raises ValueError when psi or n is out of range or S = 0 (the input cannot move y(k+n)).
     """

@@ -3,7 +3,7 @@
 The plant is the model itself (eq 8), the estimator is the observer of eq (20) or the independent model,
 the law is eq (19) or its offset-free form (see :mod:`bench.design.pfc`). Everything starts at rest
 (x = x_hat = x_m = 0, y = 0) and r jumps to ``step`` at k = 0. With a PWM limit the controller output is
-clipped and the estimator is fed the clipped value, as the firmware does (ERRATA.md "Observer").
+clipped and the estimator is fed the clipped value, as the firmware does (docs/paper.md, Observer).
 """
 
 from __future__ import annotations
@@ -15,6 +15,9 @@ import numpy as np
 from bench.design.laws import ControlLaw
 from bench.design.pfc import PfcGains
 from bench.design.statespace import StateSpace
+
+DESIGN_RESPONSE_S: float = 3.0
+"""Length of the linear closed-loop step response shown with a design."""
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Closed-loop eigenvalues of a PFC-O design and a stability verdict (eq 21-23, ERRATA.md "Observer").
+"""Closed-loop eigenvalues of a PFC-O design and a stability verdict (eq 21-23, docs/paper.md, Observer).
 
 Eq (22), det(lambda I - (A - K_ob C)) = 0, gives the observer's eigenvalues and eq (23),
 det(lambda I - (A - B Kc)) = 0, the PFC loop's (the sentence after eq 23 swaps the two). With a perfect

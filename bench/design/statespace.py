@@ -1,4 +1,4 @@
-"""The companion-form state space of an ARX model, eq (35) as corrected in ERRATA.md.
+"""The companion-form state space of an ARX model, eq (35) as corrected in docs/paper.md.
 
 For y(k) = z^-nk B(z^-1) / A(z^-1) u(k) with A = 1 + a1 z^-1 + ... + a_na z^-na and
 B = b1 + b2 z^-1 + ... (so that for nk = 1, z^-1 B = b1 z^-1 + b2 z^-2 + b3 z^-3, exactly eq 6 and 7):

@@ -13,10 +13,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from bench.constants import FIGURE_DPI, RISE_LIMITS, SETTLING_BAND
 from bench.design.design import Design
 from bench.design.horizon import HorizonSearch
 from bench.design.response import StepResponse
+from bench.report.figures import FIGURE_DPI
+from bench.report.metrics import RISE_LIMITS, SETTLING_BAND
 
 DESIGN_JSON = "design.json"
 DESIGN_MD = "design.md"

@@ -16,13 +16,19 @@ from typing import Any
 import numpy as np
 
 from bench.client import BoardClient
-from bench.constants import DESIGN_VERIFY_PARAMS
 from bench.design.apply import write_verified
 from bench.design.design import Design
 from bench.design.registers import CONTROL_LAW_REGISTER, bank_raw_values, control_law_raw
 from bench.errors import UsageError
 from protocol.constants import DeviceKind, Mode
 from protocol.registers import by_name, defaults
+
+DESIGN_VERIFY_PARAMS: dict[str, dict[str, float]] = {
+    "position": {"start_mm": 100.0, "pre_s": 1.0, "duration_s": 4.0},
+    "force": {"clamp_mm": 100.0, "start_n": 0.0, "pre_s": 1.0, "duration_s": 3.0},
+}
+"""``design --apply --verify-step SIZE``: the step run with the paper's gains and with the new ones
+(position: from start_mm to start_mm + SIZE, rod free; force: rod clamped, start_n to start_n + SIZE)."""
 
 STEP_KIND = {"position": "position_step", "force": "force_step"}
 OUTPUT = {"position": "position_mm", "force": "force_n"}

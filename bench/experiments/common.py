@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
-from bench.constants import MAX_EXPERIMENT_PHASE_S, RELEASE_FORCE_S
 from bench.experiments import registers as reg
 from bench.experiments.params import ParamError, ParamSpec, seconds_to_ticks
 from bench.experiments.plan import Fixture, Step, Write
 from protocol.constants import Mode
+
+MAX_EXPERIMENT_PHASE_S: float = 3600.0
+"""Longest phase (s) one experiment may ask for: a typo guard, one hour of device time."""
+
+RELEASE_FORCE_S: float = 0.5
+"""Clamped experiments end by holding 0 N this long before the clamp is released: a rod released under
+load slams (60 N on the 0.25 kg piston is 240 m/s^2) and trips the encoder plausibility check."""
 
 _POS_LO, _POS_HI = reg.engineering_range(reg.POSITION_SETPOINT)
 _FORCE_LO, _FORCE_HI = reg.engineering_range(reg.FORCE_SETPOINT)

@@ -27,15 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.client import BoardClient, TelemetryStream
-from bench.constants import (
-    KEEPALIVE_FRACTION,
-    LOCKSTEP_CHUNK_TICKS,
-    LOCKSTEP_LOOKAHEAD_TICKS,
-    SCHEDULE_LEAD_TICKS,
-    SCHEDULE_MIN_LEAD_TICKS,
-    TELEMETRY_TAIL_TIMEOUT_S,
-    TICK_POLL_S,
-)
+from bench.client.timing import TICK_POLL_S
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
 from bench.experiments.hands import FixtureHands
@@ -59,6 +51,28 @@ from protocol.constants import (
     Mode,
     TimeMode,
 )
+
+LOCKSTEP_CHUNK_TICKS: int = 15
+"""Lockstep: ticks granted per CREDIT_TICKS write while the executor runs the device forward."""
+
+LOCKSTEP_LOOKAHEAD_TICKS: int = 30
+"""Lockstep: most ticks granted beyond what telemetry shows has run. Grants are the only host frames
+meanwhile and telemetry lags the device, so a board may run up to lookahead + chunk ticks between two
+frames: that must stay below its host watchdog (WATCHDOG_MS, default 500 ms = 50 ticks). The executor
+shrinks both for a shorter watchdog."""
+
+SCHEDULE_LEAD_TICKS: int = 20
+"""Real time: a SyncWrite is sent this many ticks (0.2 s) before the tick it is scheduled for."""
+
+SCHEDULE_MIN_LEAD_TICKS: int = 5
+"""Real time: a SyncWrite is scheduled for its tick only if that is at least this many ticks (50 ms: a
+request's time on a 115200 baud link plus a USB-UART's latency) ahead; else it is moved later."""
+
+TELEMETRY_TAIL_TIMEOUT_S: float = 5.0
+"""Wall time to wait for a record window's last samples after the device has run past it."""
+
+KEEPALIVE_FRACTION: float = 0.25
+"""Real time: the executor reads the bridge this often, as a fraction of the board's WATCHDOG_MS."""
 
 Progress = Callable[[int, int], None]
 """Called with (plan ticks done, plan ticks in all) as device time advances."""

@@ -7,8 +7,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from bench.constants import TICK_GRID_TOLERANCE
 from protocol.constants import TICK_PERIOD_S
+
+TICK_GRID_TOLERANCE: float = 1e-6
+"""A time in a campaign file may be off the device tick grid by this fraction of a tick (float noise)."""
 
 ParamType = Literal["float", "int", "float_list", "seconds"]
 """``seconds`` is a float that must be a whole number of device ticks (Ts = 0.01 s)."""

@@ -1,13 +1,14 @@
 """ARX identification the paper's way (MATLAB ``arx`` / ``compare`` semantics), in pure numpy.
 
-Model, eq (1) with [na nb nk] as in MATLAB (ERRATA.md):
+Model, eq (1) with [na nb nk] as in MATLAB (docs/paper.md):
     y(k) + a1 y(k-1) + ... + a_na y(k-na) = b1 u(k-nk) + ... + b_nb u(k-nk-nb+1) + e(k)
 so "3-3-1" gives B(z^-1) = b1 z^-1 + b2 z^-2 + b3 z^-3, exactly the form of eq (6) and (7).
 
-Criteria: loss V = e^T e / N of the one-step prediction residuals (eq 3, ERRATA), FPE = V (1 + d/N) /
-(1 - d/N) with d = na + nb (eq 2, ERRATA), AIC in the paper's form ln[V (1 + 2d/N)] (eq 4) and in current
-MATLAB's normalised form ln V + 2d/N, and the fit of eq (5), 100 (1 - ||y_hat - y|| / ||y - mean(y)||),
-computed on a *simulation* of the model like MATLAB's ``compare`` (ERRATA).
+Criteria (docs/paper.md, Identification criteria): loss V = e^T e / N of the one-step prediction residuals
+(eq 3), FPE = V (1 + d/N) / (1 - d/N) with d = na + nb (eq 2), AIC in the paper's form ln[V (1 + 2d/N)]
+(eq 4) and in current MATLAB's normalised form ln V + 2d/N, and the fit of eq (5),
+100 (1 - ||y_hat - y|| / ||y - mean(y)||),
+computed on a *simulation* of the model like MATLAB's ``compare`` (docs/paper.md).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ class ArxModel:
 
     @property
     def n_params(self) -> int:
-        """d = na + nb, the number of estimated parameters (ERRATA, eq 2)."""
+        """d = na + nb, the number of estimated parameters (docs/paper.md, eq 2)."""
         return self.na + self.nb
 
     @property
@@ -160,7 +161,7 @@ def compare(model: ArxModel, y: npt.ArrayLike, u: npt.ArrayLike) -> tuple[FloatA
 
 
 def loss_v(residuals: npt.ArrayLike) -> float:
-    """Eq (3): loss V = e^T e / N (ERRATA: the first printed form is a typo)."""
+    """Eq (3): loss V = e^T e / N (docs/paper.md: the first printed form is a typo)."""
     e = np.asarray(residuals, dtype=float).ravel()
     if e.size == 0:
         raise ValueError("loss of an empty residual vector")
@@ -168,7 +169,7 @@ def loss_v(residuals: npt.ArrayLike) -> float:
 
 
 def fpe(loss: float, n_params: int, n_samples: int) -> float:
-    """Eq (2): FPE = V (1 + d/N) / (1 - d/N), d = na + nb (ERRATA)."""
+    """Eq (2): FPE = V (1 + d/N) / (1 - d/N), d = na + nb (docs/paper.md)."""
     if n_samples <= n_params:
         raise ValueError(f"FPE needs N > d, got N = {n_samples}, d = {n_params}")
     r = n_params / n_samples
@@ -181,7 +182,7 @@ def aic_approx(loss: float, n_params: int, n_samples: int) -> float:
 
 
 def aic_normalized(loss: float, n_params: int, n_samples: int) -> float:
-    """Current MATLAB normalised AIC: ln V + 2d/N (ERRATA: report both)."""
+    """Current MATLAB normalised AIC: ln V + 2d/N (docs/paper.md: report both)."""
     return float(np.log(loss) + 2.0 * n_params / n_samples)
 
 

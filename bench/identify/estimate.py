@@ -16,11 +16,18 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from bench.constants import ARX_NORMAL_EQUATIONS_ERROR, ARX_REFINEMENT_TOLERANCE
 from bench.identify.arx import ArxModel, arx_regressors, fit_percent, loss_v, simulate
 from bench.identify.data import IdentData, check_fittable, max_lag
 from bench.identify.errors import DataError
 from bench.identify.structures import Structure
+
+ARX_NORMAL_EQUATIONS_ERROR: float = 1e-10
+"""ARX normal equations: relative error bound cond(Phi^T Phi) eps below which the solution is used as it
+is; above it one step of iterative refinement with the exact residual is taken."""
+
+ARX_REFINEMENT_TOLERANCE: float = 1e-6
+"""ARX normal equations: a refinement step larger than this fraction of the estimate means Phi is too
+ill-conditioned for them, and the fit falls back to ``numpy.linalg.lstsq``."""
 
 
 class _Lagged:

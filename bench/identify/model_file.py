@@ -3,7 +3,7 @@
 The file (``model.json``) is one JSON object; the keys every reader may rely on:
 
     format          "pneumo-hil/arx-model"       format_version  1
-    na, nb, nk      ARX structure of eq (1) (MATLAB convention, ERRATA.md)
+    na, nb, nk      ARX structure of eq (1) (MATLAB convention, docs/paper.md)
     a               [a1..a_na]: A(z^-1) = 1 + a1 z^-1 + ... + a_na z^-na
     b               [b1..b_nb]: z^-nk B(z^-1) = b1 z^-nk + ... + b_nb z^-(nk+nb-1)
     ts              sample time, s

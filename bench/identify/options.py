@@ -4,7 +4,11 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-from bench.constants import IDENT_CRITERIA, IDENT_DETRENDS
+IDENT_DETRENDS: tuple[str, ...] = ("none", "initial", "mean", "bias")
+"""Operating-point treatments ``identify --detrend`` accepts (see :mod:`bench.identify.options`)."""
+
+IDENT_CRITERIA: tuple[str, ...] = ("fpe", "aic", "fit")
+"""Selection criteria ``identify --select`` accepts: smallest FPE, smallest AIC, largest simulation fit."""
 
 
 class Criterion(StrEnum):

@@ -1,5 +1,5 @@
 """The pilot run's numerics: the full-speed extend and retract rates of a rod under a +-PWM square wave, from
-its position telemetry, and the balanced duty they give (``identify --model position``, issue 6).
+its position telemetry, and the balanced duty they give (``identify --model position``).
 
 A half period is a stretch of samples at one sign of the applied PWM. Its rate is the least-squares slope
 v of position_mm = c + v t over the half period's steady part, the last ``steady_fraction`` of its samples

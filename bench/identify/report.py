@@ -13,12 +13,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from bench.constants import FIGURE_DPI, IDENT_FIT_TARGET_PCT
 from bench.identify.arx import ArxModel, poles, velocity_gain
 from bench.identify.estimate import one_step_segments, simulate_segments
 from bench.identify.paper import PAPER_EQUATION, paper_model
 from bench.identify.pipeline import Identification
 from bench.identify.selection import shift_input
+from bench.report.figures import FIGURE_DPI
+
+IDENT_FIT_TARGET_PCT: float = 90.0
+"""The paper's validation fit (Section 2: "more than 90 %"), shown against each model in the report."""
 
 POLE_ZERO_PNG = "pole_zero.png"
 COMPARE_PNG = "validation_compare.png"

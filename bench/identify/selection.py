@@ -1,4 +1,4 @@
-"""Fit a grid of ARX structures and select one by the paper's criteria (eq 2-5, ERRATA.md).
+"""Fit a grid of ARX structures and select one by the paper's criteria (eq 2-5, docs/paper.md).
 
 Per structure: on the estimation data the loss V (eq 3), FPE (eq 2, d = na + nb), AIC in the paper's form
 ln[V (1 + 2d/N)] (eq 4) and MATLAB's normalised form ln V + 2d/N; on the validation data the fit of eq (5)
@@ -127,7 +127,7 @@ def select(results: Sequence[StructureResult], criterion: Criterion = Criterion.
     among the STABLE structures: the paper accepts a model only when "all the poles ... lie within the unit
     circle", so an unstable structure stays in the table with its verdict but is not chosen. Only when no
     structure is stable is the best unstable one returned (its ``stable`` is False, and design refuses it).
-    The two AIC forms rank models identically at our N (ERRATA), the normalised one is used."""
+    The two AIC forms rank models identically at our N (docs/paper.md), the normalised one is used."""
     if not results:
         raise DataError("nothing to select from: no structure was fitted")
     return min(_candidates(results), key=lambda r: _key(r, criterion))

@@ -1,4 +1,4 @@
-"""ARX structures [na nb nk] (eq 1, MATLAB's order convention, ERRATA.md) and the grid of them to try.
+"""ARX structures [na nb nk] (eq 1, MATLAB's order convention, docs/paper.md) and the grid of them to try.
 
 Written "na-nb-nk" as in the paper ("3-3-1"); a grid is a comma-separated list of structures and ranges
 "LOW..HIGH", a range meaning every combination with each order between LOW's and HIGH's
@@ -30,7 +30,7 @@ class Structure:
 
     @property
     def n_params(self) -> int:
-        """d = na + nb, the number of estimated parameters (eq 2, ERRATA)."""
+        """d = na + nb, the number of estimated parameters (eq 2, docs/paper.md)."""
         return self.na + self.nb
 
     def __str__(self) -> str:

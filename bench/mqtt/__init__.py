@@ -1,4 +1,4 @@
-"""The MQTT view of the bench (issue 7): telemetry out, guarded commands in. Never the record of truth.
+"""The MQTT view of the bench: telemetry out, guarded commands in. Never the record of truth.
 
 Producers use :func:`attach_mqtt` / :class:`MqttSink` (non-blocking); ``pneumo-bench bridge`` is
 :func:`bench.mqtt.bridge.run_bridge`. Topics and payloads: docs/mqtt.md.

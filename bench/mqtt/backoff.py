@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import random
 
-from bench.constants import BACKOFF_FACTOR, BACKOFF_INITIAL_S, BACKOFF_JITTER, BACKOFF_MAX_S
+BACKOFF_INITIAL_S: float = 0.1
+BACKOFF_MAX_S: float = 5.0
+BACKOFF_FACTOR: float = 2.0
+"""Reconnect delays: initial * factor**attempt, capped at max (full jitter below it)."""
+
+BACKOFF_JITTER: float = 0.5
+"""Fraction of each delay that is randomised (0 = none, 1 = full jitter): benches restarted together by a
+broker restart do not reconnect in lock step."""
 
 
 class Backoff:

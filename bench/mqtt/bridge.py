@@ -23,27 +23,28 @@ from typing import Any
 import aiomqtt
 
 from bench.client import BoardClient, TelemetryStream
-from bench.constants import (
-    BACKOFF_MAX_S,
-    BATCH_SAMPLES,
-    BRIDGE_EXPERIMENT,
-    BRIDGE_LOCKSTEP_CHUNK_TICKS,
-    DEFAULT_BENCH_ID,
-    HEARTBEAT_S,
-    QOS_CONTROL,
-    QUEUE_MESSAGES,
-    TASK_END_TIMEOUT_S,
-)
-from bench.mqtt.backoff import Backoff
+from bench.mqtt.backoff import BACKOFF_MAX_S, Backoff
 from bench.mqtt.commands import STOP, CommandService, CommandStats
-from bench.mqtt.publisher import MqttPublisher, PublisherStats
+from bench.mqtt.publisher import QUEUE_MESSAGES, MqttPublisher, PublisherStats
 from bench.mqtt.settings import MqttSettings, default_client_id
-from bench.mqtt.sink import MqttSink
-from bench.mqtt.topics import TopicError, Topics, format_board
+from bench.mqtt.sink import BATCH_SAMPLES, MqttSink
+from bench.mqtt.topics import DEFAULT_BENCH_ID, QOS_CONTROL, TopicError, Topics, format_board
 from bench.recording import RecordStream, RunRecorder
 from bench.records import Gap, RunEvent, TelemetrySample, run_event
 from bench.store import RunStore, SampleWriter, run_metadata
 from protocol.constants import Mode, TimeMode
+
+HEARTBEAT_S: float = 0.1
+"""Period of the bridge's watchdog-feeding TICK read (the boards' WATCHDOG_MS defaults to 500 ms)."""
+
+BRIDGE_LOCKSTEP_CHUNK_TICKS: int = 10
+"""Ticks the MQTT bridge grants at a time when the device runs in lockstep."""
+
+TASK_END_TIMEOUT_S: float = 2.0
+"""Longest wait for the bridge's own tasks to end once cancelled."""
+
+BRIDGE_EXPERIMENT: str = "bridge"
+"""Experiment name of a bridge session in the run database and in its MQTT events."""
 
 log = logging.getLogger(__name__)
 

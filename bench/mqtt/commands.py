@@ -34,13 +34,21 @@ from collections.abc import Awaitable, Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from bench.constants import COMMAND_QUEUE, MAX_COMMAND_PAYLOAD_BYTES, MAX_CORRELATION_ID_LEN
 from bench.mqtt.payloads import PayloadError, encode_reply, loads_object
 from bench.mqtt.topics import format_board
 from protocol.constants import ErrorCode, Mode
 from protocol.errors import RegisterError
 from protocol.registers import by_name
 from protocol.values import to_raw
+
+COMMAND_QUEUE: int = 64
+"""Commands waiting for the board; beyond it a command is answered ``BUSY`` without being applied."""
+
+MAX_COMMAND_PAYLOAD_BYTES: int = 1024
+"""Largest command payload parsed; a bigger one is answered ``BAD_PAYLOAD``."""
+
+MAX_CORRELATION_ID_LEN: int = 128
+"""Longest ``id`` a command may carry (echoed in the reply)."""
 
 log = logging.getLogger(__name__)
 

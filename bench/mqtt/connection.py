@@ -18,9 +18,16 @@ from dataclasses import dataclass
 
 import aiomqtt
 
-from bench.constants import AVAILABILITY_OFFLINE, BROKER_TIMEOUT_S, KEEPALIVE_S, QOS_CONTROL
 from bench.mqtt.backoff import Backoff
 from bench.mqtt.settings import MqttSettings
+from bench.mqtt.topics import AVAILABILITY_OFFLINE, QOS_CONTROL
+
+KEEPALIVE_S: int = 10
+"""MQTT keepalive: the broker publishes the last will about 1.5 keepalives after the bench dies silently."""
+
+BROKER_TIMEOUT_S: float = 3.0
+"""Longest wait for one broker operation (connect, a QoS 1 publish, a subscribe) before the connection is
+treated as lost and re-opened: a stalled broker costs at most this, and never the producer."""
 
 log = logging.getLogger(__name__)
 

@@ -13,9 +13,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Final
 
-from bench.constants import PAYLOAD_SCHEMA
 from bench.mqtt.topics import format_board, parse_board
 from bench.records import EVENT_FIELDS, SAMPLE_FIELDS, FieldType, RunEvent, TelemetrySample
+
+PAYLOAD_SCHEMA: str = "pneumo/v1"
+"""Written into every JSON payload as ``"schema"`` so a stored message still says what it is."""
 
 BATCH_KEY: Final = "board"
 """The sample field every sample of a batch shares: it is in the batch's envelope, not in each sample."""

@@ -27,22 +27,22 @@ from dataclasses import asdict, dataclass
 
 import aiomqtt
 
-from bench.constants import (
-    AVAILABILITY_OFFLINE,
-    AVAILABILITY_ONLINE,
-    BROKER_TIMEOUT_S,
-    CLOSE_FLUSH_TIMEOUT_S,
-    KEEPALIVE_S,
-    QOS_CONTROL,
-    QUEUE_MESSAGES,
-    STATS_INTERVAL_S,
-)
 from bench.mqtt.backoff import Backoff
-from bench.mqtt.connection import ConnectionStats, last_will, run_connection
+from bench.mqtt.connection import BROKER_TIMEOUT_S, KEEPALIVE_S, ConnectionStats, last_will, run_connection
 from bench.mqtt.outqueue import Outgoing, OutgoingQueue
 from bench.mqtt.payloads import encode_stats
 from bench.mqtt.settings import MqttSettings
-from bench.mqtt.topics import Topics
+from bench.mqtt.topics import AVAILABILITY_OFFLINE, AVAILABILITY_ONLINE, QOS_CONTROL, Topics
+
+QUEUE_MESSAGES: int = 2000
+"""Capacity of the outgoing queue in messages (8 boards x 10 batches/s = 25 s of telemetry). When full, the
+oldest telemetry batch is dropped (counted); other messages are dropped only when no telemetry is queued."""
+
+STATS_INTERVAL_S: float = 1.0
+"""How often the publisher's counters are published (retained) on the bench's stats topic."""
+
+CLOSE_FLUSH_TIMEOUT_S: float = 2.0
+"""On close, how long the publisher may keep sending what is queued before it gives up (counted)."""
 
 log = logging.getLogger(__name__)
 

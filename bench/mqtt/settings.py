@@ -18,15 +18,18 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import SplitResult, parse_qsl, unquote, urlsplit
 
-from bench.constants import (
-    CLIENT_ID_PREFIX,
-    DEFAULT_PORT_PLAIN,
-    DEFAULT_PORT_TLS,
-    MAX_MQTT_STRING_LEN,
-    MAX_TCP_PORT,
-    SCHEME_PLAIN,
-    SCHEME_TLS,
-)
+SCHEME_PLAIN: str = "mqtt"
+SCHEME_TLS: str = "mqtts"
+DEFAULT_PORT_PLAIN: int = 1883
+DEFAULT_PORT_TLS: int = 8883
+"""IANA ports of MQTT and MQTT over TLS."""
+
+CLIENT_ID_PREFIX: str = "pneumo-bench"
+"""Client ids default to ``<prefix>-<bench id>-<pid>``: unique per process, readable in broker logs."""
+
+MAX_TCP_PORT: int = 65535
+MAX_MQTT_STRING_LEN: int = 65535
+"""MQTT strings (client id, topic) are length-prefixed with a u16."""
 
 PASSWORD_ENV = "PNEUMO_MQTT_PASSWORD"
 """Environment variable holding the broker password when the URL names a user but no password."""

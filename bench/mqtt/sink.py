@@ -17,17 +17,6 @@ from collections.abc import Mapping
 from types import TracebackType
 from typing import Any
 
-from bench.constants import (
-    BATCH_MAX_AGE_S,
-    BATCH_SAMPLES,
-    CLOSE_FLUSH_TIMEOUT_S,
-    DEFAULT_BENCH_ID,
-    FLUSH_INTERVAL_S,
-    QOS_CONTROL,
-    QOS_TELEMETRY,
-    QUEUE_MESSAGES,
-    STATE_MIN_INTERVAL_S,
-)
 from bench.mqtt.batcher import Batcher
 from bench.mqtt.payloads import (
     TelemetryBatch,
@@ -36,11 +25,24 @@ from bench.mqtt.payloads import (
     encode_state,
     encode_telemetry,
 )
-from bench.mqtt.publisher import MqttPublisher, PublisherStats
+from bench.mqtt.publisher import CLOSE_FLUSH_TIMEOUT_S, QUEUE_MESSAGES, MqttPublisher, PublisherStats
 from bench.mqtt.settings import default_client_id, parse_mqtt_url
-from bench.mqtt.topics import Topics
+from bench.mqtt.topics import DEFAULT_BENCH_ID, QOS_CONTROL, QOS_TELEMETRY, Topics
 from bench.records import Gap, Record, RunEvent, TelemetrySample
 from protocol.constants import Mode
+
+BATCH_SAMPLES: int = 10
+"""Telemetry samples per message (10 at 100 Hz = 10 messages/s per board)."""
+
+BATCH_MAX_AGE_S: float = 0.2
+"""A partly filled batch older than this (host time) is sent anyway, so a slow stream still shows up."""
+
+FLUSH_INTERVAL_S: float = 0.05
+"""How often the sink looks for partly filled batches past :data:`BATCH_MAX_AGE_S`."""
+
+STATE_MIN_INTERVAL_S: float = 0.2
+"""A board's retained state is re-published at most this often (the setpoint of excitation mode changes
+every few ticks); the last change is always published."""
 
 
 def mode_name(code: int) -> str:

@@ -22,7 +22,30 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from bench.constants import MAX_BENCH_ID_LEN, MAX_I2C_ADDRESS, TOPIC_ROOT, TOPIC_VERSION
+QOS_TELEMETRY: int = 0
+"""Telemetry is a view at 100 Hz: at most once; gaps show in the sequence numbers."""
+
+QOS_CONTROL: int = 1
+"""Availability, metadata, state, events, command replies: at least once."""
+
+TOPIC_ROOT: str = "pneumo"
+"""First level of every topic."""
+
+TOPIC_VERSION: str = "v1"
+"""Second level: the version of the topic tree and its JSON payloads. Bumped on an incompatible change."""
+
+DEFAULT_BENCH_ID: str = "bench0"
+"""Bench id used when the user gives none."""
+
+MAX_BENCH_ID_LEN: int = 64
+"""Longest bench id accepted (it is one topic level; keep topics short for small dashboards)."""
+
+AVAILABILITY_ONLINE: str = "online"
+AVAILABILITY_OFFLINE: str = "offline"
+"""Payloads of the availability topic (plain text, retained; ``offline`` is also the last will)."""
+
+MAX_I2C_ADDRESS: int = 0x7F
+"""Board addresses in topics are 7-bit I2C addresses; which are actuator boards is the protocol's business."""
 
 AVAILABILITY = "availability"
 STATS = "stats"

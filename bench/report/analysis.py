@@ -15,16 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from bench.constants import (
-    FIDELITY_DEFLECTION_REL,
-    FIDELITY_ESS_PCT,
-    FIDELITY_EXPERIMENT_REL,
-    FIDELITY_SIMULATION_REL,
-    GRAVITY_M_S2,
-    STEADY_WINDOW_S,
-)
 from bench.report import paper_data
 from bench.report.metrics import (
+    STEADY_WINDOW_S,
     DeflectionMetrics,
     MetricError,
     StepMetrics,
@@ -33,6 +26,7 @@ from bench.report.metrics import (
     rms_error,
     step_metrics,
 )
+from bench.report.paper_data import TABLE3_GRAVITY_M_S2
 from bench.report.reference import (
     bank_from_registers,
     equilibrium_output,
@@ -43,6 +37,18 @@ from bench.report.reference import (
 )
 from bench.report.runs import RunData
 from protocol.constants import TICK_PERIOD_S
+
+FIDELITY_SIMULATION_REL: float = 0.01
+"""Issue 5: the simulation column (linear plant) equals an independent python-control simulation to 1 %."""
+
+FIDELITY_EXPERIMENT_REL: float = 0.30
+"""Issue 5: the experiment column's rise and settling times within 30 % of the paper's experiment."""
+
+FIDELITY_ESS_PCT: float = 0.1
+"""Issue 5: the experiment column's steady-state error under 0.1 %."""
+
+FIDELITY_DEFLECTION_REL: float = 0.05
+"""Issue 5: Table 3's deflections within 5 % of m g / ks."""
 
 STEP_FIELDS: tuple[str, ...] = ("rise_s", "settling_s", "overshoot_pct", "ess_pct", "rms_error")
 """The step figures averaged over repeats and reported."""
@@ -208,7 +214,7 @@ def table3_rows(
             value = static
         else:
             value = at[float(metric.removeprefix("at_").removesuffix("s"))]
-        theory = mass * GRAVITY_M_S2 / ks
+        theory = mass * TABLE3_GRAVITY_M_S2 / ks
         rows.append(DeflectionRow(ks, mass, theory, value, metric, peak, at, len(items), static))
     return rows
 
@@ -250,7 +256,8 @@ def run_summary(run: RunData, delays_s: tuple[float, ...]) -> dict[str, Any]:
             out["final_force_n"] = float(np.mean(run.force_n[run.time_s >= run.time_s[-1] - STEADY_WINDOW_S]))
         elif run.kind == "compliance_mass":
             out["deflection"] = deflection_of_run(run, delays_s).as_dict()
-            out["theory_mm"] = float(run.params["mass_kg"]) * GRAVITY_M_S2 / float(run.params["ks_n_per_mm"])
+            mass_kg, ks = float(run.params["mass_kg"]), float(run.params["ks_n_per_mm"])
+            out["theory_mm"] = mass_kg * TABLE3_GRAVITY_M_S2 / ks
         else:
             out["pwm_mean"] = float(np.mean(run.pwm))
             out["pwm_std"] = float(np.std(run.pwm))

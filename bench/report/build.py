@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.constants import GRAVITY_M_S2, RISE_LIMITS, SETTLING_BAND, STEADY_WINDOW_S
 from bench.report import analysis, figures, paper_data
 from bench.report.document import (
     Block,
@@ -25,6 +24,8 @@ from bench.report.document import (
     render_html,
     render_markdown,
 )
+from bench.report.metrics import RISE_LIMITS, SETTLING_BAND, STEADY_WINDOW_S
+from bench.report.paper_data import TABLE3_GRAVITY_M_S2
 from bench.report.runs import RunData, load_runs
 from bench.report.tables import checks_table, deflection_table, fmt, step_table
 
@@ -73,8 +74,9 @@ CONVENTIONS: tuple[str, ...] = (
     "Simulation column: the built-in emulator with the linear plant of eq (6)/(7); python-control "
     "reference: an independent closed-loop simulation (control.input_output_response) of the same law, "
     "gains, PWM limit, rounding and sensor quantisation, from the registers the run started with "
-    "(ERRATA.md: eq 35's companion form, the eq 20 observer or the offset-free independent model).",
-    f"Table 3: theory is eq (27), delta = m g / ks with g = {GRAVITY_M_S2:g} m/s^2 (ERRATA.md). With the "
+    "(docs/paper.md: eq 35's companion form, the eq 20 observer or the offset-free independent model).",
+    f"Table 3: theory is eq (27), delta = m g / ks with g = {TABLE3_GRAVITY_M_S2:g} m/s^2 (docs/paper.md). "
+    "With the "
     "compliance integrator (eq 42) the deflection decays after the mass is applied (time constant ks / kI), "
     "so the peak deflection after the mass event and the deflection at fixed delays are both reported, and "
     "the static deflection delta_0 of delta(t) = delta_0 exp(-t kI / ks) fitted after the transient; the "
@@ -175,7 +177,8 @@ def _figures(
     for name in by_kind.get("position_step", [])[:1]:
         add(
             figures.response_overlay(runs, name, "position", "Position step", out / "fig_position_step.png"),
-            "Position step responses with setpoint and control signal (the paper's Figure '??', Table 1)",
+            "Position step responses with setpoint and control signal (the paper's Table 1; "
+            "its position step figure is unnumbered in the text)",
         )
     for name in by_kind.get("position_multistep", [])[:1]:
         add(

@@ -13,11 +13,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from bench.constants import FIGURE_DPI, GRAVITY_M_S2, PWM_AXIS_MARGIN, THEORY_LINE_POINTS
 from bench.report import paper_data
 from bench.report.analysis import DeflectionRow
+from bench.report.paper_data import TABLE3_GRAVITY_M_S2
 from bench.report.runs import RunData
 from protocol.constants import PWM_MAX
+
+FIGURE_DPI: int = 100
+"""Resolution of the report's PNG figures."""
+
+PWM_AXIS_MARGIN: float = 1.06
+"""Control-signal axes span +-PWM_MAX times this, so a saturated signal stays visible."""
+
+THEORY_LINE_POINTS: int = 200
+"""Points of the m g / ks curve in Figure 18."""
 
 PWM_AXIS = (-PWM_MAX * PWM_AXIS_MARGIN, PWM_MAX * PWM_AXIS_MARGIN)
 """Control-signal axes always span the whole PWM range, so figures compare at a glance."""
@@ -176,7 +185,7 @@ def deflection_figure(
     paper = paper_data.TABLE3_DEFLECTION
     all_ks = [r.ks_n_per_mm for r in rows] + [p["ks_n_per_mm"] for p in paper]
     ks_line = np.linspace(min(all_ks) * 0.8, max(all_ks) * 1.1, THEORY_LINE_POINTS)
-    axd.plot(ks_line, mass * GRAVITY_M_S2 / ks_line, color="k", label="theory m g / ks (eq 27)")
+    axd.plot(ks_line, mass * TABLE3_GRAVITY_M_S2 / ks_line, color="k", label="theory m g / ks (eq 27)")
     axd.plot(
         [p["ks_n_per_mm"] for p in paper], [p["ni_mm"] for p in paper], "s", mfc="none", label="paper: NI"
     )

@@ -24,15 +24,27 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bench.constants import (
-    MIN_SEGMENT_SAMPLES,
-    RISE_LIMITS,
-    SETPOINT_CHANGE_TOLERANCE,
-    SETTLING_BAND,
-    STATIC_FIT_START_S,
-    STEADY_WINDOW_S,
-    TIME_TOLERANCE_S,
-)
+RISE_LIMITS: tuple[float, float] = (0.1, 0.9)
+"""Rise time from 10 % to 90 % of the reference step (the paper's T_R; ``control.step_info`` default)."""
+
+SETTLING_BAND: float = 0.02
+"""Settling time: within 2 % of the reference step (the paper's T_S; ``control.step_info`` default)."""
+
+STEADY_WINDOW_S: float = 0.5
+"""The steady-state value y_ss of a step is the mean response over this last part of its segment."""
+
+SETPOINT_CHANGE_TOLERANCE: float = 1e-9
+"""Two successive setpoint samples further apart than this (engineering unit) mark a step."""
+
+MIN_SEGMENT_SAMPLES: int = 3
+"""Fewest samples a segment (step, baseline window) must hold for a metric to mean anything."""
+
+STATIC_FIT_START_S: float = 1.0
+"""The static deflection under a mass is fitted from this long after the mass event on (the transient of
+hanging it on is over by then); see ``bench.report.metrics.static_deflection``."""
+
+TIME_TOLERANCE_S: float = 1e-9
+"""Slack when a time on the sample grid is looked up (k * Ts is not exact in floating point)."""
 
 
 class MetricError(ValueError):

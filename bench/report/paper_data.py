@@ -2,13 +2,16 @@
 
 Source: "System Identification and Embedded Controller Design for Pneumatic Actuator with Stiffness
 Characteristic", section 7 (``/work/shared/paper/pfc-o-pneumatic-actuator.txt``). The tables do not state
-the step amplitudes (ERRATA.md); ours are in the campaign file. Table 3's theory column is eq (27),
-delta = m g / ks with m = 3 kg and g = 9.81 m/s^2 (ERRATA.md: Table 3 uses 9.81).
+the step amplitudes (docs/paper.md); ours are in the campaign file. Table 3's theory column is eq (27),
+delta = m g / ks with m = 3 kg and g = 9.81 m/s^2 (docs/paper.md: Table 3 uses 9.81).
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+TABLE3_GRAVITY_M_S2: float = 9.81
+"""g of eq (27), delta = m g / ks; docs/paper.md: Table 3 uses 9.81 (the text's 9.8 is not used)."""
 
 TABLE1_POSITION: dict[str, dict[str, float]] = {
     "simulation": {"settling_s": 0.79, "rise_s": 0.57, "ess_pct": 0.01},

@@ -3,7 +3,7 @@
 This is the yardstick for the "simulation" column of Tables 1 and 2: the emulator's linear plant (eq 6/7)
 driven by the emulated firmware must give the same step metrics as this simulation, which shares no code
 with the emulator. Both are built from the same gain bank (read from the board's registers at the start of
-the run) and the same conventions (ERRATA.md, "PFC law" and "Observer"):
+the run) and the same conventions (docs/paper.md, "PFC law" and "Observer"):
 
 - plant and model in the companion form of eq 35: A = [[-a1, -a2, -a3], [1, 0, 0], [0, 1, 0]],
   B = [1, 0, 0]^T, C = [b1, b2, b3], so y(k) = C x(k) and x(k+1) = A x(k) + B u(k);
@@ -30,7 +30,6 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
-from bench.constants import INTEGRATING_A1
 from protocol.constants import (
     FORCE_ADC_MAX,
     FORCE_ADC_MIN,
@@ -40,13 +39,18 @@ from protocol.constants import (
     ControlLaw,
 )
 
+INTEGRATING_A1: float = 1e-2
+"""A model whose A(1) = 1 + a1 + a2 + a3 is smaller than this in magnitude is treated as integrating (eq 6
+has A(1) = 0.0003): its rest output is not fixed by its input alone."""
+
 Law = Literal["paper", "offset_free"]
 """The two control laws the firmware offers (register CONTROL_LAW 0 and 1)."""
 
 
 @dataclass(frozen=True, slots=True)
 class GainBank:
-    """One decoded gain bank: model A row and C row (eq 35), PFC gains (ERRATA eq 30) and observer gain."""
+    """One decoded gain bank: model A row and C row (eq 35), PFC gains (eq 30 as corrected in
+    docs/paper.md) and observer gain."""
 
     a: tuple[float, float, float]
     """A(z^-1) = 1 + a1 z^-1 + a2 z^-2 + a3 z^-3."""

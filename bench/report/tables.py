@@ -93,4 +93,4 @@ def deflection_table(rows: Sequence[DeflectionRow], delays_s: Sequence[float]) -
 def checks_table(checks: Sequence[Check]) -> Table:
     """The issue's fidelity figures with their verdicts."""
     rows = tuple((c.name, fmt(c.value, "%", 2), c.target, "pass" if c.passed else "MISS") for c in checks)
-    return Table(("Check", "Value", "Target", "Verdict"), rows, "Fidelity figures (issue 5)")
+    return Table(("Check", "Value", "Target", "Verdict"), rows, "Fidelity figures")

@@ -19,6 +19,18 @@ from typing import Final
 
 from bench.records import EVENT_FIELDS, GAP_FIELDS, SAMPLE_FIELDS, SQL_TYPES, RecordField
 
+RUN_STATUS_STARTED: str = "started"
+RUN_STATUS_COMPLETED: str = "completed"
+RUN_STATUS_ABORTED: str = "aborted"
+RUN_STATUS_FAILED: str = "failed"
+RUN_STATUSES: tuple[str, ...] = (
+    RUN_STATUS_STARTED,
+    RUN_STATUS_COMPLETED,
+    RUN_STATUS_ABORTED,
+    RUN_STATUS_FAILED,
+)
+"""A run is ``started`` until it ends; one still ``started`` after its writer is gone was interrupted."""
+
 SCHEMA_VERSION: Final = 2
 """Bumped when a table changes. Schema 2 added samples.faults, samples.seq, the events table, and gaps with
 their link and consumer counts in one row."""

@@ -9,12 +9,12 @@ from typing import Any
 
 import serial
 
-from bench.constants import DEFAULT_BAUDRATE
 from bench.errors import BadPortUrl
 from bench.transport.asyncio_link import AsyncioLink
 from bench.transport.error_mapping import open_error
 from bench.transport.link import Link, LinkListener
 from bench.transport.thread_link import ThreadLink
+from protocol.constants import DEFAULT_BAUD
 
 SOCKET_SCHEME = "socket"
 
@@ -42,7 +42,7 @@ def _open_port(url: str, baudrate: int) -> serial.SerialBase:
     return serial.serial_for_url(url, **options)
 
 
-async def open_link(url: str, listener: LinkListener, *, baudrate: int = DEFAULT_BAUDRATE) -> Link:
+async def open_link(url: str, listener: LinkListener, *, baudrate: int = DEFAULT_BAUD) -> Link:
     """Open ``url`` (``/dev/ttyUSB0``, ``/dev/pts/N``, ``socket://host:port``, ``loop://`` ...).
 
     Ports with a file descriptor get the event-loop adapter; the others the thread adapter. Raises

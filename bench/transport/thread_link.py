@@ -14,10 +14,15 @@ import threading
 
 import serial
 
-from bench.constants import THREAD_LINK_POLL_S, THREAD_LINK_READ_CHUNK
 from bench.errors import LinkClosed
 from bench.transport.error_mapping import lost_error
 from bench.transport.link import Link, LinkListener
+
+THREAD_LINK_POLL_S: float = 0.005
+"""Read timeout of the thread adapter's blocking read (loop://, rfc2217://): how fast it notices close."""
+
+THREAD_LINK_READ_CHUNK: int = 4096
+"""Largest read the thread adapter asks for at once."""
 
 _STOP = object()
 """Sentinel that tells the writer thread to finish."""

@@ -38,7 +38,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from emulator.bus.fixture import FixtureDevice
-from emulator.constants import BOARD_ID_BASE, BUS_NACK_TIMEOUT_US, SAMPLE_TIME_S, US_PER_S
+from emulator.constants import BOARD_ID_BASE
 from emulator.firmware.board import Board
 from emulator.firmware.registers import RegisterFile
 from emulator.plant.base import Plant
@@ -51,6 +51,7 @@ from protocol.constants import (
     REQUEST_TYPES,
     SEQUENCE_MODULUS,
     SYNC_QUEUE_DEPTH,
+    TICK_PERIOD_S,
     Capability,
     DeviceKind,
     ErrorCode,
@@ -71,6 +72,10 @@ from protocol.messages import (
 )
 from protocol.registers import by_name
 from protocol.reply_cache import ReplyCache
+
+BUS_NACK_TIMEOUT_US: int = 1000
+"""How long the bridge retries an I2C address that NACKs before answering NO_SUCH_BOARD: shorter than one
+tick, so in device time the NACK reply is ready before the next tick (it costs no tick)."""
 
 _KIND = DeviceKind.BRIDGE
 
@@ -97,7 +102,7 @@ _SPEED_SCALE = by_name("SPEED_X100", _KIND).scale
 _SPEED_MIN = by_name("SPEED_X100", _KIND).minimum
 _SPEED_MAX = by_name("SPEED_X100", _KIND).maximum
 _U32_MASK = 0xFFFF_FFFF
-_US_PER_TICK = SAMPLE_TIME_S * US_PER_S
+_US_PER_TICK = TICK_PERIOD_S * 1e6
 if BUS_NACK_TIMEOUT_US >= _US_PER_TICK:
     raise ImportError("the NO_SUCH_BOARD model assumes the I2C NACK timeout is shorter than one tick")
 

@@ -7,11 +7,16 @@ from typing import Any
 
 from emulator.bus.bridge import Bridge
 from emulator.bus.fixture import FixtureDevice
-from emulator.constants import MAX_BOARD_COUNT, PLANT_SEED_STRIDE
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
+
+MAX_BOARD_COUNT: int = 16
+"""Most actuator boards the emulated bridge's I2C bus holds."""
+
+PLANT_SEED_STRIDE: int = 1 << 8
+"""build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
 
 
 def default_addresses(n_boards: int) -> tuple[int, ...]:

@@ -15,9 +15,9 @@ import time
 from dataclasses import asdict, dataclass
 
 from emulator.bus.builder import build_bridge
-from emulator.constants import SAMPLE_TIME_S
+from emulator.plant.factory import KINDS as PLANT_KINDS
 from protocol.codec import encode
-from protocol.constants import BRIDGE_ADDRESS, GENERAL_CALL_ADDRESS, Mode
+from protocol.constants import BRIDGE_ADDRESS, GENERAL_CALL_ADDRESS, TICK_PERIOD_S, Mode
 from protocol.messages import StreamConfig, SyncWrite, WriteRequest
 from protocol.registers import by_name
 from protocol.values import to_raw
@@ -65,7 +65,7 @@ def measure_inprocess_speed(ticks: int = 3000, boards: int = 1, plant: str = "no
         bridge.take_outgoing()
     elapsed = time.perf_counter() - start
     rate = ticks / elapsed
-    return SpeedResult(ticks, boards, plant, elapsed, rate, rate * SAMPLE_TIME_S)
+    return SpeedResult(ticks, boards, plant, elapsed, rate, rate * TICK_PERIOD_S)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m emulator.bus.speed", description=__doc__)
     parser.add_argument("--ticks", type=int, default=3000)
     parser.add_argument("--boards", type=int, default=1)
-    parser.add_argument("--plant", choices=("nonlinear", "linear"), default="nonlinear")
+    parser.add_argument("--plant", choices=PLANT_KINDS, default=PLANT_KINDS[0])
     args = parser.parse_args(argv)
     print(json.dumps(asdict(measure_inprocess_speed(args.ticks, args.boards, args.plant))))
     return 0

@@ -13,7 +13,8 @@ import math
 from array import array
 from dataclasses import dataclass
 
-from emulator.constants import LATENESS_HISTORY_TICKS, MS_PER_S
+LATENESS_HISTORY_TICKS: int = 1 << 20
+"""Tick lateness samples kept for percentiles (a ring; about 3 hours at 100 Hz)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,7 +94,7 @@ class LatenessRecorder:
         return LatenessSummary(
             ticks=self.count,
             missed_ticks=self.missed,
-            p50_ms=percentile(values, 0.50) * MS_PER_S,
-            p99_ms=percentile(values, 0.99) * MS_PER_S,
-            max_ms=self.max_s * MS_PER_S,
+            p50_ms=percentile(values, 0.50) * 1e3,
+            p99_ms=percentile(values, 0.99) * 1e3,
+            max_ms=self.max_s * 1e3,
         )

@@ -19,7 +19,10 @@ from __future__ import annotations
 import logging
 import os
 
-from emulator.constants import REALTIME_SCHED_PRIORITY
+REALTIME_SCHED_PRIORITY: int = 10
+"""SCHED_FIFO priority of the device-clock thread in real-time mode (1..99; low among real-time tasks,
+above every normal one). Measured on the shared 2-core machine at load average 2.7: tick lateness p99
+6.2 ms under SCHED_OTHER, 0.012 ms under SCHED_FIFO (see emulator/devicetime/priority.py)."""
 
 log = logging.getLogger(__name__)
 

@@ -26,12 +26,21 @@ import time
 from collections.abc import Awaitable, Callable
 from typing import Protocol
 
-from emulator.constants import LOCKSTEP_YIELD_S, MAX_CATCHUP_TICKS, SAMPLE_TIME_S
 from emulator.devicetime.lateness import LatenessRecorder
 from emulator.devicetime.priority import ThreadPriority
 from emulator.devicetime.schedule import TickSchedule
 from emulator.devicetime.waiting import wait_until
-from protocol.constants import TimeMode
+from protocol.constants import TICK_PERIOD_S, TimeMode
+
+MAX_CATCHUP_TICKS: int = 100
+"""A real-time or accelerated schedule that has fallen more than this many ticks behind (the process was
+stopped, the machine stalled) is re-anchored at the present instead of replaying the backlog at full
+speed; the skipped deadlines are counted as missed ticks."""
+
+LOCKSTEP_YIELD_S: float = 0.005
+"""In lockstep the clock runs granted ticks back to back for up to this long, then sends what they produced
+in one write and yields to the event loop. Every pty write wakes the reader, and on a loaded 2-core machine
+a wake-up costs the writer ~1 ms: 1 ms batches gave ~45x real time end to end, 5 ms batches ~53x."""
 
 
 class Tickable(Protocol):
@@ -72,7 +81,7 @@ class DeviceClock:
         before_tick: Hook = _no_hook,
         deliver: Hook = _no_hook,
         report_lateness: LatenessHook = _no_lateness_hook,
-        ts_s: float = SAMPLE_TIME_S,
+        ts_s: float = TICK_PERIOD_S,
         waiter: Waiter = wait_until,
         realtime_priority: bool = False,
     ) -> None:

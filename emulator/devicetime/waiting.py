@@ -23,7 +23,14 @@ from __future__ import annotations
 import asyncio
 import time
 
-from emulator.constants import TICK_SLEEP_GUARD_S, TICK_SPIN_S
+TICK_SLEEP_GUARD_S: float = 0.0025
+"""The tick loop sleeps in asyncio only until this long before a deadline, then finishes with a precise
+wait. Measured here: asyncio oversleeps by up to 2 ms (+ wake-up latency), not 1 ms, because the timeout is
+rounded up to whole milliseconds twice, by selectors and by select.epoll (see devicetime/waiting.py)."""
+
+TICK_SPIN_S: float = 0.0002
+"""The last part of the precise wait is a busy-wait on the monotonic clock (absorbs the kernel's timer
+slack and wake-up latency of time.sleep)."""
 
 
 def precise_wait(deadline_s: float) -> None:

@@ -18,14 +18,20 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from emulator.constants import (
-    OUTBOX_REPLY_LIMIT_BYTES,
-    OUTBOX_TELEMETRY_LIMIT_BYTES,
-    US_PER_S,
-)
 from emulator.endpoints.linkfaults import LinkFaultInjector
 from emulator.endpoints.outbox import Outbox
 from emulator.endpoints.pacing import LinePacer
+
+READ_CHUNK_BYTES: int = 4096
+"""Largest read from a link in one call."""
+
+OUTBOX_TELEMETRY_LIMIT_BYTES: int = 4096
+"""A link's backlog (bytes queued by the emulator, not yet taken by the kernel) beyond which a new
+telemetry frame is dropped and counted instead of queued: the control loop never waits for a reader."""
+
+OUTBOX_REPLY_LIMIT_BYTES: int = 65536
+"""Backlog beyond which even a reply is dropped (and counted, and logged): only a host that sends
+requests and never reads the answers gets there."""
 
 log = logging.getLogger(__name__)
 
@@ -115,7 +121,7 @@ class Link:
         """Apply the fixture's link-fault registers to both directions (cheap when unchanged)."""
         self._out_faults.configure(drop_ppm, ber_ppm)
         self._in_faults.configure(drop_ppm, ber_ppm)
-        self._fault_latency_s = latency_us / US_PER_S
+        self._fault_latency_s = latency_us / 1e6
 
     @property
     def fault_counts(self) -> tuple[int, int]:

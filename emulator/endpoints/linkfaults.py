@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 import random
 
-from emulator.constants import PPM_PER_UNIT
+PPM_PER_UNIT: float = 1e6
+"""Parts per million in one (fault rates are given in ppm)."""
 
 BITS_PER_BYTE = 8
 NEVER = math.inf

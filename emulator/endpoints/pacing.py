@@ -13,7 +13,7 @@ added latency is lowered mid-stream.
 
 from __future__ import annotations
 
-from emulator.constants import UART_BITS_PER_BYTE
+from protocol.constants import UART_BITS_PER_BYTE
 
 
 class LinePacer:

@@ -19,9 +19,8 @@ import logging
 import os
 import tty
 
-from emulator.constants import READ_CHUNK_BYTES
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.link import BytesSink, Link, LinkOptions
+from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkOptions
 
 log = logging.getLogger(__name__)
 

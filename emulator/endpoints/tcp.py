@@ -14,9 +14,14 @@ import logging
 import socket
 from collections.abc import Sequence
 
-from emulator.constants import READ_CHUNK_BYTES, TCP_DEFAULT_HOST, TCP_LISTEN_BACKLOG
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.link import BytesSink, Link, LinkOptions
+from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkOptions
+
+TCP_DEFAULT_HOST: str = "127.0.0.1"
+"""TCP endpoints bind to the loopback interface unless told otherwise."""
+
+TCP_LISTEN_BACKLOG: int = 4
+"""Pending connections the TCP listener queues (one client is served at a time)."""
 
 log = logging.getLogger(__name__)
 

@@ -8,8 +8,8 @@ import control
 import numpy as np
 import pytest
 
-from bench.constants import STEADY_WINDOW_S
 from bench.report.metrics import (
+    STEADY_WINDOW_S,
     MetricError,
     deflection_metrics,
     multistep_metrics,

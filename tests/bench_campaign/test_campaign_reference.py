@@ -1,5 +1,5 @@
 """The python-control reference of the simulation column: an independent closed loop, checked against an
-LTI interconnection built here from the same matrices, and against ERRATA.md's figures."""
+LTI interconnection built here from the same matrices, and against the figures in docs/paper.md (PFC law)."""
 
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def test_the_reference_equals_the_lti_closed_loop_when_nothing_saturates(law: st
 
 
 def test_position_loop_has_the_errata_poles_and_step_figures() -> None:
-    """ERRATA.md: poles 0.950, 0.400, -0.073 (and the observer's), rise 0.43 s, settling 0.78 s."""
+    """docs/paper.md: poles 0.950, 0.400, -0.073 (and the observer's), rise 0.43 s, settling 0.78 s."""
     bank = bank_from_registers(DEFAULTS, "position")
     poles = np.sort_complex(control.poles(lti_closed_loop(bank, "paper")))
     for expected in (0.950, 0.400, -0.073, 0.05, 0.04, 0.001):
@@ -80,7 +80,7 @@ def test_position_loop_has_the_errata_poles_and_step_figures() -> None:
 
 
 def test_a_large_step_saturates_the_pwm_and_takes_longer() -> None:
-    """ERRATA.md: a 100 mm step saturates at +-255: about 0.62 s rise, 1.02 s settling."""
+    """docs/paper.md: a 100 mm step saturates at +-255: about 0.62 s rise, 1.02 s settling."""
     bank = bank_from_registers(DEFAULTS, "position")
     resp = simulate_step(
         bank,

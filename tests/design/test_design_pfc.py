@@ -28,7 +28,7 @@ def test_n2_gains_match_the_corrected_eq30(position_model) -> None:
         gains.kc, ((c @ a @ a - POSITION_PSI**2 * c) / denominator).ravel(), rtol=1e-12
     )
     assert gains.pc == pytest.approx((1 - POSITION_PSI**2) / denominator, rel=1e-12)
-    # the lead's independent numbers (ERRATA / protocol brief)
+    # numbers computed independently of this code (docs/paper.md, PFC law)
     assert gains.s == pytest.approx(0.004172408, rel=1e-9)
     np.testing.assert_allclose(gains.kc, [0.65456249, -0.80822697, 0.1853994], rtol=1e-7)
     assert gains.pc == pytest.approx(23.3678010, rel=1e-8)

@@ -87,7 +87,8 @@ def test_loop_closes_design_apply_and_step_beside_the_papers_gains(position_mode
     table = defaults(by_name("POSITION_PC").device)
     assert body["registers_raw"]["POSITION_PC"] != table[by_name("POSITION_PC").address]
     paper, ours = body["verify_step"]["paper"], body["verify_step"]["design"]
-    # the paper's gains on eq 6: ERRATA's 0.43 s rise and 0.78 s settling for a step that does not saturate
+    # the paper's gains on eq 6: 0.43 s rise and 0.78 s settling for a step that does not saturate
+    # (docs/paper.md, PFC law)
     assert paper["rise_s"] == pytest.approx(0.43, abs=0.02)
     assert paper["settling_s"] == pytest.approx(0.78, abs=0.03)
     # the identified design behaves like the paper's on the plant it was identified on

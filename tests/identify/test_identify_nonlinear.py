@@ -1,4 +1,4 @@
-"""Identification of the built-in emulator's nonlinear plant (the calibrated cylinder, issue 6): the paper's
+"""Identification of the built-in emulator's nonlinear plant (the calibrated cylinder): the paper's
 90 % validation fit with the poles reported beside eq 6's and 7's; and the operating point of the validation
 data is the estimation data's, never its own."""
 

@@ -1,4 +1,4 @@
-"""The pilot run of ``identify --model position`` (issue 6): the balanced duty's retract ratio measured from
+"""The pilot run of ``identify --model position``: the balanced duty's retract ratio measured from
 the rod's full-speed extend and retract rates and reversal lags, on synthetic telemetry, on the emulator's
 default plant (the calibration's 1.227) and on a plant file with another rod diameter."""
 
@@ -13,7 +13,6 @@ import pytest
 
 from bench.cli import identify_cmd
 from bench.client import BoardClient
-from bench.constants import DEFAULT_BAUDRATE
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands
 from bench.identify.arx import velocity_gain
@@ -21,7 +20,7 @@ from bench.identify.model_file import load_model
 from bench.identify.paper import paper_model
 from bench.identify.pilot_rates import PilotError, check_inside_stroke, half_period_rates, pilot_rates
 from bench.launcher import launch_emulator
-from protocol.constants import DEFAULT_ACTUATOR_ADDRESS
+from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DEFAULT_BAUD
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -144,7 +143,7 @@ async def pilot_on(tmp_path: Path, rod_mm: float | None) -> dict:
     )
     handle = await launch_emulator(plant="nonlinear", speed="max", extra_args=extra)
     try:
-        client = await BoardClient.connect(handle.url, DEFAULT_BAUDRATE)
+        client = await BoardClient.connect(handle.url, DEFAULT_BAUD)
         try:
             executor = PlanExecutor(client, args.board, EmulatorHands(client, args.board))
             return await identify_cmd.run_pilot(args, executor, tmp_path / f"pilot-{rod_mm}.db")

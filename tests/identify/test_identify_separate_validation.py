@@ -1,4 +1,4 @@
-"""The paper's procedure on the bench (issue 6): position at +-255 with balanced duty from the board's own
+"""The paper's procedure on the bench: position at +-255 with balanced duty from the board's own
 square-wave generator, validation on a SEPARATE excitation recorded in the same command, and selection among
 stable structures only."""
 

@@ -54,7 +54,8 @@ def test_both_aic_forms_rank_alike_and_fpe_follows_eq2() -> None:
 
 
 def test_simulation_fit_is_not_the_one_step_fit_on_the_position_model() -> None:
-    """ERRATA: every structure's one-step fit on position data is near 99.9 %; eq 5 needs the simulation."""
+    """Every structure's one-step fit on position data is near 99.9 %; eq 5 needs the simulation
+    (docs/paper.md, Identification criteria)."""
     rng = np.random.default_rng(8)
     u = np.where((np.arange(6000) // 200) % 2 == 0, 100.0, -100.0)
     y = arx_record(POSITION_A, POSITION_B, u, 5e-3, rng)

@@ -1,4 +1,4 @@
-"""The gain banks' defaults equal the PFC-O design recomputed from the paper (ERRATA.md), quantised.
+"""The gain banks' defaults equal the PFC-O design recomputed from the paper (docs/paper.md), quantised.
 
 Independent of protocol/: built here with numpy and python-control from eq (6), eq (7) and the paper's
 design parameters (position psi 0.95, n 2, observer poles 0.05/0.04/0.001; force psi 0.92, n 2,
@@ -24,7 +24,7 @@ DESIGNS = {
 
 
 def companion(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq (35) form (ERRATA): A = [[-a1, -a2, -a3], [1, 0, 0], [0, 1, 0]], B = e1, C = b."""
+    """Eq (35) form (docs/paper.md): A = [[-a1, -a2, -a3], [1, 0, 0], [0, 1, 0]], B = e1, C = b."""
     A = np.array([[-a[0], -a[1], -a[2]], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     return A, np.array([[1.0], [0.0], [0.0]]), np.array([list(b)])
 
@@ -32,7 +32,7 @@ def companion(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[np.ndarray, n
 def design(
     a: tuple[float, ...], b: tuple[float, ...], psi: float, n: int, poles: tuple[float, ...]
 ) -> tuple[float, np.ndarray, float, np.ndarray]:
-    """S, Kc, Pc and K_ob per ERRATA.md (one coincidence point n, input held over the horizon)."""
+    """S, Kc, Pc and K_ob per docs/paper.md (one coincidence point n, input held over the horizon)."""
     A, B, C = companion(a, b)
     k_ob = control.place(A.T, C.T, poles).T.ravel()
     s = (C @ sum(np.linalg.matrix_power(A, i) for i in range(n)) @ B).item()
@@ -90,5 +90,5 @@ def test_quantised_gains_keep_the_designed_poles(prefix: str) -> None:
     loop = np.sort_complex(np.linalg.eigvals(A - B @ decoded(["KC1", "KC2", "KC3"]).reshape(1, 3)))
     exact = np.sort_complex(np.linalg.eigvals(A - B @ kc_exact.reshape(1, 3)))
     assert loop == pytest.approx(exact, abs=1e-5)
-    if prefix == "POSITION":  # ERRATA: poles 0.950, 0.400, -0.073
+    if prefix == "POSITION":  # docs/paper.md: poles 0.950, 0.400, -0.073
         assert np.sort(loop.real) == pytest.approx([-0.073, 0.400, 0.950], abs=1e-3)

@@ -33,7 +33,7 @@ from protocol.values import force_count_to_n, quantize, to_engineering, to_raw
 ALL = [reg for table in REGISTER_TABLES.values() for reg in table]
 ACT = DeviceKind.ACTUATOR
 
-# Names the firmware (issue 4) and the bench (issues 5, 6) rely on.
+# Names the firmware and the bench rely on.
 REQUIRED_ACTUATOR = [
     "PROTOCOL_VERSION", "FIRMWARE_VERSION", "BOARD_ID", "CAPABILITIES", "MODE", "CONTROL_LAW",
     "PWM_OPEN_LOOP", "POSITION_SETPOINT", "FORCE_SETPOINT", "KS", "KI", "PWM_LIMIT", "PWM_DEADZONE",
