@@ -1,0 +1,111 @@
+"""Run one benchmark of this tree and of an earlier commit, interleaved, and compare their medians.
+
+    python benchmarks/interleave.py --ref 62b62a1 --script bench_campaign.py --key wall_s --repeats 5
+    python benchmarks/interleave.py --ref HEAD~3 --script bench_emulator.py --key lockstep_ticks_per_s \\
+        --higher-is-better -- --quick
+
+The earlier commit is checked out into a temporary git worktree (removed afterwards). Each repeat runs the
+benchmark once in each tree, alternating which goes first, so load on a shared machine falls on both
+alike. Every benchmark prints one JSON object as its last line; ``--key`` names the figure compared. The
+ratio is new / previous (for a "higher is better" figure, previous / new), so a ratio above 1 is a
+slowdown; the check passes when the median ratio is within ``--tolerance`` (5 % by default).
+
+Last line: one JSON object with the per-tree medians, the ratio and whether it passed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def run_once(tree: Path, script: str, args: list[str], key: str) -> float:
+    """Run ``benchmarks/<script>`` in ``tree`` and return ``key`` of its last JSON line."""
+    result = subprocess.run(
+        [sys.executable, str(tree / "benchmarks" / script), *args],
+        cwd=tree,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if result.returncode != 0:
+        raise SystemExit(f"{script} failed in {tree} (exit {result.returncode}):\n{result.stderr[-2000:]}")
+    last = result.stdout.strip().splitlines()[-1]
+    value = json.loads(last)
+    for part in key.split("."):
+        value = value[part]
+    return float(value)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ref", required=True, help="the earlier commit (e.g. the previous main)")
+    parser.add_argument("--script", required=True, help="file name in benchmarks/")
+    parser.add_argument("--key", required=True, help="the figure to compare (dots reach into objects)")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--tolerance", type=float, default=0.05)
+    parser.add_argument("--higher-is-better", action="store_true", help="e.g. a speed, not a time")
+    parser.add_argument("args", nargs="*", help="arguments for the benchmark (after --)")
+    options = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="interleave-") as tmp:
+        previous = Path(tmp) / "previous"
+        subprocess.run(
+            ["git", "-C", str(REPO), "worktree", "add", "--detach", str(previous), options.ref],
+            check=True,
+            capture_output=True,
+        )
+        try:
+            new_values: list[float] = []
+            old_values: list[float] = []
+            for repeat in range(options.repeats):
+                order = [(REPO, new_values), (previous, old_values)]
+                if repeat % 2:
+                    order.reverse()
+                for tree, values in order:
+                    values.append(run_once(tree, options.script, options.args, options.key))
+                print(f"repeat {repeat + 1}: new {new_values[-1]:.4g}, previous {old_values[-1]:.4g}")
+        finally:
+            subprocess.run(
+                ["git", "-C", str(REPO), "worktree", "remove", "--force", str(previous)], check=False
+            )
+    new_median = statistics.median(new_values)
+    old_median = statistics.median(old_values)
+    ratios = [
+        (o / n if options.higher_is_better else n / o) for n, o in zip(new_values, old_values, strict=True)
+    ]
+    ratio = statistics.median(ratios)
+    passed = ratio <= 1.0 + options.tolerance
+    print(
+        f"{options.script} {options.key}: median new {new_median:.4g}, previous {old_median:.4g}; "
+        f"slowdown ratio {ratio:.3f} (median of {len(ratios)} paired runs; limit {1 + options.tolerance:.2f}): "
+        f"{'ok' if passed else 'SLOWER'}"
+    )
+    print(
+        json.dumps(
+            {
+                "script": options.script,
+                "key": options.key,
+                "ref": options.ref,
+                "repeats": options.repeats,
+                "new_median": new_median,
+                "previous_median": old_median,
+                "slowdown_ratio": ratio,
+                "tolerance": options.tolerance,
+                "passed": passed,
+                "new": new_values,
+                "previous": old_values,
+            }
+        )
+    )
+    return 0 if passed else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
