@@ -4,11 +4,13 @@
     python benchmarks/interleave.py --ref HEAD~3 --script bench_emulator.py --key lockstep_ticks_per_s \\
         --higher-is-better -- --quick
 
-The earlier commit is checked out into a temporary git worktree (removed afterwards). Each repeat runs the
-benchmark once in each tree, alternating which goes first, so load on a shared machine falls on both
-alike. Every benchmark prints one JSON object as its last line; ``--key`` names the figure compared. The
-ratio is new / previous (for a "higher is better" figure, previous / new), so a ratio above 1 is a
-slowdown; the check passes when the median ratio is within ``--tolerance`` (5 % by default).
+Both commits (``--ref`` and ``--new``, HEAD by default) are checked out into temporary git worktrees
+(removed afterwards), so editing the working tree meanwhile changes nothing. Each tree runs the benchmark
+once to warm up (bytecode, disk cache; not counted), then each repeat runs it once in each tree,
+alternating which goes first, so load on a shared machine falls on both alike. Every benchmark prints one
+JSON object as its last line; ``--key`` names the figure compared. The ratio is new / previous (for a
+"higher is better" figure, previous / new), so a ratio above 1 is a slowdown; the check passes when the
+median ratio is within ``--tolerance`` (5 % by default).
 
 Last line: one JSON object with the per-tree medians, the ratio and whether it passed.
 """
@@ -47,6 +49,7 @@ def run_once(tree: Path, script: str, args: list[str], key: str) -> float:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ref", required=True, help="the earlier commit (e.g. the previous main)")
+    parser.add_argument("--new", default="HEAD", help="the commit measured against it (default HEAD)")
     parser.add_argument("--script", required=True, help="file name in benchmarks/")
     parser.add_argument("--key", required=True, help="the figure to compare (dots reach into objects)")
     parser.add_argument("--repeats", type=int, default=5)
@@ -55,26 +58,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("args", nargs="*", help="arguments for the benchmark (after --)")
     options = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="interleave-") as tmp:
-        previous = Path(tmp) / "previous"
-        subprocess.run(
-            ["git", "-C", str(REPO), "worktree", "add", "--detach", str(previous), options.ref],
-            check=True,
-            capture_output=True,
-        )
+        previous, new = Path(tmp) / "previous", Path(tmp) / "new"
+        for tree, ref in ((previous, options.ref), (new, options.new)):
+            subprocess.run(
+                ["git", "-C", str(REPO), "worktree", "add", "--detach", str(tree), ref],
+                check=True,
+                capture_output=True,
+            )
         try:
+            for tree in (new, previous):
+                run_once(tree, options.script, options.args, options.key)
             new_values: list[float] = []
             old_values: list[float] = []
             for repeat in range(options.repeats):
-                order = [(REPO, new_values), (previous, old_values)]
+                order = [(new, new_values), (previous, old_values)]
                 if repeat % 2:
                     order.reverse()
                 for tree, values in order:
                     values.append(run_once(tree, options.script, options.args, options.key))
                 print(f"repeat {repeat + 1}: new {new_values[-1]:.4g}, previous {old_values[-1]:.4g}")
         finally:
-            subprocess.run(
-                ["git", "-C", str(REPO), "worktree", "remove", "--force", str(previous)], check=False
-            )
+            for tree in (new, previous):
+                subprocess.run(
+                    ["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], check=False
+                )
     new_median = statistics.median(new_values)
     old_median = statistics.median(old_values)
     ratios = [
@@ -84,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     passed = ratio <= 1.0 + options.tolerance
     print(
         f"{options.script} {options.key}: median new {new_median:.4g}, previous {old_median:.4g}; "
-        f"slowdown ratio {ratio:.3f} (median of {len(ratios)} paired runs; limit {1 + options.tolerance:.2f}): "
+        f"slowdown ratio {ratio:.3f} (median of {len(ratios)} paired runs; "
+        f"limit {1 + options.tolerance:.2f}): "
         f"{'ok' if passed else 'SLOWER'}"
     )
     print(
@@ -93,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
                 "script": options.script,
                 "key": options.key,
                 "ref": options.ref,
+                "new_ref": options.new,
                 "repeats": options.repeats,
                 "new_median": new_median,
                 "previous_median": old_median,

@@ -15,15 +15,15 @@ from typing import Any
 
 import numpy as np
 
+from bench.experiments.catalog import KINDS
 from bench.report import paper_data
+from bench.report.kinds import ReportContext
 from bench.report.metrics import (
-    STEADY_WINDOW_S,
     DeflectionMetrics,
     MetricError,
     StepMetrics,
     deflection_metrics,
     multistep_metrics,
-    rms_error,
     step_metrics,
 )
 from bench.report.paper_data import TABLE3_GRAVITY_M_S2
@@ -52,14 +52,6 @@ FIDELITY_DEFLECTION_REL: float = 0.05
 
 STEP_FIELDS: tuple[str, ...] = ("rise_s", "settling_s", "overshoot_pct", "ess_pct", "rms_error")
 """The step figures averaged over repeats and reported."""
-
-QUANTITY: Mapping[str, str] = {
-    "position_step": "position",
-    "position_multistep": "position",
-    "force_step": "force",
-    "force_multistep": "force",
-}
-"""Which signal each step kind is measured on."""
 
 
 @dataclass
@@ -110,10 +102,14 @@ def _step_dict(m: StepMetrics) -> dict[str, float]:
     return {f: getattr(m, f) for f in STEP_FIELDS}
 
 
+def quantity_of(run: RunData) -> str:
+    """The signal the run's kind controls ("position" or "force")."""
+    return KINDS[run.kind].quantity
+
+
 def step_of_run(run: RunData) -> StepMetrics:
     """The (single) step of a position_step / force_step run, from its recorded setpoint."""
-    quantity = QUANTITY[run.kind]
-    return multistep_metrics(run.time_s, run.signal(quantity), run.setpoint)[0]
+    return multistep_metrics(run.time_s, run.signal(quantity_of(run)), run.setpoint)[0]
 
 
 def reference_step(run: RunData, step: StepMetrics) -> tuple[dict[str, float] | None, str]:
@@ -124,7 +120,7 @@ def reference_step(run: RunData, step: StepMetrics) -> tuple[dict[str, float] | 
     deadzone = float(regs.get("PWM_DEADZONE", 0.0))
     if deadzone != 0.0:
         return None, f"PWM_DEADZONE = {deadzone:g}: the linear reference has no dead-zone compensation"
-    quantity = QUANTITY[run.kind]
+    quantity = quantity_of(run)
     bank = bank_from_registers(regs, quantity)
     # the simulation starts at rest where the record was just before the step: the last sample's output
     # and PWM (the loop should have settled there: the campaign's settle_s and pre_s see to that)
@@ -219,8 +215,9 @@ def table3_rows(
     return rows
 
 
-def run_summary(run: RunData, delays_s: tuple[float, ...]) -> dict[str, Any]:
-    """The figures of any one run, by kind, as plain data for ``summary.json``."""
+def run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
+    """The figures of any one run as plain data for ``summary.json``: what every run has, then what its
+    kind's report summarises (``ExperimentKind.report``)."""
     out: dict[str, Any] = {
         "column": run.column,
         "experiment": run.experiment,
@@ -234,38 +231,23 @@ def run_summary(run: RunData, delays_s: tuple[float, ...]) -> dict[str, Any]:
     }
     if not run.completed or run.time_s.size == 0:
         return out
+    kind = KINDS.get(run.kind)
+    if kind is None:
+        out["error"] = f"unknown experiment kind {run.kind!r}: no report for it"
+        return out
     try:
-        if run.kind in QUANTITY:
-            q = QUANTITY[run.kind]
-            steps = multistep_metrics(run.time_s, run.signal(q), run.setpoint)
-            out["steps"] = [s.as_dict() for s in steps]
-            out["rms_error"] = rms_error(run.signal(q), run.setpoint)
-        elif run.kind == "compliance":
-            t_on = run.event_time("target step")
-            if t_on is not None:
-                before = run.position_mm[(run.time_s < t_on) & (run.time_s >= t_on - STEADY_WINDOW_S)]
-                start = float(np.mean(before)) if before.size else float(run.params["start_mm"])
-                m = step_metrics(
-                    run.time_s,
-                    run.position_mm,
-                    t_step_s=t_on,
-                    initial=start,
-                    reference=float(run.params["target_mm"]),
-                )
-                out["position_step"] = m.as_dict()
-            out["final_force_n"] = float(np.mean(run.force_n[run.time_s >= run.time_s[-1] - STEADY_WINDOW_S]))
-        elif run.kind == "compliance_mass":
-            out["deflection"] = deflection_of_run(run, delays_s).as_dict()
-            mass_kg, ks = float(run.params["mass_kg"]), float(run.params["ks_n_per_mm"])
-            out["theory_mm"] = mass_kg * TABLE3_GRAVITY_M_S2 / ks
-        else:
-            out["pwm_mean"] = float(np.mean(run.pwm))
-            out["pwm_std"] = float(np.std(run.pwm))
-            out["position_range_mm"] = [float(run.position_mm.min()), float(run.position_mm.max())]
-            out["force_range_n"] = [float(run.force_n.min()), float(run.force_n.max())]
+        out.update(kind.report.summarize(run, context))
     except MetricError as exc:
         out["error"] = str(exc)
     return out
+
+
+def describe_run(run: RunData, summary: Mapping[str, Any]) -> str:
+    """The runs table's line for one run, by its kind's report (the error, if its summary has one)."""
+    if "error" in summary:
+        return str(summary["error"])
+    kind = KINDS.get(run.kind)
+    return "" if kind is None else kind.report.describe(summary)
 
 
 def _rel(value: float, target: float) -> float:

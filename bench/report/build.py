@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.report import analysis, figures, paper_data
+from bench.experiments.catalog import KINDS
+from bench.report import analysis, paper_data
 from bench.report.document import (
     Block,
     Bullets,
@@ -24,10 +25,11 @@ from bench.report.document import (
     render_html,
     render_markdown,
 )
+from bench.report.kinds import ReportContext
 from bench.report.metrics import RISE_LIMITS, SETTLING_BAND, STEADY_WINDOW_S
 from bench.report.paper_data import TABLE3_GRAVITY_M_S2
 from bench.report.runs import RunData, load_runs
-from bench.report.tables import checks_table, deflection_table, fmt, step_table
+from bench.report.tables import checks_table, deflection_table, step_table
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,7 @@ def summary_json(
     table2: Mapping[str, analysis.StepSummary],
     table3: Sequence[analysis.DeflectionRow],
     checks: Sequence[analysis.Check],
+    context: ReportContext,
 ) -> dict[str, Any]:
     """Every metric in machine-readable form (the layout the issue names, plus details)."""
     paper3 = {p["ks_n_per_mm"]: p for p in paper_data.TABLE3_DEFLECTION}
@@ -150,7 +153,7 @@ def summary_json(
             "fidelity": [
                 {"name": c.name, "value": c.value, "target": c.target, "passed": c.passed} for c in checks
             ],
-            "runs": {r.key: analysis.run_summary(r, inputs.deflection_delays_s) for r in runs},
+            "runs": {r.key: analysis.run_summary(r, context) for r in runs},
             "totals": {
                 "runs": len(runs),
                 "completed": sum(r.completed for r in runs),
@@ -162,60 +165,16 @@ def summary_json(
     )
 
 
-def _figures(
-    inputs: ReportInputs, runs: Sequence[RunData], table3: Sequence[analysis.DeflectionRow], out: Path
-):
+def _figures(inputs: ReportInputs, runs: Sequence[RunData], context: ReportContext, out: Path):
+    """Each kind's figures, for the first experiment of each kind in the campaign file."""
     made: list[tuple[Path, str]] = []
-    by_kind: dict[str, list[str]] = {}
+    first_of_kind: dict[str, str] = {}
     for name, kind in inputs.experiments.items():
-        by_kind.setdefault(kind, []).append(name)
-
-    def add(result: Path | None, caption: str) -> None:
-        if result is not None:
-            made.append((result, caption))
-
-    for name in by_kind.get("position_step", [])[:1]:
-        add(
-            figures.response_overlay(runs, name, "position", "Position step", out / "fig_position_step.png"),
-            "Position step responses with setpoint and control signal (the paper's Table 1; "
-            "its position step figure is unnumbered in the text)",
-        )
-    for name in by_kind.get("position_multistep", [])[:1]:
-        add(
-            figures.response_overlay(
-                runs, name, "position", "Position multistep", out / "fig13_position_multistep.png"
-            ),
-            "Figure 13: position multistep responses",
-        )
-    for name in by_kind.get("force_multistep", [])[:1]:
-        add(
-            figures.response_overlay(
-                runs, name, "force", "Force multistep", out / "fig12_force_multistep.png"
-            ),
-            "Figure 12: force multistep responses, simulation and experiment",
-        )
-    for name in by_kind.get("force_step", [])[:1]:
-        add(
-            figures.response_overlay(runs, name, "force", "Force step", out / "fig14_force_step.png"),
-            "Figure 14: force step responses (rod clamped, Table 2)",
-        )
-    for name in by_kind.get("force_multistep", [])[:1]:
-        add(
-            figures.response_columns(
-                runs, name, "force", "Force multistep", out / "fig15_force_multistep.png"
-            ),
-            "Figure 15: force multistep responses with control signals, per column",
-        )
-    for name in by_kind.get("compliance", [])[:1]:
-        made.extend(figures.compliance_figures(runs, name, out))
-    if inputs.table3 is not None:
-        result = figures.deflection_figure(runs, inputs.table3, table3, out)
-        if result is not None:
-            made.append(result)
-    idents = by_kind.get("ident_square", [])[:1] + by_kind.get("ident_prbs", [])[:1]
-    result = figures.identification_figure(runs, idents, out)
-    if result is not None:
-        made.append(result)
+        first_of_kind.setdefault(kind, name)
+    for kind_name, experiment in first_of_kind.items():
+        kind = KINDS.get(kind_name)
+        if kind is not None:
+            made.extend(kind.report.figures(runs, experiment, out, context))
     return made
 
 
@@ -226,10 +185,11 @@ def build_report(inputs: ReportInputs, out_dir: Path) -> ReportFiles:
     table2 = analysis.summarize_steps(runs, inputs.table2)
     table3 = analysis.table3_rows(runs, inputs.table3, inputs.table3_metric, inputs.deflection_delays_s)
     checks = analysis.fidelity_checks(table1, table2, table3)
+    context = ReportContext(inputs.deflection_delays_s, table3, inputs.table3)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    made = _figures(inputs, runs, table3, fig_dir)
-    summary = summary_json(inputs, runs, table1, table2, table3, checks)
+    made = _figures(inputs, runs, context, fig_dir)
+    summary = summary_json(inputs, runs, table1, table2, table3, checks, context)
     summary_path = out_dir / "summary.json"
     summary_path.write_text(json.dumps(summary, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
@@ -306,23 +266,7 @@ def _metric_text(metric: str) -> str:
 def _runs_table(runs: Sequence[RunData], summaries: Mapping[str, Any], out_dir: Path) -> Table:
     rows = []
     for r in runs:
-        s = summaries.get(r.key, {})
-        main = ""
-        if s.get("steps"):
-            st = s["steps"]
-            first = st[0]
-            main = (
-                f"{len(st)} step(s); first: rise {fmt(first['rise_s'], 's')}, "
-                f"settling {fmt(first['settling_s'], 's')}"
-            )
-        elif "deflection" in s:
-            peak = fmt(s["deflection"]["peak_mm"], "mm", 2)
-            main = f"peak deflection {peak} (theory {fmt(s['theory_mm'], 'mm', 2)})"
-        elif "position_step" in s:
-            ps = s["position_step"]
-            main = f"position rise {fmt(ps['rise_s'], 's')}, settling {fmt(ps['settling_s'], 's')}"
-        elif "error" in s:
-            main = s["error"]
+        main = analysis.describe_run(r, summaries.get(r.key, {}))
         try:
             db = str(r.db_path.relative_to(out_dir))
         except ValueError:

@@ -210,35 +210,24 @@ def deflection_figure(
     return _save(fig, out / "fig18_deflection.png"), "Figure 18: deflection analysis responses and Table 3"
 
 
-def identification_figure(
-    runs: Sequence[RunData], experiments: Sequence[str], out: Path
+def excitation_figure(
+    runs: Sequence[RunData], experiment: str, quantity: str, path: Path, caption: str
 ) -> tuple[Path, str] | None:
-    """The identification records: the response (above) to the PWM of the board's generator (below), one
-    pair of rows per experiment, one column per result column."""
-    rows = [e for e in experiments if any(_first(runs, e, c) is not None for c in COLORS)]
-    columns = [c for c in COLORS if any(_first(runs, e, c) is not None for e in rows)]
-    if not rows:
+    """An identification record: the response (above) to the PWM of the board's generator (below), one
+    column per result column."""
+    columns = [c for c in COLORS if _first(runs, experiment, c) is not None]
+    if not columns:
         return None
-    fig, axes = plt.subplots(
-        2 * len(rows), len(columns), squeeze=False, figsize=(6 * len(columns), 3 * len(rows)), layout=LAYOUT
-    )
-    for i, experiment in enumerate(rows):
-        for j, column in enumerate(columns):
-            ax, axu = axes[2 * i][j], axes[2 * i + 1][j]
-            r = _first(runs, experiment, column)
-            if r is None:
-                ax.set_visible(False)
-                axu.set_visible(False)
-                continue
-            quantity = "position" if r.kind == "ident_square" else "force"
-            ylabel, attr = UNITS[quantity]
-            ax.plot(r.time_s, getattr(r, attr), color=COLORS[column], lw=0.8)
-            ax.set(title=f"{experiment}: {_label(r)}", ylabel=ylabel)
-            axu.plot(r.time_s, r.pwm, color="k", lw=0.6)
-            axu.set(xlabel="time (s)", ylabel="PWM")
-            ax.grid(alpha=0.3)
-            axu.grid(alpha=0.3)
-    caption = (
-        "Identification data: square wave with the rod free (position), PRBS with the rod clamped (force)"
-    )
-    return _save(fig, out / "fig_identification.png"), caption
+    ylabel, attr = UNITS[quantity]
+    fig, axes = plt.subplots(2, len(columns), squeeze=False, figsize=(6 * len(columns), 6), layout=LAYOUT)
+    for j, column in enumerate(columns):
+        r = _first(runs, experiment, column)
+        assert r is not None
+        ax, axu = axes[0][j], axes[1][j]
+        ax.plot(r.time_s, getattr(r, attr), color=COLORS[column], lw=0.8)
+        ax.set(title=f"{experiment}: {_label(r)}", ylabel=ylabel)
+        axu.plot(r.time_s, r.pwm, color="k", lw=0.6)
+        axu.set(xlabel="time (s)", ylabel="PWM")
+        ax.grid(alpha=0.3)
+        axu.grid(alpha=0.3)
+    return _save(fig, path), caption

@@ -18,6 +18,7 @@ from bench.experiments.common import (
 from bench.experiments.common import ticks as to_ticks
 from bench.experiments.kind import ExperimentKind, Params
 from bench.experiments.plan import Plan, Record, Write
+from bench.report.kinds import overlay, steps_report
 
 
 def _check_step(p: Params) -> None:
@@ -47,6 +48,15 @@ POSITION_STEP = ExperimentKind(
     build=_build_step,
     check=_check_step,
     quantity="position",
+    report=steps_report(
+        "position",
+        overlay(
+            "Position step",
+            "fig_position_step.png",
+            "Position step responses with setpoint and control signal (the paper's Table 1; its position "
+            "step figure is unnumbered in the text)",
+        ),
+    ),
 )
 
 
@@ -79,4 +89,12 @@ POSITION_MULTISTEP = ExperimentKind(
     build=_build_multistep,
     check=_check_multistep,
     quantity="position",
+    report=steps_report(
+        "position",
+        overlay(
+            "Position multistep", "fig13_position_multistep.png", "Figure 13: position multistep responses"
+        ),
+    ),
 )
+
+KINDS = (POSITION_STEP, POSITION_MULTISTEP)

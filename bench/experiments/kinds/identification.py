@@ -11,6 +11,7 @@ from bench.experiments.common import ticks as to_ticks
 from bench.experiments.kind import ExperimentKind, Params
 from bench.experiments.params import ParamError, ParamSpec
 from bench.experiments.plan import Fixture, Plan, Record, Write
+from bench.report.kinds import excitation_report
 from protocol.constants import PWM_MAX, ExcitationKind, Mode
 
 
@@ -93,6 +94,9 @@ IDENT_SQUARE = ExperimentKind(
     build=_build_square,
     check=_check_square,
     quantity="excitation",
+    report=excitation_report(
+        "position", "Identification data: square wave with the rod free (position model)"
+    ),
 )
 
 
@@ -146,4 +150,7 @@ IDENT_PRBS = ExperimentKind(
     build=_build_prbs,
     check=_check_prbs,
     quantity="excitation",
+    report=excitation_report("force", "Identification data: PRBS with the rod clamped (force model)"),
 )
+
+KINDS = (IDENT_SQUARE, IDENT_PRBS)

@@ -23,6 +23,7 @@ from bench.experiments.common import (
 from bench.experiments.common import ticks as to_ticks
 from bench.experiments.kind import ExperimentKind, Params
 from bench.experiments.plan import Fixture, Plan, Record, Step, Write
+from bench.report.kinds import overlay, side_by_side, steps_report
 from protocol.constants import Mode
 
 
@@ -70,6 +71,12 @@ FORCE_STEP = ExperimentKind(
     build=_build_step,
     check=_check_step,
     quantity="force",
+    report=steps_report(
+        "force",
+        overlay(
+            "Force step", "fig14_force_step.png", "Figure 14: force step responses (rod clamped, Table 2)"
+        ),
+    ),
 )
 
 
@@ -104,4 +111,19 @@ FORCE_MULTISTEP = ExperimentKind(
     build=_build_multistep,
     check=_check_multistep,
     quantity="force",
+    report=steps_report(
+        "force",
+        overlay(
+            "Force multistep",
+            "fig12_force_multistep.png",
+            "Figure 12: force multistep responses, simulation and experiment",
+        ),
+        side_by_side(
+            "Force multistep",
+            "fig15_force_multistep.png",
+            "Figure 15: force multistep responses with control signals, per column",
+        ),
+    ),
 )
+
+KINDS = (FORCE_STEP, FORCE_MULTISTEP)

@@ -25,6 +25,7 @@ from bench.experiments.common import ticks as to_ticks
 from bench.experiments.kind import ExperimentKind, Params
 from bench.experiments.params import ParamError, ParamSpec
 from bench.experiments.plan import Fixture, Plan, Record, Write
+from bench.report.kinds import compliance_report, deflection_report
 from protocol.constants import Mode
 
 
@@ -87,6 +88,7 @@ COMPLIANCE = ExperimentKind(
     build=_build_free,
     check=_check_free,
     quantity="position",
+    report=compliance_report(),
 )
 
 
@@ -129,4 +131,7 @@ COMPLIANCE_MASS = ExperimentKind(
     build=_build_mass,
     check=_check_mass,
     quantity="position",
+    report=deflection_report(),
 )
+
+KINDS = (COMPLIANCE, COMPLIANCE_MASS)
