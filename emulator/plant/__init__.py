@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from emulator.plant.base import Plant, PlantKind
 from emulator.plant.factory import make_plant
-from emulator.plant.params import ArxParams, LinearParams, SensorParams, load_params, save_params
-from emulator.plant.sensors import count_to_force_n, force_n_to_count
+from emulator.plant.params import ArxParams, LinearParams, load_params, save_params
+from emulator.plant.sensors import SensorParams, count_to_force_n, force_n_to_count
 from emulator.plant.validation import InvalidParameterError
 
 __all__ = [

@@ -16,27 +16,24 @@ from typing import Any, ClassVar
 from emulator.constants import SAMPLE_TIME_S
 from emulator.plant import validation as v
 from emulator.plant.params_io import from_mapping, read_mapping, to_mapping, write_mapping
+from emulator.plant.physical_params import PhysicalParams
+from emulator.plant.sensors import SensorParams
+
+__all__ = [
+    "PAPER_FORCE_ARX",
+    "PAPER_POSITION_ARX",
+    "ArxParams",
+    "LinearParams",
+    "PhysicalParams",
+    "SensorParams",
+    "load_params",
+    "params_from_mapping",
+    "params_to_mapping",
+    "save_params",
+]
 
 ARX_MAX_ORDER = 3
 """The linear plant runs ARX models up to [na nb] = [3 3] with delay nk = 1 (eq 1 with d = 1)."""
-
-
-@dataclass(frozen=True)
-class SensorParams:
-    """Sensor noise, added in the plant's sensor path (0 = noiseless; seeded by ``make_plant(seed=)``)."""
-
-    position_noise_counts: float = 0.0
-    """Standard deviation of Gaussian encoder noise in counts (0.01 mm), rounded to whole counts."""
-    force_noise_n: float = 0.0
-    """Standard deviation of Gaussian noise on the sensed force in N, before ADC quantisation."""
-    force_lag_s: float = 0.0
-    """Time constant of the force sensor path (pressure transducer line and ADC filter), first order,
-    sampled once per Ts; 0 = none. The truth ``force_n`` is not filtered."""
-
-    def __post_init__(self) -> None:
-        v.non_negative("sensors.position_noise_counts", self.position_noise_counts)
-        v.non_negative("sensors.force_noise_n", self.force_noise_n)
-        v.non_negative("sensors.force_lag_s", self.force_lag_s)
 
 
 @dataclass(frozen=True)
@@ -92,8 +89,6 @@ class LinearParams:
 
 
 def _kind_class(kind: str) -> type:
-    from emulator.plant.physical_params import PhysicalParams
-
     classes: dict[str, type] = {LinearParams.KIND: LinearParams, PhysicalParams.KIND: PhysicalParams}
     v.one_of("kind", kind, list(classes))
     return classes[kind]

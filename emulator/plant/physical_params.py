@@ -13,7 +13,7 @@ from typing import ClassVar
 
 from emulator.constants import ATMOSPHERE_PA, GRAVITY_M_S2, PRESSURE_FLOOR_FRACTION, SAMPLE_TIME_S, T_REF_K
 from emulator.plant import validation as v
-from emulator.plant.params import SensorParams
+from emulator.plant.sensors import SensorParams
 
 FORCE_SENSOR_LAG_S = 0.18
 """Calibrated force sensor path lag: the pressure transducer on its line and the ADC's filter. Eq 7's
