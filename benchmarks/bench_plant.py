@@ -27,11 +27,12 @@ from scipy.integrate import solve_ivp
 if __package__ in (None, ""):  # run as a script from a checkout: make the project importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from emulator.constants import MM_PER_M, PWM_MAX
 from emulator.plant.ode import PlantOde
 from emulator.plant.physical import PhysicalPlant
 from emulator.plant.physical_params import PhysicalParams
+from emulator.plant.units import MM_PER_M
 from emulator.plant.valves import schedule
+from protocol.constants import PWM_MAX
 
 REFERENCE_STEP_DIVISOR = 100
 HALF_PERIOD_S = 0.3

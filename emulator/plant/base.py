@@ -3,16 +3,59 @@
 Sign conventions: position increases as the rod extends; +PWM pulses valve 1 (chamber 1: the rod
 extends and the force is positive), -PWM pulses valve 2. The sensors are what the board sees (encoder
 counts of 0.01 mm, the force ADC count n_p of eq 40); the ``*_mm``, ``*_mm_s`` and ``*_n`` properties
-are the truth, for tests and reports. Fixture calls (payload, clamp, supply) take effect from the next
-``step``.
+are the truth, for tests and reports. Fixture calls (payload, clamp, supply, reset) take effect from the
+next ``step``.
+
+:class:`Plant` is the interface (a protocol: what the firmware and the fixture may call);
+:class:`PlantBase` is the shared implementation of its sensor side, the mounting and ``reset``.
 """
 
 from __future__ import annotations
 
+import enum
+from abc import ABC, abstractmethod
 from typing import Literal, Protocol, runtime_checkable
+
+from emulator.plant.sensors import SensorParams, SensorPath
 
 PlantKind = Literal["nonlinear", "linear"]
 """The two plants of :func:`emulator.plant.make_plant`."""
+
+
+class Mounting(enum.IntEnum):
+    """How the cylinder is mounted, i.e. how gravity acts along the rod. The values are the fixture
+    device's MOUNTING register codes."""
+
+    HORIZONTAL = 0
+    """Gravity across the rod: no force along it."""
+    VERTICAL_ROD_DOWN = 1
+    """Hanging rod down: gravity pulls the rod out (+x), as with the paper's hanging mass of Table 3."""
+    VERTICAL_ROD_UP = 2
+    """Standing rod up: gravity pushes the rod in (-x)."""
+
+    @property
+    def gravity_direction(self) -> float:
+        """Component of gravity along +x (extension): 0, +1 or -1."""
+        return _GRAVITY_DIRECTION[self]
+
+    @classmethod
+    def from_param(cls, value: str) -> Mounting:
+        """The mounting of a parameter file's ``mounting`` string (see :data:`MOUNTING_NAMES`)."""
+        return MOUNTING_NAMES[value]
+
+
+_GRAVITY_DIRECTION = {
+    Mounting.HORIZONTAL: 0.0,
+    Mounting.VERTICAL_ROD_DOWN: 1.0,
+    Mounting.VERTICAL_ROD_UP: -1.0,
+}
+
+MOUNTING_NAMES: dict[str, Mounting] = {
+    "horizontal": Mounting.HORIZONTAL,
+    "vertical": Mounting.VERTICAL_ROD_DOWN,
+    "vertical_rod_up": Mounting.VERTICAL_ROD_UP,
+}
+"""The parameter files' mounting names: 'vertical' is the paper's (rod down, the mass hangs from it)."""
 
 
 @runtime_checkable
@@ -34,6 +77,16 @@ class Plant(Protocol):
     @property
     def force_count(self) -> int:
         """Force ADC count n_p of eq (40), signed 11-bit -1024..1023 (clipped): F = 104.9074 - 0.8437 n_p."""
+        ...
+
+    @property
+    def mounting(self) -> Mounting:
+        """How the cylinder is mounted (the direction of gravity along the rod)."""
+        ...
+
+    def reset(self) -> None:
+        """Return to exactly the state of construction (noise generator re-seeded): a reset plant replays
+        the same input bit for bit as a new one."""
         ...
 
     def set_payload_kg(self, mass_kg: float) -> None:
@@ -62,3 +115,59 @@ class Plant(Protocol):
     def force_n(self) -> float:
         """True rod force in N (positive pushing outwards)."""
         ...
+
+
+class PlantBase(ABC):
+    """What every plant shares: the sensor path (encoder, force ADC by eq 40, quantisation, noise), the
+    mounting, and :meth:`reset`. A subclass sets its state in :meth:`_reset_state` (called by the
+    constructor and by :meth:`reset`); :meth:`_sample_sensors` reads its true outputs into the sensors.
+    """
+
+    __slots__ = ("_mounting", "_sensors", "ts_s")
+
+    def __init__(self, sensors: SensorParams, ts_s: float, seed: int | None, mounting: Mounting) -> None:
+        self.ts_s = ts_s
+        self._mounting = mounting
+        self._sensors = SensorPath(sensors, ts_s, seed)
+        self._reset_state()
+        self._sensors.reset(self.force_n)
+        self._sample_sensors()
+
+    @abstractmethod
+    def _reset_state(self) -> None:
+        """Set every state variable (and the fixture's settings) to its construction-time value."""
+
+    def reset(self) -> None:
+        """Return to exactly the state of construction, the sensor noise re-seeded (see :class:`Plant`)."""
+        self._reset_state()
+        self._sensors.reset(self.force_n)
+        self._sample_sensors()
+
+    def _sample_sensors(self) -> None:
+        """Read the sensors once per sample at the true outputs (quantised, with the seeded noise)."""
+        self._sensors.sample(self.position_mm, self.force_n)
+
+    @property
+    def position_counts(self) -> int:
+        """Encoder reading, 0.01 mm per count."""
+        return self._sensors.position_counts
+
+    @property
+    def force_count(self) -> int:
+        """Force ADC count n_p of eq (40) of the sensed force."""
+        return self._sensors.force_count
+
+    @property
+    def mounting(self) -> Mounting:
+        """How the cylinder is mounted."""
+        return self._mounting
+
+    @property
+    @abstractmethod
+    def position_mm(self) -> float:
+        """True rod position in mm."""
+
+    @property
+    @abstractmethod
+    def force_n(self) -> float:
+        """True rod force in N."""

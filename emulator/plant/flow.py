@@ -16,6 +16,27 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+ATMOSPHERE_PA: float = 101_325.0
+"""Standard atmosphere: the default absolute pressure of the exhaust and of the rod side's outside."""
+
+R_AIR_J_KG_K: float = 287.05
+"""Specific gas constant of dry air."""
+
+T_REF_K: float = 293.15
+"""ISO 8778 standard reference atmosphere temperature T0 (20 C), the reference of ISO 6358 flow."""
+
+RHO_REF_KG_M3: float = 1.185
+"""ISO 8778 standard reference atmosphere density rho0 (20 C, 100 kPa, 65 % RH)."""
+
+DM3_S_BAR_TO_M3_S_PA: float = 1e-3 / 1e5
+"""An ISO 6358 sonic conductance in dm^3/(s bar), the datasheet unit, in m^3/(s Pa)."""
+
+
+def choked_flow_coefficient(conductance_dm3_s_bar: float, temperature_k: float) -> float:
+    """k = C rho0 sqrt(T0 / T) in kg/(s Pa): the choked mass flow per Pa of upstream pressure of a path of
+    sonic conductance ``conductance_dm3_s_bar`` carrying air at ``temperature_k``."""
+    return conductance_dm3_s_bar * (RHO_REF_KG_M3 * math.sqrt(T_REF_K / temperature_k) * DM3_S_BAR_TO_M3_S_PA)
+
 
 class Orifice(NamedTuple):
     """Precomputed constants of one flow path (see the module docstring)."""
@@ -71,14 +92,3 @@ def pressure_pa(mass_kg: float, volume_m3: float, p_atm_pa: float, rho_atm_kg_m3
 def mass_kg(pressure: float, volume_m3: float, p_atm_pa: float, rho_atm_kg_m3: float, n: float) -> float:
     """Air mass of a chamber at ``pressure`` (Pa), the inverse of :func:`pressure_pa`."""
     return rho_atm_kg_m3 * volume_m3 * (pressure / p_atm_pa) ** (1.0 / n)
-
-
-def stribeck_friction_n(
-    velocity_m_s: float, static_n: float, coulomb_n: float, stribeck_m_s: float, viscous_n_s_m: float
-) -> float:
-    """Sliding friction F_f = sign(v) (Fc + (Fs - Fc) exp(-(v / vs)^2)) + c v (0 at v = 0)."""
-    if velocity_m_s == 0.0:
-        return 0.0
-    q = velocity_m_s / stribeck_m_s
-    mag = coulomb_n + (static_n - coulomb_n) * math.exp(-q * q)
-    return (mag if velocity_m_s > 0.0 else -mag) + viscous_n_s_m * velocity_m_s

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import math
 
-from emulator.constants import ATMOSPHERE_PA, PWM_MAX
+from emulator.plant.base import Mounting, PlantBase
+from emulator.plant.flow import ATMOSPHERE_PA
 from emulator.plant.params import LinearParams
-from emulator.plant.sensors import SensorPath
 from emulator.plant.validation import InvalidParameterError
+from protocol.constants import PWM_MAX
 
 
-class LinearPlant:
+class LinearPlant(PlantBase):
     """Eq (6) and (7) behind the :class:`~emulator.plant.base.Plant` interface (plain float arithmetic)."""
 
     __slots__ = (
@@ -35,7 +36,6 @@ class LinearPlant:
         "_fb",
         "_fu1",
         "_fu2",
-        "_sensors",
         "_u1",
         "_u2",
         "_velocity_mm_s",
@@ -46,14 +46,18 @@ class LinearPlant:
         "params",
         "payload_kg",
         "supply_pa",
-        "ts_s",
     )
 
     def __init__(self, params: LinearParams | None = None, seed: int | None = None) -> None:
         self.params = params if params is not None else LinearParams()
-        self.ts_s = self.params.ts_s
         self._a, self._b = self.params.position.padded()
         self._fa, self._fb = self.params.force.padded()
+        super().__init__(
+            self.params.sensors, self.params.ts_s, seed, Mounting.from_param(self.params.mounting)
+        )
+
+    def _reset_state(self) -> None:
+        """At rest where the parameters start it: zero histories, no payload, rod free."""
         self.payload_kg = 0.0
         self.supply_pa = math.nan
         self._clamped = False
@@ -64,8 +68,6 @@ class LinearPlant:
         self._f1 = self._f2 = self._f3 = 0.0
         self._fu1 = self._fu2 = 0.0
         self._velocity_mm_s = 0.0
-        self._sensors = SensorPath(self.params.sensors, self.ts_s, seed)
-        self._sample_sensors()
 
     # -- the board's side -------------------------------------------------------------------------
     def step(self, pwm: int) -> None:
@@ -100,20 +102,6 @@ class LinearPlant:
         self._fu2 = self._fu1
         self._fu1 = u
         self._sample_sensors()
-
-    def _sample_sensors(self) -> None:
-        """Read the sensors once per sample (quantised, with the seeded noise)."""
-        self._sensors.sample(self._y0 + self._y1, self._f1)
-
-    @property
-    def position_counts(self) -> int:
-        """Encoder reading, 0.01 mm per count."""
-        return self._sensors.position_counts
-
-    @property
-    def force_count(self) -> int:
-        """Force ADC count n_p of eq (40)."""
-        return self._sensors.force_count
 
     # -- fixture --------------------------------------------------------------------------------------
     def set_payload_kg(self, mass_kg: float) -> None:

@@ -13,16 +13,10 @@ from __future__ import annotations
 
 import math
 
-from emulator.constants import (
-    DM3_S_BAR_TO_M3_S_PA,
-    M3_PER_CM3,
-    MM_PER_M,
-    R_AIR_J_KG_K,
-    RHO_REF_KG_M3,
-    T_REF_K,
-)
-from emulator.plant.flow import make_orifice, port_flow
-from emulator.plant.physical_params import GRAVITY_DIRECTION, PhysicalParams
+from emulator.plant.base import Mounting
+from emulator.plant.flow import R_AIR_J_KG_K, choked_flow_coefficient, make_orifice, port_flow
+from emulator.plant.physical_params import PhysicalParams
+from emulator.plant.units import M3_PER_CM3, MM_PER_M
 
 
 class PlantOde:
@@ -46,13 +40,12 @@ class PlantOde:
         self.ps = p.air.supply_pa
         self.rho_a = p.air.atmosphere_pa / (R_AIR_J_KG_K * p.air.temperature_k)
         self.n = p.air.polytropic_exponent
-        tf = RHO_REF_KG_M3 * math.sqrt(T_REF_K / p.air.temperature_k) * DM3_S_BAR_TO_M3_S_PA
-        vp = p.valves
+        vp, t = p.valves, p.air.temperature_k
         b, bl = vp.critical_ratio, vp.laminar_ratio
-        self.sup1 = make_orifice(vp.c_supply_1_dm3_s_bar * tf, b, bl)
-        self.exh1 = make_orifice(vp.c_exhaust_1_dm3_s_bar * tf, b, bl)
-        self.sup2 = make_orifice(vp.c_supply_2_dm3_s_bar * tf, b, bl)
-        self.exh2 = make_orifice(vp.c_exhaust_2_dm3_s_bar * tf, b, bl)
+        self.sup1 = make_orifice(choked_flow_coefficient(vp.c_supply_1_dm3_s_bar, t), b, bl)
+        self.exh1 = make_orifice(choked_flow_coefficient(vp.c_exhaust_1_dm3_s_bar, t), b, bl)
+        self.sup2 = make_orifice(choked_flow_coefficient(vp.c_supply_2_dm3_s_bar, t), b, bl)
+        self.exh2 = make_orifice(choked_flow_coefficient(vp.c_exhaust_2_dm3_s_bar, t), b, bl)
         self.c_pis, self.c_rod = p.leakage.piston_kg_s_pa, p.leakage.rod_seal_kg_s_pa
         fr = p.friction
         self.fs, self.fc, self.inv_vs, self.c_visc = (
@@ -63,7 +56,8 @@ class PlantOde:
         )
         payload = p.mechanics.payload_kg if payload_kg is None else payload_kg
         self.mass = p.mechanics.moving_mass_kg + payload
-        self.f_grav = self.mass * p.mechanics.gravity_m_s2 * GRAVITY_DIRECTION[p.mechanics.mounting]
+        direction = Mounting.from_param(p.mechanics.mounting).gravity_direction
+        self.f_grav = self.mass * p.mechanics.gravity_m_s2 * direction
         self.clamped = clamped
         self.band = stick_band_m_s
         self.relax = stick_relax_s

@@ -13,11 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-from emulator.constants import SAMPLE_TIME_S
 from emulator.plant import validation as v
+from emulator.plant.base import MOUNTING_NAMES
 from emulator.plant.params_io import from_mapping, read_mapping, to_mapping, write_mapping
 from emulator.plant.physical_params import PhysicalParams
 from emulator.plant.sensors import SensorParams
+from protocol.constants import TICK_PERIOD_S
 
 __all__ = [
     "PAPER_FORCE_ARX",
@@ -76,8 +77,11 @@ class LinearParams:
     """Force model, N per PWM count (default eq 7)."""
     initial_position_mm: float = 100.0
     """Position at which the plant starts at rest (eq 6 runs on the deviation from it)."""
-    ts_s: float = SAMPLE_TIME_S
+    ts_s: float = TICK_PERIOD_S
     """Sample time of the models (the paper's Ts = 0.01 s)."""
+    mounting: str = "horizontal"
+    """How the modelled cylinder is mounted (``mechanics.mounting`` of the physical plant's names). The
+    linear models have no gravity; the plant only reports it, as the fixture's MOUNTING register does."""
     sensors: SensorParams = field(default_factory=SensorParams)
 
     def __post_init__(self) -> None:
@@ -86,6 +90,7 @@ class LinearParams:
                 raise v.InvalidParameterError(name, "must be an ArxParams")
         v.finite("initial_position_mm", self.initial_position_mm)
         v.positive("ts_s", self.ts_s)
+        v.one_of("mounting", self.mounting, list(MOUNTING_NAMES))
 
 
 def _kind_class(kind: str) -> type:

@@ -29,22 +29,20 @@ from __future__ import annotations
 
 import math
 
-from emulator.constants import (
-    DM3_S_BAR_TO_M3_S_PA,
-    M3_PER_CM3,
-    MM_PER_M,
-    PRESSURE_CEILING_FACTOR,
-    PRESSURE_FLOOR_FRACTION,
-    PWM_MAX,
+from emulator.plant.base import Mounting, PlantBase
+from emulator.plant.flow import (
     R_AIR_J_KG_K,
-    RHO_REF_KG_M3,
-    T_REF_K,
+    choked_flow_coefficient,
+    make_orifice,
+    mass_kg,
+    port_flow,
+    pressure_pa,
 )
-from emulator.plant.flow import make_orifice, mass_kg, port_flow, pressure_pa
-from emulator.plant.physical_params import GRAVITY_DIRECTION, PhysicalParams
-from emulator.plant.sensors import SensorPath
+from emulator.plant.physical_params import PRESSURE_CEILING_FACTOR, PRESSURE_FLOOR_FRACTION, PhysicalParams
+from emulator.plant.units import M3_PER_CM3, MM_PER_M
 from emulator.plant.validation import InvalidParameterError
 from emulator.plant.valves import schedule
+from protocol.constants import PWM_MAX
 
 _SCHEDULE_CACHE_LIMIT = 8192
 LARGE_STEP = 0.1  # a mass step beyond this fraction of the chamber's air is checked against the bounds
@@ -81,13 +79,12 @@ def _limit_step(
     return dm
 
 
-class PhysicalPlant:
+class PhysicalPlant(PlantBase):
     """The nonlinear pneumatic actuator behind the :class:`~emulator.plant.base.Plant` interface."""
 
     def __init__(self, params: PhysicalParams | None = None, seed: int | None = None) -> None:
         p = params if params is not None else PhysicalParams()
         self.params = p
-        self.ts_s = p.integrator.sample_time_s
         # geometry, SI
         self._a1 = p.area_1_m2
         self._a2 = p.area_2_m2
@@ -100,15 +97,13 @@ class PhysicalPlant:
         self._pa = air.atmosphere_pa
         self._rho_a = air.atmosphere_pa / (R_AIR_J_KG_K * air.temperature_k)
         self._n = air.polytropic_exponent
-        self._supply_pa = air.supply_pa
         self._p_floor = PRESSURE_FLOOR_FRACTION * air.atmosphere_pa
-        temp_factor = RHO_REF_KG_M3 * math.sqrt(T_REF_K / air.temperature_k) * DM3_S_BAR_TO_M3_S_PA
-        vp = p.valves
+        vp, t = p.valves, air.temperature_k
         b, b_lam = vp.critical_ratio, vp.laminar_ratio
-        self._supply_1 = make_orifice(vp.c_supply_1_dm3_s_bar * temp_factor, b, b_lam)
-        self._exhaust_1 = make_orifice(vp.c_exhaust_1_dm3_s_bar * temp_factor, b, b_lam)
-        self._supply_2 = make_orifice(vp.c_supply_2_dm3_s_bar * temp_factor, b, b_lam)
-        self._exhaust_2 = make_orifice(vp.c_exhaust_2_dm3_s_bar * temp_factor, b, b_lam)
+        self._supply_1 = make_orifice(choked_flow_coefficient(vp.c_supply_1_dm3_s_bar, t), b, b_lam)
+        self._exhaust_1 = make_orifice(choked_flow_coefficient(vp.c_exhaust_1_dm3_s_bar, t), b, b_lam)
+        self._supply_2 = make_orifice(choked_flow_coefficient(vp.c_supply_2_dm3_s_bar, t), b, b_lam)
+        self._exhaust_2 = make_orifice(choked_flow_coefficient(vp.c_exhaust_2_dm3_s_bar, t), b, b_lam)
         self._leak_piston = p.leakage.piston_kg_s_pa
         self._leak_rod = p.leakage.rod_seal_kg_s_pa
         # friction and mechanics
@@ -118,11 +113,19 @@ class PhysicalPlant:
         self._inv_vs = MM_PER_M / fr.stribeck_velocity_mm_s
         self._c_visc = fr.viscous_n_s_m
         self._moving_mass = p.mechanics.moving_mass_kg
-        self._gravity = p.mechanics.gravity_m_s2 * GRAVITY_DIRECTION[p.mechanics.mounting]
-        self._payload = 0.0
-        self._set_mass(p.mechanics.payload_kg)
+        mounting = Mounting.from_param(p.mechanics.mounting)
+        self._gravity = p.mechanics.gravity_m_s2 * mounting.gravity_direction
         self._max_step = p.integrator.max_step_s
-        # state
+        self._cache: dict[
+            tuple[int, float, float], tuple[list[tuple[int, float, float, float, float, float]], float, float]
+        ] = {}
+        super().__init__(p.sensors, p.integrator.sample_time_s, seed, mounting)
+
+    def _reset_state(self) -> None:
+        """At rest where ``params.initial`` puts it; payload and supply as the parameters give them."""
+        p = self.params
+        self._supply_pa = p.air.supply_pa
+        self._set_mass(p.mechanics.payload_kg)
         self._x = p.initial.position_mm / MM_PER_M
         self._v = 0.0
         self._stuck = True
@@ -133,11 +136,6 @@ class PhysicalPlant:
         self._carry_1 = 0.0
         self._carry_2 = 0.0
         self._time_s = 0.0
-        self._cache: dict[
-            tuple[int, float, float], tuple[list[tuple[int, float, float, float, float, float]], float, float]
-        ] = {}
-        self._sensors = SensorPath(p.sensors, self.ts_s, seed, force_n=self.force_n)
-        self._sample_sensors()
 
     # -- helpers --------------------------------------------------------------------------------------
     def _volumes(self, x_m: float) -> tuple[float, float]:
@@ -323,20 +321,6 @@ class PhysicalPlant:
         self._x, self._v, self._m1, self._m2, self._stuck = x, v, m1, m2, stuck
         self._time_s += self.ts_s
         self._sample_sensors()
-
-    def _sample_sensors(self) -> None:
-        """Read the sensors once per sample (quantised, with the seeded noise)."""
-        self._sensors.sample(self._x * MM_PER_M, self.force_n)
-
-    @property
-    def position_counts(self) -> int:
-        """Encoder reading, 0.01 mm per count."""
-        return self._sensors.position_counts
-
-    @property
-    def force_count(self) -> int:
-        """Force ADC count n_p of eq (40) of the chamber-pressure force."""
-        return self._sensors.force_count
 
     # -- fixture --------------------------------------------------------------------------------------
     def set_payload_kg(self, mass_kg: float) -> None:

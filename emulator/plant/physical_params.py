@@ -1,8 +1,8 @@
 """Parameters of the physical (nonlinear) double-acting cylinder, with units and sources.
 
-Every default is the calibrated set described in ``docs/plant.md`` (starting point: the 16 mm bore
-prototype of ``shared/notes/plant-model.md``, then calibrated against eq 6 and 7 with
-``scripts/calibrate_plant.py``). Sections map to TOML tables of the same names.
+Every default is the calibrated set described in ``docs/plant.md`` (its parameter table gives each
+value's physical range and source; ``scripts/calibrate_plant.py`` measures what the set reaches against
+eq 6 and 7). Sections map to TOML tables of the same names.
 """
 
 from __future__ import annotations
@@ -11,9 +11,36 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from emulator.constants import ATMOSPHERE_PA, GRAVITY_M_S2, PRESSURE_FLOOR_FRACTION, SAMPLE_TIME_S, T_REF_K
 from emulator.plant import validation as v
+from emulator.plant.base import MOUNTING_NAMES
+from emulator.plant.flow import ATMOSPHERE_PA, T_REF_K
 from emulator.plant.sensors import SensorParams
+from protocol.constants import TICK_PERIOD_S
+
+__all__ = [
+    "AirParams",
+    "CylinderParams",
+    "FrictionParams",
+    "InitialParams",
+    "IntegratorParams",
+    "LeakageParams",
+    "MechanicsParams",
+    "PhysicalParams",
+    "SensorParams",
+    "ValveParams",
+]
+
+GRAVITY_M_S2: float = 9.81
+"""Standard gravity; Table 3's theory uses 9.81 m/s^2 (docs/paper.md, Compliance), not the text's 9.8."""
+
+PRESSURE_FLOOR_FRACTION: float = 0.05
+"""Chamber pressures are kept >= this fraction of atmosphere: a safety net of the integrator (its scheme
+keeps them positive), and the lowest initial pressure a parameter file may give."""
+
+PRESSURE_CEILING_FACTOR: float = 4.0
+"""Chamber pressures are kept <= this multiple of the supply: a safety net far above any physical state
+(a moving rod can compress the rod chamber above the supply by at most the area ratio A1/A2 for the loads
+the actuator itself produces)."""
 
 FORCE_SENSOR_LAG_S = 0.18
 """Calibrated force sensor path lag: the pressure transducer on its line and the ADC's filter. Eq 7's
@@ -27,13 +54,10 @@ VALVE_LAYOUTS = ("3/2", "5/3")
 VALVE_MODES = ("switched", "averaged")
 """'switched': exact open windows (the reference); 'averaged': open fraction applied continuously."""
 
-GRAVITY_DIRECTION: dict[str, float] = {"horizontal": 0.0, "vertical": 1.0, "vertical_rod_up": -1.0}
-"""Direction of gravity along +x (extension) per mounting. 'vertical': the cylinder hangs rod down and
-gravity pulls the rod out (+x), as with the paper's hanging mass of Table 3 (deflection m g / ks);
-'vertical_rod_up': gravity pushes the rod in (-x); 'horizontal': none."""
-
-MOUNTINGS = tuple(GRAVITY_DIRECTION)
-"""The accepted ``mechanics.mounting`` values."""
+MOUNTINGS = tuple(MOUNTING_NAMES)
+"""The accepted ``mechanics.mounting`` values (:class:`emulator.plant.base.Mounting` by name): 'vertical'
+hangs the cylinder rod down, so gravity pulls the rod out (+x), as with the paper's hanging mass of
+Table 3 (deflection m g / ks); 'vertical_rod_up': gravity pushes the rod in (-x); 'horizontal': none."""
 
 
 @dataclass(frozen=True)
@@ -41,13 +65,13 @@ class CylinderParams:
     """Geometry of the double-acting single-rod cylinder. Chamber 1 is the cap side (extends the rod)."""
 
     bore_mm: float = 16.0
-    """Piston diameter: (Ps - Pa) A1 = 120.4 N at 7 bar absolute (notes, prototype)."""
+    """Piston diameter: (Ps - Pa) A1 = 120.4 N at 7 bar absolute."""
     rod_mm: float = 6.0
     """Rod diameter; A2 = A1 - Ar is the rod-side piston area."""
     stroke_mm: float = 200.0
     """Stroke (paper, section 2); end stops at 0 and at the stroke."""
     dead_volume_1_cm3: float = 2.5
-    """Cap-side dead volume: port and about 0.3 m of 2.5 mm tube (notes)."""
+    """Cap-side dead volume: port and about 0.3 m of 2.5 mm tube."""
     dead_volume_2_cm3: float = 2.5
     """Rod-side dead volume."""
 
@@ -68,7 +92,7 @@ class AirParams:
     """Supply, atmosphere and the thermodynamics of the chambers."""
 
     supply_pa: float = 700_000.0
-    """Absolute supply pressure: 6 bar gauge shop air (notes)."""
+    """Absolute supply pressure: 6 bar gauge shop air."""
     atmosphere_pa: float = ATMOSPHERE_PA
     """Absolute ambient / exhaust pressure."""
     temperature_k: float = T_REF_K
@@ -146,7 +170,7 @@ class LeakageParams:
     """Laminar leakage conductances (mass flow = c * pressure difference)."""
 
     piston_kg_s_pa: float = 2e-12
-    """Across the piston seal, chamber 1 <-> chamber 2 (about 50 mL/min at 5 bar, notes)."""
+    """Across the piston seal, chamber 1 <-> chamber 2 (about 50 mL/min at 5 bar)."""
     rod_seal_kg_s_pa: float = 0.5e-12
     """Past the rod seal, chamber 2 <-> atmosphere."""
 
@@ -195,7 +219,7 @@ class MechanicsParams:
     mounting: str = "horizontal"
     """See MOUNTINGS."""
     gravity_m_s2: float = GRAVITY_M_S2
-    """Gravity (ERRATA: 9.81)."""
+    """Gravity along the rod when vertical (see GRAVITY_M_S2)."""
 
     def __post_init__(self) -> None:
         v.positive("mechanics.moving_mass_kg", self.moving_mass_kg)
@@ -208,7 +232,7 @@ class MechanicsParams:
 class IntegratorParams:
     """Fixed-step integration."""
 
-    sample_time_s: float = SAMPLE_TIME_S
+    sample_time_s: float = TICK_PERIOD_S
     """Ts: one ``step`` advances this long."""
     max_step_s: float = 0.001
     """Longest integration substep (segments between valve switching instants are split to fit)."""

@@ -16,7 +16,10 @@ from __future__ import annotations
 import itertools
 from typing import NamedTuple
 
-from emulator.constants import MIN_STEP_S, PWM_MAX
+from protocol.constants import PWM_MAX
+
+MIN_STEP_S: float = 1e-7
+"""Shortest integration segment: valve windows shorter than this are merged into their neighbours."""
 
 
 class Segment(NamedTuple):

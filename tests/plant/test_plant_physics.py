@@ -15,8 +15,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from emulator.constants import R_AIR_J_KG_K
 from emulator.plant import Plant, SensorParams, make_plant
+from emulator.plant.flow import R_AIR_J_KG_K
 from emulator.plant.physical import PhysicalPlant
 from emulator.plant.physical_params import PhysicalParams
 
