@@ -11,10 +11,9 @@ integrator with ``scipy.integrate.solve_ivp`` on the same physics; the emulator 
 
 from __future__ import annotations
 
-import math
-
 from emulator.plant.base import Mounting
 from emulator.plant.flow import R_AIR_J_KG_K, choked_flow_coefficient, make_orifice, port_flow
+from emulator.plant.friction import make_friction
 from emulator.plant.physical_params import PhysicalParams
 from emulator.plant.units import M3_PER_CM3, MM_PER_M
 
@@ -47,13 +46,7 @@ class PlantOde:
         self.sup2 = make_orifice(choked_flow_coefficient(vp.c_supply_2_dm3_s_bar, t), b, bl)
         self.exh2 = make_orifice(choked_flow_coefficient(vp.c_exhaust_2_dm3_s_bar, t), b, bl)
         self.c_pis, self.c_rod = p.leakage.piston_kg_s_pa, p.leakage.rod_seal_kg_s_pa
-        fr = p.friction
-        self.fs, self.fc, self.inv_vs, self.c_visc = (
-            fr.static_n,
-            fr.coulomb_n,
-            MM_PER_M / fr.stribeck_velocity_mm_s,
-            fr.viscous_n_s_m,
-        )
+        self.friction = make_friction(p.friction)
         payload = p.mechanics.payload_kg if payload_kg is None else payload_kg
         self.mass = p.mechanics.moving_mass_kg + payload
         direction = Mounting.from_param(p.mechanics.mounting).gravity_direction
@@ -88,12 +81,13 @@ class PlantOde:
             dm2 += we2 * port_flow(self.pa, p2, self.exh2)[0]
         if self.clamped:
             return [0.0, 0.0, dm1, dm2]
-        f_ext = p1 * self.a1 - p2 * self.a2 - self.pa * self.ar + self.f_grav
-        if abs(v) < self.band and abs(f_ext) <= self.fs:
-            acc = -v / self.relax
-        else:
-            q = v * self.inv_vs
-            mag = self.fc + (self.fs - self.fc) * math.exp(-q * q)
-            sgn = (1.0 if v > 0.0 else -1.0) if abs(v) >= self.band else (1.0 if f_ext > 0.0 else -1.0)
-            acc = (f_ext - sgn * mag - self.c_visc * v) / self.mass
-        return [v, acc, dm1, dm2]
+        f_net = p1 * self.a1 - p2 * self.a2 - self.pa * self.ar + self.f_grav
+        friction = self.friction
+        if abs(v) < self.band:
+            if friction.sticks(f_net):  # Karnopp: friction holds the rod and damps the residual velocity
+                return [v, -v / self.relax, dm1, dm2]
+            # breaking away: the sliding friction at |v| acts against the net force
+            slide = friction.sliding_n(abs(v))
+            f_f = -slide if f_net > 0.0 else slide
+            return [v, (f_net + f_f - friction.viscous_n_s_m * v) / self.mass, dm1, dm2]
+        return [v, (f_net + friction.force_n(v, f_net)) / self.mass, dm1, dm2]

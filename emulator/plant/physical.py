@@ -8,8 +8,8 @@ chambers; the stuck flag of the friction model. Equations (Richer & Hurmuzlu 200
   + c_p (P1 - P2) - c_r (P2 - Pa), with q the ISO 6358 port flow (:mod:`emulator.plant.flow`) and w the
   valve weights (:mod:`emulator.plant.valves`);
 - (M + m_payload) dv/dt = F - F_f(v) + F_g, F = P1 A1 - P2 A2 - Pa Ar (what the force sensor reads),
-  F_f Stribeck + Coulomb + viscous, stuck while |F + F_g| <= Fs (Karnopp); F_g = +/-(M + m_payload) g
-  along the rod when vertical;
+  F_f the friction model of :mod:`emulator.plant.friction` (default Stribeck + Coulomb + viscous), stuck
+  while |F + F_g| <= its breakaway force; F_g = +/-(M + m_payload) g along the rod when vertical;
 - inelastic end stops at 0 and L; a clamped rod has v = 0.
 
 Integration (fixed step of at most ``integrator.max_step_s``, split at every valve switching instant so
@@ -38,6 +38,7 @@ from emulator.plant.flow import (
     port_flow,
     pressure_pa,
 )
+from emulator.plant.friction import make_friction
 from emulator.plant.physical_params import PRESSURE_CEILING_FACTOR, PRESSURE_FLOOR_FRACTION, PhysicalParams
 from emulator.plant.units import M3_PER_CM3, MM_PER_M
 from emulator.plant.validation import InvalidParameterError
@@ -46,6 +47,10 @@ from protocol.constants import PWM_MAX
 
 _SCHEDULE_CACHE_LIMIT = 8192
 LARGE_STEP = 0.1  # a mass step beyond this fraction of the chamber's air is checked against the bounds
+
+Substeps = list[tuple[int, float, float, float, float, float]]
+"""One sample's substeps: (count, length in s, weights supply 1, exhaust 1, supply 2, exhaust 2) per
+constant-valve segment."""
 
 
 def _limit_step(
@@ -79,6 +84,22 @@ def _limit_step(
     return dm
 
 
+def _end_stop(x: float, stroke: float) -> tuple[float, float, bool]:
+    """(x, v, stuck) of a rod that has reached an end stop (x <= 0 or x >= stroke): the stops are
+    inelastic, so it rests there, held, until a net force beyond the breakaway pulls it off."""
+    return (0.0 if x <= 0.0 else stroke), 0.0, True
+
+
+def clip_pwm(pwm: int) -> int:
+    """The duty as the valve driver takes it: a whole count within -255..255."""
+    u = int(pwm)
+    if u > PWM_MAX:
+        return PWM_MAX
+    if u < -PWM_MAX:
+        return -PWM_MAX
+    return u
+
+
 class PhysicalPlant(PlantBase):
     """The nonlinear pneumatic actuator behind the :class:`~emulator.plant.base.Plant` interface."""
 
@@ -107,18 +128,13 @@ class PhysicalPlant(PlantBase):
         self._leak_piston = p.leakage.piston_kg_s_pa
         self._leak_rod = p.leakage.rod_seal_kg_s_pa
         # friction and mechanics
-        fr = p.friction
-        self._fs = fr.static_n
-        self._fc = fr.coulomb_n
-        self._inv_vs = MM_PER_M / fr.stribeck_velocity_mm_s
-        self._c_visc = fr.viscous_n_s_m
+        self.friction = make_friction(p.friction)
+        """The rod's friction model (:mod:`emulator.plant.friction`), the same as the ODE's."""
         self._moving_mass = p.mechanics.moving_mass_kg
         mounting = Mounting.from_param(p.mechanics.mounting)
         self._gravity = p.mechanics.gravity_m_s2 * mounting.gravity_direction
         self._max_step = p.integrator.max_step_s
-        self._cache: dict[
-            tuple[int, float, float], tuple[list[tuple[int, float, float, float, float, float]], float, float]
-        ] = {}
+        self._cache: dict[tuple[int, float, float], tuple[Substeps, float, float]] = {}
         super().__init__(p.sensors, p.integrator.sample_time_s, seed, mounting)
 
     def _reset_state(self) -> None:
@@ -147,8 +163,9 @@ class PhysicalPlant(PlantBase):
         self._inv_mass = 1.0 / total
         self._gravity_force = total * self._gravity
 
-    def _segments(self, u: int) -> tuple[list[tuple[int, float, float, float, float, float]], float, float]:
-        """Substep plan of one sample (cached per duty and valve carry state)."""
+    def _segments(self, u: int) -> tuple[Substeps, float, float]:
+        """Substeps of one sample at duty ``u`` and the valves' carries after it (cached per duty and the
+        carries before it)."""
         key = (u, self._carry_1, self._carry_2)
         plan = self._cache.get(key)
         if plan is None:
@@ -174,28 +191,41 @@ class PhysicalPlant(PlantBase):
             self._cache[key] = plan
         return plan
 
+    def _pressure_in_bounds(self, p: float, volume_m3: float) -> tuple[float, float]:
+        """(pressure, mass) of a chamber whose pressure left the safety net, put back on its edge."""
+        p = self._p_floor if p < self._p_floor else PRESSURE_CEILING_FACTOR * self._supply_pa
+        return p, mass_kg(p, volume_m3, self._pa, self._rho_a, self._n)
+
     # -- the board's side -------------------------------------------------------------------------
     def step(self, pwm: int) -> None:
         """Hold ``pwm`` (clipped to -255..255) for one sample Ts and integrate the plant over it."""
-        u = int(pwm)
-        if u > PWM_MAX:
-            u = PWM_MAX
-        elif u < -PWM_MAX:
-            u = -PWM_MAX
-        steps, self._carry_1, self._carry_2 = self._segments(u)
+        steps, self._carry_1, self._carry_2 = self._segments(clip_pwm(pwm))
+        self._integrate(steps)
+        self._time_s += self.ts_s
+        self._sample_sensors()
+
+    def _integrate(self, steps: Substeps) -> None:
+        """Advance the state over one sample's substeps by the scheme of the module docstring.
+
+        Per substep: drift x half a step; the chamber pressures at mid-step and each chamber's mass step;
+        the kick of v with the forces at mid-step; drift the second half. Everything the loop needs is a
+        local variable, and only rare events (an end stop, the pressure safety net, a large mass step)
+        call out of it: this loop is the plant's hot path.
+        """
         x, v, m1, m2, stuck = self._x, self._v, self._m1, self._m2, self._stuck
         clamped = self._clamped
         a1, a2, stroke = self._a1, self._a2, self._stroke_m
         v01, v02 = self._v01, self._v02
         pa, n_poly, inv_rho_a = self._pa, self._n, 1.0 / self._rho_a
+        isothermal = n_poly == 1.0  # x ** 1.0 is x: skip the power (a fifth of a substep's cost)
         ps = self._supply_pa
         p_floor, p_ceil = self._p_floor, PRESSURE_CEILING_FACTOR * ps
         pa_ar = pa * self._ar
         sup1, exh1, sup2, exh2 = self._supply_1, self._exhaust_1, self._supply_2, self._exhaust_2
         c_pis, c_rod = self._leak_piston, self._leak_rod
-        fs, fc, dfs, inv_vs = self._fs, self._fc, self._fs - self._fc, self._inv_vs
-        inv_m, c_visc, f_grav = self._inv_mass, self._c_visc, self._gravity_force
-        exp = math.exp
+        friction = self.friction
+        breakaway, c_visc, sliding = friction.breakaway_n, friction.viscous_n_s_m, friction.sliding_function()
+        inv_m, f_grav = self._inv_mass, self._gravity_force
         for n_sub, h, ws1, we1, ws2, we2 in steps:
             # viscous term by the same stiffness-adaptive theta-method as the masses (z = h c / m):
             # trapezoidal when mild, backward Euler when stiff, never ringing
@@ -209,25 +239,19 @@ class PhysicalPlant(PlantBase):
                 # drift half a step (leapfrog: the pressures and forces are taken at mid-step)
                 if not stuck:
                     x += hh * v
-                    if x <= 0.0:
-                        x = 0.0
-                        v = 0.0
-                        stuck = True
-                    elif x >= stroke:
-                        x = stroke
-                        v = 0.0
-                        stuck = True
+                    if x <= 0.0 or x >= stroke:
+                        x, v, stuck = _end_stop(x, stroke)
                 vol1 = v01 + a1 * x
                 vol2 = v02 + a2 * (stroke - x)
-                p1 = pa * (m1 * inv_rho_a / vol1) ** n_poly
-                p2 = pa * (m2 * inv_rho_a / vol2) ** n_poly
+                rho1 = m1 * inv_rho_a / vol1  # densities relative to the atmosphere's
+                rho2 = m2 * inv_rho_a / vol2
+                p1 = pa * (rho1 if isothermal else rho1**n_poly)
+                p2 = pa * (rho2 if isothermal else rho2**n_poly)
                 if p1 < p_floor or p1 > p_ceil:  # safety net only (never reached in normal operation)
-                    p1 = p_floor if p1 < p_floor else p_ceil
-                    m1 = mass_kg(p1, vol1, pa, self._rho_a, n_poly)
+                    p1, m1 = self._pressure_in_bounds(p1, vol1)
                 if p2 < p_floor or p2 > p_ceil:
-                    p2 = p_floor if p2 < p_floor else p_ceil
-                    m2 = mass_kg(p2, vol2, pa, self._rho_a, n_poly)
-                # pneumatics: linearly implicit (Rosenbrock-Euler) update of each chamber's mass
+                    p2, m2 = self._pressure_in_bounds(p2, vol2)
+                # pneumatics: each chamber's net inflow f (kg/s) and its derivative j = df/dP
                 f1 = 0.0
                 j1 = 0.0
                 f2 = -c_rod * (p2 - pa)
@@ -248,9 +272,9 @@ class PhysicalPlant(PlantBase):
                     q, dq = port_flow(pa, p2, exh2)
                     f2 += we2 * q
                     j2 += we2 * dq
-                # theta-method, theta = 1/2 (2nd order) when non-stiff -> 1 (L-stable) when stiff: with
-                # z = -h df/dm >= 0, dm = h f / (1 + theta z), theta = (1 + 2z) / (2 + 2z); the update
-                # factor of a decaying mode, (2 + z) / (2 + 2z + z(1 + 2z)), stays in (0, 1]: no ringing
+                # linearly implicit mass step, theta = 1/2 (2nd order) when non-stiff -> 1 (L-stable) when
+                # stiff: with z = -h df/dm >= 0, dm = h f / (1 + theta z), theta = (1 + 2z) / (2 + 2z); the
+                # update factor of a decaying mode, (2 + z) / (2 + 2z + z(1 + 2z)), stays in (0, 1]
                 z1 = -h * j1 * n_poly * p1 / m1
                 z2 = -h * j2 * n_poly * p2 / m2
                 dm1 = h * f1 / (1.0 + z1 * (1.0 + 2.0 * z1) / (2.0 + 2.0 * z1))
@@ -281,46 +305,40 @@ class PhysicalPlant(PlantBase):
                         dm2, m2, p2, n_poly, ws2 > 0.0, we2 > 0.0 or c_rod > 0.0, ps, pa, p1, c_pis > 0.0
                     )
                 # the force acts with the pressures at mid-step: masses half-way through their update
-                p1 *= (1.0 + 0.5 * dm1 / m1) ** n_poly
-                p2 *= (1.0 + 0.5 * dm2 / m2) ** n_poly
+                g1 = 1.0 + 0.5 * dm1 / m1
+                g2 = 1.0 + 0.5 * dm2 / m2
+                p1 *= g1 if isothermal else g1**n_poly
+                p2 *= g2 if isothermal else g2**n_poly
                 m1 += dm1
                 m2 += dm2
-                # kick: the velocity over the whole step, viscous term implicit, projection at v = 0
-                if not clamped:
-                    f_ext = p1 * a1 - p2 * a2 - pa_ar + f_grav
-                    if stuck:
-                        if f_ext > fs:
-                            v = hm * (f_ext - fs) * damp
-                            stuck = False
-                        elif f_ext < -fs:
-                            v = hm * (f_ext + fs) * damp
-                            stuck = False
-                    elif v > 0.0:
-                        q = v * inv_vs
-                        v = (v * keep + hm * (f_ext - fc - dfs * exp(-q * q))) * damp
-                        if v <= 0.0:
-                            v = 0.0
-                            stuck = True
-                    else:
-                        q = v * inv_vs
-                        v = (v * keep + hm * (f_ext + fc + dfs * exp(-q * q))) * damp
-                        if v >= 0.0:
-                            v = 0.0
-                            stuck = True
-                    # drift the second half step
-                    if not stuck:
-                        x += hh * v
-                        if x <= 0.0:
-                            x = 0.0
-                            v = 0.0
-                            stuck = True
-                        elif x >= stroke:
-                            x = stroke
-                            v = 0.0
-                            stuck = True
+                if clamped:
+                    continue
+                # kick: v over the whole step, the viscous term implicit; the friction model's stick/slip
+                # rule (held while |net force| <= breakaway) and a projection onto v = 0 at a sign change
+                f_net = p1 * a1 - p2 * a2 - pa_ar + f_grav
+                if stuck:
+                    if f_net > breakaway:
+                        v = hm * (f_net - breakaway) * damp
+                        stuck = False
+                    elif f_net < -breakaway:
+                        v = hm * (f_net + breakaway) * damp
+                        stuck = False
+                elif v > 0.0:
+                    v = (v * keep + hm * (f_net - sliding(v))) * damp
+                    if v <= 0.0:
+                        v = 0.0
+                        stuck = True
+                else:
+                    v = (v * keep + hm * (f_net + sliding(-v))) * damp
+                    if v >= 0.0:
+                        v = 0.0
+                        stuck = True
+                # drift the second half step
+                if not stuck:
+                    x += hh * v
+                    if x <= 0.0 or x >= stroke:
+                        x, v, stuck = _end_stop(x, stroke)
         self._x, self._v, self._m1, self._m2, self._stuck = x, v, m1, m2, stuck
-        self._time_s += self.ts_s
-        self._sample_sensors()
 
     # -- fixture --------------------------------------------------------------------------------------
     def set_payload_kg(self, mass_kg: float) -> None:

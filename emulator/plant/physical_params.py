@@ -14,6 +14,7 @@ from typing import ClassVar
 from emulator.plant import validation as v
 from emulator.plant.base import MOUNTING_NAMES
 from emulator.plant.flow import ATMOSPHERE_PA, T_REF_K
+from emulator.plant.friction import FrictionParams
 from emulator.plant.sensors import SensorParams
 from protocol.constants import TICK_PERIOD_S
 
@@ -177,35 +178,6 @@ class LeakageParams:
     def __post_init__(self) -> None:
         v.non_negative("leakage.piston_kg_s_pa", self.piston_kg_s_pa)
         v.non_negative("leakage.rod_seal_kg_s_pa", self.rod_seal_kg_s_pa)
-
-
-@dataclass(frozen=True)
-class FrictionParams:
-    """Stribeck + Coulomb + viscous friction with stiction (stick band with projection at v = 0).
-
-    Slipping: F_f = sign(v) (Fc + (Fs - Fc) exp(-(v / vs)^2)) + c v; stuck: holds up to Fs.
-    """
-
-    static_n: float = 6.0
-    """Fs, breakaway force (about 5 % of the maximum force, notes)."""
-    coulomb_n: float = 4.0
-    """Fc, kinetic (Coulomb) friction."""
-    stribeck_velocity_mm_s: float = 10.0
-    """vs, Stribeck velocity."""
-    viscous_n_s_m: float = 700.0
-    """c, viscous coefficient (guide, seals and the encoder slider). Calibrated: with valves fast
-    enough for eq 6's 29 ms lag the full-PWM speed is set by viscous friction, (Ps - Pa) A1 / c
-    about 155 mm/s (the prototype's 40 N s/m let the rod run at 900 mm/s out of vented chambers)."""
-
-    def __post_init__(self) -> None:
-        v.non_negative("friction.static_n", self.static_n)
-        v.non_negative("friction.coulomb_n", self.coulomb_n)
-        if self.coulomb_n > self.static_n:
-            raise v.InvalidParameterError(
-                "friction.coulomb_n", f"must be <= static_n {self.static_n}, got {self.coulomb_n}"
-            )
-        v.positive("friction.stribeck_velocity_mm_s", self.stribeck_velocity_mm_s)
-        v.non_negative("friction.viscous_n_s_m", self.viscous_n_s_m)
 
 
 @dataclass(frozen=True)
