@@ -316,11 +316,11 @@ class PhysicalPlant(PlantBase):
                 # kick: v over the whole step, the viscous term implicit; the friction model's stick/slip
                 # rule (held while |net force| <= breakaway) and a projection onto v = 0 at a sign change
                 f_net = p1 * a1 - p2 * a2 - pa_ar + f_grav
-                if stuck:
-                    if f_net > breakaway:
+                if stuck:  # at a stop, a force into it only presses the rod against it
+                    if f_net > breakaway and x < stroke:
                         v = hm * (f_net - breakaway) * damp
                         stuck = False
-                    elif f_net < -breakaway:
+                    elif f_net < -breakaway and x > 0.0:
                         v = hm * (f_net + breakaway) * damp
                         stuck = False
                 elif v > 0.0:
