@@ -1,10 +1,10 @@
-"""Compare two campaign ``summary.json`` files, ignoring what names a place or a moment.
+"""Compare two campaign ``summary.json`` files figure by figure, ignoring what names a place.
 
-Keys that hold a path (``file``, the run databases under ``runs``, anything ending in ``_path``/``_dir``)
-or a timestamp (``created``, ``started``, ``finished``, ``*_at``, ``*_utc``) are left out; every other
-value must be equal (floats exactly: the check is for behaviour that must not change at all).
+Every value must be equal (floats exactly: the check is for refactorings that must not change behaviour),
+except values under the keys ``db``, ``file`` and ``sha256`` and strings that are absolute paths. The runs'
+own figures are compared too.
 
-Usage: ``python3 scripts/compare_summary.py A/summary.json B/summary.json`` (exit 0: identical).
+Usage: ``python3 scripts/compare_summary.py A/summary.json B/summary.json`` (exit 0: identical, 1: not).
 """
 
 from __future__ import annotations
@@ -15,46 +15,41 @@ import sys
 from pathlib import Path
 from typing import Any
 
-IGNORED_KEYS = {"file", "runs", "created", "started", "finished", "timestamp", "out", "results_dir"}
-IGNORED_SUFFIXES = ("_path", "_dir", "_at", "_utc", "_time_iso")
+IGNORED_KEYS = frozenset({"db", "file", "sha256"})
 
 
-def _ignored(key: str) -> bool:
-    return key in IGNORED_KEYS or key.endswith(IGNORED_SUFFIXES)
-
-
-def differences(a: Any, b: Any, where: str = "") -> list[str]:
-    """Every place where ``a`` and ``b`` differ (ignored keys left out), as 'path: a != b' lines."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        out: list[str] = []
-        for key in sorted(set(a) | set(b)):
-            if _ignored(key):
+def differences(old: Any, new: Any, where: str = "") -> list[str]:
+    """Where ``old`` and ``new`` differ (``/key[index]`` paths), ignoring places."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new)):
+            if key in IGNORED_KEYS:
                 continue
-            if key not in a or key not in b:
-                out.append(f"{where}.{key}: only in {'b' if key not in a else 'a'}")
-                continue
-            out.extend(differences(a[key], b[key], f"{where}.{key}"))
+            if key not in old or key not in new:
+                out.append(f"{where}/{key}: only in {'the second' if key not in old else 'the first'}")
+            else:
+                out += differences(old[key], new[key], f"{where}/{key}")
         return out
-    if isinstance(a, list) and isinstance(b, list):
-        if len(a) != len(b):
-            return [f"{where}: {len(a)} items != {len(b)} items"]
-        pairs = enumerate(zip(a, b, strict=True))
-        return [d for i, (x, y) in pairs for d in differences(x, y, f"{where}[{i}]")]
-    return [] if a == b else [f"{where}: {a!r} != {b!r}"]
+    if isinstance(old, list) and isinstance(new, list):
+        out = [f"{where}: {len(old)} items against {len(new)}"] if len(old) != len(new) else []
+        for index, (a, b) in enumerate(zip(old, new, strict=False)):
+            out += differences(a, b, f"{where}[{index}]")
+        return out
+    if isinstance(old, str) and isinstance(new, str) and old.startswith("/") and new.startswith("/"):
+        return []
+    return [] if old == new else [f"{where}: {old!r} != {new!r}"]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("a", type=Path)
-    parser.add_argument("b", type=Path)
+    parser.add_argument("first", type=Path)
+    parser.add_argument("second", type=Path)
     args = parser.parse_args(argv)
-    a = json.loads(args.a.read_text(encoding="utf-8"))
-    b = json.loads(args.b.read_text(encoding="utf-8"))
-    found = differences(a, b)
-    for line in found:
+    found = differences(json.loads(args.first.read_text()), json.loads(args.second.read_text()))
+    for line in found[:100]:
         print(line)
-    print("identical (paths and timestamps ignored)" if not found else f"{len(found)} differences")
-    return 0 if not found else 1
+    print("identical" if not found else f"{len(found)} differences")
+    return 1 if found else 0
 
 
 if __name__ == "__main__":
