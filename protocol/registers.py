@@ -94,6 +94,11 @@ def by_name(name: str, kind: DeviceKind = DeviceKind.ACTUATOR) -> Register:
         ) from None
 
 
+def find_by_name(kind: DeviceKind, name: str) -> Register | None:
+    """The register called ``name`` on ``kind``, or None."""
+    return _BY_NAME[kind].get(name)
+
+
 def resolve(register: str | Register, kind: DeviceKind = DeviceKind.ACTUATOR) -> Register:
     """Accept a Register or its name."""
     return register if isinstance(register, Register) else by_name(register, kind)

@@ -1,4 +1,4 @@
-"""Names of the actuator registers the experiments write, checked against the protocol's table at import.
+"""Names of the registers the experiments write, checked against the protocol's table when they are used.
 
 Values are written in engineering units (the client converts with the table's scale); enumerations
 (``MODE``, ``EXC_KIND``) are written as their integer codes from :mod:`protocol.constants`.
@@ -10,60 +10,20 @@ from typing import Final
 
 from protocol.constants import DeviceKind
 from protocol.register_model import Register
-from protocol.registers import by_name
+from protocol.registers import by_name, find_by_name
 
-MODE: Final = "MODE"
-CONTROL_LAW: Final = "CONTROL_LAW"
-POSITION_SETPOINT: Final = "POSITION_SETPOINT"
-FORCE_SETPOINT: Final = "FORCE_SETPOINT"
-KS: Final = "KS"
-KI: Final = "KI"
-CLEAR_FAULTS: Final = "CLEAR_FAULTS"
-FAULTS: Final = "FAULTS"
-PWM_LIMIT: Final = "PWM_LIMIT"
-EXC_KIND: Final = "EXC_KIND"
-PRBS_SEED: Final = "PRBS_SEED"
-PRBS_BITS: Final = "PRBS_BITS"
-PRBS_HOLD: Final = "PRBS_HOLD"
-PRBS_AMPLITUDE: Final = "PRBS_AMPLITUDE"
-PRBS_OFFSET: Final = "PRBS_OFFSET"
-SQUARE_PERIOD: Final = "SQUARE_PERIOD"
-SQUARE_AMPLITUDE: Final = "SQUARE_AMPLITUDE"
-SQUARE_OFFSET: Final = "SQUARE_OFFSET"
-SQUARE_HIGH_TICKS: Final = "SQUARE_HIGH_TICKS"
+TABLES: Final = (DeviceKind.ACTUATOR, DeviceKind.FIXTURE)
+"""The tables whose register names this module answers for."""
 
-PAYLOAD: Final = "PAYLOAD_G"
-"""Fixture register: the payload mass on the rod (engineering unit kg)."""
-CLAMP: Final = "CLAMP"
-"""Fixture register: 1 clamps the rod where it is."""
 
-USED: Final = (
-    MODE,
-    CONTROL_LAW,
-    POSITION_SETPOINT,
-    FORCE_SETPOINT,
-    KS,
-    KI,
-    CLEAR_FAULTS,
-    FAULTS,
-    PWM_LIMIT,
-    EXC_KIND,
-    PRBS_SEED,
-    PRBS_BITS,
-    PRBS_HOLD,
-    PRBS_AMPLITUDE,
-    PRBS_OFFSET,
-    SQUARE_PERIOD,
-    SQUARE_AMPLITUDE,
-    SQUARE_OFFSET,
-    SQUARE_HIGH_TICKS,
-)
-"""Every register name above; each must exist in the protocol's actuator table."""
-
-for _name in USED:
-    by_name(_name, DeviceKind.ACTUATOR)
-for _name in (PAYLOAD, CLAMP):
-    by_name(_name, DeviceKind.FIXTURE)
+def __getattr__(name: str) -> str:
+    """``registers.MODE == "MODE"``: any register name of the actuator or fixture table, checked at the
+    moment it is used, so a kind can only name registers that exist and a new register needs no entry
+    here (the protocol's table is the one list)."""
+    for kind in TABLES:
+        if find_by_name(kind, name) is not None:
+            return name
+    raise AttributeError(f"no actuator or fixture register named {name!r} in the protocol's table")
 
 
 def actuator_register(name: str) -> Register:

@@ -122,7 +122,9 @@ COMPLIANCE_MASS = ExperimentKind(
         "target_mm": _TARGET,
         "ks_n_per_mm": _KS,
         "ki": _KI,
-        "mass_kg": ParamSpec("mass_kg", "float", "kg", *reg.fixture_range(reg.PAYLOAD), "payload mass", 3.0),
+        "mass_kg": ParamSpec(
+            "mass_kg", "float", "kg", *reg.fixture_range(reg.PAYLOAD_G), "payload mass", 3.0
+        ),
         "apply_s": seconds_param("apply_s", "when the mass is applied, from the record's start"),
         "remove_s": seconds_param("remove_s", "when the mass is removed, from the record's start"),
         "duration_s": seconds_param("duration_s", "recorded time", minimum=0.01),
