@@ -20,6 +20,7 @@ from pathlib import Path
 
 from bench.cli.common import EXIT_OK, EXIT_USAGE, add_port_arguments, connected, fail, print_json, run
 from bench.mqtt.bridge import BridgeOptions, BridgeReport, parse_board_list, run_bridge
+from bench.mqtt.commands import DEFAULT_LEASE_MS, MAX_LEASE_MS
 from bench.mqtt.settings import MqttSettings, MqttUrlError, parse_mqtt_url
 from bench.mqtt.topics import DEFAULT_BENCH_ID, TopicError, format_board, validate_bench_id
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS
@@ -60,6 +61,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--period", type=int, default=1, help="telemetry period in ticks (default %(default)s)"
     )
+    parser.add_argument(
+        "--max-lease-ms",
+        type=int,
+        default=MAX_LEASE_MS,
+        help="longest lease a command may ask for; a commanded board goes idle when its lease lapses "
+        "(default %(default)s ms; a command's lease_ms defaults to "
+        f"{DEFAULT_LEASE_MS} ms)",
+    )
     parser.add_argument("--db", type=Path, help="also log the telemetry to this run database (SQLite)")
     parser.add_argument("--duration", type=float, help="stop after this many seconds of device time")
     parser.add_argument("--json", action="store_true", help="print the session report as one JSON object")
@@ -77,6 +86,9 @@ def _main(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     if args.duration is not None and not args.duration > 0:
         fail(f"--duration must be positive, got {args.duration}")
+        return EXIT_USAGE
+    if not args.max_lease_ms >= 1:
+        fail(f"--max-lease-ms must be at least 1, got {args.max_lease_ms}")
         return EXIT_USAGE
     if not 1 <= args.period <= 0xFFFF:
         fail(f"--period must be 1..65535 ticks, got {args.period}")
@@ -107,6 +119,7 @@ async def _bridge(
                 period_ticks=args.period,
                 db_path=args.db,
                 until_tick=until_tick,
+                max_lease_ms=args.max_lease_ms,
             )
         except ValueError as exc:
             fail(str(exc))

@@ -21,7 +21,9 @@ from typing import Any
 
 from bench.client import convert
 from bench.client.fanout import TelemetryHub, TelemetryStats
+from bench.client.feeding import WatchdogFeeder
 from bench.client.identity import DeviceIdentity, identity_from_reply
+from bench.client.ownership import Claim
 from bench.client.requests import RequestChannel, RequestStats
 from bench.client.stream import TELEMETRY_QUEUE_SAMPLES, TelemetryStream
 from bench.client.timing import (
@@ -114,6 +116,8 @@ class BoardClient:
         self._fixture: bool | None = None
         self._lost: BaseException | None = None
         self._legacy_bytes: bytearray | None = None
+        self._feeder = WatchdogFeeder(self.keepalive)
+        self._granted: int | None = None
         self.url: str | None = None
         self.frame_errors = 0
         self.tick_s: float = TICK_PERIOD_S
@@ -194,6 +198,7 @@ class BoardClient:
         self._identities = {}
         self._fixture = None
         self._lost = None
+        self._granted = None
         self.frame_errors = 0
 
     async def reconnect(self) -> DeviceIdentity:
@@ -206,7 +211,9 @@ class BoardClient:
         return await self.open(self.url, baudrate)
 
     async def close(self) -> None:
-        """Close the link; telemetry iterators end after their queued samples. Idempotent."""
+        """Close the link; telemetry iterators end after their queued samples. Idempotent. The boards this
+        client held are no longer fed: they go safe within their watchdog time."""
+        await self._feeder.stop()
         link, self._link = self._link, None
         if link is not None:
             await link.close()
@@ -433,6 +440,43 @@ class BoardClient:
             raise WrongDevice(BRIDGE_ADDRESS, f"answered a keep-alive with {type(reply).__name__}")
         return reply.tick
 
+    # --- ownership --------------------------------------------------------------------------------------
+    async def claim(
+        self,
+        boards: Iterable[int],
+        owner: str = "this host",
+        *,
+        lease_s: float | None = None,
+        on_lapse: Callable[[Claim], Any] | None = None,
+    ) -> None:
+        """Hold the boards' control for ``owner``: from now on the client keeps their host watchdogs fed
+        (docs/protocol.md, "Ownership"), until :meth:`release`, the end of ``lease_s`` (host seconds; claim
+        again to renew; ``on_lapse`` runs when it ends) or the link's end. Refused with
+        :class:`bench.client.ownership.BoardHeld` if another owner of this client holds one of them."""
+        wanted = tuple(boards)
+        for board in wanted:
+            if convert.device_kind(board) is not DeviceKind.ACTUATOR:
+                raise UsageError(f"only actuator boards have a host watchdog; 0x{board:02X} is not one")
+        watchdogs = {}
+        for board in wanted:
+            watchdogs[board] = float((await self.read(board, ["WATCHDOG_MS"]))["WATCHDOG_MS"])
+        self._feeder.claim(wanted, owner, watchdogs, lease_s=lease_s, on_lapse=on_lapse)
+        await self._feeder.feed(self.latest_tick)
+        if self.time_mode is not TimeMode.LOCKSTEP:
+            speed = 1.0
+            if self.time_mode is TimeMode.ACCELERATED:
+                speed = float((await self.read(BRIDGE_ADDRESS, ["SPEED_X100"]))["SPEED_X100"])
+            self._feeder.start(speed)
+
+    async def release(self, boards: Iterable[int] | None = None, owner: str = "this host") -> list[int]:
+        """Stop holding ``owner``'s boards (None: all of them); they are no longer fed."""
+        return self._feeder.release(None if boards is None else tuple(boards), owner)
+
+    @property
+    def held_boards(self) -> tuple[int, ...]:
+        """The boards this client keeps fed."""
+        return self._feeder.held()
+
     # --- device time ----------------------------------------------------------------------------------
     async def device_tick(self) -> int:
         """The bridge's TICK register (ticks run so far)."""
@@ -453,12 +497,24 @@ class BoardClient:
         when the grant was accepted. Grants above 65535 go in several writes."""
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise UsageError(f"grant_ticks needs a positive number of ticks, got {n!r}")
+        if self._granted is None:
+            state = await self.read_raw(BRIDGE_ADDRESS, ["TICK", "CREDIT_REMAINING"])
+            self._granted = state["TICK"] + state["CREDIT_REMAINING"]
         tick = 0
-        while n > 0:
-            chunk = min(n, CREDIT_CHUNK_MAX)
-            tick = await self.write_raw(BRIDGE_ADDRESS, {"CREDIT_TICKS": chunk})
-            n -= chunk
+        async for piece in self._feeder.grants(self._granted, n, self._known_tick, self._wait_progress):
+            while piece > 0:  # held boards are fed between the pieces (bench/client/feeding.py)
+                chunk = min(piece, CREDIT_CHUNK_MAX)
+                tick = await self.write_raw(BRIDGE_ADDRESS, {"CREDIT_TICKS": chunk})
+                self._granted += chunk
+                piece -= chunk
         return tick
+
+    def _known_tick(self) -> int:
+        return self._hub.latest_tick or 0
+
+    async def _wait_progress(self, tick: int) -> None:
+        if not await self.wait_for_tick(tick, TICK_POLL_MAX_S):
+            await self.device_tick()
 
     async def wait_for_tick(self, tick: int, timeout_s: float) -> bool:
         """True once the device is known (telemetry or a reply) to have run ``tick`` ticks; False if that is

@@ -4,8 +4,9 @@ Device time is the time base. On the emulator in lockstep the device only advanc
 grants ticks, in chunks: it runs the device to each step's tick, then writes, so every write and fixture
 step lands at exactly its tick (the device processes received frames before its next tick). In real time
 (hardware) each write is sent ahead as a SyncWrite scheduled at its tick; a fixture step asks the operator
-and the rest of the plan is shifted by however long that took. While the plan runs in real time a
-keep-alive read feeds the board's host watchdog.
+and the rest of the plan is shifted by however long that took. While the plan runs the executor holds the
+board's control (``BoardClient.claim``): the client keeps its host watchdog fed, in every time mode, and
+lets go when the run ends.
 
 The run's row is created just before the record window opens (its ``start_tick`` is the window's first
 tick, so ``time_s`` is 0 there); the window's records go through a :class:`bench.recording.RunRecorder`:
@@ -70,9 +71,6 @@ request's time on a 115200 baud link plus a USB-UART's latency) ahead; else it i
 
 TELEMETRY_TAIL_TIMEOUT_S: float = 5.0
 """Wall time to wait for a record window's last samples after the device has run past it."""
-
-KEEPALIVE_FRACTION: float = 0.25
-"""Real time: the executor reads the bridge this often, as a fraction of the board's WATCHDOG_MS."""
 
 Progress = Callable[[int, int], None]
 """Called with (plan ticks done, plan ticks in all) as device time advances."""
@@ -308,15 +306,11 @@ class PlanExecutor:
         self._chunk, self._lookahead = lockstep_window(watchdog_ms, self.client.tick_s)
         telemetry = self.client.telemetry(self.board)
         run.consumer = asyncio.create_task(run.consume(telemetry), name=f"record {experiment}")
-        keepalive = None
+        owner = f"experiment {experiment}"
         status = RUN_STATUS_FAILED
         error: BaseException | None = None
         try:
-            if not self.lockstep:
-                speed = 1.0
-                if self.client.time_mode is TimeMode.ACCELERATED:
-                    speed = float((await self.client.read(BRIDGE_ADDRESS, ["SPEED_X100"]))["SPEED_X100"])
-                keepalive = asyncio.create_task(self._keepalive(watchdog_ms, speed))
+            await self.client.claim([self.board], owner)
             meta = {
                 "identity": identity.as_dict(),
                 "registers": snapshot,
@@ -335,9 +329,7 @@ class PlanExecutor:
             error = exc
             raise
         finally:
-            if keepalive is not None:
-                keepalive.cancel()
-                await asyncio.gather(keepalive, return_exceptions=True)
+            await self.client.release([self.board], owner)
             run.consumer.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):  # its error was raised by check()
                 await run.consumer
@@ -500,15 +492,3 @@ class PlanExecutor:
             base["payload_kg"] = step.payload_kg
             base["clamped"] = step.clamped
         return base
-
-    # --- tasks ----------------------------------------------------------------------------------------
-    async def _keepalive(self, watchdog_ms: float, speed: float) -> None:
-        """Real time (or accelerated ``speed`` times): read the bridge's tick often enough that the host
-        watchdog (counted in device time) never trips, e.g. while an operator does a fixture step."""
-        if watchdog_ms <= 0:
-            return
-        period = watchdog_ms / 1000.0 * KEEPALIVE_FRACTION / speed
-        while True:
-            await asyncio.sleep(period)
-            with contextlib.suppress(Exception):
-                await self.client.read_raw(BRIDGE_ADDRESS, ["TICK"])

@@ -2,9 +2,10 @@
 
 Every record goes through a :class:`bench.recording.RunRecorder`: with a run database it is written there
 first (the record of truth), then the MQTT view - a subscriber of the record stream that never waits -
-gets it. The bridge also keeps the boards' host watchdog fed (a read of the
-bridge's TICK every :data:`HEARTBEAT_S`), so a board falls back to idle when the bridge process dies,
-and on a clean exit it stops (MODE idle) every board whose commands were enabled.
+gets it. A board is held only while a command's lease runs (docs/mqtt.md, "Leases"): the client keeps its
+host watchdog fed for that long, so a board falls back to idle when its commander stops renewing, when
+the bridge process dies, or when the lease lapses (then the bridge puts it idle). On a clean exit the
+bridge stops (MODE idle) every board whose commands were enabled.
 
 In lockstep device time (the built-in emulator at ``--speed max``) the bridge grants the ticks itself,
 :data:`BRIDGE_LOCKSTEP_CHUNK_TICKS` at a time, as fast as the device runs them.
@@ -23,8 +24,9 @@ from typing import Any
 import aiomqtt
 
 from bench.client import BoardClient, TelemetryStream
+from bench.client.ownership import Claim
 from bench.mqtt.backoff import BACKOFF_MAX_S, Backoff
-from bench.mqtt.commands import STOP, CommandService, CommandStats
+from bench.mqtt.commands import MAX_LEASE_MS, STOP, CommandService, CommandStats
 from bench.mqtt.publisher import QUEUE_MESSAGES, MqttPublisher, PublisherStats
 from bench.mqtt.settings import MqttSettings, default_client_id
 from bench.mqtt.sink import BATCH_SAMPLES, MqttSink
@@ -35,7 +37,7 @@ from bench.store import RunStore, SampleWriter, run_metadata
 from protocol.constants import Mode, TimeMode
 
 HEARTBEAT_S: float = 0.1
-"""Period of the bridge's watchdog-feeding TICK read (the boards' WATCHDOG_MS defaults to 500 ms)."""
+"""Period of the bridge's TICK read in real time: a link that went away shows within it."""
 
 BRIDGE_LOCKSTEP_CHUNK_TICKS: int = 10
 """Ticks the MQTT bridge grants at a time when the device runs in lockstep."""
@@ -45,6 +47,9 @@ TASK_END_TIMEOUT_S: float = 2.0
 
 BRIDGE_EXPERIMENT: str = "bridge"
 """Experiment name of a bridge session in the run database and in its MQTT events."""
+
+COMMAND_OWNER: str = "mqtt commands"
+"""The owner name under which the bridge holds a board for a command lease."""
 
 log = logging.getLogger(__name__)
 
@@ -64,6 +69,8 @@ class BridgeOptions:
     batch_samples: int = BATCH_SAMPLES
     queue_capacity: int = QUEUE_MESSAGES
     reconnect_max_s: float = BACKOFF_MAX_S
+    max_lease_ms: int = MAX_LEASE_MS
+    """Longest lease a command may ask for (commands hold their board only while their lease runs)."""
 
     def __post_init__(self) -> None:
         if not self.boards:
@@ -132,6 +139,23 @@ def build_bridge_sink(
     def on_applied(command: Any) -> None:
         sink.board_state(command.board, {"last_command": command.name})
 
+    async def lapsed(claim: Claim) -> None:
+        """A command lease ran out: the board is no longer held; it is put idle (its watchdog would trip
+        it soon anyway, with a latched fault)."""
+        sink.board_state(claim.board, {"lease": "lapsed"})
+        try:
+            await client.write(claim.board, {"MODE": float(Mode.IDLE)})
+        except Exception as exc:
+            log.warning("board %s: idle after the lapsed lease failed: %s", format_board(claim.board), exc)
+
+    async def hold(board: int, lease_ms: int | None) -> None:
+        if lease_ms is None:
+            await client.release([board], COMMAND_OWNER)
+            sink.board_state(board, {"lease": "released"})
+        else:
+            await client.claim([board], COMMAND_OWNER, lease_s=lease_ms / 1000.0, on_lapse=lapsed)
+            sink.board_state(board, {"lease": "held", "lease_ms": lease_ms})
+
     service = CommandService(
         options.bench_id,
         options.enable_commands,
@@ -140,6 +164,8 @@ def build_bridge_sink(
         lambda topic, payload: publisher.publish(topic, payload, qos=QOS_CONTROL),
         topics.reply,
         on_applied=on_applied,
+        holder=hold,
+        max_lease_ms=options.max_lease_ms,
     )
 
     def on_command(message: aiomqtt.Message) -> None:
@@ -338,7 +364,8 @@ async def _end_tasks(tasks: Sequence[asyncio.Task[Any]]) -> None:
 
 
 async def _keep_time(client: BoardClient, until_tick: int | None, finished: asyncio.Event) -> None:
-    """Feed the watchdog (real time) or grant ticks (lockstep) until ``finished`` is set."""
+    """Grant ticks (lockstep) or watch the link (real time) until ``finished`` is set; held boards are fed
+    by the client meanwhile."""
     while not finished.is_set():
         if client.time_mode is TimeMode.LOCKSTEP:
             now = client.latest_tick if client.latest_tick is not None else await client.device_tick()

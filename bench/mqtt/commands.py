@@ -12,8 +12,15 @@ setpoint    exactly one of ``{"position_mm": 100.0}``            POSITION_SETPOI
                                                                  FORCE_SETPOINT, PWM_OPEN_LOOP
 ks          ``{"ks_n_per_mm": 1.0}``                             KS
 mode        ``{"mode": "position"}`` (a MODE name or its code)   MODE
+renew       ``{}`` or ``{"lease_ms": 3000}``                     (none: renews the lease)
 stop        ``{}`` or empty; anything else is ignored            MODE = idle (valves closed)
 ==========  ===================================================  ==========================
+
+Leases: a command that is applied makes the bridge hold the board's control for ``lease_ms`` (any command
+but stop may carry it; ``DEFAULT_LEASE_MS`` by default, at most the bridge's ``--max-lease-ms``): the
+bridge keeps the board's host watchdog fed while the lease runs and puts the board idle when it lapses.
+A commander that keeps a board moving renews the lease (any command, or ``renew``) before it ends; one that
+dies or loses the broker lets the board go idle within its lease.
 
 Rules: commands are off unless the board is enabled (``--enable-commands 0x10``); a command to a board
 that is not enabled is answered ``COMMANDS_DISABLED`` and changes nothing. Each value is validated like a
@@ -50,13 +57,20 @@ MAX_COMMAND_PAYLOAD_BYTES: int = 1024
 MAX_CORRELATION_ID_LEN: int = 128
 """Longest ``id`` a command may carry (echoed in the reply)."""
 
+DEFAULT_LEASE_MS: int = 3000
+"""How long an applied command holds the board when it says nothing (``lease_ms``)."""
+
+MAX_LEASE_MS: int = 60_000
+"""The longest lease a command may ask for unless the bridge is told otherwise (``--max-lease-ms``)."""
+
 log = logging.getLogger(__name__)
 
 SETPOINT = "setpoint"
 KS = "ks"
 MODE = "mode"
 STOP = "stop"
-COMMANDS: tuple[str, ...] = (SETPOINT, KS, MODE, STOP)
+RENEW = "renew"
+COMMANDS: tuple[str, ...] = (SETPOINT, KS, MODE, RENEW, STOP)
 
 SETPOINT_KEYS: dict[str, str] = {
     "position_mm": "POSITION_SETPOINT",
@@ -68,6 +82,7 @@ SETPOINT_KEYS: dict[str, str] = {
 KS_KEY = "ks_n_per_mm"
 MODE_KEY = "mode"
 ID_KEY = "id"
+LEASE_KEY = "lease_ms"
 MODE_NAMES: dict[str, Mode] = {mode.name.lower(): mode for mode in Mode}
 
 # Reply error codes that are not the board's (the board's are protocol ErrorCode names).
@@ -102,9 +117,11 @@ class Command:
     name: str
     writes: Mapping[str, float]
     correlation_id: str | int | None = None
+    lease_ms: int | None = None
+    """How long the bridge holds the board after applying it (None: a stop, which releases it)."""
 
 
-def parse_command(board: int, name: str, payload: bytes) -> Command:
+def parse_command(board: int, name: str, payload: bytes, max_lease_ms: int = MAX_LEASE_MS) -> Command:
     """Validate one command against the protocol's register table; raise :class:`CommandError`.
 
     Nothing here touches the board: a command that fails here is never sent.
@@ -115,7 +132,27 @@ def parse_command(board: int, name: str, payload: bytes) -> Command:
         return Command(board, STOP, {"MODE": float(Mode.IDLE)}, _stop_id(payload))
     body = _body(payload)
     correlation_id = _correlation_id(body)
-    fields = {k: v for k, v in body.items() if k != ID_KEY}
+    lease_ms = _lease_ms(body, max_lease_ms)
+    fields = {k: v for k, v in body.items() if k not in (ID_KEY, LEASE_KEY)}
+    if name == RENEW:
+        _only(fields, (), name)
+        return Command(board, name, {}, correlation_id, lease_ms)
+    command = _parse_writes(board, name, fields, correlation_id)
+    return Command(board, name, command, correlation_id, lease_ms)
+
+
+def _lease_ms(body: Mapping[str, Any], max_lease_ms: int) -> int:
+    value = body.get(LEASE_KEY, DEFAULT_LEASE_MS)
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= max_lease_ms:
+        raise CommandError(
+            BAD_VALUE, f"{LEASE_KEY} must be an integer of 1..{max_lease_ms} ms, got {value!r}", None
+        )
+    return value
+
+
+def _parse_writes(
+    board: int, name: str, fields: Mapping[str, Any], correlation_id: str | int | None
+) -> Mapping[str, float]:
     if name == SETPOINT:
         given = [k for k in fields if k in SETPOINT_KEYS]
         _only(fields, SETPOINT_KEYS, name)
@@ -124,18 +161,16 @@ def parse_command(board: int, name: str, payload: bytes) -> Command:
                 BAD_PAYLOAD, f"setpoint needs exactly one of {', '.join(SETPOINT_KEYS)}; got {len(given)}"
             )
         register = SETPOINT_KEYS[given[0]]
-        return Command(
-            board, name, {register: _checked(register, fields[given[0]], given[0])}, correlation_id
-        )
+        return {register: _checked(register, fields[given[0]], given[0])}
     if name == KS:
         _only(fields, (KS_KEY,), name)
         if KS_KEY not in fields:
             raise CommandError(BAD_PAYLOAD, f"ks needs {KS_KEY!r} (stiffness in N/mm)")
-        return Command(board, name, {"KS": _checked("KS", fields[KS_KEY], KS_KEY)}, correlation_id)
+        return {"KS": _checked("KS", fields[KS_KEY], KS_KEY)}
     _only(fields, (MODE_KEY,), name)
     if MODE_KEY not in fields:
         raise CommandError(BAD_PAYLOAD, f"mode needs {MODE_KEY!r}: one of {', '.join(MODE_NAMES)}")
-    return Command(board, name, {"MODE": float(_mode(fields[MODE_KEY]))}, correlation_id)
+    return {"MODE": float(_mode(fields[MODE_KEY]))}
 
 
 def _body(payload: bytes) -> dict[str, Any]:
@@ -171,11 +206,11 @@ def _stop_id(payload: bytes) -> str | int | None:
 
 
 def _only(fields: Mapping[str, Any], allowed: Collection[str], command: str) -> None:
-    unknown = sorted(set(fields) - set(allowed) - {ID_KEY})
+    unknown = sorted(set(fields) - set(allowed) - {ID_KEY, LEASE_KEY})
     if unknown:
+        takes = ", ".join((*allowed, LEASE_KEY, ID_KEY))
         raise CommandError(
-            BAD_PAYLOAD,
-            f"{command} does not take {', '.join(map(repr, unknown))}; it takes {', '.join(allowed)}",
+            BAD_PAYLOAD, f"{command} does not take {', '.join(map(repr, unknown))}; it takes {takes}"
         )
 
 
@@ -209,6 +244,9 @@ the bench's ``DeviceError`` (with ``code_name`` and ``register``) when the board
 ReplySink = Callable[[str, bytes], None]
 """Publishes a reply: ``(topic, payload)``; must not block (the publisher's queue)."""
 
+Holder = Callable[[int, int | None], Awaitable[object]]
+"""Holds a board's control for a lease of so many ms (``BoardClient.claim``), or releases it (None)."""
+
 
 @dataclass(slots=True)
 class CommandStats:
@@ -236,6 +274,9 @@ class CommandService:
         reply: ReplySink,
         reply_topic: Callable[[int, str], str],
         on_applied: Callable[[Command], None] | None = None,
+        *,
+        holder: Holder | None = None,
+        max_lease_ms: int = MAX_LEASE_MS,
     ) -> None:
         unknown = sorted(set(enabled_boards) - set(known_boards))
         if unknown:
@@ -251,6 +292,8 @@ class CommandService:
         self._reply = reply
         self._reply_topic = reply_topic
         self._on_applied = on_applied
+        self._holder = holder
+        self._max_lease_ms = max_lease_ms
         self._queue: asyncio.Queue[Command] = asyncio.Queue(maxsize=COMMAND_QUEUE)
         self._worker: asyncio.Task[None] | None = None
         self._stops: set[asyncio.Task[None]] = set()
@@ -296,7 +339,7 @@ class CommandService:
             )
             return
         try:
-            command = parse_command(board, name, payload)
+            command = parse_command(board, name, payload, self._max_lease_ms)
         except CommandError as exc:
             self._reject(board, name, _stop_id(payload), exc)
             return
@@ -326,7 +369,12 @@ class CommandService:
 
     async def _apply(self, command: Command, *, quiet: bool = False) -> None:
         try:
-            await self._writer(command.board, dict(command.writes))
+            if command.name == STOP and self._holder is not None:
+                await self._holder(command.board, None)
+            if command.writes:
+                await self._writer(command.board, dict(command.writes))
+            if command.lease_ms is not None and self._holder is not None:
+                await self._holder(command.board, command.lease_ms)
         except asyncio.CancelledError:
             raise
         except Exception as exc:  # the board's refusal or a link failure: answered, never raised
@@ -338,7 +386,10 @@ class CommandService:
         if quiet:
             return
         self.stats.applied += 1
-        self._send(command.board, command.name, command.correlation_id, applied=dict(command.writes))
+        applied: dict[str, Any] = dict(command.writes)
+        if command.lease_ms is not None and self._holder is not None:
+            applied[LEASE_KEY] = command.lease_ms
+        self._send(command.board, command.name, command.correlation_id, applied=applied)
         if self._on_applied is not None:
             self._on_applied(command)
 

@@ -7,7 +7,10 @@ the device clock (emulator/endpoints, emulator/devicetime) own all I/O and time.
 
 Requests are served as they are decoded, between ticks:
 
-- every decoded host frame feeds every board's watchdog (a frame that fails to decode does not);
+- each board's host watchdog is fed only by valid frames for that board: a request at its address, a
+  SyncWrite with an entry for it, a KeepAlive that lists it (retries included; a frame that fails to
+  decode feeds nothing, and frames for the bridge or the fixture feed no board), so a board whose owner
+  went quiet goes safe while the host goes on talking to another;
 - a request whose address and sequence and bytes repeat the last one for that address is a retry: it is
   answered from ``protocol.reply_cache.ReplyCache`` and not applied twice;
 - 0x01 (the bridge): Identify, Read, Write of the bridge registers, StreamConfig;
@@ -231,8 +234,7 @@ class Bridge:
                     self._send(ErrorReply(event.address, event.seq, code))
                 continue
             self.frames_in += 1
-            for board in self._board_list:
-                board.feed_watchdog()
+            self._feed_watchdogs(event)
             if isinstance(event, IdentifyRequest) and event.address == BRIDGE_ADDRESS:
                 # A host (re)starting a session identifies the bridge first: the broadcast address has no
                 # harmless request of its own, so its retry cache is cleared here, lest the new session's
@@ -245,6 +247,22 @@ class Bridge:
             frame = encode(self._serve(event))
             self._cache.store(event, frame)
             self._outgoing.append(frame)
+
+    def _feed_watchdogs(self, request: Message) -> None:
+        """Feed the watchdog of each board ``request`` is for (see the module doc)."""
+        board = self.boards.get(request.address)
+        if board is not None:
+            board.feed_watchdog()
+        elif isinstance(request, SyncWrite):
+            for address in {entry.board for entry in request.writes}:
+                target = self.boards.get(address)
+                if target is not None:
+                    target.feed_watchdog()
+        elif isinstance(request, KeepAlive) and request.address == BRIDGE_ADDRESS:
+            listed = request.boards
+            if len(set(listed)) == len(listed) and all(a in self.boards for a in listed):
+                for address in listed:
+                    self.boards[address].feed_watchdog()
 
     def take_outgoing(self) -> list[bytes]:
         """Encoded frames for the host since the last call (replies and telemetry, in order)."""
@@ -310,7 +328,7 @@ class Bridge:
         return ErrorReply(BRIDGE_ADDRESS, seq, ErrorCode.UNKNOWN_MESSAGE)
 
     def _keep_alive(self, request: KeepAlive) -> Message:
-        """Feed the watchdog of exactly the listed boards, or (a board absent or repeated) none."""
+        """Answer a KeepAlive (its boards were fed on arrival, or none if one is absent or repeated)."""
         seen: set[int] = set()
         for address in request.boards:
             if address not in self.boards:
@@ -318,8 +336,6 @@ class Bridge:
             if address in seen:
                 return ErrorReply(BRIDGE_ADDRESS, request.seq, ErrorCode.BAD_VALUE, board=address)
             seen.add(address)
-        for address in request.boards:
-            self.boards[address].feed_watchdog()
         return WriteReply(BRIDGE_ADDRESS, request.seq, self._tick & _U32_MASK)
 
     def _refresh_registers(self) -> None:

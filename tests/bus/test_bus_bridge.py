@@ -267,19 +267,40 @@ def test_corrupted_and_malformed_frames_are_counted_and_answered_when_intact(bri
     assert bridge.read_register("FRAMES_IN") == 1
 
 
-def test_host_frames_feed_the_watchdog_of_every_board(bridge: Bridge) -> None:
-    for address in (0x10, 0x11):
-        exchange(bridge, WriteRequest(address, 1, [(a("WATCHDOG_MS"), 100), (a("MODE"), Mode.OPEN_LOOP)]))
-    for k in range(50):  # one frame every 5 ticks: fine
+def test_each_board_is_fed_only_by_frames_for_it(bridge: Bridge) -> None:
+    watch = [(a("WATCHDOG_MS"), 100), (a("MODE"), Mode.OPEN_LOOP)]  # 10 ticks
+    exchange(bridge, WriteRequest(0x10, 1, watch), WriteRequest(0x11, 2, watch), WriteRequest(0x20, 3, watch))
+    feeders = [
+        lambda k: IdentifyRequest(0x10, k),  # a request at the board's address
+        lambda k: SyncWrite(GENERAL_CALL_ADDRESS, k, 0, [(0x11, a("PWM_OPEN_LOOP"), 0)]),  # an entry for it
+    ]
+    for k in range(50):  # every 5 ticks: 0x10 by its own requests, 0x11 by sync-write entries
         if k % 5 == 0:
-            bridge.receive_bytes(encode(IdentifyRequest(BRIDGE_ADDRESS, k % 256)))
+            bridge.receive_bytes(b"".join(encode(f(k % 256)) for f in feeders))
+            bridge.receive_bytes(encode(IdentifyRequest(BRIDGE_ADDRESS, k % 256)))  # feeds no board
+            bridge.receive_bytes(encode(IdentifyRequest(FIXTURE_ADDRESS, k % 256)))  # nor does this
+            drain(bridge)
         bridge.tick()
-    assert all(bridge.boards[x].mode == Mode.OPEN_LOOP for x in (0x10, 0x11))
-    bridge.receive_bytes(b"\x01\x02\x03\x00")  # garbage is not a valid frame: it does not feed
+    assert bridge.boards[0x10].mode == Mode.OPEN_LOOP and bridge.boards[0x11].mode == Mode.OPEN_LOOP
+    assert bridge.boards[0x20].mode == Mode.IDLE and bridge.boards[0x20].faults & FaultBit.WATCHDOG
+    assert not bridge.boards[0x10].faults and not bridge.boards[0x11].faults
+    bridge.receive_bytes(b"\x01\x02\x03\x00")  # garbage is not a valid frame: it feeds nothing
     for _ in range(11):
         bridge.tick()
     assert all(bridge.boards[x].faults & FaultBit.WATCHDOG for x in (0x10, 0x11))
     assert all(bridge.boards[x].mode == Mode.IDLE for x in (0x10, 0x11))
+
+
+def test_a_keepalive_feeds_only_the_boards_it_lists(bridge: Bridge) -> None:
+    watch = [(a("WATCHDOG_MS"), 100), (a("MODE"), Mode.OPEN_LOOP)]
+    exchange(bridge, WriteRequest(0x10, 1, watch), WriteRequest(0x11, 2, watch))
+    for k in range(30):
+        if k % 5 == 0:
+            exchange(bridge, KeepAlive(BRIDGE_ADDRESS, k, (0x11,)))
+            exchange(bridge, KeepAlive(BRIDGE_ADDRESS, 100 + k, (0x10, 0x30)))  # refused: feeds none
+        bridge.tick()
+    assert bridge.boards[0x11].mode == Mode.OPEN_LOOP
+    assert bridge.boards[0x10].mode == Mode.IDLE and bridge.boards[0x10].faults & FaultBit.WATCHDOG
 
 
 def test_keepalive_is_answered_and_refuses_absent_or_repeated_boards(bridge: Bridge) -> None:

@@ -21,6 +21,7 @@ from protocol.messages import (
     ErrorReply,
     IdentifyReply,
     IdentifyRequest,
+    KeepAlive,
     ReadReply,
     ReadRequest,
     StreamConfig,
@@ -140,8 +141,14 @@ class HostClient:
         return self.request(message)
 
     def grant(self, ticks: int) -> None:
-        """Lockstep: grant ``ticks`` more device ticks (CREDIT_TICKS)."""
+        """Lockstep: grant ``ticks`` more device ticks (CREDIT_TICKS; a grant feeds no board)."""
         self.write_ok(BRIDGE_ADDRESS, CREDIT_TICKS=ticks)
+
+    def keepalive(self, boards: list[int]) -> WriteReply | ErrorReply:
+        """Feed the host watchdog of ``boards`` (KeepAlive)."""
+        reply = self.request(KeepAlive(address=BRIDGE_ADDRESS, seq=self.next_seq(), boards=tuple(boards)))
+        assert isinstance(reply, WriteReply | ErrorReply), reply
+        return reply
 
     def wait_telemetry(self, count: int, timeout_s: float = REPLY_TIMEOUT_S) -> list[Telemetry]:
         deadline = time.monotonic() + timeout_s

@@ -61,11 +61,13 @@ def client(emulator: EmulatorProcess) -> Iterator[HostClient]:
 
 
 def run_ticks(host: HostClient, ticks: int, chunk: int = CHUNK_TICKS) -> int:
-    """Grant ``ticks`` in chunks, each time waiting until they have run; returns the bridge TICK."""
+    """Grant ``ticks`` in chunks, each time waiting until they have run and feeding the board's watchdog
+    before the next (a grant to the bridge feeds no board); returns the bridge TICK."""
     start = host.read1(BRIDGE_ADDRESS, "TICK")
     done = 0
     while done < ticks:
         step = min(chunk, ticks - done)
+        host.keepalive([BOARD])
         host.grant(step)
         done += step
         host.wait_tick(BRIDGE_ADDRESS, start + done)

@@ -19,6 +19,7 @@ import pytest
 from bench.client import BoardClient
 from bench.launcher import start_builtin_emulator
 from bench.mqtt.bridge import BridgeOptions, BridgeReport, run_bridge
+from bench.mqtt.commands import DEFAULT_LEASE_MS
 from bench.mqtt.payloads import decode_telemetry
 from bench.mqtt.settings import parse_mqtt_url
 from bench.store import RunStore
@@ -181,7 +182,8 @@ async def test_commands_guarded_validated_and_applied(mqtt_broker, collector) ->
         assert (await client.read(a, ["POSITION_SETPOINT"]))["POSITION_SETPOINT"] == before_mm
 
         ok = await command(a, "setpoint", {"position_mm": 120.0})
-        assert ok["ok"] is True and ok["applied"] == {"POSITION_SETPOINT": pytest.approx(120.0)}
+        assert ok["ok"] is True
+        assert ok["applied"] == {"POSITION_SETPOINT": pytest.approx(120.0), "lease_ms": DEFAULT_LEASE_MS}
         moved = await command(a, "mode", {"mode": "position"})
         assert moved["ok"] is True
         values = await client.read(a, ["POSITION_SETPOINT", "MODE"])
@@ -198,3 +200,49 @@ async def test_commands_guarded_validated_and_applied(mqtt_broker, collector) ->
     assert report.status == "completed"
     assert report.commands is not None and report.commands.applied == 3
     assert report.commands.by_code == {"COMMANDS_DISABLED": 2, "OUT_OF_RANGE": 1}
+
+
+async def test_a_commanded_board_moves_while_its_lease_is_renewed_and_stops_when_it_lapses(
+    mqtt_broker, collector
+) -> None:
+    sub = await collector("pneumo/v1/lease/+/reply/#", "pneumo/v1/lease/+/state")
+    stop = asyncio.Event()
+
+    async def command(name: str, payload: dict) -> dict:
+        before = len(sub.on(f"/reply/{name}"))
+        await sub.client.publish(f"pneumo/v1/lease/0x10/cmd/{name}", json.dumps(payload).encode(), qos=1)
+        await sub.wait_for(lambda: len(sub.on(f"/reply/{name}")) > before, what=f"reply to {name}")
+        return json.loads(sub.on(f"/reply/{name}")[-1])
+
+    async with (
+        start_builtin_emulator(plant="nonlinear", boards=1, seed=4, speed=1.0) as (url, _),
+        await BoardClient.connect(url) as client,
+    ):
+        await client.write(0x10, {"WATCHDOG_MS": 200})
+        options = BridgeOptions(boards=(0x10,), bench_id="lease", enable_commands=frozenset({0x10}))
+        ready = asyncio.Event()
+        bridge = asyncio.create_task(
+            run_bridge(
+                client, parse_mqtt_url(mqtt_broker.url), options, stop=stop, on_ready=lambda r: ready.set()
+            )
+        )
+        await asyncio.wait_for(ready.wait(), 20)
+        await sub.wait_for(lambda: sub.on("/state") != [], what="the board's state (commands subscribed)")
+        assert (await command("setpoint", {"pwm": 30, "lease_ms": 500}))["ok"] is True
+        assert (await command("mode", {"mode": "open_loop", "lease_ms": 500}))["ok"] is True
+        for _ in range(8):  # 1.6 s of renewals every 0.2 s: three watchdog periods and three leases
+            await asyncio.sleep(0.2)
+            assert (await command("renew", {"lease_ms": 500}))["applied"] == {"lease_ms": 500}
+        state = await client.read(0x10, ["MODE", "FAULTS"])
+        assert state == {"MODE": int(Mode.OPEN_LOOP), "FAULTS": 0}, "held while the lease was renewed"
+        # the commander goes quiet: the lease lapses after 0.5 s and the bridge puts the board idle
+        t0 = asyncio.get_running_loop().time()
+        while (await client.read(0x10, ["MODE"]))["MODE"] != int(Mode.IDLE):
+            assert asyncio.get_running_loop().time() - t0 < 2.0, "the board kept running after its lease"
+            await asyncio.sleep(0.02)
+        stopped_after = asyncio.get_running_loop().time() - t0
+        assert stopped_after >= 0.2  # not before the lease's end (less the renewal's own age)
+        too_long = await command("renew", {"lease_ms": options.max_lease_ms + 1})
+        assert too_long["ok"] is False and too_long["error"]["code"] == "BAD_VALUE"
+        stop.set()
+        await asyncio.wait_for(bridge, 20)
