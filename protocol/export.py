@@ -1,7 +1,8 @@
-"""Command line: ``python -m protocol.export c-header|markdown [--update FILE] [--check FILE]``.
+"""Command line: ``python -m protocol.export c-header|c-tables|markdown [--update FILE] [--check FILE]``.
 
-``c-header`` prints pneumo_protocol.h; ``markdown`` prints the generated sections of docs/protocol.md, or with
-``--update FILE`` rewrites them in place, or with ``--check FILE`` exits 1 if they are stale.
+``c-header`` prints pneumo_protocol.h; ``c-tables --out DIR`` writes the C register tables into DIR;
+``markdown`` prints the generated sections of docs/protocol.md, or with ``--update FILE`` rewrites them in
+place, or with ``--check FILE`` exits 1 if they are stale.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from protocol.c_header import render_c_header
+from protocol.c_tables import write_tables
 from protocol.markdown import REGENERATE_COMMAND, render_document_sections, stale_sections, update_document
 
 
@@ -20,6 +22,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m protocol.export", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
     sub.add_parser("c-header", help="print the C header (pneumo_protocol.h)")
+    tables = sub.add_parser("c-tables", help="write the C register tables (pneumo_tables.h/.c) into DIR")
+    tables.add_argument("--out", type=Path, metavar="DIR", required=True)
     md = sub.add_parser("markdown", help="print, update or check the generated sections of docs/protocol.md")
     group = md.add_mutually_exclusive_group()
     group.add_argument("--update", type=Path, metavar="FILE", help="rewrite the generated sections of FILE")
@@ -30,6 +34,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.what == "c-header":
         sys.stdout.write(render_c_header())
+        return 0
+    if args.what == "c-tables":
+        for path in write_tables(args.out):
+            print(f"wrote {path}")
         return 0
     if args.update is not None:
         text = args.update.read_text(encoding="utf-8")
