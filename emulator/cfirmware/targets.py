@@ -1,0 +1,328 @@
+"""Microcontroller builds of the C firmware and their measurements: flash, static RAM, worst stack, cycles.
+
+Two stand-ins for the paper's CY8C27443 (no compiler for its M8C core is to be had): an ATmega328P at
+16 MHz (``avr-gcc``, ``avr-libc``; cycles counted in ``simavr`` through ``libsimavr``) and a Cortex-M0+ of
+the PSoC 4 class (``arm-none-eabi-gcc``; size only). Both are built with ``-Os``, unused sections dropped,
+and ``-fstack-usage``.
+
+Worst stack is computed statically: the per-function frames of ``-fstack-usage`` along the deepest path of
+the call graph read from the disassembly (calls and tail jumps to other functions), plus the return address
+each call pushes on the AVR; a recursive or indirect call makes the bound unknown and is refused. The AVR
+run in simavr also paints the free SRAM and reports how much of it the stack really touched, which the
+static bound must cover.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Final
+
+from emulator.cfirmware.build import (
+    WARNINGS,
+    BuildFailed,
+    CompilerMissing,
+    SourceTree,
+    cached_build,
+    compiler_identity,
+    firmware_dir,
+    generated_files,
+    run_compiler,
+    source_files,
+    write_generated,
+)
+
+AVR_MCU: Final = "atmega328p"
+AVR_F_CPU: Final = 16_000_000
+AVR_FLASH_LIMIT: Final = 32 * 1024
+AVR_RAM_LIMIT: Final = 2 * 1024
+"""Static RAM plus worst stack must fit the ATmega328P's 2 KB of SRAM."""
+AVR_CALL_BYTES: Final = 2
+"""A call on a 32 KB AVR pushes a 2-byte return address that -fstack-usage does not count."""
+TARGET_FLAGS: Final = (*WARNINGS, "-Os", "-ffunction-sections", "-fdata-sections", "-fstack-usage")
+AVR_FLAGS: Final = (f"-mmcu={AVR_MCU}", f"-DF_CPU={AVR_F_CPU}UL", *TARGET_FLAGS, "-Wl,--gc-sections")
+M0_FLAGS: Final = (
+    "-mcpu=cortex-m0plus",
+    "-mthumb",
+    *TARGET_FLAGS,
+    "-nostartfiles",
+    "-Wl,--gc-sections",
+)
+UNKNOWN_LIBRARY_FRAME: Final = 16
+"""Stack charged to a library routine without -fstack-usage data (libgcc arithmetic helpers push a few
+registers at most); the simavr measurement checks the bound."""
+BENCH_PROGRAM: Final = "targets/bench_main.c"
+SIMAVR_HARNESS: Final = "tools/simavr_cycles.c"
+
+
+@dataclass(frozen=True, slots=True)
+class StackBound:
+    """Deepest call path from the entry and its stack in bytes."""
+
+    bytes: int
+    path: tuple[str, ...]
+    unknown: tuple[str, ...] = ()
+    """Functions on the graph without -fstack-usage data (charged UNKNOWN_LIBRARY_FRAME each)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TargetImage:
+    """One linked image and what it costs."""
+
+    target: str
+    elf: Path
+    flash_bytes: int
+    static_ram_bytes: int
+    stack: StackBound
+    symbols: Mapping[str, int] = field(default_factory=dict)
+
+    @property
+    def ram_bytes(self) -> int:
+        """Static RAM plus the worst stack."""
+        return self.static_ram_bytes + self.stack.bytes
+
+
+@dataclass(frozen=True, slots=True)
+class SimavrRun:
+    """What the simavr harness saw: cycles per marked section, reported values, stack touched."""
+
+    sections: Mapping[int, int]
+    values: tuple[int, ...]
+    stack_bytes: int
+    total_cycles: int
+    state: str
+
+
+def tool(name: str, package: str) -> str:
+    """The path of a cross tool, or CompilerMissing naming the Debian package to install."""
+    path = shutil.which(name)
+    if path is None:
+        raise CompilerMissing(f"`{name}` not found: install the Debian package {package}")
+    return path
+
+
+_SU_LINE = re.compile(r"^(?P<where>[^\t]*):(?P<function>[^:\t]+)\t(?P<bytes>\d+)\t(?P<kind>\S+)")
+
+
+def parse_stack_usage(texts: Sequence[str]) -> dict[str, int]:
+    """Function -> frame bytes from -fstack-usage files (the larger frame if a static name repeats).
+
+    Refuses frames that are not static or bounded (a VLA or alloca has no bound)."""
+    frames: dict[str, int] = {}
+    for text in texts:
+        for line in text.splitlines():
+            match = _SU_LINE.match(line)
+            if match is None:
+                continue
+            if "dynamic" in match["kind"] and "bounded" not in match["kind"]:
+                raise BuildFailed(f"unbounded stack frame: {line}")
+            name = match["function"]
+            frames[name] = max(frames.get(name, 0), int(match["bytes"]))
+    return frames
+
+
+_FUNCTION = re.compile(r"^[0-9a-f]+ <(?P<name>[^>]+)>:$")
+_BRANCH = re.compile(r"\t(?P<op>call|rcall|jmp|rjmp|bl|blx|b|b\.n|b\.w)\s+[^<]*<(?P<target>[^>+]+)>")
+_INDIRECT = re.compile(r"\t(?P<op>icall|eicall|ijmp|eijmp|blx\s+r\d+|bx\s+r(?!14)\d+)\b")
+
+
+def parse_call_graph(disassembly: str) -> tuple[dict[str, set[str]], set[str]]:
+    """Function -> functions it calls or tail-jumps to, and the functions with an indirect call."""
+    graph: dict[str, set[str]] = {}
+    indirect: set[str] = set()
+    current: str | None = None
+    for line in disassembly.splitlines():
+        head = _FUNCTION.match(line)
+        if head is not None:
+            current = head["name"]
+            graph.setdefault(current, set())
+            continue
+        if current is None:
+            continue
+        branch = _BRANCH.search(line)
+        if branch is not None and branch["target"] != current:
+            graph[current].add(branch["target"])
+        elif _INDIRECT.search(line):
+            indirect.add(current)
+    return graph, indirect
+
+
+def worst_stack(
+    graph: Mapping[str, set[str]],
+    frames: Mapping[str, int],
+    entry: str,
+    call_bytes: int,
+    indirect: set[str] | None = None,
+) -> StackBound:
+    """The deepest stack from ``entry``: frame sizes summed along the worst path, ``call_bytes`` per call.
+
+    Raises BuildFailed for recursion or an indirect call on a reachable path (no static bound)."""
+    indirect = indirect or set()
+    unknown: set[str] = set()
+    memo: dict[str, tuple[int, tuple[str, ...]]] = {}
+
+    def visit(name: str, stack: tuple[str, ...]) -> tuple[int, tuple[str, ...]]:
+        if name in stack:
+            raise BuildFailed(f"recursion through {' -> '.join((*stack, name))}: no static stack bound")
+        if name in indirect:
+            raise BuildFailed(f"{name} calls through a pointer: no static stack bound")
+        if name in memo:
+            return memo[name]
+        frame = frames.get(name)
+        if frame is None:
+            unknown.add(name)
+            frame = UNKNOWN_LIBRARY_FRAME
+        best: tuple[int, tuple[str, ...]] = (0, ())
+        for callee in sorted(graph.get(name, ())):
+            depth, path = visit(callee, (*stack, name))
+            if depth + call_bytes > best[0]:
+                best = (depth + call_bytes, path)
+        memo[name] = (frame + best[0], (name, *best[1]))
+        return memo[name]
+
+    total, path = visit(entry, ())
+    return StackBound(total, path, tuple(sorted(unknown)))
+
+
+def _section_sizes(size_tool: str, elf: Path) -> dict[str, int]:
+    result = subprocess.run([size_tool, "-A", str(elf)], capture_output=True, text=True, check=True)
+    sizes: dict[str, int] = {}
+    for line in result.stdout.splitlines()[2:]:
+        parts = line.split()
+        if len(parts) >= 2 and parts[1].isdigit():
+            sizes[parts[0]] = int(parts[1])
+    return sizes
+
+
+def _symbols(nm_tool: str, elf: Path) -> dict[str, int]:
+    result = subprocess.run([nm_tool, str(elf)], capture_output=True, text=True, check=True)
+    symbols = {}
+    for line in result.stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 3:
+            symbols[parts[2]] = int(parts[0], 16)
+    return symbols
+
+
+@dataclass(frozen=True, slots=True)
+class _Toolchain:
+    target: str
+    cc: str
+    size: str
+    nm: str
+    objdump: str
+    flags: tuple[str, ...]
+    target_dir: str
+    extra_sources: tuple[str, ...]
+    link_script: str | None
+    call_bytes: int
+
+
+def _avr() -> _Toolchain:
+    return _Toolchain("avr", tool("avr-gcc", "gcc-avr"), tool("avr-size", "binutils-avr"),
+                      tool("avr-nm", "binutils-avr"), tool("avr-objdump", "binutils-avr"), AVR_FLAGS,
+                      "targets/avr", (), None, AVR_CALL_BYTES)  # fmt: skip
+
+
+def _m0() -> _Toolchain:
+    return _Toolchain("m0", tool("arm-none-eabi-gcc", "gcc-arm-none-eabi"),
+                      tool("arm-none-eabi-size", "binutils-arm-none-eabi"),
+                      tool("arm-none-eabi-nm", "binutils-arm-none-eabi"),
+                      tool("arm-none-eabi-objdump", "binutils-arm-none-eabi"), M0_FLAGS,
+                      "targets/m0", ("targets/m0/startup.c",), "targets/m0/link.ld", 0)  # fmt: skip
+
+
+def build_image(target: str, program: str = BENCH_PROGRAM) -> TargetImage:
+    """Build ``program`` (relative to firmware/) with the portable sources for ``target`` ("avr" or "m0")
+    and measure it."""
+    chain = {"avr": _avr, "m0": _m0}[target]()
+    root = firmware_dir()
+    files = source_files(root, ("include", "src", "targets"))
+    generated = generated_files()
+    key = [
+        compiler_identity(chain.cc),
+        " ".join(chain.flags).encode(),
+        program.encode(),
+        *(name.encode() + content for name, content in sorted(files.items())),
+        *(name.encode() + text.encode() for name, text in sorted(generated.items())),
+    ]
+
+    def produce(directory: Path) -> None:
+        tree = SourceTree(root, write_generated(directory / "generated", generated))
+        includes = [f"-I{d}" for d in (*tree.include_dirs, root / chain.target_dir)]
+        link = [f"-T{root / chain.link_script}"] if chain.link_script else []
+        sources = tree.sources(program, *chain.extra_sources)
+        objects = []
+        for index, source in enumerate(sources):
+            obj = directory / f"{index:02d}_{source.stem}.o"
+            run_compiler([chain.cc, *chain.flags, *includes, "-c", source, "-o", obj])
+            objects.append(obj)
+        run_compiler([chain.cc, *chain.flags, *link, "-o", directory / "image.elf", *objects])
+
+    elf = cached_build(f"target-{target}", key, produce, "image.elf")
+    sizes = _section_sizes(chain.size, elf)
+    flash = sum(sizes.get(name, 0) for name in (".text", ".data", ".rodata", ".vectors"))
+    ram = sum(sizes.get(name, 0) for name in (".data", ".bss", ".noinit"))
+    frames = parse_stack_usage([p.read_text() for p in sorted(elf.parent.glob("*.su"))])
+    dump = subprocess.run([chain.objdump, "-d", str(elf)], capture_output=True, text=True, check=True).stdout
+    graph, indirect = parse_call_graph(dump)
+    entry = "pn_reset_handler" if target == "m0" else "main"
+    stack = worst_stack(graph, frames, entry, chain.call_bytes, indirect)
+    return TargetImage(target, elf, flash, ram, stack, _symbols(chain.nm, elf))
+
+
+def simavr_harness() -> Path:
+    """The simavr harness executable (built with the host cc against libsimavr, cached)."""
+    cc = tool("cc", "gcc")
+    root = firmware_dir()
+    source = root / SIMAVR_HARNESS
+    include = Path("/usr/include/simavr")
+    if not (include / "sim_avr.h").is_file():
+        raise CompilerMissing("simavr headers not found: install the Debian package libsimavr-dev")
+    key = [compiler_identity(cc), source.read_bytes()]
+
+    def produce(directory: Path) -> None:
+        run_compiler(
+            [cc, *WARNINGS, "-O2", "-isystem", include, source, "-lsimavr", "-o", directory / "simavr_cycles"]
+        )
+
+    return cached_build("simavr", key, produce, "simavr_cycles")
+
+
+def run_simavr(image: TargetImage, max_cycles: int = 100_000_000) -> SimavrRun:
+    """Run an AVR image in simavr to its halt; the cycles of each marked section."""
+    if image.target != "avr":
+        raise ValueError(f"simavr runs AVR images, not {image.target}")
+    bss_end = image.symbols.get("__bss_end", image.symbols.get("_end"))
+    if bss_end is None:
+        raise BuildFailed(f"{image.elf} has no __bss_end symbol")
+    result = subprocess.run(
+        [str(simavr_harness()), str(image.elf), f"{bss_end & 0xFFFF:x}", str(max_cycles)],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    sections: dict[int, int] = {}
+    values: list[int] = []
+    stack = total = 0
+    state = "?"
+    for line in result.stdout.splitlines():
+        parts = line.split()
+        if parts[:1] == ["section"]:
+            sections[int(parts[1])] = int(parts[2])
+        elif parts[:1] == ["value"]:
+            values.append(int(parts[1]))
+        elif parts[:1] == ["stack"]:
+            stack = int(parts[1])
+        elif parts[:1] == ["cycles"]:
+            total = int(parts[1])
+        elif parts[:1] == ["state"]:
+            state = parts[1]
+    if state != "done":
+        raise BuildFailed(f"simavr run of {image.elf} ended {state}:\n{result.stdout}{result.stderr}")
+    return SimavrRun(sections, tuple(values), stack, total, state)
