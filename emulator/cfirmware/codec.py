@@ -182,9 +182,8 @@ def _message(lib: ctypes.CDLL, f: Frame) -> m.Message:
             lib.pn_frame_sample(ref, i, ctypes.byref(sample))
             samples.append(m.BoardSample(*(getattr(sample, name) for name, _ in Sample._fields_)))
         return m.Telemetry(a, s, lib.pn_frame_tick(ref), samples)
-    keepalive = getattr(m, "KeepAlive", None)
-    if keepalive is not None and t == keepalive.TYPE:
-        return keepalive(a, s, tuple(lib.pn_frame_board(ref, i) for i in range(n)))
+    if t == MessageType.KEEPALIVE:
+        return m.KeepAlive(a, s, tuple(lib.pn_frame_board(ref, i) for i in range(n)))
     raise ValueError(f"the C decoder returned a message of type {t:#04x} this wrapper does not know")
 
 
@@ -280,8 +279,8 @@ def encode(message: m.Message) -> bytes:
     elif isinstance(message, m.Telemetry):
         samples = (Sample * max(1, len(message.samples)))(*(Sample(*x) for x in message.samples))
         n = lib.pn_encode_telemetry(out, s, message.tick, samples, len(message.samples))
-    elif type(message).__name__ == "KeepAlive":
-        boards = bytes(message.boards)  # type: ignore[attr-defined]
+    elif isinstance(message, m.KeepAlive):
+        boards = bytes(message.boards)
         n = lib.pn_encode_keepalive(out, s, boards, len(boards))
     else:
         raise TypeError(f"not a protocol message: {type(message).__name__}")

@@ -1,42 +1,13 @@
-/* pn_wire.h: the wire-format numbers the firmware is built on, from the generated pneumo_protocol.h.
- *
- * Everything comes from the generated header (one source: protocol/). The block below only exists while
- * the header generated from protocol/ still describes protocol 1: it states the protocol 2 frame
- * (payload-length byte, CRC-16/GENIBUS, KEEPALIVE, OTHER_HOST) so the firmware can be built and tested
- * against the protocol 2 specification before the Python side speaks it. */
+/* pn_wire.h: the wire-format numbers the firmware is built on, all from the generated pneumo_protocol.h
+ * (one source: protocol/), and the properties of them the code relies on, checked at compile time. */
 #ifndef PN_WIRE_H
 #define PN_WIRE_H
 
 #include "pneumo_protocol.h"
 #include "pn_port.h"
 
-#if PNEUMO_PROTOCOL_MAJOR == 1
-#undef PNEUMO_PROTOCOL_MAJOR
-#undef PNEUMO_HEADER_SIZE
-#undef PNEUMO_MIN_BODY
-#undef PNEUMO_MAX_PAYLOAD
-#undef PNEUMO_MAX_STREAM_BOARDS
-#undef PNEUMO_CRC_XOROUT
-#undef PNEUMO_CRC_CHECK
-#undef PNEUMO_CRC_RESIDUE
-#define PNEUMO_PROTOCOL_MAJOR 2
-#define PNEUMO_HEADER_SIZE 4
-#define PNEUMO_MIN_BODY 6
-#define PNEUMO_MAX_PAYLOAD 56
-#define PNEUMO_MAX_STREAM_BOARDS 54
-#define PNEUMO_CRC_XOROUT 0xFFFFu
-#define PNEUMO_CRC_CHECK 0xD64Eu
-#define PNEUMO_CRC_RESIDUE 0x1D0Fu
-#define PNEUMO_MSG_KEEPALIVE 0x06u
-#define PNEUMO_ERR_OTHER_HOST 0x10u
-#define PNEUMO_MAX_KEEPALIVE_BOARDS 54
-#endif
-
-#ifndef PNEUMO_LENGTH_OFFSET
-#define PNEUMO_LENGTH_OFFSET 3
-#endif
-#ifndef PNEUMO_MAX_KEEPALIVE_BOARDS
-#define PNEUMO_MAX_KEEPALIVE_BOARDS PNEUMO_MAX_STREAM_BOARDS
+#if PNEUMO_PROTOCOL_MAJOR != 2
+#error "this firmware speaks wire protocol 2: regenerate pneumo_protocol.h"
 #endif
 
 /* The decoder's buffer, the COBS in-place decode and every uint8_t length rely on these. */

@@ -16,8 +16,6 @@ actuators = st.integers(k.ACTUATOR_ADDRESS_MIN, k.ACTUATOR_ADDRESS_MAX)
 devices = st.one_of(st.just(k.BRIDGE_ADDRESS), st.just(k.FIXTURE_ADDRESS), actuators)
 reply_addresses = st.one_of(st.just(k.GENERAL_CALL_ADDRESS), devices)
 registers = st.one_of(u8, st.sampled_from([0x05, 0x08, 0x10, 0x13, 0x14, 0x40, 0x49]))
-MAX_STREAM_BOARDS = 54
-MAX_KEEPALIVE_BOARDS = 54
 
 
 def value_for(address: int, register: int) -> st.SearchStrategy[int]:
@@ -57,7 +55,7 @@ def sync_writes(draw: st.DrawFn) -> m.SyncWrite:
 samples = st.builds(m.BoardSample, u8, i16, i16, i16, i16, u8, u8, u8)
 error_codes = st.integers(1, 0xFF)
 
-_all = [
+messages = st.one_of(
     st.builds(m.IdentifyRequest, devices, u8),
     st.builds(m.IdentifyReply, devices, u8, u8, u8, u8, u8, u8, u8, u32, u16),
     st.builds(m.ReadRequest, devices, u8, st.lists(u8, min_size=1, max_size=k.MAX_READ_REGISTERS)),
@@ -66,11 +64,10 @@ _all = [
     st.builds(m.WriteReply, reply_addresses, u8, u32),
     st.builds(m.ErrorReply, reply_addresses, u8, error_codes, u8, u8),
     sync_writes(),
-    st.builds(m.StreamConfig, st.just(k.BRIDGE_ADDRESS), u8, u16, st.lists(u8, max_size=MAX_STREAM_BOARDS)),
-    st.builds(m.Telemetry, st.just(k.BRIDGE_ADDRESS), u8, u32, st.lists(samples, max_size=4)),
-]
-if hasattr(m, "KeepAlive"):
-    boards = st.lists(u8, max_size=MAX_KEEPALIVE_BOARDS)
-    _all.append(st.builds(m.KeepAlive, st.just(k.BRIDGE_ADDRESS), u8, boards))
-messages = st.one_of(*_all)
+    st.builds(m.StreamConfig, st.just(k.BRIDGE_ADDRESS), u8, u16, st.lists(u8, max_size=k.MAX_STREAM_BOARDS)),
+    st.builds(
+        m.Telemetry, st.just(k.BRIDGE_ADDRESS), u8, u32, st.lists(samples, max_size=k.MAX_TELEMETRY_SAMPLES)
+    ),
+    st.builds(m.KeepAlive, st.just(k.BRIDGE_ADDRESS), u8, st.lists(u8, max_size=k.MAX_KEEPALIVE_BOARDS)),
+)
 """Any valid message of any type."""

@@ -5,10 +5,10 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import cfw_wire
 import pytest
 
 from emulator.cfirmware import build, fuzz
+from protocol.codec import encode
 from protocol.vectors import VECTORS
 
 
@@ -24,7 +24,7 @@ def test_standalone_driver_survives_generated_inputs() -> None:
 
 
 def test_libfuzzer_survives_mutations_of_every_message_type(tmp_path: Path) -> None:
-    seeds = [cfw_wire.encode(v.message) for v in VECTORS]
+    seeds = [encode(v.message) for v in VECTORS]
     run = fuzz.run_libfuzzer(40_000, fuzz.seed_corpus(tmp_path / "corpus", seeds), seed=3)
     assert run.crashes == 0, run.output
     assert run.inputs == 40_000
