@@ -71,6 +71,7 @@ def _declare(lib: ctypes.CDLL) -> None:
         "pn_host_wire_signed": (u8, [u8, u8]),
         "pn_host_scale": (None, [u8, u8, _P(u32), _P(u32)]),
         "pn_host_storage_size": (u16, [u8]),
+        "pn_host_decode_all": (u32, [ctypes.c_void_p, ctypes.c_char_p, u32, _P(u32)]),
         "pn_crc16": (u16, [ctypes.c_char_p, u8]),
         "pn_crc_register": (u16, [ctypes.c_char_p, u8]),
         "pn_cobs_encode": (u8, [ctypes.c_char_p, u8, ctypes.c_char_p]),
@@ -212,6 +213,12 @@ class CDecoder:
     def reset(self) -> None:
         """Drop any partial frame."""
         self._lib.pn_decoder_reset(self._state)
+
+    def count(self, data: bytes) -> tuple[int, int]:
+        """Decode ``data`` entirely in C: (events, intact messages); for throughput measurements."""
+        messages = u32()
+        events = self._lib.pn_host_decode_all(self._state, data, len(data), ctypes.byref(messages))
+        return int(events), int(messages.value)
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[m.Message | FrameError]:
         """Consume ``data``; the events of every frame it completes."""

@@ -100,3 +100,20 @@ void pn_host_scale(uint8_t kind, uint8_t index, uint32_t *num, uint32_t *den)
         pn_reg_scale(&entry, num, den);
     }
 }
+
+/* Decode a whole buffer in C (no per-event call back into Python): events and intact messages seen. */
+uint32_t pn_host_decode_all(pn_decoder_t *d, const uint8_t *data, uint32_t len, uint32_t *messages);
+uint32_t pn_host_decode_all(pn_decoder_t *d, const uint8_t *data, uint32_t len, uint32_t *messages)
+{
+    pn_event_t ev;
+    uint32_t events = 0;
+    uint32_t i;
+    *messages = 0;
+    for (i = 0; i < len; i++) {
+        if (pn_decoder_push(d, data[i], &ev)) {
+            events++;
+            *messages += ev.kind == PN_FRAME_OK;
+        }
+    }
+    return events;
+}
