@@ -10,7 +10,8 @@ pattern of the value), the index of its scale and the offset of its value in the
 storage (each register takes its declared width there, so the actuator's file is a few hundred bytes of
 SRAM rather than 4 bytes per address). A scale is an exact fraction num/den: engineering value =
 raw * num / den, which is the fixed-point form a firmware without floating point uses. Per register the
-header defines ``PN_<KIND>_I_<NAME>`` (table index) and ``PN_<KIND>_O_<NAME>`` (storage offset).
+header defines ``PN_<KIND>_I_<NAME>`` (table index), ``PN_<KIND>_O_<NAME>`` (storage offset) and, when the
+scale is 10^-k, ``PN_<KIND>_DEC_<NAME>`` = k; eq (40) and the tick period are given as exact integers.
 """
 
 from __future__ import annotations
@@ -19,7 +20,16 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Final
 
-from protocol.constants import REG_TYPE_BITS, SIGNED_REG_TYPES, Access, DeviceKind, RegType
+from protocol.constants import (
+    FORCE_ADC_OFFSET_N,
+    FORCE_ADC_SLOPE_N,
+    REG_TYPE_BITS,
+    SIGNED_REG_TYPES,
+    TICK_PERIOD_S,
+    Access,
+    DeviceKind,
+    RegType,
+)
 from protocol.register_map import REGISTER_TABLES
 from protocol.register_model import Register
 
@@ -83,6 +93,40 @@ def storage_layout(table: tuple[Register, ...]) -> tuple[list[int], int]:
     return offsets, at
 
 
+def decimal_exponent(value: float) -> int | None:
+    """k if ``value`` is exactly 10^-k (k >= 0), else None."""
+    fraction = Fraction(value).limit_denominator(MAX_SCALE_DENOMINATOR)
+    if fraction.numerator != 1 or abs(float(fraction) - value) > value * 1e-15:
+        return None
+    k = len(str(fraction.denominator)) - 1
+    return k if 10**k == fraction.denominator else None
+
+
+def exact_decimal(value: float, decimals: int) -> int:
+    """``value`` * 10^decimals as an integer; refuses a value with more decimals."""
+    scaled = Fraction(str(value)) * 10**decimals
+    if scaled.denominator != 1:
+        raise ValueError(f"{value!r} has more than {decimals} decimals")
+    return int(scaled)
+
+
+def _physics() -> list[str]:
+    """Eq (40) and the tick period as exact integers, for a firmware without floating point."""
+    decimals = max(len(str(v).split(".")[1]) for v in (FORCE_ADC_OFFSET_N, FORCE_ADC_SLOPE_N))
+    tick = decimal_exponent(TICK_PERIOD_S)
+    if tick is None:
+        raise ValueError(f"TICK_PERIOD_S {TICK_PERIOD_S} is not a power of ten")
+    return [
+        "/* eq (40): force = (OFFSET_NUM - SLOPE_NUM * n_p) / 10^FORCE_ADC_DECIMALS N */",
+        f"#define PN_FORCE_ADC_DECIMALS {decimals}",
+        f"#define PN_FORCE_ADC_OFFSET_NUM {exact_decimal(FORCE_ADC_OFFSET_N, decimals)}L",
+        f"#define PN_FORCE_ADC_SLOPE_NUM {exact_decimal(FORCE_ADC_SLOPE_N, decimals)}L",
+        "/* the tick period Ts = 10^-TICK_PERIOD_DECIMALS s */",
+        f"#define PN_TICK_PERIOD_DECIMALS {tick}",
+        "",
+    ]
+
+
 def _sorted(kind: DeviceKind) -> tuple[Register, ...]:
     table = tuple(sorted(REGISTER_TABLES[kind], key=lambda r: r.address))
     addresses = [r.address for r in table]
@@ -137,6 +181,7 @@ def render_header() -> str:
         "    uint32_t den;",
         "} pn_scale_t;",
         "",
+        *_physics(),
         f"#define PN_SCALE_COUNT {len(scales)}u",
         "extern const pn_scale_t pn_scales[PN_SCALE_COUNT] PN_FLASH;",
         "",
@@ -152,6 +197,9 @@ def render_header() -> str:
             lines.append(f"#define PN_{tag}_{reg.name} 0x{reg.address:02X}u")
             lines.append(f"#define PN_{tag}_I_{reg.name} {index}u")
             lines.append(f"#define PN_{tag}_O_{reg.name} {offset}u")
+            decimals = decimal_exponent(reg.scale)
+            if decimals is not None:
+                lines.append(f"#define PN_{tag}_DEC_{reg.name} {decimals}")
         lines.append("")
     lines += ["#endif /* PNEUMO_TABLES_H */", ""]
     return "\n".join(lines)

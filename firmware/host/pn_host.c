@@ -1,5 +1,6 @@
 /* pn_host.c: glue for the host build only (the ctypes wrapper in emulator/cfirmware). Never linked into a
  * target image: it lets Python check its mirrors of the C structs and read the generated tables. */
+#include "pn_board.h"
 #include "pn_codec.h"
 #include "pn_regs.h"
 
@@ -116,4 +117,30 @@ uint32_t pn_host_decode_all(pn_decoder_t *d, const uint8_t *data, uint32_t len, 
         }
     }
     return events;
+}
+
+size_t pn_host_board_size(void);
+uint32_t pn_host_board_tick_count(const pn_board_t *b);
+
+size_t pn_host_board_size(void)
+{
+    return sizeof(pn_board_t);
+}
+
+uint32_t pn_host_board_tick_count(const pn_board_t *b)
+{
+    return b->tick_count;
+}
+
+/* Parse a request body and answer it as the board would (the emulator's I2C hop, in one call). Returns the
+ * reply's wire length, or 0 if the body is not an intact request. */
+uint8_t pn_host_board_request(pn_board_t *b, const uint8_t *body, uint8_t size, uint8_t *out);
+uint8_t pn_host_board_request(pn_board_t *b, const uint8_t *body, uint8_t size, uint8_t *out)
+{
+    pn_frame_t frame;
+    uint8_t has_header;
+    if (pn_parse_body(body, size, PN_ACCEPT_REQUESTS, &frame, &has_header) != PN_FRAME_OK) {
+        return 0;
+    }
+    return pn_board_handle(b, &frame, out);
 }

@@ -1,0 +1,196 @@
+"""The C actuator board (``firmware/src/pn_board.c``) behind the Python firmware's ``Board`` interface.
+
+A ``CBoard`` can stand wherever an ``emulator.firmware.board.Board`` stands (the bus, the fixture, the
+oracles): the bridge hands it request messages and pairs, the device clock calls ``tick(plant)``. Requests
+reach the C code as frame bodies (the bytes the I2C hop would carry) and replies come back as wire frames,
+so the C frame handling is exercised too; ``tick`` passes the plant's encoder and ADC counts to ``fw_tick``
+and steps the plant with the duty it returns.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Mapping, Sequence
+from typing import Final
+
+from emulator.cfirmware.codec import RegVal, Sample, library
+from emulator.constants import BOARD_ID_BASE, FIRMWARE_VERSION
+from emulator.plant.base import Plant
+from protocol.codec import Decoder, encode_body
+from protocol.constants import Capability, DeviceKind, ErrorCode
+from protocol.messages import BoardSample, ErrorReply, IdentifyReply, Message, ReadReply, WriteReply
+from protocol.registers import by_name, find
+
+BOARD_CAPABILITIES: Final = int(
+    Capability.POSITION_PFC
+    | Capability.FORCE_PFC
+    | Capability.COMPLIANCE
+    | Capability.EXCITATION
+    | Capability.OFFSET_FREE
+    | Capability.SIMULATED
+)
+"""What an emulated board announces (the same bits as the Python firmware's)."""
+_WIRE: Final = 64
+
+
+class Identity(ctypes.Structure):
+    _fields_ = [("board_id", ctypes.c_uint32), ("capabilities", ctypes.c_uint16),
+                ("firmware_major", ctypes.c_uint8), ("firmware_minor", ctypes.c_uint8),
+                ("firmware_patch", ctypes.c_uint8)]  # fmt: skip
+
+
+def _declare(lib: ctypes.CDLL) -> None:
+    p = ctypes.c_void_p
+    u8, i16, i32, u32 = ctypes.c_uint8, ctypes.c_int16, ctypes.c_int32, ctypes.c_uint32
+    sig = {
+        "pn_host_board_size": (ctypes.c_size_t, []),
+        "pn_host_board_tick_count": (u32, [p]),
+        "pn_host_board_request": (u8, [p, ctypes.c_char_p, u8, ctypes.c_char_p]),
+        "pn_board_init": (None, [p, u8, ctypes.POINTER(Identity)]),
+        "pn_board_set_default": (u8, [p, u8, u32]),
+        "pn_board_check_write": (u8, [p, ctypes.POINTER(RegVal), u8, ctypes.POINTER(u8)]),
+        "pn_board_write": (u8, [p, ctypes.POINTER(RegVal), u8, ctypes.POINTER(u8)]),
+        "pn_board_read": (u32, [p, u8]),
+        "pn_board_feed_watchdog": (None, [p]),
+        "pn_board_set_lateness": (None, [p, u32, u32, u8]),
+        "pn_board_safe_shutdown": (None, [p]),
+        "pn_board_observe": (None, [p, i32, i16]),
+        "fw_tick": (i16, [p, i32, i16]),
+        "pn_board_sample": (None, [p, ctypes.POINTER(Sample)]),
+    }
+    for name, (restype, argtypes) in sig.items():
+        fn = getattr(lib, name)
+        fn.restype = restype
+        fn.argtypes = argtypes
+
+
+_declared: set[int] = set()
+
+
+def board_library() -> ctypes.CDLL:
+    """The host library with the board functions declared."""
+    lib = library()
+    if id(lib) not in _declared:
+        _declare(lib)
+        _declared.add(id(lib))
+    return lib
+
+
+class CBoard:
+    """One C actuator board at I2C ``address`` (the Python ``Board``'s constructor and interface).
+
+    ``registers`` overrides register defaults by name (raw values, range-checked), as on ``Board``.
+    """
+
+    def __init__(
+        self,
+        address: int,
+        *,
+        board_id: int | None = None,
+        registers: Mapping[str, int] | None = None,
+        ideal_io: bool = False,
+    ) -> None:
+        if ideal_io:
+            raise ValueError("the C firmware has no ideal_io verification mode (it always quantises)")
+        self._lib = lib = board_library()
+        words = (lib.pn_host_board_size() + 7) // 8
+        self._state = (ctypes.c_uint64 * words)()
+        major, minor, patch = FIRMWARE_VERSION
+        identity = Identity(BOARD_ID_BASE + address if board_id is None else board_id, BOARD_CAPABILITIES,
+                            major, minor, patch)  # fmt: skip
+        lib.pn_board_init(self._state, address, ctypes.byref(identity))
+        for name, raw in (registers or {}).items():
+            reg = by_name(name, DeviceKind.ACTUATOR)
+            if not lib.pn_board_set_default(self._state, reg.address, raw & 0xFFFF_FFFF):
+                raise ValueError(f"{name}: raw value {raw} outside [{reg.minimum}, {reg.maximum}]")
+        period = self.read_raw(by_name("SQUARE_PERIOD").address)
+        high = self.read_raw(by_name("SQUARE_HIGH_TICKS").address)
+        if not (period >= 2 and 0 <= high < period):
+            raise ValueError(
+                f"registers: SQUARE_HIGH_TICKS {high} must be < SQUARE_PERIOD {period} (0 = half)"
+            )
+        self.address = address
+        self._sample = Sample()
+        self._out = ctypes.create_string_buffer(_WIRE)
+        self._decoder = Decoder()
+
+    # -- live state the bus reads --------------------------------------------------------------------------
+    def _live(self) -> Sample:
+        self._lib.pn_board_sample(self._state, ctypes.byref(self._sample))
+        return self._sample
+
+    @property
+    def mode(self) -> int:
+        return int(self._live().mode)
+
+    @property
+    def faults(self) -> int:
+        return int(self._live().faults)
+
+    @property
+    def status(self) -> int:
+        return int(self._live().status)
+
+    @property
+    def pwm_applied(self) -> int:
+        return int(self._live().pwm)
+
+    @property
+    def tick_count(self) -> int:
+        return int(self._lib.pn_host_board_tick_count(self._state))
+
+    # -- host requests -------------------------------------------------------------------------------------
+    def handle(self, request: Message) -> IdentifyReply | ReadReply | WriteReply | ErrorReply:
+        """Answer one host request addressed to this board (through the C frame handling)."""
+        body = encode_body(request)
+        n = self._lib.pn_host_board_request(self._state, body, len(body), self._out)
+        if n == 0:
+            return ErrorReply(self.address, getattr(request, "seq", 0), ErrorCode.UNKNOWN_MESSAGE)
+        (reply,) = self._decoder.feed(self._out.raw[:n])
+        return reply  # type: ignore[return-value]
+
+    def _pairs(self, pairs: Sequence[tuple[int, int]]) -> ctypes.Array[RegVal]:
+        return (RegVal * max(1, len(pairs)))(*(RegVal(reg, raw & 0xFFFF_FFFF) for reg, raw in pairs))
+
+    def check_write(self, pairs: Sequence[tuple[int, int]]) -> tuple[ErrorCode, int] | None:
+        """Why the write would be refused (code, register), or None; changes nothing."""
+        reg = ctypes.c_uint8()
+        code = self._lib.pn_board_check_write(self._state, self._pairs(pairs), len(pairs), ctypes.byref(reg))
+        return None if code == 0 else (ErrorCode(code), int(reg.value))
+
+    def write(self, pairs: Sequence[tuple[int, int]]) -> tuple[ErrorCode, int] | None:
+        """Apply a host write atomically: all pairs, or (returning the refusal) none."""
+        reg = ctypes.c_uint8()
+        code = self._lib.pn_board_write(self._state, self._pairs(pairs), len(pairs), ctypes.byref(reg))
+        return None if code == 0 else (ErrorCode(code), int(reg.value))
+
+    def read_raw(self, address: int) -> int:
+        """The raw value a host read of ``address`` returns now (signed registers sign-extended)."""
+        raw = int(self._lib.pn_board_read(self._state, address))
+        reg = find(DeviceKind.ACTUATOR, address)
+        if reg is not None and reg.wire_signed and raw & 0x8000_0000:
+            return raw - (1 << 32)
+        return raw
+
+    def feed_watchdog(self) -> None:
+        self._lib.pn_board_feed_watchdog(self._state)
+
+    def set_tick_lateness(self, last_us: int, max_us: int, overrun: bool) -> None:
+        clamp = lambda v: min(max(v, 0), 0xFFFF_FFFF)  # noqa: E731
+        self._lib.pn_board_set_lateness(self._state, clamp(last_us), clamp(max_us), bool(overrun))
+
+    def safe_shutdown(self) -> None:
+        self._lib.pn_board_safe_shutdown(self._state)
+
+    # -- the tick ------------------------------------------------------------------------------------------
+    def observe(self, plant: Plant) -> None:
+        self._lib.pn_board_observe(self._state, plant.position_counts, plant.force_count)
+
+    def tick(self, plant: Plant) -> None:
+        """One sample Ts: ``fw_tick`` on the plant's sensor counts, then the plant stepped with the duty."""
+        duty = self._lib.fw_tick(self._state, plant.position_counts, plant.force_count)
+        plant.step(duty)
+
+    def sample(self) -> BoardSample:
+        s = self._live()
+        return BoardSample(s.board, s.position, s.force, s.pwm, s.setpoint, s.mode, s.status, s.faults)
