@@ -45,6 +45,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     sig = {
         "pn_host_board_size": (ctypes.c_size_t, []),
         "pn_host_board_tick_count": (u32, [p]),
+        "pn_host_board_compliance_r7": (ctypes.c_int64, [p]),
         "pn_host_board_request": (u8, [p, ctypes.c_char_p, u8, ctypes.c_char_p]),
         "pn_board_init": (None, [p, u8, ctypes.POINTER(Identity)]),
         "pn_board_set_default": (u8, [p, u8, u32]),
@@ -138,6 +139,11 @@ class CBoard:
     @property
     def tick_count(self) -> int:
         return int(self._lib.pn_host_board_tick_count(self._state))
+
+    @property
+    def compliance_reference_e7(self) -> int:
+        """The force reference compliance mode computed last, exactly, in 10^-7 N."""
+        return int(self._lib.pn_host_board_compliance_r7(self._state))
 
     # -- host requests -------------------------------------------------------------------------------------
     def handle(self, request: Message) -> IdentifyReply | ReadReply | WriteReply | ErrorReply:

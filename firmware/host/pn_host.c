@@ -121,6 +121,12 @@ uint32_t pn_host_decode_all(pn_decoder_t *d, const uint8_t *data, uint32_t len, 
 
 size_t pn_host_board_size(void);
 uint32_t pn_host_board_tick_count(const pn_board_t *b);
+int64_t pn_host_board_compliance_r7(const pn_board_t *b);
+
+int64_t pn_host_board_compliance_r7(const pn_board_t *b)
+{
+    return b->compliance_r7;
+}
 
 size_t pn_host_board_size(void)
 {

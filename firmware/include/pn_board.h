@@ -43,13 +43,15 @@ typedef struct {
     uint8_t offset_free;
 } pn_pfc_t;
 
-/* Eq (41)-(42) with anti-windup (compliance.py). */
+/* Eq (41)-(42) with anti-windup (compliance.py), exactly, in integers of 10^-7 N: with the register scales
+ * (ks 0.001 N/mm, kI 0.001 N/(mm s), Ts 0.01 s, 0.01 mm counts, eq (40) to 10^-4 N) every term of the law
+ * is a whole number of 10^-7 N, so nothing is rounded until the force reference meets the PFC. */
 typedef struct {
-    pn_q_t integral;  /* N */
-    pn_q_t i_limit;
-    pn_q_t r_limit;
-    pn_gain_t ks;     /* N/mm */
-    pn_gain_t ki_ts;  /* N/mm per tick */
+    int64_t integral; /* 10^-7 N */
+    int64_t i_limit;
+    int64_t r_limit;
+    int32_t ks;       /* raw KS: 100 x 10^-7 N per count of error */
+    int32_t ki;       /* raw KI: 10^-7 N per count of error per tick */
     uint8_t held;
 } pn_compliance_t;
 
@@ -86,6 +88,7 @@ typedef struct {
     pn_pfc_t force;
     pn_pfc_t comp;
     pn_compliance_t compliance;
+    int64_t compliance_r7;    /* the last force reference of compliance mode, 10^-7 N */
     pn_q_t dither_residual;
     pn_prbs_t prbs;
     pn_square_t square;

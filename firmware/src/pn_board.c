@@ -250,42 +250,48 @@ static void pfc_update(pn_pfc_t *c, pn_q_t u, pn_q_t y)
     c->x[2] = pn_q_add(x2, pn_q_mul(c->k[2], innovation));
 }
 
+static int32_t force_e4(int16_t adc);
+
 /* ---- compliance.py ---------------------------------------------------------------------------------- */
 
-static void compliance_reset(pn_compliance_t *c, pn_q_t error_mm, pn_q_t force)
+#define N7_PER_KS_COUNT 100     /* 0.001 N/mm x 0.01 mm = 10^-5 N = 100 x 10^-7 N */
+#define N7_PER_FORCE_E4 1000    /* 10^-4 N */
+#define N7_PER_CENTINEWTON 100000
+PN_STATIC_ASSERT(PN_ACT_DEC_KS == 3 && PN_ACT_DEC_KI == 3 && PN_TICK_PERIOD_DECIMALS == 2, compliance_units);
+
+static void compliance_reset(pn_compliance_t *c, int32_t error_counts, int16_t adc)
 {
-    pn_q_t integral = pn_q_sub(force, pn_q_mul(c->ks, error_mm));
+    int64_t integral = (int64_t)force_e4(adc) * N7_PER_FORCE_E4 - (int64_t)c->ks * error_counts * N7_PER_KS_COUNT;
     c->integral = integral > c->i_limit ? c->i_limit : integral < -c->i_limit ? -c->i_limit : integral;
     c->held = 0;
 }
 
-static pn_q_t compliance_reference(pn_compliance_t *c, pn_q_t error_mm, uint8_t pwm_high, uint8_t pwm_low)
+/* r_F in 10^-7 N for the position error in counts; updates the integrator (eq 41-42, anti-windup). */
+static int64_t compliance_reference(pn_compliance_t *c, int32_t error_counts, uint8_t pwm_high, uint8_t pwm_low)
 {
-    pn_q_t proportional = pn_q_mul(c->ks, error_mm);
-    pn_q_t candidate = pn_q_add(c->integral, pn_q_mul(c->ki_ts, error_mm));
-    pn_q_t unclamped = pn_q_add(proportional, candidate);
-    pn_q_t integral;
-    pn_q_t reference;
+    int64_t proportional = (int64_t)c->ks * error_counts * N7_PER_KS_COUNT;
+    int64_t candidate = c->integral + (int64_t)c->ki * error_counts;
+    int64_t unclamped = proportional + candidate;
+    int64_t reference;
     uint8_t blocked = 0;
-    if (error_mm > 0) {
+    if (error_counts > 0) {
         blocked = (uint8_t)(pwm_high || unclamped > c->r_limit);
-    } else if (error_mm < 0) {
+    } else if (error_counts < 0) {
         blocked = (uint8_t)(pwm_low || unclamped < -c->r_limit);
     }
     if (blocked) {
         c->held = 1;
-        integral = c->integral;
     } else if (candidate > c->i_limit) {
-        integral = c->integral = c->i_limit;
+        c->integral = c->i_limit;
         c->held = 1;
     } else if (candidate < -c->i_limit) {
-        integral = c->integral = -c->i_limit;
+        c->integral = -c->i_limit;
         c->held = 1;
     } else {
-        integral = c->integral = candidate;
+        c->integral = candidate;
         c->held = 0;
     }
-    reference = pn_q_add(proportional, integral);
+    reference = proportional + c->integral;
     if (reference > c->r_limit) {
         return c->r_limit;
     }
@@ -440,12 +446,12 @@ static void decode_settings(pn_board_t *b)
     b->position_setpoint = (int16_t)reg_int(b, PN_ACT_I_POSITION_SETPOINT);
     b->force_setpoint = (int16_t)reg_int(b, PN_ACT_I_FORCE_SETPOINT);
     b->force_limit = (uint16_t)reg_raw(b, PN_ACT_I_FORCE_LIMIT);
-    /* compliance: ks (N/mm), kI Ts (N/mm per tick), |I| and |r_F| bounds (N) */
-    b->compliance.ks = pn_gain_decimal(reg_int(b, PN_ACT_I_KS), PN_ACT_DEC_KS);
-    b->compliance.ki_ts = pn_gain_decimal(reg_int(b, PN_ACT_I_KI), PN_ACT_DEC_KI + PN_TICK_PERIOD_DECIMALS);
-    b->compliance.i_limit = pn_q_ratio(reg_int(b, PN_ACT_I_COMPLIANCE_I_LIMIT), 100);
+    /* compliance: ks, kI raw; |I| and |r_F| bounds in 10^-7 N */
+    b->compliance.ks = reg_int(b, PN_ACT_I_KS);
+    b->compliance.ki = reg_int(b, PN_ACT_I_KI);
+    b->compliance.i_limit = (int64_t)reg_int(b, PN_ACT_I_COMPLIANCE_I_LIMIT) * N7_PER_CENTINEWTON;
     force_limit = b->force_limit ? (int32_t)b->force_limit : PNEUMO_ACT_FORCE_SETPOINT_MAX;
-    b->compliance.r_limit = pn_q_ratio(force_limit, 100);
+    b->compliance.r_limit = (int64_t)force_limit * N7_PER_CENTINEWTON;
     b->wd_timeout = watchdog_ticks((uint16_t)reg_raw(b, PN_ACT_I_WATCHDOG_MS));
 }
 
@@ -820,8 +826,7 @@ static void enter_mode(pn_board_t *b, int32_t counts, int16_t adc)
         pfc_reset(&b->force, force_e4(adc), FORCE_DEN, u_num, u_den);
     } else if (mode == COMPLIANCE) {
         pfc_reset(&b->comp, force_e4(adc), FORCE_DEN, u_num, u_den);
-        compliance_reset(&b->compliance, pn_q_ratio(target_counts(b) - counts, 100),
-                         pn_q_ratio(force_e4(adc), FORCE_DEN));
+        compliance_reset(&b->compliance, target_counts(b) - counts, adc);
     } else if (mode == EXCITATION) {
         if (reg_raw(b, PN_ACT_I_EXC_KIND) == PNEUMO_EXC_PRBS) {
             b->generator = 1;
@@ -896,10 +901,17 @@ int16_t fw_tick(pn_board_t *b, int32_t counts, int16_t adc)
                 reference = pn_q_ratio(b->force_setpoint, 100);
                 setpoint_report = b->force_setpoint;
             } else {
+                int64_t r7 = compliance_reference(&b->compliance, target_counts(b) - counts, b->sat_high,
+                                                  b->sat_low);
+                int64_t mag = r7 < 0 ? -r7 : r7;
                 ctrl = &b->comp;
-                reference = compliance_reference(&b->compliance, pn_q_ratio(target_counts(b) - counts, 100),
-                                                 b->sat_high, b->sat_low);
-                setpoint_report = pn_q_round(pn_q_scale(reference, 100));
+                reference = pn_q_ratio(r7, 10000000LL);
+                /* the report in 0.01 N, halves away from zero */
+                setpoint_report = (int32_t)((mag + N7_PER_CENTINEWTON / 2) / N7_PER_CENTINEWTON);
+                if (r7 < 0) {
+                    setpoint_report = -setpoint_report;
+                }
+                b->compliance_r7 = r7;
             }
             command = pfc_output(ctrl, reference, measured);
             limit = b->u_limit;
