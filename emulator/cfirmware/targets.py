@@ -56,6 +56,8 @@ UNKNOWN_LIBRARY_FRAME: Final = 16
 """Stack charged to a library routine without -fstack-usage data (libgcc arithmetic helpers push a few
 registers at most); the simavr measurement checks the bound."""
 BENCH_PROGRAM: Final = "targets/bench_main.c"
+TICK_PROGRAM: Final = "targets/tick_main.c"
+"""The actuator image of the budgets: a full frame handled and the tick in every closed-loop mode."""
 SIMAVR_HARNESS: Final = "tools/simavr_cycles.c"
 
 
@@ -91,6 +93,9 @@ class SimavrRun:
     """What the simavr harness saw: cycles per marked section, reported values, stack touched."""
 
     sections: Mapping[int, int]
+    """Cycles of the last run of each section."""
+    worst: Mapping[int, int]
+    """Cycles of the longest run of each section."""
     values: tuple[int, ...]
     stack_bytes: int
     total_cycles: int
@@ -125,9 +130,30 @@ def parse_stack_usage(texts: Sequence[str]) -> dict[str, int]:
     return frames
 
 
+_CLONE = re.compile(r"\.(constprop|isra|part|cold|lto_priv)\.\d+$")
+
+
+def frame_of(frames: Mapping[str, int], symbol: str) -> int | None:
+    """The -fstack-usage frame of a symbol, also for gcc's clones (f.constprop.0, f.isra.0, f.part.0),
+    which the .su files list under the source name."""
+    base = symbol
+    while True:
+        if base in frames:
+            return frames[base]
+        numbered = re.sub(r"\.\d+$", "", base)  # gcc lists f.constprop.0 as f.constprop
+        if numbered != base and numbered in frames:
+            return frames[numbered]
+        match = _CLONE.search(base)
+        if match is None:
+            return None
+        base = base[: match.start()]
+
+
 _FUNCTION = re.compile(r"^[0-9a-f]+ <(?P<name>[^>]+)>:$")
 _BRANCH = re.compile(r"\t(?P<op>call|rcall|jmp|rjmp|bl|blx|b|b\.n|b\.w)\s+[^<]*<(?P<target>[^>+]+)>")
-_INDIRECT = re.compile(r"\t(?P<op>icall|eicall|ijmp|eijmp|blx\s+r\d+|bx\s+r(?!14)\d+)\b")
+# Calls through a register. Indirect jumps are not: switch tables (AVR ijmp) and returns through a popped
+# register (Thumb-1 "pop {r3}; bx r3") jump within the call graph already walked.
+_INDIRECT = re.compile(r"\t(?P<op>icall|eicall|blx\s+r\d+)\b")
 
 
 def parse_call_graph(disassembly: str) -> tuple[dict[str, set[str]], set[str]]:
@@ -172,7 +198,7 @@ def worst_stack(
             raise BuildFailed(f"{name} calls through a pointer: no static stack bound")
         if name in memo:
             return memo[name]
-        frame = frames.get(name)
+        frame = frame_of(frames, name)
         if frame is None:
             unknown.add(name)
             frame = UNKNOWN_LIBRARY_FRAME
@@ -308,6 +334,7 @@ def run_simavr(image: TargetImage, max_cycles: int = 100_000_000) -> SimavrRun:
         timeout=120,
     )
     sections: dict[int, int] = {}
+    worst: dict[int, int] = {}
     values: list[int] = []
     stack = total = 0
     state = "?"
@@ -315,6 +342,7 @@ def run_simavr(image: TargetImage, max_cycles: int = 100_000_000) -> SimavrRun:
         parts = line.split()
         if parts[:1] == ["section"]:
             sections[int(parts[1])] = int(parts[2])
+            worst[int(parts[1])] = max(worst.get(int(parts[1]), 0), int(parts[2]))
         elif parts[:1] == ["value"]:
             values.append(int(parts[1]))
         elif parts[:1] == ["stack"]:
@@ -325,4 +353,4 @@ def run_simavr(image: TargetImage, max_cycles: int = 100_000_000) -> SimavrRun:
             state = parts[1]
     if state != "done":
         raise BuildFailed(f"simavr run of {image.elf} ended {state}:\n{result.stdout}{result.stderr}")
-    return SimavrRun(sections, tuple(values), stack, total, state)
+    return SimavrRun(sections, worst, tuple(values), stack, total, state)

@@ -45,9 +45,10 @@ int32_t pn_q_floor(pn_q_t x);
 /* Integer round of num / den, halves away from zero (den > 0). */
 int32_t pn_round_ratio(int32_t num, int32_t den);
 
-/* The gain num * 10^-decimals (decimals 0..18), to 30 significant bits. */
-pn_gain_t pn_gain_decimal(int64_t num, uint8_t decimals);
-/* The gain whose value is the Q32 value x (for values computed at configure time). */
-pn_gain_t pn_gain_from_q(pn_q_t x);
+/* The gain raw * 10^-decimals (decimals 0..12), to 30 significant bits. */
+pn_gain_t pn_gain_decimal(int32_t raw, uint8_t decimals);
+/* a * b and a - b as gains, to 30 significant bits. */
+pn_gain_t pn_gain_product(pn_gain_t a, pn_gain_t b);
+pn_gain_t pn_gain_difference(pn_gain_t a, pn_gain_t b);
 
 #endif /* PN_FIXED_H */

@@ -32,6 +32,7 @@ PN_STATIC_ASSERT(PN_ACT_COMPLIANCE_N == PN_ACT_COMPLIANCE_A1 + BANK_SIZE - 1, co
 #define A_ONE 10000000L     /* 10^PN_ACT_DEC_POSITION_A1: a bank's A(1) in raw units */
 #define B_ONE 1000000000LL  /* 10^PN_ACT_DEC_POSITION_C1 */
 #define FORCE_DEN 10000     /* 10^PN_FORCE_ADC_DECIMALS: force_e4 is in 10^-4 N */
+#define COUNT_DECIMALS 2    /* an encoder count is 10^-2 mm */
 PN_STATIC_ASSERT(PN_ACT_DEC_POSITION_A1 == 7 && PN_ACT_DEC_POSITION_C1 == 9, bank_model_units);
 PN_STATIC_ASSERT(PN_FORCE_ADC_DECIMALS == 4, force_in_tenth_millinewtons);
 PN_STATIC_ASSERT(PN_ACT_DEC_FORCE_A1 == PN_ACT_DEC_POSITION_A1 && PN_ACT_DEC_COMPLIANCE_KOB1 == PN_ACT_DEC_POSITION_KOB1 &&
@@ -178,26 +179,27 @@ static int32_t q_clamp_round(pn_q_t *command, int32_t limit)
 
 /* ---- pfc.py ----------------------------------------------------------------------------------------- */
 
-static void pfc_configure(pn_pfc_t *c, const pn_board_t *b, uint8_t base, uint8_t offset_free)
+/* A bank's model maps PWM to its output in mm (position) or N (force); the tick measures in encoder
+ * counts (0.01 mm) and in 10^-4 N (eq 40 exactly), so the gains are decoded per count of those units:
+ * output gains (b) times 10^unit_decimals, gains on the output (Pc, K_ob) divided by it. The measured
+ * values then enter the law as they are read, with no conversion per tick. */
+static void pfc_configure(pn_pfc_t *c, const pn_board_t *b, uint8_t base, uint8_t offset_free, uint8_t unit_decimals)
 {
     uint8_t i;
-    int64_t pc = reg_int(b, (uint8_t)(base + BANK_PC));
     int32_t a_sum = A_ONE;
     int64_t b_sum = 0;
+    c->pc = pn_gain_decimal(reg_int(b, (uint8_t)(base + BANK_PC)), PN_ACT_DEC_POSITION_PC + unit_decimals);
     for (i = 0; i < 3u; i++) {
         int32_t a = reg_int(b, (uint8_t)(base + BANK_A + i));
-        int64_t bi = reg_int(b, (uint8_t)(base + BANK_C + i));
-        int64_t kc = reg_int(b, (uint8_t)(base + BANK_KC + i));
-        c->f[i] = pn_gain_decimal(-(int64_t)a, PN_ACT_DEC_POSITION_A1);
-        c->b[i] = pn_gain_decimal(bi, PN_ACT_DEC_POSITION_C1);
-        c->kc[i] = pn_gain_decimal(kc, PN_ACT_DEC_POSITION_KC1);
-        c->k[i] = pn_gain_decimal(reg_int(b, (uint8_t)(base + BANK_KOB + i)), PN_ACT_DEC_POSITION_KOB1);
-        /* Kc - Pc b exactly, in units of 10^-15: |kc| 10^9 + |pc b| < 3 10^18 fits */
-        c->g[i] = pn_gain_decimal(kc * 1000000000LL - pc * bi, PN_ACT_DEC_POSITION_PC + PN_ACT_DEC_POSITION_C1);
+        int32_t bi = reg_int(b, (uint8_t)(base + BANK_C + i));
+        c->f[i] = pn_gain_decimal(-a, PN_ACT_DEC_POSITION_A1);
+        c->b[i] = pn_gain_decimal(bi, PN_ACT_DEC_POSITION_C1 - unit_decimals);
+        c->kc[i] = pn_gain_decimal(reg_int(b, (uint8_t)(base + BANK_KC + i)), PN_ACT_DEC_POSITION_KC1);
+        c->k[i] = pn_gain_decimal(reg_int(b, (uint8_t)(base + BANK_KOB + i)), PN_ACT_DEC_POSITION_KOB1 + unit_decimals);
+        c->g[i] = pn_gain_difference(c->kc[i], pn_gain_product(c->pc, c->b[i]));
         a_sum += a;
         b_sum += bi;
     }
-    c->pc = pn_gain_decimal(pc, PN_ACT_DEC_POSITION_PC);
     c->a_sum = a_sum;
     c->b_sum = b_sum;
     c->offset_free = offset_free;
@@ -459,13 +461,13 @@ static void decode_banks(pn_board_t *b, uint8_t touched)
 {
     uint8_t offset_free = (uint8_t)(reg_raw(b, PN_ACT_I_CONTROL_LAW) == PNEUMO_LAW_OFFSET_FREE);
     if ((touched & 1u) || b->pos.offset_free != offset_free) {
-        pfc_configure(&b->pos, b, PN_ACT_I_POSITION_A1, offset_free);
+        pfc_configure(&b->pos, b, PN_ACT_I_POSITION_A1, offset_free, COUNT_DECIMALS);
     }
     if ((touched & 2u) || b->force.offset_free != offset_free) {
-        pfc_configure(&b->force, b, PN_ACT_I_FORCE_A1, offset_free);
+        pfc_configure(&b->force, b, PN_ACT_I_FORCE_A1, offset_free, PN_FORCE_ADC_DECIMALS);
     }
     if ((touched & 4u) || b->comp.offset_free != offset_free) {
-        pfc_configure(&b->comp, b, PN_ACT_I_COMPLIANCE_A1, offset_free);
+        pfc_configure(&b->comp, b, PN_ACT_I_COMPLIANCE_A1, offset_free, PN_FORCE_ADC_DECIMALS);
     }
 }
 
@@ -885,8 +887,8 @@ int16_t fw_tick(pn_board_t *b, int32_t counts, int16_t adc)
         if (mode == POSITION) {
             int32_t target = target_counts(b);
             ctrl = &b->pos;
-            reference = pn_q_ratio(target, 100);
-            measured = pn_q_ratio(counts, 100);
+            reference = pn_q_int(target);
+            measured = pn_q_int(counts);
             setpoint_report = target;
             command = pfc_output(ctrl, reference, measured);
             limit = b->position_u_limit;
@@ -895,17 +897,17 @@ int16_t fw_tick(pn_board_t *b, int32_t counts, int16_t adc)
                 command = 0;
             }
         } else {
-            measured = pn_q_ratio(force_e4(adc), FORCE_DEN);
+            measured = pn_q_int(force_e4(adc));
             if (mode == FORCE) {
                 ctrl = &b->force;
-                reference = pn_q_ratio(b->force_setpoint, 100);
+                reference = pn_q_int((int32_t)b->force_setpoint * (FORCE_DEN / 100));
                 setpoint_report = b->force_setpoint;
             } else {
                 int64_t r7 = compliance_reference(&b->compliance, target_counts(b) - counts, b->sat_high,
                                                   b->sat_low);
                 int64_t mag = r7 < 0 ? -r7 : r7;
                 ctrl = &b->comp;
-                reference = pn_q_ratio(r7, 10000000LL);
+                reference = pn_q_ratio(r7, N7_PER_FORCE_E4);
                 /* the report in 0.01 N, halves away from zero */
                 setpoint_report = (int32_t)((mag + N7_PER_CENTINEWTON / 2) / N7_PER_CENTINEWTON);
                 if (r7 < 0) {

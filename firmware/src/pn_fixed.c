@@ -2,6 +2,8 @@
  * magnitudes are shifted as unsigned and the sign applied after. */
 #include "pn_fixed.h"
 
+#include "pn_port.h"
+
 #define GAIN_BITS 30
 
 pn_q_t pn_q_int(int32_t value)
@@ -129,56 +131,105 @@ int32_t pn_round_ratio(int32_t num, int32_t den)
     return num < 0 ? -q : q;
 }
 
-/* m * 2^-shift with |m| < 2^30 from a value given as a/b (a, b > 0) and its sign. */
-static pn_gain_t normalise(uint64_t a, uint64_t b, uint8_t negative)
+/* 2^E / 10^k to 32 bits for k = 0..12, and E: raw * R[k] = (raw * 10^-k) * 2^E, so a decimal register
+ * value becomes binary with one 32 x 32 multiply (relative error below 2^-31) instead of a division. */
+static const uint32_t decimal_reciprocal[13] PN_FLASH = {
+    0x80000000u, 0xCCCCCCCDu, 0xA3D70A3Du, 0x83126E98u, 0xD1B71759u, 0xA7C5AC47u, 0x8637BD06u,
+    0xD6BF94D6u, 0xABCC7712u, 0x89705F41u, 0xDBE6FECFu, 0xAFEBFF0Cu, 0x8CBCCC09u,
+};
+static const uint8_t decimal_exponent[13] PN_FLASH = {31, 35, 38, 41, 45, 48, 51, 55, 58, 61, 65, 68, 71};
+
+/* Bits needed for v: a byte at a time, then a bit (a 64-bit shift per bit is slow on an 8-bit core). */
+static uint8_t bit_length(uint64_t v)
+{
+    uint32_t hi = (uint32_t)(v >> 32);
+    uint32_t w = hi ? hi : (uint32_t)v;
+    uint8_t n = hi ? 32u : 0u;
+    while (w >= 0x100u) {
+        w >>= 8;
+        n = (uint8_t)(n + 8u);
+    }
+    while (w != 0u) {
+        w >>= 1;
+        n++;
+    }
+    return n;
+}
+
+/* The gain of magnitude p * 2^-e (p > 0), to GAIN_BITS significant bits, with the sign given. */
+static pn_gain_t normalise(uint64_t p, int16_t e, uint8_t negative)
 {
     pn_gain_t g;
+    int16_t n;
     uint64_t m;
-    uint64_t rest;
-    uint8_t shift = 0;
     g.m = 0;
     g.shift = 0;
-    if (a == 0u) {
+    if (p == 0u) {
         return g;
     }
-    m = a / b;
-    rest = a % b;
-    if (m >= ((uint64_t)1 << GAIN_BITS)) {
+    n = (int16_t)(bit_length(p) - GAIN_BITS);
+    if (e - n > 62) {
+        n = (int16_t)(e - 62); /* a tiny value: keep what fits below 2^-62 */
+    }
+    if (n > 0) {
+        m = (p + ((uint64_t)1 << (n - 1))) >> n;
+        if (m >> GAIN_BITS) {
+            m >>= 1;
+            n++;
+        }
+    } else {
+        m = p << -n;
+    }
+    if (e - n < 0) {
         /* 2^30 or more needs a negative shift; no register decodes to that (the largest gain, an
          * observer gain, is below 10^5), so it saturates rather than wraps */
         m = ((uint64_t)1 << GAIN_BITS) - 1u;
-        rest = 0;
-    } else {
-        /* long division one bit at a time: rest < b <= 10^18, so doubling it stays within 64 bits */
-        while (m < ((uint64_t)1 << (GAIN_BITS - 1)) && shift < 62u) {
-            rest <<= 1;
-            m <<= 1;
-            if (rest >= b) {
-                rest -= b;
-                m |= 1u;
-            }
-            shift++;
-        }
-    }
-    if (rest != 0u && rest >= b - rest && m + 1u < ((uint64_t)1 << GAIN_BITS)) {
-        m++;
+        n = e;
     }
     g.m = negative ? -(int32_t)m : (int32_t)m;
-    g.shift = shift;
+    g.shift = (uint8_t)(e - n);
     return g;
 }
 
-pn_gain_t pn_gain_decimal(int64_t num, uint8_t decimals)
+pn_gain_t pn_gain_decimal(int32_t raw, uint8_t decimals)
 {
-    uint64_t den = 1;
-    uint8_t i;
-    for (i = 0; i < decimals; i++) {
-        den *= 10u;
-    }
-    return normalise(num < 0 ? (uint64_t)(-(num + 1)) + 1u : (uint64_t)num, den, (uint8_t)(num < 0));
+    uint32_t mag = raw < 0 ? (uint32_t)(-(raw + 1)) + 1u : (uint32_t)raw;
+    uint64_t p = (uint64_t)mag * pn_flash_u32(&decimal_reciprocal[decimals]);
+    return normalise(p, (int16_t)pn_flash_u8(&decimal_exponent[decimals]), (uint8_t)(raw < 0));
 }
 
-pn_gain_t pn_gain_from_q(pn_q_t x)
+pn_gain_t pn_gain_product(pn_gain_t a, pn_gain_t b)
 {
-    return normalise(x < 0 ? (uint64_t)(-(x + 1)) + 1u : (uint64_t)x, (uint64_t)1 << 32, (uint8_t)(x < 0));
+    int64_t p = (int64_t)a.m * b.m;
+    uint64_t mag = p < 0 ? (uint64_t)(-p) : (uint64_t)p;
+    return normalise(mag, (int16_t)(a.shift + b.shift), (uint8_t)(p < 0));
+}
+
+pn_gain_t pn_gain_difference(pn_gain_t a, pn_gain_t b)
+{
+    pn_gain_t minus_b = b;
+    int16_t shift;
+    int64_t va;
+    int64_t vb;
+    int64_t d;
+    minus_b.m = -b.m;
+    if (b.m == 0) {
+        return a;
+    }
+    if (a.m == 0) {
+        return minus_b;
+    }
+    /* mantissas are normalised, so a shift 32 finer means a term below the other's resolution */
+    if (a.shift + 32 < b.shift) {
+        return a;
+    }
+    if (b.shift + 32 < a.shift) {
+        return minus_b;
+    }
+    shift = (int16_t)(a.shift > b.shift ? a.shift : b.shift);
+    /* magnitudes below 2^30 moved up by at most 32 bits: below 2^62 */
+    va = (int64_t)((uint64_t)(a.m < 0 ? -a.m : a.m) << (shift - a.shift));
+    vb = (int64_t)((uint64_t)(b.m < 0 ? -b.m : b.m) << (shift - b.shift));
+    d = (a.m < 0 ? -va : va) - (b.m < 0 ? -vb : vb);
+    return normalise(d < 0 ? (uint64_t)(-d) : (uint64_t)d, shift, (uint8_t)(d < 0));
 }

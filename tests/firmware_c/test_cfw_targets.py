@@ -10,6 +10,8 @@ from emulator.cfirmware.build import BuildFailed
 CODEC_CYCLE_BUDGET = 60_000
 """A full request frame decoded and a full reply built: well under the 160,000-cycle (10 ms) period
 that also has to hold the control tick."""
+PERIOD_CYCLES = 160_000
+"""One 10 ms control period of the ATmega328P at 16 MHz."""
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +38,36 @@ def test_avr_codec_cycles_and_stack_in_simavr(avr: targets.TargetImage) -> None:
     assert reply_length == 63, "the reply was not a full frame"
     assert 0 < run.sections[0] <= CODEC_CYCLE_BUDGET
     assert 0 < run.stack_bytes <= avr.stack.bytes, "the static stack bound must cover the stack measured"
+
+
+@pytest.fixture(scope="module")
+def avr_board() -> targets.TargetImage:
+    return targets.build_image("avr", targets.TICK_PROGRAM)
+
+
+def test_actuator_image_fits_the_atmega328p_and_its_period(avr_board: targets.TargetImage) -> None:
+    assert avr_board.flash_bytes <= targets.AVR_FLASH_LIMIT
+    assert avr_board.ram_bytes <= targets.AVR_RAM_LIMIT
+    run = targets.run_simavr(avr_board)
+    reply_length, final_mode = run.values
+    assert reply_length == 12, "the full gain-bank write was not accepted (a WriteReply is 12 wire bytes)"
+    assert final_mode == 4, "the tick sequence did not reach compliance mode"
+    frame, tick = run.worst[0], run.worst[1]
+    assert frame > 0 and tick > 0
+    assert frame + tick <= PERIOD_CYCLES, f"full frame {frame} + worst tick {tick} cycles"
+    assert run.stack_bytes <= avr_board.stack.bytes
+    assert not [name for name in avr_board.stack.unknown if not name.startswith("__")], (
+        avr_board.stack.unknown
+    )
+
+
+def test_m0_actuator_image_fits_a_psoc4(avr_board: targets.TargetImage) -> None:
+    m0 = targets.build_image("m0", targets.TICK_PROGRAM)
+    assert m0.flash_bytes <= 32 * 1024
+    assert m0.static_ram_bytes + m0.stack.bytes <= 4 * 1024
+    assert not [
+        name for name in m0.stack.unknown if not name.startswith("__") and name not in ("memcpy", "memset")
+    ]
 
 
 def test_m0_image_builds_and_is_measured(m0: targets.TargetImage) -> None:
