@@ -23,16 +23,14 @@ from bench.client import convert
 from bench.client.fanout import TelemetryHub, TelemetryStats
 from bench.client.identity import DeviceIdentity, identity_from_reply
 from bench.client.requests import RequestChannel, RequestStats
-from bench.client.stream import TelemetryStream
-from bench.client.timing import reply_timeout_s
-from bench.constants import (
-    DEFAULT_BAUDRATE,
+from bench.client.stream import TELEMETRY_QUEUE_SAMPLES, TelemetryStream
+from bench.client.timing import (
     REPLY_MARGIN_S,
     RETRY_ATTEMPTS,
     RETRY_BACKOFF,
-    TELEMETRY_QUEUE_SAMPLES,
     TICK_POLL_MAX_S,
     TICK_POLL_S,
+    reply_timeout_s,
 )
 from bench.errors import (
     DeviceError,
@@ -43,10 +41,12 @@ from bench.errors import (
     UsageError,
     WrongDevice,
 )
+from bench.records import sample_from_wire
 from bench.transport import Link, open_link
 from protocol.codec import DELIMITER, Decoder, DecoderStats, FrameError
 from protocol.constants import (
     BRIDGE_ADDRESS,
+    DEFAULT_BAUD,
     FIXTURE_ADDRESS,
     MAX_READ_REGISTERS,
     MAX_STREAM_BOARDS,
@@ -123,13 +123,13 @@ class BoardClient:
 
     # --- lifecycle ------------------------------------------------------------------------------------
     @classmethod
-    async def connect(cls, url: str, baudrate: int = DEFAULT_BAUDRATE, **options: Any) -> BoardClient:
+    async def connect(cls, url: str, baudrate: int = DEFAULT_BAUD, **options: Any) -> BoardClient:
         """Open ``url`` and identify the bridge (see :meth:`open`)."""
         client = cls(**options)
         await client.open(url, baudrate)
         return client
 
-    async def open(self, url: str, baudrate: int = DEFAULT_BAUDRATE) -> DeviceIdentity:
+    async def open(self, url: str, baudrate: int = DEFAULT_BAUD) -> DeviceIdentity:
         """Open the link, identify the bridge, read its time mode and telemetry period; return the
         bridge's identity.
 
@@ -201,7 +201,7 @@ class BoardClient:
         Telemetry streams of the old link have ended; subscribe again."""
         if self.url is None:
             raise UsageError("reconnect needs a client that was opened before")
-        baudrate = self._link.baudrate if self._link is not None else DEFAULT_BAUDRATE
+        baudrate = self._link.baudrate if self._link is not None else DEFAULT_BAUD
         await self.close()
         return await self.open(self.url, baudrate)
 
@@ -460,6 +460,15 @@ class BoardClient:
             n -= chunk
         return tick
 
+    async def wait_for_tick(self, tick: int, timeout_s: float) -> bool:
+        """True once the device is known (telemetry or a reply) to have run ``tick`` ticks; False if that is
+        not known within ``timeout_s``. Sends nothing."""
+        try:
+            await asyncio.wait_for(self._hub.tick_reached(tick), timeout_s)
+        except TimeoutError:
+            return False
+        return True
+
     async def run_until_tick(self, tick: int, *, poll_s: float = TICK_POLL_S) -> int:
         """Return once the device has run to ``tick`` (TICK >= tick); return the tick reached.
 
@@ -532,7 +541,7 @@ class BoardClient:
         for event in self._decoder.feed(data):
             if isinstance(event, Telemetry):
                 tick, seq = event.tick, event.seq
-                self._hub.publish(seq, tick, [convert.telemetry_sample(s, tick, seq) for s in event.samples])
+                self._hub.publish(seq, tick, [sample_from_wire(s, tick, seq) for s in event.samples])
             elif isinstance(event, FrameError):
                 self.frame_errors += 1
             elif self._channel is not None:
