@@ -1,18 +1,21 @@
 """The C99 firmware: speed against the Python implementation in the same run, target budgets, 10^6 fuzz.
 
 Measures:
+- in-process speed of the actuator firmware plus the nonlinear plant, as device seconds per wall second
+  (the speed factor): the C board (``emulator.cfirmware.board.CBoard``) and the Python board on plants of
+  the same seed, in the same run, over the paper scenario (position, force, compliance, excitation);
 - codec throughput in-process: the C decoder (host build, whole buffer decoded in C) against
   ``protocol.codec.Decoder`` on the same stream of full telemetry frames, and the C decoder through the
   Python-event wrapper (what an emulator pays per frame);
-- the ATmega328P image: flash, static RAM, worst stack (static bound from -fstack-usage over the call
-  graph, and the stack simavr saw), cycles of one full request frame decoded plus a full reply built;
-- the Cortex-M0+ image: flash, static RAM, worst stack;
+- the ATmega328P actuator image: flash, static RAM, worst stack (static bound from -fstack-usage over the
+  call graph, and the stack simavr saw), the worst control tick over every closed-loop mode and law and
+  one full gain-bank WriteRequest handled, in cycles;
+- the Cortex-M0+ actuator image: flash, static RAM, worst stack;
 - fuzzing in the sanitized build (ASan + UBSan): libFuzzer for --fuzz-inputs runs from one seed frame of
   every message type, and the standalone generator for the same count.
 
 Run: ``python3 benchmarks/bench_firmware.py [--frames N] [--fuzz-inputs N]``. The last line is one JSON
-object. Keys of the firmware tick (``c_speed_factor``, ``python_speed_factor``, ``avr_cycles_per_tick``)
-are null until the C actuator tick exists.
+object.
 """
 
 from __future__ import annotations
@@ -28,7 +31,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from emulator.cfirmware import codec as ccodec
-from emulator.cfirmware import fuzz, targets
+from emulator.cfirmware import fuzz, oracle, targets
+from emulator.cfirmware.board import CBoard
+from emulator.firmware.board import Board
 from protocol.codec import Decoder, encode
 from protocol.constants import BRIDGE_ADDRESS, MAX_TELEMETRY_SAMPLES
 from protocol.messages import BoardSample, Telemetry
@@ -67,12 +72,27 @@ def best_rate(run: object, frames: int, repeat: int) -> float:
     return frames / best
 
 
+def speed_factor(factory: type[Board] | type[CBoard], scenario: oracle.Scenario, repeat: int) -> float:
+    """Device seconds per wall second of the scenario in closed loop (best of ``repeat``)."""
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        oracle.closed_loop_run(factory, scenario, seed=1)
+        best = min(best, time.perf_counter() - start)
+    return scenario.ticks * 0.01 / best
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--fuzz-inputs", type=int, default=1_000_000)
     args = parser.parse_args()
+
+    scenario = oracle.paper_scenario(ticks_per_phase=300, law=1)
+    divergence, _, _ = oracle.closed_loop(scenario, seed=1)
+    c_speed = speed_factor(CBoard, scenario, args.repeat)
+    python_speed = speed_factor(Board, scenario, args.repeat)
 
     stream = telemetry_stream(args.frames)
     c_events = ccodec.CDecoder().count(stream)
@@ -82,15 +102,19 @@ def main() -> int:
     py_rate = best_rate(lambda: Decoder().feed(stream), args.frames, args.repeat)
     wrapped_rate = best_rate(lambda: ccodec.CDecoder().feed(stream), args.frames, 1)
 
-    avr = targets.build_image("avr")
+    avr = targets.build_image("avr", targets.TICK_PROGRAM)
     sim = targets.run_simavr(avr)
-    m0 = targets.build_image("m0")
+    m0 = targets.build_image("m0", targets.TICK_PROGRAM)
+    codec_sim = targets.run_simavr(targets.build_image("avr"))
 
     with tempfile.TemporaryDirectory() as tmp:
         corpus = fuzz.seed_corpus(Path(tmp) / "corpus", [encode(v.message) for v in VECTORS])
         libfuzzer = fuzz.run_libfuzzer(args.fuzz_inputs, corpus, seed=1)
     standalone = fuzz.run_standalone(args.fuzz_inputs, seed=1)
 
+    print(f"firmware + nonlinear plant, device s per wall s: C {c_speed:.1f}x, Python {python_speed:.1f}x "
+          f"(C/Python {c_speed / python_speed:.2f}); closed-loop oracle: "
+          f"{divergence or 'no divergence'}")  # fmt: skip
     print(f"{'codec decode, frames/s':<48} {'C':>14} {'Python':>14} {'C/Python':>9}")
     ratio = c_rate / py_rate
     print(f"{'full telemetry frames, in-process':<48} {c_rate:>14,.0f} {py_rate:>14,.0f} {ratio:>9.1f}")
@@ -99,16 +123,19 @@ def main() -> int:
           f"{avr.static_ram_bytes} B, worst stack {avr.stack.bytes} B (simavr saw {sim.stack_bytes} B; "
           f"path {' > '.join(avr.stack.path)}), RAM total {avr.ram_bytes} B of "
           f"{targets.AVR_RAM_LIMIT}")  # fmt: skip
-    print(f"ATmega328P: full frame decoded + full reply built: {sim.sections[0]:,} cycles "
-          f"({sim.sections[0] / 16e3:.2f} ms at 16 MHz)")  # fmt: skip
+    tick, frame = sim.worst[1], sim.worst[0]
+    print(f"ATmega328P: worst fw_tick {tick:,} cycles + full gain-bank write {frame:,} = {tick + frame:,} of "
+          f"160,000 (10 ms at 16 MHz); codec alone, full frame in + full reply out: "
+          f"{codec_sim.sections[0]:,}")  # fmt: skip
     print(f"Cortex-M0+: flash {m0.flash_bytes} B, static RAM {m0.static_ram_bytes} B, "
           f"worst stack {m0.stack.bytes} B")  # fmt: skip
     for run in (libfuzzer, standalone):
         print(f"fuzz ({run.engine}, ASan+UBSan): {run.inputs:,} inputs, {run.crashes} crashes, "
               f"{run.seconds:.1f} s")  # fmt: skip
     result = {
-        "c_speed_factor": None,
-        "python_speed_factor": None,
+        "c_speed_factor": round(c_speed, 2),
+        "python_speed_factor": round(python_speed, 2),
+        "closed_loop_divergence_tick": None if divergence is None else divergence.tick,
         "c_decode_frames_per_s": round(c_rate),
         "python_decode_frames_per_s": round(py_rate),
         "c_wrapped_decode_frames_per_s": round(wrapped_rate),
@@ -117,8 +144,9 @@ def main() -> int:
         "avr_sram_bytes": avr.static_ram_bytes,
         "avr_stack_bytes": avr.stack.bytes,
         "avr_stack_measured_bytes": sim.stack_bytes,
-        "avr_cycles_per_tick": None,
-        "avr_cycles_per_frame": sim.sections[0],
+        "avr_cycles_per_tick": tick,
+        "avr_cycles_per_frame": frame,
+        "avr_cycles_codec_frame": codec_sim.sections[0],
         "m0_flash_bytes": m0.flash_bytes,
         "m0_sram_bytes": m0.static_ram_bytes,
         "m0_stack_bytes": m0.stack.bytes,
