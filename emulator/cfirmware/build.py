@@ -178,7 +178,7 @@ def build_shared_library(sanitize: bool = False, compiler: str | None = None) ->
     """
     cc = find_compiler(compiler)
     root = firmware_dir()
-    files = source_files(root, ("include", "src", "host"))
+    files = source_files(root, ("include", "src", "host", "app"))
     generated = generated_files()
     flags = (*HOST_FLAGS, *(SANITIZE_FLAGS if sanitize else ()))
     key = [
@@ -191,7 +191,7 @@ def build_shared_library(sanitize: bool = False, compiler: str | None = None) ->
     def produce(directory: Path) -> None:
         tree = SourceTree(root, write_generated(directory / "generated", generated))
         includes = [f"-I{d}" for d in tree.include_dirs]
-        host_sources = sorted((root / "host").glob("*.c"))
+        host_sources = sorted((root / "host").glob("*.c")) + sorted((root / "app").glob("*.c"))
         run_compiler([cc, *flags, *includes, "-o", directory / LIBRARY_NAME, *tree.sources(), *host_sources])
 
     return cached_build("host", key, produce, LIBRARY_NAME)
