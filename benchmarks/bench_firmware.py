@@ -72,27 +72,32 @@ def best_rate(run: object, frames: int, repeat: int) -> float:
     return frames / best
 
 
-def speed_factor(factory: type[Board] | type[CBoard], scenario: oracle.Scenario, repeat: int) -> float:
-    """Device seconds per wall second of the scenario in closed loop (best of ``repeat``)."""
-    best = float("inf")
+def speed_factors(scenario: oracle.Scenario, repeat: int) -> tuple[float, float]:
+    """Device seconds per wall second of the scenario in closed loop, C and Python board, runs interleaved
+    (C, Python, C, ...) so that a busy machine slows both alike; the best of ``repeat`` each."""
+    best = {CBoard: float("inf"), Board: float("inf")}
     for _ in range(repeat):
-        start = time.perf_counter()
-        oracle.closed_loop_run(factory, scenario, seed=1)
-        best = min(best, time.perf_counter() - start)
-    return scenario.ticks * 0.01 / best
+        for factory in best:
+            start = time.perf_counter()
+            oracle.closed_loop_run(factory, scenario, seed=1)
+            best[factory] = min(best[factory], time.perf_counter() - start)
+    device_s = scenario.ticks * 0.01
+    return device_s / best[CBoard], device_s / best[Board]
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20_000)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--speed-repeat", type=int, default=9, help="interleaved closed-loop runs per firmware"
+    )
     parser.add_argument("--fuzz-inputs", type=int, default=1_000_000)
     args = parser.parse_args()
 
     scenario = oracle.paper_scenario(ticks_per_phase=300, law=1)
     divergence, _, _ = oracle.closed_loop(scenario, seed=1)
-    c_speed = speed_factor(CBoard, scenario, args.repeat)
-    python_speed = speed_factor(Board, scenario, args.repeat)
+    c_speed, python_speed = speed_factors(scenario, args.speed_repeat)
 
     stream = telemetry_stream(args.frames)
     c_events = ccodec.CDecoder().count(stream)

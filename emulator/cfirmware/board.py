@@ -112,12 +112,16 @@ class CBoard:
             )
         self.address = address
         self._sample = Sample()
+        # bound once: the tick path makes two foreign calls per board and tick, nothing else
+        self._fw_tick = lib.fw_tick
+        self._sample_into = lib.pn_board_sample
+        self._sample_ref = ctypes.byref(self._sample)
         self._out = ctypes.create_string_buffer(_WIRE)
         self._decoder = Decoder()
 
     # -- live state the bus reads --------------------------------------------------------------------------
     def _live(self) -> Sample:
-        self._lib.pn_board_sample(self._state, ctypes.byref(self._sample))
+        self._sample_into(self._state, self._sample_ref)
         return self._sample
 
     @property
@@ -194,9 +198,11 @@ class CBoard:
 
     def tick(self, plant: Plant) -> None:
         """One sample Ts: ``fw_tick`` on the plant's sensor counts, then the plant stepped with the duty."""
-        duty = self._lib.fw_tick(self._state, plant.position_counts, plant.force_count)
-        plant.step(duty)
+        plant.step(self._fw_tick(self._state, plant.position_counts, plant.force_count))
 
     def sample(self) -> BoardSample:
+        """This board's telemetry sample of the last tick (the C struct's fields are in range by type)."""
         s = self._live()
-        return BoardSample(s.board, s.position, s.force, s.pwm, s.setpoint, s.mode, s.status, s.faults)
+        return BoardSample._from_wire(
+            (s.board, s.position, s.force, s.pwm, s.setpoint, s.mode, s.status, s.faults)
+        )
