@@ -107,3 +107,27 @@ def test_an_override_outside_the_range_is_refused() -> None:
         assert "PWM_DEADZONE" in str(exc)
     else:
         raise AssertionError("an out-of-range default was accepted")
+
+
+def test_prbs_of_every_register_length_and_the_square_wave_equal_the_python_generators() -> None:
+    names = ("PRBS_BITS", "PRBS_SEED", "PRBS_HOLD", "MODE", "EXC_KIND", "WATCHDOG_MS", "SQUARE_PERIOD",
+             "SQUARE_HIGH_TICKS", "SOFT_MIN", "SOFT_MAX")  # fmt: skip
+    reg = {name: by_name(name).address for name in names}
+    settings = [
+        [(reg["PRBS_BITS"], bits), (reg["PRBS_SEED"], 0x5A5A | 1), (reg["PRBS_HOLD"], 1)]
+        for bits in range(2, 17)
+    ]
+    settings.append([(reg["EXC_KIND"], 1), (reg["SQUARE_PERIOD"], 7), (reg["SQUARE_HIGH_TICKS"], 5)])
+    for writes in settings:
+        duties = []
+        for cls in (Board, CBoard):
+            board, plant = cls(ADDRESS), _Plant()
+            board.observe(plant)  # type: ignore[arg-type]
+            common = [(reg["WATCHDOG_MS"], 0), (reg["SOFT_MIN"], 0), (reg["SOFT_MAX"], 20_000)]
+            assert board.write([*writes, *common]) is None
+            assert board.write([(reg["MODE"], 5)]) is None
+            for _ in range(300):
+                board.tick(plant)  # type: ignore[arg-type]
+            duties.append(plant.duties)
+        assert duties[0] == duties[1], writes
+        assert len(set(duties[0])) == 2, writes  # both levels occur: the generator ran
