@@ -43,12 +43,12 @@ class PortPermissionDenied(LinkError):
 
 
 class PortBusy(LinkError):
-    """Another program holds the port."""
+    """Another program holds the port, or another host holds the bridge behind it."""
 
     def __init__(self, url: str, detail: str = "") -> None:
         self.url = url
-        extra = f": {detail}" if detail else ""
-        super().__init__(f"serial port {url!r} is busy (another program has it open){extra}")
+        reason = detail or "another program has it open"
+        super().__init__(f"serial port {url!r} is busy: {reason}")
 
 
 class BadPortUrl(LinkError, UsageError):

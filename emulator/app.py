@@ -1,9 +1,14 @@
 """The assembled emulator: the bridge (sans-I/O), its endpoints and the device clock on one asyncio loop.
 
-Data path: bytes from a link -> ``Bridge.receive_bytes`` -> replies out at once on the link the host
-last spoke on (all links until one has spoken); every tick the clock polls the links (so frames that
-arrived are processed before the tick), runs ``Bridge.tick`` and sends the tick's telemetry. Links never
-block: a full link drops telemetry and the app reports it with ``Bridge.note_telemetry_dropped``.
+Data path: bytes from a link -> ``Bridge.receive_bytes`` -> replies out at once on the link of the host
+that holds the bridge (all links until one has spoken); every tick the clock polls the links (so frames
+that arrived are processed before the tick), runs ``Bridge.tick`` and sends the tick's telemetry. Links
+never block: a full link drops telemetry and the app reports it with ``Bridge.note_telemetry_dropped``.
+
+One host holds the bridge (docs/protocol.md, "Ownership"): the first link that speaks. While it has spoken
+within HOST_HOLD_TIMEOUT_MS, every request from another link is answered OTHER_HOST
+(:mod:`emulator.endpoints.refusal`) and not served; after that silence, or at once when its TCP client
+disconnects, the next link that speaks holds it.
 
 Entry points:
 
@@ -23,6 +28,7 @@ import logging
 import os
 import signal
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -31,13 +37,21 @@ from emulator.config import EmulatorConfig
 from emulator.devicetime import DeviceClock, wait_until
 from emulator.devicetime.runner import Waiter
 from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint, is_telemetry_frame
-from protocol.constants import FaultBit, Mode, TimeMode
+from emulator.endpoints.refusal import OtherHostRefusal
+from protocol.constants import HOST_HOLD_TIMEOUT_MS, FaultBit, Mode, TimeMode
 from protocol.meta import package_version
 
 SHUTDOWN_FLUSH_S: float = 0.2
 """On shutdown, how long the emulator waits for the links to take the last frames (safe-state replies)."""
 
 log = logging.getLogger(__name__)
+
+_HOLD_S = HOST_HOLD_TIMEOUT_MS / 1e3
+
+
+def _name(endpoint: object) -> str:
+    return str(getattr(endpoint, "name", "a link"))
+
 
 T = TypeVar("T")
 Endpoint = PtyEndpoint | TcpEndpoint
@@ -121,7 +135,10 @@ class Emulator:
         if config.baud is not None:
             self.bridge.set_baud(config.baud)
         self.endpoints: list[Endpoint] = []
-        self._active: Endpoint | None = None
+        self._holder: Endpoint | None = None
+        self._holder_spoke_s = 0.0
+        self._refusals: dict[int, OtherHostRefusal] = {}
+        self._now: Callable[[], float] = time.monotonic
         self._faults: tuple[int, int, int] = (0, 0, 0)
         self._known_faults: dict[int, int] = {}
         self.clock = DeviceClock(
@@ -154,6 +171,7 @@ class Emulator:
                     lambda data: self._receive(tcp, data), options, port=config.tcp_port, host=config.tcp_host
                 )
                 tcp.open()
+                tcp.on_client_gone = lambda: self._release(tcp)
                 self.endpoints.append(tcp)
         except (EndpointError, OSError):
             self._close_endpoints()
@@ -192,7 +210,7 @@ class Emulator:
         for endpoint in self.endpoints:
             endpoint.close()
         self.endpoints.clear()
-        self._active = None
+        self._holder = None
 
     async def _drain(self, timeout_s: float) -> None:
         loop = asyncio.get_running_loop()
@@ -217,11 +235,39 @@ class Emulator:
 
     # ------------------------------------------------------------------ data path
     def _receive(self, endpoint: Endpoint | None, data: bytes) -> None:
-        """Bytes from the host on ``endpoint``: serve them, answer on that link, wake a lockstep clock."""
-        self._active = endpoint
+        """Bytes from a host on ``endpoint``: served if it holds the bridge (or may take it), answered
+        OTHER_HOST if another host holds it; a lockstep clock is woken."""
+        now = self._now()
+        holder = self._holder
+        if holder is not None and holder is not endpoint and now - self._holder_spoke_s < _HOLD_S:
+            self._refuse(endpoint, data)
+            return
+        if holder is not endpoint:
+            self._refusals.pop(id(endpoint), None)
+            if holder is not None:
+                log.info("%s now holds the bridge (%s was silent)", _name(endpoint), _name(holder))
+        self._holder, self._holder_spoke_s = endpoint, now
         self.bridge.receive_bytes(data)
         self._dispatch()
         self.clock.wake()
+
+    def _release(self, endpoint: Endpoint | None) -> None:
+        """The holder's link is gone (its TCP client disconnected): the bridge is free at once."""
+        if self._holder is endpoint:
+            self._holder = None
+
+    def _refuse(self, endpoint: Endpoint | None, data: bytes) -> None:
+        refusal = self._refusals.get(id(endpoint))
+        if refusal is None:
+            refusal = self._refusals[id(endpoint)] = OtherHostRefusal()
+            log.warning(
+                "%s spoke while %s holds the bridge: its requests are answered OTHER_HOST",
+                _name(endpoint),
+                _name(self._holder),
+            )
+        replies = refusal.replies(data)
+        if replies and endpoint is not None:
+            endpoint.send(replies, [False] * len(replies))
 
     def _deliver(self) -> None:
         """After ticks: log fault changes, then send what the ticks produced."""
@@ -255,7 +301,7 @@ class Emulator:
         if not frames:
             return
         telemetry = [is_telemetry_frame(frame) for frame in frames]
-        targets = self.endpoints if self._active is None else (self._active,)
+        targets = self.endpoints if self._holder is None else (self._holder,)
         dropped = 0
         for endpoint in targets:
             dropped += endpoint.send(frames, telemetry)

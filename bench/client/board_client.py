@@ -40,6 +40,7 @@ from bench.errors import (
     IncompatibleProtocol,
     LinkClosed,
     NoAnswer,
+    PortBusy,
     UsageError,
     WrongDevice,
 )
@@ -84,6 +85,9 @@ from protocol.registers import registers as table_of
 
 CREDIT_CHUNK_MAX: int = 0xFFFF
 """CREDIT_TICKS is u16: larger grants go in several writes."""
+
+OTHER_HOST_DETAIL = "port busy: another host is connected (the bridge answered OTHER_HOST)"
+"""What a host is told when the bridge is held by another one."""
 
 HOST_ACCEPTS: frozenset[int] = frozenset(t for t in MessageType if t not in REQUEST_TYPES)
 """Message types a host decodes: replies and telemetry. A request coming back (an echoing port, another
@@ -155,6 +159,10 @@ class BoardClient:
                 bridge = await self.identify(BRIDGE_ADDRESS)
             except NoAnswer:
                 await self._refuse_protocol_1_board()
+                raise
+            except DeviceError as exc:
+                if exc.code == ErrorCode.OTHER_HOST:
+                    raise PortBusy(url, OTHER_HOST_DETAIL) from None
                 raise
             state = await self.read_raw(BRIDGE_ADDRESS, ["TIME_MODE", "TELEMETRY_PERIOD"])
             try:

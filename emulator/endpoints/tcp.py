@@ -2,9 +2,11 @@
 
 pyserial reaches it as ``socket://127.0.0.1:PORT``. Port 0 asks the kernel for a free port (read
 :attr:`TcpEndpoint.port` after :meth:`TcpEndpoint.open`). A client may leave and come back, or another
-client may connect after it; while one is connected, a second connection is refused (accepted and closed
-at once, logged and counted in ``refused``), so two hosts never drive the same boards. When no client is
-connected, outgoing frames go nowhere (as bytes on an unplugged serial line) and are not counted as drops.
+client may connect after it; while one is connected, a second connection is refused: accepted, its
+requests are answered OTHER_HOST (:mod:`emulator.endpoints.refusal`) until it leaves, and it is logged and
+counted in ``refused``, so two hosts never drive the same boards and the second one is told why. When no
+client is connected, outgoing frames go nowhere (as bytes on an unplugged serial line) and are not counted
+as drops.
 """
 
 from __future__ import annotations
@@ -12,10 +14,11 @@ from __future__ import annotations
 import asyncio
 import logging
 import socket
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from emulator.endpoints.errors import EndpointError
 from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkOptions
+from emulator.endpoints.refusal import OtherHostRefusal
 
 TCP_DEFAULT_HOST: str = "127.0.0.1"
 """TCP endpoints bind to the loopback interface unless told otherwise."""
@@ -68,9 +71,12 @@ class TcpEndpoint:
         self._options = options
         self._listener: socket.socket | None = None
         self._client: TcpClientLink | None = None
+        self._refused: set[TcpClientLink] = set()
         self._faults = (0, 0, 0)
         self.clients_served = 0
         self.refused = 0
+        self.on_client_gone: Callable[[], None] | None = None
+        """Called when the served client disconnects (its host no longer holds the bridge)."""
 
     def open(self) -> None:
         """Bind and listen; raises :class:`EndpointError` naming the address if that fails."""
@@ -101,6 +107,9 @@ class TcpEndpoint:
         if self._client is not None:
             self._client.close()
             self._client = None
+        for link in self._refused:
+            link.close()
+        self._refused.clear()
         if self._listener is not None:
             asyncio.get_running_loop().remove_reader(self._listener.fileno())
             self._listener.close()
@@ -127,6 +136,9 @@ class TcpEndpoint:
         if client is self._client:
             log.info("tcp: client left (%s); waiting for the next one on %s", reason, self.url)
             self._client = None
+            if self.on_client_gone is not None:
+                self.on_client_gone()
+        self._refused.discard(client)
 
     def _accept(self) -> None:
         assert self._listener is not None
@@ -140,7 +152,17 @@ class TcpEndpoint:
         if self._client is not None:
             self.refused += 1
             log.warning("tcp: refusing %s:%s, a client is already connected", peer[0], peer[1])
-            sock.close()
+            refusal = OtherHostRefusal()
+            holder: list[TcpClientLink] = []
+
+            def answer(data: bytes) -> None:
+                replies = refusal.replies(data)
+                if replies and holder:
+                    holder[0].send(replies, [False] * len(replies))
+
+            link = TcpClientLink(sock, self, answer, self._options)
+            holder.append(link)
+            self._refused.add(link)
             return
         self._client = TcpClientLink(sock, self, self._on_bytes, self._options)
         self._client.set_faults(*self._faults)

@@ -20,6 +20,7 @@ from protocol.codec import encode
 from protocol.constants import (
     BRIDGE_ADDRESS,
     FIXTURE_ADDRESS,
+    HOST_HOLD_TIMEOUT_MS,
     DeviceKind,
     ErrorCode,
     FaultBit,
@@ -195,9 +196,11 @@ def test_a_client_that_disconnects_and_reconnects_finds_the_same_boards(emulator
 
 def test_tcp_clients_in_turn_share_the_boards_with_the_pty(emulator: EmulatorProcess) -> None:
     for value in (31, 32):
+        time.sleep(HOST_HOLD_TIMEOUT_MS / 1000 + 0.1)  # the pty host (an earlier test) has gone quiet
         with HostClient(emulator.info["tcp"]) as tcp:
             assert tcp.identify(BOARD).device_kind == DeviceKind.ACTUATOR
             tcp.write_ok(BOARD, PWM_DEADZONE=value)
+        # the TCP client disconnected: the pty may take the bridge at once
         with HostClient(emulator.info["link"]) as pty:
             assert pty.read1(BOARD, "PWM_DEADZONE") == value
     with HostClient(emulator.info["link"]) as pty:

@@ -14,6 +14,9 @@ import serial
 
 from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint
 from emulator.endpoints.pty import publish_symlink
+from protocol.codec import Decoder, encode
+from protocol.constants import ErrorCode
+from protocol.messages import ErrorReply, IdentifyRequest
 
 
 class Echo:
@@ -145,7 +148,10 @@ async def test_tcp_serves_one_client_at_a_time_and_the_next_after_it_leaves() ->
         await asyncio.sleep(0.05)
         second = await asyncio.to_thread(socket.create_connection, ("127.0.0.1", tcp.port))
         second.settimeout(2)
-        assert await asyncio.to_thread(second.recv, 10) == b""  # refused: closed at once
+        await asyncio.to_thread(second.sendall, encode(IdentifyRequest(0x10, 7)))
+        reply = await asyncio.to_thread(second.recv, 64)  # refused: told why, not served
+        assert Decoder().feed(reply) == [ErrorReply(0x10, 7, ErrorCode.OTHER_HOST)]
+        assert bytes(echo.received) == b"firstsecond"  # nothing of the refused client reached the bridge
         assert tcp.refused == 1
         first.close()
         second.close()
