@@ -14,14 +14,17 @@ is already running (Jupyter) as well as in plain scripts. Every call blocks unti
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import threading
 from collections.abc import Coroutine, Iterator, Mapping, Sequence
+from pathlib import Path
 from types import TracebackType
 from typing import Any, TypeVar
 
 from bench.client import BoardClient, DeviceIdentity, TelemetrySample, TelemetryStats, TelemetryStream
 from bench.errors import LinkClosed
-from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, DEFAULT_SPEED, EmulatorHandle, launch_emulator
+from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, DEFAULT_SPEED, EmulatorHandle
+from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
 from protocol.constants import DEFAULT_BAUD, TimeMode
 
 T = TypeVar("T")
@@ -29,7 +32,8 @@ T = TypeVar("T")
 
 class SyncBoardClient:
     """Blocking twin of :class:`BoardClient`. With ``url=None`` it starts (and later stops) the built-in
-    emulator with ``plant``, ``boards``, ``seed`` and ``speed``."""
+    emulator with ``plant``, ``boards``, ``seed``, ``speed`` and ``plant_params``
+    (:func:`bench.workflows.session.open_session`)."""
 
     def __init__(
         self,
@@ -40,35 +44,31 @@ class SyncBoardClient:
         boards: int = 1,
         seed: int = DEFAULT_SEED,
         speed: str | float = DEFAULT_SPEED,
+        plant_params: Path | str | None = None,
         **client_options: Any,
     ) -> None:
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._loop.run_forever, name="bench-sync-loop", daemon=True)
         self._thread.start()
+        self._session = contextlib.AsyncExitStack()
         self.emulator: EmulatorHandle | None = None
-        self.client: BoardClient = self._run(
-            self._open(url, baudrate, plant, boards, seed, speed, client_options)
+        options = SessionOptions(
+            port=url,
+            baudrate=baudrate,
+            emulator=EmulatorOptions(
+                plant=plant, boards=boards, seed=seed, speed=speed, plant_params=plant_params
+            ),
         )
-
-    async def _open(
-        self,
-        url: str | None,
-        baudrate: int,
-        plant: str,
-        boards: int,
-        seed: int,
-        speed: str | float,
-        options: dict[str, Any],
-    ) -> BoardClient:
-        if url is None:
-            self.emulator = await launch_emulator(plant=plant, boards=boards, seed=seed, speed=speed)
-            url = self.emulator.url
         try:
-            return await BoardClient.connect(url, baudrate, **options)
+            self.client: BoardClient = self._run(self._open(options, client_options))
         except BaseException:
-            if self.emulator is not None:
-                await self.emulator.stop()
+            self._stop_loop()
             raise
+
+    async def _open(self, options: SessionOptions, client_options: dict[str, Any]) -> BoardClient:
+        session = await self._session.enter_async_context(open_session(options, **client_options))
+        self.emulator = session.emulator
+        return session.client
 
     def _run(self, coro: Coroutine[Any, Any, T]) -> T:
         if not self._thread.is_alive():
@@ -81,15 +81,13 @@ class SyncBoardClient:
         """Close the link (and stop the built-in emulator); idempotent."""
         if not self._thread.is_alive():
             return
-        self._run(self._close())
+        self._run(self._session.aclose())
+        self._stop_loop()
+
+    def _stop_loop(self) -> None:
         self._loop.call_soon_threadsafe(self._loop.stop)
         self._thread.join()
         self._loop.close()
-
-    async def _close(self) -> None:
-        await self.client.close()
-        if self.emulator is not None:
-            await self.emulator.stop()
 
     def __enter__(self) -> SyncBoardClient:
         return self

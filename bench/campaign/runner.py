@@ -26,11 +26,11 @@ from bench.errors import DeviceError
 from bench.experiments import registers as reg
 from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
 from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal
-from bench.launcher import launch_emulator
 from bench.recording import RecordStream
 from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
 from bench.store import RUN_STATUS_COMPLETED, RunStore, export_run_csv
+from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
 from protocol.constants import DEFAULT_BAUD, Mode
 
 EMULATOR_SPEED = "max"
@@ -117,26 +117,20 @@ async def open_column(
     plant_file: Path | None = None,
 ) -> AsyncIterator[BoardClient]:
     """A client for ``column``: the hardware at ``port`` (experiment column) or a fresh built-in emulator
-    (with ``plant_file`` as its ``--plant-params``)."""
-    handle = None
-    url = port if column.name == "experiment" and port else None
-    if url is None:
-        extra = ("--plant-params", str(plant_file)) if plant_file is not None else ()
-        handle = await launch_emulator(
-            plant=column.plant, boards=1, seed=spec.seed, speed=EMULATOR_SPEED, extra_args=extra
-        )
-        url = handle.url
-    try:
-        client = await BoardClient.connect(url, baudrate)
+    (with ``plant_file`` as its ``--plant-params``); the board is left idle."""
+    options = SessionOptions(
+        port=port if column.name == "experiment" and port else None,
+        baudrate=baudrate,
+        emulator=EmulatorOptions(
+            plant=column.plant, boards=1, seed=spec.seed, speed=EMULATOR_SPEED, plant_params=plant_file
+        ),
+    )
+    async with open_session(options) as session:
         try:
-            yield client
+            yield session.client
         finally:
             with contextlib.suppress(Exception):
-                await client.write(spec.board, {reg.MODE: int(Mode.IDLE)})
-            await client.close()
-    finally:
-        if handle is not None:
-            await handle.stop()
+                await session.client.write(spec.board, {reg.MODE: int(Mode.IDLE)})
 
 
 def _export_csv(run: RunSpec, results: ResultsDir, outcome: RunOutcome) -> None:

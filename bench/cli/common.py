@@ -1,4 +1,4 @@
-"""What every command shares: port options, connecting (or starting the built-in emulator), exit codes."""
+"""What every command shares: port options and their session (:mod:`bench.workflows.session`), exit codes."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ from typing import Any
 
 from bench.client import BoardClient
 from bench.errors import BenchError, UsageError
-from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, PLANTS, EmulatorHandle, launch_emulator
+from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, PLANTS, EmulatorHandle
+from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DEFAULT_BAUD
 from protocol.meta import EXIT_DEVICE_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
@@ -91,30 +92,26 @@ def add_board_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-@contextlib.asynccontextmanager
-async def connected(args: argparse.Namespace) -> AsyncIterator[tuple[BoardClient, EmulatorHandle | None]]:
-    """A client on ``--port``, or on a freshly started built-in emulator (stopped afterwards)."""
-    handle: EmulatorHandle | None = None
-    url = args.port
-    if url is None:
-        params = getattr(args, "plant_params", None)
-        handle = await launch_emulator(
+def session_options(args: argparse.Namespace) -> SessionOptions:
+    """The session that the port options of :func:`add_port_arguments` describe."""
+    return SessionOptions(
+        port=args.port,
+        baudrate=args.baud,
+        emulator=EmulatorOptions(
             plant=args.plant,
             boards=args.boards,
             seed=args.seed,
             speed=args.speed,
-            extra_args=("--plant-params", params) if params else (),
-        )
-        url = handle.url
-    try:
-        client = await BoardClient.connect(url, args.baud)
-        try:
-            yield client, handle
-        finally:
-            await client.close()
-    finally:
-        if handle is not None:
-            await handle.stop()
+            plant_params=getattr(args, "plant_params", None),
+        ),
+    )
+
+
+@contextlib.asynccontextmanager
+async def connected(args: argparse.Namespace) -> AsyncIterator[tuple[BoardClient, EmulatorHandle | None]]:
+    """A client on ``--port``, or on a freshly started built-in emulator (stopped afterwards)."""
+    async with open_session(session_options(args)) as session:
+        yield session.client, session.emulator
 
 
 def fail(message: str) -> None:
@@ -152,4 +149,5 @@ __all__ = [
     "fail",
     "print_json",
     "run",
+    "session_options",
 ]
