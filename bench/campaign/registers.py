@@ -12,13 +12,18 @@ from collections.abc import Mapping
 from enum import IntEnum
 from typing import Any
 
-from bench.design.laws import ControlLaw as DesignLaw
-from bench.design.observer import observer_gain
-from bench.design.pfc import pfc_gains
-from bench.design.stability import assess_stability
+from bench.design.design import (
+    DESIGN_FIRST_MOVE_FACTOR,
+    DESIGN_REFERENCE_STEP,
+    DesignParameterError,
+    DesignRefused,
+    design_pfc_o,
+)
+from bench.design.laws import law_name
+from bench.design.registers import BANK_FIELDS, BANK_NAMES, VECTOR_FIELDS, design_bank, field_registers
 from bench.design.statespace import companion_form
 from bench.experiments import registers as reg
-from protocol.constants import ControlLaw, DeviceKind, ExcitationKind
+from protocol.constants import TICK_PERIOD_S, ControlLaw, DeviceKind, ExcitationKind
 from protocol.errors import RegisterError
 from protocol.registers import by_name
 from protocol.values import to_raw
@@ -29,25 +34,32 @@ PLAN_OWNED: frozenset[str] = frozenset({reg.MODE, reg.CLEAR_FAULTS})
 ENUMS: Mapping[str, type[IntEnum]] = {reg.CONTROL_LAW: ControlLaw, reg.EXC_KIND: ExcitationKind}
 """Registers whose value may be written as an enumeration member's name."""
 
-BANKS: tuple[str, ...] = ("position", "force", "compliance")
-"""The three gain banks (register prefixes POSITION_, FORCE_, COMPLIANCE_)."""
-
-BANK_VECTORS: Mapping[str, str] = {"a": "A", "b": "C", "kc": "KC", "kob": "KOB"}
-"""Campaign key of a 3-vector -> register infix: a1..a3 -> A1..A3, b1..b3 (the C row) -> C1..C3, ..."""
-
-BANK_SCALARS: Mapping[str, str] = {"pc": "PC", "psi": "PSI", "n": "N"}
-"""Campaign key of a scalar -> register suffix."""
-
 BANK_REQUIRED: tuple[str, ...] = ("a", "b", "kc", "pc", "kob")
 """A bank is written whole: model, PFC gains and observer gain together (psi and n are informational)."""
 
 DESIGN_KEY = "observer_poles"
 """With it, a bank is designed rather than given: ``a``, ``b``, ``psi``, ``n`` and the observer poles are
-stated, and Kc, Pc, K_ob are computed by :mod:`bench.design` (eq 19 with the gains of docs/paper.md, PFC
-law; eq 33)."""
+stated, and :func:`bench.design.design.design_pfc_o` computes Kc, Pc and K_ob (eq 19 with the gains of
+docs/paper.md, PFC law; eq 33) and checks the design (eq 22, 23 and the first move)."""
 
 DESIGN_REQUIRED: tuple[str, ...] = ("a", "b", "psi", "n", DESIGN_KEY)
 """What a designed bank states."""
+
+DESIGNED_FIELDS: tuple[str, ...] = ("kc", "pc", "kob")
+"""The fields the designer computes for a designed bank."""
+
+DESIGN_PWM_LIMIT: float = float(by_name(reg.PWM_LIMIT).maximum)
+"""PWM limit of a designed bank's first-move check: the register's largest value, as ``pneumo-bench design``
+assumes (a bank is designed once for the campaign, whatever PWM_LIMIT a column or experiment sets)."""
+
+DESIGN_PARAMETER_KEYS: Mapping[str, tuple[str, str]] = {
+    "horizon": ("psi", "no PFC law"),
+    "observer_poles": (DESIGN_KEY, "no observer"),
+}
+"""The designer's parameter groups -> (the campaign key blamed, what is missing)."""
+
+DESIGN_UNIT: Mapping[str, str] = {"position": "mm", "force": "N", "compliance": "N"}
+"""Unit of each bank's reference, for the first-move check's message."""
 
 
 class RegisterSettingError(ValueError):
@@ -99,50 +111,52 @@ def check_settings(table: Mapping[str, Any]) -> dict[str, float]:
 
 
 def bank_settings(bank: str, table: Mapping[str, Any]) -> dict[str, float]:
-    """A ``[gains.<bank>]`` table as register settings (e.g. ``a = [a1, a2, a3]`` -> POSITION_A1..A3)."""
-    if bank not in BANKS:
-        raise RegisterSettingError(bank, f"unknown gain bank (one of: {', '.join(BANKS)})")
+    """A ``[gains.<bank>]`` table as register settings (e.g. ``a = [a1, a2, a3]`` -> POSITION_A1..A3), named
+    by the one gain-bank codec (:mod:`bench.design.registers`)."""
+    if bank not in BANK_NAMES:
+        raise RegisterSettingError(bank, f"unknown gain bank (one of: {', '.join(BANK_NAMES)})")
     if DESIGN_KEY in table:
         table = designed_bank(bank, table)
-    known = {*BANK_VECTORS, *BANK_SCALARS}
     for key in table:
-        if key not in known:
-            raise RegisterSettingError(key, f"unknown gain key (known: {', '.join(sorted(known))})")
+        if key not in BANK_FIELDS:
+            raise RegisterSettingError(key, f"unknown gain key (known: {', '.join(sorted(BANK_FIELDS))})")
     missing = [k for k in BANK_REQUIRED if k not in table]
     if missing:
         raise RegisterSettingError(
             missing[0], f"a gain bank is written whole: {', '.join(BANK_REQUIRED)} are all required"
         )
-    prefix = bank.upper()
     out: dict[str, float] = {}
-    for key, infix in BANK_VECTORS.items():
+    for key in BANK_FIELDS:
         if key not in table:
             continue
-        values = table[key]
-        if not isinstance(values, list) or len(values) != 3:
-            raise RegisterSettingError(key, f"must be a list of 3 numbers, got {values!r}")
-        for i, v in enumerate(values):
+        names = field_registers(bank, key)
+        if key not in VECTOR_FIELDS:
             try:
-                out[f"{prefix}_{infix}{i + 1}"] = check_setting(f"{prefix}_{infix}{i + 1}", v)
-            except RegisterSettingError as exc:
-                raise RegisterSettingError(f"{key}[{i}]", exc.reason) from None
-    for key, suffix in BANK_SCALARS.items():
-        if key in table:
-            try:
-                out[f"{prefix}_{suffix}"] = check_setting(f"{prefix}_{suffix}", table[key])
+                out[names[0]] = check_setting(names[0], table[key])
             except RegisterSettingError as exc:
                 raise RegisterSettingError(key, exc.reason) from None
+            continue
+        values = table[key]
+        if not isinstance(values, list | tuple) or len(values) != len(names):
+            raise RegisterSettingError(key, f"must be a list of {len(names)} numbers, got {values!r}")
+        for i, (name, v) in enumerate(zip(names, values, strict=True)):
+            try:
+                out[name] = check_setting(name, v)
+            except RegisterSettingError as exc:
+                raise RegisterSettingError(f"{key}[{i}]", exc.reason) from None
     return out
 
 
 def designed_bank(bank: str, table: Mapping[str, Any]) -> dict[str, Any]:
-    """A designed ``[gains.<bank>]`` table (``a``, ``b``, ``psi``, ``n``, ``observer_poles``) completed with
-    the gains the firmware runs: Kc, Pc for one coincidence point n (docs/paper.md "PFC law": Kc = (C A^n -
-    psi^n C) / S, Pc = (1 - psi^n) / S) and K_ob = place(A^T, C^T, poles)^T (eq 33), on the companion form
-    of eq 35 with delay 1. Refused, naming the key, when a value is missing or invalid, and naming the bank
-    when the loop is not stable under either law (eq 22 and 23; the offset-free law also needs a stable
-    model), since the campaign may run the bank with either."""
-    given = {k for k in (*BANK_VECTORS, *BANK_SCALARS) if k in table and k not in DESIGN_REQUIRED}
+    """A designed ``[gains.<bank>]`` table (``a``, ``b``, ``psi``, ``n``, ``observer_poles``) as the bank's
+    fields, computed by the designer on the companion form of eq 35 with delay 1: Kc, Pc for one
+    coincidence point n (docs/paper.md "PFC law") and K_ob = place(A^T, C^T, poles)^T (eq 33).
+
+    Refused, naming the key, when a value is missing or invalid, and naming the bank when the designer
+    refuses the design under either law (eq 22 and 23; the offset-free law also needs a stable model; a
+    first move above DESIGN_FIRST_MOVE_FACTOR x the PWM limit for the bank's DESIGN_REFERENCE_STEP), since
+    the campaign may run the bank with either law."""
+    given = {k for k in BANK_FIELDS if k in table and k not in DESIGN_REQUIRED}
     if given:
         raise RegisterSettingError(
             sorted(given)[0],
@@ -163,21 +177,33 @@ def designed_bank(bank: str, table: Mapping[str, Any]) -> dict[str, Any]:
         model = companion_form(table["a"], table["b"], nk=1)
     except ValueError as exc:
         raise RegisterSettingError("b", f"no model: {exc}") from None
-    try:
-        gains = pfc_gains(model, float(table["psi"]), int(table["n"]))
-    except ValueError as exc:
-        raise RegisterSettingError("psi", f"no PFC law: {exc}") from None
-    try:
-        k_ob = observer_gain(model, [float(p) for p in table[DESIGN_KEY]])
-    except ValueError as exc:
-        raise RegisterSettingError(DESIGN_KEY, f"no observer: {exc}") from None
-    for law in DesignLaw:
-        verdict = assess_stability(model, gains, k_ob, law)
-        if not verdict.stable:
-            reason = f"design refused ({law.value} law): {'; '.join(verdict.reasons)}"
-            raise RegisterSettingError(bank, reason)
+    designs = []
+    for law in ControlLaw:
+        try:
+            designs.append(
+                design_pfc_o(
+                    model,
+                    ts_s=TICK_PERIOD_S,
+                    psi=float(table["psi"]),
+                    n=int(table["n"]),
+                    observer_poles=[float(p) for p in table[DESIGN_KEY]],
+                    law=law,
+                    reference_step=DESIGN_REFERENCE_STEP[bank],
+                    pwm_limit=DESIGN_PWM_LIMIT,
+                    max_first_move_factor=DESIGN_FIRST_MOVE_FACTOR,
+                    unit=DESIGN_UNIT[bank],
+                )
+            )
+        except DesignParameterError as exc:
+            key, problem = DESIGN_PARAMETER_KEYS.get(exc.parameter, (bank, "no design"))
+            raise RegisterSettingError(key, f"{problem}: {exc}") from None
+        except DesignRefused as exc:
+            reason = f"design refused ({law_name(law)} law): {'; '.join(exc.reasons)}"
+            raise RegisterSettingError(bank, reason) from None
+    # the gains are the same under both laws (only the verdict differs): the first design's bank
+    fields = design_bank(designs[0], bank).fields()
     out = {k: v for k, v in table.items() if k != DESIGN_KEY}
-    out.update(kc=[float(v) for v in gains.kc], pc=float(gains.pc), kob=[float(v) for v in k_ob])
+    out.update({k: list(v) if isinstance(v, tuple) else v for k, v in fields.items() if k in DESIGNED_FIELDS})
     return out
 
 

@@ -21,9 +21,10 @@ from bench.cli.common import EXIT_OK, add_board_argument, add_port_arguments, co
 from bench.cli.identify_cmd import board_settings
 from bench.design.design import DESIGN_FIRST_MOVE_FACTOR, DESIGN_REFERENCE_STEP
 from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX
-from bench.design.laws import ControlLaw, parse_law
+from bench.design.laws import law_name, parse_law
 from bench.design.response import DESIGN_RESPONSE_S
 from bench.errors import UsageError
+from protocol.constants import ControlLaw
 from protocol.register_map import GAIN_BANKS
 from protocol.registers import by_name
 
@@ -70,7 +71,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--bank", choices=BANK_NAMES, help="gain bank (default from the model's output)")
     parser.add_argument(
         "--law",
-        default=ControlLaw.OFFSET_FREE.value,
+        default=law_name(ControlLaw.OFFSET_FREE),
         help="offset-free (default) or paper (the paper's PFC-O)",
     )
     parser.add_argument(

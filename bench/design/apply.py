@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from bench.client import BoardClient
 from bench.design.design import Design
-from bench.design.registers import CONTROL_LAW_REGISTER, bank_raw_values, control_law_raw
+from bench.design.registers import design_raw_values
 from bench.errors import DeviceError, UsageError
 from protocol.constants import MAX_READ_REGISTERS, MAX_WRITE_REGISTERS, Mode
 
@@ -68,8 +68,7 @@ async def apply_design(client: BoardClient, address: int, design: Design, bank: 
     Raises ValueError when the design does not fit the bank's registers (nothing is sent),
     :class:`BoardNotIdle` when the board is running, :class:`VerifyFailed` on a read-back mismatch.
     """
-    raw = bank_raw_values(design, bank)
-    raw[CONTROL_LAW_REGISTER] = control_law_raw(design.law)
+    raw = design_raw_values(design, bank)
     mode = (await client.read_raw(address, [MODE_REGISTER]))[MODE_REGISTER]
     if mode != int(Mode.IDLE):
         name = Mode(mode).name if mode in iter(Mode) else str(mode)

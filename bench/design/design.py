@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.design.laws import ControlLaw
 from bench.design.observer import observer_gain
 from bench.design.pfc import PfcGains, pfc_gains
 from bench.design.response import first_move
 from bench.design.stability import StabilityVerdict, assess_stability
 from bench.design.statespace import StateSpace
+from protocol.constants import ControlLaw
 
 DESIGN_FIRST_MOVE_FACTOR: float = 4.0
 """A design is refused when its first move exceeds the PWM limit by more than this factor."""
@@ -25,6 +25,15 @@ DESIGN_FIRST_MOVE_FACTOR: float = 4.0
 DESIGN_REFERENCE_STEP: dict[str, float] = {"position": 10.0, "force": 20.0, "compliance": 20.0}
 """Reference step (mm for position, N for force and compliance) of the first-move check, per bank: the
 paper's position design moves 234 PWM for 10 mm (docs/paper.md: a step small enough not to saturate)."""
+
+
+class DesignParameterError(ValueError):
+    """A design parameter is invalid; ``parameter`` names its group: ``horizon`` (psi, n: eq 15-19),
+    ``observer_poles`` (eq 33) or ``first_move`` (the check's step, PWM limit and factor)."""
+
+    def __init__(self, parameter: str, message: str) -> None:
+        self.parameter = parameter
+        super().__init__(message)
 
 
 class DesignRefused(ValueError):
@@ -104,13 +113,23 @@ def design_pfc_o(
 ) -> Design:
     """Design PFC-O for ``model``: gains, observer gain, eq (22)/(23) verdict, first-move check.
 
-    Raises ValueError for invalid parameters (psi, n, poles, step, limits) and :class:`DesignRefused`
-    listing every reason when the loop is not stable or the first move is too large.
+    Raises :class:`DesignParameterError` (a ValueError) for invalid parameters (psi, n, poles, step, limits)
+    and :class:`DesignRefused` listing every reason when the loop is not stable or the first move is too
+    large.
     """
-    gains = pfc_gains(model, psi, n)
-    k_ob = observer_gain(model, observer_poles)
+    try:
+        gains = pfc_gains(model, psi, n)
+    except ValueError as exc:
+        raise DesignParameterError("horizon", str(exc)) from None
+    try:
+        k_ob = observer_gain(model, observer_poles)
+    except ValueError as exc:
+        raise DesignParameterError("observer_poles", str(exc)) from None
     verdict = assess_stability(model, gains, k_ob, law)
-    move = check_first_move(gains, reference_step, pwm_limit, max_first_move_factor)
+    try:
+        move = check_first_move(gains, reference_step, pwm_limit, max_first_move_factor)
+    except ValueError as exc:
+        raise DesignParameterError("first_move", str(exc)) from None
     reasons = list(verdict.reasons)
     if not move.ok:
         reasons.append(

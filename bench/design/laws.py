@@ -1,23 +1,26 @@
-"""The two PFC-O control laws the firmware runs (docs/paper.md "PFC law" and "Offset"), by name."""
+"""The two PFC-O control laws by name (docs/paper.md "PFC law" and "Offset").
+
+The law is one type on both sides of the wire, :class:`protocol.constants.ControlLaw` (the CONTROL_LAW
+register's values): ``PAPER``, u = Pc r - Kc x_hat with the Luenberger observer of eq (20); ``OFFSET_FREE``,
+the independent-model law u = Pc (r - y) - (Kc - Pc C) x_m, x_m(k+1) = A x_m + B u. People and files name
+them ``paper`` and ``offset_free``; this module turns names into members and back.
+"""
 
 from __future__ import annotations
 
-from enum import StrEnum
+from protocol.constants import ControlLaw
 
 
-class ControlLaw(StrEnum):
-    """``paper``: u = Pc r - Kc x_hat with the Luenberger observer of eq (20) (the paper's PFC-O).
-    ``offset_free``: the independent-model law u = Pc (r - y) - (Kc - Pc C) x_m, x_m(k+1) = A x_m + B u."""
-
-    PAPER = "paper"
-    OFFSET_FREE = "offset_free"
+def law_name(law: ControlLaw) -> str:
+    """The name files and the command line use for ``law``: ``paper`` or ``offset_free``."""
+    return ControlLaw(law).name.lower()
 
 
 def parse_law(text: str) -> ControlLaw:
-    """The law named by ``text`` (``paper`` or ``offset_free``/``offset-free``)."""
+    """The law named by ``text`` (``paper`` or ``offset_free``/``offset-free``, any case)."""
     key = text.strip().lower().replace("-", "_")
-    try:
-        return ControlLaw(key)
-    except ValueError:
-        names = ", ".join(law.value for law in ControlLaw)
-        raise ValueError(f"unknown control law {text!r}: expected one of {names}") from None
+    for law in ControlLaw:
+        if law_name(law) == key:
+            return law
+    names = ", ".join(law_name(law) for law in ControlLaw)
+    raise ValueError(f"unknown control law {text!r}: expected one of {names}")

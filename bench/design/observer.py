@@ -2,14 +2,18 @@
 
 The observer is eq (20): x_hat(k+1) = A x_hat(k) + B u(k) + K_ob (y(k) - C x_hat(k)); its error obeys
 eq (21), x~(k+1) = (A - K_ob C) x~(k), whose eigenvalues (eq 22) are the chosen poles.
+
+The placement is scipy's Tits-Yang algorithm called exactly as ``control.place`` calls it (the gains are
+the same to the bit), without python-control: importing it imports matplotlib, and the numerics stay free
+of plotting.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-import control
 import numpy as np
+from scipy.signal import place_poles
 
 from bench.design.statespace import StateSpace
 
@@ -38,11 +42,14 @@ def check_observer_poles(poles: Sequence[complex], order: int) -> np.ndarray:
 
 def observability_rank(model: StateSpace) -> int:
     """Rank of the observability matrix [C; CA; ...; C A^(N-1)]."""
-    return int(np.linalg.matrix_rank(control.obsv(model.a, model.c)))
+    rows = [model.c]
+    for _ in range(model.order - 1):
+        rows.append(rows[-1] @ model.a)
+    return int(np.linalg.matrix_rank(np.vstack(rows)))
 
 
 def observer_gain(model: StateSpace, poles: Sequence[complex]) -> np.ndarray:
-    """K_ob (N,) with eig(A - K_ob C) = poles (eq 22), by ``control.place`` on the dual system (eq 33).
+    """K_ob (N,) with eig(A - K_ob C) = poles (eq 22), by pole placement on the dual system (eq 33).
 
     Raises ValueError for invalid poles or an unobservable model (A and B share a factor).
     """
@@ -51,5 +58,7 @@ def observer_gain(model: StateSpace, poles: Sequence[complex]) -> np.ndarray:
         raise ValueError(
             "model is not observable (its A and B polynomials share a root): no gain places every pole"
         )
-    gain = control.place(model.a.T, model.c.T, arr)
+    dual_a = np.array(model.a.T, dtype=float)
+    dual_b = np.array(model.c.T, dtype=float)
+    gain = place_poles(dual_a, dual_b, np.atleast_1d(np.squeeze(arr)), method="YT").gain_matrix
     return np.asarray(gain, dtype=float).reshape(-1)

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.design.laws import ControlLaw
 from bench.design.pfc import PfcGains
 from bench.design.statespace import StateSpace
+from protocol.constants import ControlLaw
 
 DESIGN_RESPONSE_S: float = 3.0
 """Length of the linear closed-loop step response shown with a design."""

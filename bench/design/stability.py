@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bench.design.laws import ControlLaw
 from bench.design.pfc import PfcGains
 from bench.design.statespace import StateSpace
+from protocol.constants import ControlLaw
 
 
 def observer_eigenvalues(model: StateSpace, k_ob: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ import numpy as np
 
 from bench.design.design import Design
 from bench.design.horizon import HorizonSearch
+from bench.design.laws import law_name
 from bench.design.response import StepResponse
 from bench.report.figures import FIGURE_DPI
 from bench.report.metrics import RISE_LIMITS, SETTLING_BAND
@@ -60,7 +61,7 @@ def design_dict(
     body: dict[str, Any] = {
         "bank": bank,
         "model_file": model_path,
-        "law": design.law.value,
+        "law": law_name(design.law),
         "ts": design.ts_s,
         "a": [float(-v) for v in design.model.a[0]],
         "c": [float(v) for v in design.model.c[0]],

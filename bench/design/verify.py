@@ -18,7 +18,7 @@ import numpy as np
 from bench.client import BoardClient
 from bench.design.apply import write_verified
 from bench.design.design import Design
-from bench.design.registers import CONTROL_LAW_REGISTER, bank_raw_values, control_law_raw
+from bench.design.registers import CONTROL_LAW_REGISTER, design_raw_values
 from bench.errors import UsageError
 from protocol.constants import DeviceKind, Mode
 from protocol.registers import by_name, defaults
@@ -91,8 +91,7 @@ async def compare_with_paper_gains(
     (``settings``: other registers written before each run, e.g. the linear plant's force limit off)."""
     if bank not in STEP_KIND:
         raise UsageError(f"--verify-step runs a position or force step; the {bank} bank has none")
-    ours = bank_raw_values(design, bank)
-    ours[CONTROL_LAW_REGISTER] = control_law_raw(design.law)
+    ours = design_raw_values(design, bank)
     paper = paper_bank_raw(bank, [name for name in ours if name != CONTROL_LAW_REGISTER])
     paper[CONTROL_LAW_REGISTER] = ours[CONTROL_LAW_REGISTER]
     if db_path is None:

@@ -17,19 +17,24 @@ the run) and the same conventions (docs/paper.md, "PFC law" and "Observer"):
 The step starts from an equilibrium (y0, u0) taken from the record (the loop held y0 with mean PWM u0 before
 the step): the system is linear, so the simulation runs on deviations from it, with the saturation, PWM
 rounding and quantisation applied to the absolute values.
+
+The bank is decoded from the register snapshot by the host's one gain-bank codec
+(:mod:`bench.design.registers`, re-exported here as :func:`bank_from_registers`), the law is
+:class:`protocol.constants.ControlLaw` (or its name).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
 
 import control
 import numpy as np
 from numpy.typing import NDArray
 
+from bench.design.laws import parse_law
+from bench.design.registers import GainBank, bank_from_registers, law_from_register
 from protocol.constants import (
     FORCE_ADC_MAX,
     FORCE_ADC_MIN,
@@ -43,33 +48,10 @@ INTEGRATING_A1: float = 1e-2
 """A model whose A(1) = 1 + a1 + a2 + a3 is smaller than this in magnitude is treated as integrating (eq 6
 has A(1) = 0.0003): its rest output is not fixed by its input alone."""
 
-Law = Literal["paper", "offset_free"]
-"""The two control laws the firmware offers (register CONTROL_LAW 0 and 1)."""
 
-
-@dataclass(frozen=True, slots=True)
-class GainBank:
-    """One decoded gain bank: model A row and C row (eq 35), PFC gains (eq 30 as corrected in
-    docs/paper.md) and observer gain."""
-
-    a: tuple[float, float, float]
-    """A(z^-1) = 1 + a1 z^-1 + a2 z^-2 + a3 z^-3."""
-    b: tuple[float, float, float]
-    """B(z^-1) = b1 z^-1 + b2 z^-2 + b3 z^-3 (the C row of eq 35)."""
-    kc: tuple[float, float, float]
-    """Kc = (C A^n - psi^n C) / S."""
-    pc: float
-    """Pc = (1 - psi^n) / S."""
-    kob: tuple[float, float, float]
-    """Observer gain K_ob (a 3x1 column, eq 33)."""
-
-    def matrices(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """(A, B, C) of eq 35's companion form, built explicitly (not with ``control.tf2ss``)."""
-        a1, a2, a3 = self.a
-        a_mat = np.array([[-a1, -a2, -a3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        b_mat = np.array([1.0, 0.0, 0.0])
-        c_mat = np.array(self.b, dtype=float)
-        return a_mat, b_mat, c_mat
+def _law(law: ControlLaw | str) -> ControlLaw:
+    """A law given as the register's enumeration or by its name (``paper``, ``offset_free``)."""
+    return parse_law(law) if isinstance(law, str) else ControlLaw(law)
 
 
 def _round_half_away(u: float) -> float:
@@ -78,7 +60,7 @@ def _round_half_away(u: float) -> float:
 
 def closed_loop_system(
     bank: GainBank,
-    law: Law,
+    law: ControlLaw | str,
     *,
     ts_s: float,
     y0: float,
@@ -96,8 +78,7 @@ def closed_loop_system(
     kc = np.array(bank.kc, dtype=float)
     kob = np.array(bank.kob, dtype=float)
     pc = float(bank.pc)
-    if law not in ("paper", "offset_free"):
-        raise ValueError(f"law must be 'paper' or 'offset_free', got {law!r}")
+    paper = _law(law) is ControlLaw.PAPER
 
     def measured(x: NDArray[np.float64]) -> float:
         return quantize(y0 + float(c_vec @ x[:3]))
@@ -105,10 +86,7 @@ def closed_loop_system(
     def applied(x: NDArray[np.float64], dr: float) -> float:
         y = measured(x)
         xe = x[3:]
-        if law == "paper":
-            du = pc * dr - float(kc @ xe)
-        else:
-            du = pc * (dr - (y - y0)) - float((kc - pc * c_vec) @ xe)
+        du = pc * dr - float(kc @ xe) if paper else pc * (dr - (y - y0)) - float((kc - pc * c_vec) @ xe)
         u = round_pwm(u0 + du)
         return min(max(u, -pwm_limit), pwm_limit)
 
@@ -118,7 +96,7 @@ def closed_loop_system(
         xp = x[:3]
         xe = x[3:]
         xp_next = a_mat @ xp + b_vec * du_sat
-        if law == "paper":
+        if paper:
             innov = (measured(x) - y0) - float(c_vec @ xe)
             xe_next = a_mat @ xe + b_vec * du_sat + kob * innov
         else:
@@ -145,7 +123,7 @@ class ReferenceResponse:
 
 def simulate_step(
     bank: GainBank,
-    law: Law,
+    law: ControlLaw | str,
     *,
     ts_s: float,
     initial: float,
@@ -170,26 +148,6 @@ def simulate_step(
     return ReferenceResponse(time_s=t, output=np.asarray(resp.outputs[0]), pwm=np.asarray(resp.outputs[1]))
 
 
-def bank_from_registers(registers: Mapping[str, float], bank: str) -> GainBank:
-    """The gain bank ``bank`` (``"position"``, ``"force"``, ``"compliance"``) from a register snapshot."""
-    p = bank.upper()
-    try:
-        return GainBank(
-            a=(float(registers[f"{p}_A1"]), float(registers[f"{p}_A2"]), float(registers[f"{p}_A3"])),
-            b=(float(registers[f"{p}_C1"]), float(registers[f"{p}_C2"]), float(registers[f"{p}_C3"])),
-            kc=(float(registers[f"{p}_KC1"]), float(registers[f"{p}_KC2"]), float(registers[f"{p}_KC3"])),
-            pc=float(registers[f"{p}_PC"]),
-            kob=(float(registers[f"{p}_KOB1"]), float(registers[f"{p}_KOB2"]), float(registers[f"{p}_KOB3"])),
-        )
-    except KeyError as exc:
-        raise ValueError(f"register snapshot lacks {exc.args[0]} of the {bank} gain bank") from None
-
-
-def law_from_register(value: float) -> Law:
-    """The CONTROL_LAW register's value as a :data:`Law`."""
-    return "paper" if int(value) == int(ControlLaw.PAPER) else "offset_free"
-
-
 def quantize_position_mm(position_mm: float) -> float:
     """The encoder's reading of a position: whole counts of 0.01 mm (nearest)."""
     return math.floor(position_mm / POSITION_COUNT_MM + 0.5) * POSITION_COUNT_MM
@@ -212,3 +170,17 @@ def equilibrium_output(bank: GainBank, u0: float) -> float | None:
     if abs(a_at_1) < INTEGRATING_A1:
         return None
     return sum(bank.b) / a_at_1 * u0
+
+
+__all__ = [
+    "INTEGRATING_A1",
+    "GainBank",
+    "ReferenceResponse",
+    "bank_from_registers",
+    "closed_loop_system",
+    "equilibrium_output",
+    "law_from_register",
+    "quantize_force_n",
+    "quantize_position_mm",
+    "simulate_step",
+]

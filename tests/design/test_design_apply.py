@@ -7,8 +7,7 @@ from paper_design_data import POSITION_POLES, POSITION_PSI, TS_S
 
 from bench.design.apply import BoardNotIdle, VerifyFailed, apply_design
 from bench.design.design import design_pfc_o
-from bench.design.laws import ControlLaw
-from protocol.constants import MAX_WRITE_REGISTERS, Mode
+from protocol.constants import MAX_WRITE_REGISTERS, ControlLaw, Mode
 
 
 class MemoryBoard:

@@ -8,9 +8,10 @@ import pytest
 from paper_design_data import FORCE_POLES, FORCE_PSI, POSITION_POLES, POSITION_PSI, TS_S
 
 from bench.design.design import DesignRefused, design_pfc_o
-from bench.design.laws import ControlLaw, parse_law
+from bench.design.laws import law_name, parse_law
 from bench.design.response import step_response
 from bench.design.stability import closed_loop_matrix
+from protocol.constants import ControlLaw
 
 PWM_LIMIT = 255.0
 
@@ -110,6 +111,8 @@ def test_unstable_and_too_aggressive_design_lists_every_reason() -> None:
 
 def test_parse_law_names() -> None:
     assert parse_law("offset-free") is ControlLaw.OFFSET_FREE
+    assert parse_law("offset_free") is ControlLaw.OFFSET_FREE
     assert parse_law("PAPER") is ControlLaw.PAPER
+    assert [law_name(law) for law in ControlLaw] == ["paper", "offset_free"]
     with pytest.raises(ValueError, match="unknown control law 'pid'"):
         parse_law("pid")

@@ -13,11 +13,11 @@ from paper_design_data import (
     POSITION_PSI,
 )
 
-from bench.design.laws import ControlLaw
 from bench.design.observer import observer_gain
 from bench.design.pfc import pfc_gains
 from bench.design.stability import assess_stability, closed_loop_matrix, observer_eigenvalues
 from bench.design.statespace import companion_form
+from protocol.constants import ControlLaw
 
 
 def test_observer_gain_places_the_poles_and_matches_the_lead(position_model, force_model) -> None:

@@ -14,11 +14,18 @@ from paper_design_data import (
 )
 
 from bench.design.design import design_pfc_o
-from bench.design.laws import ControlLaw
-from bench.design.registers import bank_raw_values, board_states, control_law_raw, decode_raw
+from bench.design.registers import (
+    bank_from_registers,
+    bank_raw_values,
+    board_states,
+    decode_bank,
+    decode_raw,
+    design_bank,
+    design_raw_values,
+)
 from bench.design.stability import assess_stability
 from bench.design.statespace import companion_form
-from protocol.constants import DeviceKind
+from protocol.constants import ControlLaw, DeviceKind
 from protocol.registers import by_name, defaults
 
 
@@ -98,4 +105,29 @@ def test_out_of_range_gain_names_the_register() -> None:
 def test_unknown_bank_and_law_register_values() -> None:
     with pytest.raises(ValueError, match="unknown gain bank 'torque'"):
         board_states("torque")
-    assert by_name("CONTROL_LAW").default == control_law_raw(ControlLaw.OFFSET_FREE)
+    assert by_name("CONTROL_LAW").default == int(ControlLaw.OFFSET_FREE)
+
+
+def test_a_design_round_trips_through_the_registers(position_model) -> None:
+    """Encode, quantise, decode: the bank the board holds is the design's to the registers' resolution,
+    and decoding raw values or engineering values gives the same bank."""
+    design = paper_design(position_model, POSITION_PSI, POSITION_POLES)
+    raw = design_raw_values(design, "position")
+    assert raw["CONTROL_LAW"] == int(ControlLaw.OFFSET_FREE)
+    decoded = decode_bank(raw, "position")
+    assert decoded == bank_from_registers(decode_raw(raw), "position")
+    exact = design_bank(design, "position")
+    np.testing.assert_allclose(decoded.a, exact.a, atol=1e-7)
+    np.testing.assert_allclose(decoded.kc, exact.kc, atol=1e-6)
+    np.testing.assert_allclose(decoded.kob, exact.kob, atol=1e-4)
+    assert (decoded.gains.n, decoded.gains.psi) == (2, pytest.approx(POSITION_PSI))
+    assert decoded.gains.s == pytest.approx(design.gains.s, rel=1e-6)
+    a_mat, b_vec, c_vec = decoded.matrices()
+    np.testing.assert_allclose(a_mat, position_model.a, atol=1e-7)
+    np.testing.assert_array_equal(b_vec, position_model.b[:, 0])
+    np.testing.assert_allclose(c_vec, position_model.c[0], atol=1e-9)
+
+
+def test_a_snapshot_without_the_bank_names_the_register() -> None:
+    with pytest.raises(ValueError, match="lacks FORCE_A1 of the force gain bank"):
+        bank_from_registers({}, "force")
