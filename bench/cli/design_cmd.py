@@ -185,8 +185,8 @@ async def _main(args: argparse.Namespace) -> int:
     if args.verify_step is not None and not args.apply:
         raise UsageError("--verify-step needs --apply")
     from bench.design.registers import bank_raw_values
-    from bench.design.summary import DESIGN_JSON, DESIGN_MD, STEP_PNG, design_dict, design_markdown, plot_step
-    from bench.identify.model_file import load_model
+    from bench.report.design import DESIGN_JSON, DESIGN_MD, STEP_PNG, design_dict, design_markdown, plot_step
+    from bench.workflows.model_files import load_model
 
     model = load_model(args.model)
     bank = _bank(args, model)

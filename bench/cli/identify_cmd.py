@@ -287,8 +287,8 @@ def excitation_plans(args: argparse.Namespace, retract_ratio: float | None = Non
     length. ``retract_ratio`` (position) replaces IDENT_SQUARE_BURSTS's nominal one.
     """
     from bench.experiments.catalog import KINDS
+    from bench.experiments.ident_plans import balanced_square_plan, board_square_plan
     from bench.experiments.params import check_params
-    from bench.identify.excitation_plan import balanced_square_plan, board_square_plan
 
     if args.model == "position":
         bursts = dict(IDENT_SQUARE_BURSTS)
@@ -323,9 +323,9 @@ async def run_pilot(args: argparse.Namespace, executor: PlanExecutor, db_path: P
     ``{"retract_ratio", "source", "pilot": PilotRates.summary() + run}``. A pilot that shows no motion or
     reaches a stop raises :class:`PilotError` (exit 1)."""
     from bench.experiments import registers as reg
-    from bench.identify.excitation_plan import pilot_square_plan
-    from bench.identify.loaders import load_run
+    from bench.experiments.ident_plans import pilot_square_plan
     from bench.identify.pilot_rates import check_inside_stroke, half_period_rates, pilot_rates
+    from bench.workflows.loaders import load_run
 
     on_board = _on_board(args)
     plan = pilot_square_plan(**IDENT_PILOT, on_board=on_board)
@@ -375,7 +375,7 @@ async def acquire(args: argparse.Namespace, out_dir: Path) -> tuple[IdentData, I
     from, empty for force)."""
     from bench.experiments.executor import PlanExecutor
     from bench.experiments.hands import EmulatorHands, OperatorHands
-    from bench.identify.loaders import load_run
+    from bench.workflows.loaders import load_run
 
     spec = MODELS[args.model]
     db_path = out_dir / RUN_DB
@@ -425,11 +425,11 @@ def _fit(
     validation: IdentData | None = None,
     balance: dict[str, object] | None = None,
 ) -> Identification:
-    from bench.identify.model_file import save_model
     from bench.identify.options import Criterion
     from bench.identify.pipeline import identify
-    from bench.identify.report import write_report
     from bench.identify.structures import parse_structures
+    from bench.report.identification import write_report
+    from bench.workflows.model_files import save_model
 
     result = identify(
         data,
@@ -526,7 +526,7 @@ async def _main(args: argparse.Namespace) -> int:
             raise UsageError(f"--from-csv needs {', '.join(missing)}")
         if args.port is not None:
             raise UsageError("--from-csv and --port exclude each other: fit a file or run a board")
-        from bench.identify.loaders import load_csv
+        from bench.workflows.loaders import load_csv
 
         out_dir = args.out or args.from_csv.with_name(f"{args.from_csv.stem}-identify")
         data = load_csv(

@@ -16,15 +16,16 @@ The file (``model.json``) is one JSON object; the keys every reader may rely on:
     sources         where the data came from (run databases, CSV files)
 plus ``structures`` (the criteria of every structure tried), ``selected_by``, ``detrend``,
 ``estimation_fraction``, ``created_utc`` and ``package_version``.
+
+This module turns a :class:`ModelFile` into a JSON-ready dict and validates a decoded one; reading and
+writing the file is the workflows' (:mod:`bench.workflows.model_files`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -68,7 +69,7 @@ class ModelFile:
         )
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The JSON object written by :func:`save_model`."""
+        """The model file's JSON object (plain Python values, numbers as they are; see :func:`json_body`)."""
         body: dict[str, Any] = {"format": FORMAT, "format_version": FORMAT_VERSION}
         body.update(
             na=self.na,
@@ -90,27 +91,25 @@ class ModelFile:
         return body
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """NaN and infinities become null (strict JSON); numpy scalars and arrays become plain values."""
     if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _json_safe(value.tolist())
+        return json_safe(value.tolist())
     if isinstance(value, np.generic):
-        return _json_safe(value.item())
+        return json_safe(value.item())
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
 
 
-def save_model(path: str | Path, model: ModelFile) -> Path:
-    """Write ``model`` as pretty JSON to ``path`` (parents created); returns the path."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_text(json.dumps(_json_safe(model.to_json_dict()), indent=2, allow_nan=False) + "\n")
-    return target
+def json_body(model: ModelFile) -> dict[str, Any]:
+    """The model file's JSON object as strict JSON accepts it (no NaN, no numpy types)."""
+    result: dict[str, Any] = json_safe(model.to_json_dict())
+    return result
 
 
 def _number(body: Mapping[str, Any], key: str, where: str) -> float:
@@ -182,17 +181,3 @@ def model_from_dict(body: Mapping[str, Any], where: str = "<dict>") -> ModelFile
         y_offset=_number(body, "y_offset", where) if "y_offset" in body else 0.0,
         extra={k: v for k, v in body.items() if k not in known},
     )
-
-
-def load_model(path: str | Path) -> ModelFile:
-    """Read and validate a model JSON file; DataError naming the file and the problem."""
-    source = Path(path)
-    try:
-        text = source.read_text()
-    except FileNotFoundError:
-        raise DataError(f"model file {str(source)!r} not found") from None
-    try:
-        body = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise DataError(f"model file {str(source)!r} is not valid JSON: {exc}") from None
-    return model_from_dict(body, repr(str(source)))

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from bench.cli import identify_cmd
+from bench.experiments.ident_plans import balanced_half_periods, board_square_plan
 from bench.experiments.plan import Write
 from bench.identify.arx import velocity_gain
-from bench.identify.excitation_plan import balanced_half_periods, board_square_plan
-from bench.identify.loaders import load_run
-from bench.identify.model_file import load_model
 from bench.identify.paper import paper_model
+from bench.workflows.loaders import load_run
+from bench.workflows.model_files import load_model
 from protocol.constants import ExcitationKind, Mode
 
 pytestmark = pytest.mark.timeout(240)

@@ -17,8 +17,8 @@ from bench.identify.data import (
 )
 from bench.identify.errors import DataError, TelemetryGapError
 from bench.identify.estimate import fit_arx_segments
-from bench.identify.loaders import load_csv
 from bench.identify.structures import Structure, parse_structures
+from bench.workflows.loaders import load_csv
 
 
 def test_too_few_samples_for_the_structure() -> None:

@@ -12,8 +12,8 @@ import pytest
 
 from bench.cli import design_cmd, identify_cmd
 from bench.identify.arx import dc_gain, poles, velocity_gain
-from bench.identify.model_file import load_model
 from bench.identify.paper import paper_model
+from bench.workflows.model_files import load_model
 from protocol.registers import by_name, defaults
 
 pytestmark = pytest.mark.timeout(240)

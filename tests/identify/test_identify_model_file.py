@@ -11,9 +11,10 @@ from ident_data_gen import FORCE_A, FORCE_B, arx_record, prbs
 from bench.identify.arx import simulate
 from bench.identify.data import make_data
 from bench.identify.errors import DataError
-from bench.identify.model_file import load_model, model_from_dict, save_model
+from bench.identify.model_file import model_from_dict
 from bench.identify.pipeline import identify
 from bench.identify.structures import parse_structures
+from bench.workflows.model_files import load_model, save_model
 
 
 def test_round_trip_keeps_the_model_and_its_criteria(tmp_path) -> None:

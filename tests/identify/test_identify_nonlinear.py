@@ -14,10 +14,10 @@ from ident_data_gen import FORCE_A, FORCE_B, arx_record, prbs
 from bench.cli import identify_cmd
 from bench.identify.arx import poles
 from bench.identify.data import make_data
-from bench.identify.model_file import load_model
 from bench.identify.paper import paper_model
 from bench.identify.pipeline import identify
 from bench.identify.structures import parse_structures
+from bench.workflows.model_files import load_model
 
 pytestmark = pytest.mark.timeout(240)
 

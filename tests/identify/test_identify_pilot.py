@@ -16,10 +16,10 @@ from bench.client import BoardClient
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands
 from bench.identify.arx import velocity_gain
-from bench.identify.model_file import load_model
 from bench.identify.paper import paper_model
 from bench.identify.pilot_rates import PilotError, check_inside_stroke, half_period_rates, pilot_rates
 from bench.launcher import launch_emulator
+from bench.workflows.model_files import load_model
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DEFAULT_BAUD
 
 pytestmark = pytest.mark.timeout(240)

@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from bench.cli import identify_cmd
+from bench.experiments.ident_plans import balanced_half_periods, balanced_square_plan
 from bench.identify.arx import ArxModel, velocity_gain
-from bench.identify.excitation_plan import balanced_half_periods, balanced_square_plan
-from bench.identify.loaders import load_run
-from bench.identify.model_file import load_model
 from bench.identify.options import Criterion
 from bench.identify.paper import paper_model
 from bench.identify.pipeline import identify
 from bench.identify.selection import StructureResult, picks, select
 from bench.identify.structures import Structure, parse_structures
+from bench.workflows.loaders import load_run
+from bench.workflows.model_files import load_model
 from protocol.constants import Mode
 
 pytestmark = pytest.mark.timeout(240)

@@ -1,8 +1,9 @@
-"""The position identification excitation the paper's way: a +-255 square wave with the rod free, in bursts,
-its duty balanced so that the rod stays mid-stroke, the rod brought back (position PFC-O) between bursts.
+"""The plans of ``identify --model position``: the paper's excitation, a +-255 square wave with the rod free,
+in bursts, its duty balanced so that the rod stays mid-stroke, the rod brought back (position PFC-O) between
+bursts.
 
 A pneumatic rod is an integrator whose extend and retract speeds differ (piston and rod side areas), so a
-symmetric square wave at full duty walks into an end stop (plant-model.md, "Numerical traps"). Each period
+symmetric square wave at full duty walks into an end stop (docs/plant.md, 166 against 142 mm/s). Each period
 here extends for T_e and retracts for ``retract_ratio`` x T_e (the time ratio of zero mean drift), so the rod
 oscillates about its start. Two ways to run it:
 
@@ -18,7 +19,7 @@ oscillates about its start. Two ways to run it:
   the samples taken in open-loop mode.
 
 Before either, :func:`pilot_square_plan` (a symmetric square wave on the same generator) measures the
-retract ratio of the rod at hand (``bench.identify.pilot_rates``).
+retract ratio of the rod at hand (``bench.identify.pilot_rates``, run by ``bench.workflows.identification``).
 
 Either way one segment per burst, and no regressor row spans two bursts. The random half periods are drawn
 from a seeded generator on the host, so a second plan with another seed is a separate excitation with

@@ -1,6 +1,9 @@
 """The selection report of an identification: criteria table, chosen model, poles and zeros with a
 stability verdict beside the paper's model, a pole-zero plot (the paper's Figure 2) and the measured
-validation output against the model's simulated output (eq 5, like MATLAB ``compare``)."""
+validation output against the model's simulated output (eq 5, like MATLAB ``compare``).
+
+The report side of ``pneumo-bench identify``: it draws and writes what the numerics
+(:mod:`bench.identify`) computed."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""A design as JSON (design.json) and as a short markdown report with its linear step response."""
+"""A design as JSON (design.json) and as a short markdown report with its linear step response figure.
+
+The report side of ``pneumo-bench design``: plain values, markdown and a PNG from a design the numerics
+(:mod:`bench.design`) made; the workflow (:mod:`bench.workflows.design`) writes the files.
+"""
 
 from __future__ import annotations
 

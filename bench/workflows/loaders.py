@@ -1,4 +1,5 @@
-"""Load identification records from a CSV file (any rig, a MATLAB export) or from a bench run database.
+"""Load identification records from a CSV file (any rig, a MATLAB export) or from a bench run database, as
+the arrays :mod:`bench.identify` fits (:class:`bench.identify.data.IdentData`).
 
 CSV: a header row naming the columns; the input and output columns are chosen by name. Gaps are found from
 a ``tick`` column (device ticks, as the bench's CSV export writes) or else a ``time_s`` column, when present
@@ -17,6 +18,7 @@ import numpy as np
 
 from bench.identify.data import Gap, IdentData, gaps_from_ticks, gaps_from_times, make_data, split_segments
 from bench.identify.errors import DataError
+from bench.store import RunStore
 
 TICK_COLUMN = "tick"
 TIME_COLUMN = "time_s"
@@ -125,8 +127,6 @@ def load_run(
 
     With ``mode`` only the samples taken in that board mode are kept (e.g. excitation bursts), each
     stretch of them a segment of its own; lost samples inside a stretch are telemetry gaps as usual."""
-    from bench.store import RunStore
-
     if output not in OUTPUT_UNITS:
         raise DataError(f"output {output!r}: expected one of {', '.join(OUTPUT_UNITS)}")
     with RunStore.open(db_path) as store:
