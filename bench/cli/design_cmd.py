@@ -15,29 +15,16 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
-from bench.cli.common import EXIT_OK, add_board_argument, add_port_arguments, connected, run
-from bench.cli.identify_cmd import board_settings
+from bench.cli.common import EXIT_OK, add_board_argument, add_port_arguments, run, session_options
 from bench.design.design import DESIGN_FIRST_MOVE_FACTOR, DESIGN_REFERENCE_STEP
 from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX
 from bench.design.laws import law_name, parse_law
-from bench.design.response import DESIGN_RESPONSE_S
+from bench.design.registers import BANK_NAMES
 from bench.errors import UsageError
+from bench.workflows.design import DesignOptions, DesignResult, run_design
 from protocol.constants import ControlLaw
-from protocol.register_map import GAIN_BANKS
 from protocol.registers import by_name
-
-if TYPE_CHECKING:
-    from bench.design.design import Design
-    from bench.design.horizon import HorizonSearch
-    from bench.design.response import StepResponse
-    from bench.identify.model_file import ModelFile
-
-BANK_NAMES: tuple[str, ...] = tuple(name.lower() for name in GAIN_BANKS)
-
-OUTPUT_BANK = {"position_mm": "position", "force_n": "force"}
-BANK_UNIT = {"position": "mm", "force": "N", "compliance": "N"}
 
 
 def parse_poles(text: str) -> list[complex]:
@@ -107,117 +94,54 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=_handler)
 
 
-def _bank(args: argparse.Namespace, model: ModelFile) -> str:
-    if args.bank:
-        return args.bank
-    if model.output in OUTPUT_BANK:
-        return OUTPUT_BANK[model.output]
-    raise UsageError(f"model output {model.output!r} does not say which bank: give --bank")
-
-
-def make_design(args: argparse.Namespace, model: ModelFile, bank: str) -> tuple[Design, HorizonSearch | None]:
-    """The checked design for the command's arguments (DesignRefused / ValueError as UsageError)."""
-    from bench.design.design import DesignRefused, design_pfc_o
-    from bench.design.horizon import search_horizon
-    from bench.design.statespace import companion_form
-
+def design_options(args: argparse.Namespace) -> DesignOptions:
+    """The workflow's options from the command's flags (UsageError for a bad law or pole list)."""
     try:
         law = parse_law(args.law)
-        ss = companion_form(model.a, model.b, model.nk)
-        search = search_horizon(ss, args.psi, args.n_max) if args.n is None else None
-        n = search.chosen.n if search is not None else args.n
-        step = args.step if args.step is not None else DESIGN_REFERENCE_STEP[bank]
-        design = design_pfc_o(
-            ss,
-            ts_s=model.ts,
-            psi=args.psi,
-            n=n,
-            observer_poles=parse_poles(args.observer_poles),
-            law=law,
-            reference_step=step,
-            pwm_limit=args.pwm_limit,
-            max_first_move_factor=args.max_first_move,
-            unit=BANK_UNIT[bank],
-        )
-    except DesignRefused as exc:
-        raise UsageError("; ".join(["design refused", *exc.reasons])) from None
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    return design, search
+    return DesignOptions(
+        model=args.model,
+        psi=args.psi,
+        observer_poles=parse_poles(args.observer_poles),
+        n=args.n,
+        n_max=args.n_max,
+        bank=args.bank,
+        law=law,
+        step=args.step,
+        max_first_move=args.max_first_move,
+        pwm_limit=args.pwm_limit,
+        out=args.out,
+        apply=args.apply,
+        verify_step=args.verify_step,
+        board=args.board,
+        session=session_options(args),
+    )
 
 
-def responses(design: Design, args: argparse.Namespace) -> dict[str, StepResponse]:
-    """Linear step responses on the model: the check's step unsaturated and with the PWM limit."""
-    from bench.design.response import step_response
-
-    n = round(DESIGN_RESPONSE_S / design.ts_s)
-    common: dict[str, Any] = {"step": design.first_move.step, "n_samples": n, "ts_s": design.ts_s}
-    return {
-        "unsaturated": step_response(design.model, design.gains, design.k_ob_array(), design.law, **common),
-        "pwm-limited": step_response(
-            design.model, design.gains, design.k_ob_array(), design.law, pwm_limit=args.pwm_limit, **common
-        ),
-    }
-
-
-async def _apply(args: argparse.Namespace, design: Design, bank: str, out_dir: Path) -> dict[str, Any]:
-    from bench.design.apply import apply_design
-
-    async with connected(args) as (client, _handle):
-        result = await apply_design(client, args.board, design, bank)
-        out: dict[str, Any] = {"applied": True, "verified": result.verified, "board": args.board}
-        if args.verify_step is not None:
-            from bench.design.verify import compare_with_paper_gains
-
-            out["verify_step"] = await compare_with_paper_gains(
-                client,
-                args.board,
-                design,
-                bank,
-                args.verify_step,
-                db_path=out_dir / "verify.db",
-                settings=board_settings(args),
-            )
-    return out
+def print_result(result: DesignResult, options: DesignOptions, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(result.body, sort_keys=True))
+        return
+    design, unit = result.design, result.unit
+    print(
+        f"{result.bank} bank: n = {design.gains.n}, Pc = {design.gains.pc:.6g}, Kc = "
+        f"{[round(v, 6) for v in design.gains.kc]}, K_ob = {[round(v, 4) for v in design.k_ob]}"
+    )
+    print(
+        f"eq (23) poles {[f'{p:.4f}' for p in design.verdict.pfc]}, stable; first move "
+        f"{design.first_move.pwm:.1f} PWM for {design.first_move.step:g} {unit}"
+    )
+    if result.applied is not None:
+        print(f"applied to board 0x{options.board:02X} and verified by read-back")
+    print(f"wrote {result.json_path} and {result.markdown_path}")
 
 
 async def _main(args: argparse.Namespace) -> int:
     if args.verify_step is not None and not args.apply:
         raise UsageError("--verify-step needs --apply")
-    from bench.design.registers import bank_raw_values
-    from bench.report.design import DESIGN_JSON, DESIGN_MD, STEP_PNG, design_dict, design_markdown, plot_step
-    from bench.workflows.model_files import load_model
-
-    model = load_model(args.model)
-    bank = _bank(args, model)
-    design, search = make_design(args, model, bank)
-    try:
-        raw = bank_raw_values(design, bank)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    steps = responses(design, args)
-    body = design_dict(design, bank=bank, raw=raw, search=search, responses=steps, model_path=str(args.model))
-    out_dir = args.out or args.model.parent
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if args.apply:
-        body.update(await _apply(args, design, bank, out_dir))
-    plot_step(out_dir / STEP_PNG, steps, BANK_UNIT[bank])
-    (out_dir / DESIGN_JSON).write_text(json.dumps(body, indent=2) + "\n")
-    (out_dir / DESIGN_MD).write_text(design_markdown(body, BANK_UNIT[bank]))
-    if args.json:
-        print(json.dumps(body, sort_keys=True))
-    else:
-        print(
-            f"{bank} bank: n = {design.gains.n}, Pc = {design.gains.pc:.6g}, Kc = "
-            f"{[round(v, 6) for v in design.gains.kc]}, K_ob = {[round(v, 4) for v in design.k_ob]}"
-        )
-        print(
-            f"eq (23) poles {[f'{p:.4f}' for p in design.verdict.pfc]}, stable; first move "
-            f"{design.first_move.pwm:.1f} PWM for {design.first_move.step:g} {BANK_UNIT[bank]}"
-        )
-        if args.apply:
-            print(f"applied to board 0x{args.board:02X} and verified by read-back")
-        print(f"wrote {out_dir / DESIGN_JSON} and {out_dir / DESIGN_MD}")
+    options = design_options(args)
+    print_result(await run_design(options), options, args.json)
     return EXIT_OK
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from paper_design_data import POSITION_POLES, POSITION_PSI, TS_S
 
-from bench.design.apply import BoardNotIdle, VerifyFailed, apply_design
 from bench.design.design import design_pfc_o
+from bench.workflows.design import BoardNotIdle, VerifyFailed, apply_design
 from protocol.constants import MAX_WRITE_REGISTERS, ControlLaw, Mode
 
 
