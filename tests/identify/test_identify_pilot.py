@@ -12,15 +12,14 @@ import numpy as np
 import pytest
 
 from bench.cli import identify_cmd
-from bench.client import BoardClient
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands
 from bench.identify.arx import velocity_gain
 from bench.identify.paper import paper_model
 from bench.identify.pilot_rates import PilotError, check_inside_stroke, half_period_rates, pilot_rates
-from bench.launcher import launch_emulator
+from bench.workflows.identification import IdentifyOptions, run_pilot
 from bench.workflows.model_files import load_model
-from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DEFAULT_BAUD
+from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -133,29 +132,25 @@ def test_retract_ratio_option_skips_the_pilot(tmp_path: Path) -> None:
 
 
 async def pilot_on(tmp_path: Path, rod_mm: float | None) -> dict:
-    extra: tuple[str, ...] = ()
+    plant_file: Path | None = None
     if rod_mm is not None:
         plant_file = tmp_path / "plant.json"
         plant_file.write_text(json.dumps({"kind": "nonlinear", "cylinder": {"rod_mm": rod_mm}}))
-        extra = ("--plant-params", str(plant_file))
-    args = argparse.Namespace(
-        port=None, plant="nonlinear", excitation="board", board=DEFAULT_ACTUATOR_ADDRESS
+    session = SessionOptions(
+        emulator=EmulatorOptions(plant="nonlinear", speed="max", plant_params=plant_file)
     )
-    handle = await launch_emulator(plant="nonlinear", speed="max", extra_args=extra)
-    try:
-        client = await BoardClient.connect(handle.url, DEFAULT_BAUD)
-        try:
-            executor = PlanExecutor(client, args.board, EmulatorHands(client, args.board))
-            return await identify_cmd.run_pilot(args, executor, tmp_path / f"pilot-{rod_mm}.db")
-        finally:
-            await client.close()
-    finally:
-        await handle.stop()
+    options = IdentifyOptions(model="position", excitation="board", session=session)
+    async with open_session(options.session) as opened:
+        client = opened.client
+        executor = PlanExecutor(client, options.board, EmulatorHands(client, options.board))
+        balance = await run_pilot(options, executor, tmp_path / f"pilot-{rod_mm}.db")
+    assert balance.pilot is not None and balance.pilot["retract_ratio"] == balance.retract_ratio
+    return dict(balance.pilot)
 
 
 async def test_pilot_ratio_follows_the_rod_diameter_of_a_plant_file(tmp_path: Path) -> None:
-    default = (await pilot_on(tmp_path, None))["pilot"]
-    thick = (await pilot_on(tmp_path, 8.0))["pilot"]
+    default = await pilot_on(tmp_path, None)
+    thick = await pilot_on(tmp_path, 8.0)
     # a thicker rod leaves less rod-side area: the retraction changes, the extension barely
     assert thick["extend_mm_s"] == pytest.approx(default["extend_mm_s"], rel=0.05)
     assert abs(thick["retract_mm_s"] / default["retract_mm_s"] - 1.0) > 0.05
