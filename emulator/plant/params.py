@@ -13,30 +13,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-from emulator.constants import SAMPLE_TIME_S
 from emulator.plant import validation as v
+from emulator.plant.base import MOUNTING_NAMES
 from emulator.plant.params_io import from_mapping, read_mapping, to_mapping, write_mapping
+from emulator.plant.physical_params import PhysicalParams
+from emulator.plant.sensors import SensorParams
+from protocol.constants import TICK_PERIOD_S
+
+__all__ = [
+    "PAPER_FORCE_ARX",
+    "PAPER_POSITION_ARX",
+    "ArxParams",
+    "LinearParams",
+    "PhysicalParams",
+    "SensorParams",
+    "load_params",
+    "params_from_mapping",
+    "params_to_mapping",
+    "save_params",
+]
 
 ARX_MAX_ORDER = 3
 """The linear plant runs ARX models up to [na nb] = [3 3] with delay nk = 1 (eq 1 with d = 1)."""
-
-
-@dataclass(frozen=True)
-class SensorParams:
-    """Sensor noise, added in the plant's sensor path (0 = noiseless; seeded by ``make_plant(seed=)``)."""
-
-    position_noise_counts: float = 0.0
-    """Standard deviation of Gaussian encoder noise in counts (0.01 mm), rounded to whole counts."""
-    force_noise_n: float = 0.0
-    """Standard deviation of Gaussian noise on the sensed force in N, before ADC quantisation."""
-    force_lag_s: float = 0.0
-    """Time constant of the force sensor path (pressure transducer line and ADC filter), first order,
-    sampled once per Ts; 0 = none. The truth ``force_n`` is not filtered."""
-
-    def __post_init__(self) -> None:
-        v.non_negative("sensors.position_noise_counts", self.position_noise_counts)
-        v.non_negative("sensors.force_noise_n", self.force_noise_n)
-        v.non_negative("sensors.force_lag_s", self.force_lag_s)
 
 
 @dataclass(frozen=True)
@@ -79,8 +77,11 @@ class LinearParams:
     """Force model, N per PWM count (default eq 7)."""
     initial_position_mm: float = 100.0
     """Position at which the plant starts at rest (eq 6 runs on the deviation from it)."""
-    ts_s: float = SAMPLE_TIME_S
+    ts_s: float = TICK_PERIOD_S
     """Sample time of the models (the paper's Ts = 0.01 s)."""
+    mounting: str = "horizontal"
+    """How the modelled cylinder is mounted (``mechanics.mounting`` of the physical plant's names). The
+    linear models have no gravity; the plant only reports it, as the fixture's MOUNTING register does."""
     sensors: SensorParams = field(default_factory=SensorParams)
 
     def __post_init__(self) -> None:
@@ -89,11 +90,10 @@ class LinearParams:
                 raise v.InvalidParameterError(name, "must be an ArxParams")
         v.finite("initial_position_mm", self.initial_position_mm)
         v.positive("ts_s", self.ts_s)
+        v.one_of("mounting", self.mounting, list(MOUNTING_NAMES))
 
 
 def _kind_class(kind: str) -> type:
-    from emulator.plant.physical_params import PhysicalParams
-
     classes: dict[str, type] = {LinearParams.KIND: LinearParams, PhysicalParams.KIND: PhysicalParams}
     v.one_of("kind", kind, list(classes))
     return classes[kind]

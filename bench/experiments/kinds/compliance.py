@@ -25,6 +25,7 @@ from bench.experiments.common import ticks as to_ticks
 from bench.experiments.kind import ExperimentKind, Params
 from bench.experiments.params import ParamError, ParamSpec
 from bench.experiments.plan import Fixture, Plan, Record, Write
+from bench.report.kinds import compliance_report, deflection_report
 from protocol.constants import Mode
 
 
@@ -87,6 +88,7 @@ COMPLIANCE = ExperimentKind(
     build=_build_free,
     check=_check_free,
     quantity="position",
+    report=compliance_report(),
 )
 
 
@@ -120,7 +122,9 @@ COMPLIANCE_MASS = ExperimentKind(
         "target_mm": _TARGET,
         "ks_n_per_mm": _KS,
         "ki": _KI,
-        "mass_kg": ParamSpec("mass_kg", "float", "kg", *reg.fixture_range(reg.PAYLOAD), "payload mass", 3.0),
+        "mass_kg": ParamSpec(
+            "mass_kg", "float", "kg", *reg.fixture_range(reg.PAYLOAD_G), "payload mass", 3.0
+        ),
         "apply_s": seconds_param("apply_s", "when the mass is applied, from the record's start"),
         "remove_s": seconds_param("remove_s", "when the mass is removed, from the record's start"),
         "duration_s": seconds_param("duration_s", "recorded time", minimum=0.01),
@@ -129,4 +133,7 @@ COMPLIANCE_MASS = ExperimentKind(
     build=_build_mass,
     check=_check_mass,
     quantity="position",
+    report=deflection_report(),
 )
+
+KINDS = (COMPLIANCE, COMPLIANCE_MASS)
