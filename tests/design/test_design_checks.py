@@ -33,7 +33,7 @@ def make(model, psi, poles, law=ControlLaw.OFFSET_FREE, step=10.0, factor=4.0, n
 
 @pytest.mark.parametrize("law", list(ControlLaw))
 @pytest.mark.parametrize(("step", "rise_s", "settling_s"), [(10.0, 0.43, 0.78), (100.0, 0.62, 1.02)])
-def test_position_step_matches_errata_figures(position_model, law, step, rise_s, settling_s) -> None:
+def test_position_step_matches_the_documented_figures(position_model, law, step, rise_s, settling_s) -> None:
     design = make(position_model, POSITION_PSI, POSITION_POLES, law=law, step=10.0)
     response = step_response(
         position_model,
@@ -51,7 +51,7 @@ def test_position_step_matches_errata_figures(position_model, law, step, rise_s,
     assert (np.max(np.abs(response.u)) >= PWM_LIMIT) == (step == 100.0)
 
 
-def test_force_step_matches_errata_figures(force_model) -> None:
+def test_force_step_matches_the_documented_figures(force_model) -> None:
     design = make(force_model, FORCE_PSI, FORCE_POLES, step=20.0)
     response = step_response(
         force_model, design.gains, design.k_ob_array(), design.law, step=20.0, n_samples=200, ts_s=TS_S

@@ -20,7 +20,7 @@ from bench.design.statespace import companion_form
 from protocol.constants import ControlLaw
 
 
-def test_observer_gain_places_the_poles_and_matches_the_lead(position_model, force_model) -> None:
+def test_observer_gain_places_the_poles_and_matches_independent_numbers(position_model, force_model) -> None:
     for model, poles, expected in (
         (position_model, POSITION_POLES, [1112.11882, 348.698805, -778.198869]),
         (force_model, FORCE_POLES, [5.62000061, 3.17579151, -1.0375201]),
@@ -58,7 +58,7 @@ def test_unobservable_model_is_refused() -> None:
         observer_gain(model, (0.1, 0.2))
 
 
-def test_paper_position_design_has_the_errata_poles(position_model) -> None:
+def test_paper_position_design_has_the_documented_poles(position_model) -> None:
     gains = pfc_gains(position_model, POSITION_PSI, POSITION_N)
     k_ob = observer_gain(position_model, POSITION_POLES)
     verdict = assess_stability(position_model, gains, k_ob, ControlLaw.PAPER)

@@ -34,7 +34,7 @@ def test_n2_gains_match_the_corrected_eq30(position_model) -> None:
     assert gains.pc == pytest.approx(23.3678010, rel=1e-8)
 
 
-def test_force_gains_match_the_leads_numbers(force_model) -> None:
+def test_force_gains_match_independent_numbers(force_model) -> None:
     gains = pfc_gains(force_model, FORCE_PSI, 2)
     np.testing.assert_allclose(gains.kc, [0.3145017, -0.17483978, -0.06644283], rtol=1e-6)
     assert gains.pc == pytest.approx(1.35421360, rel=1e-8)

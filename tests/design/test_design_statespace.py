@@ -21,7 +21,7 @@ def simulate(model, u: np.ndarray) -> np.ndarray:
     return out
 
 
-def test_eq35_matrices_are_the_errata_layout() -> None:
+def test_eq35_matrices_are_the_documented_layout() -> None:
     model = companion_form(POSITION_A, POSITION_B)
     np.testing.assert_array_equal(model.a[0], -np.asarray(POSITION_A))
     np.testing.assert_array_equal(model.a[1:], [[1, 0, 0], [0, 1, 0]])
