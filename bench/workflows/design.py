@@ -222,7 +222,7 @@ async def apply_design(client: BoardClient, address: int, design: Design, bank: 
     raw = design_raw_values(design, bank)
     mode = (await client.read_raw(address, [MODE_REGISTER]))[MODE_REGISTER]
     if mode != int(Mode.IDLE):
-        name = Mode(mode).name if mode in iter(Mode) else str(mode)
+        name = Mode(mode).name if mode in {int(m) for m in Mode} else str(mode)
         raise BoardNotIdle(
             f"board 0x{address:02X} is in mode {name}: gains are written only while it is idle "
             f"(set it idle first: pneumo-bench set --mode idle)"

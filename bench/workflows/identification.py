@@ -356,11 +356,12 @@ def excitation_plans(options: IdentifyOptions, retract_ratio: float | None = Non
             kind=f"{kind}_val",
         )
         return ExcitationPlans(estimation, validation, int(kept))
-    if options.model not in MODELS:
+    spec = MODELS.get(options.model or "")
+    if spec is None:
         raise UsageError(
             f"no identification of a {options.model!r} model: expected one of {', '.join(MODELS)}"
         )
-    kind_def = KINDS[MODELS[options.model]["kind"]]
+    kind_def = KINDS[spec["kind"]]
     plans = []
     for extra in ({}, IDENT_PRBS_VALIDATION):
         given = {**IDENT_PRBS_PARAMS, **extra}
