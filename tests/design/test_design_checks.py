@@ -8,9 +8,10 @@ import pytest
 from paper_design_data import FORCE_POLES, FORCE_PSI, POSITION_POLES, POSITION_PSI, TS_S
 
 from bench.design.design import DesignRefused, design_pfc_o
-from bench.design.laws import ControlLaw, parse_law
+from bench.design.laws import law_name, parse_law
 from bench.design.response import step_response
 from bench.design.stability import closed_loop_matrix
+from protocol.constants import ControlLaw
 
 PWM_LIMIT = 255.0
 
@@ -32,7 +33,7 @@ def make(model, psi, poles, law=ControlLaw.OFFSET_FREE, step=10.0, factor=4.0, n
 
 @pytest.mark.parametrize("law", list(ControlLaw))
 @pytest.mark.parametrize(("step", "rise_s", "settling_s"), [(10.0, 0.43, 0.78), (100.0, 0.62, 1.02)])
-def test_position_step_matches_errata_figures(position_model, law, step, rise_s, settling_s) -> None:
+def test_position_step_matches_the_documented_figures(position_model, law, step, rise_s, settling_s) -> None:
     design = make(position_model, POSITION_PSI, POSITION_POLES, law=law, step=10.0)
     response = step_response(
         position_model,
@@ -50,7 +51,7 @@ def test_position_step_matches_errata_figures(position_model, law, step, rise_s,
     assert (np.max(np.abs(response.u)) >= PWM_LIMIT) == (step == 100.0)
 
 
-def test_force_step_matches_errata_figures(force_model) -> None:
+def test_force_step_matches_the_documented_figures(force_model) -> None:
     design = make(force_model, FORCE_PSI, FORCE_POLES, step=20.0)
     response = step_response(
         force_model, design.gains, design.k_ob_array(), design.law, step=20.0, n_samples=200, ts_s=TS_S
@@ -110,6 +111,8 @@ def test_unstable_and_too_aggressive_design_lists_every_reason() -> None:
 
 def test_parse_law_names() -> None:
     assert parse_law("offset-free") is ControlLaw.OFFSET_FREE
+    assert parse_law("offset_free") is ControlLaw.OFFSET_FREE
     assert parse_law("PAPER") is ControlLaw.PAPER
+    assert [law_name(law) for law in ControlLaw] == ["paper", "offset_free"]
     with pytest.raises(ValueError, match="unknown control law 'pid'"):
         parse_law("pid")
