@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import math
 
-from emulator.constants import PWM_MAX
+from protocol.constants import PWM_MAX
 
 
 def clamp(value: float, limit: float) -> float:

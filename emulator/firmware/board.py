@@ -47,13 +47,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from emulator.constants import (
-    BOARD_ID_BASE,
-    ENCODER_MM_PER_COUNT,
-    FORCE_ADC_N_PER_COUNT,
-    FORCE_ADC_OFFSET_N,
-    SAMPLE_TIME_S,
-)
 from emulator.firmware.actuation import (
     clamp,
     command_limit,
@@ -71,7 +64,7 @@ from emulator.firmware.banks import bank_addresses, decode_bank
 from emulator.firmware.compliance import ComplianceLaw
 from emulator.firmware.excitation import PrbsGenerator, SquareGenerator, prbs_seed_valid, square_valid
 from emulator.firmware.pfc import PfcController
-from emulator.firmware.registers import RegisterFile, RegisterIssue
+from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile, RegisterIssue
 from emulator.firmware.safety import (
     StallDetector,
     Watchdog,
@@ -82,6 +75,10 @@ from emulator.firmware.safety import (
 )
 from emulator.plant.base import Plant
 from protocol.constants import (
+    FORCE_ADC_OFFSET_N,
+    FORCE_ADC_SLOPE_N,
+    POSITION_COUNT_MM,
+    TICK_PERIOD_S,
     Capability,
     ControlLaw,
     DeviceKind,
@@ -291,7 +288,7 @@ class Board:
         self._pos_ctrl = PfcController(decode_bank(self.regs, "POSITION"), law)
         self._force_ctrl = PfcController(decode_bank(self.regs, "FORCE"), law)
         self._comp_ctrl = PfcController(decode_bank(self.regs, "COMPLIANCE"), law)
-        self._compliance = ComplianceLaw(0.0, 0.0, SAMPLE_TIME_S, 0.0, 0.0)
+        self._compliance = ComplianceLaw(0.0, 0.0, TICK_PERIOD_S, 0.0, 0.0)
         self._decode_settings()
 
     # -- configuration decoded at write time -----------------------------------------------------------------
@@ -319,7 +316,7 @@ class Board:
         self._compliance.configure(
             regs.engineering(R_KS),
             regs.engineering(R_KI),
-            SAMPLE_TIME_S,
+            TICK_PERIOD_S,
             regs.engineering(R_I_LIMIT),
             self._force_limit_n if self._force_limit_n > 0.0 else _FORCE_REFERENCE_MAX_N,
         )
@@ -509,9 +506,9 @@ class Board:
         calls it once at power-up, so POSITION and FORCE_ADC are real before the first tick)."""
         self.position_counts = plant.position_counts
         self.force_count = plant.force_count
-        self.position_mm = plant.position_mm if self._ideal else self.position_counts * ENCODER_MM_PER_COUNT
+        self.position_mm = plant.position_mm if self._ideal else self.position_counts * POSITION_COUNT_MM
         self.force_n = (
-            plant.force_n if self._ideal else FORCE_ADC_OFFSET_N - FORCE_ADC_N_PER_COUNT * self.force_count
+            plant.force_n if self._ideal else FORCE_ADC_OFFSET_N - FORCE_ADC_SLOPE_N * self.force_count
         )
         self._last_counts = self.position_counts
         self._have_sample = True
@@ -525,8 +522,8 @@ class Board:
             position_mm = plant.position_mm
             force_n = plant.force_n
         else:
-            position_mm = counts * ENCODER_MM_PER_COUNT
-            force_n = FORCE_ADC_OFFSET_N - FORCE_ADC_N_PER_COUNT * adc  # eq (40)
+            position_mm = counts * POSITION_COUNT_MM
+            force_n = FORCE_ADC_OFFSET_N - FORCE_ADC_SLOPE_N * adc  # eq (40)
         self.position_counts = counts
         self.position_mm = position_mm
         self.force_count = adc
@@ -564,7 +561,7 @@ class Board:
                 elif reference > self._soft_max_mm:
                     reference = self._soft_max_mm
                 measured = position_mm
-                setpoint_report = round_pwm(reference / ENCODER_MM_PER_COUNT)
+                setpoint_report = round_pwm(reference / POSITION_COUNT_MM)
             else:
                 measured = force_n
                 if mode == FORCE:

@@ -6,7 +6,7 @@ on the tick the excitation mode is entered and return raw PWM duties (no dead-zo
 applies only the PWM limit).
 
 PRBS: a Fibonacci LFSR of ``bits`` = n stages (2..16) with the feedback polynomial of
-``emulator.constants.PRBS_TAPS[n]`` (primitive, so the sequence has the maximal period 2^n - 1). Each step
+``PRBS_TAPS[n]`` (primitive, so the sequence has the maximal period 2^n - 1). Each step
 outputs bit 0 of the register, then shifts right and feeds the XOR of the tapped stages into stage n-1
 (stage n - t for each polynomial exponent t). The output bit is held for ``hold`` ticks; bit 1 gives
 offset + amplitude, bit 0 gives offset - amplitude. Any nonzero seed (taken modulo 2^n) gives a cyclic shift
@@ -21,7 +21,27 @@ drift over a period, H v_ext - (P - H) v_ret, is zero for H / (P - H) = v_ret / 
 
 from __future__ import annotations
 
-from emulator.constants import PRBS_TAPS
+from typing import Final
+
+PRBS_TAPS: Final[dict[int, tuple[int, ...]]] = {
+    2: (2, 1),
+    3: (3, 2),
+    4: (4, 3),
+    5: (5, 3),
+    6: (6, 5),
+    7: (7, 6),
+    8: (8, 6, 5, 4),
+    9: (9, 5),
+    10: (10, 7),
+    11: (11, 9),
+    12: (12, 11, 10, 4),
+    13: (13, 12, 11, 8),
+    14: (14, 13, 12, 2),
+    15: (15, 14),
+    16: (16, 15, 13, 4),
+}
+"""Exponents of a primitive feedback polynomial x^n + ... + 1 per LFSR length n (the common tables of maximal
+LFSRs, e.g. Xilinx XAPP052); each gives the maximal period 2^n - 1 (checked by tests/firmware)."""
 
 
 def prbs_mask(bits: int) -> int:

@@ -31,9 +31,13 @@ decoded to floats once, when the register bank is written (:meth:`PfcController.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Final
 
-from emulator.constants import PFC_DEGENERATE_GAIN
 from protocol.constants import ControlLaw
+
+PFC_DEGENERATE_GAIN: Final = 1e-12
+"""|A(1)| or |B(1)| below this is treated as zero when the PFC state is reset at rest (a pure integrator has
+no rest state under a nonzero input; a model with B(1) = 0 has no rest state showing a nonzero output)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,10 +8,18 @@ fault latched in FAULTS until CLEAR_FAULTS, active modes refused with FAULT_ACTI
 
 from __future__ import annotations
 
-from emulator.constants import ENCODER_JUMP_COUNTS, MS_PER_S, SAMPLE_TIME_S, STALL_TICKS
-from protocol.constants import FORCE_ADC_MAX, FORCE_ADC_MIN
+from typing import Final
 
-_MS_PER_TICK = round(SAMPLE_TIME_S * MS_PER_S)
+from protocol.constants import FORCE_ADC_MAX, FORCE_ADC_MIN, TICK_PERIOD_S
+
+ENCODER_JUMP_COUNTS: Final = 1000
+"""An encoder change of more than 10 mm in one 10 ms tick (1 m/s, six times the actuator's top speed) is a
+sensor fault."""
+
+STALL_TICKS: Final = 20
+"""Ticks without an encoder change, with the duty beyond the dead zone, before STATUS shows STALLED."""
+
+_MS_PER_TICK = round(TICK_PERIOD_S * 1000)
 
 
 def watchdog_ticks(watchdog_ms: int) -> int:

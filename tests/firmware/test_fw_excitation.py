@@ -8,8 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.signal import max_len_seq
 
-from emulator.constants import PRBS_TAPS
-from emulator.firmware.excitation import PrbsGenerator, SquareGenerator, prbs_seed_valid
+from emulator.firmware.excitation import PRBS_TAPS, PrbsGenerator, SquareGenerator, prbs_seed_valid
 
 
 def _bits(seed: int, nbits: int, count: int) -> list[int]:
