@@ -53,6 +53,11 @@ class ComplianceLaw:
         self.integral_limit_n = integral_limit_n
         self.reference_limit_n = reference_limit_n
 
+    def clear(self) -> None:
+        """The power-up state: I = 0, nothing held."""
+        self.integral_n = 0.0
+        self.held = False
+
     def reset(self, error_mm: float, measured_force_n: float) -> None:
         """Bumpless start: I = F_measured - ks e, so that the first r_F equals the measured force.
 

@@ -67,11 +67,21 @@ def prbs_seed_valid(seed: int, bits: int) -> bool:
 
 
 class PrbsGenerator:
-    """PRBS duty, one value per tick (see module doc)."""
+    """PRBS duty, one value per tick (see module doc).
+
+    Built once and re-armed by :meth:`start` on each mode entry (a firmware has no allocator); built without
+    arguments it is silent (amplitude 0 around 0) until started.
+    """
 
     __slots__ = ("_feedback", "_high", "_hold", "_level", "_low", "_remaining", "_state", "_top")
 
-    def __init__(self, seed: int, bits: int, hold_ticks: int, amplitude_pwm: int, offset_pwm: int) -> None:
+    def __init__(
+        self, seed: int = 1, bits: int = 2, hold_ticks: int = 1, amplitude_pwm: int = 0, offset_pwm: int = 0
+    ) -> None:
+        self.start(seed, bits, hold_ticks, amplitude_pwm, offset_pwm)
+
+    def start(self, seed: int, bits: int, hold_ticks: int, amplitude_pwm: int, offset_pwm: int) -> None:
+        """Restart at phase 0 with these parameters (raises ValueError for a seed or hold that cannot run)."""
         feedback = prbs_feedback_mask(bits)
         if not prbs_seed_valid(seed, bits):
             raise ValueError(
@@ -87,6 +97,11 @@ class PrbsGenerator:
         self._high = offset_pwm + amplitude_pwm
         self._low = offset_pwm - amplitude_pwm
         self._level = self._low
+
+    def stop(self) -> None:
+        """Silent (every value 0) until started again."""
+        self._high = self._low = self._level = 0
+        self._remaining = 0
 
     def next_bit(self) -> int:
         """Output bit 0 of the register and advance the LFSR one step (no hold)."""
@@ -125,16 +140,31 @@ def square_valid(period_ticks: int, high_ticks: int) -> bool:
 
 
 class SquareGenerator:
-    """Square-wave duty, one value per tick (see module doc)."""
+    """Square-wave duty, one value per tick (see module doc).
+
+    Built once and re-armed by :meth:`start` on each mode entry; built without arguments it is silent
+    (amplitude 0 around 0) until started.
+    """
 
     __slots__ = ("_high", "_high_ticks", "_low", "_period", "_phase")
 
-    def __init__(self, period_ticks: int, amplitude_pwm: int, offset_pwm: int, high_ticks: int = 0) -> None:
+    def __init__(
+        self, period_ticks: int = 2, amplitude_pwm: int = 0, offset_pwm: int = 0, high_ticks: int = 0
+    ) -> None:
+        self.start(period_ticks, amplitude_pwm, offset_pwm, high_ticks)
+
+    def start(self, period_ticks: int, amplitude_pwm: int, offset_pwm: int, high_ticks: int = 0) -> None:
+        """Restart at phase 0 with these parameters (raises ValueError for a wave without both levels)."""
         self._high_ticks = square_high_ticks(period_ticks, high_ticks)
         self._period = period_ticks
         self._phase = 0
         self._high = offset_pwm + amplitude_pwm
         self._low = offset_pwm - amplitude_pwm
+
+    def stop(self) -> None:
+        """Silent (every value 0) until started again."""
+        self._high = self._low = 0
+        self._phase = 0
 
     def next_pwm(self) -> int:
         """The duty for this tick, then advance one tick."""

@@ -141,6 +141,10 @@ class PfcController:
         self._g2 = self.kc2 - self.pc * self.b2
         self._g3 = self.kc3 - self.pc * self.b3
 
+    def clear(self) -> None:
+        """The power-up state: x = 0."""
+        self.x1 = self.x2 = self.x3 = 0.0
+
     def reset(self, y: float, u_prev: float) -> None:
         """Bumpless re-initialisation at measured output ``y`` after command ``u_prev`` (see class doc)."""
         if self._offset_free:

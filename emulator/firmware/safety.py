@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Final
 
-from protocol.constants import FORCE_ADC_MAX, FORCE_ADC_MIN, TICK_PERIOD_S
+from protocol.constants import FORCE_ADC_MAX, FORCE_ADC_MIN, TICK_PERIOD_S, FaultBit
 
 ENCODER_JUMP_COUNTS: Final = 1000
 """An encoder change of more than 10 mm in one 10 ms tick (1 m/s, six times the actuator's top speed) is a
@@ -18,6 +18,9 @@ sensor fault."""
 
 STALL_TICKS: Final = 20
 """Ticks without an encoder change, with the duty beyond the dead zone, before STATUS shows STALLED."""
+
+BLOCKING_FAULTS: Final = int(FaultBit.WATCHDOG | FaultBit.SOFT_LIMIT | FaultBit.FORCE_LIMIT | FaultBit.SENSOR)
+"""Latched faults that refuse active modes (FAULT_ACTIVE) until cleared; OVERRUN is only a warning."""
 
 _MS_PER_TICK = round(TICK_PERIOD_S * 1000)
 
@@ -105,6 +108,11 @@ class StallDetector:
     __slots__ = ("_count", "_last_counts")
 
     def __init__(self) -> None:
+        self._count = 0
+        self._last_counts = 0
+
+    def reset(self) -> None:
+        """Power-up state: nothing counted."""
         self._count = 0
         self._last_counts = 0
 
