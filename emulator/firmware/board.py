@@ -57,14 +57,14 @@ from emulator.firmware.actuation import (
     knee_command_limit,
     knee_map,
     knee_unmap,
-    knee_valid,
     round_pwm,
 )
 from emulator.firmware.banks import bank_addresses, decode_bank
 from emulator.firmware.compliance import ComplianceLaw
-from emulator.firmware.excitation import PrbsGenerator, SquareGenerator, prbs_seed_valid, square_valid
+from emulator.firmware.excitation import PrbsGenerator, SquareGenerator, square_valid
 from emulator.firmware.pfc import PfcController
 from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile, RegisterIssue
+from emulator.firmware.rules import check_write
 from emulator.firmware.safety import (
     StallDetector,
     Watchdog,
@@ -163,9 +163,6 @@ EXCITATION = int(Mode.EXCITATION)
 _CLOSED_LOOP = frozenset({POSITION, FORCE, COMPLIANCE})
 _RAW_DUTY = frozenset({OPEN_LOOP, EXCITATION})
 
-BLOCKING_FAULTS = FaultBit.WATCHDOG | FaultBit.SOFT_LIMIT | FaultBit.FORCE_LIMIT | FaultBit.SENSOR
-"""Latched faults that refuse active modes (FAULT_ACTIVE) until cleared; OVERRUN is only a warning."""
-
 BOARD_CAPABILITIES = (
     Capability.POSITION_PFC
     | Capability.FORCE_PFC
@@ -189,7 +186,6 @@ _S_PWM_SATURATED = int(StatusBit.PWM_SATURATED)
 _S_RUNNING = int(StatusBit.RUNNING)
 _S_STALLED = int(StatusBit.STALLED)
 _S_WATCHDOG_ARMED = int(StatusBit.WATCHDOG_ARMED)
-_BLOCKING_FAULTS = int(BLOCKING_FAULTS)
 
 
 class Board:
@@ -360,32 +356,7 @@ class Board:
 
     def check_write(self, pairs: Sequence[tuple[int, int]]) -> RegisterIssue | None:
         """Why the write would be refused (code, register), or None; changes nothing."""
-        issue = self.regs.check_write(pairs, idle=self.mode == IDLE)
-        if issue is not None:
-            return issue
-        new = {address: raw for address, raw in pairs}
-
-        def value(address: int) -> int:
-            return new.get(address, self.regs.raw(address))
-
-        if (R_SOFT_MIN in new or R_SOFT_MAX in new) and value(R_SOFT_MIN) > value(R_SOFT_MAX):
-            return ErrorCode.BAD_VALUE, R_SOFT_MIN if R_SOFT_MIN in new else R_SOFT_MAX
-        square = (R_SQUARE_PERIOD, R_SQUARE_HIGH_TICKS)
-        if any(address in new for address in square) and not square_valid(*(value(a) for a in square)):
-            return ErrorCode.BAD_VALUE, R_SQUARE_HIGH_TICKS if R_SQUARE_HIGH_TICKS in new else R_SQUARE_PERIOD
-        knee = (R_PWM_DEADZONE, R_KNEE_COMMAND, R_KNEE_PWM)
-        if any(address in new for address in knee) and not knee_valid(*(value(a) for a in knee)):
-            return ErrorCode.BAD_VALUE, next(address for address in reversed(knee) if address in new)
-        if R_MODE in new and new[R_MODE] != self.mode and new[R_MODE] != IDLE:
-            if self.faults & _BLOCKING_FAULTS & ~new.get(R_CLEAR_FAULTS, 0):
-                return ErrorCode.FAULT_ACTIVE, R_MODE
-            if (
-                new[R_MODE] == EXCITATION
-                and value(R_EXC_KIND) == ExcitationKind.PRBS
-                and not prbs_seed_valid(value(R_PRBS_SEED), value(R_PRBS_BITS))
-            ):
-                return ErrorCode.BAD_VALUE, R_PRBS_SEED
-        return None
+        return check_write(self.regs, pairs, self.mode, self.faults)
 
     def write(self, pairs: Sequence[tuple[int, int]]) -> RegisterIssue | None:
         """Apply a host write atomically: all pairs, or (returning the refusal) none."""

@@ -1,11 +1,13 @@
 """A device's register file: the raw integer values of the protocol's register table, as the MCU holds them.
 
 Built from ``protocol.register_map`` (the one table), initialised to each register's default. Reads and
-writes from the host go through :meth:`RegisterFile.check_read` / :meth:`RegisterFile.check_write`, which
-return the protocol's ErrorReply code and the offending register (or None) and change nothing; a write is
-then applied with :meth:`RegisterFile.apply` - all of it or, if any check failed, none of it (the board adds
-its mode-dependent checks in between). The firmware itself updates read-only registers with
-:meth:`RegisterFile.set_raw`, which bypasses the access check but not the storage range.
+writes from the host go through :meth:`RegisterFile.check_read` / :meth:`RegisterFile.check_write` (or
+:meth:`RegisterFile.check_pair` per register), which return the protocol's ErrorReply code and the offending
+register (or None) and change nothing; a write is then applied with :meth:`RegisterFile.apply` - all of it
+or, if any check failed, none of it. These are the table's checks only; a device with rules of its own adds
+them in between (the actuator board's are in :mod:`emulator.firmware.rules`). The firmware itself updates
+read-only registers with :meth:`RegisterFile.set_raw`, which bypasses the access check but not the storage
+range.
 """
 
 from __future__ import annotations
@@ -113,26 +115,34 @@ class RegisterFile:
         """(address, raw) pairs, in order (call :meth:`check_read` first)."""
         return [(address, self._values[address]) for address in addresses]
 
-    def check_write(self, pairs: Sequence[tuple[int, int]], idle: bool) -> RegisterIssue | None:
-        """The first reason to refuse the whole write, or None.
+    def check_pair(self, address: int, raw: int, seen: set[int]) -> RegisterIssue | None:
+        """Why the table refuses writing ``raw`` to ``address``, or None; ``seen`` holds the addresses
+        already in the same write (the caller's set; ``address`` is added to it).
 
-        In order, per pair: UNKNOWN_REGISTER, READ_ONLY, OUT_OF_RANGE (raw outside [min, max]), BAD_VALUE
-        (the register appears twice in the write), WRONG_MODE (an ``idle_only`` register while not idle).
+        In order: UNKNOWN_REGISTER, READ_ONLY, OUT_OF_RANGE (raw outside [min, max]), BAD_VALUE (the
+        register appears twice in the write).
         """
+        reg = self.register(address)
+        if reg is None:
+            return ErrorCode.UNKNOWN_REGISTER, address
+        if not reg.writable:
+            return ErrorCode.READ_ONLY, address
+        if not reg.minimum <= raw <= reg.maximum:
+            return ErrorCode.OUT_OF_RANGE, address
+        if address in seen:
+            return ErrorCode.BAD_VALUE, address
+        seen.add(address)
+        return None
+
+    def check_write(self, pairs: Sequence[tuple[int, int]], idle: bool = True) -> RegisterIssue | None:
+        """The first reason the table refuses the whole write (:meth:`check_pair` on each pair in order), or
+        None. For devices without rules of their own, the bridge and the fixture: they are never anything
+        but idle, and ``idle`` is accepted for their calls only (no register of theirs is idle-only)."""
         seen: set[int] = set()
         for address, raw in pairs:
-            reg = self.register(address)
-            if reg is None:
-                return ErrorCode.UNKNOWN_REGISTER, address
-            if not reg.writable:
-                return ErrorCode.READ_ONLY, address
-            if not reg.minimum <= raw <= reg.maximum:
-                return ErrorCode.OUT_OF_RANGE, address
-            if address in seen:
-                return ErrorCode.BAD_VALUE, address
-            seen.add(address)
-            if reg.idle_only and not idle:
-                return ErrorCode.WRONG_MODE, address
+            issue = self.check_pair(address, raw, seen)
+            if issue is not None:
+                return issue
         return None
 
     def apply(self, pairs: Iterable[tuple[int, int]]) -> None:
