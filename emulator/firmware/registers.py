@@ -34,20 +34,31 @@ RegisterIssue = tuple[ErrorCode, int]
 class RegisterFile:
     """Raw values of every register of one device kind, indexed by address."""
 
-    __slots__ = ("_table", "_values", "kind")
+    __slots__ = ("_identity", "_overrides", "_table", "_values", "kind")
 
     def __init__(self, kind: DeviceKind, overrides: Mapping[str, int] | None = None) -> None:
         self.kind = kind
         self._table: tuple[Register | None, ...] = address_table(kind)
         self._values: list[int] = [0] * ADDRESS_SPACE
-        for reg in registers(kind):
+        self._overrides = {by_name(name, kind).address: raw for name, raw in (overrides or {}).items()}
+        self._identity: tuple[int, int] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Every register back to its power-up value: the table's default, or the override the file was
+        built with, and the identity block last set."""
+        for reg in registers(self.kind):
             self._values[reg.address] = reg.default
-        for name, raw in (overrides or {}).items():
-            self.set_raw(by_name(name, kind).address, raw)
+        for address, raw in self._overrides.items():
+            self.set_raw(address, raw)
+        if self._identity is not None:
+            self.set_identity(*self._identity)
 
     def set_identity(self, board_id: int, capabilities: int) -> None:
         """Fill the identity block every device kind shares: protocol version (major << 8 | minor),
-        firmware version (major << 16 | minor << 8 | patch), board id and capabilities bitfield."""
+        firmware version (major << 16 | minor << 8 | patch), board id and capabilities bitfield (kept
+        through :meth:`reset`)."""
+        self._identity = (board_id, int(capabilities))
         major, minor, patch = FIRMWARE_VERSION
         self.set_raw(self._address("PROTOCOL_VERSION"), pack_version(PROTOCOL_MAJOR, PROTOCOL_MINOR))
         self.set_raw(self._address("FIRMWARE_VERSION"), (major << 16) | (minor << 8) | patch)

@@ -298,15 +298,15 @@ def test_compliance_anti_windup_on_a_clamped_rod() -> None:
     # enter on target (bumpless: I = measured force), then move the target
     board.write([(a("POSITION_SETPOINT"), start), (a("MODE"), Mode.COMPLIANCE)])
     run(board, plant, 50)
-    integral_before = board._compliance.integral_n
+    integral_before = board.modes[Mode.COMPLIANCE].law.integral_n
     board.write([(a("POSITION_SETPOINT"), start + 6000)])
     run(board, plant, 300)
     assert board.status & StatusBit.PWM_SATURATED
     assert board.status & StatusBit.INTEGRATOR_CLAMPED
-    held = board._compliance.integral_n
+    held = board.modes[Mode.COMPLIANCE].law.integral_n
     run(board, plant, 1000)
     assert board.status & StatusBit.INTEGRATOR_CLAMPED
-    assert abs(board._compliance.integral_n - held) < 1.0
+    assert abs(board.modes[Mode.COMPLIANCE].law.integral_n - held) < 1.0
     assert abs(held - integral_before) < 20.0  # it wound up at most while the force was rising
     board.write([(a("POSITION_SETPOINT"), start)])
     run(board, plant, 1)
