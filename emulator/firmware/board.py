@@ -184,7 +184,6 @@ class Board:
         """The control modes, indexed by MODE."""
         self._watchdog = Watchdog(0)
         self._stall = StallDetector()
-        self._true_position_mm = self._true_force_n = 0.0
         self.tick_count = 0
         self.reset()
 
@@ -215,6 +214,7 @@ class Board:
         self.setpoint_report = 0
         self._have_sample = False
         self._last_counts = 0
+        self._true_position_mm = self._true_force_n = 0.0
         self._stall.reset()
         self._watchdog.configure(0)
         for mode in self.modes:

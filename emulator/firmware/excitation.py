@@ -44,6 +44,12 @@ PRBS_TAPS: Final[dict[int, tuple[int, ...]]] = {
 LFSRs, e.g. Xilinx XAPP052); each gives the maximal period 2^n - 1 (checked by tests/firmware)."""
 
 
+_SILENT_PRBS: Final = (1, min(PRBS_TAPS), 1, 0, 0)
+"""PrbsGenerator parameters (seed, bits, hold, amplitude, offset) of a generator that only outputs 0."""
+_SILENT_SQUARE: Final = (2, 0, 0, 0)
+"""SquareGenerator parameters (period, amplitude, offset, high ticks) of a generator that only outputs 0."""
+
+
 def prbs_mask(bits: int) -> int:
     """Mask of an n-stage register, 2^n - 1."""
     return (1 << bits) - 1
@@ -69,16 +75,19 @@ def prbs_seed_valid(seed: int, bits: int) -> bool:
 class PrbsGenerator:
     """PRBS duty, one value per tick (see module doc).
 
-    Built once and re-armed by :meth:`start` on each mode entry (a firmware has no allocator); built without
-    arguments it is silent (amplitude 0 around 0) until started.
+    Built once (a firmware has no allocator), re-armed by :meth:`start` on each mode entry and silenced by
+    :meth:`stop`.
     """
 
     __slots__ = ("_feedback", "_high", "_hold", "_level", "_low", "_remaining", "_state", "_top")
 
-    def __init__(
-        self, seed: int = 1, bits: int = 2, hold_ticks: int = 1, amplitude_pwm: int = 0, offset_pwm: int = 0
-    ) -> None:
+    def __init__(self, seed: int, bits: int, hold_ticks: int, amplitude_pwm: int, offset_pwm: int) -> None:
         self.start(seed, bits, hold_ticks, amplitude_pwm, offset_pwm)
+
+    @classmethod
+    def silent(cls) -> PrbsGenerator:
+        """A generator in the state :meth:`stop` leaves."""
+        return cls(*_SILENT_PRBS)
 
     def start(self, seed: int, bits: int, hold_ticks: int, amplitude_pwm: int, offset_pwm: int) -> None:
         """Restart at phase 0 with these parameters (raises ValueError for a seed or hold that cannot run)."""
@@ -99,9 +108,8 @@ class PrbsGenerator:
         self._level = self._low
 
     def stop(self) -> None:
-        """Silent (every value 0) until started again."""
-        self._high = self._low = self._level = 0
-        self._remaining = 0
+        """Silent (every value 0) until started again: the shortest register, amplitude 0 around 0."""
+        self.start(*_SILENT_PRBS)
 
     def next_bit(self) -> int:
         """Output bit 0 of the register and advance the LFSR one step (no hold)."""
@@ -142,16 +150,18 @@ def square_valid(period_ticks: int, high_ticks: int) -> bool:
 class SquareGenerator:
     """Square-wave duty, one value per tick (see module doc).
 
-    Built once and re-armed by :meth:`start` on each mode entry; built without arguments it is silent
-    (amplitude 0 around 0) until started.
+    Built once, re-armed by :meth:`start` on each mode entry and silenced by :meth:`stop`.
     """
 
     __slots__ = ("_high", "_high_ticks", "_low", "_period", "_phase")
 
-    def __init__(
-        self, period_ticks: int = 2, amplitude_pwm: int = 0, offset_pwm: int = 0, high_ticks: int = 0
-    ) -> None:
+    def __init__(self, period_ticks: int, amplitude_pwm: int, offset_pwm: int, high_ticks: int = 0) -> None:
         self.start(period_ticks, amplitude_pwm, offset_pwm, high_ticks)
+
+    @classmethod
+    def silent(cls) -> SquareGenerator:
+        """A generator in the state :meth:`stop` leaves."""
+        return cls(*_SILENT_SQUARE)
 
     def start(self, period_ticks: int, amplitude_pwm: int, offset_pwm: int, high_ticks: int = 0) -> None:
         """Restart at phase 0 with these parameters (raises ValueError for a wave without both levels)."""
@@ -162,9 +172,8 @@ class SquareGenerator:
         self._low = offset_pwm - amplitude_pwm
 
     def stop(self) -> None:
-        """Silent (every value 0) until started again."""
-        self._high = self._low = 0
-        self._phase = 0
+        """Silent (every value 0) until started again: the shortest period, amplitude 0 around 0."""
+        self.start(*_SILENT_SQUARE)
 
     def next_pwm(self) -> int:
         """The duty for this tick, then advance one tick."""

@@ -115,8 +115,8 @@ class ExcitationMode(_RawDutyMode):
 
     def __init__(self, settings: BoardSettings) -> None:
         super().__init__(settings)
-        self._prbs = PrbsGenerator()
-        self._square = SquareGenerator()
+        self._prbs = PrbsGenerator.silent()
+        self._square = SquareGenerator.silent()
         self._generator: PrbsGenerator | SquareGenerator = self._prbs
 
     def reset(self) -> None:
