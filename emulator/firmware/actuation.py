@@ -2,8 +2,8 @@
 
 The two on/off valves are driven by a signed 8-bit duty p in -255..255 (+p pulses valve 1, -p valve 2).
 A pulse shorter than the valve's opening delay never opens it, so the valves have a dead zone of dz counts
-(plant-model.md, "Valves"). In the closed-loop modes the firmware compensates it by mapping the controller's
-command u to the duty (plant-model.md, "Closed loop")
+(docs/plant.md, The physical plant). In the closed-loop modes the firmware compensates it by mapping the
+controller's command u to the duty (docs/plant.md, Closed loop against the paper)
 
     p = 0                                        if u = 0,
     p = sign(u) (dz + |u| (255 - dz) / 255)      otherwise,

@@ -5,7 +5,7 @@
     r_F(k) = ks e(k) + I(k)                                 (eq 41; N, the inner force loop's setpoint)
 
 With the integral term the static deflection under a payload m decays with time constant ks / kI
-(ERRATA.md, "Compliance"); ks = 0 leaves a pure integrator.
+(docs/paper.md, Compliance); ks = 0 leaves a pure integrator.
 
 Anti-windup (conditional integration with a clamped integrator): the step kI Ts e(k) is skipped when it would
 push further into a saturation, i.e. when the force reference is already at its limit, or the inner loop's PWM

@@ -1,12 +1,13 @@
 """PFC-O runtime: the paper's law with its observer, and the offset-free independent-model variant.
 
-The model is the ARX 3-3-1 of eq (6) or (7) in the companion form of eq (35) (ERRATA.md, "State space"):
+The model is the ARX 3-3-1 of eq (6) or (7) in the companion form of eq (35) (docs/paper.md, Models and
+state space):
 
     A = [[-a1, -a2, -a3], [1, 0, 0], [0, 1, 0]],  B = [1, 0, 0]^T,  C = [b1, b2, b3].
 
 With one coincidence point n and the input held over the horizon, the prediction is
 y(k+n) = C A^n x + S u with S = C (I + A + ... + A^(n-1)) B, the reference trajectory is eq (15),
-w(k+n) = r - (r - y_k) psi^n, and the gains are (ERRATA.md, "PFC law", eq 19/30 corrected)
+w(k+n) = r - (r - y_k) psi^n, and the gains are (eq 19/30 as corrected in docs/paper.md, PFC law)
 
     Kc = (C A^n - psi^n C) / S,    Pc = (1 - psi^n) / S.
 
@@ -46,8 +47,8 @@ class PfcGains:
 
     ``a`` are the A(z^-1) coefficients a1..a3 (A(z^-1) = 1 + a1 z^-1 + a2 z^-2 + a3 z^-3), ``b`` the
     B(z^-1) coefficients b1..b3 (the row C), ``kc`` the row Kc, ``pc`` the scalar Pc, ``kob`` the observer
-    column K_ob (eq 33, ERRATA: a 3x1 column). ``psi`` and ``n`` are the design parameters the gains were
-    computed from; the runtime does not use them (they are informational, as on the board).
+    column K_ob (eq 33: a 3x1 column, docs/paper.md, Observer). ``psi`` and ``n`` are the design parameters
+    the gains were computed from; the runtime does not use them (they are informational, as on the board).
     """
 
     a: tuple[float, float, float]
@@ -164,7 +165,7 @@ class PfcController:
 
         ``OFFSET_FREE``: x_m(k+1) = A x_m(k) + B u(k). ``PAPER``: eq (20),
         x_hat(k+1) = A x_hat(k) + B u(k) + K_ob (y(k) - C x_hat(k)), each row with its own gain k_i
-        (ERRATA.md on eq 38-39).
+        (eq 38-39 corrected: docs/paper.md, Observer).
         """
         x1, x2, x3 = self.x1, self.x2, self.x3
         nx1 = self._f1 * x1 + self._f2 * x2 + self._f3 * x3 + u_applied

@@ -1,8 +1,8 @@
 """Independent reference for the firmware tests: the linear PFC-O closed loop, numpy + python-control.
 
-Nothing here imports the firmware's numerics: the companion form is built from ERRATA.md ("State space",
-eq 35), the laws from ERRATA.md ("PFC law", "Offset"), and the gains are decoded from the board's registers
-with the protocol's own conversion (``protocol.values.to_engineering``).
+Nothing here imports the firmware's numerics: the companion form is built from docs/paper.md (Models and
+state space, eq 35), the laws from docs/paper.md (PFC law, and its offset-free variant), and the gains are
+decoded from the board's registers with the protocol's own conversion (``protocol.values.to_engineering``).
 """
 
 from __future__ import annotations

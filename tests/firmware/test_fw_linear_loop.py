@@ -1,6 +1,6 @@
 """On the linear plants (eq 6, eq 7) with the paper's default gains, the emulated loop equals an independent
 python-control simulation of the same closed loop, sample for sample, to 1e-6 relative; and the closed loop
-has the poles and step metrics ERRATA.md states."""
+has the poles and step metrics docs/paper.md states (PFC law)."""
 
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ def test_force_step_matches_python_control(law: ControlLaw) -> None:
     assert y[-1] == pytest.approx(20.0, rel=1e-3)
 
 
-def test_position_loop_poles_and_step_metrics_are_errata_s() -> None:
+def test_position_loop_poles_and_step_metrics_are_the_corrected_paper_s() -> None:
     board = _board(ControlLaw.OFFSET_FREE)
     bank = decode_bank(board.read_raw, "POSITION")
     controller_poles = np.sort(np.linalg.eigvals(bank.A - bank.B @ bank.kc.reshape(1, 3)).real)
@@ -102,7 +102,7 @@ def test_position_loop_poles_and_step_metrics_are_errata_s() -> None:
         assert info["Overshoot"] < 0.1
 
 
-def test_force_loop_step_metrics_are_errata_s() -> None:
+def test_force_loop_step_metrics_are_the_corrected_paper_s() -> None:
     setpoint = ("FORCE_SETPOINT", to_raw("FORCE_SETPOINT", 20.0))
     y, _ = _run(_board(ControlLaw.OFFSET_FREE), 100.0, Mode.FORCE, setpoint)
     t = np.arange(TICKS) * 0.01

@@ -1,5 +1,5 @@
-"""PFC-O runtime numerics: the laws' algebra against the prediction form of ERRATA.md, offset-freedom under
-model mismatch, bumpless reset, and eq (41)-(42) with anti-windup."""
+"""PFC-O runtime numerics: the laws' algebra against the prediction form of docs/paper.md, offset-freedom
+under model mismatch, bumpless reset, and eq (41)-(42) with anti-windup."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def _gains(psi: float = 0.92, n: int = 2) -> PfcGains:
 )
 def test_laws_equal_the_prediction_form(x: list[float], r: float, y: float, n: int) -> None:
     """u = (w(k+n) - C A^n x - d) / S with w = r - (r - y) psi^n (eq 15); d = y - C x for the independent
-    model, and y_k replaced by C x with d = 0 for the paper's law (ERRATA, "PFC law")."""
+    model, and y_k replaced by C x with d = 0 for the paper's law (docs/paper.md, PFC law)."""
     psi = 0.9
     _, C, can, S, _, _ = _design(A_F, B_F, psi, n)
     xs = np.array(x)
@@ -83,7 +83,7 @@ def test_offset_free_bumpless_reset_continues_the_previous_command() -> None:
 @pytest.mark.parametrize("gain_error", [0.7, 1.4])
 def test_offset_free_law_removes_the_offset_of_a_wrong_model(gain_error: float) -> None:
     """The force plant's gain differs from the model in the registers (eq 7): the independent-model law still
-    settles on the setpoint, the paper's law does not (ERRATA.md, "Offset")."""
+    settles on the setpoint, the paper's law does not (docs/paper.md, PFC law: offset)."""
     wrong = ArxParams(a=PAPER_FORCE_ARX.a, b=tuple(gain_error * b for b in PAPER_FORCE_ARX.b))
     finals = {}
     for law in ControlLaw:
