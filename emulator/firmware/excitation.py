@@ -55,16 +55,23 @@ def prbs_mask(bits: int) -> int:
     return (1 << bits) - 1
 
 
+def _feedback_mask(bits: int) -> int:
+    mask = 0
+    for tap in PRBS_TAPS[bits]:
+        mask |= 1 << (bits - tap)
+    return mask
+
+
+_FEEDBACK_MASKS: Final = {bits: _feedback_mask(bits) for bits in PRBS_TAPS}
+"""The feedback masks, computed once: a generator is re-armed on the tick that enters excitation."""
+
+
 def prbs_feedback_mask(bits: int) -> int:
     """Bit mask of the stages XOR-ed into the feedback: stage n - t for each exponent t of PRBS_TAPS[n]."""
     try:
-        taps = PRBS_TAPS[bits]
+        return _FEEDBACK_MASKS[bits]
     except KeyError:
         raise ValueError(f"PRBS_BITS must be {min(PRBS_TAPS)}..{max(PRBS_TAPS)}, got {bits}") from None
-    mask = 0
-    for tap in taps:
-        mask |= 1 << (bits - tap)
-    return mask
 
 
 def prbs_seed_valid(seed: int, bits: int) -> bool:

@@ -107,6 +107,7 @@ class PfcController:
         "_g3",
         "_offset_free",
         "a",
+        "b",
         "b1",
         "b2",
         "b3",
@@ -132,6 +133,7 @@ class PfcController:
         self.law = ControlLaw(law)
         self._offset_free = self.law is ControlLaw.OFFSET_FREE
         self.a = gains.a
+        self.b = gains.b
         self._f1, self._f2, self._f3 = -gains.a[0], -gains.a[1], -gains.a[2]
         self.b1, self.b2, self.b3 = gains.b
         self.kc1, self.kc2, self.kc3 = gains.kc
@@ -148,10 +150,7 @@ class PfcController:
 
     def reset(self, y: float, u_prev: float) -> None:
         """Bumpless re-initialisation at measured output ``y`` after command ``u_prev`` (see class doc)."""
-        if self._offset_free:
-            x = model_steady_state(self.a, u_prev)
-        else:
-            x = state_for_output((self.b1, self.b2, self.b3), y)
+        x = model_steady_state(self.a, u_prev) if self._offset_free else state_for_output(self.b, y)
         self.x1 = self.x2 = self.x3 = x
 
     def output(self, r: float, y: float) -> float:
