@@ -387,6 +387,7 @@ class Board:
             duty = 0
 
         self.duty = duty
+        # the duty is already a whole count unless ideal_io (typed float for that case)
         self.pwm_applied = round_pwm(duty) if self._ideal else duty  # type: ignore[assignment]
         self.setpoint_report = active.setpoint
         self._last_counts = counts
