@@ -24,7 +24,8 @@ One tick, in order:
 4. The mode's duty (:mod:`emulator.firmware.modes`).
 5. Soft stroke limits: outside [SOFT_MIN, SOFT_MAX] a duty driving further outwards latches SOFT_LIMIT and
    forces idle (a duty back towards the stroke is allowed, so the rod can be brought back).
-6. Status bits; the duty goes to the valves (``plant.step``). No dict, list or object is built on this path.
+6. Status bits; the duty goes to the valves (``plant.step``). No dict, list or object is built on this path
+   (tests/firmware/test_fw_allocation.py).
 
 Register writes (:meth:`Board.write`) are atomic: checked whole (:mod:`emulator.firmware.rules`), then
 stored and decoded (:class:`emulator.firmware.settings.BoardSettings`). A MODE write takes effect at the
@@ -342,7 +343,9 @@ class Board:
 
     def fw_tick(self, counts: int, adc: int) -> float:
         """The firmware's tick: encoder ``counts`` and force ADC count ``adc`` in, the signed duty for the
-        valves out (a whole PWM count, -PWM_LIMIT..PWM_LIMIT, unless ``ideal_io``)."""
+        valves out (a whole PWM count, -PWM_LIMIT..PWM_LIMIT, unless ``ideal_io``); the steps of the module
+        doc."""
+        # 1. sensors
         if self._ideal:
             position_mm = self._true_position_mm
             force_n = self._true_force_n
@@ -355,6 +358,7 @@ class Board:
         self.force_n = force_n
         s = self.settings
 
+        # 2. safety, then 3. a pending mode change (only on a sample that tripped nothing)
         sensor_bad = self._have_sample and sensor_fault(counts, self._last_counts, adc)
         if sensor_bad:
             self.faults |= _F_SENSOR
@@ -372,6 +376,7 @@ class Board:
         else:
             self._watchdog.tick(False)
 
+        # 4. the mode's duty, 5. unless it drives the rod further out beyond a soft limit
         mode = self.mode
         active = self.modes[mode]
         duty = active.duty(position_mm, force_n)
@@ -386,6 +391,7 @@ class Board:
             active = self.modes[IDLE]
             duty = 0
 
+        # 6. what the tick reports: telemetry fields and STATUS
         self.duty = duty
         # the duty is already a whole count unless ideal_io (typed float for that case)
         self.pwm_applied = round_pwm(duty) if self._ideal else duty  # type: ignore[assignment]
