@@ -5,7 +5,7 @@
     r_F(k) = ks e(k) + I(k)                                 (eq 41; N, the inner force loop's setpoint)
 
 With the integral term the static deflection under a payload m decays with time constant ks / kI
-(ERRATA.md, "Compliance"); ks = 0 leaves a pure integrator.
+(docs/paper.md, Compliance); ks = 0 leaves a pure integrator.
 
 Anti-windup (conditional integration with a clamped integrator): the step kI Ts e(k) is skipped when it would
 push further into a saturation, i.e. when the force reference is already at its limit, or the inner loop's PWM
@@ -52,6 +52,11 @@ class ComplianceLaw:
         self._ki_ts = ki_per_s * ts_s
         self.integral_limit_n = integral_limit_n
         self.reference_limit_n = reference_limit_n
+
+    def clear(self) -> None:
+        """The power-up state: I = 0, nothing held."""
+        self.integral_n = 0.0
+        self.held = False
 
     def reset(self, error_mm: float, measured_force_n: float) -> None:
         """Bumpless start: I = F_measured - ks e, so that the first r_F equals the measured force.

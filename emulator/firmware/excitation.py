@@ -6,7 +6,7 @@ on the tick the excitation mode is entered and return raw PWM duties (no dead-zo
 applies only the PWM limit).
 
 PRBS: a Fibonacci LFSR of ``bits`` = n stages (2..16) with the feedback polynomial of
-``emulator.constants.PRBS_TAPS[n]`` (primitive, so the sequence has the maximal period 2^n - 1). Each step
+``PRBS_TAPS[n]`` (primitive, so the sequence has the maximal period 2^n - 1). Each step
 outputs bit 0 of the register, then shifts right and feeds the XOR of the tapped stages into stage n-1
 (stage n - t for each polynomial exponent t). The output bit is held for ``hold`` ticks; bit 1 gives
 offset + amplitude, bit 0 gives offset - amplitude. Any nonzero seed (taken modulo 2^n) gives a cyclic shift
@@ -21,7 +21,33 @@ drift over a period, H v_ext - (P - H) v_ret, is zero for H / (P - H) = v_ret / 
 
 from __future__ import annotations
 
-from emulator.constants import PRBS_TAPS
+from typing import Final
+
+PRBS_TAPS: Final[dict[int, tuple[int, ...]]] = {
+    2: (2, 1),
+    3: (3, 2),
+    4: (4, 3),
+    5: (5, 3),
+    6: (6, 5),
+    7: (7, 6),
+    8: (8, 6, 5, 4),
+    9: (9, 5),
+    10: (10, 7),
+    11: (11, 9),
+    12: (12, 11, 10, 4),
+    13: (13, 12, 11, 8),
+    14: (14, 13, 12, 2),
+    15: (15, 14),
+    16: (16, 15, 13, 4),
+}
+"""Exponents of a primitive feedback polynomial x^n + ... + 1 per LFSR length n (the common tables of maximal
+LFSRs, e.g. Xilinx XAPP052); each gives the maximal period 2^n - 1 (checked by tests/firmware)."""
+
+
+_SILENT_PRBS: Final = (1, min(PRBS_TAPS), 1, 0, 0)
+"""PrbsGenerator parameters (seed, bits, hold, amplitude, offset) of a generator that only outputs 0."""
+_SILENT_SQUARE: Final = (2, 0, 0, 0)
+"""SquareGenerator parameters (period, amplitude, offset, high ticks) of a generator that only outputs 0."""
 
 
 def prbs_mask(bits: int) -> int:
@@ -29,16 +55,23 @@ def prbs_mask(bits: int) -> int:
     return (1 << bits) - 1
 
 
+def _feedback_mask(bits: int) -> int:
+    mask = 0
+    for tap in PRBS_TAPS[bits]:
+        mask |= 1 << (bits - tap)
+    return mask
+
+
+_FEEDBACK_MASKS: Final = {bits: _feedback_mask(bits) for bits in PRBS_TAPS}
+"""The feedback masks, computed once: a generator is re-armed on the tick that enters excitation."""
+
+
 def prbs_feedback_mask(bits: int) -> int:
     """Bit mask of the stages XOR-ed into the feedback: stage n - t for each exponent t of PRBS_TAPS[n]."""
     try:
-        taps = PRBS_TAPS[bits]
+        return _FEEDBACK_MASKS[bits]
     except KeyError:
         raise ValueError(f"PRBS_BITS must be {min(PRBS_TAPS)}..{max(PRBS_TAPS)}, got {bits}") from None
-    mask = 0
-    for tap in taps:
-        mask |= 1 << (bits - tap)
-    return mask
 
 
 def prbs_seed_valid(seed: int, bits: int) -> bool:
@@ -47,11 +80,24 @@ def prbs_seed_valid(seed: int, bits: int) -> bool:
 
 
 class PrbsGenerator:
-    """PRBS duty, one value per tick (see module doc)."""
+    """PRBS duty, one value per tick (see module doc).
+
+    Built once (a firmware has no allocator), re-armed by :meth:`start` on each mode entry and silenced by
+    :meth:`stop`.
+    """
 
     __slots__ = ("_feedback", "_high", "_hold", "_level", "_low", "_remaining", "_state", "_top")
 
     def __init__(self, seed: int, bits: int, hold_ticks: int, amplitude_pwm: int, offset_pwm: int) -> None:
+        self.start(seed, bits, hold_ticks, amplitude_pwm, offset_pwm)
+
+    @classmethod
+    def silent(cls) -> PrbsGenerator:
+        """A generator in the state :meth:`stop` leaves."""
+        return cls(*_SILENT_PRBS)
+
+    def start(self, seed: int, bits: int, hold_ticks: int, amplitude_pwm: int, offset_pwm: int) -> None:
+        """Restart at phase 0 with these parameters (raises ValueError for a seed or hold that cannot run)."""
         feedback = prbs_feedback_mask(bits)
         if not prbs_seed_valid(seed, bits):
             raise ValueError(
@@ -67,6 +113,10 @@ class PrbsGenerator:
         self._high = offset_pwm + amplitude_pwm
         self._low = offset_pwm - amplitude_pwm
         self._level = self._low
+
+    def stop(self) -> None:
+        """Silent (every value 0) until started again: the shortest register, amplitude 0 around 0."""
+        self.start(*_SILENT_PRBS)
 
     def next_bit(self) -> int:
         """Output bit 0 of the register and advance the LFSR one step (no hold)."""
@@ -105,16 +155,32 @@ def square_valid(period_ticks: int, high_ticks: int) -> bool:
 
 
 class SquareGenerator:
-    """Square-wave duty, one value per tick (see module doc)."""
+    """Square-wave duty, one value per tick (see module doc).
+
+    Built once, re-armed by :meth:`start` on each mode entry and silenced by :meth:`stop`.
+    """
 
     __slots__ = ("_high", "_high_ticks", "_low", "_period", "_phase")
 
     def __init__(self, period_ticks: int, amplitude_pwm: int, offset_pwm: int, high_ticks: int = 0) -> None:
+        self.start(period_ticks, amplitude_pwm, offset_pwm, high_ticks)
+
+    @classmethod
+    def silent(cls) -> SquareGenerator:
+        """A generator in the state :meth:`stop` leaves."""
+        return cls(*_SILENT_SQUARE)
+
+    def start(self, period_ticks: int, amplitude_pwm: int, offset_pwm: int, high_ticks: int = 0) -> None:
+        """Restart at phase 0 with these parameters (raises ValueError for a wave without both levels)."""
         self._high_ticks = square_high_ticks(period_ticks, high_ticks)
         self._period = period_ticks
         self._phase = 0
         self._high = offset_pwm + amplitude_pwm
         self._low = offset_pwm - amplitude_pwm
+
+    def stop(self) -> None:
+        """Silent (every value 0) until started again: the shortest period, amplitude 0 around 0."""
+        self.start(*_SILENT_SQUARE)
 
     def next_pwm(self) -> int:
         """The duty for this tick, then advance one tick."""

@@ -1,12 +1,13 @@
 """PFC-O runtime: the paper's law with its observer, and the offset-free independent-model variant.
 
-The model is the ARX 3-3-1 of eq (6) or (7) in the companion form of eq (35) (ERRATA.md, "State space"):
+The model is the ARX 3-3-1 of eq (6) or (7) in the companion form of eq (35) (docs/paper.md, Models and
+state space):
 
     A = [[-a1, -a2, -a3], [1, 0, 0], [0, 1, 0]],  B = [1, 0, 0]^T,  C = [b1, b2, b3].
 
 With one coincidence point n and the input held over the horizon, the prediction is
 y(k+n) = C A^n x + S u with S = C (I + A + ... + A^(n-1)) B, the reference trajectory is eq (15),
-w(k+n) = r - (r - y_k) psi^n, and the gains are (ERRATA.md, "PFC law", eq 19/30 corrected)
+w(k+n) = r - (r - y_k) psi^n, and the gains are (eq 19/30 as corrected in docs/paper.md, PFC law)
 
     Kc = (C A^n - psi^n C) / S,    Pc = (1 - psi^n) / S.
 
@@ -31,9 +32,13 @@ decoded to floats once, when the register bank is written (:meth:`PfcController.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Final
 
-from emulator.constants import PFC_DEGENERATE_GAIN
 from protocol.constants import ControlLaw
+
+PFC_DEGENERATE_GAIN: Final = 1e-12
+"""|A(1)| or |B(1)| below this is treated as zero when the PFC state is reset at rest (a pure integrator has
+no rest state under a nonzero input; a model with B(1) = 0 has no rest state showing a nonzero output)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,8 +47,8 @@ class PfcGains:
 
     ``a`` are the A(z^-1) coefficients a1..a3 (A(z^-1) = 1 + a1 z^-1 + a2 z^-2 + a3 z^-3), ``b`` the
     B(z^-1) coefficients b1..b3 (the row C), ``kc`` the row Kc, ``pc`` the scalar Pc, ``kob`` the observer
-    column K_ob (eq 33, ERRATA: a 3x1 column). ``psi`` and ``n`` are the design parameters the gains were
-    computed from; the runtime does not use them (they are informational, as on the board).
+    column K_ob (eq 33: a 3x1 column, docs/paper.md, Observer). ``psi`` and ``n`` are the design parameters
+    the gains were computed from; the runtime does not use them (they are informational, as on the board).
     """
 
     a: tuple[float, float, float]
@@ -102,6 +107,7 @@ class PfcController:
         "_g3",
         "_offset_free",
         "a",
+        "b",
         "b1",
         "b2",
         "b3",
@@ -127,6 +133,7 @@ class PfcController:
         self.law = ControlLaw(law)
         self._offset_free = self.law is ControlLaw.OFFSET_FREE
         self.a = gains.a
+        self.b = gains.b
         self._f1, self._f2, self._f3 = -gains.a[0], -gains.a[1], -gains.a[2]
         self.b1, self.b2, self.b3 = gains.b
         self.kc1, self.kc2, self.kc3 = gains.kc
@@ -137,12 +144,13 @@ class PfcController:
         self._g2 = self.kc2 - self.pc * self.b2
         self._g3 = self.kc3 - self.pc * self.b3
 
+    def clear(self) -> None:
+        """The power-up state: x = 0."""
+        self.x1 = self.x2 = self.x3 = 0.0
+
     def reset(self, y: float, u_prev: float) -> None:
         """Bumpless re-initialisation at measured output ``y`` after command ``u_prev`` (see class doc)."""
-        if self._offset_free:
-            x = model_steady_state(self.a, u_prev)
-        else:
-            x = state_for_output((self.b1, self.b2, self.b3), y)
+        x = model_steady_state(self.a, u_prev) if self._offset_free else state_for_output(self.b, y)
         self.x1 = self.x2 = self.x3 = x
 
     def output(self, r: float, y: float) -> float:
@@ -156,7 +164,7 @@ class PfcController:
 
         ``OFFSET_FREE``: x_m(k+1) = A x_m(k) + B u(k). ``PAPER``: eq (20),
         x_hat(k+1) = A x_hat(k) + B u(k) + K_ob (y(k) - C x_hat(k)), each row with its own gain k_i
-        (ERRATA.md on eq 38-39).
+        (eq 38-39 corrected: docs/paper.md, Observer).
         """
         x1, x2, x3 = self.x1, self.x2, self.x3
         nx1 = self._f1 * x1 + self._f2 * x2 + self._f3 * x3 + u_applied

@@ -1,23 +1,31 @@
 """A device's register file: the raw integer values of the protocol's register table, as the MCU holds them.
 
 Built from ``protocol.register_map`` (the one table), initialised to each register's default. Reads and
-writes from the host go through :meth:`RegisterFile.check_read` / :meth:`RegisterFile.check_write`, which
-return the protocol's ErrorReply code and the offending register (or None) and change nothing; a write is
-then applied with :meth:`RegisterFile.apply` - all of it or, if any check failed, none of it (the board adds
-its mode-dependent checks in between). The firmware itself updates read-only registers with
-:meth:`RegisterFile.set_raw`, which bypasses the access check but not the storage range.
+writes from the host go through :meth:`RegisterFile.check_read` / :meth:`RegisterFile.check_write` (or
+:meth:`RegisterFile.check_pair` per register), which return the protocol's ErrorReply code and the offending
+register (or None) and change nothing; a write is then applied with :meth:`RegisterFile.apply` - all of it
+or, if any check failed, none of it. These are the table's checks only; a device with rules of its own adds
+them in between (the actuator board's are in :mod:`emulator.firmware.rules`). The firmware itself updates
+read-only registers with :meth:`RegisterFile.set_raw`, which bypasses the access check but not the storage
+range.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from typing import Final
 
-from emulator.constants import FIRMWARE_VERSION
 from protocol.constants import PROTOCOL_MAJOR, PROTOCOL_MINOR, DeviceKind, ErrorCode
 from protocol.messages import IdentifyReply
 from protocol.register_model import Register
 from protocol.registers import ADDRESS_SPACE, address_table, by_name, registers
 from protocol.version import pack_version
+
+FIRMWARE_VERSION: Final[tuple[int, int, int]] = (1, 0, 0)
+"""Emulated actuator and bridge firmware version (major, minor, patch), reported by IdentifyReply."""
+
+BOARD_ID_BASE: Final = 0x5045_0000
+"""An emulated device's BOARD_ID is this plus its I2C address ("PE" for pneumo emulator)."""
 
 RegisterIssue = tuple[ErrorCode, int]
 """(ErrorReply code, offending register address) of a refused request."""
@@ -26,20 +34,31 @@ RegisterIssue = tuple[ErrorCode, int]
 class RegisterFile:
     """Raw values of every register of one device kind, indexed by address."""
 
-    __slots__ = ("_table", "_values", "kind")
+    __slots__ = ("_identity", "_overrides", "_table", "_values", "kind")
 
     def __init__(self, kind: DeviceKind, overrides: Mapping[str, int] | None = None) -> None:
         self.kind = kind
         self._table: tuple[Register | None, ...] = address_table(kind)
         self._values: list[int] = [0] * ADDRESS_SPACE
-        for reg in registers(kind):
+        self._overrides = {by_name(name, kind).address: raw for name, raw in (overrides or {}).items()}
+        self._identity: tuple[int, int] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Every register back to its power-up value: the table's default, or the override the file was
+        built with, and the identity block last set."""
+        for reg in registers(self.kind):
             self._values[reg.address] = reg.default
-        for name, raw in (overrides or {}).items():
-            self.set_raw(by_name(name, kind).address, raw)
+        for address, raw in self._overrides.items():
+            self.set_raw(address, raw)
+        if self._identity is not None:
+            self.set_identity(*self._identity)
 
     def set_identity(self, board_id: int, capabilities: int) -> None:
         """Fill the identity block every device kind shares: protocol version (major << 8 | minor),
-        firmware version (major << 16 | minor << 8 | patch), board id and capabilities bitfield."""
+        firmware version (major << 16 | minor << 8 | patch), board id and capabilities bitfield (kept
+        through :meth:`reset`)."""
+        self._identity = (board_id, int(capabilities))
         major, minor, patch = FIRMWARE_VERSION
         self.set_raw(self._address("PROTOCOL_VERSION"), pack_version(PROTOCOL_MAJOR, PROTOCOL_MINOR))
         self.set_raw(self._address("FIRMWARE_VERSION"), (major << 16) | (minor << 8) | patch)
@@ -107,26 +126,34 @@ class RegisterFile:
         """(address, raw) pairs, in order (call :meth:`check_read` first)."""
         return [(address, self._values[address]) for address in addresses]
 
-    def check_write(self, pairs: Sequence[tuple[int, int]], idle: bool) -> RegisterIssue | None:
-        """The first reason to refuse the whole write, or None.
+    def check_pair(self, address: int, raw: int, seen: set[int]) -> RegisterIssue | None:
+        """Why the table refuses writing ``raw`` to ``address``, or None; ``seen`` holds the addresses
+        already in the same write (the caller's set; ``address`` is added to it).
 
-        In order, per pair: UNKNOWN_REGISTER, READ_ONLY, OUT_OF_RANGE (raw outside [min, max]), BAD_VALUE
-        (the register appears twice in the write), WRONG_MODE (an ``idle_only`` register while not idle).
+        In order: UNKNOWN_REGISTER, READ_ONLY, OUT_OF_RANGE (raw outside [min, max]), BAD_VALUE (the
+        register appears twice in the write).
         """
+        reg = self.register(address)
+        if reg is None:
+            return ErrorCode.UNKNOWN_REGISTER, address
+        if not reg.writable:
+            return ErrorCode.READ_ONLY, address
+        if not reg.minimum <= raw <= reg.maximum:
+            return ErrorCode.OUT_OF_RANGE, address
+        if address in seen:
+            return ErrorCode.BAD_VALUE, address
+        seen.add(address)
+        return None
+
+    def check_write(self, pairs: Sequence[tuple[int, int]], idle: bool = True) -> RegisterIssue | None:
+        """The first reason the table refuses the whole write (:meth:`check_pair` on each pair in order), or
+        None. For devices without rules of their own, the bridge and the fixture: they are never anything
+        but idle, and ``idle`` is accepted for their calls only (no register of theirs is idle-only)."""
         seen: set[int] = set()
         for address, raw in pairs:
-            reg = self.register(address)
-            if reg is None:
-                return ErrorCode.UNKNOWN_REGISTER, address
-            if not reg.writable:
-                return ErrorCode.READ_ONLY, address
-            if not reg.minimum <= raw <= reg.maximum:
-                return ErrorCode.OUT_OF_RANGE, address
-            if address in seen:
-                return ErrorCode.BAD_VALUE, address
-            seen.add(address)
-            if reg.idle_only and not idle:
-                return ErrorCode.WRONG_MODE, address
+            issue = self.check_pair(address, raw, seen)
+            if issue is not None:
+                return issue
         return None
 
     def apply(self, pairs: Iterable[tuple[int, int]]) -> None:
