@@ -41,9 +41,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from emulator.bus.fixture import FixtureDevice
-from emulator.constants import BOARD_ID_BASE
 from emulator.firmware.board import Board
-from emulator.firmware.registers import RegisterFile
+from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile
 from emulator.plant.base import Plant
 from protocol.codec import Decoder, FrameError, encode
 from protocol.constants import (

@@ -20,9 +20,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from emulator.constants import ATMOSPHERE_PA, BOARD_ID_BASE
-from emulator.firmware.registers import RegisterFile, RegisterIssue
+from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile, RegisterIssue
 from emulator.plant.base import Plant
+from emulator.plant.flow import ATMOSPHERE_PA
 from protocol.constants import (
     FIXTURE_ADDRESS,
     Capability,

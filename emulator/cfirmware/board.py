@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Final
 
 from emulator.cfirmware.codec import RegVal, Sample, library
-from emulator.constants import BOARD_ID_BASE, FIRMWARE_VERSION
+from emulator.firmware.registers import BOARD_ID_BASE, FIRMWARE_VERSION
 from emulator.plant.base import Plant
 from protocol.codec import Decoder, encode_body
 from protocol.constants import Capability, DeviceKind, ErrorCode

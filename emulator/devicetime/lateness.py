@@ -3,7 +3,7 @@
 Lateness_k = t_start,k - deadline_k (seconds, >= 0 up to the clock's resolution). A tick is *missed*
 when it starts a whole period or more after its deadline, i.e. after the next tick was already due (the
 emulator then runs it late rather than skipping it: device time never jumps, see schedule.py). The
-recorder keeps the last :data:`~emulator.constants.LATENESS_HISTORY_TICKS` samples for percentiles in a
+recorder keeps the last :data:`LATENESS_HISTORY_TICKS` samples for percentiles in a
 preallocated array (no allocation per tick), plus the running maximum and counts over the whole run.
 """
 
