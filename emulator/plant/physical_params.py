@@ -43,10 +43,9 @@ PRESSURE_CEILING_FACTOR: float = 4.0
 (a moving rod can compress the rod chamber above the supply by at most the area ratio A1/A2 for the loads
 the actuator itself produces)."""
 
-FORCE_SENSOR_LAG_S = 0.18
-"""Calibrated force sensor path lag: the pressure transducer on its line and the ADC's filter. Eq 7's
-dominant pole 0.954 (212 ms) is far slower than the chambers of a valve fast enough for eq 6's velocity
-lag; a first-order sensor lag of 0.18 s reproduces it (docs/plant.md)."""
+FORCE_SENSOR_LAG_S = 0.005
+"""The force sensor path's lag: a pressure transducer responds in about 1 ms, the delta-sigma ADC's
+decimation filter adds a few ms (docs/plant.md: at most 10 ms). Eq 7's slow pole is the chamber's own."""
 
 VALVE_LAYOUTS = ("3/2", "5/3")
 """'3/2': two 3/2 valves, de-energised = chamber to exhaust (PWM 0 vents both chambers).
@@ -71,10 +70,11 @@ class CylinderParams:
     """Rod diameter; A2 = A1 - Ar is the rod-side piston area."""
     stroke_mm: float = 200.0
     """Stroke (paper, section 2); end stops at 0 and at the stroke."""
-    dead_volume_1_cm3: float = 2.5
-    """Cap-side dead volume: port and about 0.3 m of 2.5 mm tube."""
-    dead_volume_2_cm3: float = 2.5
-    """Rod-side dead volume."""
+    dead_volume_1_cm3: float = 1.2
+    """Cap-side dead volume at x = 0: end-cap cushion space, port and the speed controller on it (range
+    0.5-3 cm^3, docs/plant.md)."""
+    dead_volume_2_cm3: float = 0.8
+    """Rod-side dead volume at full stroke: the rod-end port and the valve mounted on it."""
 
     def __post_init__(self) -> None:
         v.positive("cylinder.bore_mm", self.bore_mm)
@@ -126,20 +126,23 @@ class ValveParams:
     """PWM period; the sample time must be a whole number of periods."""
     opening_delay_s: float = 0.0016
     """t_on: a pulse shorter than this never opens the valve; dead zone = 255 t_on / T_pwm counts."""
-    closing_delay_s: float = 0.0002
-    """t_off: the valve closes this long after its pulse ends (calibrated: 1 ms in the prototype made a
-    pulse just past the dead zone open for 1 ms, a jump of 30 N in the static force curve)."""
-    c_supply_1_dm3_s_bar: float = 2.3
-    """Sonic conductance C of chamber 1's supply path (valve + tube). Calibrated with the exhaust
-    conductance to the 29 ms velocity lag of eq 6 (the chamber swings in tens of ms) and, through
-    the supply/exhaust ratio, to the force gain of eq 7 (1.6 N per count at PWM 62)."""
-    c_exhaust_1_dm3_s_bar: float = 0.68
-    """Sonic conductance C of chamber 1's exhaust path (calibrated, see c_supply_1_dm3_s_bar)."""
-    c_supply_2_dm3_s_bar: float = 2.3
-    """Sonic conductance C of chamber 2's supply path (same valve type as chamber 1)."""
-    c_exhaust_2_dm3_s_bar: float = 0.68
-    """Sonic conductance C of chamber 2's exhaust path (same valve type as chamber 1)."""
-    critical_ratio: float = 0.30
+    closing_delay_s: float = 0.001
+    """t_off: the valve closes this long after its pulse ends (the release time of a small solenoid
+    valve, 1-4 ms in datasheets)."""
+    c_supply_1_dm3_s_bar: float = 0.077
+    """Sonic conductance C of chamber 1's supply path: the valve and the free-flow (check-valve) path of
+    the miniature speed controller on the cap port, in series. With the exhaust it sets eq 7's force gain
+    (1.6 N per count near PWM 65: the chamber fills about 2.7 times as fast as it exhausts)."""
+    c_exhaust_1_dm3_s_bar: float = 0.0285
+    """Sonic conductance C of chamber 1's exhaust path: the speed controller's metering needle (meter-out),
+    set so the rod retracts at about 140-150 mm/s (the choked exhaust's volume flow over A1)."""
+    c_supply_2_dm3_s_bar: float = 0.35
+    """Sonic conductance C of chamber 2's supply path: a fast 3/2 valve of the 100 l/min class on the
+    rod-end port. Fills the rod chamber fast enough to catch a hanging mass (Table 3)."""
+    c_exhaust_2_dm3_s_bar: float = 0.0265
+    """Sonic conductance C of chamber 2's exhaust path: the meter-out needle that sets the extension speed
+    (about 155 mm/s: the choked exhaust's volume flow over A2)."""
+    critical_ratio: float = 0.44
     """b of ISO 6358: flow is choked for Pd/Pu <= b."""
     laminar_ratio: float = 0.995
     """b_lam: above this pressure ratio the flow is linear (laminar) in the pressure difference."""
@@ -184,8 +187,8 @@ class LeakageParams:
 class MechanicsParams:
     """Moving mass, payload and mounting (gravity along the rod axis when vertical)."""
 
-    moving_mass_kg: float = 0.25
-    """Piston, rod and encoder slider."""
+    moving_mass_kg: float = 0.21
+    """Piston, rod (6 mm x 250 mm steel: 55 g), rod-end fittings and the encoder slider."""
     payload_kg: float = 0.0
     """Initial payload on the rod (the paper hangs 3 kg for Table 3); changeable at run time."""
     mounting: str = "horizontal"

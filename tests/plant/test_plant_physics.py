@@ -285,7 +285,9 @@ def test_valve_dead_zone_from_the_opening_delay() -> None:
 
 
 def test_attaching_a_payload_to_a_moving_rod_conserves_momentum() -> None:
-    plant = PhysicalPlant(params(air=AIR, friction=FRICTION, initial={"position_mm": 20.0}))
+    plant = PhysicalPlant(
+        params(air=AIR, friction=FRICTION, mechanics={"moving_mass_kg": 0.25}, initial={"position_mm": 20.0})
+    )
     run(plant, [255] * 5)
     v_before = plant.velocity_mm_s
     assert v_before > 0.0
@@ -296,7 +298,9 @@ def test_attaching_a_payload_to_a_moving_rod_conserves_momentum() -> None:
 
 
 def test_fixed_step_matches_a_much_finer_step() -> None:
-    p = params(air=AIR, initial={"position_mm": 100.0, "pressure_1_pa": PA, "pressure_2_pa": PS})
+    # from a rod held between pressurised chambers (no unbalanced start: a 120 N slam in the first
+    # millisecond is where a fixed step's error concentrates)
+    p = _held(params(air=AIR), 100.0)
     duties = ([255] * 25 + [-255] * 25) * 2
     coarse = run(PhysicalPlant(p), duties)
     fine = run(PhysicalPlant(R(p, integrator=R(p.integrator, max_step_s=2e-5))), duties)
@@ -325,3 +329,82 @@ def test_stiff_laminar_flow_at_tiny_volume_neither_rings_nor_overshoots() -> Non
         down.append(plant.pressures_pa[0])
     assert all(b <= a for a, b in itertools.pairwise(down)) and min(down) >= PA
     assert down[-1] == pytest.approx(PA, rel=1e-9)
+
+
+# -- where the speed comes from ------------------------------------------------------------------------
+RHO_R_T0 = 1.185 * 287.05 * 293.15  # rho0 R T0 (ISO 8778): a choked conductance C passes C rho0 R T0 m^3/s
+
+
+def _held(p: PhysicalParams, position_mm: float) -> PhysicalParams:
+    """``p`` started at ``position_mm`` as a rod held between pressurised chambers: chamber 2 at supply,
+    chamber 1 at the pressure that balances it (no lunge out of vented chambers)."""
+    p2 = p.air.supply_pa
+    p1 = (p2 * p.area_2_m2 + p.air.atmosphere_pa * p.rod_area_m2) / p.area_1_m2
+    return R(p, initial=R(p.initial, position_mm=position_mm, pressure_1_pa=p1, pressure_2_pa=p2))
+
+
+def _speed_through_mid_stroke(p: PhysicalParams, duty: int) -> float:
+    """Mean speed (mm/s, positive either way) over the 30 mm around mid-stroke at ``duty``, from a held
+    rod 70 mm before it."""
+    sign = 1 if duty > 0 else -1
+    plant = PhysicalPlant(_held(p, 100.0 - sign * 70.0))
+    lo, hi = 85.0, 115.0
+    times, xs = [], []
+    for k in range(300):
+        plant.step(duty)
+        x = plant.position_mm
+        if lo <= x <= hi:
+            times.append(k * plant.ts_s)
+            xs.append(x)
+    assert len(xs) >= 5, "the rod did not pass mid-stroke"
+    return abs(float(np.polyfit(times, xs, 1)[0]))
+
+
+def test_meter_out_speed_is_the_choked_exhaust_flow_over_the_piston_area() -> None:
+    # a large supply, a small exhaust (a meter-out restriction) and little friction: the exhausting chamber
+    # stays above the critical ratio, so its outflow is choked, C rho0 R T0 in volume at any pressure, and
+    # the rod moves at that volume flow over the area it sweeps
+    c_e = 0.03
+    p = params(
+        valves={
+            "c_supply_1_dm3_s_bar": 0.4,
+            "c_supply_2_dm3_s_bar": 0.4,
+            "c_exhaust_1_dm3_s_bar": c_e,
+            "c_exhaust_2_dm3_s_bar": c_e,
+        },
+        friction={"static_n": 3.0, "coulomb_n": 2.0, "viscous_n_s_m": 30.0},
+        leakage=NO_LEAK,
+        air=AIR,
+    )
+    q_m3_s = c_e * 1e-8 * RHO_R_T0
+    assert _speed_through_mid_stroke(p, 255) == pytest.approx(q_m3_s / p.area_2_m2 * 1e3, rel=0.05)
+    assert _speed_through_mid_stroke(p, -255) == pytest.approx(q_m3_s / p.area_1_m2 * 1e3, rel=0.05)
+
+
+def test_the_default_plant_moves_at_the_speed_its_air_flow_allows_not_its_friction() -> None:
+    p = PhysicalParams()
+    half = R(p, friction=R(p.friction, viscous_n_s_m=0.5 * p.friction.viscous_n_s_m))
+    friction = PhysicalPlant(p).friction
+    for duty in (255, -255):
+        speed = _speed_through_mid_stroke(p, duty)
+        assert 120.0 < speed < 190.0  # eq 6's velocity gain: about 155 mm/s at PWM 255
+        # halving the viscous coefficient changes the speed by less than 10 %: the flow sets it
+        assert _speed_through_mid_stroke(half, duty) == pytest.approx(speed, rel=0.10)
+        # and friction at that speed takes less than 20 % of the maximum force
+        assert abs(friction.force_n(speed / 1000.0, 0.0)) < 0.2 * p.max_push_force_n
+
+
+def test_a_stroke_out_of_vented_chambers_lunges_and_the_next_one_does_not() -> None:
+    # at rest the 3/2 valves vent both chambers: the first full stroke runs against no back-pressure (the
+    # speed then only friction limits) until the piston has compressed the exhausting chamber; once both
+    # chambers are pressurised, a stroke runs at the speed the exhaust allows from its start
+    p = PhysicalParams()
+    plant = PhysicalPlant(R(p, initial=R(p.initial, position_mm=60.0)))
+    steady = _speed_through_mid_stroke(p, 255)
+    first = run(plant, [255] * 40)
+    assert first[:, 1].max() > 2.0 * steady  # the lunge
+    run(plant, [-255] * 60)  # back, through pressurised chambers
+    second = run(plant, [255] * 40)
+    moving = second[(second[:, 0] > 90.0) & (second[:, 0] < 150.0), 1]
+    assert moving.size > 5 and moving.max() < 1.3 * steady
+    assert np.median(moving) == pytest.approx(steady, rel=0.15)
