@@ -5,7 +5,9 @@ mid-stroke), clamped (a PRBS around PWM 62) and at the stops (full PWM into each
 fixed-step error against the same scheme at a 100x smaller step, and integrates the same equations
 (:mod:`emulator.plant.ode`) with ``scipy.integrate.solve_ivp`` (LSODA and RK45, one call per constant
 valve segment or one call for the whole run), each at the loosest tolerance that is at least as accurate
-as the fixed-step integrator, in the same run. Last line: one JSON object.
+as the fixed-step integrator, in the same run. Speeds are the median of REPEATS runs (the chosen solve_ivp
+configurations are re-run as often), so the printed ratio compares medians measured side by side. Last
+line: one JSON object.
 
 Usage: ``python3 benchmarks/bench_plant.py [--seconds 10] [--ivp-seconds 2]``
 """
@@ -41,7 +43,7 @@ PRBS_CLOCK = 4
 PRBS_LEVELS = (22, 102)
 RTOL_LADDER = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 ATOL_SCALE = (1e-2, 1e-2, 1e-6, 1e-6)  # x (m), v (m/s), m1, m2 (kg): atol = rtol * scale
-REPEATS = 3
+REPEATS = 5
 
 
 def held_at_rest(params: PhysicalParams) -> PhysicalParams:
@@ -83,8 +85,8 @@ def stops_input(n: int) -> list[int]:
 
 
 def run_fixed(params: PhysicalParams, u: list[int]) -> tuple[float, np.ndarray]:
-    """(best wall time of REPEATS runs, position trajectory in mm after each sample)."""
-    best = float("inf")
+    """(median wall time of REPEATS runs, position trajectory in mm after each sample)."""
+    walls = []
     xs = np.empty(len(u))
     for _ in range(REPEATS):
         plant = PhysicalPlant(params)
@@ -92,8 +94,8 @@ def run_fixed(params: PhysicalParams, u: list[int]) -> tuple[float, np.ndarray]:
         for k, duty in enumerate(u):
             plant.step(duty)
             xs[k] = plant.position_mm
-        best = min(best, time.perf_counter() - t0)
-    return best, xs
+        walls.append(time.perf_counter() - t0)
+    return float(np.median(walls)), xs
 
 
 def segment_plan(params: PhysicalParams, u: list[int]) -> tuple[list[float], list[tuple[float, ...]]]:
@@ -230,6 +232,11 @@ def main(argv: list[str] | None = None) -> int:
                 if chosen["as_accurate"]:
                     break
             assert chosen is not None
+            if chosen["as_accurate"]:  # the median of REPEATS runs at the chosen tolerance
+                rtol = chosen["rtol"]
+                walls = [run_ivp(params, u_ivp, method, rtol, single)[0] for _ in range(REPEATS - 1)]
+                walls.append(args.ivp_seconds / chosen["realtime_factor"])
+                chosen["realtime_factor"] = args.ivp_seconds / float(np.median(walls))
             results.append(chosen)
             print(
                 f"  solve_ivp {method:5s} {chosen['calls']:11s} rtol {chosen['rtol']:.0e}: "
@@ -240,7 +247,10 @@ def main(argv: list[str] | None = None) -> int:
     accurate = [r for r in results if r["as_accurate"]] or results
     best = max(accurate, key=lambda r: r["realtime_factor"])
     speedup = rt["free"] / best["realtime_factor"]
-    print(f"fixed step vs best solve_ivp ({best['method']}, {best['calls']}): {speedup:.1f}x faster")
+    print(
+        f"fixed step {rt['free']:.1f} x real time vs best solve_ivp ({best['method']}, {best['calls']}) "
+        f"{best['realtime_factor']:.1f} x, same run: {speedup:.1f}x faster"
+    )
     print(
         json.dumps(
             {
