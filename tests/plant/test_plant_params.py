@@ -134,3 +134,25 @@ def test_force_count_follows_eq40_and_clips_at_the_adc_range() -> None:
     assert force_n_to_count(1e6) == -1024
     assert force_n_to_count(-1e6) == 1023
     assert force_n_to_count(120.0) < force_n_to_count(0.0)  # more force, lower count (eq 40)
+
+
+PRESET = Path(__file__).resolve().parents[2] / "emulator" / "plant" / "presets" / "viscous_main_62b62a1.toml"
+
+
+def test_the_previous_default_is_kept_as_a_preset_whose_speed_friction_sets() -> None:
+    # the calibrated default of main 62b62a1, for tests of workflows tuned on it: its full-PWM speed is set
+    # by viscous friction, not by the air flow (half the coefficient, nearly twice the speed)
+    params = load_params(PRESET)
+    assert isinstance(params, PhysicalParams) and params != PhysicalParams()
+    speeds = []
+    for viscous in (params.friction.viscous_n_s_m, 0.5 * params.friction.viscous_n_s_m):
+        p = dataclasses.replace(
+            params,
+            friction=dataclasses.replace(params.friction, viscous_n_s_m=viscous),
+            initial=dataclasses.replace(params.initial, position_mm=20.0),
+        )
+        plant = make_plant("nonlinear", p)
+        for _ in range(40):
+            plant.step(255)
+        speeds.append(plant.velocity_mm_s)
+    assert speeds[1] > 1.7 * speeds[0]
