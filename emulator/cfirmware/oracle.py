@@ -76,7 +76,8 @@ def paper_scenario(ticks_per_phase: int = 400, law: int = 1, n_boards: int = 1) 
         [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("EXC_KIND"), 0), (_reg("MODE"), Mode.EXCITATION)],
         [(_reg("MODE"), Mode.IDLE), (_reg("EXC_KIND"), 1), (_reg("SQUARE_PERIOD"), 60)],
         [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("MODE"), Mode.EXCITATION)],
-        [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("PWM_OPEN_LOOP"), -60), (_reg("MODE"), Mode.OPEN_LOOP)],
+        # the excitations leave the piston at the retracted end stop: open loop drives it out
+        [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("PWM_OPEN_LOOP"), 60), (_reg("MODE"), Mode.OPEN_LOOP)],
         [(_reg("MODE"), Mode.IDLE), (_reg("CLEAR_FAULTS"), 0xFF)],
     ]
     for index, writes in enumerate(phases):

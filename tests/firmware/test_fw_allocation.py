@@ -20,6 +20,7 @@ import pytest
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
+from emulator.plant.presets import PREVIOUS_DEFAULT, load_preset
 from protocol.constants import ControlLaw, ExcitationKind, FaultBit, Mode
 from protocol.registers import by_name
 from protocol.values import to_raw
@@ -43,6 +44,11 @@ BUILDS = frozenset(
     }
 )
 """Instructions that make a container, an iterator or a function object."""
+PRESET = load_preset(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about a
+mechanism (the firmware's or the workflow's), not about how close the default plant comes to the paper,
+which docs/plant.md and the campaign's report measure."""
+
 SCALARS = (int, float, bool)
 
 
@@ -72,7 +78,7 @@ def every_path(profile: Callable[[], None]) -> None:
     for law in ControlLaw:
         regs = {"CONTROL_LAW": int(law), "PWM_DEADZONE": 41, "FORCE_PWM_DITHER": 1, "WATCHDOG_MS": 50}
         board = Board(ADDRESS, registers={**regs, "POSITION_KNEE_COMMAND": 180, "POSITION_KNEE_PWM": 86})
-        plant = make_plant("nonlinear", seed=2)
+        plant = make_plant("nonlinear", PRESET, seed=2)
         board.observe(plant)
         drive(board, plant, 3, profile)
         steps = [

@@ -10,9 +10,15 @@ from hypothesis import strategies as st
 from emulator.firmware.actuation import dither_round, round_pwm
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
+from emulator.plant.presets import PREVIOUS_DEFAULT, load_preset
 from protocol.constants import ErrorCode, Mode
 from protocol.registers import by_name
 from protocol.values import to_raw
+
+PRESET = load_preset(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about a
+mechanism (the firmware's or the workflow's), not about how close the default plant comes to the paper,
+which docs/plant.md and the campaign's report measure."""
 
 LIMIT = 255.0
 # eq (40): 90 N lies 0.67 of the way between two ADC counts (n_p = 17.67), so the loop must dither
@@ -65,7 +71,7 @@ def test_dither_register_defaults_off_and_refuses_other_values() -> None:
 
 def _force_step(dither: int) -> tuple[np.ndarray, np.ndarray]:
     """Force PFC-O (paper gains, offset-free) on the clamped nonlinear plant: 2 s at 0 N, 3 s at TARGET_N."""
-    plant = make_plant("nonlinear")
+    plant = make_plant("nonlinear", PRESET)
     plant.set_clamped(True)
     board = Board(0x10, registers={"PWM_DEADZONE": 41, "WATCHDOG_MS": 0, "FORCE_PWM_DITHER": dither})
     board.observe(plant)
@@ -98,7 +104,7 @@ def test_dither_removes_the_rounding_bias_of_the_force_loop() -> None:
 
 def test_dither_leaves_position_mode_alone() -> None:
     def duties(dither: int) -> list[int]:
-        plant = make_plant("nonlinear")
+        plant = make_plant("nonlinear", PRESET)
         board = Board(0x10, registers={"PWM_DEADZONE": 41, "WATCHDOG_MS": 0, "FORCE_PWM_DITHER": dither})
         board.observe(plant)
         target = plant.position_counts + 500

@@ -6,6 +6,7 @@ import enum
 
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
+from emulator.plant.presets import PREVIOUS_DEFAULT, load_preset
 from protocol.constants import ExcitationKind, FaultBit, Mode
 from protocol.register_map import ACTUATOR_REGISTERS
 from protocol.registers import by_name
@@ -14,6 +15,12 @@ from protocol.values import to_raw
 ADDRESS = 0x10
 OVERRIDES = {"PWM_DEADZONE": 41, "WATCHDOG_MS": 100, "FORCE_LIMIT": 0}
 CLOCK_OWNED = {by_name(name).address for name in ("TICK", "LAST_TICK_LATENESS_US", "MAX_TICK_LATENESS_US")}
+
+
+PRESET = load_preset(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about a
+mechanism (the firmware's or the workflow's), not about how close the default plant comes to the paper,
+which docs/plant.md and the campaign's report measure."""
 
 
 def a(name: str) -> int:
@@ -38,7 +45,7 @@ def state(obj: object, depth: int = 0) -> object:
 
 def exercise(board: Board) -> None:
     """Every kind of state a board keeps: modes entered, gains and settings written, faults latched."""
-    plant = make_plant("nonlinear", seed=4)
+    plant = make_plant("nonlinear", PRESET, seed=4)
     board.observe(plant)
 
     def run(mode: Mode, ticks: int) -> None:
@@ -97,7 +104,7 @@ def test_after_reset_a_board_runs_exactly_as_a_new_one() -> None:
     assert used.identify(1) == fresh.identify(1)
     traces = []
     for board in (fresh, used):
-        plant = make_plant("nonlinear", seed=9)
+        plant = make_plant("nonlinear", PRESET, seed=9)
         board.observe(plant)
         trace = []
         board.write([(a("POSITION_SETPOINT"), board.position_counts - 2000), (a("MODE"), Mode.POSITION)])

@@ -9,9 +9,15 @@ from hypothesis import strategies as st
 from emulator.firmware.board import Board
 from emulator.firmware.excitation import SquareGenerator
 from emulator.plant import make_plant
+from emulator.plant.presets import PREVIOUS_DEFAULT, load_preset
 from protocol.constants import ErrorCode, ExcitationKind, Mode
 from protocol.messages import ErrorReply, WriteRequest
 from protocol.registers import by_name
+
+PRESET = load_preset(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about a
+mechanism (the firmware's or the workflow's), not about how close the default plant comes to the paper,
+which docs/plant.md and the campaign's report measure."""
 
 ADDRESS = 0x10
 
@@ -98,7 +104,7 @@ def test_board_configuration_with_high_ticks_not_below_the_period_is_refused() -
 def _drift_mm(high_ticks: int) -> float:
     """Rod travel over 8 periods of a +-255 wave of 70 ticks on the nonlinear plant, from mid stroke."""
     board = Board(ADDRESS, registers={"EXC_KIND": int(ExcitationKind.SQUARE), "WATCHDOG_MS": 0})
-    plant = make_plant("nonlinear", seed=3)
+    plant = make_plant("nonlinear", PRESET, seed=3)
     board.write([(a("POSITION_SETPOINT"), 10_000), (a("MODE"), Mode.POSITION)])
     run(board, plant, 300)
     start = plant.position_mm

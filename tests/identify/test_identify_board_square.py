@@ -15,7 +15,13 @@ from bench.identify.arx import velocity_gain
 from bench.identify.paper import paper_model
 from bench.workflows.loaders import load_run
 from bench.workflows.model_files import load_model
+from emulator.plant.presets import PREVIOUS_DEFAULT, preset_path
 from protocol.constants import ExcitationKind, Mode
+
+PRESET_FILE = preset_path(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about the
+identification workflow, not about how close the default plant comes to the paper, which docs/plant.md
+and the campaign's report measure."""
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -72,7 +78,8 @@ def test_board_plan_refuses_bad_parameters() -> None:
 def test_host_scheduled_fallback_still_identifies_the_nonlinear_plant(tmp_path) -> None:
     parser = argparse.ArgumentParser(prog="pneumo-bench")
     identify_cmd.register(parser.add_subparsers())
-    argv = ["identify", "--model", "position", "--plant", "nonlinear", "--excitation", "host"]
+    argv = ["identify", "--model", "position", "--plant", "nonlinear", "--plant-params", str(PRESET_FILE)]
+    argv += ["--excitation", "host"]
     args = parser.parse_args([*argv, "--duration-s", "15", "--out", str(tmp_path)])
     assert args.func(args) == 0
     # run 1 is the pilot (host-written too), run 2 the estimation

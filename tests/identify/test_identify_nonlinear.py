@@ -1,4 +1,4 @@
-"""Identification of the built-in emulator's nonlinear plant (the calibrated cylinder): the paper's
+"""Identification of the built-in emulator's nonlinear plant (the previous default, a preset): the paper's
 90 % validation fit with the poles reported beside eq 6's and 7's; and the operating point of the validation
 data is the estimation data's, never its own."""
 
@@ -18,6 +18,12 @@ from bench.identify.paper import paper_model
 from bench.identify.pipeline import identify
 from bench.identify.structures import parse_structures
 from bench.workflows.model_files import load_model
+from emulator.plant.presets import PREVIOUS_DEFAULT, preset_path
+
+PRESET_FILE = preset_path(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about the
+identification workflow, not about how close the default plant comes to the paper, which docs/plant.md
+and the campaign's report measure (the default's position fit is below 90 %)."""
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -37,7 +43,8 @@ def _pairs_to_complex(pairs: list[list[float]]) -> np.ndarray:
 def test_nonlinear_plant_reaches_the_papers_fit_with_poles_beside_the_papers(
     kind: str, equation: str, tmp_path, capsys
 ) -> None:
-    argv = ["identify", "--model", kind, "--plant", "nonlinear", "--json", "--out", str(tmp_path)]
+    argv = ["identify", "--model", kind, "--plant", "nonlinear", "--plant-params", str(PRESET_FILE)]
+    argv += ["--json", "--out", str(tmp_path)]
     assert run_cli(argv) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     model = load_model(tmp_path / "model.json")

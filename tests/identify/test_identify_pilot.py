@@ -20,6 +20,12 @@ from bench.identify.pilot_rates import PilotError, check_inside_stroke, half_per
 from bench.workflows.identification import IdentifyOptions, run_pilot
 from bench.workflows.model_files import load_model
 from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
+from emulator.plant.presets import PREVIOUS_DEFAULT, preset_path
+
+PRESET_FILE = preset_path(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about the
+identification workflow, not about how close the default plant comes to the paper, which docs/plant.md
+and the campaign's report measure."""
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -93,7 +99,8 @@ def run_cli(argv: list[str]) -> int:
 
 
 def test_pilot_on_the_default_plant_measures_the_calibrated_ratio(tmp_path: Path, capsys) -> None:
-    argv = ["identify", "--model", "position", "--plant", "nonlinear", "--json", "--out", str(tmp_path)]
+    argv = ["identify", "--model", "position", "--plant", "nonlinear", "--plant-params", str(PRESET_FILE)]
+    argv += ["--json", "--out", str(tmp_path)]
     assert run_cli(argv) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     model = load_model(tmp_path / "model.json")
@@ -132,10 +139,12 @@ def test_retract_ratio_option_skips_the_pilot(tmp_path: Path) -> None:
 
 
 async def pilot_on(tmp_path: Path, rod_mm: float | None) -> dict:
-    plant_file: Path | None = None
+    plant_file = PRESET_FILE
     if rod_mm is not None:
-        plant_file = tmp_path / "plant.json"
-        plant_file.write_text(json.dumps({"kind": "nonlinear", "cylinder": {"rod_mm": rod_mm}}))
+        plant_file = tmp_path / "plant.toml"
+        text = PRESET_FILE.read_text().replace("rod_mm = 6.0", f"rod_mm = {rod_mm}")
+        assert text != PRESET_FILE.read_text()
+        plant_file.write_text(text)
     session = SessionOptions(
         emulator=EmulatorOptions(plant="nonlinear", speed="max", plant_params=plant_file)
     )

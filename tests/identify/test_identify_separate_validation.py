@@ -19,7 +19,13 @@ from bench.identify.selection import StructureResult, picks, select
 from bench.identify.structures import Structure, parse_structures
 from bench.workflows.loaders import load_run
 from bench.workflows.model_files import load_model
+from emulator.plant.presets import PREVIOUS_DEFAULT, preset_path
 from protocol.constants import Mode
+
+PRESET_FILE = preset_path(PREVIOUS_DEFAULT)
+"""The plant this test was tuned on (main 62b62a1's default, kept as a preset): the test is about the
+identification workflow, not about how close the default plant comes to the paper, which docs/plant.md
+and the campaign's report measure."""
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -34,7 +40,8 @@ def run_cli(argv: list[str]) -> int:
 @pytest.fixture(scope="module")
 def position_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("ident-position-nonlinear")
-    assert run_cli(["identify", "--model", "position", "--plant", "nonlinear", "--out", str(out)]) == 0
+    argv = ["identify", "--model", "position", "--plant", "nonlinear", "--plant-params", str(PRESET_FILE)]
+    assert run_cli([*argv, "--out", str(out)]) == 0
     return out
 
 

@@ -27,6 +27,7 @@ from emulator.plant.physical_params import (
     PhysicalParams,
     ValveParams,
 )
+from emulator.plant.presets import PREVIOUS_DEFAULT, load_preset
 
 
 @pytest.mark.parametrize(
@@ -136,13 +137,13 @@ def test_force_count_follows_eq40_and_clips_at_the_adc_range() -> None:
     assert force_n_to_count(120.0) < force_n_to_count(0.0)  # more force, lower count (eq 40)
 
 
-PRESET = Path(__file__).resolve().parents[2] / "emulator" / "plant" / "presets" / "viscous_main_62b62a1.toml"
+PRESET = load_preset(PREVIOUS_DEFAULT)
 
 
 def test_the_previous_default_is_kept_as_a_preset_whose_speed_friction_sets() -> None:
     # the calibrated default of main 62b62a1, for tests of workflows tuned on it: its full-PWM speed is set
     # by viscous friction, not by the air flow (half the coefficient, nearly twice the speed)
-    params = load_params(PRESET)
+    params = PRESET
     assert isinstance(params, PhysicalParams) and params != PhysicalParams()
     speeds = []
     for viscous in (params.friction.viscous_n_s_m, 0.5 * params.friction.viscous_n_s_m):
