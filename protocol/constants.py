@@ -300,6 +300,17 @@ EXCITATION_KIND_DOCS: Final[dict[ExcitationKind, str]] = {
 }
 
 
+class Mounting(IntEnum):
+    """Fixture MOUNTING register: how the cylinder is mounted, i.e. how gravity acts along the rod."""
+
+    HORIZONTAL = 0
+    """Gravity across the rod: no force along it (a hung mass deflects nothing)."""
+    VERTICAL_ROD_DOWN = 1
+    """Hanging rod down: gravity pulls the rod out (+x), as with the paper's hanging mass of Table 3."""
+    VERTICAL_ROD_UP = 2
+    """Standing rod up: gravity pushes the rod in (-x)."""
+
+
 class TimeMode(IntEnum):
     """Bridge TIME_MODE register (how device ticks relate to wall time)."""
 

@@ -47,6 +47,7 @@ from protocol.constants import (
     DeviceKind,
     ExcitationKind,
     Mode,
+    Mounting,
     RegType,
     TimeMode,
 )
@@ -373,6 +374,11 @@ FIXTURE_REGISTERS: Final[tuple[Register, ...]] = (
     Register("LINK_BER_PPM", 0x15, _X, U32, 1, "ppm", 0, PPM_MAX, RW, 0,
              "Bit error rate (ppm per bit) the endpoint applies to bytes, either direction."),
     Register("LINK_LATENCY_US", 0x16, _X, U32, 1, "us", 0, PPM_MAX, RW, 0, "Added one-way link latency."),
+    Register("MOUNTING", 0x17, _X, U8, 1, "enum", 0, int(max(Mounting)), RO, int(Mounting.HORIZONTAL),
+             "How TARGET_BOARD's cylinder is mounted: 0 horizontal, 1 vertical rod down, 2 vertical rod up."),
+    Register("RESET", 0x18, _X, U8, 1, "command", 1, 1, WO, 1,
+             "Write 1: TARGET_BOARD's plant to its construction state, its board to power-up, fixture "
+             "settings to defaults."),
 )  # fmt: skip
 
 REGISTER_TABLES: Final[dict[DeviceKind, tuple[Register, ...]]] = {

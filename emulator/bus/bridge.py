@@ -151,6 +151,8 @@ class Bridge:
         self._pairs = tuple((board, self.plants[address]) for address, board in self.boards.items())
         for board, plant in self._pairs:
             board.observe(plant)
+        self._modes = [board.mode for board, _ in self._pairs]
+        """Each board's control mode at its last tick: a change is told to its plant before the next."""
         self._board_list = tuple(self.boards.values())
         self.regs = RegisterFile(_KIND)
         self.regs.set_identity(BOARD_ID_BASE + BRIDGE_ADDRESS, BRIDGE_CAPABILITIES)
@@ -417,7 +419,10 @@ class Bridge:
         """One device tick: due SyncWrites, every board's control step, telemetry when the period is due."""
         if self._queue and self._queue[0].due_tick <= self._tick:
             self._apply_due_syncs()
-        for board, plant in self._pairs:
+        for index, (board, plant) in enumerate(self._pairs):
+            if board.mode != self._modes[index]:
+                self._modes[index] = board.mode
+                plant.control_mode_changed()
             board.tick(plant)
         period = self._stream_period
         if period and self._tick % period == 0 and self._stream_boards:

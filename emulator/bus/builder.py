@@ -67,4 +67,4 @@ def build_bridge(
     for index, address in enumerate(chosen):
         plants[address] = make_plant(plant_kind, plant_params, seed=plant_seed(seed, index))
         boards[address] = Board(address, registers=board_registers, ideal_io=ideal_io)
-    return Bridge(boards, FixtureDevice(plants) if fixture else None, plants=plants)
+    return Bridge(boards, FixtureDevice(plants, boards=boards) if fixture else None, plants=plants)

@@ -3,7 +3,12 @@
 Registers (protocol's FIXTURE table): TARGET_BOARD selects the actuator board the fixture acts on; PAYLOAD_G,
 CLAMP and SUPPLY_KPA are that board's payload (grams), rod clamp and absolute supply pressure, applied to its
 plant at once (effective from the plant's next step). They are remembered per board: selecting another
-TARGET_BOARD shows that board's values. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
+TARGET_BOARD shows that board's values. MOUNTING reads how that board's cylinder is mounted (the plant's
+mounting: a mass hung on a horizontal rod deflects nothing, so the bench refuses the mass experiment there).
+Writing RESET = 1 puts that board's plant back to its construction state (noise re-seeded, so it replays the
+same input bit for bit), its board to power-up (registers to defaults, idle, faults cleared, sensors read
+again) and the fixture's settings for it to their defaults: every experiment can start from the same state
+without restarting the emulator. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
 endpoint, which applies them to the host link (:attr:`FixtureDevice.link_faults`).
 
 Nothing is applied at start: the registers show the defaults (no payload, rod free, 700 kPa - the default
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile, RegisterIssue
 from emulator.plant.base import Plant
@@ -55,13 +61,26 @@ R_SUPPLY_KPA = _address("SUPPLY_KPA")
 R_LINK_DROP_PPM = _address("LINK_DROP_PPM")
 R_LINK_BER_PPM = _address("LINK_BER_PPM")
 R_LINK_LATENCY_US = _address("LINK_LATENCY_US")
+R_MOUNTING = _address("MOUNTING")
+R_RESET = _address("RESET")
 
 _PAYLOAD_KG_PER_COUNT = by_name("PAYLOAD_G", _KIND).scale
+_DEFAULT_PAYLOAD_G = by_name("PAYLOAD_G", _KIND).default
+_DEFAULT_CLAMP = by_name("CLAMP", _KIND).default
+_DEFAULT_SUPPLY_KPA = by_name("SUPPLY_KPA", _KIND).default
 _PA_PER_KPA = 1000.0
 _U32_MASK = 0xFFFF_FFFF
 
 FIXTURE_CAPABILITIES = Capability.FIXTURE | Capability.SIMULATED
 """What the fixture announces in IdentifyReply / CAPABILITIES."""
+
+
+class ResettableBoard(Protocol):
+    """What RESET needs of a board: back to power-up, then its sensors read from the plant."""
+
+    def reset(self) -> None: ...
+
+    def observe(self, plant: Plant) -> None: ...
 
 
 @dataclass(slots=True)
@@ -74,21 +93,37 @@ class _BoardFixture:
 
 
 class FixtureDevice:
-    """The fixture device serving ``plants`` (board address -> that board's plant)."""
+    """The fixture device serving ``plants`` (board address -> that board's plant) and, for RESET,
+    ``boards`` (board address -> the board driving that plant; None: RESET resets the plant alone)."""
 
-    __slots__ = ("_per_board", "_plants", "address", "regs", "tick_count")
+    __slots__ = ("_boards", "_per_board", "_plants", "address", "regs", "tick_count")
 
-    def __init__(self, plants: Mapping[int, Plant], *, address: int = FIXTURE_ADDRESS) -> None:
+    def __init__(
+        self,
+        plants: Mapping[int, Plant],
+        *,
+        boards: Mapping[int, ResettableBoard] | None = None,
+        address: int = FIXTURE_ADDRESS,
+    ) -> None:
         self.address = address
         self._plants = dict(plants)
+        self._boards = dict(boards or {})
         self.regs = RegisterFile(_KIND)
         self.regs.set_identity(BOARD_ID_BASE + address, FIXTURE_CAPABILITIES)
-        regs = self.regs
-        payload, clamp, supply = regs.raw(R_PAYLOAD_G), regs.raw(R_CLAMP), regs.raw(R_SUPPLY_KPA)
-        self._per_board = {board: _BoardFixture(payload, clamp, supply) for board in self._plants}
+        self._per_board = {board: self._defaults() for board in self._plants}
         if self._plants and self.regs.raw(R_TARGET_BOARD) not in self._plants:
             self.regs.set_raw(R_TARGET_BOARD, min(self._plants))
+        self._show_mounting()
         self.tick_count = 0
+
+    @staticmethod
+    def _defaults() -> _BoardFixture:
+        return _BoardFixture(_DEFAULT_PAYLOAD_G, _DEFAULT_CLAMP, _DEFAULT_SUPPLY_KPA)
+
+    def _show_mounting(self) -> None:
+        plant = self._plants.get(self.regs.raw(R_TARGET_BOARD))
+        if plant is not None:
+            self.regs.set_raw(R_MOUNTING, int(plant.mounting))
 
     @property
     def link_faults(self) -> tuple[int, int, int]:
@@ -137,7 +172,7 @@ class FixtureDevice:
                 return ErrorCode.NO_SUCH_BOARD, register
             if register == R_SUPPLY_KPA and value * _PA_PER_KPA <= ATMOSPHERE_PA:
                 return ErrorCode.BAD_VALUE, register
-        if not self._plants and any(r in (R_PAYLOAD_G, R_CLAMP, R_SUPPLY_KPA) for r, _ in pairs):
+        if not self._plants and any(r in (R_PAYLOAD_G, R_CLAMP, R_SUPPLY_KPA, R_RESET) for r, _ in pairs):
             return ErrorCode.NO_SUCH_BOARD, R_TARGET_BOARD
         return None
 
@@ -149,14 +184,9 @@ class FixtureDevice:
         for register, value in pairs:
             self.regs.apply(((register, value),))
             if register == R_TARGET_BOARD:
-                fixture = self._per_board[value]
-                self.regs.apply(
-                    (
-                        (R_PAYLOAD_G, fixture.payload_g),
-                        (R_CLAMP, fixture.clamp),
-                        (R_SUPPLY_KPA, fixture.supply_kpa),
-                    )
-                )
+                self._show_board(value)
+            elif register == R_RESET:
+                self._reset(self.regs.raw(R_TARGET_BOARD))
             elif register in (R_PAYLOAD_G, R_CLAMP, R_SUPPLY_KPA):
                 board = self.regs.raw(R_TARGET_BOARD)
                 fixture = self._per_board[board]
@@ -165,6 +195,23 @@ class FixtureDevice:
                 fixture.supply_kpa = self.regs.raw(R_SUPPLY_KPA)
                 self._apply(board, register)
         return None
+
+    def _show_board(self, board: int) -> None:
+        fixture = self._per_board[board]
+        self.regs.apply(
+            ((R_PAYLOAD_G, fixture.payload_g), (R_CLAMP, fixture.clamp), (R_SUPPLY_KPA, fixture.supply_kpa))
+        )
+        self._show_mounting()
+
+    def _reset(self, board: int) -> None:
+        plant = self._plants[board]
+        plant.reset()
+        self._per_board[board] = self._defaults()
+        self._show_board(board)
+        target = self._boards.get(board)
+        if target is not None:
+            target.reset()
+            target.observe(plant)
 
     def _apply(self, board: int, register: int) -> None:
         plant = self._plants[board]

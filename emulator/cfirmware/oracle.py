@@ -117,6 +117,9 @@ class ReplayPlant:
     def step(self, duty: float) -> None:
         self.duties.append(int(duty))
 
+    def control_mode_changed(self) -> None:
+        """Nothing: the recorded sensors already hold whatever the plant did."""
+
 
 @dataclass(slots=True)
 class Run:

@@ -12,36 +12,14 @@ next ``step``.
 
 from __future__ import annotations
 
-import enum
 from abc import ABC, abstractmethod
 from typing import Literal, Protocol, runtime_checkable
 
 from emulator.plant.sensors import SensorParams, SensorPath
+from protocol.constants import Mounting
 
 PlantKind = Literal["nonlinear", "linear"]
 """The two plants of :func:`emulator.plant.make_plant`."""
-
-
-class Mounting(enum.IntEnum):
-    """How the cylinder is mounted, i.e. how gravity acts along the rod. The values are the fixture
-    device's MOUNTING register codes."""
-
-    HORIZONTAL = 0
-    """Gravity across the rod: no force along it."""
-    VERTICAL_ROD_DOWN = 1
-    """Hanging rod down: gravity pulls the rod out (+x), as with the paper's hanging mass of Table 3."""
-    VERTICAL_ROD_UP = 2
-    """Standing rod up: gravity pushes the rod in (-x)."""
-
-    @property
-    def gravity_direction(self) -> float:
-        """Component of gravity along +x (extension): 0, +1 or -1."""
-        return _GRAVITY_DIRECTION[self]
-
-    @classmethod
-    def from_param(cls, value: str) -> Mounting:
-        """The mounting of a parameter file's ``mounting`` string (see :data:`MOUNTING_NAMES`)."""
-        return MOUNTING_NAMES[value]
 
 
 _GRAVITY_DIRECTION = {
@@ -49,6 +27,12 @@ _GRAVITY_DIRECTION = {
     Mounting.VERTICAL_ROD_DOWN: 1.0,
     Mounting.VERTICAL_ROD_UP: -1.0,
 }
+
+
+def gravity_direction(mounting: Mounting) -> float:
+    """Component of gravity along +x (extension) for ``mounting``: 0, +1 or -1."""
+    return _GRAVITY_DIRECTION[mounting]
+
 
 MOUNTING_NAMES: dict[str, Mounting] = {
     "horizontal": Mounting.HORIZONTAL,
@@ -87,6 +71,11 @@ class Plant(Protocol):
     def reset(self) -> None:
         """Return to exactly the state of construction (noise generator re-seeded): a reset plant replays
         the same input bit for bit as a new one."""
+        ...
+
+    def control_mode_changed(self) -> None:
+        """The board driving this plant entered another control mode (the bus tells it). Physics does
+        not care; a model of a simulation that runs each experiment from rest may restart there."""
         ...
 
     def set_payload_kg(self, mass_kg: float) -> None:
@@ -142,6 +131,9 @@ class PlantBase(ABC):
         self._reset_state()
         self._sensors.reset(self.force_n)
         self._sample_sensors()
+
+    def control_mode_changed(self) -> None:  # noqa: B027 - a no-op default that plants may override
+        """Nothing: a physical plant carries its state through a change of control mode."""
 
     def _sample_sensors(self) -> None:
         """Read the sensors once per sample at the true outputs (quantised, with the seeded noise)."""

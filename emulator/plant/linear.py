@@ -9,13 +9,19 @@ The linear plant has no stroke, no stops and no supply: its position is not limi
 payload and the supply pressure have no effect on it (the calls are accepted and validated). Clamping
 freezes the position output where it is; on release the position model restarts at rest from there.
 The force model always runs (eq 7 was identified with the rod held).
+
+On a change of the board's control mode both models restart at rest where their outputs are
+(:meth:`LinearPlant.control_mode_changed`, called by the bus): the paper's simulations run each experiment's
+loop from rest, whereas here one PWM drives both models, so a position hold before a compliance experiment
+would leave eq 7 at the -17 N its PWM history says and start the compliance loop from there
+(docs/plant.md, "The linear plant").
 """
 
 from __future__ import annotations
 
 import math
 
-from emulator.plant.base import Mounting, PlantBase
+from emulator.plant.base import MOUNTING_NAMES, PlantBase
 from emulator.plant.flow import ATMOSPHERE_PA
 from emulator.plant.params import LinearParams
 from emulator.plant.validation import InvalidParameterError
@@ -52,9 +58,7 @@ class LinearPlant(PlantBase):
         self.params = params if params is not None else LinearParams()
         self._a, self._b = self.params.position.padded()
         self._fa, self._fb = self.params.force.padded()
-        super().__init__(
-            self.params.sensors, self.params.ts_s, seed, Mounting.from_param(self.params.mounting)
-        )
+        super().__init__(self.params.sensors, self.params.ts_s, seed, MOUNTING_NAMES[self.params.mounting])
 
     def _reset_state(self) -> None:
         """At rest where the parameters start it: zero histories, no payload, rod free."""
@@ -102,6 +106,17 @@ class LinearPlant(PlantBase):
         self._fu2 = self._fu1
         self._fu1 = u
         self._sample_sensors()
+
+    def control_mode_changed(self) -> None:
+        """Both models at rest where they are: the position model re-based on its output, the force model
+        restarted from zero force (eq 7 describes the force the valves build from rest)."""
+        self._y0 += self._y1
+        self._y1 = self._y2 = self._y3 = 0.0
+        self._u1 = self._u2 = 0.0
+        self._velocity_mm_s = 0.0
+        self._f1 = self._f2 = self._f3 = 0.0
+        self._fu1 = self._fu2 = 0.0
+        self._sensors.settle(self.position_mm, self.force_n)
 
     # -- fixture --------------------------------------------------------------------------------------
     def set_payload_kg(self, mass_kg: float) -> None:

@@ -11,7 +11,7 @@ integrator with ``scipy.integrate.solve_ivp`` on the same physics; the emulator 
 
 from __future__ import annotations
 
-from emulator.plant.base import Mounting
+from emulator.plant.base import MOUNTING_NAMES, gravity_direction
 from emulator.plant.flow import R_AIR_J_KG_K, choked_flow_coefficient, make_orifice, port_flow
 from emulator.plant.friction import make_friction
 from emulator.plant.physical_params import PhysicalParams
@@ -49,7 +49,7 @@ class PlantOde:
         self.friction = make_friction(p.friction)
         payload = p.mechanics.payload_kg if payload_kg is None else payload_kg
         self.mass = p.mechanics.moving_mass_kg + payload
-        direction = Mounting.from_param(p.mechanics.mounting).gravity_direction
+        direction = gravity_direction(MOUNTING_NAMES[p.mechanics.mounting])
         self.f_grav = self.mass * p.mechanics.gravity_m_s2 * direction
         self.clamped = clamped
         self.band = stick_band_m_s

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from emulator.plant.base import Mounting, PlantBase
+from emulator.plant.base import MOUNTING_NAMES, PlantBase, gravity_direction
 from emulator.plant.flow import (
     R_AIR_J_KG_K,
     choked_flow_coefficient,
@@ -131,8 +131,8 @@ class PhysicalPlant(PlantBase):
         self.friction = make_friction(p.friction)
         """The rod's friction model (:mod:`emulator.plant.friction`), the same as the ODE's."""
         self._moving_mass = p.mechanics.moving_mass_kg
-        mounting = Mounting.from_param(p.mechanics.mounting)
-        self._gravity = p.mechanics.gravity_m_s2 * mounting.gravity_direction
+        mounting = MOUNTING_NAMES[p.mechanics.mounting]
+        self._gravity = p.mechanics.gravity_m_s2 * gravity_direction(mounting)
         self._max_step = p.integrator.max_step_s
         self._cache: dict[tuple[int, float, float], tuple[Substeps, float, float]] = {}
         super().__init__(p.sensors, p.integrator.sample_time_s, seed, mounting)

@@ -117,6 +117,13 @@ class SensorPath:
         self.position_counts = 0
         self.force_count = 0
 
+    def settle(self, position_mm: float, force_n: float) -> None:
+        """Read the sensors at rest at these true outputs: the lag settled there, no noise drawn (a model
+        restarted at rest reads its new state at once; the noise sequence goes on with the next sample)."""
+        self.sensed_n = force_n
+        self.position_counts = position_mm_to_counts(position_mm)
+        self.force_count = force_n_to_count(force_n)
+
     def sample(self, position_mm: float, force_n: float) -> None:
         """Read the sensors at the true rod position (mm) and force (N) of this sample."""
         counts = position_mm_to_counts(position_mm)

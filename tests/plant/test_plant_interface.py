@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from emulator.plant import InvalidParameterError, LinearParams, Mounting, Plant, SensorParams, make_plant
-from emulator.plant.base import PlantBase
+from emulator.plant.base import PlantBase, gravity_direction
 from emulator.plant.friction import FRICTION_MODELS, FrictionParams, make_friction
 from emulator.plant.ode import PlantOde
 from emulator.plant.physical_params import MechanicsParams, PhysicalParams
@@ -81,7 +81,7 @@ def test_both_plants_report_their_mounting(name: str, mounting: Mounting, direct
     physical = dataclasses.replace(PhysicalParams(), mechanics=MechanicsParams(mounting=name))
     assert make_plant("nonlinear", physical).mounting is mounting
     assert make_plant("linear", LinearParams(mounting=name)).mounting is mounting
-    assert mounting.gravity_direction == direction
+    assert gravity_direction(mounting) == direction
     assert int(mounting) == {"horizontal": 0, "vertical": 1, "vertical_rod_up": 2}[name]  # fixture codes
 
 

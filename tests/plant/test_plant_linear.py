@@ -110,3 +110,34 @@ def test_linear_plant_is_a_plant_and_noise_is_seeded() -> None:
         runs.append(readings)
     assert runs[0] == runs[1]
     assert runs[0] != runs[2]
+
+
+def test_a_change_of_control_mode_restarts_both_models_at_rest_where_they_are() -> None:
+    # a position hold drives eq 7 with its PWM (tens of newtons on the linear plant); the next control mode
+    # starts from rest at the position reached and zero force, as the paper's per-experiment simulations do
+    driven = make_plant("linear")
+    for _ in range(80):
+        driven.step(60)
+    held_mm = driven.position_mm
+    assert abs(driven.force_n) > 10.0
+    driven.control_mode_changed()
+    assert driven.position_mm == held_mm and driven.force_n == 0.0
+    assert driven.force_count == make_plant("linear").force_count  # the sensor reads the restart at once
+    fresh = make_plant("linear", LinearParams(initial_position_mm=held_mm))
+    for u in (40, -25, 90, 0, 17):
+        driven.step(u)
+        fresh.step(u)
+        assert driven.position_mm == pytest.approx(fresh.position_mm, abs=1e-9)
+        assert driven.force_n == pytest.approx(fresh.force_n, abs=1e-12)
+
+
+def test_the_physical_plant_carries_its_state_through_a_change_of_control_mode() -> None:
+    a, b = make_plant("nonlinear"), make_plant("nonlinear")
+    for _ in range(30):
+        a.step(120)
+        b.step(120)
+    b.control_mode_changed()
+    for _ in range(30):
+        a.step(-80)
+        b.step(-80)
+    assert (a.position_mm, a.force_n) == (b.position_mm, b.force_n)
