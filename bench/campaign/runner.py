@@ -1,10 +1,12 @@
 """Run a campaign: column by column, each run's plan on a board, each run into its own database.
 
-The "simulation" column runs on the built-in emulator with the linear plant; the "experiment" column on
-the built-in emulator with the nonlinear plant, or on whatever board answers at ``port`` (real hardware:
-fixture steps are then asked of the operator). Runs already completed in the results directory are
-skipped, so a resumed campaign continues at the first run that did not complete; an interrupted attempt's
-database is kept beside it. The report is built from the databases at the end.
+The "simulation" column runs on the built-in emulator with the linear plant; the "experiment" and
+"paper_law" columns on the built-in emulator with the nonlinear plant, or on whatever board answers at
+``port`` (real hardware: fixture steps are then asked of the operator). On the emulator every run starts
+from the same state: the fixture resets plant and board before it, so no result depends on what ran before.
+Runs already completed in the results directory are skipped, so a resumed campaign continues at the first
+run that did not complete; an interrupted attempt's database is kept beside it. The report is built from
+the databases at the end.
 """
 
 from __future__ import annotations
@@ -20,12 +22,12 @@ from typing import Any
 
 from bench.campaign.layout import ResultsDir
 from bench.campaign.progress import ConsoleProgress
-from bench.campaign.schema import CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
+from bench.campaign.schema import HARDWARE_COLUMNS, CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
 from bench.client import BoardClient
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
 from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
-from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal
+from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal, check_mounting
 from bench.recording import RecordStream
 from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
@@ -62,7 +64,7 @@ class CampaignResult:
 
 def describe_column(column: ColumnSpec, port: str | None) -> str:
     """What runs a column, for the report."""
-    if column.name == "experiment" and port:
+    if column.name in HARDWARE_COLUMNS and port:
         return f"the board at {port}"
     equations = "eq (6)/(7)" if column.plant == "linear" else "physical model"
     return f"built-in emulator, {column.plant} plant ({equations})"
@@ -81,7 +83,9 @@ def report_inputs(spec: CampaignSpec, results: ResultsDir, port: str | None) -> 
         table1=spec.report.table1,
         table2=spec.report.table2,
         table3=spec.report.table3,
-        table3_metric=spec.report.table3_metric,
+        table1_sweep=spec.report.table1_sweep,
+        table2_sweep=spec.report.table2_sweep,
+        compliance=spec.report.compliance,
         deflection_delays_s=spec.report.deflection_delays_s,
         experiments={e.name: e.kind for e in spec.experiments},
         params={e.name: _file_params(e) for e in spec.experiments},
@@ -119,7 +123,7 @@ async def open_column(
     """A client for ``column``: the hardware at ``port`` (experiment column) or a fresh built-in emulator
     (with ``plant_file`` as its ``--plant-params``); the board is left idle."""
     options = SessionOptions(
-        port=port if column.name == "experiment" and port else None,
+        port=port if column.name in HARDWARE_COLUMNS and port else None,
         baudrate=baudrate,
         emulator=EmulatorOptions(
             plant=column.plant, boards=1, seed=spec.seed, speed=EMULATOR_SPEED, plant_params=plant_file
@@ -255,7 +259,7 @@ async def _run_campaign(
                 pending.append(run)
         if not pending:
             continue
-        hardware = column.name == "experiment" and port is not None
+        hardware = column.name in HARDWARE_COLUMNS and port is not None
         for group in _groups(pending, hardware):
             plant_file = None if hardware else plant_params_file(results, column, group[0].plant_params)
             where = describe_column(column, port)
@@ -268,6 +272,9 @@ async def _run_campaign(
                     if await client.fixture_present()
                     else OperatorHands(ask)
                 )
+                # a mass experiment on a horizontal cylinder is refused before anything of the group runs
+                for run in group:
+                    await check_mounting(hands, run.plan(), run.experiment.name)
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
                     outcome = await _one_run(

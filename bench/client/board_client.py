@@ -63,6 +63,7 @@ from protocol.constants import (
     DeviceKind,
     ErrorCode,
     MessageType,
+    Mounting,
     TimeMode,
 )
 from protocol.legacy import decode_identify_reply_v1, identify_request_v1
@@ -591,6 +592,18 @@ class BoardClient:
     async def set_supply_kpa(self, board: int, kpa: float) -> int:
         """Set ``board``'s absolute supply pressure through the fixture."""
         return await self._fixture_write({"TARGET_BOARD": board, "SUPPLY_KPA": kpa})
+
+    async def reset_board(self, board: int) -> int:
+        """Power-cycle ``board`` and put its plant back to its construction state through the fixture's
+        RESET (registers to their defaults, idle, faults cleared; payload off, rod free): every experiment
+        can start from the same state. Returns the device tick."""
+        return await self._fixture_write({"TARGET_BOARD": board, "RESET": 1})
+
+    async def mounting(self, board: int) -> Mounting:
+        """How ``board``'s cylinder is mounted, as the fixture reports it (the MOUNTING register)."""
+        await self._fixture_write({"TARGET_BOARD": board})
+        raw = await self.read_raw(FIXTURE_ADDRESS, ("MOUNTING",))
+        return Mounting(raw["MOUNTING"])
 
     async def set_link_faults(self, *, drop_ppm: int = 0, ber_ppm: int = 0, latency_us: int = 0) -> int:
         """Make the emulator's endpoint drop frames, flip bits or add latency (0 = off)."""

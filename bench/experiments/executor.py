@@ -31,7 +31,7 @@ from bench.client import BoardClient, TelemetryStream
 from bench.client.timing import TICK_POLL_S
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
-from bench.experiments.hands import FixtureHands
+from bench.experiments.hands import FixtureHands, check_mounting
 from bench.experiments.plan import Fixture, Plan, Step, Write
 from bench.recording import RecordCounts, RecordStream, RunRecorder
 from bench.records import run_event
@@ -295,6 +295,8 @@ class PlanExecutor:
         run = _RecordedRun(self, stream, labels or RunLabels(experiment=experiment))
         self._run = run
         try:
+            await check_mounting(self.hands, plan, experiment)
+            await self.hands.reset()
             await prepare_board(self.client, self.board, registers)
             identity = await self.client.identify(self.board)
             snapshot = await self.client.snapshot(self.board)

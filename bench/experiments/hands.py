@@ -2,6 +2,12 @@
 
 Both remember the fixture state they last established, so a step that changes nothing (e.g. "no mass, rod
 free" when that is already so) costs nothing, and the operator is only asked for real changes.
+
+Before each run the executor asks the hands for a defined start (:meth:`FixtureHands.reset`): the emulator's
+fixture puts the plant and the board back to their power-up state, so that a run's result does not depend
+on what ran before it; at real hardware the run's own settle phase is the defined start. A run that hangs a
+mass first asks how the cylinder is mounted (:meth:`FixtureHands.mounting`): on a horizontal rod gravity
+does not act along it and the mass experiment is refused before anything moves (:func:`check_mounting`).
 """
 
 from __future__ import annotations
@@ -12,7 +18,9 @@ from collections.abc import Awaitable, Callable
 from typing import Protocol
 
 from bench.client import BoardClient
-from bench.experiments.plan import Fixture
+from bench.errors import UsageError
+from bench.experiments.plan import Fixture, Plan
+from protocol.constants import Mounting
 
 Ask = Callable[[str], Awaitable[None]]
 """Show the operator an instruction and return once they confirm it is done."""
@@ -28,6 +36,31 @@ class FixtureHands(Protocol):
         """Do the step; True if anything had to change."""
         ...
 
+    async def reset(self) -> bool:
+        """Bring plant and board to their power-up state if these hands can; True if they did."""
+        ...
+
+    async def mounting(self) -> Mounting | None:
+        """How the cylinder is mounted, or None when nothing reports it (real hardware)."""
+        ...
+
+
+class MountingError(UsageError):
+    """An experiment needs gravity along the rod and the cylinder is not mounted so."""
+
+
+async def check_mounting(hands: FixtureHands, plan: Plan, experiment: str) -> None:
+    """Refuse (:class:`MountingError`) a plan that hangs a mass on a cylinder mounted horizontally."""
+    if not plan.hangs_mass:
+        return
+    mounting = await hands.mounting()
+    if mounting is Mounting.HORIZONTAL:
+        raise MountingError(
+            f"experiment {experiment} hangs a mass on the rod, but the cylinder is mounted horizontally "
+            "(fixture MOUNTING 0): gravity does not act along the rod, so the mass would deflect nothing. "
+            'Run it on a vertical plant (plant parameter mechanics.mounting = "vertical", rod down)'
+        )
+
 
 class _StateCache:
     def __init__(self) -> None:
@@ -41,6 +74,11 @@ class _StateCache:
         )
         clamped = step.clamped if step.clamped is not None and step.clamped != self.clamped else None
         return Fixture(step.tick, payload, clamped, step.label)
+
+    def forget(self) -> None:
+        """After a reset: no payload, rod free."""
+        self.payload_kg = 0.0
+        self.clamped = False
 
     def note(self, step: Fixture) -> None:
         if step.payload_kg is not None:
@@ -68,6 +106,14 @@ class EmulatorHands:
         self._state.note(todo)
         return todo.clamped is not None or todo.payload_kg is not None
 
+    async def reset(self) -> bool:
+        await self._client.reset_board(self._board)
+        self._state.forget()
+        return True
+
+    async def mounting(self) -> Mounting | None:
+        return await self._client.mounting(self._board)
+
 
 async def ask_on_terminal(instruction: str) -> None:
     """Print the instruction on stderr and wait for Enter on stdin (in a thread: the loop keeps running)."""
@@ -93,3 +139,9 @@ class OperatorHands:
         await self._ask(todo.describe()[0].upper() + todo.describe()[1:])
         self._state.note(todo)
         return True
+
+    async def reset(self) -> bool:
+        return False
+
+    async def mounting(self) -> Mounting | None:
+        return None

@@ -45,7 +45,8 @@ class Fixture:
         parts: list[str] = []
         if self.payload_kg is not None:
             parts.append(
-                f"attach a {self.payload_kg:g} kg mass to the rod"
+                f"attach a {self.payload_kg:g} kg mass to the rod (the rod must hang vertically, rod down, "
+                "so that the mass pulls along it)"
                 if self.payload_kg > 0
                 else "remove the mass from the rod"
             )
@@ -100,6 +101,11 @@ class Plan:
     def device_s(self) -> float:
         """Device time the plan takes, s."""
         return self.end_tick * TICK_PERIOD_S
+
+    @property
+    def hangs_mass(self) -> bool:
+        """Whether a step hangs a payload on the rod (the experiment needs gravity along it)."""
+        return any(isinstance(s, Fixture) and (s.payload_kg or 0.0) > 0.0 for s in self.steps)
 
     def groups(self) -> Iterator[tuple[int, tuple[Step, ...]]]:
         """The steps grouped by tick, in order: (tick, steps at that tick in plan order)."""

@@ -82,6 +82,7 @@ async def test_the_operator_is_asked_only_for_changes() -> None:
     assert await hands.apply(Fixture(5, payload_kg=3.0)) is False
     assert await hands.apply(Fixture(9, payload_kg=0.0, clamped=True)) is True
     assert prompts == [
-        "Attach a 3 kg mass to the rod",
+        "Attach a 3 kg mass to the rod (the rod must hang vertically, rod down, so that the mass pulls "
+        "along it)",
         "Remove the mass from the rod and clamp the rod where it is",
     ]
