@@ -7,10 +7,12 @@ The file's layout (see ``campaigns/paper.toml`` for a full example)::
     [columns.simulation]            plant = "linear" | "nonlinear", registers = { NAME = value, ... }
     [columns.experiment]            the same; with --port the experiment column runs on that hardware
                                     plant_params = { mechanics = { mounting = "vertical" } } (emulator)
+    [columns.paper_law]             the same, reported beside the experiment and not gated (--port too)
     [device]                        NAME = value: actuator registers written (idle) before every experiment
     [gains.position|force|compliance]  a, b, kc, kob = [3 numbers], pc (and psi, n): a whole gain bank;
                                     or designed: a, b, psi, n, observer_poles = [3 poles] (bench.design)
-    [report]                        table1..3 = experiment names; table3_metric; deflection_delays_s
+    [report]                        table1..3, table1_sweep, table2_sweep, compliance = experiment
+                                    names; deflection_delays_s
     [[experiment]]                  name, kind, repeats, columns, registers, plant_params, and the
                                     kind's parameters
 """
@@ -51,10 +53,31 @@ NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 TOP_LEVEL = ("campaign", "columns", "device", "gains", "report", "experiment")
 CAMPAIGN_KEYS = ("name", "description", "board", "seed", "telemetry_period_ticks")
 COLUMN_KEYS = ("plant", "registers", "plant_params")
-REPORT_KEYS = ("table1", "table2", "table3", "table3_metric", "deflection_delays_s")
+REPORT_KEYS = (
+    "table1",
+    "table2",
+    "table3",
+    "table1_sweep",
+    "table2_sweep",
+    "compliance",
+    "deflection_delays_s",
+)
 EXPERIMENT_COMMON = ("name", "kind", "repeats", "columns", "registers", "plant_params")
-TABLE_KINDS = {"table1": "position_step", "table2": "force_step", "table3": "compliance_mass"}
-"""Which experiment kind can fill each of the paper's tables."""
+TABLE_KINDS = {
+    "table1": "position_step",
+    "table2": "force_step",
+    "table3": "compliance_mass",
+    "table1_sweep": "position_step_sweep",
+    "table2_sweep": "force_step_sweep",
+    "compliance": "compliance",
+}
+"""Which experiment kind can fill each of the paper's tables and figures."""
+
+REMOVED_REPORT_KEYS = {
+    "table3_metric": "Table 3 is compared on the peak deflection read from the samples; the fitted static "
+    "deflection is reported beside it as a labelled extra, so the key was removed",
+}
+"""Keys older campaign files may hold, and why they are refused."""
 
 
 class _Ctx:
@@ -208,6 +231,9 @@ def _experiment(ctx: _Ctx, i: int, entry: Any, columns: tuple[str, ...]) -> Expe
 
 def _report(ctx: _Ctx, data: Mapping[str, Any], experiments: tuple[ExperimentSpec, ...]) -> ReportSpec:
     table = ctx.table(data, "report", "report")
+    for key, why in REMOVED_REPORT_KEYS.items():
+        if key in table:
+            raise ctx.error(f"report.{key}", why)
     ctx.only(table, REPORT_KEYS, "report.")
     by_name = {e.name: e for e in experiments}
     chosen: dict[str, str | None] = {}
@@ -233,11 +259,15 @@ def _report(ctx: _Ctx, data: Mapping[str, Any], experiments: tuple[ExperimentSpe
         if isinstance(d, bool) or not isinstance(d, int | float) or not d >= 0:
             raise ctx.error(f"report.deflection_delays_s[{j}]", f"must be a number >= 0 s, got {d!r}")
         delays.append(float(d))
-    metric = ctx.string(table.get("table3_metric", "peak"), "report.table3_metric")
-    allowed = ["peak", "static", *(f"at_{d:g}s" for d in delays)]
-    if metric not in allowed:
-        raise ctx.error("report.table3_metric", f"must be one of {', '.join(allowed)}, got {metric!r}")
-    return ReportSpec(chosen["table1"], chosen["table2"], chosen["table3"], metric, tuple(delays))
+    return ReportSpec(
+        chosen["table1"],
+        chosen["table2"],
+        chosen["table3"],
+        tuple(delays),
+        table1_sweep=chosen["table1_sweep"],
+        table2_sweep=chosen["table2_sweep"],
+        compliance=chosen["compliance"],
+    )
 
 
 def parse_campaign(data: Mapping[str, Any], path: Path, sha256: str) -> CampaignSpec:

@@ -11,11 +11,17 @@ from bench.experiments.catalog import KINDS
 from bench.experiments.kind import ExperimentKind
 from bench.experiments.plan import Plan
 
-COLUMNS: tuple[str, ...] = ("simulation", "experiment")
-"""The paper's two result columns, in the order they run: the linear plant (eq 6/7), then the nonlinear
-plant or the real hardware."""
+COLUMNS: tuple[str, ...] = ("simulation", "experiment", "paper_law")
+"""The result columns, in the order they run: the paper's two (the linear plant of eq 6/7, then the
+nonlinear plant or the real hardware), then ``paper_law``: the experiment column's target again with the
+paper's own PFC-O law and no valve compensation, reported beside the experiment and never gated, so a reader
+sees what the offset-free law and the compensation add (docs/paper.md, Offset)."""
 
-"""Plants of the built-in emulator (``--plant``)."""
+HARDWARE_COLUMNS: tuple[str, ...] = ("experiment", "paper_law")
+"""The columns that run on the hardware at ``--port`` when one is given (else on the built-in emulator)."""
+
+GATED_COLUMNS: tuple[str, ...] = ("simulation", "experiment")
+"""The columns whose figures the fidelity scorecard holds against the paper's."""
 
 
 def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -73,15 +79,22 @@ class ExperimentSpec:
 
 @dataclass(frozen=True, slots=True)
 class ReportSpec:
-    """Which experiments fill the paper's tables, and how Table 3's deflection is read."""
+    """Which experiments fill the paper's tables and figures (None: the campaign has none)."""
 
     table1: str | None
+    """Table 1's step (a position_step)."""
     table2: str | None
+    """Table 2's step (a force_step)."""
     table3: str | None
-    table3_metric: str
-    """``"peak"`` (largest deflection after the mass event), ``"at_<delay>s"`` (at a fixed delay) or
-    ``"static"`` (the spring's deflection with the integrator's decay fitted out)."""
+    """Table 3 (a compliance_mass swept over ks)."""
     deflection_delays_s: tuple[float, ...]
+    """Delays after the mass event at which Table 3's deflection is read besides its peak."""
+    table1_sweep: str | None = None
+    """Table 1's sweep of steps (a position_step_sweep swept over step_mm)."""
+    table2_sweep: str | None = None
+    """Table 2's sweep of steps (a force_step_sweep swept over step_n)."""
+    compliance: str | None = None
+    """Figures 16-17 (a compliance swept over ks), whose qualitative statements the report checks."""
 
 
 @dataclass(frozen=True, slots=True)

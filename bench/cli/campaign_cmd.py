@@ -27,6 +27,7 @@ from bench.campaign.runner import CampaignResult, report_inputs, run_campaign
 from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json, run
 from bench.recording import RecordStream
 from bench.report.build import build_report
+from bench.report.console import summary_lines
 from protocol.constants import DEFAULT_BAUD
 
 
@@ -155,47 +156,6 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
             await asyncio.shield(sink.close())
     _print_summary(result, args.json)
     return EXIT_DEVICE_ERROR if result.failures else EXIT_OK
-
-
-# --- the summary table --------------------------------------------------------------------------------
-def _num(value: Any, digits: int = 3) -> str:
-    if not isinstance(value, int | float) or not math.isfinite(value):
-        return "n/a"
-    return f"{value:.{digits}f}"
-
-
-def summary_lines(summary: dict[str, Any]) -> list[str]:
-    """The paper's tables, ours beside theirs, as plain text lines."""
-    paper = summary["paper"]
-    lines: list[str] = []
-    for key, title in (("table1", "Table 1 position"), ("table2", "Table 2 force")):
-        ours = summary.get(key, {})
-        if not ours:
-            continue
-        lines.append(
-            f"{title:<18} "
-            + " ".join(f"{h:>10}" for h in ("paper sim", "ours sim", "pyctrl", "paper exp", "ours exp"))
-        )
-        for field, label in (("settling_s", "settling s"), ("rise_s", "rise s"), ("ess_pct", "ess %")):
-            sim = ours.get("simulation", {})
-            exp = ours.get("experiment", {})
-            lines.append(
-                f"  {label:<16} {_num(paper[key]['simulation'][field]):>10} {_num(sim.get(field)):>10} "
-                f"{_num(sim.get('python_control', {}).get(field)):>10} "
-                f"{_num(paper[key]['experiment'][field]):>10} {_num(exp.get(field)):>10}"
-            )
-    if summary.get("table3"):
-        lines.append(f"{'Table 3 deflection':<18} {'theory':>10} {'paper NI':>10} {'ours':>10}")
-        for row in summary["table3"]:
-            lines.append(
-                f"  ks {row['ks_n_per_mm']:<13g} {_num(row['theory_mm'], 2):>10} "
-                f"{_num(row.get('paper_ni_mm'), 2):>10} {_num(row['deflection_mm'], 2):>10}"
-            )
-    checks = summary.get("fidelity", [])
-    if checks:
-        passed = sum(1 for c in checks if c["passed"])
-        lines.append(f"fidelity: {passed} of {len(checks)} figures within target (see the report)")
-    return lines
 
 
 def _print_summary(result: CampaignResult, as_json: bool) -> None:

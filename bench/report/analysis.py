@@ -1,9 +1,10 @@
-"""From recorded runs to the paper's tables: metrics per run, means over repeats, fidelity checks.
+"""From recorded runs to the paper's tables: metrics per run, means over repeats.
 
 Pure functions on :class:`bench.report.runs.RunData` (no I/O). Table 1 is the position step, Table 2 the
 force step (each: the campaign's chosen experiment, per column, mean over its repeats), Table 3 the
-deflection under the mass per ks. Beside the simulation column stands the independent python-control
-simulation of the same step (:mod:`bench.report.reference`) from the registers the run started with.
+deflection under the mass per ks, read from the samples. Beside the simulation column stands the
+independent python-control simulation of the same step (:mod:`bench.report.reference`) from the registers
+the run started with. The sweeps are :mod:`bench.report.sweeps`, the verdicts :mod:`bench.report.scorecard`.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from bench.experiments.catalog import KINDS
-from bench.report import paper_data
 from bench.report.kinds import ReportContext
 from bench.report.metrics import (
     DeflectionMetrics,
@@ -38,18 +38,6 @@ from bench.report.reference import (
 from bench.report.runs import RunData
 from protocol.constants import TICK_PERIOD_S
 
-FIDELITY_SIMULATION_REL: float = 0.01
-"""Issue 5: the simulation column (linear plant) equals an independent python-control simulation to 1 %."""
-
-FIDELITY_EXPERIMENT_REL: float = 0.30
-"""Issue 5: the experiment column's rise and settling times within 30 % of the paper's experiment."""
-
-FIDELITY_ESS_PCT: float = 0.1
-"""Issue 5: the experiment column's steady-state error under 0.1 %."""
-
-FIDELITY_DEFLECTION_REL: float = 0.05
-"""Issue 5: Table 3's deflections within 5 % of m g / ks."""
-
 STEP_FIELDS: tuple[str, ...] = ("rise_s", "settling_s", "overshoot_pct", "ess_pct", "rms_error")
 """The step figures averaged over repeats and reported."""
 
@@ -70,27 +58,20 @@ class StepSummary:
 
 @dataclass
 class DeflectionRow:
-    """One Table 3 row: ks, theory m g / ks, our deflection (the chosen metric) and its other readings."""
+    """One Table 3 row of one column: ks, theory m g / ks, and the deflection read from the samples (the
+    peak and at fixed delays after the mass event); the fitted static deflection is an extra, with its
+    residual, never the reading compared."""
 
     ks_n_per_mm: float
     mass_kg: float
     theory_mm: float
-    deflection_mm: float
-    metric: str
     peak_mm: float
+    peak_time_s: float
     at_delay_mm: dict[float, float]
     repeats: int
+    column: str = "experiment"
     static_mm: float = math.nan
-
-
-@dataclass
-class Check:
-    """One fidelity figure of the issue, with its value, target and verdict."""
-
-    name: str
-    value: float
-    target: str
-    passed: bool
+    static_residual_mm: float = math.nan
 
 
 def _mean(values: Iterable[float]) -> float:
@@ -188,12 +169,12 @@ def deflection_of_run(run: RunData, delays_s: tuple[float, ...]) -> DeflectionMe
 
 
 def table3_rows(
-    runs: Sequence[RunData], experiment: str | None, metric: str, delays_s: tuple[float, ...]
+    runs: Sequence[RunData], experiment: str | None, delays_s: tuple[float, ...], column: str = "experiment"
 ) -> list[DeflectionRow]:
-    """Table 3: per ks (ascending), the mean deflection of ``experiment``'s completed runs."""
+    """Table 3 of ``column``: per ks (ascending), the mean deflection of ``experiment``'s completed runs."""
     if experiment is None:
         return []
-    chosen = [r for r in runs if r.experiment == experiment and r.completed]
+    chosen = [r for r in runs if r.experiment == experiment and r.completed and r.column == column]
     by_ks: dict[float, list[tuple[RunData, DeflectionMetrics]]] = {}
     for r in chosen:
         by_ks.setdefault(float(r.params["ks_n_per_mm"]), []).append((r, deflection_of_run(r, delays_s)))
@@ -201,17 +182,20 @@ def table3_rows(
     for ks in sorted(by_ks):
         items = by_ks[ks]
         mass = float(items[0][0].params["mass_kg"])
-        peak = _mean(d.peak_mm for _, d in items)
-        static = _mean(d.static_mm for _, d in items)
-        at = {t: _mean(d.at_delay_mm[t] for _, d in items) for t in delays_s}
-        if metric == "peak":
-            value = peak
-        elif metric == "static":
-            value = static
-        else:
-            value = at[float(metric.removeprefix("at_").removesuffix("s"))]
-        theory = mass * TABLE3_GRAVITY_M_S2 / ks
-        rows.append(DeflectionRow(ks, mass, theory, value, metric, peak, at, len(items), static))
+        rows.append(
+            DeflectionRow(
+                ks_n_per_mm=ks,
+                mass_kg=mass,
+                theory_mm=mass * TABLE3_GRAVITY_M_S2 / ks,
+                peak_mm=_mean(d.peak_mm for _, d in items),
+                peak_time_s=_mean(d.peak_time_s for _, d in items),
+                at_delay_mm={t: _mean(d.at_delay_mm[t] for _, d in items) for t in delays_s},
+                repeats=len(items),
+                column=column,
+                static_mm=_mean(d.static_mm for _, d in items),
+                static_residual_mm=_mean(d.static_residual_mm for _, d in items),
+            )
+        )
     return rows
 
 
@@ -250,55 +234,26 @@ def describe_run(run: RunData, summary: Mapping[str, Any]) -> str:
     return "" if kind is None else kind.report.describe(summary)
 
 
-def _rel(value: float, target: float) -> float:
-    return abs(value - target) / abs(target) if target else math.inf
-
-
-def fidelity_checks(
-    table1: Mapping[str, StepSummary], table2: Mapping[str, StepSummary], table3: Sequence[DeflectionRow]
-) -> list[Check]:
-    """The issue's fidelity figures, each with its verdict (a missing figure is not a pass)."""
-    checks: list[Check] = []
-    for label, table, paper in (
-        ("Table 1", table1, paper_data.TABLE1_POSITION),
-        ("Table 2", table2, paper_data.TABLE2_FORCE),
-    ):
-        sim = table.get("simulation")
-        if sim is not None and sim.reference is not None:
-            for f in ("rise_s", "settling_s"):
-                rel = _rel(sim.values[f], sim.reference[f])
-                checks.append(
-                    Check(
-                        f"{label} simulation {f} vs python-control",
-                        rel * 100,
-                        f"<= {FIDELITY_SIMULATION_REL * 100:g} %",
-                        rel <= FIDELITY_SIMULATION_REL,
-                    )
+def ess_by_experiment(
+    runs: Sequence[RunData], summaries: Mapping[str, Mapping[str, Any]], column: str
+) -> dict[str, list[tuple[str, float]]]:
+    """The steady-state error of every step of every stepping run in ``column``, by experiment (file order):
+    (label, e_ss %) with the label naming the run's variant and the step's target."""
+    out: dict[str, list[tuple[str, float]]] = {}
+    for run in runs:
+        if run.column != column or not run.completed:
+            continue
+        steps = summaries.get(run.key, {}).get("steps")
+        if not steps:
+            continue
+        entries = out.setdefault(run.experiment, [])
+        for i, step in enumerate(steps):
+            where = f"{run.variant}, " if run.variant else ""
+            value = step.get("ess_pct")
+            entries.append(
+                (
+                    f"{where}step {i + 1} to {step['reference']:g}",
+                    float(value) if value is not None else math.nan,
                 )
-        exp = table.get("experiment")
-        if exp is not None:
-            for f in ("rise_s", "settling_s"):
-                rel = _rel(exp.values[f], paper["experiment"][f])
-                checks.append(
-                    Check(
-                        f"{label} experiment {f} vs paper",
-                        rel * 100,
-                        f"<= {FIDELITY_EXPERIMENT_REL * 100:g} %",
-                        rel <= FIDELITY_EXPERIMENT_REL,
-                    )
-                )
-            ess = exp.values["ess_pct"]
-            checks.append(
-                Check(f"{label} experiment ess_pct", ess, f"< {FIDELITY_ESS_PCT:g} %", ess < FIDELITY_ESS_PCT)
             )
-    for row in table3:
-        rel = _rel(row.deflection_mm, row.theory_mm)
-        checks.append(
-            Check(
-                f"Table 3 ks {row.ks_n_per_mm:g} N/mm deflection vs m g / ks",
-                rel * 100,
-                f"<= {FIDELITY_DEFLECTION_REL * 100:g} %",
-                rel <= FIDELITY_DEFLECTION_REL,
-            )
-        )
-    return checks
+    return out

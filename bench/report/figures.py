@@ -14,7 +14,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from bench.report import paper_data
-from bench.report.analysis import DeflectionRow
+from bench.report.analysis import DeflectionRow, step_of_run
+from bench.report.metrics import MetricError
 from bench.report.paper_data import TABLE3_GRAVITY_M_S2
 from bench.report.runs import RunData
 from protocol.constants import PWM_MAX
@@ -34,7 +35,7 @@ PWM_AXIS = (-PWM_MAX * PWM_AXIS_MARGIN, PWM_MAX * PWM_AXIS_MARGIN)
 LAYOUT = "constrained"
 """matplotlib's constrained layout: one solve per figure, far cheaper than tight_layout's repeated fits."""
 
-COLORS = {"simulation": "tab:blue", "experiment": "tab:red"}
+COLORS = {"simulation": "tab:blue", "experiment": "tab:red", "paper_law": "tab:gray"}
 UNITS = {"position": ("position (mm)", "position_mm"), "force": ("force (N)", "force_n")}
 
 
@@ -106,6 +107,38 @@ def response_columns(
     return _save(fig, path)
 
 
+def normalized_steps(
+    runs: Sequence[RunData], experiment: str, quantity: str, title: str, path: Path
+) -> Path | None:
+    """One panel per column: every run's response as (y - y0) / (r - y0) against the time since its step,
+    with the 2 % settling band; the legend names each run's swept value."""
+    columns = [c for c in COLORS if _first(runs, experiment, c) is not None]
+    if not columns:
+        return None
+    _, attr = UNITS[quantity]
+    fig, axes = plt.subplots(
+        1, len(columns), sharey=True, squeeze=False, figsize=(6 * len(columns), 4.5), layout=LAYOUT
+    )
+    for j, column in enumerate(columns):
+        ax = axes[0][j]
+        for r in runs:
+            if r.experiment != experiment or r.column != column or not r.completed or not r.time_s.size:
+                continue
+            try:
+                m = step_of_run(r)
+            except MetricError:
+                continue
+            after = r.time_s >= m.t_step_s
+            fraction = (getattr(r, attr)[after] - m.initial) / (m.reference - m.initial)
+            ax.plot(r.time_s[after] - m.t_step_s, fraction, lw=1, label=r.variant or r.key)
+        ax.axhline(1.0, color="k", ls="--", lw=1)
+        ax.axhspan(0.98, 1.02, color="k", alpha=0.08)
+        ax.set(title=f"{title}: {column}", xlabel="time since the step (s)", ylabel="fraction of the step")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    return _save(fig, path)
+
+
 def _sweep(runs: Sequence[RunData], experiment: str, column: str) -> list[RunData]:
     chosen = [
         r for r in runs if r.experiment == experiment and r.column == column and r.completed and r.repeat == 1
@@ -162,27 +195,39 @@ def compliance_figures(runs: Sequence[RunData], experiment: str, out: Path) -> l
 def deflection_figure(
     runs: Sequence[RunData], experiment: str, rows: Sequence[DeflectionRow], out: Path
 ) -> tuple[Path, str] | None:
-    """Figure 18: position under the mass per ks, and the deflection against ks beside m g / ks."""
+    """Figure 18: the deflection under the mass per ks against the time since it was hung on, with m g / ks
+    and the paper's measured value per ks, and the peak deflection against ks beside m g / ks."""
     chosen = next((c for c in ("experiment", "simulation") if _sweep(runs, experiment, c)), None)
     if chosen is None:
         return None
+    paper = paper_data.TABLE3_DEFLECTION
+    paper_ni = {p["ks_n_per_mm"]: p["ni_mm"] for p in paper}
     fig, (ax, axd) = plt.subplots(1, 2, figsize=(13, 5), layout=LAYOUT)
-    for r in _sweep(runs, experiment, chosen):
-        ax.plot(r.time_s, r.position_mm, lw=1, label=f"ks = {float(r.params['ks_n_per_mm']):g} N/mm")
     first = _sweep(runs, experiment, chosen)[0]
-    on, off = first.event_time("mass on"), first.event_time("mass off")
-    if on is not None:
-        ax.axvline(on, color="k", ls=":", lw=1)
-        ax.annotate("mass on", (on, ax.get_ylim()[1]), ha="left", va="top")
-    if off is not None:
-        ax.axvline(off, color="k", ls=":", lw=1)
-        ax.annotate("mass off", (off, ax.get_ylim()[1]), ha="left", va="top")
-    ax.set(title=f"Deflection under {first.params['mass_kg']:g} kg, {chosen}", xlabel="time (s)")
-    ax.set_ylabel("position (mm)")
+    mass = float(first.params["mass_kg"])
+    for r in _sweep(runs, experiment, chosen):
+        on = r.event_time("mass on")
+        if on is None:
+            continue
+        ks = float(r.params["ks_n_per_mm"])
+        before = (r.time_s < on) & (r.time_s >= on - 0.5)
+        baseline = float(np.mean(r.position_mm[before])) if np.any(before) else float(r.position_mm[0])
+        (line,) = ax.plot(r.time_s - on, r.position_mm - baseline, lw=1, label=f"ks = {ks:g} N/mm")
+        ax.axhline(mass * TABLE3_GRAVITY_M_S2 / ks, color=line.get_color(), ls=":", lw=1)
+        if ks in paper_ni:
+            ax.plot([0.0], [paper_ni[ks]], "s", mfc="none", color=line.get_color())
+    off = first.event_time("mass off")
+    on0 = first.event_time("mass on")
+    if off is not None and on0 is not None:
+        ax.axvline(off - on0, color="k", ls=":", lw=1)
+        ax.annotate("mass off", (off - on0, ax.get_ylim()[1]), ha="left", va="top")
+    ax.set(
+        title=f"Deflection under {mass:g} kg, {chosen} (dotted: m g / ks; squares: paper NI)",
+        xlabel="time since the mass was hung on (s)",
+        ylabel="deflection (mm)",
+    )
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
-    mass = float(first.params["mass_kg"])
-    paper = paper_data.TABLE3_DEFLECTION
     all_ks = [r.ks_n_per_mm for r in rows] + [p["ks_n_per_mm"] for p in paper]
     ks_line = np.linspace(min(all_ks) * 0.8, max(all_ks) * 1.1, THEORY_LINE_POINTS)
     axd.plot(ks_line, mass * TABLE3_GRAVITY_M_S2 / ks_line, color="k", label="theory m g / ks (eq 27)")
@@ -199,15 +244,15 @@ def deflection_figure(
     if rows:
         axd.plot(
             [r.ks_n_per_mm for r in rows],
-            [r.deflection_mm for r in rows],
+            [r.peak_mm for r in rows],
             "o",
             color="tab:red",
-            label=f"ours ({rows[0].metric})",
+            label="ours: peak, read from the samples",
         )
     axd.set(title="Table 3: deflection against stiffness", xlabel="ks (N/mm)", ylabel="deflection (mm)")
     axd.legend(loc="best")
     axd.grid(alpha=0.3)
-    return _save(fig, out / "fig18_deflection.png"), "Figure 18: deflection analysis responses and Table 3"
+    return _save(fig, out / "fig18_deflection.png"), "Figure 18: deflection under the mass, and Table 3"
 
 
 def excitation_figure(

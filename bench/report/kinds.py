@@ -111,6 +111,19 @@ def side_by_side(title: str, filename: str, caption: str) -> FigureSpec:
     return draw
 
 
+def normalized_overlay(title: str, filename: str, caption: str) -> FigureSpec:
+    """Every run of a sweep of steps, each as the fraction of its step covered, against the time since it,
+    one panel per column (so steps of any size and direction compare at a glance)."""
+
+    def draw(runs: Sequence[RunData], experiment: str, quantity: str, out: Path) -> Figure | None:
+        from bench.report import figures
+
+        path = figures.normalized_steps(runs, experiment, quantity, title, out / filename)
+        return None if path is None else (path, caption)
+
+    return draw
+
+
 def steps_report(quantity: str, *specs: FigureSpec) -> KindReport:
     """A kind that steps the setpoint of ``quantity`` ("position" or "force"): every step's metrics."""
 

@@ -227,8 +227,10 @@ class DeflectionMetrics:
     at_delay_mm: dict[float, float]
     """|position - baseline| at fixed delays after the event (s -> mm), NaN past the window."""
     static_mm: float = math.nan
-    """The spring's static deflection with the integrator's decay taken out (see :func:`static_deflection`);
-    NaN when no decay time constant was given."""
+    """A fitted extra, not a reading: the spring's static deflection with the integrator's decay taken out
+    (see :func:`static_deflection`); NaN when no decay time constant was given."""
+    static_residual_mm: float = math.nan
+    """RMS residual of that fit (mm)."""
 
     def as_dict(self) -> dict[str, object]:
         """Plain dict for JSON (delays become string keys such as ``"0.5"``)."""
@@ -239,6 +241,7 @@ class DeflectionMetrics:
             "peak_time_s": self.peak_time_s,
             "at_delay_mm": {f"{d:g}": v for d, v in self.at_delay_mm.items()},
             "static_mm": self.static_mm,
+            "static_residual_mm": self.static_residual_mm,
         }
 
 
@@ -286,15 +289,38 @@ def deflection_metrics(
             raise MetricError(f"delay {d} s is negative")
         j = int(np.searchsorted(tw, d - TIME_TOLERANCE_S))
         at[float(d)] = float(dw[j]) if j < tw.size else math.nan
-    static = math.nan if decay_tau_s is None else static_deflection(tw, dw, decay_tau_s, fit_start_s)
+    fit = None if decay_tau_s is None else static_fit(tw, dw, decay_tau_s, fit_start_s)
     return DeflectionMetrics(
         t_event_s=float(t_event_s),
         baseline_mm=baseline,
         peak_mm=float(dw[k]),
         peak_time_s=float(tw[k]),
         at_delay_mm=at,
-        static_mm=static,
+        static_mm=math.nan if fit is None else fit.static_mm,
+        static_residual_mm=math.nan if fit is None else fit.residual_rms_mm,
     )
+
+
+@dataclass(frozen=True)
+class StaticFit:
+    """The fitted static deflection and how well the decay model describes the samples it was fitted on."""
+
+    static_mm: float
+    """delta_0 of delta(t) = delta_0 exp(-t / tau)."""
+    residual_rms_mm: float
+    """RMS of the samples' deviation from the fitted decay (mm): large when the record is no such decay."""
+
+
+def static_fit(
+    since_event_s: ArrayLike, deflection_mm: ArrayLike, decay_tau_s: float, fit_start_s: float
+) -> StaticFit:
+    """:func:`static_deflection` and the RMS residual of the fit (a fitted reading is only as good as it)."""
+    t = _as_1d("since_event_s", since_event_s)
+    d = _as_1d("deflection_mm", deflection_mm)
+    delta0 = static_deflection(t, d, decay_tau_s, fit_start_s)
+    sel = t >= fit_start_s
+    residual = d[sel] - delta0 * np.exp(-t[sel] / decay_tau_s)
+    return StaticFit(delta0, float(np.sqrt(np.mean(residual**2))))
 
 
 def static_deflection(

@@ -76,24 +76,31 @@ def write_run(
     return path
 
 
-def position_step_run(path: Path, column: str, *, stretch: float = 1.0) -> Path:
-    """A 50 -> 150 mm step after 1 s: the python-control reference itself, optionally slowed in time."""
+def _reference_step(start_mm: float, target_mm: float, stretch: float) -> tuple[np.ndarray, ...]:
+    """1 s at ``start_mm``, then the python-control reference step to ``target_mm``, slowed ``stretch``-fold:
+    (position, setpoint, pwm)."""
     bank = bank_from_registers(REGISTERS, "position")
     resp = simulate_step(
         bank,
         "offset_free",
         ts_s=TS,
-        initial=50.0,
-        reference=150.0,
+        initial=start_mm,
+        reference=target_mm,
         duration_s=4.0,
         pwm_limit=255,
         quantize=quantize_position_mm,
     )
     y = np.interp(resp.time_s / stretch, resp.time_s, resp.output)
     pre = 100
-    position = np.concatenate([np.full(pre, 50.0), y])
-    setpoint = np.concatenate([np.full(pre, 50.0), np.full(y.size, 150.0)])
+    position = np.concatenate([np.full(pre, start_mm), y])
+    setpoint = np.concatenate([np.full(pre, start_mm), np.full(y.size, target_mm)])
     pwm = np.concatenate([np.zeros(pre), resp.pwm])
+    return position, setpoint, pwm
+
+
+def position_step_run(path: Path, column: str, *, stretch: float = 1.0) -> Path:
+    """A 50 -> 150 mm step after 1 s: the python-control reference itself, optionally slowed in time."""
+    position, setpoint, pwm = _reference_step(50.0, 150.0, stretch)
     return write_run(
         path,
         column=column,
@@ -103,6 +110,52 @@ def position_step_run(path: Path, column: str, *, stretch: float = 1.0) -> Path:
         position_mm=position,
         setpoint=setpoint,
         pwm=pwm,
+    )
+
+
+def sweep_step_run(
+    path: Path, column: str, step_mm: float, *, stretch: float = 1.0, stall: bool = False
+) -> Path:
+    """One run of a position_step_sweep about 100 mm: the reference step slowed ``stretch``-fold, or one that
+    stalls half way (``stall``: never rises to 90 %, never settles)."""
+    start, target = 100.0 - step_mm / 2, 100.0 + step_mm / 2
+    position, setpoint, pwm = _reference_step(start, target, stretch)
+    if stall:
+        position = (
+            np.minimum(position, start + 0.5 * step_mm)
+            if step_mm > 0
+            else np.maximum(position, start + 0.5 * step_mm)
+        )
+    return write_run(
+        path,
+        column=column,
+        experiment="position_sweep",
+        kind="position_step_sweep",
+        params={"around_mm": 100.0, "step_mm": step_mm},
+        position_mm=position,
+        setpoint=setpoint,
+        pwm=pwm,
+        variant=f"step_mm={step_mm:g}",
+    )
+
+
+def compliance_run(path: Path, column: str, ks: float, tau_s: float, force_n: float) -> Path:
+    """Compliance towards 100 mm from 50 mm: the target steps at 1 s and the rod approaches it as
+    1 - exp(-t / tau_s); the force reads ``force_n`` during the approach."""
+    t = np.arange(1500) * TS
+    since = np.clip(t - 1.0, 0.0, None)
+    x = 50.0 + 50.0 * (1.0 - np.exp(-since / tau_s))
+    return write_run(
+        path,
+        column=column,
+        experiment="compliance",
+        kind="compliance",
+        params={"ks_n_per_mm": ks, "start_mm": 50.0, "target_mm": 100.0, "ki": 0.1},
+        position_mm=x,
+        setpoint=np.where(t >= 1.0, 100.0, 50.0),
+        force_n=np.where(t >= 1.0, force_n, 0.0),
+        events=[{"label": "target step", "time_s": 1.0}],
+        variant=f"ks_n_per_mm={ks:g}",
     )
 
 

@@ -126,7 +126,7 @@ def test_steps_land_at_exactly_their_device_tick(short_campaign) -> None:
 
 
 def test_the_linear_plant_matches_the_independent_python_control_simulation(short_campaign) -> None:
-    """Issue 5's fidelity figure: the simulation column equals python-control within 1 %."""
+    """The simulation column equals an independent python-control simulation within 1 %."""
     _, results, result = short_campaign
     summary = json.loads(result.report.summary.read_text())
     for table in ("table1", "table2"):
@@ -137,7 +137,7 @@ def test_the_linear_plant_matches_the_independent_python_control_simulation(shor
     assert {"rise_s", "settling_s", "ess_pct"} <= set(summary["table1"]["experiment"])
     (row,) = summary["table3"]
     assert row["theory_mm"] == pytest.approx(3.0 * 9.81 / 1.0)
-    assert row["deflection_mm"] > 0.0  # the vertical plant sags under the mass
+    assert row["peak_mm"] > 0.0  # the vertical plant sags under the mass
     assert (results.root / "report.html").exists()
     assert (results.root / "figures" / "fig18_deflection.png").exists()
 

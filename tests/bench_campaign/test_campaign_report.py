@@ -16,6 +16,9 @@ from bench.report.paper_data import TABLE1_POSITION
 
 G = 9.81
 PNG = b"\x89PNG\r\n\x1a\n"
+PEAKS_MM = {0.5: 60.0, 1.0: 26.5, 2.0: 19.0}
+"""Synthetic Table 3 peaks against the paper's NI 58.23 / 29.01 / 16.80 mm: +3.0 % (passes the 10 %
+target), -8.7 % (passes), +13.1 % (misses)."""
 
 
 def inputs(dbs: list[Path]) -> ReportInputs:
@@ -29,7 +32,6 @@ def inputs(dbs: list[Path]) -> ReportInputs:
         table1="position_step",
         table2=None,
         table3="compliance_mass",
-        table3_metric="peak",
         deflection_delays_s=(0.5, 1.0, 2.0),
         experiments={"position_step": "position_step", "compliance_mass": "compliance_mass"},
     )
@@ -43,9 +45,7 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
         position_step_run(out / "exp.db", "experiment", stretch=1.3),
     ]
     for ks in (0.5, 1.0, 2.0):
-        # peaks 2 % above m g / ks, except ks = 2 which is 10 % above (must miss the 5 % target)
-        over = 1.10 if ks == 2.0 else 1.02
-        dbs.append(mass_run(out / f"mass{ks}.db", ks, 3.0 * G / ks * over))
+        dbs.append(mass_run(out / f"mass{ks}.db", ks, PEAKS_MM[ks]))
     files = build_report(inputs(dbs), out)
     return out, json.loads(files.summary.read_text())
 
@@ -57,7 +57,7 @@ def test_summary_has_the_issues_layout(report: tuple[Path, dict]) -> None:
     assert s["table2"] == {}
     assert [r["ks_n_per_mm"] for r in s["table3"]] == [0.5, 1.0, 2.0]
     for row in s["table3"]:
-        assert {"ks_n_per_mm", "theory_mm", "deflection_mm"} <= set(row)
+        assert {"ks_n_per_mm", "theory_mm", "peak_mm", "at_delay_mm", "paper_ni_mm"} <= set(row)
         assert row["theory_mm"] == pytest.approx(3.0 * G / row["ks_n_per_mm"])
     assert s["paper"]["table1"] == TABLE1_POSITION
     assert s["totals"]["runs"] == 5 and s["totals"]["completed"] == 5
@@ -85,18 +85,18 @@ def test_table3_reads_the_peak_and_the_fixed_delays(report: tuple[Path, dict]) -
     _, s = report
     for row in s["table3"]:
         ks = row["ks_n_per_mm"]
-        over = 1.10 if ks == 2.0 else 1.02
-        peak = 3.0 * G / ks * over
-        assert row["deflection_mm"] == pytest.approx(peak, rel=1e-9)
-        assert row["peak_mm"] == row["deflection_mm"]
+        peak = PEAKS_MM[ks]
+        assert row["peak_mm"] == pytest.approx(peak, rel=1e-9)
         expected_2s = float(sag_mm(np.array([2.0]), ks, peak)[0])
         assert row["at_delay_mm"]["2"] == pytest.approx(expected_2s, rel=1e-6)
-        # after its 0.5 s hold the sag decays as peak exp(-(t - 0.5) kI / ks): the fit recovers its amplitude
-        assert row["static_mm"] == pytest.approx(peak * math.exp(SAG_HOLD_S * 0.1 / ks), rel=1e-9)
+        # the fitted static deflection is an extra beside the readings: after its 0.5 s hold the sag decays
+        # as peak exp(-(t - 0.5) kI / ks), so the fit recovers its amplitude with a residual from the hold
+        assert row["fitted_static_mm"] == pytest.approx(peak * math.exp(SAG_HOLD_S * 0.1 / ks), rel=1e-9)
+        assert row["fitted_static_residual_mm"] < 1e-6
     verdicts = {c["name"]: c["passed"] for c in s["fidelity"]}
-    assert verdicts["Table 3 ks 0.5 N/mm deflection vs m g / ks"]
-    assert verdicts["Table 3 ks 1 N/mm deflection vs m g / ks"]
-    assert not verdicts["Table 3 ks 2 N/mm deflection vs m g / ks"]
+    assert verdicts["Table 3 ks 0.5 N/mm peak deflection vs paper (NI)"]
+    assert verdicts["Table 3 ks 1 N/mm peak deflection vs paper (NI)"]
+    assert not verdicts["Table 3 ks 2 N/mm peak deflection vs paper (NI)"]
 
 
 def test_report_files_hold_the_tables_and_the_figures(report: tuple[Path, dict]) -> None:

@@ -60,12 +60,20 @@ def test_the_paper_campaign_is_valid_and_covers_the_papers_set() -> None:
         "compliance_mass",
         "ident_square",
         "ident_prbs",
+        "position_step_sweep",
+        "force_step_sweep",
     }
-    assert [c.name for c in spec.columns] == ["simulation", "experiment"]
-    assert [c.plant for c in spec.columns] == ["linear", "nonlinear"]
+    assert [c.name for c in spec.columns] == ["simulation", "experiment", "paper_law"]
+    assert [c.plant for c in spec.columns] == ["linear", "nonlinear", "nonlinear"]
     mass = [r for r in spec.runs() if r.experiment.kind == "compliance_mass"]
-    assert sorted(r.params["ks_n_per_mm"] for r in mass) == [0.5, 1.0, 2.0]
-    assert all(r.column == "experiment" for r in mass)
+    assert sorted(r.params["ks_n_per_mm"] for r in mass if r.column == "experiment") == [0.5, 1.0, 2.0]
+    assert {r.column for r in mass} == {"experiment", "paper_law"}
+    # the sweeps cover both directions and three amplitudes each
+    steps = {r.params["step_mm"] for r in spec.runs() if r.experiment.kind == "position_step_sweep"}
+    assert steps == {20.0, -20.0, 50.0, -50.0, 80.0, -80.0}
+    forces = {r.params["step_n"] for r in spec.runs() if r.experiment.kind == "force_step_sweep"}
+    assert forces == {30.0, -30.0, 60.0, -60.0, 90.0, -90.0}
+    assert spec.report.table1_sweep and spec.report.table2_sweep and spec.report.compliance
     assert all(r.plant_params == {"mechanics": {"mounting": "vertical"}} for r in mass)
     assert len(spec.sha256) == 64
     assert spec.device_s() > 300.0
@@ -180,7 +188,8 @@ CASES = [
     ),
     (lambda t: t + '[report]\ntable2 = "step"\n', "report.table2", "needs a force_step"),
     (lambda t: t + '[report]\ntable1 = "nope"\n', "report.table1", "no experiment"),
-    (lambda t: t + '[report]\ntable3_metric = "average"\n', "report.table3_metric", "must be one of"),
+    (lambda t: t + '[report]\ntable3_metric = "static"\n', "report.table3_metric", "peak deflection read"),
+    (lambda t: t + '[report]\ntable1_sweep = "step"\n', "report.table1_sweep", "needs a position_step_sweep"),
     (
         lambda t: (
             t + '[[experiment]]\nname = "m"\nkind = "compliance_mass"\ntarget_mm = 100.0\nks_n_per_mm = 1.0\n'

@@ -1,4 +1,5 @@
-"""Force PFC-O experiments with the rod clamped: step and multistep (paper Table 2, Figures 12, 14, 15).
+"""Force PFC-O experiments with the rod clamped: step, one step of a sweep, and multistep (paper Table 2,
+Figures 12, 14, 15).
 
 Each ends by bringing the force to 0 N and releasing the clamp (see ``release_clamp``).
 """
@@ -22,8 +23,9 @@ from bench.experiments.common import (
 )
 from bench.experiments.common import ticks as to_ticks
 from bench.experiments.kind import ExperimentKind, Params
+from bench.experiments.params import ParamError, ParamSpec
 from bench.experiments.plan import Fixture, Plan, Record, Step, Write
-from bench.report.kinds import overlay, side_by_side, steps_report
+from bench.report.kinds import normalized_overlay, overlay, side_by_side, steps_report
 from protocol.constants import Mode
 
 
@@ -80,6 +82,60 @@ FORCE_STEP = ExperimentKind(
 )
 
 
+def _sweep_endpoints(p: Params) -> tuple[float, float]:
+    """(start, target) of a sweep step: base_n -> base_n + step_n up, base_n + |step_n| -> base_n down."""
+    step = p["step_n"]
+    start = p["base_n"] if step > 0 else p["base_n"] - step
+    return start, start + step
+
+
+def _check_sweep_step(p: Params) -> None:
+    if p["step_n"] == 0.0:
+        raise ParamError("step_n", "is 0: no step")
+    lo, hi = reg.engineering_range(reg.FORCE_SETPOINT)
+    for end in _sweep_endpoints(p):
+        if not lo <= end <= hi:
+            raise ParamError(
+                "step_n",
+                f"{p['step_n']:g} N from {p['base_n']:g} N reaches {end:g} N, outside {lo:g}..{hi:g} N",
+            )
+    if not p["duration_s"] > p["pre_s"]:
+        raise ParamError("duration_s", f"must exceed pre_s ({p['pre_s']:g} s) so the step is recorded")
+
+
+def _build_sweep_step(p: Params) -> Plan:
+    start, target = _sweep_endpoints(p)
+    return _build_step({**p, "start_n": start, "target_n": target})
+
+
+FORCE_STEP_SWEEP = ExperimentKind(
+    name="force_step_sweep",
+    doc="One step of a sweep of Table 2 steps, rod clamped at clamp_mm: from base_n up by step_n > 0, or "
+    "from base_n + |step_n| back down to base_n for step_n < 0; sweep step_n over amplitudes and both signs.",
+    params={
+        "clamp_mm": _CLAMP,
+        "base_n": force_param("base_n", "the force the steps start from (up) or return to (down)", 0.0),
+        "step_n": ParamSpec(
+            "step_n", "float", "N", -240.0, 240.0, "signed step (> 0 up from base_n)", sweepable=True
+        ),
+        "pre_s": PRE,
+        "duration_s": seconds_param("duration_s", "recorded time, step included", minimum=0.01),
+        "settle_s": SETTLE,
+    },
+    build=_build_sweep_step,
+    check=_check_sweep_step,
+    quantity="force",
+    report=steps_report(
+        "force",
+        normalized_overlay(
+            "Force step sweep",
+            "fig_force_step_sweep.png",
+            "Table 2 sweep: every step's response as a fraction of its step, against the time since the step",
+        ),
+    ),
+)
+
+
 def _check_multistep(p: Params) -> None:
     check_levels(p, "start_n", "levels_n", "N")
 
@@ -126,4 +182,4 @@ FORCE_MULTISTEP = ExperimentKind(
     ),
 )
 
-KINDS = (FORCE_STEP, FORCE_MULTISTEP)
+KINDS = (FORCE_STEP, FORCE_STEP_SWEEP, FORCE_MULTISTEP)

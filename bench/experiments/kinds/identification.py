@@ -10,7 +10,7 @@ from bench.experiments.common import SETTLE, hold_position, position_param, rele
 from bench.experiments.common import ticks as to_ticks
 from bench.experiments.kind import ExperimentKind, Params
 from bench.experiments.params import ParamError, ParamSpec
-from bench.experiments.plan import Fixture, Plan, Record, Write
+from bench.experiments.plan import Fixture, Plan, Record, Step, Write
 from bench.report.kinds import excitation_report
 from protocol.constants import PWM_MAX, ExcitationKind, Mode
 
@@ -52,22 +52,34 @@ def _check_square(p: Params) -> None:
 def _build_square(p: Params) -> Plan:
     settle = to_ticks(p, "settle_s")
     duration = to_ticks(p, "duration_s")
+    period = to_ticks(p, "period_s")
     excite = {
         reg.EXC_KIND: int(ExcitationKind.SQUARE),
-        reg.SQUARE_PERIOD: to_ticks(p, "period_s"),
+        reg.SQUARE_PERIOD: period,
         reg.SQUARE_AMPLITUDE: p["amplitude_pwm"],
         reg.SQUARE_OFFSET: p["offset_pwm"],
         reg.SQUARE_HIGH_TICKS: _high_ticks(p),
         reg.MODE: int(Mode.EXCITATION),
     }
-    steps = (
-        *hold_position(0, p["start_mm"]),
-        Write(settle, excite, "square wave on"),
-        Write(
-            settle + duration, {reg.POSITION_SETPOINT: p["start_mm"], reg.MODE: int(Mode.POSITION)}, "hold"
-        ),
-    )
-    return Plan("ident_square", steps, Record(settle, duration), MappingProxyType(dict(p)))
+    hold = {reg.POSITION_SETPOINT: p["start_mm"], reg.MODE: int(Mode.POSITION)}
+    steps: list[Step] = [*hold_position(0, p["start_mm"])]
+    end = settle + duration
+    if p["burst_periods"] == 0:
+        steps.append(Write(settle, excite, "square wave on"))
+    else:
+        # bursts of whole periods, the rod brought back to start_mm between them: the rod is an integrator
+        # whose extend and retract speeds differ, so a continuous wave drifts into an end stop unless its
+        # duty is balanced for the rod at hand; bursts bound the drift whatever the balance
+        burst = p["burst_periods"] * period
+        recenter = to_ticks(p, "recenter_s")
+        t = settle
+        while t < end:
+            steps.append(Write(t, excite, "square wave on"))
+            if t + burst < end:
+                steps.append(Write(t + burst, hold, "re-centre"))
+            t += burst + recenter
+    steps.append(Write(end, hold, "hold"))
+    return Plan("ident_square", tuple(steps), Record(settle, duration), MappingProxyType(dict(p)))
 
 
 IDENT_SQUARE = ExperimentKind(
@@ -88,6 +100,17 @@ IDENT_SQUARE = ExperimentKind(
             "0 = the symmetric wave; 1 / (1 + retract/extend speed ratio) balances a full-duty wave",
             0.0,
         ),
+        "burst_periods": ParamSpec(
+            "burst_periods",
+            "int",
+            "periods",
+            0,
+            1000,
+            "whole periods per burst, the rod re-centred at start_mm (position PFC-O) between bursts; "
+            "0 = one continuous wave",
+            0,
+        ),
+        "recenter_s": seconds_param("recenter_s", "time the rod is held at start_mm between bursts", 1.0),
         "duration_s": seconds_param("duration_s", "recorded time", minimum=0.01),
         "settle_s": SETTLE,
     },
