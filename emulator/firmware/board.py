@@ -44,7 +44,7 @@ from typing import Final
 
 from emulator.firmware.actuation import round_pwm
 from emulator.firmware.excitation import square_valid
-from emulator.firmware.modes import MODE_TYPES, ControlMode
+from emulator.firmware.modes import MODE_TYPES, ControlMode, Sensors
 from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile, RegisterIssue
 from emulator.firmware.rules import check_write
 from emulator.firmware.safety import (
@@ -60,13 +60,13 @@ from protocol.constants import (
     FORCE_ADC_OFFSET_N,
     FORCE_ADC_SLOPE_N,
     POSITION_COUNT_MM,
-    Capability,
     DeviceKind,
     ErrorCode,
     FaultBit,
     Mode,
     StatusBit,
 )
+from protocol.firmware import BOARD_CAPABILITIES, force_e4
 from protocol.messages import (
     BoardSample,
     ErrorReply,
@@ -81,16 +81,6 @@ from protocol.registers import by_name
 from protocol.values import force_count_to_n
 
 _KIND = DeviceKind.ACTUATOR
-
-BOARD_CAPABILITIES: Final = (
-    Capability.POSITION_PFC
-    | Capability.FORCE_PFC
-    | Capability.COMPLIANCE
-    | Capability.EXCITATION
-    | Capability.OFFSET_FREE
-    | Capability.SIMULATED
-)
-"""What an emulated actuator board announces in IdentifyReply / CAPABILITIES."""
 
 
 def _address(name: str) -> int:
@@ -141,6 +131,7 @@ class Board:
         "_ideal",
         "_last_counts",
         "_pending_entry",
+        "_sensors",
         "_stall",
         "_true_force_n",
         "_true_position_mm",
@@ -185,6 +176,7 @@ class Board:
         """The control modes, indexed by MODE."""
         self._watchdog = Watchdog(0)
         self._stall = StallDetector()
+        self._sensors = Sensors()
         self.tick_count = 0
         self.reset()
 
@@ -216,6 +208,7 @@ class Board:
         self._have_sample = False
         self._last_counts = 0
         self._true_position_mm = self._true_force_n = 0.0
+        self._sensors.clear()
         self._stall.reset()
         self._watchdog.configure(0)
         for mode in self.modes:
@@ -356,6 +349,11 @@ class Board:
         self.position_mm = position_mm
         self.force_count = adc
         self.force_n = force_n
+        sensors = self._sensors
+        sensors.counts = counts
+        sensors.adc = adc
+        sensors.position_mm = position_mm
+        sensors.force_n = force_n
         s = self.settings
 
         # 2. safety, then 3. a pending mode change (only on a sample that tripped nothing)
@@ -364,7 +362,7 @@ class Board:
             self.faults |= _F_SENSOR
         if self.mode != IDLE:
             trip = _F_WATCHDOG if self._watchdog.tick(True) else 0
-            if force_limit_exceeded(force_n, s.force_limit_n):
+            if force_limit_exceeded(force_e4(adc), s.force_limit_raw):
                 trip |= _F_FORCE_LIMIT
             if sensor_bad:
                 trip |= _F_SENSOR
@@ -372,14 +370,14 @@ class Board:
                 self._trip(trip)
             elif self._pending_entry:
                 self._pending_entry = False
-                self.modes[self.mode].enter(position_mm, force_n, self.duty)
+                self.modes[self.mode].enter(sensors, self.duty)
         else:
             self._watchdog.tick(False)
 
         # 4. the mode's duty, 5. unless it drives the rod further out beyond a soft limit
         mode = self.mode
         active = self.modes[mode]
-        duty = active.duty(position_mm, force_n)
+        duty = active.duty(sensors)
         at_soft_limit = counts < s.soft_min_counts or counts > s.soft_max_counts
         if (
             at_soft_limit

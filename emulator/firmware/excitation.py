@@ -6,7 +6,7 @@ on the tick the excitation mode is entered and return raw PWM duties (no dead-zo
 applies only the PWM limit).
 
 PRBS: a Fibonacci LFSR of ``bits`` = n stages (2..16) with the feedback polynomial of
-``PRBS_TAPS[n]`` (primitive, so the sequence has the maximal period 2^n - 1). Each step
+``protocol.firmware.PRBS_TAPS[n]`` (primitive, so the sequence has the maximal period 2^n - 1). Each step
 outputs bit 0 of the register, then shifts right and feeds the XOR of the tapped stages into stage n-1
 (stage n - t for each polynomial exponent t). The output bit is held for ``hold`` ticks; bit 1 gives
 offset + amplitude, bit 0 gives offset - amplitude. Any nonzero seed (taken modulo 2^n) gives a cyclic shift
@@ -23,26 +23,7 @@ from __future__ import annotations
 
 from typing import Final
 
-PRBS_TAPS: Final[dict[int, tuple[int, ...]]] = {
-    2: (2, 1),
-    3: (3, 2),
-    4: (4, 3),
-    5: (5, 3),
-    6: (6, 5),
-    7: (7, 6),
-    8: (8, 6, 5, 4),
-    9: (9, 5),
-    10: (10, 7),
-    11: (11, 9),
-    12: (12, 11, 10, 4),
-    13: (13, 12, 11, 8),
-    14: (14, 13, 12, 2),
-    15: (15, 14),
-    16: (16, 15, 13, 4),
-}
-"""Exponents of a primitive feedback polynomial x^n + ... + 1 per LFSR length n (the common tables of maximal
-LFSRs, e.g. Xilinx XAPP052); each gives the maximal period 2^n - 1 (checked by tests/firmware)."""
-
+from protocol.firmware import PRBS_TAPS, prbs_feedback_mask
 
 _SILENT_PRBS: Final = (1, min(PRBS_TAPS), 1, 0, 0)
 """PrbsGenerator parameters (seed, bits, hold, amplitude, offset) of a generator that only outputs 0."""
@@ -55,23 +36,16 @@ def prbs_mask(bits: int) -> int:
     return (1 << bits) - 1
 
 
-def _feedback_mask(bits: int) -> int:
-    mask = 0
-    for tap in PRBS_TAPS[bits]:
-        mask |= 1 << (bits - tap)
-    return mask
-
-
-_FEEDBACK_MASKS: Final = {bits: _feedback_mask(bits) for bits in PRBS_TAPS}
+_FEEDBACK_MASKS: Final = {bits: prbs_feedback_mask(bits) for bits in PRBS_TAPS}
 """The feedback masks, computed once: a generator is re-armed on the tick that enters excitation."""
 
 
-def prbs_feedback_mask(bits: int) -> int:
-    """Bit mask of the stages XOR-ed into the feedback: stage n - t for each exponent t of PRBS_TAPS[n]."""
+def feedback_mask(bits: int) -> int:
+    """:func:`protocol.firmware.prbs_feedback_mask`, from the table computed once."""
     try:
         return _FEEDBACK_MASKS[bits]
     except KeyError:
-        raise ValueError(f"PRBS_BITS must be {min(PRBS_TAPS)}..{max(PRBS_TAPS)}, got {bits}") from None
+        return prbs_feedback_mask(bits)  # raises the ValueError naming the range
 
 
 def prbs_seed_valid(seed: int, bits: int) -> bool:
@@ -98,7 +72,7 @@ class PrbsGenerator:
 
     def start(self, seed: int, bits: int, hold_ticks: int, amplitude_pwm: int, offset_pwm: int) -> None:
         """Restart at phase 0 with these parameters (raises ValueError for a seed or hold that cannot run)."""
-        feedback = prbs_feedback_mask(bits)
+        feedback = feedback_mask(bits)
         if not prbs_seed_valid(seed, bits):
             raise ValueError(
                 f"PRBS_SEED {seed:#x} is zero in the low {bits} bits (PRBS_BITS): the LFSR would stall"

@@ -2,10 +2,10 @@
 
 Every mode has the same four methods, so the board's tick calls whichever runs without knowing which:
 
-* ``enter(position_mm, force_n, duty)``: the mode starts on this tick's sample, bumplessly: its
+* ``enter(sensors, duty)``: the mode starts on this tick's sample (:class:`Sensors`), bumplessly: its
   controller is initialised so that the first duty continues ``duty``, the one the valves had (the closed-
   loop modes map it back to the command that produces it through their valve map);
-* ``duty(position_mm, force_n)``: this tick's signed duty, with what telemetry and STATUS report of it left
+* ``duty(sensors)``: this tick's signed duty, with what telemetry and STATUS report of it left
   in ``setpoint`` (the sample's setpoint field), ``saturated`` (PWM_SATURATED) and ``status`` (further
   STATUS bits);
 * ``configure()``: reload what the mode caches from the board's :class:`BoardSettings` (gain banks and
@@ -38,13 +38,35 @@ from emulator.firmware.actuation import (
     knee_unmap,
     round_pwm,
 )
-from emulator.firmware.compliance import ComplianceLaw
+from emulator.firmware.compliance import N7_PER_N, ComplianceLaw
 from emulator.firmware.excitation import PrbsGenerator, SquareGenerator
 from emulator.firmware.pfc import PfcController, PfcGains
 from emulator.firmware.settings import BoardSettings
-from protocol.constants import FORCE_UNIT_N, TICK_PERIOD_S, ExcitationKind, Mode, StatusBit
+from protocol.constants import ExcitationKind, Mode, StatusBit
+from protocol.firmware import N7_PER_FORCE_UNIT, round_half_away
 
 _S_INTEGRATOR_CLAMPED = int(StatusBit.INTEGRATOR_CLAMPED)
+
+
+class Sensors:
+    """One tick's sample, as the board read it: the raw counts, and the values the laws run on.
+
+    ``counts`` (encoder, 0.01 mm) and ``adc`` (force ADC n_p) are what the hardware gives; ``position_mm``
+    and ``force_n`` are them in mm and N (the plant's true values in the ``ideal_io`` configuration). The
+    PFC-O loops run on the engineering values; the compliance law, the deadband and the safety checks on
+    the counts, exactly. The board owns one and refills it every tick.
+    """
+
+    __slots__ = ("adc", "counts", "force_n", "position_mm")
+
+    def __init__(self) -> None:
+        self.counts = self.adc = 0
+        self.position_mm = self.force_n = 0.0
+
+    def clear(self) -> None:
+        """The power-up state: nothing read."""
+        self.counts = self.adc = 0
+        self.position_mm = self.force_n = 0.0
 
 
 class ControlMode:
@@ -68,10 +90,10 @@ class ControlMode:
         self.setpoint = 0
         self.status = 0
 
-    def enter(self, position_mm: float, force_n: float, duty: float) -> None:
+    def enter(self, sensors: Sensors, duty: float) -> None:
         """Start on this tick's sample, continuing ``duty`` (the valves' duty of the last tick)."""
 
-    def duty(self, position_mm: float, force_n: float) -> float:
+    def duty(self, sensors: Sensors) -> float:
         """This tick's signed duty (setpoint, saturated and status describe it afterwards)."""
         return 0
 
@@ -102,7 +124,7 @@ class OpenLoopMode(_RawDutyMode):
     __slots__ = ()
     mode = Mode.OPEN_LOOP
 
-    def duty(self, position_mm: float, force_n: float) -> float:
+    def duty(self, sensors: Sensors) -> float:
         return self._clamped(self._settings.pwm_open_loop)
 
 
@@ -125,7 +147,7 @@ class ExcitationMode(_RawDutyMode):
         self._square.stop()
         self._generator = self._prbs
 
-    def enter(self, position_mm: float, force_n: float, duty: float) -> None:
+    def enter(self, sensors: Sensors, duty: float) -> None:
         s = self._settings
         if s.excitation_kind == ExcitationKind.PRBS:
             self._prbs.start(
@@ -138,7 +160,7 @@ class ExcitationMode(_RawDutyMode):
             )
             self._generator = self._square
 
-    def duty(self, position_mm: float, force_n: float) -> float:
+    def duty(self, sensors: Sensors) -> float:
         return self._clamped(self._generator.next_pwm())
 
 
@@ -202,17 +224,18 @@ class PositionMode(_ClosedLoopMode):
     def _gains(self) -> PfcGains:
         return self._settings.position_gains
 
-    def enter(self, position_mm: float, force_n: float, duty: float) -> None:
+    def enter(self, sensors: Sensors, duty: float) -> None:
         s = self._settings
         u_prev = knee_unmap(float(duty), float(s.deadzone_pwm), float(s.knee_command), float(s.knee_pwm))
-        self._start(position_mm, u_prev)
+        self._start(sensors.position_mm, u_prev)
 
-    def duty(self, position_mm: float, force_n: float) -> float:
+    def duty(self, sensors: Sensors) -> float:
         s = self._settings
-        reference = s.position_target_mm
-        self.setpoint = s.position_target_counts
-        command = self.controller.output(reference, position_mm)
-        if in_deadband(reference - position_mm, s.position_deadband_mm):
+        position_mm = sensors.position_mm
+        target = s.position_target_counts
+        self.setpoint = target
+        command = self.controller.output(s.position_target_mm, position_mm)
+        if in_deadband(target - sensors.counts, s.position_deadband_counts):
             command = 0.0
         command = self._apply(command, position_mm, s.position_command_limit, False)
         duty = knee_map(command, s.deadzone_pwm, s.knee_command, s.knee_pwm)
@@ -225,13 +248,14 @@ class _ForceLoopMode(_ClosedLoopMode):
 
     __slots__ = ()
 
-    def enter(self, position_mm: float, force_n: float, duty: float) -> None:
+    def enter(self, sensors: Sensors, duty: float) -> None:
         s = self._settings
-        self._start(force_n, deadzone_unmap(float(duty), float(s.deadzone_pwm)))
+        self._start(sensors.force_n, deadzone_unmap(float(duty), float(s.deadzone_pwm)))
 
-    def _force_duty(self, reference: float, force_n: float) -> float:
+    def _force_duty(self, reference: float, setpoint: int, force_n: float) -> float:
+        """The duty for the force ``reference`` (N), reporting ``setpoint`` (0.01 N) in telemetry."""
         s = self._settings
-        self.setpoint = round_pwm(reference / FORCE_UNIT_N)
+        self.setpoint = setpoint
         command = self.controller.output(reference, force_n)
         command = self._apply(command, force_n, s.command_limit, s.force_dither)
         duty = deadzone_map(command, s.deadzone_pwm)
@@ -247,8 +271,9 @@ class ForceMode(_ForceLoopMode):
     def _gains(self) -> PfcGains:
         return self._settings.force_gains
 
-    def duty(self, position_mm: float, force_n: float) -> float:
-        return self._force_duty(self._settings.force_setpoint_n, force_n)
+    def duty(self, sensors: Sensors) -> float:
+        s = self._settings
+        return self._force_duty(s.force_setpoint_n, s.force_setpoint_raw, sensors.force_n)
 
 
 class ComplianceMode(_ForceLoopMode):
@@ -260,7 +285,7 @@ class ComplianceMode(_ForceLoopMode):
     mode = Mode.COMPLIANCE
 
     def __init__(self, settings: BoardSettings) -> None:
-        self.law = ComplianceLaw(0.0, 0.0, TICK_PERIOD_S, 0.0, 0.0)
+        self.law = ComplianceLaw(0, 0, 0, 0)
         super().__init__(settings)
 
     def _gains(self) -> PfcGains:
@@ -269,22 +294,22 @@ class ComplianceMode(_ForceLoopMode):
     def configure(self) -> None:
         super().configure()
         s = self._settings
-        self.law.configure(
-            s.ks_n_per_mm, s.ki_per_s, TICK_PERIOD_S, s.compliance_i_limit_n, s.compliance_force_limit_n
-        )
+        self.law.configure(s.ks_raw, s.ki_raw, s.compliance_i_limit_raw, s.compliance_force_limit_raw)
 
     def reset(self) -> None:
         super().reset()
         self.law.clear()
 
-    def enter(self, position_mm: float, force_n: float, duty: float) -> None:
-        super().enter(position_mm, force_n, duty)
-        self.law.reset(self._settings.position_target_mm - position_mm, force_n)
+    def enter(self, sensors: Sensors, duty: float) -> None:
+        super().enter(sensors, duty)
+        self.law.reset(self._settings.position_target_counts - sensors.counts, sensors.adc)
 
-    def duty(self, position_mm: float, force_n: float) -> float:
+    def duty(self, sensors: Sensors) -> float:
         law = self.law
-        reference = law.reference(self._settings.position_target_mm - position_mm, self._high, self._low)
-        duty = self._force_duty(reference, force_n)
+        error = self._settings.position_target_counts - sensors.counts
+        reference = law.reference(error, self._high, self._low)  # exact, in 1e-7 N
+        setpoint = round_half_away(reference, N7_PER_FORCE_UNIT)
+        duty = self._force_duty(reference / N7_PER_N, setpoint, sensors.force_n)
         self.status = _S_INTEGRATOR_CLAMPED if law.held else 0
         return duty
 

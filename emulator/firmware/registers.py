@@ -13,19 +13,15 @@ range.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Final
 
 from protocol.constants import PROTOCOL_MAJOR, PROTOCOL_MINOR, DeviceKind, ErrorCode
+from protocol.firmware import BOARD_ID_BASE, FIRMWARE_VERSION
 from protocol.messages import IdentifyReply
 from protocol.register_model import Register
 from protocol.registers import ADDRESS_SPACE, address_table, by_name, registers
 from protocol.version import pack_version
 
-FIRMWARE_VERSION: Final[tuple[int, int, int]] = (1, 0, 0)
-"""Emulated actuator and bridge firmware version (major, minor, patch), reported by IdentifyReply."""
-
-BOARD_ID_BASE: Final = 0x5045_0000
-"""An emulated device's BOARD_ID is this plus its I2C address ("PE" for pneumo emulator)."""
+__all__ = ["BOARD_ID_BASE", "FIRMWARE_VERSION", "RegisterFile", "RegisterIssue"]
 
 RegisterIssue = tuple[ErrorCode, int]
 """(ErrorReply code, offending register address) of a refused request."""

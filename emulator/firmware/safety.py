@@ -10,26 +10,18 @@ from __future__ import annotations
 
 from typing import Final
 
-from protocol.constants import FORCE_ADC_MAX, FORCE_ADC_MIN, TICK_PERIOD_S, FaultBit
-
-ENCODER_JUMP_COUNTS: Final = 1000
-"""An encoder change of more than 10 mm in one 10 ms tick (1 m/s, six times the actuator's top speed) is a
-sensor fault."""
-
-STALL_TICKS: Final = 20
-"""Ticks without an encoder change, with the duty beyond the dead zone, before STATUS shows STALLED."""
+from protocol.constants import FORCE_ADC_MAX, FORCE_ADC_MIN, FaultBit
+from protocol.firmware import E4_PER_FORCE_UNIT, ENCODER_JUMP_COUNTS, MS_PER_TICK, STALL_TICKS
 
 BLOCKING_FAULTS: Final = int(FaultBit.WATCHDOG | FaultBit.SOFT_LIMIT | FaultBit.FORCE_LIMIT | FaultBit.SENSOR)
 """Latched faults that refuse active modes (FAULT_ACTIVE) until cleared; OVERRUN is only a warning."""
-
-_MS_PER_TICK = round(TICK_PERIOD_S * 1000)
 
 
 def watchdog_ticks(watchdog_ms: int) -> int:
     """WATCHDOG_MS in whole ticks, rounded up (0 = watchdog off)."""
     if watchdog_ms <= 0:
         return 0
-    return -(-watchdog_ms // _MS_PER_TICK)
+    return -(-watchdog_ms // MS_PER_TICK)
 
 
 class Watchdog:
@@ -74,9 +66,11 @@ class Watchdog:
         return self._count
 
 
-def force_limit_exceeded(force_n: float, force_limit_n: float) -> bool:
-    """|force| > FORCE_LIMIT (a limit of 0 N disables the check)."""
-    return force_limit_n > 0.0 and (force_n > force_limit_n or force_n < -force_limit_n)
+def force_limit_exceeded(force_e4: int, force_limit_raw: int) -> bool:
+    """|force| > FORCE_LIMIT, exactly: the force by eq (40) in 1e-4 N (:func:`protocol.firmware.force_e4`)
+    against the raw limit in 0.01 N (a limit of 0 disables the check)."""
+    limit = force_limit_raw * E4_PER_FORCE_UNIT
+    return force_limit_raw > 0 and (force_e4 > limit or force_e4 < -limit)
 
 
 def soft_limit_violated(

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated, Any, Final, get_args, get_origin, get_type_hints
+from typing import Annotated, Any, get_args, get_origin, get_type_hints
 
 from emulator.firmware.actuation import command_limit, knee_command_limit, round_pwm
 from emulator.firmware.pfc import PfcGains
@@ -108,9 +108,6 @@ def decode_bank(regs: RegisterFile, prefix: str) -> PfcGains:
 
 
 _FORCE_SETPOINT = by_name("FORCE_SETPOINT", _KIND)
-_FORCE_REFERENCE_MAX_N: Final = _FORCE_SETPOINT.maximum * _FORCE_SETPOINT.scale
-"""Bound on the compliance force reference when FORCE_LIMIT is 0 (force supervision off): the largest
-force setpoint."""
 
 
 @dataclass(slots=True, init=False, eq=False)
@@ -128,16 +125,17 @@ class BoardSettings:
     pwm_open_loop: Annotated[int, raw("PWM_OPEN_LOOP")]
     position_setpoint_mm: Annotated[float, scaled("POSITION_SETPOINT")]
     force_setpoint_n: Annotated[float, scaled("FORCE_SETPOINT")]
+    force_setpoint_raw: Annotated[int, raw("FORCE_SETPOINT")]
 
     # -- compliance, eq (41)-(42) ------------------------------------------------------------------------
-    ks_n_per_mm: Annotated[float, scaled("KS")]
-    ki_per_s: Annotated[float, scaled("KI")]
-    compliance_i_limit_n: Annotated[float, scaled("COMPLIANCE_I_LIMIT")]
+    ks_raw: Annotated[int, raw("KS")]
+    ki_raw: Annotated[int, raw("KI")]
+    compliance_i_limit_raw: Annotated[int, raw("COMPLIANCE_I_LIMIT")]
 
     # -- valves ------------------------------------------------------------------------------------------
     pwm_limit: Annotated[int, raw("PWM_LIMIT")]
     deadzone_pwm: Annotated[int, raw("PWM_DEADZONE")]
-    position_deadband_mm: Annotated[float, scaled("POSITION_DEADBAND")]
+    position_deadband_counts: Annotated[int, raw("POSITION_DEADBAND")]
     knee_command: Annotated[int, raw("POSITION_KNEE_COMMAND")]
     knee_pwm: Annotated[int, raw("POSITION_KNEE_PWM")]
     force_dither: Annotated[bool, flag("FORCE_PWM_DITHER")]
@@ -160,7 +158,7 @@ class BoardSettings:
     soft_max_counts: Annotated[int, raw("SOFT_MAX")]
     soft_min_mm: Annotated[float, scaled("SOFT_MIN")]
     soft_max_mm: Annotated[float, scaled("SOFT_MAX")]
-    force_limit_n: Annotated[float, scaled("FORCE_LIMIT")]
+    force_limit_raw: Annotated[int, raw("FORCE_LIMIT")]
 
     # -- gain banks (written only while idle) ------------------------------------------------------------
     position_gains: Annotated[PfcGains, bank("POSITION")]
@@ -177,9 +175,10 @@ class BoardSettings:
     target, so neither ever asks to leave the soft stroke."""
     position_target_counts: int
     """The target in encoder counts, as telemetry reports the position mode's setpoint."""
-    compliance_force_limit_n: float
-    """Bound on the compliance force reference: FORCE_LIMIT, or the largest force setpoint when the force
-    supervision is off (0), so the reference never asks for a force the supervision would trip on."""
+    compliance_force_limit_raw: int
+    """Bound on the compliance force reference (raw 0.01 N): FORCE_LIMIT, or the largest force setpoint when
+    the force supervision is off (0), so the reference never asks for a force the supervision would trip
+    on."""
     watchdog_ticks: int
     """WATCHDOG_MS in whole ticks, rounded up (0 = off)."""
 
@@ -207,9 +206,8 @@ class BoardSettings:
             target = self.soft_max_mm
         self.position_target_mm = target
         self.position_target_counts = round_pwm(target / POSITION_COUNT_MM)
-        self.compliance_force_limit_n = (
-            self.force_limit_n if self.force_limit_n > 0.0 else _FORCE_REFERENCE_MAX_N
-        )
+        limit = self.force_limit_raw
+        self.compliance_force_limit_raw = limit if limit > 0 else _FORCE_SETPOINT.maximum
         self.watchdog_ticks = watchdog_ticks(self.watchdog_ms)
 
 

@@ -3,11 +3,14 @@ under model mismatch, bumpless reset, and eq (41)-(42) with anti-windup."""
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from emulator.firmware.actuation import in_deadband
 from emulator.firmware.board import Board
 from emulator.firmware.compliance import ComplianceLaw
 from emulator.firmware.pfc import PfcController, PfcGains, model_steady_state
@@ -21,6 +24,7 @@ from emulator.firmware.safety import (
 from emulator.plant import make_plant
 from emulator.plant.params import PAPER_FORCE_ARX, ArxParams, LinearParams
 from protocol.constants import ControlLaw, Mode
+from protocol.firmware import force_e4
 from protocol.registers import by_name
 from protocol.values import to_raw
 
@@ -105,31 +109,45 @@ def test_offset_free_law_removes_the_offset_of_a_wrong_model(gain_error: float) 
     assert abs(finals[ControlLaw.PAPER] - 30.0) > 0.5
 
 
-def test_compliance_recursion_eq_41_42() -> None:
-    law = ComplianceLaw(
-        ks_n_per_mm=0.5, ki_per_s=0.1, ts_s=0.01, integral_limit_n=120.0, reference_limit_n=140.0
-    )
-    law.reset(error_mm=0.0, measured_force_n=3.0)
-    integral = 3.0
+def test_compliance_recursion_eq_41_42_is_exact() -> None:
+    # ks 0.5 N/mm (KS 500), kI 0.1 N/(mm s) (KI 100); bounds 120 N and 140 N (raw 0.01 N)
+    law = ComplianceLaw(ks_raw=500, ki_raw=100, integral_limit_raw=12_000, reference_limit_raw=14_000)
+    adc = 121  # eq (40): 104.9074 - 0.8437 * 121 = 2.8197 N, exactly 28_197_000 x 1e-7 N
+    law.reset(error_counts=0, adc=adc)
+    assert law.integral == 28_197_000
+    integral = Fraction(28_197, 10_000)  # N
     rng = np.random.default_rng(1)
-    for e in rng.uniform(-20, 20, 200):
-        integral = 0.1 * 0.01 * e + integral  # eq (42)
-        assert law.reference(e, False, False) == pytest.approx(0.5 * e + integral)  # eq (41)
+    for e in rng.integers(-2_000, 2_000, 200):  # encoder counts of error (+-20 mm)
+        e_mm = Fraction(int(e), 100)
+        integral += Fraction(1, 10) * Fraction(1, 100) * e_mm  # eq (42), kI Ts e
+        expected = Fraction(1, 2) * e_mm + integral  # eq (41)
+        assert Fraction(law.reference(int(e), False, False), 10_000_000) == expected
         assert not law.held
 
 
 def test_compliance_anti_windup_rules() -> None:
-    law = ComplianceLaw(2.0, 10.0, 0.01, integral_limit_n=5.0, reference_limit_n=50.0)
-    law.reset(0.0, 0.0)
-    law.reference(10.0, pwm_high=True, pwm_low=False)  # would push further into +saturation: held
-    assert law.integral_n == 0.0 and law.held
-    law.reference(-10.0, pwm_high=True, pwm_low=False)  # unwinding out of it is allowed
-    assert law.integral_n == pytest.approx(-1.0)
+    # ks 2 N/mm, kI 10 N/(mm s): a 10 mm error (1000 counts) steps I by 0.1 N per tick
+    law = ComplianceLaw(ks_raw=2_000, ki_raw=10_000, integral_limit_raw=500, reference_limit_raw=5_000)
+    law.reset(0, 0)
+    law.integral = 0
+    law.reference(1_000, pwm_high=True, pwm_low=False)  # would push further into +saturation: held
+    assert law.integral == 0 and law.held
+    law.reference(-1_000, pwm_high=True, pwm_low=False)  # unwinding out of it is allowed
+    assert law.integral_n == -1.0
     for _ in range(100):
-        law.reference(-10.0, False, False)
+        law.reference(-1_000, False, False)
     assert law.integral_n == -5.0 and law.held  # the integrator bound
-    assert law.reference(-40.0, False, False) == -50.0  # the reference bound
-    assert law.reference(0.0, False, False) == -5.0
+    assert law.reference(-4_000, False, False) == -50 * 10_000_000  # the reference bound
+    assert law.reference(0, False, False) == -5 * 10_000_000
+
+
+def test_force_limit_and_deadband_edges_are_exact() -> None:
+    # FORCE_LIMIT 140 N: n_p = -41 gives 104.9074 + 34.5917 = 139.4991 N, n_p = -42 gives 140.3428 N
+    assert not force_limit_exceeded(force_e4(-41), 14_000) and force_limit_exceeded(force_e4(-42), 14_000)
+    # an edge no ADC count meets, approached from both sides in 1e-4 N: exactly the limit is not exceeded
+    assert not force_limit_exceeded(1_400_000, 14_000) and force_limit_exceeded(1_400_001, 14_000)
+    assert force_limit_exceeded(-1_400_001, 14_000) and not force_limit_exceeded(-1_400_000, 14_000)
+    assert in_deadband(5, 5) and in_deadband(-5, 5) and not in_deadband(6, 5) and not in_deadband(0, 0)
 
 
 def test_watchdog_counts_device_ticks() -> None:
@@ -154,6 +172,6 @@ def test_limit_rules() -> None:
     assert not soft_limit_violated(150, 0, 200, 19_800)
     assert soft_limit_violated(19_900, 1, 200, 19_800)
     assert not soft_limit_violated(10_000, -255, 200, 19_800)
-    assert force_limit_exceeded(-140.5, 140.0) and force_limit_exceeded(141.0, 140.0)
-    assert not force_limit_exceeded(139.9, 140.0)
-    assert not force_limit_exceeded(1e6, 0.0)  # 0 disables the check
+    assert force_limit_exceeded(-1_405_000, 14_000) and force_limit_exceeded(1_410_000, 14_000)
+    assert not force_limit_exceeded(1_399_000, 14_000)
+    assert not force_limit_exceeded(10**10, 0)  # 0 disables the check
