@@ -1,7 +1,8 @@
 """Generate ``pneumo_protocol.h`` for firmware authors from the constants and the register map.
 
 The header holds every number of the protocol as a macro (version, frame limits, CRC parameters, addresses,
-message types, error codes, modes, bits, and per register: address, limits, default and scale) plus small
+message types, error codes, modes, bits, the I2C transactions between bridge and boards, and per register:
+address, limits, default and scale) plus small
 ``static inline`` C99 functions: bitwise CRC-16 (no table: flash is 16 KB), COBS encode/decode, a frame
 encoder/decoder and big-endian value helpers. ``tests/protocol/test_protocol_c_header.py`` compiles it with
 ``cc -Wall -Werror -std=c99``.
@@ -12,6 +13,7 @@ from __future__ import annotations
 from enum import IntEnum, IntFlag
 
 from protocol import constants as k
+from protocol import i2c
 from protocol.constants import DeviceKind
 from protocol.register_map import REGISTER_TABLES
 from protocol.version import PROTOCOL_VERSION
@@ -258,6 +260,21 @@ def _scalars() -> list[str]:
     ] + [_define(f"{PREFIX}_{name}", value, doc) for name, value, doc in rows]
 
 
+def _i2c_block() -> list[str]:
+    """The I2C transactions between bridge and boards (protocol/i2c.py)."""
+    lines = ["/* ---- I2C between the bridge and the boards (protocol/i2c.py) ---- */"]
+    for command in i2c.commands():
+        lines.append(_define(f"{PREFIX}_I2C_{command.name}", _hex(int(command)), i2c.COMMAND_DOCS[command]))
+    rows = [
+        ("I2C_MAX_TRANSFER", i2c.MAX_TRANSFER, "longest write or answer: command or length byte + a body"),
+        ("I2C_WRITE_RESULT_SIZE", i2c.WRITE_RESULT_SIZE, "CHECK / APPLY answer: code, register"),
+        ("I2C_LATENESS_SIZE", i2c.LATENESS_SIZE, "LATENESS general call: command, last_us, max_us, overrun"),
+        ("I2C_MAX_PAIRS", i2c.MAX_PAIRS, "pairs in one CHECK or APPLY"),
+    ]
+    lines += [_define(f"{PREFIX}_{name}", str(value), doc) for name, value, doc in rows]
+    return [*lines, ""]
+
+
 def _register_block(kind: DeviceKind) -> list[str]:
     tag = KIND_PREFIX[kind]
     lines = [
@@ -300,6 +317,7 @@ def render_c_header() -> str:
         *_enum_block("STATUS bits", k.StatusBit, k.STATUS_DOCS, "STATUS"),
         *_enum_block("FAULTS bits", k.FaultBit, k.FAULT_DOCS, "FAULT"),
         *_enum_block("capability bits", k.Capability, k.CAPABILITY_DOCS, "CAP"),
+        *_i2c_block(),
         *_register_block(DeviceKind.ACTUATOR),
         *_register_block(DeviceKind.BRIDGE),
         *_register_block(DeviceKind.FIXTURE),

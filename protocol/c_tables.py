@@ -11,7 +11,9 @@ storage (each register takes its declared width there, so the actuator's file is
 SRAM rather than 4 bytes per address). A scale is an exact fraction num/den: engineering value =
 raw * num / den, which is the fixed-point form a firmware without floating point uses. Per register the
 header defines ``PN_<KIND>_I_<NAME>`` (table index), ``PN_<KIND>_O_<NAME>`` (storage offset) and, when the
-scale is 10^-k, ``PN_<KIND>_DEC_<NAME>`` = k; eq (40) and the tick period are given as exact integers.
+scale is 10^-k, ``PN_<KIND>_DEC_<NAME>`` = k; eq (40) and the tick period are given as exact integers, and
+what both firmwares share beyond the wire (``protocol.firmware``: identity, safety thresholds, the integer
+units of the force law, the PRBS feedback masks) as ``PN_FW_*`` and ``pn_prbs_feedback``.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Final
 
+from protocol import firmware
 from protocol.constants import (
     FORCE_ADC_OFFSET_N,
     FORCE_ADC_SLOPE_N,
@@ -127,6 +130,52 @@ def _physics() -> list[str]:
     ]
 
 
+def _firmware() -> list[str]:
+    """What both firmwares share beyond the wire (protocol/firmware.py)."""
+    major, minor, patch = firmware.FIRMWARE_VERSION
+    rows = [
+        ("FIRMWARE_MAJOR", str(major), "firmware version reported by IdentifyReply"),
+        ("FIRMWARE_MINOR", str(minor), ""),
+        ("FIRMWARE_PATCH", str(patch), ""),
+        ("BOARD_ID_BASE", _u32(firmware.BOARD_ID_BASE), "an emulated device's BOARD_ID: this + its address"),
+        ("BOARD_CAPABILITIES", f"0x{int(firmware.BOARD_CAPABILITIES):04X}u", "an actuator board's bits"),
+        ("BRIDGE_CAPABILITIES", f"0x{int(firmware.BRIDGE_CAPABILITIES):04X}u", "the bridge's bits"),
+        ("MS_PER_TICK", str(firmware.MS_PER_TICK), "WATCHDOG_MS is counted in ticks of this"),
+        ("US_PER_TICK", f"{firmware.MS_PER_TICK * 1000}uL", "a tick later than this is an overrun"),
+        ("ENCODER_JUMP_COUNTS", str(firmware.ENCODER_JUMP_COUNTS), "a larger change in one tick: SENSOR"),
+        ("STALL_TICKS", str(firmware.STALL_TICKS), "ticks without encoder change beyond the dead zone"),
+        ("FORCE_E4_OFFSET", f"{firmware.FORCE_E4_OFFSET}L", "eq (40) in 1e-4 N: offset - slope * n_p"),
+        ("FORCE_E4_SLOPE", f"{firmware.FORCE_E4_SLOPE}L", ""),
+        ("E4_PER_FORCE_UNIT", str(firmware.E4_PER_FORCE_UNIT), "1e-4 N per 0.01 N register count"),
+        ("N7_PER_FORCE_E4", str(firmware.N7_PER_FORCE_E4), "1e-7 N per 1e-4 N"),
+        ("N7_PER_FORCE_UNIT", f"{firmware.N7_PER_FORCE_UNIT}L", "1e-7 N per 0.01 N register count"),
+        ("N7_PER_KS_ERROR", str(firmware.N7_PER_KS_ERROR), "ks e of eq (41): 1e-7 N per KS count x count"),
+        ("N7_PER_KI_ERROR", str(firmware.N7_PER_KI_ERROR), "kI Ts e of eq (42): 1e-7 N per KI count x count"),
+        ("PRBS_BITS_MIN", str(min(firmware.PRBS_TAPS)), "LFSR lengths with a feedback mask"),
+        ("PRBS_BITS_MAX", str(max(firmware.PRBS_TAPS)), ""),
+    ]
+    lines = ["/* ---- shared with the Python firmware (protocol/firmware.py) ---- */"]
+    for name, value, doc in rows:
+        lines.append(f"#define PN_FW_{name} {value}" + (f" /* {doc} */" if doc else ""))
+    lines += [
+        "/* feedback mask of the PRBS LFSR per register length (index = PRBS_BITS; 0 below the minimum) */",
+        "extern const uint16_t pn_prbs_feedback[PN_FW_PRBS_BITS_MAX + 1] PN_FLASH;",
+        "",
+    ]
+    return lines
+
+
+def _prbs_table() -> list[str]:
+    lines = ["const uint16_t pn_prbs_feedback[PN_FW_PRBS_BITS_MAX + 1] PN_FLASH = {"]
+    for bits in range(max(firmware.PRBS_TAPS) + 1):
+        if bits in firmware.PRBS_TAPS:
+            taps = ", ".join(str(t) for t in firmware.PRBS_TAPS[bits])
+            lines.append(f"    0x{firmware.prbs_feedback_mask(bits):04X}u, /* {bits}: taps {taps} */")
+        else:
+            lines.append("    0x0000u,")
+    return [*lines, "};", ""]
+
+
 def _sorted(kind: DeviceKind) -> tuple[Register, ...]:
     table = tuple(sorted(REGISTER_TABLES[kind], key=lambda r: r.address))
     addresses = [r.address for r in table]
@@ -182,6 +231,7 @@ def render_header() -> str:
         "} pn_scale_t;",
         "",
         *_physics(),
+        *_firmware(),
         f"#define PN_SCALE_COUNT {len(scales)}u",
         "extern const pn_scale_t pn_scales[PN_SCALE_COUNT] PN_FLASH;",
         "",
@@ -215,7 +265,7 @@ def render_source() -> str:
         "const pn_scale_t pn_scales[PN_SCALE_COUNT] PN_FLASH = {",
     ]
     lines += [f"    {{{f.numerator}u, {f.denominator}u}}," for f in scales]
-    lines += ["};", ""]
+    lines += ["};", "", *_prbs_table()]
     for kind, tag in KIND_TAG.items():
         table = _sorted(kind)
         offsets, _ = storage_layout(table)

@@ -5,60 +5,78 @@ Bytes from the host go in through :meth:`Bridge.receive_bytes` (any chunking); e
 host comes out of :meth:`Bridge.take_outgoing`; :meth:`Bridge.tick` runs one device tick. The endpoint and
 the device clock (emulator/endpoints, emulator/devicetime) own all I/O and time.
 
+The bridge reaches the devices behind it only through the I2C bus (:mod:`emulator.bus.i2cbus`), in the
+transactions of :mod:`protocol.i2c`; it scans the bus once at power-up (an empty write to every actuator
+address and the fixture's) and knows nothing else of them. The C bridge (``firmware/src/pn_bridge.c``,
+:class:`emulator.cfirmware.bridge.CBridge`) is the same code.
+
 Requests are served as they are decoded, between ticks:
 
-- each board's host watchdog is fed only by valid frames for that board: a request at its address, a
-  SyncWrite with an entry for it, a KeepAlive that lists it (retries included; a frame that fails to
-  decode feeds nothing, and frames for the bridge or the fixture feed no board), so a board whose owner
-  went quiet goes safe while the host goes on talking to another;
+- each board's host watchdog is fed (a FEED transaction) only by valid frames for that board: a request at
+  its address, a SyncWrite with an entry for it, a KeepAlive that lists it (retries included; a frame that
+  fails to decode feeds nothing, and frames for the bridge or the fixture feed no board), so a board whose
+  owner went quiet goes safe while the host goes on talking to another;
 - a request whose address and sequence and bytes repeat the last one for that address is a retry: it is
   answered from ``protocol.reply_cache.ReplyCache`` and not applied twice;
-- 0x01 (the bridge): Identify, Read, Write of the bridge registers, StreamConfig;
-- 0x7E (the fixture, if present) and 0x08..0x77 (actuator boards): forwarded over I2C to the device, whose
-  reply is sent back. An address with no device is answered NO_SUCH_BOARD, as the I2C NACK of the address
-  byte would be. Bus timing in device time: the bridge firmware retries the address for BUS_NACK_TIMEOUT_US
-  (less than one tick), between two ticks, so the NACK reply is ready before the next tick runs and costs no
-  device tick (in lockstep the host gets it without granting credit);
-- 0x00 (general call): SyncWrite. Checked as a whole on arrival against each board's current state (any
-  refused entry refuses the frame: ErrorReply with the entry's board; QUEUE_FULL beyond SYNC_QUEUE_DEPTH
-  pending; TOO_LATE for 0 < at_tick < TICK), then queued and acknowledged with WriteReply. At the start of
-  the tick that runs while TICK == at_tick (at_tick 0: the next tick), before the boards' control step, each
-  board's entries are applied atomically, in arrival order; a board that refuses them then (its state
-  changed meanwhile) leaves its registers untouched and counts SYNC_FAILED;
+- 0x01 (the bridge): Identify, Read, Write of the bridge registers, StreamConfig, KeepAlive;
+- 0x7E (the fixture, if present) and 0x08..0x77 (actuator boards): the request's frame body FORWARDed over
+  I2C, the device's reply body sent back. An address the scan found nobody at is answered NO_SUCH_BOARD, as
+  the I2C NACK of the address byte would be; a device that does not answer gives BUS_TIMEOUT. Bus timing in
+  device time: the bridge firmware retries the address for BUS_NACK_TIMEOUT_US (less than one tick),
+  between two ticks, so the NACK reply is ready before the next tick runs and costs no device tick (in
+  lockstep the host gets it without granting credit);
+- 0x00 (general call): SyncWrite. Checked as a whole on arrival (CHECK transactions) against each device's
+  current state (any refused entry refuses the frame: ErrorReply with the entry's board; QUEUE_FULL beyond
+  SYNC_QUEUE_DEPTH pending; TOO_LATE for 0 < at_tick < TICK), then queued and acknowledged with WriteReply.
+  At the start of the tick that runs while TICK == at_tick (at_tick 0: the next tick), before the boards'
+  control step, each device's entries are applied atomically (APPLY), in arrival order; a device that
+  refuses them then (its state changed meanwhile) leaves its registers untouched and counts SYNC_FAILED;
 - undecodable frames: counted (CRC_ERRORS, FRAMING_ERRORS); intact frames with a bad field get the
   ErrorReply ``FrameError.reply_code`` names, corrupted ones no reply. The decoder resynchronises on the next
   0x00, so garbage never costs more than the frame it hits.
 
-Telemetry: every tick whose index is a multiple of TELEMETRY_PERIOD (StreamConfig), after the boards' step,
-one BoardSample per streamed board (StreamConfig order; an empty list streams every board in address order),
-up to MAX_TELEMETRY_SAMPLES per frame, several frames per tick if needed; the frames' seq counts telemetry
-frames, their tick is the index of the tick sampled.
+A tick: due SyncWrites applied, then the TICK general call (every board runs its control step), then, every
+TELEMETRY_PERIOD ticks (StreamConfig), one SAMPLE read per streamed board (StreamConfig order; an empty list
+streams every board in address order), up to MAX_TELEMETRY_SAMPLES per frame, several frames per tick if
+needed; the frames' seq counts telemetry frames, their tick is the index of the tick sampled.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from emulator.bus.fixture import FixtureDevice
-from emulator.firmware.board import Board
-from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile
+from emulator.bus.i2cbus import BoardFirmware, I2CBus
+from emulator.firmware.registers import RegisterFile
 from emulator.plant.base import Plant
-from protocol.codec import Decoder, FrameError, encode
+from protocol import cobs, i2c
+from protocol.codec import DELIMITER, Decoder, FrameError, encode, encode_body, encode_frame
 from protocol.constants import (
+    ACTUATOR_ADDRESS_MAX,
+    ACTUATOR_ADDRESS_MIN,
+    BOARD_SAMPLE_SIZE,
     BRIDGE_ADDRESS,
+    CRC_RESIDUE,
+    FIXTURE_ADDRESS,
     GENERAL_CALL_ADDRESS,
     IMMEDIATE_TICK,
     MAX_TELEMETRY_SAMPLES,
+    MIN_BODY,
+    NO_REGISTER,
     REQUEST_TYPES,
     SEQUENCE_MODULUS,
     SYNC_QUEUE_DEPTH,
     TICK_PERIOD_S,
-    Capability,
     DeviceKind,
     ErrorCode,
+    MessageType,
     TimeMode,
 )
+from protocol.crc import crc_register
+from protocol.firmware import BOARD_ID_BASE, BRIDGE_CAPABILITIES, BUS_NACK_TIMEOUT_US
+from protocol.i2c import Command
 from protocol.messages import (
     ErrorReply,
     IdentifyRequest,
@@ -68,16 +86,13 @@ from protocol.messages import (
     ReadRequest,
     StreamConfig,
     SyncWrite,
-    Telemetry,
     WriteReply,
     WriteRequest,
 )
-from protocol.registers import by_name
+from protocol.registers import by_name, device_kind_for_address
 from protocol.reply_cache import ReplyCache
 
-BUS_NACK_TIMEOUT_US: int = 1000
-"""How long the bridge retries an I2C address that NACKs before answering NO_SUCH_BOARD: shorter than one
-tick, so in device time the NACK reply is ready before the next tick (it costs no tick)."""
+__all__ = ["BRIDGE_CAPABILITIES", "BUS_NACK_TIMEOUT_US", "Bridge"]
 
 _KIND = DeviceKind.BRIDGE
 
@@ -104,19 +119,16 @@ _SPEED_SCALE = by_name("SPEED_X100", _KIND).scale
 _SPEED_MIN = by_name("SPEED_X100", _KIND).minimum
 _SPEED_MAX = by_name("SPEED_X100", _KIND).maximum
 _U32_MASK = 0xFFFF_FFFF
+_U32 = struct.Struct(">I")
 _US_PER_TICK = TICK_PERIOD_S * 1e6
+_SAMPLE_ANSWER = 1 + BOARD_SAMPLE_SIZE
 if BUS_NACK_TIMEOUT_US >= _US_PER_TICK:
     raise ImportError("the NO_SUCH_BOARD model assumes the I2C NACK timeout is shorter than one tick")
-
-BRIDGE_CAPABILITIES = (
-    Capability.TELEMETRY | Capability.SYNC_WRITE | Capability.TIME_MODES | Capability.SIMULATED
-)
-"""What the emulated bridge announces in IdentifyReply / CAPABILITIES."""
 
 
 @dataclass(frozen=True, slots=True)
 class _Scheduled:
-    """One accepted SyncWrite: due tick, arrival order, per-board write lists."""
+    """One accepted SyncWrite: due tick, arrival order, per-device write lists."""
 
     due_tick: int
     order: int
@@ -124,34 +136,29 @@ class _Scheduled:
 
 
 class Bridge:
-    """The bridge board in front of ``boards`` (I2C address -> Board), each driving ``plants[address]``.
+    """The bridge board in front of the devices on ``bus`` (see the module doc).
 
-    ``fixture``: the simulation-only fixture device (None: absent, as on real hardware). ``baud`` is shown in
-    the BAUD register; ``time_mode`` / ``speed_factor`` are the initial TIME_MODE / SPEED_X100.
+    ``baud`` is shown in the BAUD register; ``time_mode`` / ``speed_factor`` are the initial TIME_MODE /
+    SPEED_X100.
     """
 
     def __init__(
         self,
-        boards: Mapping[int, Board],
-        fixture: FixtureDevice | None = None,
+        bus: I2CBus,
         *,
-        plants: Mapping[int, Plant],
         baud: int | None = None,
         time_mode: int = TimeMode.REALTIME,
         speed_factor: float = 1.0,
     ) -> None:
-        if set(boards) != set(plants):
-            raise ValueError(f"every board needs its plant: boards {sorted(boards)}, plants {sorted(plants)}")
-        for address, board in boards.items():
-            if board.address != address:
-                raise ValueError(f"board at bus address {address:#04x} believes it is {board.address:#04x}")
-        self.boards: dict[int, Board] = dict(sorted(boards.items()))
-        self.plants: dict[int, Plant] = {address: plants[address] for address in self.boards}
-        self.fixture = fixture
-        self._pairs = tuple((board, self.plants[address]) for address, board in self.boards.items())
-        for board, plant in self._pairs:
-            board.observe(plant)
-        self._board_list = tuple(self.boards.values())
+        self.bus = bus
+        transfer = bus.transfer
+        # the bus scan at power-up: who acknowledges an empty write
+        self._boards = tuple(
+            a for a in range(ACTUATOR_ADDRESS_MIN, ACTUATOR_ADDRESS_MAX + 1) if transfer(a, b"") is not None
+        )
+        self._board_set = frozenset(self._boards)
+        fixture = (FIXTURE_ADDRESS,) if transfer(FIXTURE_ADDRESS, b"") is not None else ()
+        self._devices = frozenset((*self._boards, *fixture))
         self.regs = RegisterFile(_KIND)
         self.regs.set_identity(BOARD_ID_BASE + BRIDGE_ADDRESS, BRIDGE_CAPABILITIES)
         self._decoder = Decoder(accept=REQUEST_TYPES)
@@ -160,7 +167,7 @@ class Bridge:
         self._queue: list[_Scheduled] = []
         self._arrivals = 0
         self._stream_period = 0
-        self._stream_boards: tuple[Board, ...] = self._board_list
+        self._stream_boards: tuple[int, ...] = self._boards
         self._telemetry_seq = 0
         self._tick = 0
         self._credit = 0
@@ -171,6 +178,22 @@ class Bridge:
         if baud is not None:
             self.set_baud(baud)
         self.set_time_mode(time_mode, speed_factor)
+
+    # -- what hangs on the bus (the emulator's view, never used to serve the host) ---------------------
+    @property
+    def boards(self) -> dict[int, BoardFirmware]:
+        """Address -> each actuator board's firmware (:attr:`emulator.bus.i2cbus.I2CBus.boards`)."""
+        return self.bus.boards
+
+    @property
+    def plants(self) -> dict[int, Plant]:
+        """Address -> each board's plant."""
+        return self.bus.plants
+
+    @property
+    def fixture(self) -> FixtureDevice | None:
+        """The simulation-only fixture on the bus (None: absent)."""
+        return self.bus.fixture
 
     # -- device time ------------------------------------------------------------------------------------
     @property
@@ -217,11 +240,10 @@ class Bridge:
         return False
 
     def set_tick_lateness(self, last_us: int, max_us: int) -> None:
-        """The clock's lateness of the last tick and its maximum (us) into every board's lateness registers;
-        in real time, a tick more than one period late latches the boards' OVERRUN warning."""
+        """The clock's lateness of the last tick and its maximum (us) to every board (a LATENESS general
+        call); in real time, a tick more than one period late latches the boards' OVERRUN warning."""
         overrun = self.time_mode == TimeMode.REALTIME and last_us > _US_PER_TICK
-        for board in self._board_list:
-            board.set_tick_lateness(last_us, max_us, overrun)
+        self.bus.general_call(i2c.lateness_call(last_us, max_us, overrun))
 
     # -- the host link ------------------------------------------------------------------------------------
     def receive_bytes(self, data: bytes) -> None:
@@ -243,25 +265,27 @@ class Bridge:
             if cached is not None:
                 self._outgoing.append(cached)
                 continue
-            frame = encode(self._serve(event))
+            frame = self._serve(event)
             self._cache.store(event, frame)
             self._outgoing.append(frame)
 
+    def _feed(self, address: int) -> None:
+        self.bus.transfer(address, i2c.FEED_WRITE)
+
     def _feed_watchdogs(self, request: Message) -> None:
         """Feed the watchdog of each board ``request`` is for (see the module doc)."""
-        board = self.boards.get(request.address)
-        if board is not None:
-            board.feed_watchdog()
+        boards = self._board_set
+        if request.address in boards:
+            self._feed(request.address)
         elif isinstance(request, SyncWrite):
-            for address in {entry.board for entry in request.writes}:
-                target = self.boards.get(address)
-                if target is not None:
-                    target.feed_watchdog()
+            for address in dict.fromkeys(entry.board for entry in request.writes):
+                if address in boards:
+                    self._feed(address)
         elif isinstance(request, KeepAlive) and request.address == BRIDGE_ADDRESS:
             listed = request.boards
-            if len(set(listed)) == len(listed) and all(a in self.boards for a in listed):
+            if len(set(listed)) == len(listed) and all(a in boards for a in listed):
                 for address in listed:
-                    self.boards[address].feed_watchdog()
+                    self._feed(address)
 
     def take_outgoing(self) -> list[bytes]:
         """Encoded frames for the host since the last call (replies and telemetry, in order)."""
@@ -279,23 +303,33 @@ class Bridge:
     @property
     def link_faults(self) -> tuple[int, int, int]:
         """(drop_ppm, ber_ppm, latency_us) from the fixture registers ((0, 0, 0) without a fixture)."""
-        return (0, 0, 0) if self.fixture is None else self.fixture.link_faults
+        fixture = self.bus.fixture
+        return (0, 0, 0) if fixture is None else fixture.link_faults
 
     def _send(self, message: Message) -> None:
         self._outgoing.append(encode(message))
 
-    def _serve(self, request: Message) -> Message:
+    def _serve(self, request: Message) -> bytes:
+        """The encoded reply to one request."""
         address = request.address
         if isinstance(request, SyncWrite):
-            return self._accept_sync(request)
+            return encode(self._accept_sync(request))
         if address == BRIDGE_ADDRESS:
-            return self._serve_bridge(request)
-        board = self.boards.get(address)
-        if board is not None:
-            return board.handle(request)  # type: ignore[arg-type]
-        if self.fixture is not None and address == self.fixture.address:
-            return self.fixture.handle(request)  # type: ignore[arg-type]
-        return ErrorReply(address, request.seq, ErrorCode.NO_SUCH_BOARD)
+            return encode(self._serve_bridge(request))
+        if address in self._devices:
+            return self._forward(request)
+        return encode(ErrorReply(address, request.seq, ErrorCode.NO_SUCH_BOARD))
+
+    def _forward(self, request: Message) -> bytes:
+        """A request FORWARDed to its device, and the device's reply body framed for the host."""
+        address, seq = request.address, request.seq
+        raw = self.bus.transfer(address, i2c.forward(encode_body(request)))
+        if raw is None:
+            return encode(ErrorReply(address, seq, ErrorCode.NO_SUCH_BOARD))
+        body = i2c.answer_data(raw)
+        if len(body) < MIN_BODY or crc_register(body) != CRC_RESIDUE:
+            return encode(ErrorReply(address, seq, ErrorCode.BUS_TIMEOUT))  # nothing trustworthy came back
+        return cobs.encode(body) + DELIMITER
 
     # -- the bridge's own registers ------------------------------------------------------------------------
     def _serve_bridge(self, request: Message) -> Message:
@@ -326,16 +360,21 @@ class Bridge:
             return self._keep_alive(request)
         return ErrorReply(BRIDGE_ADDRESS, seq, ErrorCode.UNKNOWN_MESSAGE)
 
+    def _listed_boards_issue(self, seq: int, boards: Sequence[int]) -> ErrorReply | None:
+        """NO_SUCH_BOARD / BAD_VALUE naming the first absent or repeated board of a list, else None."""
+        seen: set[int] = set()
+        for address in boards:
+            if address not in self._board_set:
+                return ErrorReply(BRIDGE_ADDRESS, seq, ErrorCode.NO_SUCH_BOARD, board=address)
+            if address in seen:
+                return ErrorReply(BRIDGE_ADDRESS, seq, ErrorCode.BAD_VALUE, board=address)
+            seen.add(address)
+        return None
+
     def _keep_alive(self, request: KeepAlive) -> Message:
         """Answer a KeepAlive (its boards were fed on arrival, or none if one is absent or repeated)."""
-        seen: set[int] = set()
-        for address in request.boards:
-            if address not in self.boards:
-                return ErrorReply(BRIDGE_ADDRESS, request.seq, ErrorCode.NO_SUCH_BOARD, board=address)
-            if address in seen:
-                return ErrorReply(BRIDGE_ADDRESS, request.seq, ErrorCode.BAD_VALUE, board=address)
-            seen.add(address)
-        return WriteReply(BRIDGE_ADDRESS, request.seq, self._tick & _U32_MASK)
+        issue = self._listed_boards_issue(request.seq, request.boards)
+        return issue if issue is not None else WriteReply(BRIDGE_ADDRESS, request.seq, self._tick & _U32_MASK)
 
     def _refresh_registers(self) -> None:
         regs = self.regs
@@ -354,16 +393,10 @@ class Bridge:
         return self.regs.raw_by_name(name)
 
     def _configure_stream(self, request: StreamConfig) -> Message:
-        seen: set[int] = set()
-        for address in request.boards:
-            if address not in self.boards:
-                return ErrorReply(BRIDGE_ADDRESS, request.seq, ErrorCode.NO_SUCH_BOARD, board=address)
-            if address in seen:
-                return ErrorReply(BRIDGE_ADDRESS, request.seq, ErrorCode.BAD_VALUE, board=address)
-            seen.add(address)
-        self._stream_boards = (
-            tuple(self.boards[a] for a in request.boards) if request.boards else self._board_list
-        )
+        issue = self._listed_boards_issue(request.seq, request.boards)
+        if issue is not None:
+            return issue
+        self._stream_boards = tuple(request.boards) if request.boards else self._boards
         self._stream_period = request.period_ticks
         self.regs.apply(((R_TELEMETRY_PERIOD, request.period_ticks),))
         return WriteReply(BRIDGE_ADDRESS, request.seq, self._tick & _U32_MASK)
@@ -381,13 +414,10 @@ class Bridge:
             grouped.setdefault(board, []).append((register, value))
         writes = []
         for address, pairs in grouped.items():
-            device = self.boards.get(address)
-            if device is None and self.fixture is not None and address == self.fixture.address:
-                device = self.fixture
-            if device is None:
+            if address not in self._devices:
                 code = ErrorCode.NO_SUCH_BOARD if address != BRIDGE_ADDRESS else ErrorCode.BAD_VALUE
                 return ErrorReply(GENERAL_CALL_ADDRESS, seq, code, board=address)
-            issue = device.check_write(pairs)
+            issue = self._pairs(Command.CHECK, address, pairs)
             if issue is not None:
                 return ErrorReply(GENERAL_CALL_ADDRESS, seq, issue[0], issue[1], board=address)
             writes.append((address, tuple(pairs)))
@@ -397,14 +427,24 @@ class Bridge:
         self._queue.sort(key=lambda s: (s.due_tick, s.order))
         return WriteReply(GENERAL_CALL_ADDRESS, seq, self._tick & _U32_MASK)
 
+    def _pairs(
+        self, command: Command, address: int, pairs: Sequence[tuple[int, int]]
+    ) -> tuple[int, int] | None:
+        """CHECK or APPLY ``pairs`` on the device at ``address``: its refusal (code, register), or None."""
+        kind = device_kind_for_address(address)
+        raw = self.bus.transfer(address, i2c.pack_pairs(command, kind, pairs))
+        if raw is None:
+            return int(ErrorCode.NO_SUCH_BOARD), NO_REGISTER
+        if raw[:1] != bytes((i2c.WRITE_RESULT_SIZE,)):
+            return int(ErrorCode.BUS_TIMEOUT), NO_REGISTER
+        return i2c.read_write_result(raw)
+
     def _apply_due_syncs(self) -> None:
         queue = self._queue
         while queue and queue[0].due_tick <= self._tick:
             scheduled = queue.pop(0)
             for address, pairs in scheduled.writes:
-                device = self.boards.get(address)
-                target = device if device is not None else self.fixture
-                if target is None or target.write(pairs) is not None:
+                if self._pairs(Command.APPLY, address, pairs) is not None:
                     self.sync_failed += 1
 
     @property
@@ -417,29 +457,31 @@ class Bridge:
         """One device tick: due SyncWrites, every board's control step, telemetry when the period is due."""
         if self._queue and self._queue[0].due_tick <= self._tick:
             self._apply_due_syncs()
-        for board, plant in self._pairs:
-            board.tick(plant)
+        self.bus.general_call(i2c.TICK_CALL)
         period = self._stream_period
         if period and self._tick % period == 0 and self._stream_boards:
             self._gather_telemetry()
         self._tick += 1
-        if self.fixture is not None:
-            self.fixture.tick_count = self._tick
 
     def _gather_telemetry(self) -> None:
         boards = self._stream_boards
-        tick = self._tick & _U32_MASK
+        transfer = self.bus.transfer
+        head = _U32.pack(self._tick & _U32_MASK)
         for start in range(0, len(boards), MAX_TELEMETRY_SAMPLES):
-            samples = tuple(board.sample() for board in boards[start : start + MAX_TELEMETRY_SAMPLES])
-            self._outgoing.append(encode(Telemetry(BRIDGE_ADDRESS, self._telemetry_seq, tick, samples)))
+            payload = head
+            for address in boards[start : start + MAX_TELEMETRY_SAMPLES]:
+                raw = transfer(address, i2c.SAMPLE_WRITE)
+                if raw is not None and len(raw) == _SAMPLE_ANSWER and raw[0] == BOARD_SAMPLE_SIZE:
+                    payload += raw[1:]  # a board that does not answer loses its sample (a gap on the host)
+            frame = encode_frame(BRIDGE_ADDRESS, MessageType.TELEMETRY, self._telemetry_seq, payload)
+            self._outgoing.append(frame)
             self._telemetry_seq = (self._telemetry_seq + 1) % SEQUENCE_MODULUS
 
     def safe_shutdown(self) -> None:
-        """Close every valve: all boards to idle (duty 0 from the next tick), queued SyncWrites dropped."""
+        """Close every valve: all boards to idle (a STOP general call), queued SyncWrites dropped."""
         self._queue.clear()
-        for board in self._board_list:
-            board.safe_shutdown()
+        self.bus.general_call(i2c.STOP_CALL)
 
     def board_addresses(self) -> Sequence[int]:
-        """Addresses of the actuator boards on the bus, ascending."""
-        return tuple(self.boards)
+        """Addresses of the actuator boards the bus scan found, ascending."""
+        return self._boards

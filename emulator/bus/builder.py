@@ -1,12 +1,14 @@
-"""``build_bridge``: the bus the command line describes - N actuator boards with their plants, the fixture."""
+"""``build_bridge``: the bus the command line describes - N actuator boards with their plants, the fixture,
+and the bridge in front of them, with the Python or the C firmware on the bridge and every board."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Final
 
 from emulator.bus.bridge import Bridge
 from emulator.bus.fixture import FixtureDevice
+from emulator.bus.i2cbus import BoardFirmware, BoardSlot, I2CBus
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
@@ -17,6 +19,11 @@ MAX_BOARD_COUNT: int = 16
 
 PLANT_SEED_STRIDE: int = 1 << 8
 """build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
+
+
+FIRMWARES: Final = ("python", "c")
+"""The firmware the bridge and every board run: the Python one (emulator/firmware, emulator/bus) or the C99
+one (firmware/, compiled for the host on first use)."""
 
 
 def default_addresses(n_boards: int) -> tuple[int, ...]:
@@ -39,16 +46,21 @@ def build_bridge(
     board_registers: Mapping[str, int] | None = None,
     fixture: bool = True,
     ideal_io: bool = False,
-) -> Bridge:
+    firmware: str = "python",
+) -> Any:
     """A bridge with ``n_boards`` boards at ``addresses`` (None: 0x10, 0x11, ...), each on a new plant of
     ``plant_kind`` ("nonlinear" or "linear", ``make_plant(plant_kind, plant_params, seed)``), and the
     simulation fixture at 0x7E (``fixture=False``: absent, as on real hardware).
 
     ``board_registers`` overrides register defaults of every board by name (raw), e.g. {"PWM_DEADZONE": 41};
-    ``ideal_io`` is the boards' verification configuration (unquantised sensors and duty, see Board).
-    Refuses, naming the problem: a board count outside 1..16, addresses that do not match the count, repeat,
-    or fall outside 0x08..0x77.
+    ``ideal_io`` is the boards' verification configuration (unquantised sensors and duty, see Board; the
+    Python firmware only). ``firmware`` ("python" or "c") is what the bridge and every board run; the
+    result is a :class:`emulator.bus.bridge.Bridge` or an :class:`emulator.cfirmware.bridge.CBridge`, with
+    the same interface. Refuses, naming the problem: an unknown firmware, a board count outside 1..16,
+    addresses that do not match the count, repeat, or fall outside 0x08..0x77.
     """
+    if firmware not in FIRMWARES:
+        raise ValueError(f"firmware must be one of {', '.join(FIRMWARES)}, got {firmware!r}")
     if not 1 <= n_boards <= MAX_BOARD_COUNT:
         raise ValueError(f"n_boards must be 1..{MAX_BOARD_COUNT}, got {n_boards}")
     chosen = default_addresses(n_boards) if addresses is None else tuple(addresses)
@@ -62,9 +74,18 @@ def build_bridge(
                 f"address {address:#04x} outside the actuator range "
                 f"{ACTUATOR_ADDRESS_MIN:#04x}..{ACTUATOR_ADDRESS_MAX:#04x}"
             )
+    if firmware == "c":
+        from emulator.cfirmware.board import CBoard
+        from emulator.cfirmware.bridge import CBridge
+
+        board_type: Any = CBoard
+        bridge_type: Any = CBridge
+    else:
+        board_type, bridge_type = Board, Bridge
     plants: dict[int, Plant] = {}
-    boards: dict[int, Board] = {}
+    slots: dict[int, BoardSlot] = {}
     for index, address in enumerate(chosen):
         plants[address] = make_plant(plant_kind, plant_params, seed=plant_seed(seed, index))
-        boards[address] = Board(address, registers=board_registers, ideal_io=ideal_io)
-    return Bridge(boards, FixtureDevice(plants) if fixture else None, plants=plants)
+        board: BoardFirmware = board_type(address, registers=board_registers, ideal_io=ideal_io)
+        slots[address] = BoardSlot(board, plants[address])
+    return bridge_type(I2CBus(slots, FixtureDevice(plants) if fixture else None))

@@ -20,15 +20,14 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from emulator.firmware.registers import BOARD_ID_BASE, RegisterFile, RegisterIssue
+from emulator.firmware.registers import RegisterFile, RegisterIssue
 from emulator.plant.base import Plant
 from emulator.plant.flow import ATMOSPHERE_PA
-from protocol.constants import (
-    FIXTURE_ADDRESS,
-    Capability,
-    DeviceKind,
-    ErrorCode,
-)
+from protocol import i2c
+from protocol.codec import FrameError, decode_body, encode_body
+from protocol.constants import FIXTURE_ADDRESS, REQUEST_TYPES, DeviceKind, ErrorCode
+from protocol.firmware import BOARD_ID_BASE, FIXTURE_CAPABILITIES
+from protocol.i2c import Command
 from protocol.messages import (
     ErrorReply,
     IdentifyReply,
@@ -60,9 +59,6 @@ _PAYLOAD_KG_PER_COUNT = by_name("PAYLOAD_G", _KIND).scale
 _PA_PER_KPA = 1000.0
 _U32_MASK = 0xFFFF_FFFF
 
-FIXTURE_CAPABILITIES = Capability.FIXTURE | Capability.SIMULATED
-"""What the fixture announces in IdentifyReply / CAPABILITIES."""
-
 
 @dataclass(slots=True)
 class _BoardFixture:
@@ -77,6 +73,9 @@ class FixtureDevice:
     """The fixture device serving ``plants`` (board address -> that board's plant)."""
 
     __slots__ = ("_per_board", "_plants", "address", "regs", "tick_count")
+
+    # The fixture sits on the I2C bus like a board (protocol.i2c): FORWARD, CHECK and APPLY; it counts the
+    # TICK general calls as its TICK register. It has no watchdog and streams nothing.
 
     def __init__(self, plants: Mapping[int, Plant], *, address: int = FIXTURE_ADDRESS) -> None:
         self.address = address
@@ -126,6 +125,30 @@ class FixtureDevice:
         if isinstance(request, IdentifyRequest):
             return self.regs.identify_reply(self.address, request.seq)
         return ErrorReply(self.address, getattr(request, "seq", 0), ErrorCode.UNKNOWN_MESSAGE)
+
+    def i2c_transfer(self, tx: bytes) -> bytes:
+        """Answer one I2C transaction the bridge addressed to the fixture."""
+        if not tx:
+            return b""
+        command, data = tx[0], tx[1:]
+        if command == Command.FORWARD:
+            request = decode_body(data, REQUEST_TYPES)
+            if isinstance(request, FrameError):
+                return i2c.NOT_ANSWERED
+            return i2c.answer(encode_body(self.handle(request)))  # type: ignore[arg-type]
+        if command in (Command.CHECK, Command.APPLY):
+            try:
+                pairs = i2c.unpack_pairs(_KIND, data)
+            except i2c.I2CFormatError:
+                return i2c.NOT_ANSWERED
+            issue = self.check_write(pairs) if command == Command.CHECK else self.write(pairs)
+            return i2c.write_result(issue)
+        return i2c.NOT_ANSWERED
+
+    def i2c_general_call(self, data: bytes) -> None:
+        """Count the TICK general calls (the fixture's TICK register)."""
+        if data and data[0] == Command.TICK:
+            self.tick_count += 1
 
     def check_write(self, pairs: Sequence[tuple[int, int]]) -> RegisterIssue | None:
         """Why the write would be refused (code, register), or None; changes nothing."""

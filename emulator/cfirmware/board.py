@@ -1,10 +1,10 @@
 """The C actuator board (``firmware/src/pn_board.c``) behind the Python firmware's ``Board`` interface.
 
-A ``CBoard`` can stand wherever an ``emulator.firmware.board.Board`` stands (the bus, the fixture, the
-oracles): the bridge hands it request messages and pairs, the device clock calls ``tick(plant)``. Requests
-reach the C code as frame bodies (the bytes the I2C hop would carry) and replies come back as wire frames,
-so the C frame handling is exercised too; ``tick`` passes the plant's encoder and ADC counts to ``fw_tick``
-and steps the plant with the duty it returns.
+A ``CBoard`` can stand wherever an ``emulator.firmware.board.Board`` stands (a slot on the emulated I2C
+bus, the oracles): the bus hands it the bytes of I2C transactions (``i2c_transfer``, ``i2c_general_call``:
+``firmware/src/pn_board_i2c.c``), the TICK general call runs ``tick(plant)``, which passes the plant's
+encoder and ADC counts to ``fw_tick`` and steps the plant with the duty it returns. ``handle``,
+``check_write`` and ``write`` are the same operations for tests, through the same C code.
 """
 
 from __future__ import annotations
@@ -14,23 +14,16 @@ from collections.abc import Mapping, Sequence
 from typing import Final
 
 from emulator.cfirmware.codec import RegVal, Sample, library
-from emulator.firmware.registers import BOARD_ID_BASE, FIRMWARE_VERSION
 from emulator.plant.base import Plant
-from protocol.codec import Decoder, encode_body
-from protocol.constants import Capability, DeviceKind, ErrorCode
+from protocol import i2c
+from protocol.codec import decode_body, encode_body
+from protocol.constants import MAX_WIRE_FRAME, DeviceKind, ErrorCode
+from protocol.firmware import BOARD_CAPABILITIES, BOARD_ID_BASE, FIRMWARE_VERSION
 from protocol.messages import BoardSample, ErrorReply, IdentifyReply, Message, ReadReply, WriteReply
 from protocol.registers import by_name, find
 
-BOARD_CAPABILITIES: Final = int(
-    Capability.POSITION_PFC
-    | Capability.FORCE_PFC
-    | Capability.COMPLIANCE
-    | Capability.EXCITATION
-    | Capability.OFFSET_FREE
-    | Capability.SIMULATED
-)
-"""What an emulated board announces (the same bits as the Python firmware's)."""
-_WIRE: Final = 64
+_ANSWER: Final = 1 + MAX_WIRE_FRAME
+"""PN_I2C_ANSWER_BUFFER: the C builds a reply as a wire frame before it unframes it."""
 
 
 class Identity(ctypes.Structure):
@@ -46,7 +39,8 @@ def _declare(lib: ctypes.CDLL) -> None:
         "pn_host_board_size": (ctypes.c_size_t, []),
         "pn_host_board_tick_count": (u32, [p]),
         "pn_host_board_compliance_r7": (ctypes.c_int64, [p]),
-        "pn_host_board_request": (u8, [p, ctypes.c_char_p, u8, ctypes.c_char_p]),
+        "pn_board_i2c_transfer": (u8, [p, ctypes.c_char_p, u8, ctypes.c_char_p]),
+        "pn_board_i2c_general_call": (u8, [p, ctypes.c_char_p, u8]),
         "pn_board_init": (None, [p, u8, ctypes.POINTER(Identity)]),
         "pn_board_set_default": (u8, [p, u8, u32]),
         "pn_board_check_write": (u8, [p, ctypes.POINTER(RegVal), u8, ctypes.POINTER(u8)]),
@@ -97,8 +91,8 @@ class CBoard:
         words = (lib.pn_host_board_size() + 7) // 8
         self._state = (ctypes.c_uint64 * words)()
         major, minor, patch = FIRMWARE_VERSION
-        identity = Identity(BOARD_ID_BASE + address if board_id is None else board_id, BOARD_CAPABILITIES,
-                            major, minor, patch)  # fmt: skip
+        identity = Identity(BOARD_ID_BASE + address if board_id is None else board_id,
+                            int(BOARD_CAPABILITIES), major, minor, patch)  # fmt: skip
         lib.pn_board_init(self._state, address, ctypes.byref(identity))
         for name, raw in (registers or {}).items():
             reg = by_name(name, DeviceKind.ACTUATOR)
@@ -116,8 +110,9 @@ class CBoard:
         self._fw_tick = lib.fw_tick
         self._sample_into = lib.pn_board_sample
         self._sample_ref = ctypes.byref(self._sample)
-        self._out = ctypes.create_string_buffer(_WIRE)
-        self._decoder = Decoder()
+        self._transfer = lib.pn_board_i2c_transfer
+        self._general_call = lib.pn_board_i2c_general_call
+        self._answer = ctypes.create_string_buffer(_ANSWER)
 
     # -- live state the bus reads --------------------------------------------------------------------------
     def _live(self) -> Sample:
@@ -149,15 +144,24 @@ class CBoard:
         """The force reference compliance mode computed last, exactly, in 10^-7 N."""
         return int(self._lib.pn_host_board_compliance_r7(self._state))
 
+    # -- the I2C bus --------------------------------------------------------------------------------------
+    def i2c_transfer(self, tx: bytes) -> bytes:
+        """Answer one I2C transaction the bridge addressed to this board (``pn_board_i2c_transfer``)."""
+        n = self._transfer(self._state, tx, len(tx), self._answer)
+        return self._answer.raw[:n]
+
+    def i2c_general_call(self, data: bytes) -> bool:
+        """Take one general call; True when a control period is due now."""
+        return bool(self._general_call(self._state, data, len(data)))
+
     # -- host requests -------------------------------------------------------------------------------------
     def handle(self, request: Message) -> IdentifyReply | ReadReply | WriteReply | ErrorReply:
-        """Answer one host request addressed to this board (through the C frame handling)."""
-        body = encode_body(request)
-        n = self._lib.pn_host_board_request(self._state, body, len(body), self._out)
-        if n == 0:
+        """Answer one host request addressed to this board, FORWARDed through the C I2C slave."""
+        data = i2c.answer_data(self.i2c_transfer(i2c.forward(encode_body(request))))
+        reply = decode_body(data) if data else None
+        if not isinstance(reply, IdentifyReply | ReadReply | WriteReply | ErrorReply):
             return ErrorReply(self.address, getattr(request, "seq", 0), ErrorCode.UNKNOWN_MESSAGE)
-        (reply,) = self._decoder.feed(self._out.raw[:n])
-        return reply  # type: ignore[return-value]
+        return reply
 
     def _pairs(self, pairs: Sequence[tuple[int, int]]) -> ctypes.Array[RegVal]:
         return (RegVal * max(1, len(pairs)))(*(RegVal(reg, raw & 0xFFFF_FFFF) for reg, raw in pairs))

@@ -18,6 +18,7 @@ from typing import Final, Protocol
 
 from emulator.bus.bridge import Bridge
 from emulator.bus.builder import default_addresses, plant_seed
+from emulator.bus.i2cbus import BoardSlot, I2CBus
 from emulator.cfirmware.board import CBoard
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
@@ -156,6 +157,11 @@ class _RecordingPlant:
         self._plant.step(duty)  # type: ignore[attr-defined]
 
 
+def _bridge(boards: dict[int, Board | CBoard], plants: dict[int, object]) -> Bridge:
+    slots = {a: BoardSlot(board, plants[a]) for a, board in boards.items()}  # type: ignore[arg-type]
+    return Bridge(I2CBus(slots))
+
+
 def _drive(bridge: Bridge, scenario: Scenario, run: Run) -> Run:
     c_boards = {a: b for a, b in bridge.boards.items() if isinstance(b, CBoard)}
     for tick in range(scenario.ticks):
@@ -179,7 +185,7 @@ def closed_loop_run(
             make_plant(plant_kind, None, seed=plant_seed(seed, index)), run, address
         )
     boards = {address: factory(address) for address in scenario.boards}
-    return _drive(Bridge(boards, None, plants=plants), scenario, run)  # type: ignore[arg-type]
+    return _drive(_bridge(boards, plants), scenario, run)
 
 
 def replay_run(factory: _BoardFactory, scenario: Scenario, recording: Run) -> Run:
@@ -190,7 +196,7 @@ def replay_run(factory: _BoardFactory, scenario: Scenario, recording: Run) -> Ru
         counts, adc = recording.counts[address], recording.adc[address]
         plants[address] = ReplayPlant(counts, adc, (counts[0], adc[0]))
     boards = {address: factory(address) for address in scenario.boards}
-    _drive(Bridge(boards, None, plants=plants), scenario, run)  # type: ignore[arg-type]
+    _drive(_bridge(boards, plants), scenario, run)
     for address, plant in plants.items():
         run.duties[address] = plant.duties
     return run

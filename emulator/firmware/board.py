@@ -42,6 +42,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Final
 
+from emulator.firmware import i2c_slave
 from emulator.firmware.actuation import round_pwm
 from emulator.firmware.excitation import square_valid
 from emulator.firmware.modes import MODE_TYPES, ControlMode, Sensors
@@ -56,6 +57,7 @@ from emulator.firmware.safety import (
 )
 from emulator.firmware.settings import BoardSettings
 from emulator.plant.base import Plant
+from protocol import i2c
 from protocol.constants import (
     FORCE_ADC_OFFSET_N,
     FORCE_ADC_SLOPE_N,
@@ -431,6 +433,29 @@ class Board:
             self.status,
             self.faults,
         )
+
+    def sample_answer(self) -> bytes:
+        """The I2C answer to SAMPLE: the sample of :meth:`sample` as the bridge copies it into Telemetry."""
+        counts = self.position_counts
+        return i2c.sample_answer(
+            self.address,
+            _I16_MIN if counts < _I16_MIN else _I16_MAX if counts > _I16_MAX else counts,
+            self.force_count,
+            self.pwm_applied,
+            self.setpoint_report,
+            self.mode,
+            self.status,
+            self.faults,
+        )
+
+    # -- the I2C bus (protocol.i2c; emulator.firmware.i2c_slave) ------------------------------------------
+    def i2c_transfer(self, tx: bytes) -> bytes:
+        """Answer one I2C transaction the bridge addressed to this board."""
+        return i2c_slave.transfer(self, tx)
+
+    def i2c_general_call(self, data: bytes) -> bool:
+        """Take one general call; True when a control period is due now (the caller runs :meth:`tick`)."""
+        return i2c_slave.general_call(self, data)
 
     def _refresh_live_registers(self) -> None:
         regs = self.regs

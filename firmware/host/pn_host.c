@@ -1,6 +1,7 @@
 /* pn_host.c: glue for the host build only (the ctypes wrapper in emulator/cfirmware). Never linked into a
  * target image: it lets Python check its mirrors of the C structs and read the generated tables. */
 #include "pn_board.h"
+#include "pn_bridge.h"
 #include "pn_codec.h"
 #include "pn_regs.h"
 
@@ -138,15 +139,21 @@ uint32_t pn_host_board_tick_count(const pn_board_t *b)
     return b->tick_count;
 }
 
-/* Parse a request body and answer it as the board would (the emulator's I2C hop, in one call). Returns the
- * reply's wire length, or 0 if the body is not an intact request. */
-uint8_t pn_host_board_request(pn_board_t *b, const uint8_t *body, uint8_t size, uint8_t *out);
-uint8_t pn_host_board_request(pn_board_t *b, const uint8_t *body, uint8_t size, uint8_t *out)
+size_t pn_host_bridge_size(void);
+uint32_t pn_host_bridge_tick_count(const pn_bridge_t *b);
+uint8_t pn_host_bridge_queue_len(const pn_bridge_t *b);
+
+size_t pn_host_bridge_size(void)
 {
-    pn_frame_t frame;
-    uint8_t has_header;
-    if (pn_parse_body(body, size, PN_ACCEPT_REQUESTS, &frame, &has_header) != PN_FRAME_OK) {
-        return 0;
-    }
-    return pn_board_handle(b, &frame, out);
+    return sizeof(pn_bridge_t);
+}
+
+uint32_t pn_host_bridge_tick_count(const pn_bridge_t *b)
+{
+    return b->tick;
+}
+
+uint8_t pn_host_bridge_queue_len(const pn_bridge_t *b)
+{
+    return b->queue_len;
 }

@@ -24,10 +24,7 @@
 #include "pn_fixed.h"
 #include "pn_regs.h"
 
-#define PN_ENCODER_JUMP_COUNTS 1000 /* more than 10 mm in one tick is a sensor fault */
-#define PN_STALL_TICKS 20           /* ticks without encoder change beyond the dead zone: STALLED */
-#define PN_MS_PER_TICK 10
-#define PN_PWM_MAX 255
+#define PN_PWM_MAX PNEUMO_ACT_PWM_LIMIT_MAX /* full duty */
 
 /* One PFC-O controller on one gain bank (pfc.py): the gains as fixed-point, the three states in Q32. */
 typedef struct {
@@ -160,5 +157,19 @@ void pn_board_observe(pn_board_t *b, int32_t encoder_counts, int16_t adc_count);
 int16_t fw_tick(pn_board_t *b, int32_t encoder_counts, int16_t adc_count);
 /* This board's telemetry sample of the last tick. */
 void pn_board_sample(const pn_board_t *b, pn_sample_t *out);
+
+/* ---- the I2C slave side (pn_board_i2c.c; the transactions of protocol/i2c.py) ------------------------ */
+
+/* Room an answer needs: the length byte, and a reply built as a wire frame before it is unframed. */
+#define PN_I2C_ANSWER_BUFFER (1 + PNEUMO_MAX_WIRE_FRAME)
+
+/* Answer one transaction the bridge addressed to this board: `tx` is what the master wrote (command and
+ * data), `rx` (PN_I2C_ANSWER_BUFFER bytes) receives the answer [length][data]. Returns the answer's size,
+ * 0 for a command without one (FEED, the bus scan's empty write). A malformed transaction, or a FORWARDed
+ * body that fails its CRC, is answered with length 0 and changes nothing. */
+uint8_t pn_board_i2c_transfer(pn_board_t *b, const uint8_t *tx, uint8_t tx_len, uint8_t *rx);
+/* Take one general call. Returns 1 when it asks for a control period now (TICK): the caller runs
+ * pn_actuator_period (or fw_tick) before the next transaction. */
+uint8_t pn_board_i2c_general_call(pn_board_t *b, const uint8_t *data, uint8_t len);
 
 #endif /* PN_BOARD_H */

@@ -44,27 +44,6 @@ PN_STATIC_ASSERT(PN_ACT_DEC_POSITION_SETPOINT == 2 && PN_ACT_DEC_FORCE_SETPOINT 
 
 static const pn_reg_table_t act_table = {pn_act_regs, PN_ACT_REG_COUNT};
 
-/* Feedback masks of the PRBS LFSR per register length 2..16: stage n - t for each exponent t of a
- * primitive polynomial (the emulator's PRBS_TAPS; a test checks they agree). */
-static const uint16_t prbs_feedback[17] PN_FLASH = {
-    0u, 0u,
-    0x0003u, /* 2: x^2 + x + 1 */
-    0x0003u, /* 3: (3, 2) */
-    0x0003u, /* 4: (4, 3) */
-    0x0005u, /* 5: (5, 3) */
-    0x0003u, /* 6: (6, 5) */
-    0x0003u, /* 7: (7, 6) */
-    0x001Du, /* 8: (8, 6, 5, 4) */
-    0x0011u, /* 9: (9, 5) */
-    0x0009u, /* 10: (10, 7) */
-    0x0005u, /* 11: (11, 9) */
-    0x0107u, /* 12: (12, 11, 10, 4) */
-    0x0027u, /* 13: (13, 12, 11, 8) */
-    0x1007u, /* 14: (14, 13, 12, 2) */
-    0x0003u, /* 15: (15, 14) */
-    0x100Bu, /* 16: (16, 15, 13, 4) */
-};
-
 /* ---- register storage ------------------------------------------------------------------------------- */
 
 static uint32_t reg_raw(const pn_board_t *b, uint8_t index)
@@ -256,10 +235,11 @@ static int32_t force_e4(int16_t adc);
 
 /* ---- compliance.py ---------------------------------------------------------------------------------- */
 
-#define N7_PER_KS_COUNT 100     /* 0.001 N/mm x 0.01 mm = 10^-5 N = 100 x 10^-7 N */
-#define N7_PER_FORCE_E4 1000    /* 10^-4 N */
-#define N7_PER_CENTINEWTON 100000
-PN_STATIC_ASSERT(PN_ACT_DEC_KS == 3 && PN_ACT_DEC_KI == 3 && PN_TICK_PERIOD_DECIMALS == 2, compliance_units);
+/* The integer units of the law (generated from protocol/firmware.py, checked there to be exact). */
+#define N7_PER_KS_COUNT PN_FW_N7_PER_KS_ERROR
+#define N7_PER_KI_COUNT PN_FW_N7_PER_KI_ERROR
+#define N7_PER_FORCE_E4 PN_FW_N7_PER_FORCE_E4
+#define N7_PER_CENTINEWTON PN_FW_N7_PER_FORCE_UNIT
 
 static void compliance_reset(pn_compliance_t *c, int32_t error_counts, int16_t adc)
 {
@@ -272,7 +252,7 @@ static void compliance_reset(pn_compliance_t *c, int32_t error_counts, int16_t a
 static int64_t compliance_reference(pn_compliance_t *c, int32_t error_counts, uint8_t pwm_high, uint8_t pwm_low)
 {
     int64_t proportional = (int64_t)c->ks * error_counts * N7_PER_KS_COUNT;
-    int64_t candidate = c->integral + (int64_t)c->ki * error_counts;
+    int64_t candidate = c->integral + (int64_t)c->ki * error_counts * N7_PER_KI_COUNT;
     int64_t unclamped = proportional + candidate;
     int64_t reference;
     uint8_t blocked = 0;
@@ -327,7 +307,7 @@ static uint8_t prbs_seed_valid(uint32_t seed, uint32_t bits)
 static void prbs_start(pn_prbs_t *g, uint16_t seed, uint8_t bits, uint16_t hold, int16_t amplitude,
                        int16_t offset)
 {
-    g->feedback = pn_flash_u16(&prbs_feedback[bits]);
+    g->feedback = pn_flash_u16(&pn_prbs_feedback[bits]);
     g->top = (uint8_t)(bits - 1u);
     g->state = (uint16_t)(seed & prbs_mask(bits));
     g->hold = hold;
@@ -378,7 +358,7 @@ static uint8_t square_valid(uint32_t period, uint32_t high)
 
 static uint16_t watchdog_ticks(uint16_t ms)
 {
-    return (uint16_t)((ms + PN_MS_PER_TICK - 1u) / PN_MS_PER_TICK);
+    return (uint16_t)((ms + PN_FW_MS_PER_TICK - 1u) / PN_FW_MS_PER_TICK);
 }
 
 static uint8_t watchdog_tick(pn_board_t *b, uint8_t armed)
@@ -398,13 +378,13 @@ static uint8_t watchdog_tick(pn_board_t *b, uint8_t armed)
 /* force in units of 10^-4 N (eq 40, exact) */
 static int32_t force_e4(int16_t adc)
 {
-    return (int32_t)(PN_FORCE_ADC_OFFSET_NUM - PN_FORCE_ADC_SLOPE_NUM * (int32_t)adc);
+    return (int32_t)(PN_FW_FORCE_E4_OFFSET - PN_FW_FORCE_E4_SLOPE * (int32_t)adc);
 }
 
 static uint8_t force_limit_exceeded(int16_t adc, uint16_t limit)
 {
     int32_t f = force_e4(adc);
-    int32_t l = (int32_t)limit * 100; /* 0.01 N -> 10^-4 N */
+    int32_t l = (int32_t)limit * PN_FW_E4_PER_FORCE_UNIT;
     return (uint8_t)(limit > 0u && (f > l || f < -l));
 }
 
@@ -414,7 +394,7 @@ static uint8_t sensor_fault(int32_t counts, int32_t previous, int16_t adc)
     if (adc <= PNEUMO_ACT_FORCE_ADC_MIN || adc >= PNEUMO_ACT_FORCE_ADC_MAX) {
         return 1;
     }
-    return (uint8_t)(jump > PN_ENCODER_JUMP_COUNTS || jump < -PN_ENCODER_JUMP_COUNTS);
+    return (uint8_t)(jump > PN_FW_ENCODER_JUMP_COUNTS || jump < -PN_FW_ENCODER_JUMP_COUNTS);
 }
 
 static uint8_t stall_update(pn_board_t *b, int32_t counts, int32_t duty)
@@ -422,11 +402,11 @@ static uint8_t stall_update(pn_board_t *b, int32_t counts, int32_t duty)
     int32_t mag = duty < 0 ? -duty : duty;
     if (counts != b->stall_last || mag <= b->deadzone) {
         b->stall_count = 0;
-    } else if (b->stall_count < PN_STALL_TICKS) {
+    } else if (b->stall_count < PN_FW_STALL_TICKS) {
         b->stall_count++;
     }
     b->stall_last = counts;
-    return (uint8_t)(b->stall_count >= PN_STALL_TICKS);
+    return (uint8_t)(b->stall_count >= PN_FW_STALL_TICKS);
 }
 
 /* ---- settings decoded at write time (board.py _decode_settings, _decode_banks) ------------------------- */

@@ -1,0 +1,96 @@
+"""The emulated I2C bus between the bridge and the devices behind it: bytes in, bytes out (``protocol.i2c``).
+
+The bridge (Python :class:`emulator.bus.bridge.Bridge` or the C one, :class:`emulator.cfirmware.bridge.
+CBridge`) reaches every device only through :meth:`I2CBus.transfer` and :meth:`I2CBus.general_call`, so
+neither the bus nor the bridge knows which firmware runs on a board. An actuator board sits on the bus as a
+:class:`BoardSlot`: its firmware (the Python ``Board`` or the C ``CBoard``, anything with the
+:class:`BoardFirmware` methods) on its plant, which is the board's hardware: the TICK general call runs the
+firmware's control period on the plant's sensors and steps the plant with the duty.
+
+The bus also gives the emulator its view of what hangs on it (:attr:`I2CBus.boards`, :attr:`I2CBus.plants`,
+:attr:`I2CBus.fixture`): the app logs fault changes from there and tests look in; the bridge never does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol
+
+from emulator.bus.fixture import FixtureDevice
+from emulator.plant.base import Plant
+
+
+class BoardFirmware(Protocol):
+    """What a board's firmware offers the bus and the emulator (the Python ``Board``, the C ``CBoard``)."""
+
+    address: int
+
+    @property
+    def mode(self) -> int: ...
+    @property
+    def faults(self) -> int: ...
+    def observe(self, plant: Plant) -> None: ...
+    def tick(self, plant: Plant) -> None: ...
+    def i2c_transfer(self, tx: bytes) -> bytes: ...
+    def i2c_general_call(self, data: bytes) -> bool: ...
+
+
+class BoardSlot:
+    """One actuator board on the bus: ``firmware`` running on ``plant`` (read once at power-up)."""
+
+    __slots__ = ("firmware", "plant")
+
+    def __init__(self, firmware: BoardFirmware, plant: Plant) -> None:
+        self.firmware = firmware
+        self.plant = plant
+        firmware.observe(plant)
+
+    def i2c_transfer(self, tx: bytes) -> bytes:
+        return self.firmware.i2c_transfer(tx)
+
+    def i2c_general_call(self, data: bytes) -> None:
+        if self.firmware.i2c_general_call(data):
+            self.firmware.tick(self.plant)
+
+
+class I2CBus:
+    """Actuator boards (address -> :class:`BoardSlot`) and the optional fixture on one bus."""
+
+    __slots__ = ("_devices", "_listeners", "_slots", "fixture")
+
+    def __init__(self, slots: Mapping[int, BoardSlot], fixture: FixtureDevice | None = None) -> None:
+        for address, slot in slots.items():
+            if slot.firmware.address != address:
+                raise ValueError(
+                    f"board at bus address {address:#04x} believes it is {slot.firmware.address:#04x}"
+                )
+        self._slots = dict(sorted(slots.items()))
+        self.fixture = fixture
+        devices: dict[int, BoardSlot | FixtureDevice] = dict(self._slots)
+        if fixture is not None:
+            if fixture.address in devices:
+                raise ValueError(f"the fixture and a board share address {fixture.address:#04x}")
+            devices[fixture.address] = fixture
+        self._devices = devices
+        self._listeners = tuple(devices.values())
+
+    def transfer(self, address: int, tx: bytes) -> bytes | None:
+        """One transaction to ``address``: the device's answer, or None when nobody acknowledges (NACK)."""
+        device = self._devices.get(address)
+        return None if device is None else device.i2c_transfer(tx)
+
+    def general_call(self, data: bytes) -> None:
+        """A general call: every device hears it, boards in address order, then the fixture."""
+        for device in self._listeners:
+            device.i2c_general_call(data)
+
+    # -- the emulator's view ------------------------------------------------------------------------------
+    @property
+    def boards(self) -> dict[int, BoardFirmware]:
+        """Address -> the board's firmware, ascending."""
+        return {address: slot.firmware for address, slot in self._slots.items()}
+
+    @property
+    def plants(self) -> dict[int, Plant]:
+        """Address -> the board's plant."""
+        return {address: slot.plant for address, slot in self._slots.items()}
