@@ -1,13 +1,18 @@
 """The Python firmware as the oracle of the C firmware.
 
+A firmware here is a bridge and its boards (:class:`Firmware`: :data:`PYTHON` is ``Bridge`` with ``Board``,
+:data:`C` is ``CBridge`` with ``CBoard``), joined by the emulated I2C bus, so the oracle holds the whole C
+firmware, bridge included, against the Python one; a mixed pair locates a difference on one side.
+
 Open-loop replay: a scenario (host frames at given ticks) is run once in closed loop on the Python firmware
 and its plant, recording every board's encoder and ADC counts per tick; then the same host frames and the
-same sensor sequence are fed to a bridge with Python boards and to one with C boards. Both must put out
-byte-identical frames and the same duty on every tick (:func:`open_loop_replay`).
+same sensor sequence are fed to both firmwares. They must put out byte-identical frames (replies and
+telemetry, every field) and the same duty on every tick (:func:`open_loop_replay`); the first tick that
+differs is returned, naming what differs.
 
-Closed loop: the scenario runs on the Python firmware and on the C firmware, each with its own plant of the
-same seed; the duties must stay within 1 count tick by tick until the first divergence, which is reported
-(:func:`closed_loop`), and the step responses must agree (:func:`step_metrics`).
+Closed loop: the scenario runs on each firmware with its own plant of the same seed; the duties must stay
+within 1 count tick by tick until the first divergence, which is reported (:func:`closed_loop`), and the
+step responses must agree (:func:`step_metrics`).
 """
 
 from __future__ import annotations
@@ -20,18 +25,17 @@ from emulator.bus.bridge import Bridge
 from emulator.bus.builder import default_addresses, plant_seed
 from emulator.bus.i2cbus import BoardSlot, I2CBus
 from emulator.cfirmware.board import CBoard
+from emulator.cfirmware.bridge import CBridge
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
-from protocol.codec import Decoder, encode
+from protocol.codec import encode
 from protocol.constants import BRIDGE_ADDRESS, Mode
 from protocol.messages import (
-    BoardSample,
     IdentifyRequest,
     KeepAlive,
     Message,
     ReadRequest,
     StreamConfig,
-    Telemetry,
     WriteRequest,
 )
 from protocol.registers import by_name
@@ -39,6 +43,23 @@ from protocol.registers import by_name
 
 class _BoardFactory(Protocol):
     def __call__(self, address: int) -> Board | CBoard: ...
+
+
+@dataclass(frozen=True, slots=True)
+class Firmware:
+    """What runs in a run: a bridge type (``Bridge`` or ``CBridge``) and a board factory."""
+
+    name: str
+    board: _BoardFactory
+    bridge: type[Bridge] | type[CBridge]
+
+    def with_board(self, board: _BoardFactory) -> Firmware:
+        """The same bridge in front of other boards (a mutant, a mix of firmwares)."""
+        return Firmware(f"{self.name} (boards changed)", board, self.bridge)
+
+
+PYTHON: Final = Firmware("Python", Board, Bridge)
+C: Final = Firmware("C", CBoard, CBridge)
 
 
 def _reg(name: str) -> int:
@@ -126,8 +147,6 @@ class Run:
     duties: dict[int, list[int]] = field(default_factory=dict)
     counts: dict[int, list[int]] = field(default_factory=dict)
     adc: dict[int, list[int]] = field(default_factory=dict)
-    compliance_e7: dict[int, list[int]] = field(default_factory=dict)
-    """C boards only: the exact compliance force reference (10^-7 N) after each tick."""
 
 
 class _RecordingPlant:
@@ -157,46 +176,38 @@ class _RecordingPlant:
         self._plant.step(duty)  # type: ignore[attr-defined]
 
 
-def _bridge(boards: dict[int, Board | CBoard], plants: dict[int, object]) -> Bridge:
-    slots = {a: BoardSlot(board, plants[a]) for a, board in boards.items()}  # type: ignore[arg-type]
-    return Bridge(I2CBus(slots))
+def _bridge(firmware: Firmware, plants: dict[int, object]) -> Bridge | CBridge:
+    slots = {a: BoardSlot(firmware.board(a), plant) for a, plant in plants.items()}  # type: ignore[arg-type]
+    return firmware.bridge(I2CBus(slots))
 
 
-def _drive(bridge: Bridge, scenario: Scenario, run: Run) -> Run:
-    c_boards = {a: b for a, b in bridge.boards.items() if isinstance(b, CBoard)}
+def _drive(bridge: Bridge | CBridge, scenario: Scenario, run: Run) -> Run:
     for tick in range(scenario.ticks):
         for frame in scenario.frames.get(tick, ()):
             bridge.receive_bytes(frame)
         bridge.tick()
         run.frames.append(b"".join(bridge.take_outgoing()))
-        for address, board in c_boards.items():
-            run.compliance_e7.setdefault(address, []).append(board.compliance_reference_e7)
     return run
 
 
-def closed_loop_run(
-    factory: _BoardFactory, scenario: Scenario, seed: int, plant_kind: str = "nonlinear"
-) -> Run:
-    """The scenario on real plants (seeded as the emulator seeds them) with boards from ``factory``."""
+def closed_loop_run(firmware: Firmware, scenario: Scenario, seed: int, plant_kind: str = "nonlinear") -> Run:
+    """The scenario on real plants (seeded as the emulator seeds them) behind ``firmware``."""
     run = Run()
-    plants = {}
+    plants: dict[int, object] = {}
     for index, address in enumerate(scenario.boards):
-        plants[address] = _RecordingPlant(
-            make_plant(plant_kind, None, seed=plant_seed(seed, index)), run, address
-        )
-    boards = {address: factory(address) for address in scenario.boards}
-    return _drive(_bridge(boards, plants), scenario, run)
+        plant = make_plant(plant_kind, None, seed=plant_seed(seed, index))
+        plants[address] = _RecordingPlant(plant, run, address)
+    return _drive(_bridge(firmware, plants), scenario, run)
 
 
-def replay_run(factory: _BoardFactory, scenario: Scenario, recording: Run) -> Run:
+def replay_run(firmware: Firmware, scenario: Scenario, recording: Run) -> Run:
     """The scenario with the recorded sensor sequence in place of the plants."""
     run = Run()
-    plants = {}
+    plants: dict[int, ReplayPlant] = {}
     for address in scenario.boards:
         counts, adc = recording.counts[address], recording.adc[address]
         plants[address] = ReplayPlant(counts, adc, (counts[0], adc[0]))
-    boards = {address: factory(address) for address in scenario.boards}
-    _drive(_bridge(boards, plants), scenario, run)
+    _drive(_bridge(firmware, dict(plants)), scenario, run)
     for address, plant in plants.items():
         run.duties[address] = plant.duties
     return run
@@ -213,73 +224,24 @@ class Divergence:
         return f"first divergence at tick {self.tick}: {self.what}"
 
 
-COMPLIANCE_REPORT_E7: Final = 100_000
-"""10^-7 N per count of the telemetry setpoint (0.01 N)."""
-
-
-def decimal_tie(python_frames: bytes, c_frames: bytes, c_reference_e7: dict[int, int]) -> bool:
-    """Whether two ticks' frames differ only in compliance-mode telemetry setpoints that C computed as an
-    exact tie (r_F = k + 1/2 hundredths of a newton, rounded away from zero) and Python, whose double
-    arithmetic carries the integrator's rounding errors, rounded the other way."""
-    python_events = Decoder().feed(python_frames)
-    c_events = Decoder().feed(c_frames)
-    if len(python_events) != len(c_events):
-        return False
-    ties = 0
-    for mine, theirs in zip(c_events, python_events, strict=True):
-        if not (isinstance(mine, Telemetry) and isinstance(theirs, Telemetry)):
-            if mine != theirs:
-                return False
-            continue
-        if (mine.tick, mine.seq, len(mine.samples)) != (theirs.tick, theirs.seq, len(theirs.samples)):
-            return False
-        for a, b in zip(mine.samples, theirs.samples, strict=True):
-            if a == b:
-                continue
-            exact = c_reference_e7.get(a.board)
-            if exact is None or not sample_tie(b, a, exact):
-                return False
-            ties += 1
-    return ties > 0
-
-
-def sample_tie(python: BoardSample, c: BoardSample, c_reference_e7: int) -> bool:
-    """Whether two samples differ only in a compliance setpoint that C computed as an exact tie (r_F =
-    k + 1/2 hundredths of a newton, rounded away from zero) and Python's doubles rounded the other way."""
-    tie = abs(c_reference_e7) % COMPLIANCE_REPORT_E7 == COMPLIANCE_REPORT_E7 // 2
-    exact = abs(c_reference_e7) // COMPLIANCE_REPORT_E7 + 1
-    return (
-        tie
-        and c.mode == Mode.COMPLIANCE
-        and c._replace(setpoint=python.setpoint) == python
-        and abs(c.setpoint) == exact
-        and abs(c.setpoint - python.setpoint) == 1
-    )
-
-
 def open_loop_replay(
-    scenario: Scenario, seed: int = 1, c_factory: _BoardFactory = CBoard
-) -> tuple[Divergence | None, Run, Run, list[int]]:
-    """Record the scenario on the Python firmware, replay it into Python and C boards; the first tick whose
-    frames out or duty differ (None: identical throughout), both replays, and the ticks that differed only
-    by an exact decimal tie of a compliance setpoint report (see :func:`decimal_tie`)."""
-    recording = closed_loop_run(Board, scenario, seed)
-    python = replay_run(Board, scenario, recording)
-    c = replay_run(c_factory, scenario, recording)
-    ties = []
+    scenario: Scenario, seed: int = 1, candidate: Firmware = C, reference: Firmware = PYTHON
+) -> tuple[Divergence | None, Run, Run]:
+    """Record the scenario on ``reference`` in closed loop, replay the same host frames and sensor sequence
+    into ``reference`` and ``candidate``: the first tick whose frames out or duty differ (None: identical
+    throughout), and both replays."""
+    recording = closed_loop_run(reference, scenario, seed)
+    python = replay_run(reference, scenario, recording)
+    c = replay_run(candidate, scenario, recording)
     for tick in range(scenario.ticks):
         for address in scenario.boards:
             p, q = python.duties[address][tick], c.duties[address][tick]
             if p != q:
-                return Divergence(tick, f"board {address:#04x} duty Python {p}, C {q}"), python, c, ties
+                return Divergence(tick, f"board {address:#04x} duty Python {p}, C {q}"), python, c
         if python.frames[tick] != c.frames[tick]:
-            exact = {a: c.compliance_e7[a][tick] for a in scenario.boards}
-            if decimal_tie(python.frames[tick], c.frames[tick], exact):
-                ties.append(tick)
-                continue
             what = f"frames out Python {python.frames[tick].hex()} C {c.frames[tick].hex()}"
-            return Divergence(tick, what), python, c, ties
-    return None, python, c, ties
+            return Divergence(tick, what), python, c
+    return None, python, c
 
 
 def closed_loop(
@@ -287,8 +249,8 @@ def closed_loop(
 ) -> tuple[Divergence | None, Run, Run]:
     """Both firmwares in closed loop on plants of the same seed; the first tick where a duty differs by more
     than 1 count (None: never), and both runs."""
-    python = closed_loop_run(Board, scenario, seed, plant_kind)
-    c = closed_loop_run(CBoard, scenario, seed, plant_kind)
+    python = closed_loop_run(PYTHON, scenario, seed, plant_kind)
+    c = closed_loop_run(C, scenario, seed, plant_kind)
     for tick in range(scenario.ticks):
         for address in scenario.boards:
             p, q = python.duties[address][tick], c.duties[address][tick]

@@ -7,7 +7,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from emulator.cfirmware.board import CBoard
-from emulator.cfirmware.oracle import sample_tie
 from emulator.firmware.board import Board
 from protocol.messages import IdentifyRequest, ReadRequest, WriteRequest
 from protocol.register_map import ACTUATOR_REGISTERS
@@ -85,9 +84,7 @@ def test_every_operation_gives_the_python_boards_result(ops: list, dead_zone: bo
                     plant.position_counts, plant.force_count = counts, adc
                 python.tick(p_plant)  # type: ignore[arg-type]
                 c.tick(c_plant)  # type: ignore[arg-type]
-                mine, theirs = c.sample(), python.sample()
-                if mine != theirs:
-                    assert sample_tie(theirs, mine, c.compliance_reference_e7), (counts, adc, mine, theirs)
+                assert c.sample() == python.sample(), (counts, adc)
     assert c_plant.duties == p_plant.duties
 
 

@@ -13,7 +13,7 @@ from protocol.messages import Telemetry
 @pytest.mark.parametrize("law", [0, 1], ids=["paper", "offset_free"])
 def test_open_loop_replay_gives_identical_frames_and_duties(law: int) -> None:
     scenario = oracle.paper_scenario(ticks_per_phase=300, law=law, n_boards=2)
-    divergence, python, c, ties = oracle.open_loop_replay(scenario, seed=4)
+    divergence, python, c = oracle.open_loop_replay(scenario, seed=4)
     assert divergence is None, str(divergence)
     for address in scenario.boards:
         assert c.duties[address] == python.duties[address]
@@ -29,7 +29,7 @@ def test_open_loop_replay_gives_identical_frames_and_duties(law: int) -> None:
         Mode.COMPLIANCE,
         Mode.OPEN_LOOP,
     }
-    assert len(ties) <= 3  # exact decimal ties of the compliance report, each checked by decimal_tie
+    assert b"".join(c.frames) == b"".join(python.frames)  # every byte, compliance setpoints included
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -51,8 +51,8 @@ def test_closed_loop_duties_stay_within_one_count(seed: int) -> None:
 def test_a_divergence_is_found_and_named() -> None:
     # A C board with another PWM limit must be caught at the first tick the limit matters, not before.
     scenario = oracle.paper_scenario(ticks_per_phase=100, law=1)
-    mutant = lambda address: oracle.CBoard(address, registers={"PWM_LIMIT": 200})  # noqa: E731
-    divergence, python, _, _ = oracle.open_loop_replay(scenario, seed=1, c_factory=mutant)
+    mutant = oracle.C.with_board(lambda address: oracle.CBoard(address, registers={"PWM_LIMIT": 200}))
+    divergence, python, _ = oracle.open_loop_replay(scenario, seed=1, candidate=mutant)
     assert divergence is not None
     assert divergence.tick > 100  # identical while idle, until the position step
     assert max(abs(d) for d in python.duties[0x10][: divergence.tick]) <= 200

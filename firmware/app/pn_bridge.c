@@ -1,4 +1,5 @@
-/* pn_bridge.c: the bridge board (see pn_bridge.h); function by function the Python emulator/bus/bridge.py. */
+/* pn_bridge.c: the bridge board (see pn_bridge.h); function by function the Python emulator/bus/bridge.py.
+ * In app/: it runs on a HAL (the UART and the I2C master), linked where one exists. */
 #include "pn_bridge.h"
 
 static const pn_reg_table_t brg_table = {pn_brg_regs, PN_BRG_REG_COUNT};
