@@ -111,7 +111,12 @@ def build_bridge_for(config: EmulatorConfig) -> Any:
     from emulator.bus import build_bridge
 
     return build_bridge(
-        config.boards, list(config.addresses), config.plant, config.seed, plant_params=config.plant_params
+        config.boards,
+        list(config.addresses),
+        config.plant,
+        config.seed,
+        plant_params=config.plant_params,
+        firmware=config.firmware,
     )
 
 

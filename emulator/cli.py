@@ -28,6 +28,7 @@ FLAG_KEYS = {
     "seed": "seed",
     "speed": "speed",
     "realtime_priority": "realtime_priority",
+    "firmware": "firmware",
     "pty": "endpoints.pty",
     "link": "endpoints.link",
     "tcp": "endpoints.tcp",
@@ -52,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--plant", metavar="{nonlinear,linear}", help="plant model (default nonlinear)")
     parser.add_argument("--plant-params", dest="plant_params", metavar="FILE", help="plant parameter file")
+    parser.add_argument(
+        "--firmware", metavar="{python,c}", help="bridge and board firmware: python (default) or c (C99)"
+    )
     parser.add_argument("--pty", action="store_true", help="open a pty (the default when no --tcp is given)")
     parser.add_argument("--link", metavar="PATH", help="publish the pty as this stable symlink")
     parser.add_argument("--tcp", metavar="PORT", help="listen on this TCP port (0 = any free port)")
@@ -122,8 +126,13 @@ def _run(args: argparse.Namespace) -> int:
     def on_ready(info: EndpointInfo) -> None:
         print(json.dumps(info.as_json()) if as_json else info.describe(), flush=True)
 
+    from emulator.cfirmware.build import BuildFailed, CompilerMissing
+
     try:
         return run_blocking(config, on_ready)
+    except (CompilerMissing, BuildFailed) as error:  # --firmware c: the C firmware could not be built
+        print(f"pneumo-emulator: error: {error}", file=sys.stderr)
+        return EXIT_RUNTIME_ERROR
     except EndpointError as error:
         print(f"pneumo-emulator: error: {error}", file=sys.stderr)
         return EXIT_RUNTIME_ERROR

@@ -11,6 +11,8 @@ given explicitly overrides the file's value::
     seed = 0                        # sensor noise and link-fault seed
     speed = 1.0                     # device time: 1 real time, X accelerated, "max" lockstep
     realtime_priority = true        # SCHED_FIFO for the clock thread in real time (if permitted)
+    firmware = "python"             # or "c": the C99 firmware (firmware/) on the bridge and every board;
+                                    # default $PNEUMO_EMULATOR_FIRMWARE, else "python"
 
     [endpoints]
     pty = true                      # a pseudo-terminal (default when no TCP port is given, or a link is)
@@ -26,13 +28,14 @@ Every error names the key (or the flag) and the value that is wrong: :class:`Con
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from emulator.bus.builder import MAX_BOARD_COUNT
+from emulator.bus.builder import FIRMWARES, MAX_BOARD_COUNT
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST
 from emulator.plant.factory import KINDS as PLANT_KINDS
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
@@ -53,7 +56,12 @@ TCP_PORT_MAX = 65535
 BAUD_MAX = 100_000_000
 LATENCY_MS_MAX = 10_000.0
 
-TOP_LEVEL_KEYS = ("boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority")
+TOP_LEVEL_KEYS = (
+    "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware"
+)  # fmt: skip
+FIRMWARE_ENV = "PNEUMO_EMULATOR_FIRMWARE"
+"""Environment variable giving the default firmware (so a program that starts the emulator, such as the
+bench's campaign runner, can run it on the C firmware without a flag of its own)."""
 ENDPOINT_KEYS = ("pty", "link", "tcp", "host", "baud", "latency_ms")
 
 
@@ -79,6 +87,8 @@ class EmulatorConfig:
     """Speed factor (1.0 real time, other values accelerated), or None for lockstep ("max")."""
     realtime_priority: bool = True
     """Run the device clock's thread SCHED_FIFO while in real time (devicetime/priority.py)."""
+    firmware: str = "python"
+    """What runs on the bridge and every board: "python" (emulator/firmware) or "c" (firmware/)."""
     pty: bool = True
     link: Path | None = None
     tcp_port: int | None = None
@@ -174,6 +184,7 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
         seed=_int(seed_value, seed_label, 0, 2**63 - 1),
         speed=_speed(settings),
         realtime_priority=_bool(*settings.get("realtime_priority", (True, "realtime_priority"))),
+        firmware=_firmware(settings),
         pty=pty,
         link=link,
         tcp_port=tcp_port,
@@ -262,6 +273,14 @@ def _plant_params(settings: Labelled, plant: str) -> tuple[Any, Path | None]:
         kind = getattr(params, "KIND", "?")
         raise ConfigError(label, f"{path} holds {kind} parameters but the plant is {plant}")
     return params, path
+
+
+def _firmware(settings: Labelled) -> str:
+    default = os.environ.get(FIRMWARE_ENV) or "python"
+    value, label = settings.get("firmware", (default, f"${FIRMWARE_ENV}"))
+    if value not in FIRMWARES:
+        raise ConfigError(label, f"must be one of {', '.join(FIRMWARES)}, got {value!r}")
+    return str(value)
 
 
 def _speed(settings: Labelled) -> float | None:

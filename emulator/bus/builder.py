@@ -3,6 +3,7 @@ and the bridge in front of them, with the Python or the C firmware on the bridge
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from typing import Any, Final
 
@@ -13,6 +14,8 @@ from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
+
+log = logging.getLogger(__name__)
 
 MAX_BOARD_COUNT: int = 16
 """Most actuator boards the emulated bridge's I2C bus holds."""
@@ -88,4 +91,6 @@ def build_bridge(
         plants[address] = make_plant(plant_kind, plant_params, seed=plant_seed(seed, index))
         board: BoardFirmware = board_type(address, registers=board_registers, ideal_io=ideal_io)
         slots[address] = BoardSlot(board, plants[address])
-    return bridge_type(I2CBus(slots, FixtureDevice(plants) if fixture else None))
+    bridge = bridge_type(I2CBus(slots, FixtureDevice(plants) if fixture else None))
+    log.info("bridge and %d board(s) run the %s firmware", n_boards, "C" if firmware == "c" else "Python")
+    return bridge
