@@ -24,9 +24,11 @@ from typing import Final
 from protocol.c_header import render_c_header
 from protocol.c_tables import HEADER_NAME, SOURCE_NAME, render_header, render_source
 
-PACKAGE_ROOT: Final = Path(__file__).resolve().parents[2]
+SOURCES: Final = Path(__file__).parent / "firmware"
+"""The C sources inside the package: in a checkout a link to the top-level ``firmware/``, in an installed
+copy the files themselves (package data, pyproject.toml), so both compile the same way."""
 FIRMWARE_ENV: Final = "PNEUMO_FIRMWARE_DIR"
-"""Environment variable naming the firmware source tree when it is not beside the package."""
+"""Environment variable naming another firmware source tree (a lab's modified copy)."""
 CACHE_ENV: Final = "PNEUMO_HIL_CACHE"
 """Environment variable naming the build cache directory (default: $XDG_CACHE_HOME/pneumo-hil)."""
 WARNINGS: Final = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
@@ -49,9 +51,9 @@ class BuildFailed(RuntimeError):
 
 
 def firmware_dir() -> Path:
-    """The C sources: $PNEUMO_FIRMWARE_DIR, else ``firmware/`` of the checkout this package sits in."""
+    """The C sources: $PNEUMO_FIRMWARE_DIR, else the package's own (:data:`SOURCES`)."""
     override = os.environ.get(FIRMWARE_ENV)
-    root = Path(override) if override else PACKAGE_ROOT / "firmware"
+    root = Path(override) if override else SOURCES
     if not (root / "src").is_dir():
         raise BuildFailed(
             f"no firmware sources at {root} (set {FIRMWARE_ENV} to the firmware/ folder of a checkout)"
