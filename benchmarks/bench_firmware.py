@@ -1,9 +1,10 @@
 """The C99 firmware: speed against the Python implementation in the same run, target budgets, 10^6 fuzz.
 
 Measures:
-- in-process speed of the actuator firmware plus the nonlinear plant, as device seconds per wall second
-  (the speed factor): the C board (``emulator.cfirmware.board.CBoard``) and the Python board on plants of
-  the same seed, in the same run, over the paper scenario (position, force, compliance, excitation);
+- in-process speed of the firmware plus the nonlinear plant, as device seconds per wall second (the speed
+  factor): the C bridge and board (``oracle.C``: ``CBridge`` and ``CBoard`` on the emulated I2C bus) and the
+  Python ones (``oracle.PYTHON``) on plants of the same seed, in the same run, over the paper scenario
+  (position, force, compliance, excitation, telemetry every tick);
 - codec throughput in-process: the C decoder (host build, whole buffer decoded in C) against
   ``protocol.codec.Decoder`` on the same stream of full telemetry frames, and the C decoder through the
   Python-event wrapper (what an emulator pays per frame);
@@ -32,8 +33,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from emulator.cfirmware import codec as ccodec
 from emulator.cfirmware import fuzz, oracle, targets
-from emulator.cfirmware.board import CBoard
-from emulator.firmware.board import Board
 from protocol.codec import Decoder, encode
 from protocol.constants import BRIDGE_ADDRESS, MAX_TELEMETRY_SAMPLES
 from protocol.messages import BoardSample, Telemetry
@@ -75,14 +74,14 @@ def best_rate(run: object, frames: int, repeat: int) -> float:
 def speed_factors(scenario: oracle.Scenario, repeat: int) -> tuple[float, float]:
     """Device seconds per wall second of the scenario in closed loop, C and Python board, runs interleaved
     (C, Python, C, ...) so that a busy machine slows both alike; the best of ``repeat`` each."""
-    best = {CBoard: float("inf"), Board: float("inf")}
+    best = {oracle.C: float("inf"), oracle.PYTHON: float("inf")}
     for _ in range(repeat):
-        for factory in best:
+        for firmware in best:
             start = time.perf_counter()
-            oracle.closed_loop_run(factory, scenario, seed=1)
-            best[factory] = min(best[factory], time.perf_counter() - start)
+            oracle.closed_loop_run(firmware, scenario, seed=1)
+            best[firmware] = min(best[firmware], time.perf_counter() - start)
     device_s = scenario.ticks * 0.01
-    return device_s / best[CBoard], device_s / best[Board]
+    return device_s / best[oracle.C], device_s / best[oracle.PYTHON]
 
 
 def main() -> int:
@@ -139,6 +138,7 @@ def main() -> int:
               f"{run.seconds:.1f} s")  # fmt: skip
     result = {
         "c_speed_factor": round(c_speed, 2),
+        "c_over_python_speed": round(c_speed / python_speed, 3),
         "python_speed_factor": round(python_speed, 2),
         "closed_loop_divergence_tick": None if divergence is None else divergence.tick,
         "c_decode_frames_per_s": round(c_rate),
@@ -161,7 +161,10 @@ def main() -> int:
         "fuzz_standalone_inputs": standalone.inputs,
     }
     print(json.dumps(result))
-    return 0 if result["fuzz_crashes"] == 0 else 1
+    slower = c_speed < python_speed
+    if slower:
+        print("the C firmware plus plant ran slower than the Python one", file=sys.stderr)
+    return 0 if result["fuzz_crashes"] == 0 and not slower else 1
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ malformed, with the Python board's bytes, and the format's own encoders and deco
 from __future__ import annotations
 
 import struct
+from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -121,3 +122,11 @@ def test_the_header_carries_every_command() -> None:
     header = render_c_header()
     for command in Command:
         assert f"#define PNEUMO_I2C_{command.name} 0x{int(command):02X}u" in header
+
+
+def test_docs_protocol_md_lists_every_command_with_its_code() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text(encoding="utf-8")
+    section = doc.split("## Between the bridge and the boards (I2C)")[1].split("\n## ")[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ") and "`0x" in line]
+    listed = {line.split("|")[1].strip(): int(line.split("`")[1], 16) for line in rows}
+    assert listed == {command.name: int(command) for command in Command}

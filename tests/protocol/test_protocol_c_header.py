@@ -1,4 +1,6 @@
-"""The generated C header compiles with -Wall -Werror -std=c99 and its encoder matches the Python one."""
+"""The generated C header (wire protocol 2) compiles with -Wall -Werror -std=c99, its encoder matches the
+Python one, and its decoder refuses what protocol 2 refuses: a protocol 1 frame (no final XOR in its CRC) and
+a frame that lost a byte but kept a matching CRC (the length byte)."""
 
 from __future__ import annotations
 
@@ -9,9 +11,12 @@ from pathlib import Path
 
 import pytest
 
+from protocol import cobs
 from protocol.c_header import render_c_header
 from protocol.codec import encode, encode_body
 from protocol.constants import CRC_CHECK
+from protocol.crc import crc16
+from protocol.legacy import identify_request_v1
 from protocol.messages import SyncWrite, WriteRequest
 from protocol.registers import by_name
 from protocol.vectors import VECTORS, TestVector
@@ -60,9 +65,23 @@ def test_c_decoder_rejects_a_corrupted_frame(program: Path) -> None:
     assert run(program, wire.hex())[3] == "invalid"
 
 
+def test_c_decoder_refuses_protocol_1_and_length_mismatch_frames(program: Path) -> None:
+    assert run(program, identify_request_v1(0x10, 1).hex())[3] == "invalid"  # CRC-16/CCITT-FALSE framing
+    # a body whose CRC is intact but whose length byte says one payload byte more than it carries
+    body = bytes((0x10, 0x02, 0x07, 0x02, 0x10))
+    body += crc16(body).to_bytes(2, "big")
+    assert run(program, (cobs.encode(body) + b"\x00").hex())[3] == "invalid"
+    fixed = bytes((0x10, 0x02, 0x07, 0x01, 0x10))
+    fixed += crc16(fixed).to_bytes(2, "big")
+    assert run(program, (cobs.encode(fixed) + b"\x00").hex())[3] == fixed.hex()
+
+
 def test_header_is_what_the_cli_prints() -> None:
     result = subprocess.run([sys.executable, "-m", "protocol.export", "c-header"],
                             capture_output=True, text=True, check=True)  # fmt: skip
     assert result.stdout == render_c_header()
     assert "#define PNEUMO_ACT_POSITION_SETPOINT 0x13u" in result.stdout
     assert "#define PNEUMO_ERR_OUT_OF_RANGE 0x03u" in result.stdout
+    assert "#define PNEUMO_PROTOCOL_MAJOR 2" in result.stdout
+    assert "#define PNEUMO_CRC_XOROUT 0xFFFFu" in result.stdout
+    assert "#define PNEUMO_CRC_RESIDUE 0x1D0Fu" in result.stdout
