@@ -65,10 +65,12 @@ def position_counts_to_mm(counts: int) -> float:
 
 TELEMETRY_SETPOINT_SCALE: Final[dict[int, float]] = {
     Mode.POSITION: POSITION_COUNT_MM,
-    Mode.COMPLIANCE: POSITION_COUNT_MM,
     Mode.FORCE: FORCE_UNIT_N,
+    Mode.COMPLIANCE: FORCE_UNIT_N,
 }
-"""Unit of a telemetry board-sample's setpoint per mode (other modes carry the PWM, or 0, as is)."""
+"""Unit of a telemetry board-sample's setpoint per mode: position mode its target (encoder counts), force mode
+its setpoint and compliance mode its inner force reference r_F of eq (41)-(42) (0.01 N); other modes carry
+the PWM, or 0, as is."""
 
 
 def telemetry_setpoint(mode: int, raw: int) -> float:
