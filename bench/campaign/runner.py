@@ -274,7 +274,8 @@ async def _run_campaign(
                 )
                 # a mass experiment on a horizontal cylinder is refused before anything of the group runs
                 for run in group:
-                    await check_mounting(hands, run.plan(), run.experiment.name)
+                    if run.plan().hangs_mass:
+                        await check_mounting(hands, run.plan(), run.experiment.name)
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
                     outcome = await _one_run(

@@ -295,7 +295,7 @@ class PlanExecutor:
         run = _RecordedRun(self, stream, labels or RunLabels(experiment=experiment))
         self._run = run
         try:
-            await check_mounting(self.hands, plan, experiment)
+            mounting = await check_mounting(self.hands, plan, experiment)
             await self.hands.reset()
             await prepare_board(self.client, self.board, registers)
             identity = await self.client.identify(self.board)
@@ -319,6 +319,7 @@ class PlanExecutor:
                 "extra": {
                     **dict(extra_metadata or {}),
                     "plan": plan.describe(),
+                    "mounting": None if mounting is None else mounting.name.lower(),
                     "time_mode": "lockstep" if self.lockstep else "realtime",
                 },
             }

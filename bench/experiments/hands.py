@@ -49,17 +49,17 @@ class MountingError(UsageError):
     """An experiment needs gravity along the rod and the cylinder is not mounted so."""
 
 
-async def check_mounting(hands: FixtureHands, plan: Plan, experiment: str) -> None:
-    """Refuse (:class:`MountingError`) a plan that hangs a mass on a cylinder mounted horizontally."""
-    if not plan.hangs_mass:
-        return
+async def check_mounting(hands: FixtureHands, plan: Plan, experiment: str) -> Mounting | None:
+    """How the cylinder is mounted (None: nothing reports it); refuses (:class:`MountingError`) a plan that
+    hangs a mass on a cylinder mounted horizontally."""
     mounting = await hands.mounting()
-    if mounting is Mounting.HORIZONTAL:
+    if plan.hangs_mass and mounting is Mounting.HORIZONTAL:
         raise MountingError(
             f"experiment {experiment} hangs a mass on the rod, but the cylinder is mounted horizontally "
             "(fixture MOUNTING 0): gravity does not act along the rod, so the mass would deflect nothing. "
             'Run it on a vertical plant (plant parameter mechanics.mounting = "vertical", rod down)'
         )
+    return mounting
 
 
 class _StateCache:

@@ -338,7 +338,7 @@ def build_report(inputs: ReportInputs, out_dir: Path) -> ReportFiles:
             Paragraph(
                 f"Experiment '{inputs.table3}': {_params_text(inputs.params.get(inputs.table3, {}))}. "
                 "Compared with Table 3: the peak deflection read from the samples, against the paper's "
-                "measured (NI) column (see Conventions)."
+                f"measured (NI) column (see Conventions). Mounting: {_mountings(runs, inputs.table3)}."
             )
         )
         blocks.append(deflection_table(table3, inputs.deflection_delays_s, result.table3_paper_law))
@@ -364,6 +364,16 @@ def _params_text(params: Mapping[str, Any]) -> str:
     if not params:
         return "parameters as in the campaign file"
     return ", ".join(f"{k} = {v}" for k, v in params.items())
+
+
+def _mountings(runs: Sequence[RunData], experiment: str) -> str:
+    """How the cylinder of ``experiment``'s runs was mounted, per column."""
+    seen = {
+        r.column: (r.mounting.replace("_", " ") or "not reported (the operator mounts the rod)")
+        for r in runs
+        if r.experiment == experiment
+    }
+    return "; ".join(f"{column}: {how}" for column, how in seen.items()) or "no runs"
 
 
 def verdict_counts(checks: Sequence[scorecard.Check]) -> tuple[int, int]:

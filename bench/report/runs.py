@@ -41,6 +41,8 @@ class RunData:
     registers: Mapping[str, float] = field(default_factory=dict)
     lost_samples: int = 0
     plant: str = ""
+    mounting: str = ""
+    """How the cylinder was mounted, as the fixture reported it ("" when nothing reported it: hardware)."""
 
     @property
     def completed(self) -> bool:
@@ -100,6 +102,7 @@ def load_run(db_path: Path | str, board: int | None = None) -> RunData:
         registers=registers,
         lost_samples=sum(g.lost_samples for g in gaps),
         plant=str(meta.get("plant", "")),
+        mounting=str(meta.get("mounting") or ""),
     )
 
 
