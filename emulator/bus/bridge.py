@@ -108,6 +108,8 @@ R_CRC_ERRORS = _address("CRC_ERRORS")
 R_FRAMING_ERRORS = _address("FRAMING_ERRORS")
 R_TELEMETRY_DROPPED = _address("TELEMETRY_DROPPED")
 R_SYNC_FAILED = _address("SYNC_FAILED")
+R_WRITES_SERVED = _address("WRITES_SERVED")
+R_RETRIES_ANSWERED = _address("RETRIES_ANSWERED")
 R_TELEMETRY_PERIOD = _address("TELEMETRY_PERIOD")
 R_BAUD = _address("BAUD")
 R_TIME_MODE = _address("TIME_MODE")
@@ -175,6 +177,8 @@ class Bridge:
         self.frames_out = 0
         self.telemetry_dropped = 0
         self.sync_failed = 0
+        self.writes_served = 0
+        self.retries_answered = 0
         if baud is not None:
             self.set_baud(baud)
         self.set_time_mode(time_mode, speed_factor)
@@ -263,8 +267,11 @@ class Bridge:
                 self._cache.forget(GENERAL_CALL_ADDRESS)
             cached = self._cache.lookup(event)
             if cached is not None:
+                self.retries_answered += 1
                 self._outgoing.append(cached)
                 continue
+            if isinstance(event, WriteRequest | SyncWrite):
+                self.writes_served += 1
             frame = self._serve(event)
             self._cache.store(event, frame)
             self._outgoing.append(frame)
@@ -382,6 +389,8 @@ class Bridge:
         regs.set_raw(R_FRAMES_IN, self.frames_in & _U32_MASK)
         regs.set_raw(R_FRAMES_OUT, (self.frames_out + len(self._outgoing)) & _U32_MASK)
         regs.set_raw(R_CRC_ERRORS, self._decoder.crc_errors & _U32_MASK)
+        regs.set_raw(R_WRITES_SERVED, self.writes_served & _U32_MASK)
+        regs.set_raw(R_RETRIES_ANSWERED, self.retries_answered & _U32_MASK)
         regs.set_raw(R_FRAMING_ERRORS, self._decoder.framing_errors & _U32_MASK)
         regs.set_raw(R_TELEMETRY_DROPPED, self.telemetry_dropped & _U32_MASK)
         regs.set_raw(R_SYNC_FAILED, self.sync_failed & _U32_MASK)

@@ -32,6 +32,8 @@ static void refresh(pn_bridge_t *b)
     reg_set_index(b, PN_BRG_I_FRAMING_ERRORS, b->decoder.stats.framing_errors);
     reg_set_index(b, PN_BRG_I_TELEMETRY_DROPPED, b->telemetry_dropped);
     reg_set_index(b, PN_BRG_I_SYNC_FAILED, b->sync_failed);
+    reg_set_index(b, PN_BRG_I_WRITES_SERVED, b->writes_served);
+    reg_set_index(b, PN_BRG_I_RETRIES_ANSWERED, b->retries_answered);
     reg_set_index(b, PN_BRG_I_CREDIT_REMAINING, b->credit);
 }
 
@@ -531,8 +533,12 @@ static void handle(pn_bridge_t *b, pn_hal_t *hal, const pn_event_t *ev)
     cached = cache_find(b, f->address);
     if (cached != 0 && cached->seq == f->seq && cached->body_len == body_len && cached->crc == crc &&
         cached->reply_len != 0u) {
+        b->retries_answered++;
         emit(b, hal, cached->reply, cached->reply_len, 0);
         return;
+    }
+    if (f->type == PNEUMO_MSG_WRITE_REQUEST || f->type == PNEUMO_MSG_SYNC_WRITE) {
+        b->writes_served++;
     }
     len = serve(b, hal, f, body_len);
     cache_store(b, f, crc, body_len);

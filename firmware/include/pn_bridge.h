@@ -58,6 +58,8 @@ typedef struct {
     uint32_t frames_out;
     uint32_t telemetry_dropped;
     uint32_t sync_failed;
+    uint32_t writes_served;      /* WriteRequests and SyncWrites served (not from the cache) */
+    uint32_t retries_answered;   /* requests answered from the reply cache */
     uint16_t stream_period;
     uint8_t storage[PN_BRG_STORAGE_SIZE];
     uint8_t boards[PN_BRIDGE_MAX_BOARDS];   /* actuator boards found by the scan, ascending */
