@@ -125,6 +125,8 @@ class BoardClient:
         self._granted: int | None = None
         self.url: str | None = None
         self.frame_errors = 0
+        self.writes_resolved_by_read_back = 0
+        """Writes no attempt was answered, found applied by reading the registers back."""
         self.tick_s: float = TICK_PERIOD_S
         """Device sample time Ts in s: the time base of every tick."""
         self.time_mode: TimeMode | None = None
@@ -345,10 +347,31 @@ class BoardClient:
         await self._ensure_contacted(address)
         writes = tuple((reg.address, raw) for reg, raw in pairs)
         names = ", ".join(reg.name for reg, _ in pairs)
-        reply = await self._request(lambda seq: WriteRequest(address, seq, writes), f"write of {names}")
+        try:
+            reply = await self._request(lambda seq: WriteRequest(address, seq, writes), f"write of {names}")
+        except NoAnswer as exc:
+            return await self._resolve_unanswered_write(address, pairs, exc)
         if not isinstance(reply, WriteReply):
             raise WrongDevice(address, f"answered a write with {type(reply).__name__}")
         return reply.tick
+
+    async def _resolve_unanswered_write(
+        self, address: int, pairs: Sequence[tuple[Register, int]], error: NoAnswer
+    ) -> int:
+        """No attempt of a write was answered: the device may have applied it and only the replies were lost.
+        Read the registers back; if they hold what was written, the write is taken as applied and the
+        device's tick returned (in lockstep the device waits there), else the NoAnswer stands. A write of
+        a register that cannot be read back stays unresolved."""
+        if not all(reg.readable for reg, _ in pairs):
+            raise error
+        try:
+            back = await self._read_registers(address, [reg for reg, _ in pairs])
+        except NoAnswer:
+            raise error from None
+        if any(back[reg.address] != raw for reg, raw in pairs):
+            raise error
+        self.writes_resolved_by_read_back += 1
+        return await self.device_tick()
 
     async def snapshot(self, address: int) -> dict[str, float | int]:
         """Every readable register of the device, in engineering units (for run metadata)."""

@@ -6,6 +6,8 @@ protocol's ReplyCache). A retry is recognised as a retry only while it is still 
 board saw; with a second request in flight, a retry of the first would be applied again. So requests
 are serialised by a lock; telemetry, which needs no request, flows meanwhile.
 
+Timeouts follow the frames' wire time and the link's measured latency (:mod:`bench.client.timing`).
+
 Sequence numbers start at a random value and advance by one per request (never per retry), so two
 consecutive requests never share a sequence and a new session is unlikely to repeat the previous
 session's last (cached) request. Replies that match nothing in flight (a late answer to an attempt
@@ -23,14 +25,16 @@ from bench.client.timing import (
     REPLY_MARGIN_S,
     RETRY_ATTEMPTS,
     RETRY_BACKOFF,
+    RttEstimator,
     attempt_timeouts,
     reply_timeout_s,
+    wire_time_s,
 )
 from bench.errors import LinkClosed, NoAnswer
 from bench.transport import Link
 from protocol.codec import encode
 from protocol.constants import GENERAL_CALL_ADDRESS, SEQUENCE_MODULUS
-from protocol.messages import Message, SyncWrite
+from protocol.messages import Message, SyncWrite, WriteRequest
 
 
 @dataclass
@@ -41,6 +45,12 @@ class RequestStats:
     retries: int = 0
     no_answer: int = 0
     stale_replies: int = 0
+    writes: int = 0
+    """WriteRequests and SyncWrites sent (each once, however many attempts it took)."""
+    writes_answered: int = 0
+    """Of those, the ones the device answered (applied or refused)."""
+    writes_unanswered: int = 0
+    """Of those, the ones no attempt got an answer to (the device may or may not have served them)."""
 
 
 class RequestChannel:
@@ -64,6 +74,8 @@ class RequestChannel:
         self._pending: tuple[int, int, asyncio.Future[Message]] | None = None
         self._error: BaseException | None = None
         self.stats = RequestStats()
+        self.rtt = RttEstimator()
+        self._reply_bytes = 0
 
     def next_sequence(self) -> int:
         """The sequence number the next request will use."""
@@ -83,11 +95,16 @@ class RequestChannel:
             message = build(seq)
             frame = encode(message)
             reply_address = GENERAL_CALL_ADDRESS if isinstance(message, SyncWrite) else message.address
-            future: asyncio.Future[Message] = asyncio.get_running_loop().create_future()
+            loop = asyncio.get_running_loop()
+            future: asyncio.Future[Message] = loop.create_future()
             self._pending = (reply_address, seq, future)
             self.stats.requests += 1
+            is_write = isinstance(message, WriteRequest | SyncWrite)
+            if is_write:
+                self.stats.writes += 1
+            baudrate = self._link.baudrate
             timeouts = attempt_timeouts(
-                reply_timeout_s(self._link.baudrate, len(frame), margin_s=self._margin_s),
+                reply_timeout_s(baudrate, len(frame), margin_s=self.rtt.margin_s(self._margin_s)),
                 self._attempts,
                 self._backoff,
             )
@@ -95,12 +112,22 @@ class RequestChannel:
                 for attempt, timeout in enumerate(timeouts):
                     if attempt:
                         self.stats.retries += 1
+                    sent = loop.time()
                     self._link.write(frame)
                     try:
-                        return await asyncio.wait_for(asyncio.shield(future), timeout)
+                        reply = await asyncio.wait_for(asyncio.shield(future), timeout)
                     except TimeoutError:
                         continue
+                    if attempt == 0:
+                        self.rtt.observe(
+                            loop.time() - sent - wire_time_s(len(frame) + self._reply_bytes, baudrate)
+                        )
+                    if is_write:
+                        self.stats.writes_answered += 1
+                    return reply
                 self.stats.no_answer += 1
+                if is_write:
+                    self.stats.writes_unanswered += 1
                 raise NoAnswer(message.address, what, len(timeouts), sum(timeouts))
             finally:
                 self._pending = None
@@ -116,6 +143,7 @@ class RequestChannel:
             and pending[1] == reply.seq
             and not pending[2].done()
         ):
+            self._reply_bytes = len(encode(reply))
             pending[2].set_result(reply)
             return
         self.stats.stale_replies += 1

@@ -1,9 +1,14 @@
-"""How long to wait for a reply: derived from the baud rate and the frame sizes, never guessed per call.
+"""How long to wait for a reply: derived from the frame sizes on the wire and the link's measured latency.
 
-t_attempt(k) = ((request_bytes + reply_bytes) * 10 / baud + margin) * backoff^k
+t_attempt(k) = min(((request_bytes + reply_bytes) * 10 / baud + margin) * backoff^k, MAX_ATTEMPT_TIMEOUT_S)
 
 The first term is the time both frames spend on the wire at 8N1; the margin covers the board's turnaround,
-the bridge's I2C transaction, USB-UART latency and host scheduling (:data:`bench.constants.REPLY_MARGIN_S`).
+the bridge's I2C transaction, USB-UART latency and host scheduling. Until the link has answered, the margin
+is :data:`REPLY_MARGIN_S`; then it follows the measured reply latency beyond the wire time
+(:class:`RttEstimator`: smoothed latency plus four times its mean deviation, as RFC 6298's timeout), within
+[:data:`MIN_REPLY_MARGIN_S`, :data:`MAX_REPLY_MARGIN_S`]. So a fast link (the emulator in lockstep) loses
+little time to a dropped frame, a slow one (USB-UART, a loaded host) is not retried spuriously, and the
+backoff is bounded so that a burst of losses costs seconds, not minutes.
 """
 
 from __future__ import annotations
@@ -15,8 +20,19 @@ REPLY_MARGIN_S: float = 0.1
 I2C transaction and bus timeout, USB-UART latency (an FTDI adapter adds up to 16 ms per direction) and a
 loaded host scheduler."""
 
-RETRY_ATTEMPTS: int = 4
-"""Attempts per request (the first one included) before :class:`bench.errors.NoAnswer`."""
+MIN_REPLY_MARGIN_S: float = 0.02
+"""Smallest margin the measured latency may bring the timeout down to: a loaded host's scheduler stalls for
+tens of milliseconds, and a spurious retry costs a frame each way."""
+
+MAX_REPLY_MARGIN_S: float = 1.0
+"""Largest margin the measured latency may raise the timeout to."""
+
+MAX_ATTEMPT_TIMEOUT_S: float = 0.5
+"""The backoff stops growing an attempt's timeout here: the retries of a lossy link keep coming."""
+
+RETRY_ATTEMPTS: int = 8
+"""Attempts per request (the first one included) before :class:`bench.errors.NoAnswer`: at 1 % byte drop a
+60-byte round trip fails about one time in three, and eight attempts fail together about once in 3000."""
 
 RETRY_BACKOFF: float = 2.0
 """Each retry waits this many times longer than the previous attempt."""
@@ -46,11 +62,46 @@ def reply_timeout_s(
 
 
 def attempt_timeouts(
-    first_timeout_s: float, attempts: int = RETRY_ATTEMPTS, backoff: float = RETRY_BACKOFF
+    first_timeout_s: float,
+    attempts: int = RETRY_ATTEMPTS,
+    backoff: float = RETRY_BACKOFF,
+    max_timeout_s: float = MAX_ATTEMPT_TIMEOUT_S,
 ) -> tuple[float, ...]:
-    """The timeout of each attempt: ``first * backoff^k`` for k = 0 .. attempts-1."""
+    """The timeout of each attempt: ``min(first * backoff^k, max(max_timeout_s, first))`` for
+    k = 0 .. attempts-1 (the cap never shortens the first attempt below the frames' own time)."""
     if attempts < 1:
         raise ValueError(f"attempts must be at least 1, got {attempts}")
     if backoff < 1.0:
         raise ValueError(f"backoff must be >= 1, got {backoff}")
-    return tuple(first_timeout_s * backoff**k for k in range(attempts))
+    cap = max(max_timeout_s, first_timeout_s)
+    return tuple(min(first_timeout_s * backoff**k, cap) for k in range(attempts))
+
+
+class RttEstimator:
+    """The link's reply latency beyond the frames' wire time, smoothed (RFC 6298: SRTT and RTTVAR with
+    gains 1/8 and 1/4), fed only by replies to first attempts (Karn: a reply to a retried request could
+    belong to either attempt)."""
+
+    __slots__ = ("rttvar_s", "samples", "srtt_s")
+
+    def __init__(self) -> None:
+        self.srtt_s = 0.0
+        self.rttvar_s = 0.0
+        self.samples = 0
+
+    def observe(self, latency_s: float) -> None:
+        """One measured latency (reply time minus the frames' wire time, s; clipped at 0)."""
+        r = max(0.0, latency_s)
+        if self.samples == 0:
+            self.srtt_s, self.rttvar_s = r, r / 2
+        else:
+            self.rttvar_s = 0.75 * self.rttvar_s + 0.25 * abs(self.srtt_s - r)
+            self.srtt_s = 0.875 * self.srtt_s + 0.125 * r
+        self.samples += 1
+
+    def margin_s(self, initial_s: float) -> float:
+        """The timeout margin: ``initial_s`` until a latency was measured, then SRTT + 4 RTTVAR within
+        [MIN_REPLY_MARGIN_S, MAX_REPLY_MARGIN_S]."""
+        if self.samples == 0:
+            return initial_s
+        return min(max(self.srtt_s + 4.0 * self.rttvar_s, MIN_REPLY_MARGIN_S), MAX_REPLY_MARGIN_S)

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.client import BoardClient, TelemetryStream
-from bench.client.timing import TICK_POLL_S
+from bench.client.timing import TICK_POLL_MAX_S, TICK_POLL_S
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
 from bench.experiments.hands import FixtureHands, check_mounting
@@ -55,6 +55,10 @@ from protocol.constants import (
 
 LOCKSTEP_CHUNK_TICKS: int = 15
 """Lockstep: ticks granted per CREDIT_TICKS write while the executor runs the device forward."""
+
+DURABLE_LEAD_TICKS: int = 20
+"""While a window records, a lockstep device is granted at most this many ticks beyond the last tick
+committed to the run's database: a SIGKILL of the bench then loses at most 0.2 s of the run's device time."""
 
 LOCKSTEP_LOOKAHEAD_TICKS: int = 30
 """Lockstep: most ticks granted beyond what telemetry shows has run. Grants are the only host frames
@@ -149,6 +153,8 @@ class _RecordedRun:
         self.start_tick: int | None = None
         self.done = asyncio.Event()
         """Set once the window's last sample is recorded."""
+        self.committed = asyncio.Event()
+        """Set by the writer after each commit (cleared by whoever waits for the next)."""
         self.steps: list[dict[str, Any]] = []
         self.consumer: asyncio.Task[None] | None = None
 
@@ -176,12 +182,33 @@ class _RecordedRun:
         tick_s = executor.client.tick_s
         self.store = RunStore.create(db_path)
         self.run_id = self.store.start_run(experiment, metadata, tick_s=tick_s, start_tick=start)
-        self.writer = SampleWriter(db_path, self.run_id, tick_s=tick_s, start_tick=start)
+        loop = asyncio.get_running_loop()
+        committed = self.committed
+
+        def on_commit(samples: int, gaps: int) -> None:  # in the writer thread
+            loop.call_soon_threadsafe(committed.set)
+
+        self.writer = SampleWriter(db_path, self.run_id, tick_s=tick_s, start_tick=start, on_commit=on_commit)
         self.recorder = RunRecorder(
             self.writer, self._stream, start, end, period_ticks=executor.period_ticks, tick_s=tick_s
         )
         self.start_tick = start
         self._event("experiment_started")
+
+    def durable_limit(self) -> int | None:
+        """The furthest tick a lockstep device may be granted while the window records: the last tick
+        committed to the database plus :data:`DURABLE_LEAD_TICKS` (None when nothing bounds it)."""
+        writer, start = self.writer, self.start_tick
+        if writer is None or start is None or self.done.is_set():
+            return None
+        committed = writer.committed_tick
+        return (start - 1 if committed is None else committed) + DURABLE_LEAD_TICKS
+
+    async def wait_commit(self, timeout_s: float) -> None:
+        """Until the writer commits again (or ``timeout_s``)."""
+        self.committed.clear()
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(self.committed.wait(), timeout_s)
 
     def stretch(self, after_tick: int, ticks: int) -> None:
         """An operator's delay at ``after_tick``: the window's end moves by ``ticks``."""
@@ -431,11 +458,17 @@ class PlanExecutor:
         state = await client.read_raw(BRIDGE_ADDRESS, ["TICK", "CREDIT_REMAINING"])
         granted = state["TICK"] + state["CREDIT_REMAINING"]
         while granted < tick:
-            if self._run is not None:
-                self._run.check()
+            run = self._run
+            limit = None
+            if run is not None:
+                run.check()
+                limit = run.durable_limit()
+                if limit is not None and granted >= limit:
+                    await run.wait_commit(TICK_POLL_MAX_S)
+                    continue
             ticks_run = client.latest_tick or 0
             if granted - ticks_run < self._lookahead:
-                n = min(self._chunk, tick - granted)
+                n = min(self._chunk, tick - granted, (limit - granted) if limit is not None else tick)
                 await client.grant_ticks(n)
                 granted += n
                 if progress is not None:

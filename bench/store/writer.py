@@ -1,10 +1,14 @@
-"""The sample writer: a thread that batches samples and commits at least every 0.2 s.
+"""The sample writer: a thread that batches samples and commits at least every 0.1 s of device time and
+every 0.2 s of wall time.
 
 Producers (the telemetry consumer in the event loop) call :meth:`SampleWriter.add`, which only turns the
 sample into a row tuple and puts it on a queue: it never blocks on the disk. The writer thread owns its
-own sqlite connection and commits the batch as soon as its oldest row is ``commit_interval_s`` old (or on
-:meth:`flush` / :meth:`close`), so no sample waits in memory longer than that plus one commit. A SIGKILL at
-any moment loses at most the uncommitted batch; everything committed is in the WAL file.
+own sqlite connection and commits the batch as soon as it spans ``commit_ticks`` ticks of device time or its
+oldest row is ``commit_interval_s`` old (or on :meth:`flush` / :meth:`close`), whichever comes first: an
+emulator in lockstep runs tens of times faster than real time, so a wall-time rule alone would leave
+seconds of device time in memory. A SIGKILL at any moment loses at most the uncommitted batch; everything
+committed is in the WAL file. :attr:`SampleWriter.committed_tick` tells a producer how far the record is
+durable (the executor grants a lockstep device no more than a bounded lead beyond it).
 """
 
 from __future__ import annotations
@@ -30,7 +34,10 @@ from bench.store.schema import (
 )
 
 COMMIT_INTERVAL_S: float = 0.2
-"""Longest time a sample stays in memory before it is committed to the run database."""
+"""Longest wall time a sample stays in memory before it is committed to the run database."""
+
+COMMIT_TICKS: int = 10
+"""Most device ticks a batch spans before it is committed (0.1 s at Ts = 0.01 s)."""
 
 WRITER_QUEUE_POLL_S: float = 0.02
 """How often the writer thread wakes when nothing arrives, to honour the commit interval."""
@@ -62,15 +69,19 @@ class SampleWriter:
         tick_s: float,
         start_tick: int = 0,
         commit_interval_s: float = COMMIT_INTERVAL_S,
+        commit_ticks: int = COMMIT_TICKS,
         on_commit: CommitCallback | None = None,
     ) -> None:
         if not commit_interval_s > 0:
             raise UsageError(f"commit_interval_s must be positive, got {commit_interval_s!r}")
+        if commit_ticks < 1:
+            raise UsageError(f"commit_ticks must be at least 1, got {commit_ticks!r}")
         self.path = Path(path)
         self.run_id = run_id
         self.tick_s = float(tick_s)
         self.start_tick = int(start_tick)
         self.commit_interval_s = float(commit_interval_s)
+        self.commit_ticks = int(commit_ticks)
         self._on_commit = on_commit
         self._queue: queue.SimpleQueue[tuple[int, Any]] = queue.SimpleQueue()
         self._error: BaseException | None = None
@@ -78,6 +89,8 @@ class SampleWriter:
         self.committed_samples = 0
         self.committed_gaps = 0
         self.commits = 0
+        self.committed_tick: int | None = None
+        """The last tick whose sample (or gap) is committed, None before the first commit."""
         conn = connect(self.path, create=False)
         if conn.execute("SELECT 1 FROM runs WHERE run_id = ?", (run_id,)).fetchone() is None:
             conn.close()
@@ -104,7 +117,7 @@ class SampleWriter:
         gap = sample.gap
         if gap is not None:
             self.add_gap(gap)
-        self._queue.put((_SAMPLE, values))
+        self._queue.put((_SAMPLE, (values, sample.tick)))
 
     def add_gap(self, gap: Gap) -> None:
         """Queue a lost-sample range."""
@@ -112,7 +125,7 @@ class SampleWriter:
         if gap.last_tick < gap.first_tick:
             raise UsageError(f"gap last_tick {gap.last_tick} is before first_tick {gap.first_tick}")
         if gap.link_lost or gap.dropped:
-            self._queue.put((_GAP, (self.run_id, *gap)))
+            self._queue.put((_GAP, ((self.run_id, *gap), gap.last_tick)))
 
     def add_event(self, event: RunEvent) -> None:
         """Queue a run event."""
@@ -120,7 +133,7 @@ class SampleWriter:
         values = list(event)
         for at in _JSON_EVENT_AT:
             values[at] = json.dumps(values[at], sort_keys=True)
-        self._queue.put((_EVENT, (self.run_id, *values)))
+        self._queue.put((_EVENT, ((self.run_id, *values), None)))
 
     def flush(self, timeout: float | None = None) -> None:
         """Block until everything queued so far is committed."""
@@ -159,6 +172,8 @@ class SampleWriter:
         batch: tuple[list[Any], list[Any], list[Any]] = ([], [], [])
         pending = 0
         oldest = 0.0
+        first_tick: int | None = None
+        last_tick: int | None = None
         try:
             while True:
                 if pending:
@@ -170,16 +185,26 @@ class SampleWriter:
                 except queue.Empty:
                     kind, item = -1, None
                 if kind in _ROWS:
+                    row, tick = item
                     if not pending:
                         oldest = time.monotonic()
-                    batch[kind].append(item)
+                    batch[kind].append(row)
                     pending += 1
-                    if time.monotonic() - oldest < self.commit_interval_s:
+                    if tick is not None:
+                        first_tick = tick if first_tick is None else first_tick
+                        last_tick = tick if last_tick is None else max(last_tick, tick)
+                    spans = last_tick is not None and last_tick - first_tick + 1 >= self.commit_ticks
+                    if not spans and time.monotonic() - oldest < self.commit_interval_s:
                         continue
-                due = kind in (_FLUSH, _STOP) or time.monotonic() - oldest >= self.commit_interval_s
+                due = (
+                    kind in (_FLUSH, _STOP)
+                    or kind in _ROWS
+                    or time.monotonic() - oldest >= self.commit_interval_s
+                )
                 if pending and due:
-                    self._commit(conn, *batch)
+                    self._commit(conn, *batch, last_tick)
                     batch, pending = ([], [], []), 0
+                    first_tick = last_tick = None
                 if kind == _FLUSH:
                     item.set()
                 elif kind == _STOP:
@@ -190,7 +215,9 @@ class SampleWriter:
         finally:
             conn.close()
 
-    def _commit(self, conn: Any, samples: list[Any], gaps: list[Any], events: list[Any]) -> None:
+    def _commit(
+        self, conn: Any, samples: list[Any], gaps: list[Any], events: list[Any], last_tick: int | None
+    ) -> None:
         conn.execute("BEGIN")
         try:
             if samples:
@@ -206,6 +233,8 @@ class SampleWriter:
         self.committed_samples += len(samples)
         self.committed_gaps += len(gaps)
         self.commits += 1
+        if last_tick is not None and (self.committed_tick is None or last_tick > self.committed_tick):
+            self.committed_tick = last_tick
         if self._on_commit is not None:
             self._on_commit(self.committed_samples, self.committed_gaps)
 
