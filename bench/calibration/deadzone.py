@@ -150,7 +150,7 @@ def deadzone_from_probes(direction: int, probes: Sequence[ProbeResult]) -> DeadZ
         key=lambda theta: (-(sum(d > theta for d in closed) + sum(d <= theta for d in opened)), theta),
     )
     wrong = [d for d in closed if d > best] + [d for d in opened if d <= best]
-    if wrong and max(wrong) - min([*wrong, best]) > MAX_DISAGREEMENT_PWM:
+    if wrong and max(*wrong, best) - min(*wrong, best) > MAX_DISAGREEMENT_PWM:
         raise CalibrationError(
             f"the {name} probes contradict each other: duty {best} is the best boundary, but duties "
             f"{sorted(wrong)} say otherwise (more than {MAX_DISAGREEMENT_PWM} counts apart). Is the force "
