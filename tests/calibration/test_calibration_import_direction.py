@@ -1,5 +1,6 @@
 """The calibration numerics stay pure: importing every module of ``bench.calibration`` loads nothing of the
-client, the store, the experiments, the workflows, the command line, asyncio or the emulator.
+client, the store, the experiments, the workflows, the command line, asyncio or the emulator, nor scipy
+(the command line's start-up is long enough without it).
 
 Run in a fresh interpreter, so that what the test session has already imported does not hide an import.
 """
@@ -14,7 +15,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 FORBIDDEN = ("bench.client", "bench.store", "bench.experiments", "bench.workflows", "bench.cli", "emulator",
-             "asyncio", "matplotlib")  # fmt: skip
+             "asyncio", "matplotlib", "scipy")  # fmt: skip
 
 PROBE = """
 import importlib, json, pkgutil, sys

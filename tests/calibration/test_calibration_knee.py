@@ -104,3 +104,13 @@ def test_no_measured_point_is_an_error_and_bad_arguments_are_refused() -> None:
         )
     with pytest.raises(ValueError, match="positive"):
         knee_from_speed_curve([(50, 50.0)], deadzone_pwm=40, speed_gain_mm_s_per_pwm=0.0)
+
+
+def test_the_gain_is_the_identifications_velocity_gain() -> None:
+    from bench.identify.arx import ArxModel, velocity_gain
+
+    for a, b in (((-1.932, 1.09, -0.1577), (0.001269, 0.0004517, -0.0003498)), ((-1.5, 0.5), (0.002, 0.001))):
+        arx = ArxModel(a=np.array(a), b=np.array(b), nk=1, loss=math.nan, n_samples=0)
+        assert velocity_model(a, b, 0.01, "x").speed_gain_mm_s_per_pwm == pytest.approx(
+            velocity_gain(arx) / 0.01
+        )
