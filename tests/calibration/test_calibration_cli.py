@@ -1,0 +1,178 @@
+"""``pneumo-bench calibrate`` end to end over the real path (the built-in emulator's pty, or a port),
+against the nonlinear plant: the dead zone it measures is the plant's (read from the plant's parameters
+here only: 255 t_on / T_pwm), on the default plant and on one with another opening delay and noisy
+sensors; the registers it writes read back from the board; bad input exits 2 and changes nothing; Ctrl-C
+leaves the board idle."""
+
+from __future__ import annotations
+
+import signal
+import tomllib
+from pathlib import Path
+
+import pytest
+from calibration_rig import board, calibrate, running_emulator, start_calibrate, strict_json
+
+from bench.cli import main
+from bench.workflows.calibration import load_calibration_registers
+from emulator.plant import load_params
+from emulator.plant.physical_params import PhysicalParams
+from protocol.constants import Mode
+from protocol.meta import EXIT_INTERRUPTED
+
+COMPENSATION = ("PWM_DEADZONE", "POSITION_KNEE_COMMAND", "POSITION_KNEE_PWM")
+DESIGN = ("POSITION_DEADBAND", "FORCE_PWM_DITHER")
+WATCHED = ("MODE", "POSITION", *COMPENSATION, *DESIGN, "SOFT_MIN", "SOFT_MAX")
+
+SECOND_PLANT = """kind = "nonlinear"
+[valves]
+opening_delay_s = 0.0024
+[sensors]
+position_noise_counts = 1.0
+force_noise_n = 0.3
+"""
+
+
+def true_deadzone(params: PhysicalParams) -> float:
+    """The plant's dead zone in PWM counts: a pulse shorter than the opening delay never opens the valve."""
+    return 255.0 * params.valves.opening_delay_s / params.valves.pwm_period_s
+
+
+def _check_measurement(body: dict, true_dz: float) -> None:
+    zones = body["deadzone"]
+    for direction in ("extend", "retract"):
+        assert abs(zones[direction]["deadzone_pwm"] - true_dz) <= 1.0, (direction, zones[direction], true_dz)
+    assert zones["used_pwm"] == max(zones["extend"]["deadzone_pwm"], zones["retract"]["deadzone_pwm"])
+    registers = body["registers"]
+    assert set(registers) == set(COMPENSATION)
+    assert registers["PWM_DEADZONE"] == zones["used_pwm"]
+    assert registers["POSITION_KNEE_COMMAND"] == 180
+    assert zones["used_pwm"] < registers["POSITION_KNEE_PWM"] < 255  # the firmware's valid knee
+    assert body["knee"]["reached"] is True
+    low, high = body["soft_limits_mm"]
+    assert low < body["travel_mm"][0] and body["travel_mm"][1] < high  # never beyond a soft limit
+    for point in body["speed"]["points"]:
+        assert point["extend_mm_s"] > 0.0 and point["retract_mm_s"] > 0.0
+
+
+def test_on_the_builtin_emulator_the_dead_zone_is_the_plants(tmp_path: Path) -> None:
+    out = tmp_path / "cal.toml"
+    done = calibrate("--duties", "43,46,50,60,255", "--no-write", "--json", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    body = strict_json(done.stdout)
+    true_dz = true_deadzone(PhysicalParams())
+    assert true_dz == pytest.approx(40.8)
+    _check_measurement(body, true_dz)
+    assert body["written"] is False and body["read_back"] is None
+    assert [p["duty_pwm"] for p in body["speed"]["points"]] == [43, 46, 50, 60, 255]
+    # the meter-out plant: nearly saturated speed soon above the dead zone, the knee just above it
+    assert body["knee"]["bracket_pwm"][1] <= 60
+    saved = tomllib.loads(out.read_text())
+    assert saved["registers"] == body["registers"] and saved["deadzone"] == body["deadzone"]
+    assert load_calibration_registers(out) == body["registers"]
+    assert "dead zone extending: duty 16 closed" in done.stderr and "8/10 speed" in done.stderr
+
+
+@pytest.fixture(scope="module")
+def second_plant(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("plant") / "slow_valves.toml"
+    path.write_text(SECOND_PLANT)
+    return path
+
+
+def test_on_another_plant_the_registers_written_read_back_from_the_board(
+    tmp_path: Path, second_plant: Path
+) -> None:
+    params = load_params(second_plant)
+    true_dz = true_deadzone(params)
+    assert true_dz == pytest.approx(61.2)
+    with running_emulator(second_plant) as port:
+        before = board(port, WATCHED, {"POSITION_DEADBAND": 0.05, "FORCE_PWM_DITHER": 1})
+        out = tmp_path / "cal.json"
+        done = calibrate("--port", port, "--duties", "64,68,72,80,255", "--json", "--out", str(out))
+        assert done.returncode == 0, done.stderr
+        after = board(port, WATCHED)
+    body = strict_json(done.stdout)
+    _check_measurement(body, true_dz)
+    assert body["written"] is True
+    assert {k: after[k] for k in COMPENSATION} == body["registers"] == body["read_back"]
+    assert before["PWM_DEADZONE"] == 0 and body["registers_before"]["PWM_DEADZONE"] == 0
+    # the design choices are the user's: read, reported, left as they were
+    assert {k: after[k] for k in DESIGN} == {k: before[k] for k in DESIGN} == body["left_unchanged"]
+    assert after["MODE"] == int(Mode.IDLE)
+    assert strict_json(out.read_text())["registers"] == body["registers"]
+
+
+@pytest.fixture(scope="module")
+def port() -> str:
+    with running_emulator() as pty:
+        yield pty  # type: ignore[misc]
+
+
+def _main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
+    """The command in this process (exit code, stderr): quicker than a subprocess for what ends early."""
+    try:
+        code = main(["calibrate", *args])
+    except SystemExit as exc:  # argparse refuses a bad flag value this way
+        code = int(exc.code or 0)
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(("--model", "{force}"), "is a force model"), (("--model", "{garbage}"), "not valid TOML"),
+     (("--model", "{absent}"), "not found"), (("--out", "{tmp}/cal.yaml"), "must end in .toml or .json"),
+     (("--duties", "0,300"), "duties must be 1..255"), (("--knee-command", "255"), "1..254")],
+)  # fmt: skip
+def test_bad_input_exits_2_before_touching_the_board(
+    tmp_path: Path, port: str, capsys: pytest.CaptureFixture[str], args: tuple[str, ...], message: str
+) -> None:
+    force = tmp_path / "force.json"
+    force.write_text(
+        '{"format": "pneumo-hil/arx-model", "na": 1, "nb": 1, "nk": 1, "a": [-0.9], "b": [1.0], "ts": 0.01,'
+        ' "fit_pct": 90.0, "fpe": 0.1, "output": "force_n", "output_unit": "N"}'
+    )
+    (tmp_path / "garbage.toml").write_text("[gains")
+    paths = {"force": str(force), "garbage": str(tmp_path / "garbage.toml"),
+             "absent": str(tmp_path / "x.json"), "tmp": str(tmp_path)}  # fmt: skip
+    argv = [a.format(**paths) for a in args]
+    before = board(port, WATCHED)
+    # checked before connecting: a port that does not exist is never opened (that would be exit 1)
+    code, err = _main(capsys, "--port", str(tmp_path / "no-such-tty"), *argv)
+    assert code == 2 and message in err, err
+    code, err = _main(capsys, "--port", port, *argv)
+    assert code == 2 and message in err, err
+    assert board(port, WATCHED) == before  # nothing written, not a tick run
+    assert not list(tmp_path.glob("cal.*"))
+
+
+def test_a_board_in_use_or_soft_limits_too_narrow_are_refused_before_anything_moves(
+    port: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    before = board(port, WATCHED, {"POSITION_SETPOINT": 100.0, "MODE": int(Mode.POSITION), "WATCHDOG_MS": 0})
+    code, err = _main(capsys, "--port", port, "--no-write")
+    assert code == 2 and "position mode" in err, err
+    assert board(port, WATCHED) == before
+    narrow = board(port, WATCHED, {"MODE": int(Mode.IDLE), "SOFT_MIN": 50.0, "SOFT_MAX": 150.0})
+    code, err = _main(capsys, "--port", port)
+    assert code == 2 and "widen them" in err, err
+    assert board(port, WATCHED) == narrow
+    board(port, WATCHED, {"SOFT_MIN": 2.0, "SOFT_MAX": 198.0, "WATCHDOG_MS": 500})
+
+
+def test_ctrl_c_leaves_the_board_idle(tmp_path: Path, port: str) -> None:
+    out = tmp_path / "cal.toml"
+    process = start_calibrate("--port", port, "--duties", "45,50,60,70,80,255", "--out", str(out))
+    assert process.stderr is not None
+    seen = []
+    for line in process.stderr:
+        seen.append(line)
+        if "speed extending" in line:  # the board is in open loop, between strokes
+            break
+    assert seen and "speed extending" in seen[-1], "".join(seen)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=60) == EXIT_INTERRUPTED
+    state = board(port, WATCHED)
+    assert state["MODE"] == int(Mode.IDLE)
+    assert state["PWM_DEADZONE"] == 0  # interrupted before writing anything
+    assert not out.exists()
