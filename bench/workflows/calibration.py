@@ -508,7 +508,8 @@ async def stroke(drive: OpenLoopDrive, direction: int, duty: int) -> Stroke:
     )
     if direction * (seg.last_position_mm - exit_edge) < 0.0:
         how = "stalled" if seg.ended == "until" else f"was short of the window's end after {STROKE_MAX_S:g} s"
-        return StrokeMissed(direction, duty, f"{how} at {seg.last_position_mm:.2f} mm (window {window} mm)")
+        where = f"{seg.last_position_mm:.2f} mm (window {window[0]:g}..{window[1]:g} mm)"
+        return StrokeMissed(direction, duty, f"{how} at {where}")
     try:
         return steady_speed(seg.t_s, seg.position_mm, direction=direction, duty_pwm=duty, window_mm=window)
     except CalibrationError as exc:
@@ -587,12 +588,20 @@ async def calibrate_valves(
     speed curve (default :func:`bench.calibration.speed.default_duties` of the measured dead zone; duties in
     the dead zone are skipped). Writes nothing but the open-loop commands: the board ends idle, its
     registers as they were (:func:`apply_calibration` writes the result). Refuses a board that is not
-    idle (BoardNotIdle) and soft limits too narrow for the procedure (GeometryError) before anything moves;
-    latched faults are cleared first (they would refuse open loop) and said in the progress.
+    idle (BoardNotIdle), duties outside 1..255 or a knee command outside 1..254 (UsageError) and soft
+    limits too narrow for the procedure (GeometryError) before anything moves; latched faults are cleared
+    first (they would refuse open loop) and said in the progress. Telemetry is set to every tick for
+    ``board`` alone (the client's other streams stop) and the board is held (its watchdog fed) while it
+    runs.
     """
     velocity = model or eq6_model()
     if duties is not None:
-        speed_duties(0, duties)  # range check before anything moves
+        try:
+            speed_duties(0, duties)  # range check before anything moves
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    if not 0 < knee_command_pwm < PWM_MAX:
+        raise UsageError(f"the knee command must be 1..{PWM_MAX - 1}, got {knee_command_pwm}")
     state = await _board_state(client, board)
     if int(state["MODE"]) != int(Mode.IDLE):
         raise BoardNotIdle(
@@ -611,9 +620,9 @@ async def calibrate_valves(
     await client.configure_stream(1, [board])
     telemetry = client.telemetry(board)
     owner = "valve calibration"
-    await client.claim([board], owner)
     drive = OpenLoopDrive(client, board, telemetry, geometry)
     try:
+        await client.claim([board], owner)
         extend = await measure_deadzone(drive, 1, progress=progress)
         retract = await measure_deadzone(drive, -1, opens_at=extend.first_open_pwm, progress=progress)
         zones = DeadZones(extend, retract)
