@@ -39,6 +39,15 @@ OPENING_MOTION_MM: float = 0.1
 SMOOTHING_SAMPLES: int = 5
 """Samples of the moving mean the thresholds are applied to (50 ms at Ts = 0.01 s)."""
 
+SUSTAINED_FORCE_N: float = 0.6 * FORCE_ADC_SLOPE_N
+"""A smaller force change that shows an opened valve when it lasts: the mean of the probe's last
+:data:`SUSTAINED_SAMPLES` samples this far above the rest mean. A valve that barely opens fills its chamber
+during the pulse and the 3/2 valve exhausts it for the rest of the period, so the pressure can settle less
+than two ADC counts above rest; flicker of the reading at rest averages out of both means."""
+
+SUSTAINED_SAMPLES: int = 20
+"""Samples (200 ms) the sustained change is averaged over."""
+
 SEARCH_START_PWM: int = 16
 """First duty the search probes; it doubles from there until a duty opens the valve."""
 
@@ -100,10 +109,15 @@ def probe_result(
         raise CalibrationError(f"the probe at duty {sign * duty_pwm} has no samples (telemetry lost?)")
     force_change = float(np.max(sign * (_moving_mean(f, smoothing) - rest_force_n)))
     motion = float(np.max(sign * (_moving_mean(x, smoothing) - rest_position_mm)))
+    sustained = (
+        float(sign * (np.mean(f[-SUSTAINED_SAMPLES:]) - rest_force_n)) if f.size >= SUSTAINED_SAMPLES else 0.0
+    )
     return ProbeResult(
         direction=sign,
         duty_pwm=int(duty_pwm),
-        opened=force_change >= force_threshold_n or motion >= motion_threshold_mm,
+        opened=force_change >= force_threshold_n
+        or sustained >= SUSTAINED_FORCE_N
+        or motion >= motion_threshold_mm,
         force_change_n=force_change,
         motion_mm=motion,
         held_s=float(t[-1] - t[0]) if t.size > 1 else 0.0,

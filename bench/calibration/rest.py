@@ -20,7 +20,7 @@ from protocol.constants import FORCE_ADC_SLOPE_N
 REST_WINDOW_S: float = 0.3
 """Length of each of the two windows whose means are compared."""
 
-REST_FORCE_TOLERANCE_N: float = 0.3 * FORCE_ADC_SLOPE_N
+REST_FORCE_TOLERANCE_N: float = 0.2 * FORCE_ADC_SLOPE_N
 """Largest change of the mean force between the two windows at rest (0.3 ADC count, 0.25 N): a vented
 chamber that still decays at this rate moves the reading by less than half a count during a 0.5 s probe."""
 

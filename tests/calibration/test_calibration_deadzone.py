@@ -44,6 +44,15 @@ def test_one_count_of_flicker_is_not_an_opening() -> None:
     assert result.force_change_n < OPENING_FORCE_N
 
 
+def test_a_lasting_rise_of_one_count_is_an_opened_valve() -> None:
+    # a valve that barely opens: its 3/2 valve exhausts the chamber between pulses, the pressure settles
+    # one count above rest
+    lasting = _quantised(np.concatenate([np.zeros(10), np.full(40, 1.0)]))
+    result = _probe(lasting)
+    assert result.opened and result.force_change_n < OPENING_FORCE_N
+    assert not _probe(lasting[:15]).opened  # too short to tell from flicker
+
+
 def test_noise_is_averaged_before_the_threshold() -> None:
     rng = np.random.default_rng(18)
     noisy = _quantised(rng.normal(0.0, 0.5, 50))
