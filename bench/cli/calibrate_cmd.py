@@ -19,7 +19,6 @@ from typing import Any
 
 from bench.calibration.deadzone import DIRECTION_NAMES
 from bench.calibration.knee import DEFAULT_KNEE_COMMAND
-from bench.calibration.result import DESIGN_REGISTERS
 from bench.calibration.speed import DEFAULT_DUTY_OFFSETS, StrokeMissed, StrokeSpeed
 from bench.cli.common import EXIT_OK, PROG, add_board_argument, add_port_arguments, run, session_options
 from bench.workflows.calibration import (
@@ -29,6 +28,7 @@ from bench.workflows.calibration import (
     run_calibration,
 )
 from protocol.constants import PWM_MAX
+from protocol.registers import by_name
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -122,6 +122,11 @@ def show_progress(step: CalibrationProgress) -> None:
     print(f"{PROG} calibrate: {count + ' ' if count else ''}{step.detail}", file=sys.stderr, flush=True)
 
 
+def _unit(name: str) -> str:
+    unit = by_name(name).unit
+    return f" {unit}" if unit in ("mm", "N", "PWM") else ""
+
+
 def _speed(stroke: StrokeSpeed | StrokeMissed) -> str:
     return f"{stroke.speed_mm_s:10.1f}" if isinstance(stroke, StrokeSpeed) else f"{'missed':>10}"
 
@@ -166,8 +171,8 @@ def result_lines(result: CalibrateResult) -> list[str]:
     for name, value in cal.registers().items():
         before = cal.registers_before.get(name)
         lines.append(f"{name:<24}{'' if before is None else f'{before:g}':>8}{value:>8g}")
-    kept = ", ".join(f"{k} {v:g}" for k, v in cal.left_unchanged().items())
-    lines.append(f"left as they were ({' and '.join(DESIGN_REGISTERS)} are design choices): {kept}")
+    kept = ", ".join(f"{k} {v:g}{_unit(k)}" for k, v in cal.left_unchanged().items())
+    lines.append(f"left as they were (design choices, not measurements): {kept}")
     if result.written is not None:
         back = ", ".join(f"{k}={v:g}" for k, v in result.written.items())
         lines.append(f"wrote them to board 0x{cal.board:02X}, read back {back}")

@@ -194,3 +194,27 @@ def test_bad_model_files_are_refused_with_what_is_wrong(tmp_path: Path) -> None:
         load_velocity_model(tmp_path / "lag.toml")
     with pytest.raises(ModelError, match=r"expected a \.json"):
         load_velocity_model(tmp_path / "model.yaml")
+
+
+def test_the_commands_report_names_missed_strokes_and_an_unreached_knee(tmp_path: Path) -> None:
+    import dataclasses
+
+    from bench.cli.calibrate_cmd import result_json, result_lines
+    from bench.workflows.calibration import CalibrateResult
+
+    cal = _calibration(missed=True)
+    unreached = dataclasses.replace(cal, knee=dataclasses.replace(cal.knee, reached=False, bracket_pwm=None))
+    doc = calibration_document(unreached)
+    result = CalibrateResult(unreached, None, tmp_path / "cal.toml", doc)
+    text = "\n".join(result_lines(result))
+    assert "retracting at 45: stalled at 30.00 mm" in text
+    assert "never reached" in text and "not written (--no-write)" in text
+    assert "POSITION_DEADBAND 0.05 mm, FORCE_PWM_DITHER 1" in text
+    assert (
+        "dead zone: extending 40 (first opening duty 41), retracting 39 (first opening duty 40); used 40"
+        in text
+    )
+    written = CalibrateResult(cal, cal.registers(), tmp_path / "cal.toml", calibration_document(cal))
+    assert "read back PWM_DEADZONE=40" in "\n".join(result_lines(written))
+    body = json.loads(json.dumps(result_json(written), allow_nan=False))
+    assert body["read_back"] == cal.registers() and body["path"].endswith("cal.toml")
