@@ -8,6 +8,7 @@ The file's layout (see ``campaigns/paper.toml`` for a full example)::
     [columns.experiment]            the same; with --port the experiment column runs on that hardware
                                     plant_params = { mechanics = { mounting = "vertical" } } (emulator)
     [columns.paper_law]             the same, reported beside the experiment and not gated (--port too)
+                                    calibrate_valves = true: measure the valves first (nonlinear, hardware)
     [device]                        NAME = value: actuator registers written (idle) before every experiment
     [gains.position|force|compliance]  a, b, kc, kob = [3 numbers], pc (and psi, n): a whole gain bank;
                                     or designed: a, b, psi, n, observer_poles = [3 poles] (bench.design)
@@ -52,7 +53,7 @@ NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 
 TOP_LEVEL = ("campaign", "columns", "device", "gains", "report", "experiment")
 CAMPAIGN_KEYS = ("name", "description", "board", "seed", "telemetry_period_ticks")
-COLUMN_KEYS = ("plant", "registers", "plant_params")
+COLUMN_KEYS = ("plant", "registers", "plant_params", "calibrate_valves")
 REPORT_KEYS = (
     "table1",
     "table2",
@@ -171,11 +172,15 @@ def _columns(ctx: _Ctx, data: Mapping[str, Any]) -> tuple[ColumnSpec, ...]:
         if plant not in PLANTS:
             raise ctx.error(f"{key}.plant", f"must be one of {', '.join(PLANTS)}, got {plant!r}")
         regs = ctx.registers(col.get("registers", {}), f"{key}.registers")
-        out.append(
-            ColumnSpec(
-                name, plant, regs, ctx.plant_params(col.get("plant_params", {}), f"{key}.plant_params")
+        calibrate = col.get("calibrate_valves", False)
+        if not isinstance(calibrate, bool):
+            raise ctx.error(f"{key}.calibrate_valves", f"must be true or false, got {calibrate!r}")
+        if calibrate and plant == "linear":
+            raise ctx.error(
+                f"{key}.calibrate_valves", "the linear plant of eq (6)/(7) has no valves to calibrate"
             )
-        )
+        params = ctx.plant_params(col.get("plant_params", {}), f"{key}.plant_params")
+        out.append(ColumnSpec(name, plant, regs, params, calibrate_valves=calibrate))
     return tuple(out)
 
 

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from bench.calibration.document import calibration_document
+from bench.calibration.model import VelocityModel, eq6_model, velocity_model
 from bench.campaign.layout import ResultsDir
 from bench.campaign.progress import ConsoleProgress
 from bench.campaign.schema import HARDWARE_COLUMNS, CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
@@ -32,8 +34,9 @@ from bench.recording import RecordStream
 from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
 from bench.store import RUN_STATUS_COMPLETED, RunStore, export_run_csv
+from bench.workflows.calibration import calibrate_valves, save_calibration
 from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
-from protocol.constants import DEFAULT_BAUD, Mode
+from protocol.constants import DEFAULT_BAUD, TICK_PERIOD_S, Mode
 
 EMULATOR_SPEED = "max"
 """The built-in emulator runs in lockstep, as fast as the bench grants ticks."""
@@ -155,56 +158,119 @@ def _groups(runs: list[RunSpec], hardware: bool) -> list[list[RunSpec]]:
     return groups
 
 
+RUN_ATTEMPTS: int = 2
+"""A run that fails on the device or the link is tried once more before it is marked failed (each
+attempt's database is kept; the run's metadata counts the attempts)."""
+
+
+@dataclass(frozen=True)
+class ColumnRun:
+    """What every run of a column shares: where it runs, its fixture hands, and the valve calibration."""
+
+    column: ColumnSpec
+    hardware: bool
+    calibration: Mapping[str, Any] | None = None
+    """The calibration document (``pneumo-bench calibrate``'s) whose registers every run writes."""
+
+
 async def _one_run(
     executor: PlanExecutor,
     run: RunSpec,
-    column: ColumnSpec,
+    where: ColumnRun,
     results: ResultsDir,
-    hardware: bool,
     progress: ConsoleProgress,
     failures: list[tuple[str, str]],
     stream: RecordStream,
     campaign: str,
 ) -> RunOutcome | None:
-    """Execute one run into its database (an earlier attempt set aside); None when the board refused."""
-    results.set_aside(run)
+    """Execute one run into its database (an earlier attempt set aside), trying once more when the device
+    or the link fails it; None when both attempts failed."""
+    registers = dict(run.registers)
+    if where.calibration is not None:
+        registers.update(where.calibration["registers"])
     db = results.db_path(run)
     db.parent.mkdir(parents=True, exist_ok=True)
     plan = run.plan()
-    progress.run_started(run.key, plan.device_s)
-    try:
-        outcome = await executor.run(
-            plan,
-            db_path=db,
-            experiment=run.experiment.name,
-            registers=run.registers,
-            campaign_path=results.campaign_copy,
-            extra_metadata={
-                "run": {
-                    "key": run.key,
-                    "column": run.column,
-                    "experiment": run.experiment.name,
-                    "kind": run.experiment.kind,
-                    "variant": run.variant,
-                    "repeat": run.repeat,
-                    "params": dict(run.params),
+    for attempt in range(1, RUN_ATTEMPTS + 1):
+        results.set_aside(run)
+        progress.run_started(run.key, plan.device_s)
+        try:
+            outcome = await executor.run(
+                plan,
+                db_path=db,
+                experiment=run.experiment.name,
+                registers=registers,
+                campaign_path=results.campaign_copy,
+                extra_metadata={
+                    "run": {
+                        "key": run.key,
+                        "column": run.column,
+                        "experiment": run.experiment.name,
+                        "kind": run.experiment.kind,
+                        "variant": run.variant,
+                        "repeat": run.repeat,
+                        "params": dict(run.params),
+                        "attempt": attempt,
+                    },
+                    "plant": "hardware" if where.hardware else where.column.plant,
+                    "plant_params": {} if where.hardware else dict(run.plant_params),
+                    "campaign_source": str(results.info().get("source", "")),
+                    "valve_calibration": where.calibration,
                 },
-                "plant": "hardware" if hardware else column.plant,
-                "plant_params": {} if hardware else dict(run.plant_params),
-                "campaign_source": str(results.info().get("source", "")),
-            },
-            progress=progress.ticks,
-            stream=stream,
-            labels=RunLabels(campaign=campaign, experiment=run.experiment.name, run=run.key),
-        )
-    except DeviceError as exc:  # the board refused a step: this run failed, the campaign goes on
-        failures.append((run.key, str(exc)))
-        progress.message(f"{run.key}: FAILED: {exc}")
-        return None
-    if outcome.status == RUN_STATUS_COMPLETED:
-        _export_csv(run, results, outcome)
-    progress.run_finished(run.key, outcome.status, outcome.samples, outcome.lost_samples, outcome.wall_s)
-    return outcome
+                progress=progress.ticks,
+                stream=stream,
+                labels=RunLabels(campaign=campaign, experiment=run.experiment.name, run=run.key),
+            )
+        except DeviceError as exc:  # the board refused a step, or the link lost it
+            if attempt < RUN_ATTEMPTS:
+                progress.message(f"{run.key}: attempt {attempt} failed ({exc}); trying once more")
+                continue
+            failures.append((run.key, str(exc)))
+            progress.message(f"{run.key}: FAILED: {exc}")
+            return None
+        if outcome.status == RUN_STATUS_COMPLETED:
+            _export_csv(run, results, outcome)
+        progress.run_finished(run.key, outcome.status, outcome.samples, outcome.lost_samples, outcome.wall_s)
+        return outcome
+    return None
+
+
+def _position_model(spec: CampaignSpec) -> VelocityModel:
+    """The campaign's position bank as the model the valve calibration's knee matches (eq 6 by default)."""
+    regs = spec.registers
+    names = [f"POSITION_A{i}" for i in (1, 2, 3)] + [f"POSITION_C{i}" for i in (1, 2, 3)]
+    if not all(n in regs for n in names):
+        return eq6_model()
+    a = [regs[f"POSITION_A{i}"] for i in (1, 2, 3)]
+    b = [regs[f"POSITION_C{i}"] for i in (1, 2, 3)]
+    return velocity_model(a, b, TICK_PERIOD_S, f"campaign {spec.name} [gains.position]")
+
+
+async def _calibrate(
+    spec: CampaignSpec,
+    column: ColumnSpec,
+    client: BoardClient,
+    results: ResultsDir,
+    progress: ConsoleProgress,
+) -> dict[str, Any]:
+    """Measure the column's valves (the board idle, as the fixture reset left it), save the document in the
+    results directory and return it."""
+    progress.message(f"column '{column.name}': calibrating the valves (docs/calibration.md)")
+    if await client.fixture_present():
+        await client.reset_board(spec.board)
+    calibration = await calibrate_valves(client, spec.board, model=_position_model(spec))
+    path = save_calibration(
+        results.root / f"calibration-{column.name}.json", calibration_document(calibration)
+    )
+    regs = ", ".join(f"{k} {v:g}" for k, v in calibration.registers().items())
+    progress.message(f"column '{column.name}': measured {regs}")
+    zones = calibration.deadzone
+    return {
+        "file": path.name,
+        "registers": calibration.registers(),
+        "deadzone_pwm": {"extend": zones.extend.deadzone_pwm, "retract": zones.retract.deadzone_pwm},
+        "knee_speed_mm_s": round(calibration.knee.target_speed_mm_s, 2),
+    }
 
 
 async def run_campaign(
@@ -260,6 +326,7 @@ async def _run_campaign(
         if not pending:
             continue
         hardware = column.name in HARDWARE_COLUMNS and port is not None
+        calibration: dict[str, Any] | None = None  # the column's valves are measured once, on its first group
         for group in _groups(pending, hardware):
             plant_file = None if hardware else plant_params_file(results, column, group[0].plant_params)
             where = describe_column(column, port)
@@ -276,10 +343,13 @@ async def _run_campaign(
                 for run in group:
                     if run.plan().hangs_mass:
                         await check_mounting(hands, run.plan(), run.experiment.name)
+                if column.calibrate_valves and calibration is None:
+                    calibration = await _calibrate(spec, column, client, results, progress)
+                where = ColumnRun(column, hardware, calibration)
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
                     outcome = await _one_run(
-                        executor, run, column, results, hardware, progress, failures, stream, spec.name
+                        executor, run, where, results, progress, failures, stream, spec.name
                     )
                     if outcome is None:
                         continue

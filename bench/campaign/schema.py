@@ -45,6 +45,10 @@ class ColumnSpec:
     plant_params: Mapping[str, Any] = field(default_factory=dict)
     """Overrides of the emulated plant's parameters (the emulator's ``--plant-params`` file layout, e.g.
     ``{"mechanics": {"mounting": "vertical"}}``); ignored when the column runs on hardware."""
+    calibrate_valves: bool = False
+    """Measure the valves' dead zone and speed characteristic on the column's board before its first run
+    (``pneumo-bench calibrate``, docs/calibration.md) and write the compensation registers it derives into
+    every run of the column, over the column's own settings of them."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -302,6 +302,10 @@ def build_report(inputs: ReportInputs, out_dir: Path) -> ReportFiles:
         Heading(2, "Conventions"),
         Bullets(CONVENTIONS),
     ]
+    calibrations = _calibrations(runs)
+    if calibrations:
+        blocks.append(Heading(2, "Valve calibration"))
+        blocks.append(Bullets(calibrations))
     for label, exp_name, table, sweep_name, sweep, paper, unit in (
         ("Table 1: position control", inputs.table1, result.table1, inputs.table1_sweep, result.sweep1,
          paper_data.TABLE1_POSITION, "mm"),
@@ -364,6 +368,26 @@ def _params_text(params: Mapping[str, Any]) -> str:
     if not params:
         return "parameters as in the campaign file"
     return ", ".join(f"{k} = {v}" for k, v in params.items())
+
+
+def _calibrations(runs: Sequence[RunData]) -> list[str]:
+    """One line per column whose runs wrote a measured valve calibration."""
+    seen: dict[str, Mapping[str, Any]] = {}
+    for r in runs:
+        if r.calibration and r.column not in seen:
+            seen[r.column] = r.calibration
+    lines = []
+    for column, cal in seen.items():
+        regs = cal.get("registers", {})
+        zones = cal.get("deadzone_pwm", {})
+        lines.append(
+            f"Column '{column}': measured on its board before its first run (docs/calibration.md; "
+            f"{cal.get('file', '')}): dead zone {zones.get('extend')} PWM extending, {zones.get('retract')} "
+            f"retracting, PWM_DEADZONE {regs.get('PWM_DEADZONE')}; knee POSITION_KNEE_COMMAND "
+            f"{regs.get('POSITION_KNEE_COMMAND')} -> POSITION_KNEE_PWM {regs.get('POSITION_KNEE_PWM')} "
+            f"(eq 6 speed {cal.get('knee_speed_mm_s')} mm/s)"
+        )
+    return lines
 
 
 def _mountings(runs: Sequence[RunData], experiment: str) -> str:

@@ -43,6 +43,8 @@ class RunData:
     plant: str = ""
     mounting: str = ""
     """How the cylinder was mounted, as the fixture reported it ("" when nothing reported it: hardware)."""
+    calibration: Mapping[str, Any] | None = None
+    """The valve calibration whose registers the run wrote (None: the column had none)."""
 
     @property
     def completed(self) -> bool:
@@ -103,6 +105,7 @@ def load_run(db_path: Path | str, board: int | None = None) -> RunData:
         lost_samples=sum(g.lost_samples for g in gaps),
         plant=str(meta.get("plant", "")),
         mounting=str(meta.get("mounting") or ""),
+        calibration=meta.get("valve_calibration"),
     )
 
 
