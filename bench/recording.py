@@ -108,6 +108,8 @@ class RunRecorder:
     period_ticks: int = 1
     tick_s: float = 0.01
     counts: RecordCounts = field(default_factory=RecordCounts)
+    _closed: bool = field(default=False, init=False)
+    """The window's end was seen: nothing more belongs to it."""
 
     def offer(self, sample: TelemetrySample) -> bool:
         """Record ``sample`` if it falls in the window; True once the window's last sample has arrived."""
@@ -120,7 +122,23 @@ class RunRecorder:
             if gap is not None and start is not None and gap.first_tick < start:
                 sample = sample._replace(gap=self._clip(gap, start))
             self._record_sample(sample)
-        return end is not None and tick >= end - self.period_ticks
+        elif not self._closed and sample.gap is not None:
+            # the first sample after the window: the window's last samples were lost on the way; the part
+            # of its gap inside the window is the window's tail
+            self._record_tail(sample.gap, end)
+        if end is not None and tick >= end - self.period_ticks:
+            self._closed = True
+            return True
+        return False
+
+    def _record_tail(self, gap: Gap, end: int) -> None:
+        first = gap.first_tick if self.start_tick is None else max(gap.first_tick, self.start_tick)
+        final = min(gap.last_tick, end - self.period_ticks)
+        if first > final:
+            return
+        inside = (final - first) // self.period_ticks + 1
+        dropped = min(gap.dropped, inside)
+        self.gap(gap._replace(first_tick=first, last_tick=final, link_lost=inside - dropped, dropped=dropped))
 
     def _clip(self, gap: Gap, start: int) -> Gap | None:
         """The part of ``gap`` inside the window (None if none): consumer drops count first."""

@@ -16,7 +16,7 @@ import hashlib
 import json
 import time
 from collections.abc import AsyncIterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +63,9 @@ class CampaignResult:
     lost_samples: int
     failures: list[tuple[str, str]]
     """(run key, error) of the runs that failed this time (a resume runs them again)."""
+    link: dict[str, int] = field(default_factory=dict)
+    """The request channels' counters summed over the campaign's links (:class:`bench.client.RequestStats`
+    fields, and ``writes_resolved_by_read_back``): how hard the link made the campaign work."""
 
 
 def describe_column(column: ColumnSpec, port: str | None) -> str:
@@ -314,6 +317,7 @@ async def _run_campaign(
     progress = progress or ConsoleProgress(len(runs), spec.device_s())
     done = skipped = samples = lost = 0
     failures: list[tuple[str, str]] = []
+    link: dict[str, int] = {}
     device_s = 0.0
     for column in spec.columns:
         pending: list[RunSpec] = []
@@ -357,6 +361,13 @@ async def _run_campaign(
                     samples += outcome.samples
                     lost += outcome.lost_samples
                     device_s += outcome.device_s
+            # counted after the column's session ended: its last write (the board idle) included
+            stats = client.request_stats
+            for f in fields(stats):
+                link[f.name] = link.get(f.name, 0) + getattr(stats, f.name)
+            link["writes_resolved_by_read_back"] = (
+                link.get("writes_resolved_by_read_back", 0) + client.writes_resolved_by_read_back
+            )
     progress.message("building the report")
     report = build_report(report_inputs(spec, results, port), results.root)
     return CampaignResult(
@@ -369,4 +380,5 @@ async def _run_campaign(
         samples=samples,
         lost_samples=lost,
         failures=failures,
+        link=link,
     )

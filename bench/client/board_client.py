@@ -252,7 +252,8 @@ class BoardClient:
 
     @property
     def request_stats(self) -> RequestStats:
-        return self._require_channel().stats
+        """The request channel's counters of this session (kept after :meth:`close`)."""
+        return self._channel.stats if self._channel is not None else RequestStats()
 
     def _require_link(self) -> Link:
         if self._link is None:
@@ -310,19 +311,37 @@ class BoardClient:
     async def _read_registers(self, address: int, regs: Sequence[Register]) -> dict[int, int]:
         values: dict[int, int] = {}
         for start in range(0, len(regs), MAX_READ_REGISTERS):
-            chunk = tuple(reg.address for reg in regs[start : start + MAX_READ_REGISTERS])
+            values.update(
+                await self._read_chunk(
+                    address, tuple(r.address for r in regs[start : start + MAX_READ_REGISTERS])
+                )
+            )
+        return values
+
+    async def _read_chunk(self, address: int, chunk: tuple[int, ...]) -> dict[int, int]:
+        """One ReadRequest; when no attempt is answered, the halves are read apart: on a link that loses
+        bytes a long reply fails far more often than two short ones (a read changes nothing, so reading
+        again is harmless; the values may then come from two ticks, as a read of more than 11 does)."""
+        try:
             reply = await self._request(
-                lambda seq, chunk=chunk: ReadRequest(address, seq, chunk),
+                lambda seq: ReadRequest(address, seq, chunk),
                 f"read of {len(chunk)} registers at 0x{address:02X}",
             )
-            if not isinstance(reply, ReadReply):
-                raise WrongDevice(address, f"answered a read with {type(reply).__name__}")
-            got = reply.as_dict()
-            missing = [f"0x{r:02X}" for r in chunk if r not in got]
-            if missing:
-                raise WrongDevice(address, f"read reply lacks registers {', '.join(missing)}")
-            values.update(got)
-        return values
+        except NoAnswer:
+            if len(chunk) < 2:
+                raise
+            half = len(chunk) // 2
+            return {
+                **await self._read_chunk(address, chunk[:half]),
+                **await self._read_chunk(address, chunk[half:]),
+            }
+        if not isinstance(reply, ReadReply):
+            raise WrongDevice(address, f"answered a read with {type(reply).__name__}")
+        got = reply.as_dict()
+        missing = [f"0x{r:02X}" for r in chunk if r not in got]
+        if missing:
+            raise WrongDevice(address, f"read reply lacks registers {', '.join(missing)}")
+        return got
 
     async def write(self, address: int, values: Mapping[str, float]) -> int:
         """Write registers atomically (all or none) from engineering values; return the device tick.

@@ -177,7 +177,11 @@ def table3_rows(
     chosen = [r for r in runs if r.experiment == experiment and r.completed and r.column == column]
     by_ks: dict[float, list[tuple[RunData, DeflectionMetrics]]] = {}
     for r in chosen:
-        by_ks.setdefault(float(r.params["ks_n_per_mm"]), []).append((r, deflection_of_run(r, delays_s)))
+        try:
+            metrics = deflection_of_run(r, delays_s)
+        except MetricError:  # the runs table shows why; Table 3 reads the runs that can be read
+            continue
+        by_ks.setdefault(float(r.params["ks_n_per_mm"]), []).append((r, metrics))
     rows = []
     for ks in sorted(by_ks):
         items = by_ks[ks]

@@ -289,7 +289,12 @@ def deflection_metrics(
             raise MetricError(f"delay {d} s is negative")
         j = int(np.searchsorted(tw, d - TIME_TOLERANCE_S))
         at[float(d)] = float(dw[j]) if j < tw.size else math.nan
-    fit = None if decay_tau_s is None else static_fit(tw, dw, decay_tau_s, fit_start_s)
+    fit = None
+    if decay_tau_s is not None:
+        try:
+            fit = static_fit(tw, dw, decay_tau_s, fit_start_s)
+        except MetricError:  # too short a record to fit: the extra is missing, the readings stand
+            fit = None
     return DeflectionMetrics(
         t_event_s=float(t_event_s),
         baseline_mm=baseline,

@@ -152,6 +152,11 @@ def _build_prbs(p: Params) -> Plan:
     return Plan("ident_prbs", steps, Record(settle, duration), MappingProxyType(dict(p)))
 
 
+_DEFAULT_SEED = 0xACE1
+"""The board's PRBS_SEED default; the kind's default seed is it masked to the default register length."""
+_DEFAULT_BITS = 10
+
+
 def _int_register(name: str, register: str, doc: str, default: int | None = None) -> ParamSpec:
     lo, hi = reg.engineering_range(register)
     return ParamSpec(name, "int", reg.actuator_register(register).unit, lo, hi, doc, default)
@@ -162,8 +167,15 @@ IDENT_PRBS = ExperimentKind(
     doc="PRBS PWM from the board's generator with the rod clamped at clamp_mm (force model).",
     params={
         "clamp_mm": position_param("clamp_mm", "rod position where the rod is clamped"),
-        "seed": _int_register("seed", reg.PRBS_SEED, "LFSR seed (nonzero)", 0xACE1),
-        "bits": _int_register("bits", reg.PRBS_BITS, "LFSR register length (period 2^bits - 1)", 10),
+        "seed": _int_register(
+            "seed",
+            reg.PRBS_SEED,
+            "LFSR seed (nonzero, below 2^bits)",
+            _DEFAULT_SEED & ((1 << _DEFAULT_BITS) - 1),
+        ),
+        "bits": _int_register(
+            "bits", reg.PRBS_BITS, "LFSR register length (period 2^bits - 1)", _DEFAULT_BITS
+        ),
         "hold_ticks": _int_register("hold_ticks", reg.PRBS_HOLD, "ticks each bit is held", 5),
         "amplitude_pwm": _pwm("amplitude_pwm", reg.PRBS_AMPLITUDE, "PRBS amplitude", 20),
         "offset_pwm": _pwm("offset_pwm", reg.PRBS_OFFSET, "PRBS bias (operating point)", 65),
