@@ -46,7 +46,7 @@ from bench.mqtt.connection import NO_DELAY  # noqa: E402
 from bench.mqtt.payloads import TelemetryBatch, encode_telemetry  # noqa: E402
 from bench.mqtt.publisher import MqttPublisher  # noqa: E402
 from bench.mqtt.settings import parse_mqtt_url  # noqa: E402
-from bench.mqtt.sink import MqttSink  # noqa: E402
+from bench.mqtt.sink import BATCH_MAX_AGE_S, MqttSink  # noqa: E402
 from bench.mqtt.topics import Topics  # noqa: E402
 from protocol.constants import Mode  # noqa: E402
 
@@ -274,7 +274,7 @@ async def main() -> None:
     )
     print(
         f"  device tick -> subscriber: p50 {rt['p50_latency_ms']:.1f} ms, p99 {rt['p99_latency_ms']:.1f} ms, "
-        f"max {rt['max_latency_ms']:.1f} ms (batching alone adds up to {(args.batch - 1) * 10} ms)"
+        f"max {rt['max_latency_ms']:.1f} ms (a batch waits at most {BATCH_MAX_AGE_S * MS:.0f} ms)"
     )
     print(
         f"  baseline device tick -> bench client: p50 {rt['baseline_p50_latency_ms']:.2f} ms, "

@@ -65,6 +65,11 @@ class Batcher:
             if pending.rows and now_s - pending.first_added_s >= self._max_age_s
         ]
 
+    def next_due_s(self) -> float | None:
+        """When the oldest partly filled batch reaches ``max_age_s`` (None when no sample waits)."""
+        firsts = [pending.first_added_s for pending in self._boards.values() if pending.rows]
+        return min(firsts) + self._max_age_s if firsts else None
+
     def flush_all(self) -> list[TelemetryBatch]:
         """Every partly filled batch (end of a run, close)."""
         return [self._take(board, pending) for board, pending in self._boards.items() if pending.rows]

@@ -34,11 +34,14 @@ from protocol.constants import Mode
 BATCH_SAMPLES: int = 10
 """Telemetry samples per message (10 at 100 Hz = 10 messages/s per board)."""
 
-BATCH_MAX_AGE_S: float = 0.2
-"""A partly filled batch older than this (host time) is sent anyway, so a slow stream still shows up."""
+BATCH_MAX_AGE_S: float = 0.02
+"""A batch is sent at :data:`BATCH_SAMPLES` samples or when its first sample is this old (host time),
+whichever comes first: at 100 Hz a sample then waits at most 20 ms for its batch, not the 90 ms a batch of
+10 takes to fill."""
 
 FLUSH_INTERVAL_S: float = 0.05
-"""How often the sink looks for partly filled batches past :data:`BATCH_MAX_AGE_S`."""
+"""How often the sink wakes when no sample waits, to publish state changes held back by
+:data:`STATE_MIN_INTERVAL_S`. A waiting batch wakes it at its own deadline."""
 
 STATE_MIN_INTERVAL_S: float = 0.2
 """A board's retained state is re-published at most this often (the setpoint of excitation mode changes
@@ -76,6 +79,11 @@ class MqttSink:
         self._lock = threading.Lock()
         self._flush_interval_s = flush_interval_s
         self._flusher: asyncio.Task[None] | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._loop_thread: int | None = None
+        self._wake = asyncio.Event()
+        self._flusher_idle = False
+        self._closing = False
         self._state_key: dict[int, tuple[int, float, int]] = {}
         self._state_sent_s: dict[int, float] = {}
         self._state_dirty: set[int] = set()
@@ -115,6 +123,11 @@ class MqttSink:
                 self._state_key[sample.board] = key
                 self._state_dirty.add(sample.board)
             due = sample.board in self._state_dirty and self._state_due(sample.board, now)
+            wake = batch is None and self._flusher_idle
+            if wake:
+                self._flusher_idle = False
+        if wake:
+            self._wake_flusher()
         if batch is not None:
             self._send_batch(batch)
         if due:
@@ -159,12 +172,18 @@ class MqttSink:
     async def start(self) -> MqttSink:
         await self.publisher.start()
         if self._flusher is None:
-            self._flusher = asyncio.get_running_loop().create_task(self._flush_stale(), name="mqtt-flush")
+            self._loop = asyncio.get_running_loop()
+            self._loop_thread = threading.get_ident()
+            self._flusher = self._loop.create_task(self._flush_stale(), name="mqtt-flush")
         return self
 
     async def close(self, flush_timeout_s: float = CLOSE_FLUSH_TIMEOUT_S) -> PublisherStats:
         """Flush the batches, drain the queue (bounded by ``flush_timeout_s``), go ``offline``."""
         if self._flusher is not None:
+            # Python 3.11's asyncio.wait_for can swallow a cancellation that races with its result (fixed in
+            # 3.12): the flag ends the flusher's loop whatever happens to the cancellation.
+            self._closing = True
+            self._wake.set()
             self._flusher.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await self._flusher
@@ -214,9 +233,28 @@ class MqttSink:
             self.topics.state(board), encode_state(self._bench, board, state), qos=QOS_CONTROL, retain=True
         )
 
+    def _wake_flusher(self) -> None:
+        """A batch started while the flusher slept its idle interval: wake it for the batch's deadline."""
+        loop = self._loop
+        if loop is None:
+            return
+        if threading.get_ident() == self._loop_thread:
+            self._wake.set()
+        else:
+            with contextlib.suppress(RuntimeError):  # the loop is closing: close() flushes what is left
+                loop.call_soon_threadsafe(self._wake.set)
+
     async def _flush_stale(self) -> None:
-        while True:
-            await asyncio.sleep(self._flush_interval_s)
+        while not self._closing:
+            with self._lock:
+                due_s = self._batcher.next_due_s()
+                self._flusher_idle = due_s is None
+                self._wake.clear()
+            if due_s is None:
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(self._wake.wait(), self._flush_interval_s)
+            else:
+                await asyncio.sleep(max(0.0, due_s - time.monotonic()))
             now = time.monotonic()
             with self._lock:
                 batches = self._batcher.flush_stale(now)
