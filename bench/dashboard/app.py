@@ -1,0 +1,295 @@
+"""The dashboard's ASGI app (Starlette): one page, its static files, the websocket, the runs viewer's API.
+
+Every route checks the session token and the Origin (:mod:`bench.dashboard.security`): ``/?token=...``
+sets the token as a ``SameSite=Strict``, ``HttpOnly`` cookie and redirects to ``/`` (so the token leaves the
+address bar), and everything after that - static files, the API, the websocket - is let in by the cookie.
+
+One websocket connection per tab (:mod:`bench.dashboard.protocol`): a sender task builds and sends a frame
+every :data:`bench.dashboard.protocol.FRAME_S`, the receiver applies the tab's hello, view changes,
+commands and lease renewals. A slow page only slows its own sender; the hub never waits for it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+from collections.abc import Awaitable, Callable, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any, Final
+
+from starlette.applications import Starlette
+from starlette.requests import HTTPConnection, Request
+from starlette.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
+from starlette.routing import Route, WebSocketRoute
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from bench.dashboard.commands import DashboardCommands
+from bench.dashboard.hub import DashboardHub
+from bench.dashboard.protocol import (
+    FRAME_S,
+    CommandRequest,
+    FrameBuilder,
+    Hello,
+    ProtocolError,
+    Renew,
+    View,
+    parse_message,
+)
+from bench.dashboard.runs import DEFAULT_POINTS, RunsError, list_runs, load_run
+from bench.dashboard.security import TOKEN_COOKIE, TOKEN_PARAM, Guard
+from bench.mqtt.topics import TopicError, parse_board
+
+HELLO_TIMEOUT_S: Final = 10.0
+POLICY_VIOLATION: Final = 1008
+STATIC: Final = resources.files("bench.dashboard") / "static"
+STATIC_FILES: Final[dict[str, str]] = {
+    "dashboard.js": "text/javascript",
+    "dashboard.css": "text/css",
+    "vendor/uPlot.iife.min.js": "text/javascript",
+    "vendor/uPlot.min.css": "text/css",
+    "vendor/LICENSE-uPlot.txt": "text/plain",
+}
+
+REFUSED_PAGE: Final = (
+    "<!doctype html><title>pneumo-bench dashboard</title><h1>Not allowed</h1>"
+    "<p>Open the URL that <code>pneumo-bench dashboard</code> printed: it carries the session token "
+    "(<code>?token=...</code>).</p>"
+)
+
+log = logging.getLogger(__name__)
+
+
+class DashboardApp:
+    """Builds the Starlette app around a hub, and the optional commands and runs folder."""
+
+    def __init__(
+        self,
+        hub: DashboardHub,
+        guard: Guard,
+        *,
+        commands: DashboardCommands | None = None,
+        runs_path: str | None = None,
+        on_startup: Sequence[Callable[[], Awaitable[None]]] = (),
+    ) -> None:
+        self.hub = hub
+        self.guard = guard
+        self.commands = commands
+        self.runs_path = runs_path
+        self.connections = 0
+        self.port = guard.address.port
+        """The port the server really listens on (set once bound, when the address said 0)."""
+        self._startup = list(on_startup)
+        self._tasks: list[asyncio.Task[None]] = []
+        self.app = Starlette(
+            routes=[
+                Route("/", self.index),
+                Route("/favicon.ico", lambda request: Response(status_code=204)),
+                Route("/static/{name:path}", self.static),
+                Route("/api/runs", self.api_runs),
+                Route("/api/run", self.api_run),
+                WebSocketRoute("/ws", self.websocket),
+            ],
+            lifespan=self._lifespan,
+        )
+
+    @contextlib.asynccontextmanager
+    async def _lifespan(self, app: Starlette) -> Any:
+        self._tasks = [asyncio.create_task(start()) for start in self._startup]
+        try:
+            yield
+        finally:
+            for task in self._tasks:
+                task.cancel()
+            await asyncio.gather(*self._tasks, return_exceptions=True)
+
+    # --- checks -------------------------------------------------------------------------------------------
+    def _allowed(self, conn: HTTPConnection) -> bool:
+        origin_ok = self.guard.origin_ok(conn.headers.get("origin"), conn.headers.get("host"), self.port)
+        return origin_ok and self.guard.token_ok(conn.query_params, conn.cookies)
+
+    # --- HTTP ----------------------------------------------------------------------------------------------
+    async def index(self, request: Request) -> Response:
+        if not self._allowed(request):
+            return HTMLResponse(REFUSED_PAGE, status_code=403)
+        if TOKEN_PARAM in request.query_params:
+            response: Response = RedirectResponse("/", status_code=303)
+            response.set_cookie(TOKEN_COOKIE, self.guard.token, httponly=True, samesite="strict", path="/")
+            return response
+        return HTMLResponse((STATIC / "index.html").read_text(encoding="utf-8"))
+
+    async def static(self, request: Request) -> Response:
+        if not self._allowed(request):
+            return Response("forbidden", status_code=403)
+        name = request.path_params["name"]
+        media = STATIC_FILES.get(name)
+        if media is None:
+            return Response("not found", status_code=404)
+        with resources.as_file(STATIC / name) as path:
+            return FileResponse(Path(path), media_type=media)
+
+    async def api_runs(self, request: Request) -> Response:
+        if not self._allowed(request):
+            return JSONResponse({"error": "forbidden"}, status_code=403)
+        path = request.query_params.get("path") or self.runs_path
+        if not path:
+            return JSONResponse({"path": None, "kind": None, "runs": []})
+        try:
+            return JSONResponse(await asyncio.to_thread(list_runs, path))
+        except RunsError as exc:
+            return JSONResponse({"error": str(exc)}, status_code=400)
+
+    async def api_run(self, request: Request) -> Response:
+        if not self._allowed(request):
+            return JSONResponse({"error": "forbidden"}, status_code=403)
+        q = request.query_params
+        try:
+            db = q.get("db")
+            if not db:
+                raise RunsError("db is required (a run database path)")
+            run_id = _int(q.get("run"), "run")
+            board = parse_board(q["board"]) if q.get("board") else None
+            points = _int(q.get("points", str(DEFAULT_POINTS)), "points")
+            return JSONResponse(await asyncio.to_thread(load_run, db, run_id, board, points))
+        except (RunsError, TopicError) as exc:
+            return JSONResponse({"error": str(exc)}, status_code=400)
+
+    # --- websocket -----------------------------------------------------------------------------------------
+    async def websocket(self, ws: WebSocket) -> None:
+        if not self._allowed(ws):
+            await ws.close(code=POLICY_VIOLATION)  # before accept: the handshake is answered 403
+            return
+        await ws.accept()
+        self.connections += 1
+        try:
+            await _Connection(self, ws).run()
+        except WebSocketDisconnect:
+            pass
+        finally:
+            self.connections -= 1
+
+
+class _Connection:
+    def __init__(self, owner: DashboardApp, ws: WebSocket) -> None:
+        self.owner = owner
+        self.ws = ws
+        self.hub = owner.hub
+        self.commands = owner.commands
+        self._send_lock = asyncio.Lock()
+        self._tasks: set[asyncio.Task[None]] = set()
+        self.tab = ""
+
+    async def send(self, message: dict[str, Any]) -> None:
+        text = json.dumps(message, separators=(",", ":"))
+        async with self._send_lock:
+            await self.ws.send_text(text)
+
+    async def run(self) -> None:
+        try:
+            first = await asyncio.wait_for(self.ws.receive_text(), HELLO_TIMEOUT_S)
+            hello = parse_message(first)
+            if not isinstance(hello, Hello):
+                raise ProtocolError("the first message must be a hello")
+        except (ProtocolError, TimeoutError) as exc:
+            with contextlib.suppress(Exception):
+                await self.send({"type": "error", "message": str(exc) or "no hello in time"})
+            await self.ws.close(code=POLICY_VIOLATION)
+            return
+        self.tab = hello.tab
+        builder = FrameBuilder(self.hub, hello.view, hello.epoch, hello.cursors)
+        await self.send(self._welcome(builder))
+        sender = asyncio.create_task(self._frames(builder), name=f"dashboard frames {self.tab}")
+        try:
+            while True:
+                text = await self.ws.receive_text()
+                try:
+                    message = parse_message(text)
+                except ProtocolError as exc:
+                    await self.send({"type": "error", "message": str(exc)})
+                    continue
+                if isinstance(message, View):
+                    builder.set_view(message)
+                    await self.send(self._welcome(builder))
+                elif isinstance(message, CommandRequest):
+                    self._spawn(self._command(message))
+                elif isinstance(message, Renew):
+                    if self.commands is not None:
+                        self._spawn(self._renew())
+                elif isinstance(message, Hello):
+                    await self.send({"type": "error", "message": "hello is sent once per connection"})
+        finally:
+            sender.cancel()
+            for task in list(self._tasks):
+                task.cancel()
+            await asyncio.gather(sender, *self._tasks, return_exceptions=True)
+
+    def _welcome(self, builder: FrameBuilder) -> dict[str, Any]:
+        commands = self.commands.describe() if self.commands is not None else {"enabled": []}
+        return builder.welcome(tab=self.tab, commands=commands, runs_path=self.owner.runs_path)
+
+    def _spawn(self, coro: Awaitable[None]) -> None:
+        task = asyncio.ensure_future(coro)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+    async def _frames(self, builder: FrameBuilder) -> None:
+        loop = asyncio.get_running_loop()
+        due = loop.time()
+        while True:
+            frame, fills = builder.frame()
+            await self.send(frame)
+            backfill = self.hub.backfill
+            for fill in fills:
+                if backfill is None:
+                    break
+                bt = builder.bucket_ticks
+                try:
+                    rows = await asyncio.to_thread(
+                        backfill.buckets, fill.key, bt, fill.first_k * bt, fill.end_k * bt
+                    )
+                except Exception as exc:  # the page then shows the range as a gap; the frames go on
+                    log.warning("reading %s from the run database failed: %s", fill.key, exc)
+                    continue
+                await self.send(
+                    {
+                        "type": "fill",
+                        "key": fill.key,
+                        "segment": fill.segment,
+                        "bucket_ticks": bt,
+                        "buckets": rows,
+                    }
+                )
+            due += FRAME_S
+            now = loop.time()
+            if due < now:
+                due = now  # behind (a slow page): the next frame carries what accumulated, none is queued
+            await asyncio.sleep(due - now)
+
+    async def _command(self, request: CommandRequest) -> None:
+        if self.commands is None:
+            reply: dict[str, Any] = {
+                "ok": False,
+                "error": {
+                    "code": "COMMANDS_DISABLED",
+                    "register": None,
+                    "message": "this dashboard was started without --enable-commands",
+                },
+            }
+        else:
+            reply = await self.commands.handle(self.tab, request.board, request.command, request.args)
+        await self.send(
+            {"type": "reply", "id": request.id, "board": request.board, "command": request.command, **reply}
+        )
+
+    async def _renew(self) -> None:
+        assert self.commands is not None
+        await self.commands.renew(self.tab)
+
+
+def _int(text: str | None, name: str) -> int:
+    try:
+        return int(text or "")
+    except ValueError:
+        raise RunsError(f"{name} must be an integer, got {text!r}") from None

@@ -1,0 +1,126 @@
+"""Serving the dashboard with uvicorn inside the caller's event loop (the CLI's, or a running campaign's).
+
+The socket is bound here, before serving, so a port in use is a clear error at once and ``:0`` yields the
+port really taken. uvicorn's own signal handling is off: the command that embeds the server decides what
+Ctrl-C means (the dashboard command stops cleanly, a campaign aborts its run as without a dashboard).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import socket
+from collections.abc import AsyncIterator, Iterator
+from dataclasses import dataclass
+from typing import Final
+
+import uvicorn
+
+from bench.dashboard.app import DashboardApp
+from bench.dashboard.hub import DashboardHub
+from bench.dashboard.security import (
+    TOKEN_ENV,
+    TOKEN_PARAM,
+    AddressError,
+    Guard,
+    HttpAddress,
+    check_token,
+    exposure_warning,
+    new_token,
+    parse_http_address,
+)
+
+STOP_TIMEOUT_S: Final = 3.0
+
+
+class _EmbeddedServer(uvicorn.Server):
+    """uvicorn without its signal handlers (the module doc says why)."""
+
+    @contextlib.contextmanager
+    def capture_signals(self) -> Iterator[None]:
+        yield
+
+
+def session_token() -> str:
+    """The token from :data:`bench.dashboard.security.TOKEN_ENV`, or a new random one."""
+    given = os.environ.get(TOKEN_ENV)
+    return check_token(given) if given else new_token()
+
+
+def bind(address: HttpAddress) -> socket.socket:
+    """A listening TCP socket on ``address`` (raises :class:`AddressError` saying why it cannot)."""
+    family = socket.AF_INET6 if ":" in address.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((address.host, address.port))
+    except OSError as exc:
+        sock.close()
+        raise AddressError(f"cannot listen on {address.host}:{address.port}: {exc.strerror or exc}") from None
+    sock.listen(128)
+    sock.setblocking(False)
+    return sock
+
+
+@dataclass
+class RunningDashboard:
+    """A dashboard being served: its URL (with the token) and its app."""
+
+    url: str
+    address: HttpAddress
+    app: DashboardApp
+    warning: str | None
+
+
+@contextlib.asynccontextmanager
+async def serve(app: DashboardApp, address: HttpAddress) -> AsyncIterator[RunningDashboard]:
+    """Serve ``app`` on ``address`` for the duration of the block (the server task runs in this loop)."""
+    sock = bind(address)
+    port = sock.getsockname()[1]
+    bound = HttpAddress(address.host, port)
+    app.port = port
+    app.guard = Guard(app.guard.token, bound)
+    config = uvicorn.Config(
+        app.app,
+        log_level="warning",
+        access_log=False,
+        ws="websockets-sansio",
+        lifespan="on",
+        ws_ping_interval=5.0,
+        ws_ping_timeout=10.0,
+    )
+    server = _EmbeddedServer(config)
+    task = asyncio.create_task(server.serve(sockets=[sock]), name="dashboard http")
+    try:
+        while not server.started:
+            if task.done():
+                task.result()  # raises what stopped it
+                raise AddressError(f"the dashboard server on {address.host}:{port} did not start")
+            await asyncio.sleep(0.01)
+        url = f"http://{bound.url_host()}:{port}/?{TOKEN_PARAM}={app.guard.token}"
+        yield RunningDashboard(url, bound, app, exposure_warning(bound))
+    finally:
+        server.should_exit = True
+        try:
+            await asyncio.wait_for(asyncio.shield(task), STOP_TIMEOUT_S)
+        except (TimeoutError, Exception):
+            server.force_exit = True
+            task.cancel()
+            with contextlib.suppress(BaseException):
+                await task
+        sock.close()
+
+
+@contextlib.asynccontextmanager
+async def campaign_dashboard(
+    http: str, *, title: str = "campaign", runs_path: str | None = None
+) -> AsyncIterator[tuple[DashboardHub, RunningDashboard]]:
+    """The view a running campaign serves (``campaign run --dashboard``): a hub to subscribe to the
+    campaign's record stream, served read only (the campaign holds its board: no commands), its results
+    folder open in the runs viewer. Raises :class:`AddressError` for an address it cannot listen on."""
+    address = parse_http_address(http)
+    hub = DashboardHub(title=title)
+    app = DashboardApp(hub, Guard(session_token(), address), runs_path=runs_path)
+    async with serve(app, address) as running:
+        yield hub, running
