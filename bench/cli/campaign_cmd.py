@@ -78,6 +78,13 @@ def _connection(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--baud", type=int, default=DEFAULT_BAUD, help="baud rate (default %(default)s)")
     parser.add_argument("--mqtt", metavar="URL", help="also publish events and telemetry to this MQTT broker")
+    parser.add_argument(
+        "--dashboard",
+        nargs="?",
+        const="127.0.0.1:8050",
+        metavar="HOST:PORT",
+        help="also serve the live dashboard from this process (default 127.0.0.1:8050; URL on stderr)",
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
 
 
@@ -148,11 +155,24 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
             fail(f"--mqtt {args.mqtt}: {exc}")
             return EXIT_USAGE
         stream.subscribe(sink.on_record, "mqtt")
+    dashboard = None
+    if args.dashboard is not None:
+        from bench.dashboard.server import AddressError, CampaignDashboard
+
+        try:
+            dashboard = await CampaignDashboard.start(args.dashboard, stream, spec.name, results.root)
+        except AddressError as exc:
+            if sink is not None:
+                await sink.close()
+            fail(f"--dashboard {args.dashboard}: {exc}")
+            return EXIT_USAGE
     try:
         result = await run_campaign(spec, results, port=args.port, baudrate=args.baud, stream=stream)
     finally:
         if sink is not None:
             await asyncio.shield(sink.close())
+        if dashboard is not None:
+            await asyncio.shield(dashboard.close())
     _print_summary(result, args.json)
     return EXIT_DEVICE_ERROR if result.failures else EXIT_OK
 

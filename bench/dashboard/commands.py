@@ -9,10 +9,11 @@ lease runs the client keeps the board's host watchdog fed; the open tab renews i
 tab closes (or loses the server for longer than the lease) the lease lapses and the board is put idle.
 
 ``clear_faults`` clears the board's latched faults (held and guarded like the others: a board with a
-latched fault refuses every active mode). ``stop`` (and stop-all) always works on an enabled board: it does not wait behind other commands, releases
-every dashboard lease of the board and writes MODE idle, even while another owner holds it - a stop is the
-one command that must never be refused. A command in flight when a stop came is followed by a second stop.
-After every applied command the written registers are read back from the board and answered with it.
+latched fault refuses every active mode). ``stop`` (and stop-all) always works on an enabled board: it does
+not wait behind other commands, releases every dashboard lease of the board and writes MODE idle, even while
+another owner holds it - a stop is the one command that must never be refused. A command in flight when a
+stop came is followed by a second stop. After every applied command the written registers are read back
+from the board and answered with it.
 """
 
 from __future__ import annotations

@@ -11,8 +11,10 @@ import asyncio
 import contextlib
 import os
 import socket
+import sys
 from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Final
 
 import uvicorn
@@ -30,6 +32,7 @@ from bench.dashboard.security import (
     new_token,
     parse_http_address,
 )
+from bench.recording import RecordStream
 
 STOP_TIMEOUT_S: Final = 3.0
 
@@ -112,15 +115,31 @@ async def serve(app: DashboardApp, address: HttpAddress) -> AsyncIterator[Runnin
         sock.close()
 
 
-@contextlib.asynccontextmanager
-async def campaign_dashboard(
-    http: str, *, title: str = "campaign", runs_path: str | None = None
-) -> AsyncIterator[tuple[DashboardHub, RunningDashboard]]:
-    """The view a running campaign serves (``campaign run --dashboard``): a hub to subscribe to the
-    campaign's record stream, served read only (the campaign holds its board: no commands), its results
-    folder open in the runs viewer. Raises :class:`AddressError` for an address it cannot listen on."""
-    address = parse_http_address(http)
-    hub = DashboardHub(title=title)
-    app = DashboardApp(hub, Guard(session_token(), address), runs_path=runs_path)
-    async with serve(app, address) as running:
-        yield hub, running
+class CampaignDashboard:
+    """The view a running campaign serves (``campaign run --dashboard``): a hub subscribed to the campaign's
+    record stream, served read only (the campaign holds its board: no commands), the campaign's results
+    folder open in the runs viewer. The URL goes to stderr (stdout's last line is the report's path)."""
+
+    def __init__(
+        self, stack: contextlib.AsyncExitStack, hub: DashboardHub, running: RunningDashboard
+    ) -> None:
+        self._stack = stack
+        self.hub = hub
+        self.running = running
+
+    @classmethod
+    async def start(cls, http: str, stream: RecordStream, title: str, results: Path) -> CampaignDashboard:
+        """Raises :class:`AddressError` for an address it cannot listen on, before the campaign starts."""
+        address = parse_http_address(http)
+        hub = DashboardHub(title=f"campaign {title}")
+        app = DashboardApp(hub, Guard(session_token(), address), runs_path=str(results))
+        stack = contextlib.AsyncExitStack()
+        running = await stack.enter_async_context(serve(app, address))
+        stream.subscribe(hub.on_record, "dashboard")
+        if running.warning:
+            print(running.warning, file=sys.stderr, flush=True)
+        print(f"dashboard: {running.url}", file=sys.stderr, flush=True)
+        return cls(stack, hub, running)
+
+    async def close(self) -> None:
+        await self._stack.aclose()

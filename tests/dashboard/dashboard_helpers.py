@@ -36,7 +36,9 @@ def feed(hub: DashboardHub, ticks: Iterable[int], key: str = "0x10", rx_s: float
         hub.add_sample(key, sample(tick, int(key.rsplit("/", 1)[-1], 16)), rx_s)
 
 
-def make_app(hub: DashboardHub, commands: DashboardCommands | None = None, runs: str | None = None) -> DashboardApp:
+def make_app(
+    hub: DashboardHub, commands: DashboardCommands | None = None, runs: str | None = None
+) -> DashboardApp:
     return DashboardApp(hub, Guard(TOKEN, ADDRESS), commands=commands, runs_path=runs)
 
 
@@ -86,7 +88,9 @@ def buckets_of(messages: Iterable[dict[str, Any]], key: str = "0x10") -> dict[in
 @contextlib.contextmanager
 def emulator(boards: int = 1, speed: str = "1") -> Iterator[dict[str, Any]]:
     """A built-in emulator on a pty, as its own process; yields its JSON line."""
-    argv = emulator_argv(plant="nonlinear", boards=boards, seed=3, speed=speed if speed == "max" else float(speed))
+    argv = emulator_argv(
+        plant="nonlinear", boards=boards, seed=3, speed=speed if speed == "max" else float(speed)
+    )
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                                env=emulator_env())  # fmt: skip
     try:

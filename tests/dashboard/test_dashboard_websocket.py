@@ -47,7 +47,9 @@ def test_a_frame_carries_buckets_of_the_window_raw_samples_and_the_state() -> No
     with client(make_app(hub)) as c, c.websocket_connect(ws_url(), headers=HEADERS) as ws:
         ws.send_text(hello(window_s=30, width_px=300))
         welcome = ws.receive_json()
-        assert welcome["type"] == "welcome" and welcome["bucket_ticks"] == 10 and welcome["epoch"] == hub.epoch
+        assert (
+            welcome["type"] == "welcome" and welcome["bucket_ticks"] == 10 and welcome["epoch"] == hub.epoch
+        )
         frame = frames_until(ws, has_board)[-1]
         board = frame["boards"]["0x10"]
         assert board["reset"] is True and board["segment"] == 0
@@ -58,7 +60,9 @@ def test_a_frame_carries_buckets_of_the_window_raw_samples_and_the_state() -> No
         state = board["state"]
         assert state["tick"] == 999 and state["mode"] == "position" and state["samples"] == 1000
         feed(hub, range(1000, 1025))
-        later = frames_until(ws, lambda m: has_board(m) and "raw" in m["boards"]["0x10"])[-1]["boards"]["0x10"]
+        later = frames_until(ws, lambda m: has_board(m) and "raw" in m["boards"]["0x10"])[-1]["boards"][
+            "0x10"
+        ]
         assert "reset" not in later
         assert [b[0] for b in later.get("buckets", [])] == [99, 100, 101]
         assert [r[0] for r in later["raw"]] == list(range(1000, 1025))
@@ -218,9 +222,12 @@ def test_a_page_that_sends_no_hello_or_a_bad_message_is_told_why() -> None:
     ],
 )
 def test_a_websocket_without_the_token_or_from_a_foreign_origin_is_refused(url: str, headers: dict) -> None:
-    with client(make_app(DashboardHub())) as c, pytest.raises(WebSocketDisconnect) as refused:
-        with c.websocket_connect(url, headers=headers):
-            pass
+    with (
+        client(make_app(DashboardHub())) as c,
+        pytest.raises(WebSocketDisconnect) as refused,
+        c.websocket_connect(url, headers=headers),
+    ):
+        pass
     assert refused.value.code == 1008
 
 
@@ -234,7 +241,9 @@ def test_the_page_needs_the_token_once_then_its_cookie() -> None:
         assert "HttpOnly" in cookie and "SameSite=strict" in cookie
         page = c.get("/")  # the client kept the cookie
         assert page.status_code == 200 and "uPlot.iife.min.js" in page.text
-        assert c.get("/static/vendor/uPlot.iife.min.js").text.startswith("/*! https://github.com/leeoniya/uPlot")
+        assert c.get("/static/vendor/uPlot.iife.min.js").text.startswith(
+            "/*! https://github.com/leeoniya/uPlot"
+        )
         assert c.get("/static/../app.py").status_code == 404
         assert c.get("/", headers={"origin": "http://127.0.0.1:9999"}).status_code == 403
         with c.websocket_connect("/ws", headers={**HEADERS, "cookie": cookie.split(";")[0]}) as ws:

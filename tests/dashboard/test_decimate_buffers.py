@@ -6,6 +6,7 @@ import sqlite3
 
 import numpy as np
 import pytest
+from dashboard_helpers import sample
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -15,8 +16,6 @@ from bench.dashboard.hub import DashboardHub
 from bench.recording import RecordStream, RunRecorder
 from bench.records import Gap
 from bench.store import RunStore, SampleWriter, run_metadata
-
-from dashboard_helpers import sample
 
 
 def rows_of(ticks: list[int]) -> np.ndarray:
@@ -91,7 +90,7 @@ def test_minmax_series_keeps_peaks_and_caps_the_points() -> None:
     assert len(out_x) <= 400 and np.all(np.diff(out_x) >= 0)
     assert out_y.max() == 50.0 and out_y.min() == -7.0
     assert np.nanmax(out_n) == 50.0
-    small_x, [small_y] = minmax_series(x[:10], [y[:10]], 400)
+    small_x, _ = minmax_series(x[:10], [y[:10]], 400)
     assert len(small_x) == 10
 
 

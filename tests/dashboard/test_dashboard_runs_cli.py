@@ -1,0 +1,169 @@
+"""The runs viewer's API, the MQTT source's gap accounting, the addresses and the command line's usage
+errors (exit code 2)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from dashboard_helpers import TOKEN, client, make_app, sample
+
+from bench.cli import main
+from bench.dashboard.hub import DashboardHub
+from bench.dashboard.mqtt_source import MqttSource
+from bench.dashboard.runs import RunsError, list_runs, load_run
+from bench.dashboard.security import AddressError, Guard, HttpAddress, exposure_warning, parse_http_address
+from bench.mqtt.payloads import TelemetryBatch, encode_telemetry
+from bench.mqtt.settings import parse_mqtt_url
+from bench.recording import RecordStream, RunRecorder
+from bench.records import Gap
+from bench.store import RunStore, SampleWriter, run_metadata
+
+
+def write_run(path: Path, key: str, ticks: range, scale: float = 1.0, gap_at: int | None = None) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    store = RunStore.create(path)
+    run_id = store.start_run("position_step", run_metadata(port="x", boards={}, extra={"run": {"key": key}}),
+                             tick_s=0.01, start_tick=ticks.start)  # fmt: skip
+    writer = SampleWriter(path, run_id, tick_s=0.01, start_tick=ticks.start)
+    recorder = RunRecorder(writer, RecordStream())
+    for tick in ticks:
+        if gap_at is not None and gap_at <= tick < gap_at + 5:
+            continue
+        s = sample(tick)._replace(position_mm=scale * tick)
+        if gap_at is not None and tick == gap_at + 5:
+            s = s._replace(gap=Gap(0x10, gap_at, gap_at + 4, 5, 0))
+        recorder.offer(s)
+    writer.close()
+    store.finish_run(run_id, "completed")
+    store.close()
+
+
+@pytest.fixture
+def results(tmp_path: Path) -> Path:
+    root = tmp_path / "paper-1"
+    root.mkdir()
+    (root / "campaign.json").write_text(json.dumps({"name": "paper"}))
+    write_run(
+        root / "runs" / "simulation" / "position_step.r1.db", "simulation/position_step/r1", range(100, 20100)
+    )
+    write_run(root / "runs" / "experiment" / "position_step.r1.db", "experiment/position_step/r1",
+              range(0, 3000), scale=2.0, gap_at=1000)  # fmt: skip
+    return root
+
+
+def test_a_results_folder_lists_every_run_and_a_run_comes_back_decimated_with_its_gaps(results: Path) -> None:
+    listing = list_runs(results)
+    assert listing["kind"] == "results"
+    labels = sorted(r["label"] for r in listing["runs"])
+    assert labels == ["experiment/position_step/r1", "simulation/position_step/r1"]
+    sim = next(r for r in listing["runs"] if r["label"].startswith("simulation"))
+    assert sim["samples"] == 20000 and sim["boards"] == ["0x10"] and sim["status"] == "completed"
+    run = load_run(sim["db"], sim["run_id"], None, points=2000)
+    assert run["decimated"] is True and len(run["time_s"]) <= 2000
+    assert run["time_s"][0] == 0.0 and math.isclose(run["time_s"][-1], 199.99)
+    assert max(run["signals"]["position_mm"]) == pytest.approx(20099.0)  # the peak survives decimation
+    exp = next(r for r in listing["runs"] if r["label"].startswith("experiment"))
+    run = load_run(exp["db"], exp["run_id"], 0x10)
+    assert run["decimated"] is False and run["samples"] == 2995
+    assert run["gaps"] == [[pytest.approx(10.0), pytest.approx(10.04), 5]]
+    single = list_runs(exp["db"])
+    assert single["kind"] == "database" and len(single["runs"]) == 1
+
+
+def test_the_viewer_refuses_what_is_not_a_run(results: Path, tmp_path: Path) -> None:
+    (tmp_path / "notes.db").write_text("not sqlite")
+    for path, why in [
+        (tmp_path / "nothing-here", "no such file"),
+        (tmp_path, "not a campaign results folder"),
+        (tmp_path / "notes.db", "not a run database"),
+    ]:
+        with pytest.raises(RunsError, match=why):
+            list_runs(path)
+    db = results / "runs" / "simulation" / "position_step.r1.db"
+    with pytest.raises(RunsError, match="no samples of board 0x11"):
+        load_run(db, 1, 0x11)
+
+
+def test_the_runs_api_needs_the_token_and_answers_errors_as_400(results: Path) -> None:
+    app = make_app(DashboardHub(), runs=str(results))
+    with client(app) as c:
+        assert c.get("/api/runs").status_code == 403
+        listing = c.get(f"/api/runs?token={TOKEN}").json()  # the folder given at start
+        assert len(listing["runs"]) == 2
+        run = listing["runs"][0]
+        body = c.get(
+            "/api/run", params={"token": TOKEN, "db": run["db"], "run": run["run_id"], "points": 100}
+        )
+        assert body.status_code == 200 and len(body.json()["time_s"]) <= 100
+        bad = c.get("/api/run", params={"token": TOKEN, "db": run["db"], "run": "x"})
+        assert bad.status_code == 400 and "run must be an integer" in bad.json()["error"]
+        missing = c.get("/api/runs", params={"token": TOKEN, "path": "/no/such/place"})
+        assert missing.status_code == 400
+
+
+def test_mqtt_batches_lost_in_flight_are_an_unrecorded_gap_and_link_losses_a_link_gap() -> None:
+    hub = DashboardHub()
+    source = MqttSource(parse_mqtt_url("mqtt://127.0.0.1:1"), hub)
+
+    def batch(seq: int, ticks: range, lost: int = 0) -> bytes:
+        return encode_telemetry(TelemetryBatch("lab-a", 0x10, seq, lost, tuple(sample(t) for t in ticks)))
+
+    source.handle("pneumo/v1/lab-a/0x10/telemetry", batch(0, range(0, 10)), 1.0)
+    source.handle("pneumo/v1/lab-a/0x10/telemetry", batch(1, range(10, 20)), 1.0)
+    source.handle("pneumo/v1/lab-a/0x10/telemetry", batch(4, range(50, 60)), 1.0)  # batches 2, 3 lost
+    source.handle("pneumo/v1/lab-a/0x10/telemetry", batch(5, range(63, 70), lost=3), 1.0)  # 60-62: the link
+    source.handle("pneumo/v1/lab-a/0x10/state", b'{"lease": "held", "commands_enabled": true}', 1.0)
+    source.handle("pneumo/v1/lab-a/0x10/telemetry", b"{not json", 1.0)
+    with hub.locked() as boards:
+        buffer = boards["lab-a/0x10"]
+        assert [(g.first_tick, g.last_tick, g.lost, g.kind) for g in buffer.gaps] == [
+            (20, 49, 30, "unrecorded"),
+            (60, 62, 3, "link"),
+        ]
+        assert buffer.health.samples == 37 and buffer.extra == {"lease": "held", "commands_enabled": True}
+    assert source.bad_messages == 1
+
+
+def test_addresses_and_the_warning_off_loopback() -> None:
+    assert parse_http_address("127.0.0.1:8050") == HttpAddress("127.0.0.1", 8050)
+    assert parse_http_address(":0") == HttpAddress("127.0.0.1", 0)
+    assert parse_http_address("[::1]:9000").loopback
+    for bad in ("8050", "127.0.0.1:http", "127.0.0.1:70000", "::1:80", "a b:80"):
+        with pytest.raises(AddressError):
+            parse_http_address(bad)
+    assert exposure_warning(HttpAddress("localhost", 1)) is None
+    warning = exposure_warning(HttpAddress("0.0.0.0", 8050))
+    assert warning is not None and "reachable from other machines" in warning
+    wildcard = Guard(TOKEN, HttpAddress("0.0.0.0", 8050))
+    assert wildcard.origin_ok("http://lab-pc.local:8050", "lab-pc.local:8050", 8050)
+    assert not wildcard.origin_ok("http://evil.example:8050", "lab-pc.local:8050", 8050)
+    assert Guard(TOKEN, HttpAddress("127.0.0.1", 8050)).origin_ok(None, None, 8050)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["dashboard", "--http", "localhost"], "not HOST:PORT"),
+        (["dashboard", "--enable-commands", "0x10,zz"], "not a board address"),
+        (["dashboard", "--mqtt", "http://broker"], "mqtt"),
+        (["dashboard", "--mqtt", "mqtt://127.0.0.1", "--port", "/dev/null"], "does not take --port"),
+        (["dashboard", "--mqtt", "mqtt://127.0.0.1", "--enable-commands", "0x10"], "own topics"),
+        (["dashboard", "--buffer-s", "0"], "--buffer-s"),
+        (["dashboard", "--runs", "/no/such/results"], "no such file"),
+        (["campaign", "run", "campaigns/paper.toml", "--dashboard", "127.0.0.1:99999"], "0..65535"),
+    ],
+)
+def test_bad_input_is_a_clear_error_and_exit_code_2(argv: list[str], message: str, capsys, tmp_path) -> None:
+    if argv[0] == "campaign":
+        argv = [*argv, "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_bad_token_in_the_environment_is_refused(monkeypatch, capsys) -> None:
+    monkeypatch.setenv("PNEUMO_DASHBOARD_TOKEN", "short")
+    assert main(["dashboard"]) == 2
+    assert "PNEUMO_DASHBOARD_TOKEN" in capsys.readouterr().err
