@@ -74,12 +74,14 @@ def check_versions() -> tuple[str, int]:
     installed = metadata.version("playwright")
     pinned = pinned_playwright()
     if installed != pinned:
-        raise AssertionError(f"playwright {installed} is installed, pyproject pins {pinned}: pip install '.[test]'")
+        raise AssertionError(
+            f"playwright {installed} is installed, pyproject pins {pinned}: pip install '.[test]'"
+        )
     wanted, have = driver_chromium_major(), chromium_major()
     if wanted != have:
         raise AssertionError(
-            f"playwright {pinned}'s driver is built for Chromium {wanted}, the system has Chromium {have}: pin "
-            "the playwright release whose driver/package/browsers.json names that Chromium major"
+            f"playwright {pinned}'s driver is built for Chromium {wanted}, the system has Chromium {have}: "
+            "pin the playwright release whose driver/package/browsers.json names that Chromium major"
         )
     return pinned, have
 

@@ -81,7 +81,7 @@ def page(chromium: Any, live: DashboardProcess) -> Iterator[Any]:
 
 
 def tiles(page: Any) -> dict[str, dict[str, Any]]:
-    return page.evaluate("Object.fromEntries(window.dashboard.keys().map(k => [k, window.dashboard.tile(k)]))")
+    return page.evaluate("Object.fromEntries(window.dashboard.keys().map(k => [k, dashboard.tile(k)]))")
 
 
 def chart_pixels(page: Any, key: str) -> Image.Image:
@@ -214,14 +214,17 @@ def test_a_clicked_command_is_read_back_from_the_board_and_a_closed_tab_lets_it_
     watcher.close()
 
 
-def test_a_page_of_another_origin_or_without_the_token_is_refused(chromium: Any, live: DashboardProcess) -> None:
+def test_a_page_of_another_origin_or_without_the_token_is_refused(
+    chromium: Any, live: DashboardProcess
+) -> None:
     context = chromium.new_context()
     page = context.new_page()
     bare = live.url.split("?")[0]
     response = page.goto(bare)
     assert response.status == 403 and "Not allowed" in page.content()
     opens = """url => new Promise(resolve => { const ws = new WebSocket(url);
-        ws.onopen = () => { ws.close(); resolve('open'); }; ws.onclose = e => resolve('closed ' + e.code); })"""
+        ws.onopen = () => { ws.close(); resolve('open'); };
+        ws.onclose = e => resolve('closed ' + e.code); })"""
     ws_url = bare.replace("http://", "ws://") + f"ws?token={TOKEN}"
     with foreign_site() as other:
         page.goto(other)
@@ -240,9 +243,10 @@ def test_the_runs_viewer_overlays_two_runs_and_exports_a_png(
     root = tmp_path / "paper-1"
     root.mkdir()
     (root / "campaign.json").write_text("{}")
-    write_run(root / "runs" / "simulation" / "position_step.r1.db", "simulation/position_step/r1", range(0, 3000))
-    write_run(root / "runs" / "experiment" / "position_step.r1.db", "experiment/position_step/r1",
-              range(0, 3000), scale=0.8, gap_at=1500)  # fmt: skip
+    runs = root / "runs"
+    write_run(runs / "simulation" / "position_step.r1.db", "simulation/position_step/r1", range(0, 3000))
+    write_run(runs / "experiment" / "position_step.r1.db", "experiment/position_step/r1", range(0, 3000),
+              scale=0.8, gap_at=1500)  # fmt: skip
     context = chromium.new_context(viewport={"width": 1300, "height": 900}, accept_downloads=True)
     page = context.new_page()
     page.goto(live.url)
