@@ -30,6 +30,8 @@ from bench.dashboard.commands import DashboardCommands
 from bench.dashboard.hub import DashboardHub
 from bench.dashboard.protocol import (
     FRAME_S,
+    FRAMES_IN_FLIGHT,
+    Ack,
     CommandRequest,
     FrameBuilder,
     Hello,
@@ -180,6 +182,9 @@ class _Connection:
         self._send_lock = asyncio.Lock()
         self._tasks: set[asyncio.Task[None]] = set()
         self.tab = ""
+        self.flow_control = False
+        self.acked = 0
+        self._acked = asyncio.Event()
 
     async def send(self, message: dict[str, Any]) -> None:
         text = json.dumps(message, separators=(",", ":"))
@@ -198,6 +203,7 @@ class _Connection:
             await self.ws.close(code=POLICY_VIOLATION)
             return
         self.tab = hello.tab
+        self.flow_control = hello.acks
         builder = FrameBuilder(self.hub, hello.view, hello.epoch, hello.cursors)
         await self.send(self._welcome(builder))
         sender = asyncio.create_task(self._frames(builder), name=f"dashboard frames {self.tab}")
@@ -214,6 +220,9 @@ class _Connection:
                     await self.send(self._welcome(builder))
                 elif isinstance(message, CommandRequest):
                     self._spawn(self._command(message))
+                elif isinstance(message, Ack):
+                    self.acked = max(self.acked, message.seq)
+                    self._acked.set()
                 elif isinstance(message, Renew):
                     if self.commands is not None:
                         self._spawn(self._renew())
@@ -238,6 +247,9 @@ class _Connection:
         loop = asyncio.get_running_loop()
         due = loop.time()
         while True:
+            while self.flow_control and builder.seq - self.acked >= FRAMES_IN_FLIGHT:
+                self._acked.clear()  # the page is behind: what accumulates goes in the next frame
+                await self._acked.wait()
             frame, fills = builder.frame()
             await self.send(frame)
             backfill = self.hub.backfill

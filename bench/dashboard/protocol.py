@@ -9,6 +9,9 @@ Page to server:
 - ``{"type": "view", "window_s": W, "width_px": P}``: the plots changed size; the page starts over.
 - ``{"type": "command", "id": N, "board": KEY, "command": NAME, "args": {...}}`` and ``{"type": "renew"}``
   (:mod:`bench.dashboard.commands`).
+- ``{"type": "ack", "seq": N}`` after handling frame N, when its hello said ``"acks": true``: the server
+  keeps at most two frames unacknowledged, so a page that cannot keep up gets fuller frames, not a queue
+  (nothing is dropped: a frame carries everything since the previous one).
 
 Server to page:
 
@@ -91,6 +94,14 @@ class Hello:
     epoch: str | None
     view: View
     cursors: Mapping[str, Cursor]
+    acks: bool = False
+    """The page acknowledges each frame (``{"type": "ack", "seq": N}``): at most :data:`FRAMES_IN_FLIGHT`
+    go unacknowledged, so a page that falls behind gets fewer, fuller frames instead of a queue."""
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    seq: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,7 +117,10 @@ class Renew:
     pass
 
 
-ClientMessage = Hello | View | CommandRequest | Renew
+ClientMessage = Hello | View | CommandRequest | Renew | Ack
+
+FRAMES_IN_FLIGHT: Final = 2
+"""Frames sent and not yet acknowledged by a page that asked for flow control."""
 
 
 def parse_message(text: str | bytes) -> ClientMessage:
@@ -128,7 +142,12 @@ def parse_message(text: str | bytes) -> ClientMessage:
         return _command(body)
     if kind == "renew":
         return Renew()
-    raise ProtocolError(f"unknown message type {kind!r}; known: hello, view, command, renew")
+    if kind == "ack":
+        seq = body.get("seq")
+        if not _is_int(seq) or seq < 0:
+            raise ProtocolError("an ack names the frame's seq (an integer >= 0)")
+        return Ack(seq)
+    raise ProtocolError(f"unknown message type {kind!r}; known: hello, view, command, renew, ack")
 
 
 def _number(body: Mapping[str, Any], key: str, low: float, high: float) -> float:
@@ -168,7 +187,10 @@ def _hello(body: Mapping[str, Any]) -> Hello:
         if not _is_int(tick) or not _is_int(segment) or tick < 0 or segment < 0:
             raise ProtocolError(f"cursor of {key!r} needs integer tick and segment >= 0")
         cursors[str(key)] = Cursor(tick, segment)
-    return Hello(tab, epoch, view, cursors)
+    acks = body.get("acks", False)
+    if not isinstance(acks, bool):
+        raise ProtocolError("acks must be true or false")
+    return Hello(tab, epoch, view, cursors, acks)
 
 
 def _command(body: Mapping[str, Any]) -> CommandRequest:

@@ -2,7 +2,9 @@
 // board drawn with uPlot at a fixed rate whatever the telemetry rate, and the runs viewer.
 "use strict";
 (() => {
-  const DRAW_MS = 50;             // redraw period: 20 frames per second, whatever arrives
+  const PX_PER_BUCKET = 2;
+  const TEXT_MS = 200;            // a tile's numbers are rewritten 5 times a second (layout costs more than a plot)
+  const MIN_DRAW_MS = 12;         // at most one redraw per display frame (60 Hz), however fast data comes
   const RECONNECT_MIN_MS = 300;
   const RECONNECT_MAX_MS = 5000;
   const LATENCY_KEPT = 200000;    // tick-to-screen stamps kept for a benchmark to drain
@@ -28,20 +30,24 @@
 
   const state = {
     ws: null, connected: false, epoch: null, welcome: null, reconnects: 0, holdUntil: 0,
-    backoff: RECONNECT_MIN_MS, view: { window_s: 30, width_px: 400 }, tickS: 0.01, bt: 1,
-    commands: new Set(), draws: 0, fps: 0, nextId: 1, replies: new Map(), framesIn: 0,
+    backoff: RECONNECT_MIN_MS, view: { window_s: 30, width_px: 200 }, tickS: 0.01, bt: 1,
+    commands: new Set(), draws: 0, drawMs: 0, fps: 0, nextId: 1, replies: new Map(), framesIn: 0,
   };
   const tiles = new Map();
 
+  // Per sample drawn: the host's receive stamp, when the server built the frame that carried it, when the
+  // page received that frame and when the sample was drawn (Unix ms, one clock).
+  const STAMPS = ["rx", "sent", "recv", "draw"];
   const latency = {
-    rx: new Float64Array(LATENCY_KEPT), draw: new Float64Array(LATENCY_KEPT), n: 0, dropped: 0,
-    push(rx, drawn) {
+    cols: STAMPS.map(() => new Float64Array(LATENCY_KEPT)), n: 0, dropped: 0,
+    push(rx, sent, recv, drawn) {
       if (this.n >= LATENCY_KEPT) { this.dropped++; return; }
-      this.rx[this.n] = rx; this.draw[this.n] = drawn; this.n++;
+      const c = this.cols, i = this.n++;
+      c[0][i] = rx; c[1][i] = sent; c[2][i] = recv; c[3][i] = drawn;
     },
     drain() {
-      const out = { rx: Array.from(this.rx.subarray(0, this.n)), draw: Array.from(this.draw.subarray(0, this.n)),
-                    dropped: this.dropped };
+      const out = { dropped: this.dropped };
+      STAMPS.forEach((name, j) => { out[name] = Array.from(this.cols[j].subarray(0, this.n)); });
       this.n = 0; this.dropped = 0;
       return out;
     },
@@ -93,9 +99,9 @@
                { scale: "N", side: 1, size: 46, label: "N", labelSize: 12, grid: { show: false } }],
         series: [
           {},
-          { scale: "mm", stroke: "#1f77b4", width: 1.5 },
+          { scale: "mm", stroke: "#1f77b4", width: 1.25 },
           { scale: "mm", stroke: "rgba(31,119,180,0.55)", width: 1, dash: [5, 4] },
-          { scale: "N", stroke: "#d62728", width: 1.2 },
+          { scale: "N", stroke: "#d62728", width: 1 },
           { scale: "N", stroke: "rgba(214,39,40,0.55)", width: 1, dash: [5, 4] },
           { scale: "pwm", stroke: "rgba(120,120,120,0.45)", width: 1 },
         ],
@@ -118,7 +124,7 @@
       this.stats.resets++;
     }
 
-    ingest(b) {
+    ingest(b, sent, recv) {
       if (b.reset) this.clear();
       this.segment = b.segment;
       if (b.buckets) this.addBuckets(b.buckets, false);
@@ -127,7 +133,7 @@
           if (this.lastTick !== null && row[R.tick] <= this.lastTick && !b.reset) continue;
           this.tail.push(row);
           this.lastTick = row[R.tick];
-          this.pending.push(row[R.rx]);
+          this.pending.push(row[R.rx], sent, recv);
           this.stats.raw++;
         }
         this.pruneTail();
@@ -203,12 +209,14 @@
       const s = this.bstate;
       const stale = !connected || !s || s.stale;
       this.el.classList.toggle("stale", stale);
-      if (!this.dirty) return;
+      if (!this.dirty) return false;
       this.dirty = false;
-      this.renderText();
+      const t = performance.now();
+      if (t - (this.textAt || 0) >= TEXT_MS) { this.textAt = t; this.renderText(); }
       this.drawing = this.pending;
       this.pending = [];
       this.plot.setData(this.data());
+      return true;
     }
 
     afterDraw(u) {
@@ -222,8 +230,8 @@
       const drawing = this.drawing;
       if (drawing && drawing.length) {
         const t = now();
-        for (const rx of drawing) latency.push(rx, t);
-        this.stats.drawn += drawing.length;
+        for (let i = 0; i < drawing.length; i += 3) latency.push(drawing[i], drawing[i + 1], drawing[i + 2], t);
+        this.stats.drawn += drawing.length / 3;
         this.drawing = null;
       }
     }
@@ -309,7 +317,8 @@
   }
 
   function maybeResize(tile) {
-    const width = Math.floor(tile.el.querySelector(".chart").clientWidth);
+    // one bucket per PX_PER_BUCKET pixels: a min/max pair that narrow is still every peak, at half the points
+    const width = Math.floor(tile.el.querySelector(".chart").clientWidth / PX_PER_BUCKET);
     if (width > 0 && Math.abs(width - state.view.width_px) / state.view.width_px > 0.1) {
       state.view.width_px = width;
       sendView();
@@ -324,7 +333,7 @@
     ws.onopen = () => {
       const cursors = {};
       for (const [key, t] of tiles) if (t.lastTick !== null) cursors[key] = { tick: t.lastTick, segment: t.segment };
-      ws.send(JSON.stringify({ type: "hello", tab, epoch: state.epoch, view: state.view, cursors }));
+      ws.send(JSON.stringify({ type: "hello", tab, epoch: state.epoch, view: state.view, cursors, acks: true }));
     };
     ws.onmessage = (event) => handle(JSON.parse(event.data));
     ws.onclose = () => {
@@ -381,13 +390,15 @@
     } else if (msg.type === "frame") {
       state.framesIn++;
       state.bt = msg.bucket_ticks;
-      for (const [key, b] of Object.entries(msg.boards)) tileFor(key).ingest(b);
+      const recv = now();
+      for (const [key, b] of Object.entries(msg.boards)) tileFor(key).ingest(b, msg.time_ms, recv);
       if (msg.events && msg.events.length) {
         const e = msg.events[msg.events.length - 1];
         $("event").textContent = [e.event, e.campaign, e.experiment, e.run, e.error].filter(Boolean).join(" · ");
       }
       const st = msg.status || {};
       $("status").textContent = [st.source, st.error].filter(Boolean).join(" · ");
+      send({ type: "ack", seq: msg.seq });
     } else if (msg.type === "fill") {
       const tile = tiles.get(msg.key);
       if (tile && tile.segment === msg.segment && msg.bucket_ticks === state.bt) tile.addBuckets(msg.buckets, true);
@@ -400,17 +411,21 @@
     }
   }
 
-  // --- the fixed-rate redraw ---------------------------------------------------------------------------
+  // --- the redraw: decoupled from the input rate ------------------------------------------------------
+  // Samples only accumulate as they arrive; tiles are redrawn on the next animation frame after a server
+  // frame (20 per second whatever the telemetry rate), each tile once, so a burst of input never costs more
+  // draws and a slow draw never queues any.
   let lastDraw = 0, fpsCount = 0, fpsSince = performance.now();
   function frame(ts) {
     requestAnimationFrame(frame);
-    if (ts - lastDraw < DRAW_MS - 4) return;
-    lastDraw = ts;
-    for (const t of tiles.values()) t.draw(state.connected);
-    state.draws++;
-    fpsCount++;
+    if (ts - lastDraw < MIN_DRAW_MS) return;
+    let drew = 0;
+    const t0 = performance.now();
+    for (const tile of tiles.values()) if (tile.draw(state.connected)) drew++;
+    if (drew) { lastDraw = ts; state.drawMs += performance.now() - t0; state.draws += drew; fpsCount += drew; }
     if (ts - fpsSince >= 1000) {
-      state.fps = (fpsCount * 1000) / (ts - fpsSince);
+      // the page's frame rate: how often a tile is redrawn, per tile
+      state.fps = (fpsCount * 1000) / (ts - fpsSince) / Math.max(1, tiles.size);
       fpsCount = 0; fpsSince = ts;
       $("fps").textContent = `${state.fps.toFixed(0)} fps`;
     }
@@ -544,6 +559,7 @@
                          framesIn: state.framesIn, bucket_ticks: state.bt, view: { ...state.view } }),
     fps: () => state.fps,
     draws: () => state.draws,
+    drawMs: () => state.drawMs,
     latency: () => latency.drain(),
     // Cut the websocket as a network failure would, and keep it down for holdMs.
     dropSocket(holdMs) {
