@@ -207,7 +207,7 @@
 
     draw(connected) {
       const s = this.bstate;
-      const stale = !connected || !s || s.stale;
+      const stale = !connected || !s || s.stale || s.bench_online === false;
       this.el.classList.toggle("stale", stale);
       if (!this.dirty) return false;
       this.dirty = false;
@@ -433,6 +433,19 @@
   requestAnimationFrame(frame);
 
   setInterval(() => { if (state.commands.size) send({ type: "renew" }); }, 1000);
+
+  let resizeTimer = null;
+  window.addEventListener("resize", () => {
+    clearTimeout(resizeTimer);
+    resizeTimer = setTimeout(() => {
+      for (const t of tiles.values()) {
+        const width = Math.floor(t.el.querySelector(".chart").clientWidth);
+        if (width > 0 && width !== t.width) { t.width = width; t.plot.setSize({ width, height: 170 }); t.dirty = true; }
+      }
+      const first = tiles.values().next().value;
+      if (first) maybeResize(first);
+    }, 200);
+  });
 
   $("window").onchange = (e) => { state.view.window_s = Number(e.target.value); sendView(); };
   $("stop-all").onclick = () => sendCommand("*", "stop_all", {});
