@@ -47,6 +47,7 @@ from protocol.constants import (
     DeviceKind,
     ExcitationKind,
     Mode,
+    Mounting,
     RegType,
     TimeMode,
 )
@@ -344,6 +345,10 @@ BRIDGE_REGISTERS: Final[tuple[Register, ...]] = (
              "Telemetry frames not delivered (link backpressure)."),
     Register("SYNC_FAILED", 0x0D, _B, U32, 1, "writes", 0, U32_MAX, RO, 0,
              "Scheduled SyncWrites refused by a board when applied (e.g. FAULT_ACTIVE)."),
+    Register("WRITES_SERVED", 0x0E, _B, U32, 1, "requests", 0, U32_MAX, RO, 0,
+             "WriteRequests and SyncWrites served, to any device (a retry answered from the cache is not)."),
+    Register("RETRIES_ANSWERED", 0x0F, _B, U32, 1, "requests", 0, U32_MAX, RO, 0,
+             "Requests answered from the reply cache: retries, not served again."),
     Register("TELEMETRY_PERIOD", 0x10, _B, U16, 1, "ticks", 0, U16_MAX, RW, 0,
              "Telemetry period (0 = off); also set by StreamConfig."),
     Register("BAUD", 0x11, _B, U32, 1, "bit/s", 0, U32_MAX, RO, DEFAULT_BAUD,
@@ -369,10 +374,15 @@ FIXTURE_REGISTERS: Final[tuple[Register, ...]] = (
     Register("CLAMP", 0x12, _X, U8, 1, "bool", 0, 1, RW, 0, "0 free, 1 clamp the rod where it is."),
     Register("SUPPLY_KPA", 0x13, _X, U16, 1, "kPa", 100, 1_000, RW, 700, "Absolute supply pressure."),
     Register("LINK_DROP_PPM", 0x14, _X, U32, 1, "ppm", 0, PPM_MAX, RW, 0,
-             "Probability (ppm) that the endpoint drops a whole frame, either direction."),
+             "Probability (ppm) that the endpoint drops a byte, either direction."),
     Register("LINK_BER_PPM", 0x15, _X, U32, 1, "ppm", 0, PPM_MAX, RW, 0,
              "Bit error rate (ppm per bit) the endpoint applies to bytes, either direction."),
     Register("LINK_LATENCY_US", 0x16, _X, U32, 1, "us", 0, PPM_MAX, RW, 0, "Added one-way link latency."),
+    Register("MOUNTING", 0x17, _X, U8, 1, "enum", 0, int(max(Mounting)), RO, int(Mounting.HORIZONTAL),
+             "How TARGET_BOARD's cylinder is mounted: 0 horizontal, 1 vertical rod down, 2 vertical rod up."),
+    Register("RESET", 0x18, _X, U8, 1, "command", 1, 1, WO, 1,
+             "Write 1: TARGET_BOARD's plant to its construction state, its board to power-up, fixture "
+             "settings to defaults."),
 )  # fmt: skip
 
 REGISTER_TABLES: Final[dict[DeviceKind, tuple[Register, ...]]] = {

@@ -3,7 +3,12 @@
 Registers (protocol's FIXTURE table): TARGET_BOARD selects the actuator board the fixture acts on; PAYLOAD_G,
 CLAMP and SUPPLY_KPA are that board's payload (grams), rod clamp and absolute supply pressure, applied to its
 plant at once (effective from the plant's next step). They are remembered per board: selecting another
-TARGET_BOARD shows that board's values. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
+TARGET_BOARD shows that board's values. MOUNTING reads how that board's cylinder is mounted (the plant's
+mounting: a mass hung on a horizontal rod deflects nothing, so the bench refuses the mass experiment there).
+Writing RESET = 1 puts that board's plant back to its construction state (noise re-seeded, so it replays the
+same input bit for bit), its board to power-up (registers to defaults, idle, faults cleared, sensors read
+again) and the fixture's settings for it to their defaults: every experiment can start from the same state
+without restarting the emulator. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
 endpoint, which applies them to the host link (:attr:`FixtureDevice.link_faults`).
 
 Nothing is applied at start: the registers show the defaults (no payload, rod free, 700 kPa - the default
@@ -19,16 +24,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
-from emulator.constants import ATMOSPHERE_PA, BOARD_ID_BASE
 from emulator.firmware.registers import RegisterFile, RegisterIssue
 from emulator.plant.base import Plant
-from protocol.constants import (
-    FIXTURE_ADDRESS,
-    Capability,
-    DeviceKind,
-    ErrorCode,
-)
+from emulator.plant.flow import ATMOSPHERE_PA
+from protocol import i2c
+from protocol.codec import FrameError, decode_body, encode_body
+from protocol.constants import FIXTURE_ADDRESS, REQUEST_TYPES, DeviceKind, ErrorCode
+from protocol.firmware import BOARD_ID_BASE, FIXTURE_CAPABILITIES
+from protocol.i2c import Command
 from protocol.messages import (
     ErrorReply,
     IdentifyReply,
@@ -55,13 +60,23 @@ R_SUPPLY_KPA = _address("SUPPLY_KPA")
 R_LINK_DROP_PPM = _address("LINK_DROP_PPM")
 R_LINK_BER_PPM = _address("LINK_BER_PPM")
 R_LINK_LATENCY_US = _address("LINK_LATENCY_US")
+R_MOUNTING = _address("MOUNTING")
+R_RESET = _address("RESET")
 
 _PAYLOAD_KG_PER_COUNT = by_name("PAYLOAD_G", _KIND).scale
+_DEFAULT_PAYLOAD_G = by_name("PAYLOAD_G", _KIND).default
+_DEFAULT_CLAMP = by_name("CLAMP", _KIND).default
+_DEFAULT_SUPPLY_KPA = by_name("SUPPLY_KPA", _KIND).default
 _PA_PER_KPA = 1000.0
 _U32_MASK = 0xFFFF_FFFF
 
-FIXTURE_CAPABILITIES = Capability.FIXTURE | Capability.SIMULATED
-"""What the fixture announces in IdentifyReply / CAPABILITIES."""
+
+class ResettableBoard(Protocol):
+    """What RESET needs of a board: back to power-up, then its sensors read from the plant."""
+
+    def reset(self) -> None: ...
+
+    def observe(self, plant: Plant) -> None: ...
 
 
 @dataclass(slots=True)
@@ -74,21 +89,40 @@ class _BoardFixture:
 
 
 class FixtureDevice:
-    """The fixture device serving ``plants`` (board address -> that board's plant)."""
+    """The fixture device serving ``plants`` (board address -> that board's plant) and, for RESET,
+    ``boards`` (board address -> the board driving that plant; None: RESET resets the plant alone)."""
 
-    __slots__ = ("_per_board", "_plants", "address", "regs", "tick_count")
+    __slots__ = ("_boards", "_per_board", "_plants", "address", "regs", "tick_count")
 
-    def __init__(self, plants: Mapping[int, Plant], *, address: int = FIXTURE_ADDRESS) -> None:
+    # The fixture sits on the I2C bus like a board (protocol.i2c): FORWARD, CHECK and APPLY; it counts the
+    # TICK general calls as its TICK register. It has no watchdog and streams nothing.
+
+    def __init__(
+        self,
+        plants: Mapping[int, Plant],
+        *,
+        boards: Mapping[int, ResettableBoard] | None = None,
+        address: int = FIXTURE_ADDRESS,
+    ) -> None:
         self.address = address
         self._plants = dict(plants)
+        self._boards = dict(boards or {})
         self.regs = RegisterFile(_KIND)
         self.regs.set_identity(BOARD_ID_BASE + address, FIXTURE_CAPABILITIES)
-        regs = self.regs
-        payload, clamp, supply = regs.raw(R_PAYLOAD_G), regs.raw(R_CLAMP), regs.raw(R_SUPPLY_KPA)
-        self._per_board = {board: _BoardFixture(payload, clamp, supply) for board in self._plants}
+        self._per_board = {board: self._defaults() for board in self._plants}
         if self._plants and self.regs.raw(R_TARGET_BOARD) not in self._plants:
             self.regs.set_raw(R_TARGET_BOARD, min(self._plants))
+        self._show_mounting()
         self.tick_count = 0
+
+    @staticmethod
+    def _defaults() -> _BoardFixture:
+        return _BoardFixture(_DEFAULT_PAYLOAD_G, _DEFAULT_CLAMP, _DEFAULT_SUPPLY_KPA)
+
+    def _show_mounting(self) -> None:
+        plant = self._plants.get(self.regs.raw(R_TARGET_BOARD))
+        if plant is not None:
+            self.regs.set_raw(R_MOUNTING, int(plant.mounting))
 
     @property
     def link_faults(self) -> tuple[int, int, int]:
@@ -127,6 +161,30 @@ class FixtureDevice:
             return self.regs.identify_reply(self.address, request.seq)
         return ErrorReply(self.address, getattr(request, "seq", 0), ErrorCode.UNKNOWN_MESSAGE)
 
+    def i2c_transfer(self, tx: bytes) -> bytes:
+        """Answer one I2C transaction the bridge addressed to the fixture."""
+        if not tx:
+            return b""
+        command, data = tx[0], tx[1:]
+        if command == Command.FORWARD:
+            request = decode_body(data, REQUEST_TYPES)
+            if isinstance(request, FrameError):
+                return i2c.NOT_ANSWERED
+            return i2c.answer(encode_body(self.handle(request)))  # type: ignore[arg-type]
+        if command in (Command.CHECK, Command.APPLY):
+            try:
+                pairs = i2c.unpack_pairs(_KIND, data)
+            except i2c.I2CFormatError:
+                return i2c.NOT_ANSWERED
+            issue = self.check_write(pairs) if command == Command.CHECK else self.write(pairs)
+            return i2c.write_result(issue)
+        return i2c.NOT_ANSWERED
+
+    def i2c_general_call(self, data: bytes) -> None:
+        """Count the TICK general calls (the fixture's TICK register)."""
+        if data and data[0] == Command.TICK:
+            self.tick_count += 1
+
     def check_write(self, pairs: Sequence[tuple[int, int]]) -> RegisterIssue | None:
         """Why the write would be refused (code, register), or None; changes nothing."""
         issue = self.regs.check_write(pairs, idle=True)
@@ -137,7 +195,7 @@ class FixtureDevice:
                 return ErrorCode.NO_SUCH_BOARD, register
             if register == R_SUPPLY_KPA and value * _PA_PER_KPA <= ATMOSPHERE_PA:
                 return ErrorCode.BAD_VALUE, register
-        if not self._plants and any(r in (R_PAYLOAD_G, R_CLAMP, R_SUPPLY_KPA) for r, _ in pairs):
+        if not self._plants and any(r in (R_PAYLOAD_G, R_CLAMP, R_SUPPLY_KPA, R_RESET) for r, _ in pairs):
             return ErrorCode.NO_SUCH_BOARD, R_TARGET_BOARD
         return None
 
@@ -149,14 +207,9 @@ class FixtureDevice:
         for register, value in pairs:
             self.regs.apply(((register, value),))
             if register == R_TARGET_BOARD:
-                fixture = self._per_board[value]
-                self.regs.apply(
-                    (
-                        (R_PAYLOAD_G, fixture.payload_g),
-                        (R_CLAMP, fixture.clamp),
-                        (R_SUPPLY_KPA, fixture.supply_kpa),
-                    )
-                )
+                self._show_board(value)
+            elif register == R_RESET:
+                self._reset(self.regs.raw(R_TARGET_BOARD))
             elif register in (R_PAYLOAD_G, R_CLAMP, R_SUPPLY_KPA):
                 board = self.regs.raw(R_TARGET_BOARD)
                 fixture = self._per_board[board]
@@ -165,6 +218,23 @@ class FixtureDevice:
                 fixture.supply_kpa = self.regs.raw(R_SUPPLY_KPA)
                 self._apply(board, register)
         return None
+
+    def _show_board(self, board: int) -> None:
+        fixture = self._per_board[board]
+        self.regs.apply(
+            ((R_PAYLOAD_G, fixture.payload_g), (R_CLAMP, fixture.clamp), (R_SUPPLY_KPA, fixture.supply_kpa))
+        )
+        self._show_mounting()
+
+    def _reset(self, board: int) -> None:
+        plant = self._plants[board]
+        plant.reset()
+        self._per_board[board] = self._defaults()
+        self._show_board(board)
+        target = self._boards.get(board)
+        if target is not None:
+            target.reset()
+            target.observe(plant)
 
     def _apply(self, board: int, register: int) -> None:
         plant = self._plants[board]
