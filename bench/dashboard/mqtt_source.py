@@ -77,11 +77,11 @@ class MqttSource:
                     if reader in done and reader.exception() is not None:
                         raise reader.exception()  # type: ignore[misc]
             except (aiomqtt.MqttError, OSError) as exc:
+                first = self.backoff.attempt == 0  # warn once per outage, not at every retry
                 delay = self.backoff.next_delay()
                 self.hub.status = {**self.hub.status, "connected": False, "error": f"broker: {exc}"}
-                log.warning(
-                    "MQTT broker %s: %s; retrying in %.1f s", self.settings.redacted_url(), exc, delay
-                )
+                level = logging.WARNING if first else logging.DEBUG
+                log.log(level, "MQTT broker %s: %s; retrying", self.settings.redacted_url(), exc)
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(stop.wait(), delay)
 

@@ -136,7 +136,7 @@ def test_a_dropped_websocket_resumes_with_no_gap_in_the_plot(page: Any) -> None:
 
 def test_a_restarted_server_s_gap_is_drawn_and_counted(page: Any, live: DashboardProcess) -> None:
     before = tiles(page)
-    live.stop()
+    assert live.stop() == 0  # SIGTERM, as Ctrl-C: a clean stop
     down = time.monotonic()
     page.wait_for_function("!window.dashboard.connection().connected", timeout=10_000)
     page.wait_for_timeout(200)
