@@ -194,10 +194,12 @@ def speed_ratio(ref: str, repeats: int, tmp: Path) -> tuple[float, list[float], 
         campaign = tmp / "speed.toml"
         campaign.write_text(SPEED_CAMPAIGN)
         new, old = [], []
+        runs = 0
         for k in range(repeats + 1):
             order = [(REPO, new), (old_tree, old)] if k % 2 else [(old_tree, old), (REPO, new)]
             for tree, into in order:
-                value = _speed_once(tree, campaign, tmp / f"out-{len(new)}-{len(old)}-{tree.name}")
+                runs += 1
+                value = _speed_once(tree, campaign, tmp / f"speed-{runs}")
                 if k:  # the first round warms up both trees (bytecode, disk cache)
                     into.append(value)
         ratios = [n / o for n, o in zip(new, old, strict=True)]

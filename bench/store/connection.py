@@ -8,6 +8,9 @@ from pathlib import Path
 from bench.errors import StoreError
 from bench.store.schema import READABLE_SCHEMAS, SCHEMA_SQL, SCHEMA_VERSION
 
+CREATING_SUFFIX = ".creating"
+"""Suffix of a run database while its tables are written, before it is renamed into place."""
+
 SQLITE_BUSY_TIMEOUT_S: float = 5.0
 """How long sqlite waits for a lock held by another connection (a reader exporting while we write)."""
 
@@ -25,6 +28,8 @@ def connect(path: str | Path, *, create: bool) -> sqlite3.Connection:
     path = Path(path)
     if not create and not path.is_file():
         raise StoreError(f"run database {str(path)!r} does not exist")
+    if create and not path.exists():
+        _create_atomically(path)
     try:
         conn = sqlite3.connect(
             path, timeout=SQLITE_BUSY_TIMEOUT_S, isolation_level=None, check_same_thread=False
@@ -48,6 +53,27 @@ def connect(path: str | Path, *, create: bool) -> sqlite3.Connection:
             "record new runs into a new database"
         )
     return conn
+
+
+def _create_atomically(path: Path) -> None:
+    """Make a new, empty run database at ``path`` whole or not at all: its tables are written under a
+    temporary name that is renamed into place, so a process killed meanwhile leaves no file at ``path``
+    that is not a run database (a resume would have to set it aside, a reader would refuse it)."""
+    temporary = path.with_name(path.name + CREATING_SUFFIX)
+    for suffix in ("", "-wal", "-shm"):
+        temporary.with_name(temporary.name + suffix).unlink(missing_ok=True)
+    try:
+        conn = sqlite3.connect(temporary, isolation_level=None)
+        try:
+            conn.executescript(SCHEMA_SQL)
+            conn.execute(
+                "INSERT INTO store_meta (key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
+            )
+        finally:
+            conn.close()
+        temporary.replace(path)
+    except sqlite3.DatabaseError as exc:
+        raise StoreError(f"cannot create the run database {str(path)!r}: {exc}") from exc
 
 
 def schema_version(conn: sqlite3.Connection) -> int:

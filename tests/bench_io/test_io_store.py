@@ -201,3 +201,16 @@ def test_run_metadata_hashes_the_campaign_file(tmp_path: Path) -> None:
     assert meta["boards"] == {"0x10": {"identity": {"board_id": 7}}}
     assert meta["port"] == "/dev/pts/9" and meta["package_version"]
     json.dumps(meta)  # storable as the runs table's JSON
+
+
+def test_a_new_database_appears_whole_and_a_killed_creation_leaves_nothing_in_its_place(tmp_path: Path) -> None:
+    from bench.store.connection import CREATING_SUFFIX
+
+    db = tmp_path / "run.db"
+    stale = tmp_path / f"run.db{CREATING_SUFFIX}"
+    stale.write_bytes(b"half a database from a killed process")
+    with RunStore.create(db) as store:
+        assert store.runs() == []
+    assert not stale.exists()  # the stale half was replaced by the new database and renamed into place
+    with RunStore.open(db) as store:  # a reader finds a run database, never a file without tables
+        assert store.runs() == []
