@@ -203,7 +203,7 @@ def test_run_metadata_hashes_the_campaign_file(tmp_path: Path) -> None:
     json.dumps(meta)  # storable as the runs table's JSON
 
 
-def test_a_new_database_appears_whole_and_a_killed_creation_leaves_nothing_in_its_place(tmp_path: Path) -> None:
+def test_a_new_database_appears_whole_and_a_killed_creation_leaves_nothing(tmp_path: Path) -> None:
     from bench.store.connection import CREATING_SUFFIX
 
     db = tmp_path / "run.db"
