@@ -193,7 +193,8 @@ async def run_bridge(
     """Run the bridge on an open client until ``stop`` is set or ``options.until_tick`` is reached.
 
     Board and link errors propagate (the run is then marked ``failed`` in the database, ``aborted`` on
-    cancellation); the broker's state never does.
+    cancellation); the broker's state does not, unless it refuses this client for good (BrokerRefused:
+    bad credentials are a mistake to report, not an outage to ride out).
     """
     stop = stop if stop is not None else asyncio.Event()
     report = BridgeReport(
@@ -225,7 +226,7 @@ async def run_bridge(
         recorder = RunRecorder(
             run_log.writer, stream, period_ticks=options.period_ticks, tick_s=client.tick_s
         )
-        await _stream(client, recorder, run_log, options, stop, report, on_ready)
+        await _stream(client, recorder, run_log, options, stop, report, on_ready, sink.publisher)
     finally:
         await service.close()
         report.commands = service.stats
@@ -289,6 +290,7 @@ async def _stream(
     stop: asyncio.Event,
     report: BridgeReport,
     on_ready: Callable[[BridgeReport], None] | None,
+    publisher: MqttPublisher,
 ) -> None:
     """Configure the stream, pump every board's samples through the recorder (log first, then MQTT) and
     keep device time going, until ``stop`` or ``until_tick``; then stop the stream, idle the command boards,
@@ -312,10 +314,15 @@ async def _stream(
         }
         clock = asyncio.create_task(_keep_time(client, options.until_tick, finished), name="bridge time")
         waiter = asyncio.create_task(stop.wait(), name="bridge stop")
-        tasks = [*pumps, clock, waiter]
+        refused = asyncio.create_task(publisher.wait_refused(), name="broker refusal")
+        tasks = [*pumps, clock, waiter, refused]
         pending = set(pumps)
         while pending and not stop.is_set():
-            done, _ = await asyncio.wait({*pending, clock, waiter}, return_when=asyncio.FIRST_COMPLETED)
+            done, _ = await asyncio.wait(
+                {*pending, clock, waiter, refused}, return_when=asyncio.FIRST_COMPLETED
+            )
+            if refused in done:  # wrong credentials: the bridge cannot do its job, and says so
+                raise refused.result()
             for task in done - {waiter}:
                 if task.exception() is not None:
                     raise task.exception()  # type: ignore[misc]

@@ -3,8 +3,10 @@
 :func:`run_connection` connects (aiomqtt), runs a session coroutine on the open client until the session
 returns (the owner is closing) or the connection fails, then waits a backoff delay and connects again -
 until the ``stop`` event is set. The session is where the owner restores its subscriptions and state after
-every (re)connect. Nothing here ever raises a broker failure to the caller: a broker that is down, slow or
-restarting only costs reconnect attempts (counted).
+every (re)connect. A broker that is down, slow or restarting only costs reconnect attempts (counted); a
+broker that answers and refuses the client (bad user name or password, not authorised, a client id or
+protocol it rejects) is refused :data:`REFUSED_ATTEMPTS` times in a row and then raised as
+:class:`BrokerRefused`: retrying wrong credentials for ever would hide the mistake.
 """
 
 from __future__ import annotations
@@ -17,9 +19,11 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
 import aiomqtt
+from aiomqtt.exceptions import MqttConnectError
 
+from bench.errors import UsageError
 from bench.mqtt.backoff import Backoff
-from bench.mqtt.settings import MqttSettings
+from bench.mqtt.settings import PASSWORD_ENV, MqttSettings
 from bench.mqtt.topics import AVAILABILITY_OFFLINE, QOS_CONTROL
 
 KEEPALIVE_S: int = 10
@@ -29,7 +33,28 @@ BROKER_TIMEOUT_S: float = 3.0
 """Longest wait for one broker operation (connect, a QoS 1 publish, a subscribe) before the connection is
 treated as lost and re-opened: a stalled broker costs at most this, and never the producer."""
 
+REFUSED_ATTEMPTS: int = 3
+"""Connections in a row a broker may refuse before :class:`BrokerRefused` is raised."""
+
+REFUSAL_CODES: frozenset[int] = frozenset({1, 2, 4, 5, 0x84, 0x85, 0x86, 0x87, 0x8C})
+"""CONNACK codes that are a refusal of this client, not an outage: MQTT 3.1.1's 1 (protocol version),
+2 (client identifier), 4 (user name or password), 5 (not authorised) and MQTT 5's reason codes for the same
+(0x84-0x87) and a bad authentication method (0x8C). 3 (server unavailable) is an outage."""
+
 log = logging.getLogger(__name__)
+
+
+class BrokerRefused(UsageError):
+    """The broker answered and refused this client (credentials, authorisation, client id)."""
+
+
+def _refusal_code(exc: BaseException) -> int | None:
+    if not isinstance(exc, MqttConnectError):
+        return None
+    rc = exc.rc
+    code = rc if isinstance(rc, int) else getattr(rc, "value", None)
+    return code if isinstance(code, int) and code in REFUSAL_CODES else None
+
 
 Session = Callable[[aiomqtt.Client], Awaitable[None]]
 
@@ -95,6 +120,7 @@ async def run_connection(
     stats = stats if stats is not None else ConnectionStats()
     backoff = backoff if backoff is not None else Backoff()
     url = settings.redacted_url()
+    refused = 0
     while not stop.is_set():
         try:
             client = make_client(settings, will, keepalive_s=keepalive_s, timeout_s=timeout_s)
@@ -110,6 +136,15 @@ async def run_connection(
             stats.connected = False
             stats.failures += 1
             stats.last_error = f"{type(exc).__name__}: {exc}"
+            if _refusal_code(exc) is not None:
+                refused += 1
+                if refused >= REFUSED_ATTEMPTS:
+                    raise BrokerRefused(
+                        f"MQTT broker {url} refused the connection {refused} times: {exc}; check the user "
+                        f"name and password (the URL, or {PASSWORD_ENV}) and the broker's access rules"
+                    ) from exc
+            else:
+                refused = 0
             first = backoff.attempt == 0  # warn once per outage, not at every retry
             delay = backoff.next_delay()
             log.log(

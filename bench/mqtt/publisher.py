@@ -28,7 +28,14 @@ from dataclasses import asdict, dataclass
 import aiomqtt
 
 from bench.mqtt.backoff import Backoff
-from bench.mqtt.connection import BROKER_TIMEOUT_S, KEEPALIVE_S, ConnectionStats, last_will, run_connection
+from bench.mqtt.connection import (
+    BROKER_TIMEOUT_S,
+    KEEPALIVE_S,
+    BrokerRefused,
+    ConnectionStats,
+    last_will,
+    run_connection,
+)
 from bench.mqtt.outqueue import Outgoing, OutgoingQueue
 from bench.mqtt.payloads import encode_stats
 from bench.mqtt.settings import MqttSettings
@@ -161,6 +168,29 @@ class MqttPublisher:
             self._loop.create_task(self._run(), name="mqtt-connection"),
             self._loop.create_task(self._stats_loop(), name="mqtt-stats"),
         ]
+
+    @property
+    def refused(self) -> BrokerRefused | None:
+        """Why the connection loop gave up (the broker refused this client), or None while it runs."""
+        if not self._tasks:
+            return None
+        task = self._tasks[0]
+        if task.done() and not task.cancelled() and isinstance(task.exception(), BrokerRefused):
+            return task.exception()  # type: ignore[return-value]
+        return None
+
+    async def wait_refused(self) -> BrokerRefused:
+        """Until the broker has refused this client for good (never returns while it accepts or is down)."""
+        if not self._tasks:
+            raise RuntimeError("publisher not started")
+        task = self._tasks[0]
+        with contextlib.suppress(Exception):
+            await asyncio.shield(task)
+        refused = self.refused
+        if refused is None:
+            await asyncio.Event().wait()  # the loop ended without a refusal (closing): nothing to report
+        assert refused is not None
+        return refused
 
     async def wait_connected(self, timeout_s: float) -> bool:
         """True once connected (for tools and tests; producers never need to wait)."""

@@ -4,9 +4,9 @@
 ``restartable_broker`` (function): a broker of the test's own that it may kill (SIGKILL) and restart on
 the same port.
 
-mosquitto is required (CI installs it with apt-get). Only where its binary is absent do the fixtures fall
-back to the pure-Python ``amqtt`` broker, and they say so in the test output; with neither, the tests fail
-with a message saying what to install - they are never skipped.
+mosquitto is required (CI installs it with apt-get): without it the tests fail with a message saying what to
+install - they are never skipped, and no other broker stands in for it. ``Broker(users=...)`` starts one that
+refuses anonymous clients and knows those users (``mosquitto_passwd``).
 """
 
 from __future__ import annotations
@@ -18,10 +18,7 @@ import shutil
 import signal
 import socket
 import subprocess
-import sys
-import textwrap
 import time
-import warnings
 from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
 from pathlib import Path
 
@@ -33,25 +30,6 @@ LOOPBACK = "127.0.0.1"
 START_TIMEOUT_S = 10.0
 STOP_TIMEOUT_S = 5.0
 POLL_S = 0.02
-
-_AMQTT_RUNNER = textwrap.dedent(
-    """
-    import asyncio, sys
-    from amqtt.broker import Broker
-
-    async def main(port):
-        config = {
-            "listeners": {"default": {"type": "tcp", "bind": f"127.0.0.1:{port}"}},
-            "auth": {"allow-anonymous": True, "plugins": ["auth_anonymous"]},
-            "topic-check": {"enabled": False},
-        }
-        broker = Broker(config)
-        await broker.start()
-        await asyncio.Event().wait()
-
-    asyncio.run(main(int(sys.argv[1])))
-    """
-)
 
 
 def find_mosquitto() -> str | None:
@@ -80,11 +58,12 @@ def _accepts(port: int) -> bool:
 class Broker:
     """A broker subprocess on ``127.0.0.1:port``; start, stop, kill and restart it on the same port."""
 
-    def __init__(self, workdir: Path, port: int | None = None) -> None:
+    def __init__(self, workdir: Path, port: int | None = None, users: dict[str, str] | None = None) -> None:
         self.workdir = workdir
         self.port = port if port is not None else free_port()
         self.mosquitto = find_mosquitto()
-        self.kind = "mosquitto" if self.mosquitto else "amqtt"
+        self.users = dict(users or {})
+        self.kind = "mosquitto"
         self.log_path = workdir / f"broker-{self.port}.log"
         self._process: subprocess.Popen[bytes] | None = None
         self.starts = 0
@@ -98,25 +77,31 @@ class Broker:
         return self._process is not None and self._process.poll() is None
 
     def _command(self) -> list[str]:
-        if self.mosquitto:
-            config = self.workdir / f"mosquitto-{self.port}.conf"
-            config.write_text(
-                f"listener {self.port} {LOOPBACK}\n"
-                "allow_anonymous true\n"
-                "persistence false\n"
-                f"log_dest file {self.log_path}\n"
-                "log_type error\nlog_type warning\nlog_type notice\nlog_type information\n"
-            )
-            return [self.mosquitto, "-c", str(config)]
-        try:
-            import amqtt  # noqa: F401
-        except ImportError:
+        if not self.mosquitto:
             pytest.fail(
-                "no MQTT broker for the tests: install mosquitto (apt-get install mosquitto); "
-                "the pure-Python fallback amqtt is not installed either",
-                pytrace=False,
+                "no MQTT broker for the tests: install mosquitto (apt-get install mosquitto)", pytrace=False
             )
-        return [sys.executable, "-c", _AMQTT_RUNNER, str(self.port)]
+        config = self.workdir / f"mosquitto-{self.port}.conf"
+        access = "allow_anonymous true\n"
+        if self.users:
+            passwords = self.workdir / f"passwords-{self.port}"
+            passwords.write_text("")
+            for user, password in self.users.items():
+                tool = shutil.which("mosquitto_passwd") or "mosquitto_passwd"
+                subprocess.run(
+                    [tool, "-b", str(passwords), user, password],
+                    check=True,
+                    capture_output=True,
+                )
+            access = f"allow_anonymous false\npassword_file {passwords}\n"
+        # as root, mosquitto drops to its own user, which may not read the test's folder (password file, log)
+        stay = "user root\n" if os.geteuid() == 0 else ""
+        config.write_text(
+            f"listener {self.port} {LOOPBACK}\n" + stay + access + "persistence false\n"
+            f"log_dest file {self.log_path}\n"
+            "log_type error\nlog_type warning\nlog_type notice\nlog_type information\n"
+        )
+        return [self.mosquitto, "-c", str(config)]
 
     def start(self) -> None:
         if self.running:
@@ -167,21 +152,10 @@ class Broker:
         return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
 
 
-def _announce(broker: Broker) -> None:
-    if broker.kind != "mosquitto":
-        message = (
-            "mosquitto not found: the MQTT tests run against the pure-Python amqtt broker instead "
-            "(CI must have mosquitto: apt-get install mosquitto)"
-        )
-        warnings.warn(message, stacklevel=2)
-        print(f"\n*** {message} ***", file=sys.stderr)
-
-
 @pytest.fixture(scope="session")
 def mqtt_broker(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Broker]:
     """One broker for the whole session."""
     broker = Broker(tmp_path_factory.mktemp("mqtt-broker"))
-    _announce(broker)
     broker.start()
     try:
         yield broker
@@ -193,7 +167,6 @@ def mqtt_broker(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Broker]:
 def restartable_broker(tmp_path: Path) -> Iterator[Broker]:
     """A broker of this test's own, free to kill and restart."""
     broker = Broker(tmp_path)
-    _announce(broker)
     broker.start()
     try:
         yield broker
