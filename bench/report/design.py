@@ -120,6 +120,12 @@ def _finite(value: Any) -> Any:
     return value
 
 
+def _f4(value: float | None) -> str:
+    """A search figure for the table: 4 decimals, 'inf' for none (a mode on or outside the unit circle has
+    no time constant)."""
+    return "inf" if value is None or not math.isfinite(value) else f"{value:.4f}"
+
+
 def _s(value: float | None) -> str:
     """A time in s for a table: 3 decimals, '-' for none (never reached / not settled)."""
     return "-" if value is None or not math.isfinite(value) else f"{value:.3f}"
@@ -180,8 +186,8 @@ def design_markdown(body: dict[str, Any], unit: str) -> str:
         for row in body["horizon_search"]:
             mark = " **(closest)**" if row["n"] == body["horizon_search_chosen"] else ""
             lines.append(
-                f"| {row['n']}{mark} | {row['distance']:.4f} | {row['time_constant_error']:.4f} | "
-                f"{row['parasitic_ratio']:.4f} | {'yes' if row['stable'] else 'no'} |"
+                f"| {row['n']}{mark} | {_f4(row['distance'])} | {_f4(row['time_constant_error'])} | "
+                f"{_f4(row['parasitic_ratio'])} | {'yes' if row['stable'] else 'no'} |"
             )
     if "linear_step" in body:
         lines += [
