@@ -30,9 +30,8 @@ def check_observer_poles(poles: Sequence[complex], order: int) -> np.ndarray:
         raise ValueError(f"observer poles are not all finite: {arr.tolist()}")
     outside = [p for p in arr if abs(p) >= 1.0]
     if outside:
-        raise ValueError(
-            f"observer poles {outside} are not inside the unit circle: the observer would diverge"
-        )
+        shown = ", ".join(f"{p.real:g}" if p.imag == 0 else f"{complex(p):g}" for p in outside)
+        raise ValueError(f"observer poles {shown} are not inside the unit circle: the observer would diverge")
     if not np.allclose(np.sort_complex(arr), np.sort_complex(arr.conj())):
         raise ValueError(f"observer poles {arr.tolist()}: complex poles must come in conjugate pairs")
     if len({complex(round(p.real, 12), round(p.imag, 12)) for p in arr}) != arr.size:
