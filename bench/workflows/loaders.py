@@ -26,24 +26,45 @@ OUTPUT_UNITS = {"position_mm": "mm", "force_n": "N"}
 """The bench's output columns and their units."""
 
 
+CSV_ENCODING = "utf-8-sig"
+"""CSV files are read as UTF-8 (a leading byte-order mark, as spreadsheets write it, is skipped)."""
+
+
 def _open(path: Path):  # type: ignore[no-untyped-def]
     try:
-        return path.open(newline="")
+        return path.open(newline="", encoding=CSV_ENCODING)
     except FileNotFoundError:
         raise DataError(f"CSV file {str(path)!r} not found") from None
     except IsADirectoryError:
         raise DataError(f"CSV file {str(path)!r} is a directory") from None
 
 
+def _not_text(path: Path, exc: UnicodeDecodeError) -> DataError:
+    return DataError(
+        f"CSV file {str(path)!r} is not UTF-8 text (byte 0x{exc.object[exc.start]:02X} at offset "
+        f"{exc.start}): save it as UTF-8 CSV (a run database is exported to CSV with 'pneumo-bench export')"
+    )
+
+
 def _read_header(path: Path) -> list[str]:
-    with _open(path) as handle:
-        header = next(csv.reader(handle), None)
+    try:
+        with _open(path) as handle:
+            header = next(csv.reader(handle), None)
+    except UnicodeDecodeError as exc:
+        raise _not_text(path, exc) from None
     if header is None:
         raise DataError(f"CSV file {str(path)!r} is empty (no header row)")
     return [name.strip() for name in header]
 
 
 def _read_columns(path: Path, wanted: list[str]) -> dict[str, np.ndarray]:
+    try:
+        return _parse_columns(path, wanted)
+    except UnicodeDecodeError as exc:
+        raise _not_text(path, exc) from None
+
+
+def _parse_columns(path: Path, wanted: list[str]) -> dict[str, np.ndarray]:
     with _open(path) as handle:
         reader = csv.reader(handle)
         header = [name.strip() for name in next(reader, [])]
