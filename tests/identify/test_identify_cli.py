@@ -38,7 +38,8 @@ def force_csv(tmp_path):
 def test_identify_from_csv_then_design(force_csv, tmp_path, capsys) -> None:
     out = tmp_path / "ident"
     argv = ["identify", "--from-csv", str(force_csv), "--input", "pwm", "--output", "force_n", "--ts", "0.01"]
-    assert run_cli([*argv, "--model", "force", "--out", str(out), "--json"]) == 0
+    # the means removed, as the paper's force model: its input operating point is the PRBS's offset
+    assert run_cli([*argv, "--model", "force", "--detrend", "mean", "--out", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["structure"] == "3-3-1" and summary["fit_pct"] > 95
     model = json.loads((out / "model.json").read_text())

@@ -50,7 +50,9 @@ async def test_a_csv_is_identified_from_options(tmp_path: Path) -> None:
     assert result.model_json == tmp_path / "rig-identify" / "model.json"
     assert result.report.name == "report.md" and result.report.parent == result.model_json.parent
     model = load_model(result.model_json)
-    assert model.extra["selected_by"] == "aic" and model.extra["detrend"] == "mean"
+    # no detrend given: the one the validation data prefers, recorded with what each one gave
+    assert model.extra["selected_by"] == "aic" and model.extra["detrend"] == result.identification.detrend
+    assert max(model.extra["detrend_fits"].values()) == pytest.approx(result.identification.chosen.fit_pct)
     summary = result.summary()
     assert summary["structure"] == str(result.identification.chosen.structure) == "3-3-1"
     assert summary["paper_equation"] == "eq (7)" and "retract_ratio" not in summary
