@@ -5,20 +5,42 @@ are as soon as they are open (one JSON line with ``--json``), logs to stderr, an
 SIGINT or SIGTERM (valves closed first, then the links, then the symlink). Exit status: 0 after a clean
 shutdown, 2 for a bad argument or configuration (the message names it), 1 when an endpoint cannot be
 opened (e.g. the TCP port is in use) or the emulator fails.
+
+While it runs, the emulator announces itself in a file of the runtime folder (:func:`runtime_dir`): its
+``--json`` line, so that ``pneumo-bench ports`` can say where a running emulator listens. The file goes
+when the emulator ends; one left by an emulator that was killed is ignored (its process is gone).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ipaddress
 import json
+import os
 import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
-from protocol.meta import package_version
+from protocol.meta import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, package_version
 
-EXIT_OK = 0
-EXIT_RUNTIME_ERROR = 1
-EXIT_USAGE = 2
+EXIT_RUNTIME_ERROR = EXIT_DEVICE_ERROR
+
+RUNTIME_DIR_ENV = "PNEUMO_HIL_RUNTIME_DIR"
+"""Environment variable naming the folder where running emulators announce themselves."""
+
+ANNOUNCE_PREFIX = "emulator-"
+"""Announcement files are ``emulator-<pid>.json``."""
+
+OPEN_HOST_WARNING = (
+    "pneumo-emulator: warning: TCP on {host} accepts connections from other machines, and the board "
+    "protocol has no authentication: anyone who can reach port {port} can drive the boards (valves, "
+    "setpoints, the watchdog). Keep the default 127.0.0.1 and reach it through an SSH tunnel, or firewall "
+    "the port."
+)
+"""Printed when the TCP endpoint binds to an address other machines can reach."""
 
 FLAG_KEYS = {
     "boards": "boards",
@@ -73,6 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", metavar="FILE", help="TOML configuration (flags override it)")
     parser.add_argument("--json", action="store_true", help="print the endpoints as one JSON line")
     parser.add_argument(
+        "--write-plant-template",
+        dest="write_plant_template",
+        metavar="FILE",
+        help="write the default parameters of --plant (nonlinear unless given) to FILE (.toml or .json), "
+        "a template for your own cylinder's --plant-params, and exit",
+    )
+    parser.add_argument(
         "--log-level",
         dest="log_level",
         default="INFO",
@@ -92,8 +121,75 @@ def command_line_settings(args: argparse.Namespace) -> dict[str, tuple[Any, str]
     return settings
 
 
+def runtime_dir() -> Path:
+    """Where running emulators announce themselves: $PNEUMO_HIL_RUNTIME_DIR, else a ``pneumo-hil`` folder in
+    $XDG_RUNTIME_DIR, else one per user in the temporary folder."""
+    given = os.environ.get(RUNTIME_DIR_ENV)
+    if given:
+        return Path(given)
+    xdg = os.environ.get("XDG_RUNTIME_DIR")
+    if xdg:
+        return Path(xdg) / "pneumo-hil"
+    return Path(tempfile.gettempdir()) / f"pneumo-hil-{os.getuid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def running_emulators() -> list[dict[str, Any]]:
+    """The ``--json`` lines of the emulators running now (their announcements whose process lives)."""
+    found: list[dict[str, Any]] = []
+    folder = runtime_dir()
+    if not folder.is_dir():
+        return found
+    for path in sorted(folder.glob(f"{ANNOUNCE_PREFIX}*.json")):
+        try:
+            info = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(info, dict) and isinstance(info.get("pid"), int) and _alive(info["pid"]):
+            found.append(info)
+    return found
+
+
+@contextlib.contextmanager
+def announced(info: dict[str, Any]) -> Iterator[None]:
+    """Announce a running emulator (see the module doc) for as long as the block runs; best effort."""
+    path = runtime_dir() / f"{ANNOUNCE_PREFIX}{os.getpid()}.json"
+    try:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        path.write_text(json.dumps(info) + "\n")
+    except OSError:
+        path = None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        if path is not None:
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+
+def reachable_from_outside(host: str) -> bool:
+    """True unless ``host`` is a loopback address or ``localhost``."""
+    if host.strip().lower() == "localhost":
+        return False
+    try:
+        return not ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return True  # a host name: it may well resolve to a public interface
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if hasattr(args, "write_plant_template"):
+        return _write_template(args)
     from emulator.logs import configure_logging
 
     flush_logs = configure_logging(args.log_level)
@@ -118,12 +214,55 @@ def _run(args: argparse.Namespace) -> int:
     from emulator.endpoints import EndpointError
 
     as_json = getattr(args, "json", False)
+    if config.plant_params is not None:
+        _log_derived_limits(config.plant_params)
+    if config.tcp_port is not None and reachable_from_outside(config.tcp_host):
+        print(
+            OPEN_HOST_WARNING.format(host=config.tcp_host, port=config.tcp_port or "(any)"), file=sys.stderr
+        )
+    with contextlib.ExitStack() as stack:
 
-    def on_ready(info: EndpointInfo) -> None:
-        print(json.dumps(info.as_json()) if as_json else info.describe(), flush=True)
+        def on_ready(info: EndpointInfo) -> None:
+            stack.enter_context(announced(info.as_json()))
+            print(json.dumps(info.as_json()) if as_json else info.describe(), flush=True)
 
+        try:
+            return run_blocking(config, on_ready)
+        except EndpointError as error:
+            print(f"pneumo-emulator: error: {error}", file=sys.stderr)
+            return EXIT_RUNTIME_ERROR
+
+
+def _log_derived_limits(plant_params: Any) -> None:
+    """Say which board limits the parameter file sets (they differ from the protocol table's defaults)."""
+    import logging
+
+    from emulator.bus.builder import plant_register_defaults
+    from protocol.registers import by_name
+
+    shown = []
+    for name, raw in plant_register_defaults(plant_params).items():
+        reg = by_name(name)
+        shown.append(f"{name} {raw * reg.scale:g} {reg.unit}" + (" (off)" if raw == 0 else ""))
+    if shown:
+        logging.getLogger(__name__).info("limits from the plant parameters: %s", ", ".join(shown))
+
+
+def _write_template(args: argparse.Namespace) -> int:
+    from emulator.config import ConfigError, default_plant_params
+    from emulator.plant import save_params
+
+    target = Path(args.write_plant_template)
     try:
-        return run_blocking(config, on_ready)
-    except EndpointError as error:
+        params = default_plant_params(getattr(args, "plant", "nonlinear"))
+        if target.exists():
+            raise ConfigError("--write-plant-template", f"{target} exists already; choose a new file")
+        save_params(target, params)
+    except ConfigError as error:
         print(f"pneumo-emulator: error: {error}", file=sys.stderr)
-        return EXIT_RUNTIME_ERROR
+        return EXIT_USAGE
+    except (ValueError, OSError) as error:
+        print(f"pneumo-emulator: error: --write-plant-template: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    print(target)
+    return EXIT_OK

@@ -256,12 +256,42 @@ def _plant_params(settings: Labelled, plant: str) -> tuple[Any, Path | None]:
         params = load_params(path)
     except FileNotFoundError as error:
         raise ConfigError(label, f"no such file: {path}") from error
+    except UnicodeDecodeError as error:
+        raise ConfigError(label, f"{path}: not a text file ({error.reason})") from error
     except (InvalidParameterError, ValueError, OSError) as error:
         raise ConfigError(label, f"{path}: {error}") from error
+    _check_kind(params, plant, label, str(path))
+    return params, path
+
+
+def _check_kind(params: Any, plant: str, label: str, source: str) -> None:
     if getattr(params, "KIND", None) != plant:
         kind = getattr(params, "KIND", "?")
-        raise ConfigError(label, f"{path} holds {kind} parameters but the plant is {plant}")
-    return params, path
+        raise ConfigError(label, f"{source} holds {kind} parameters but the plant is {plant}")
+
+
+def check_plant_mapping(plant: str, overrides: Mapping[str, Any], label: str) -> Any:
+    """The parameter set a plant of kind ``plant`` gets from ``overrides`` (sections of a parameter file,
+    without ``kind``), validated exactly as a ``--plant-params`` file: ConfigError naming ``label`` and the
+    parameter. What the bench checks a campaign's ``plant_params`` with before anything moves."""
+    from emulator.plant import InvalidParameterError
+    from emulator.plant.params import params_from_mapping
+
+    if plant not in PLANT_KINDS:
+        raise ConfigError(label, f"plant must be one of {', '.join(PLANT_KINDS)}, got {plant!r}")
+    data = {key: value for key, value in overrides.items() if key != "kind"}
+    given = overrides.get("kind", plant)
+    try:
+        params = params_from_mapping({"kind": given, **data})
+    except (InvalidParameterError, ValueError, TypeError) as error:
+        raise ConfigError(label, str(error)) from error
+    _check_kind(params, plant, label, "the parameters")
+    return params
+
+
+def default_plant_params(plant: str) -> Any:
+    """The calibrated default parameter set of a plant kind (what a template file starts from)."""
+    return check_plant_mapping(plant, {}, "plant")
 
 
 def _speed(settings: Labelled) -> float | None:
