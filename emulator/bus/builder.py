@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -11,12 +12,43 @@ from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
+from protocol.registers import by_name
 
 MAX_BOARD_COUNT: int = 16
 """Most actuator boards the emulated bridge's I2C bus holds."""
 
 PLANT_SEED_STRIDE: int = 1 << 8
 """build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
+
+
+FORCE_LIMIT_HEADROOM: float = 1.15
+"""A user's cylinder: FORCE_LIMIT sits this factor above the largest force its air can make (the blocked
+force at full supply, either way), so that only a load or a fault beyond what the cylinder can push trips
+it."""
+
+FORCE_LIMIT_OFF: int = 0
+"""FORCE_LIMIT's value that switches the force check off."""
+
+
+def plant_register_defaults(plant_params: Any) -> dict[str, int]:
+    """Register defaults (raw) that follow from a given parameter set, for limits the protocol table can only
+    give for the default cylinder: FORCE_LIMIT from the blocked forces (FORCE_LIMIT_HEADROOM above the
+    larger; off when that is more than the register can hold, since any limit it can hold would trip on the
+    cylinder's own force), SOFT_MAX inside the stroke by SOFT_MIN's default margin. Empty for a set that
+    states neither (the linear plant)."""
+    derived: dict[str, int] = {}
+    push = getattr(plant_params, "max_push_force_n", None)
+    pull = getattr(plant_params, "max_pull_force_n", None)
+    if isinstance(push, float) and isinstance(pull, float):
+        limit = by_name("FORCE_LIMIT")
+        raw = math.ceil(max(abs(push), abs(pull)) * FORCE_LIMIT_HEADROOM / limit.scale)
+        derived[limit.name] = raw if raw <= limit.maximum else FORCE_LIMIT_OFF
+    stroke_mm = getattr(getattr(plant_params, "cylinder", None), "stroke_mm", None)
+    if isinstance(stroke_mm, float):
+        soft_min, soft_max = by_name("SOFT_MIN"), by_name("SOFT_MAX")
+        end = min(round(stroke_mm / soft_max.scale), soft_max.maximum)
+        derived[soft_max.name] = max(end - soft_min.default, soft_min.default + 1)
+    return derived
 
 
 def default_addresses(n_boards: int) -> tuple[int, ...]:
@@ -45,6 +77,7 @@ def build_bridge(
     simulation fixture at 0x7E (``fixture=False``: absent, as on real hardware).
 
     ``board_registers`` overrides register defaults of every board by name (raw), e.g. {"PWM_DEADZONE": 41};
+    given ``plant_params``, the limits that follow from them come first (:func:`plant_register_defaults`);
     ``ideal_io`` is the boards' verification configuration (unquantised sensors and duty, see Board).
     Refuses, naming the problem: a board count outside 1..16, addresses that do not match the count, repeat,
     or fall outside 0x08..0x77.
@@ -64,6 +97,8 @@ def build_bridge(
             )
     plants: dict[int, Plant] = {}
     boards: dict[int, Board] = {}
+    if plant_params is not None:
+        board_registers = {**plant_register_defaults(plant_params), **(board_registers or {})}
     for index, address in enumerate(chosen):
         plants[address] = make_plant(plant_kind, plant_params, seed=plant_seed(seed, index))
         boards[address] = Board(address, registers=board_registers, ideal_io=ideal_io)
