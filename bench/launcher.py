@@ -1,27 +1,33 @@
 """Start the built-in emulator as a subprocess on a pty, for runs without hardware.
 
-This is the one place where the bench touches the emulator, and only through its command line:
+This is the one place where the bench touches the emulator: through its command line, where
 ``python -m emulator --pty --json ...`` prints one JSON line with its endpoints as soon as they are
-ready; the bench connects to the pty it names exactly as to a real board. Stopping is SIGTERM (the
-emulator closes its valves and exits), a wait, then SIGKILL if it did not go.
+ready and the bench connects to the pty it names exactly as to a real board, and through the emulator's
+public entry points for what must be known before anything starts (its plant kinds, the check of a plant
+parameter set, the emulators running on this machine). Stopping is SIGTERM (the emulator closes its
+valves and exits), a wait, then SIGKILL if it did not go.
+
+Nothing of the emulator (nor asyncio) is imported until it is needed, so that the command line starts
+quickly.
 """
 
 from __future__ import annotations
 
-import asyncio
 import collections
 import contextlib
 import json
 import os
 import signal
 import sys
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, overload
 
 from bench.errors import EmulatorStartError, UsageError
-from emulator import PLANT_KINDS
+
+if TYPE_CHECKING:
+    import asyncio
 
 EMULATOR_MODULE: str = "emulator"
 """Module run with ``python -m`` to start the built-in emulator."""
@@ -44,10 +50,64 @@ EMULATOR_STDERR_LINES: int = 50
 DEFAULT_PLANT: str = "nonlinear"
 DEFAULT_SPEED: str = "max"
 DEFAULT_SEED: int = 0
-"""128 + SIGINT, the shell's convention for a command stopped with Ctrl-C."""
 
-PLANTS: tuple[str, ...] = PLANT_KINDS
+EMULATOR_EXIT_USAGE: int = 2
+"""The emulator's exit code for a bad option or configuration (a plant file it refuses, for one)."""
+
+
+class EmulatorConfigError(EmulatorStartError, UsageError):
+    """The emulator refused what it was asked to start with (a bad plant parameter file, a bad option)."""
+
+
+class _PlantKinds(Sequence[str]):
+    """The emulator's plant kinds, read from its public API on first use (not at import)."""
+
+    def _kinds(self) -> tuple[str, ...]:
+        from emulator import PLANT_KINDS
+
+        return tuple(PLANT_KINDS)
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[str]: ...
+    def __getitem__(self, index: int | slice) -> str | Sequence[str]:
+        return self._kinds()[index]
+
+    def __len__(self) -> int:
+        return len(self._kinds())
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._kinds())
+
+    def __contains__(self, value: object) -> bool:
+        return value in self._kinds()
+
+    def __repr__(self) -> str:
+        return repr(self._kinds())
+
+
+PLANTS: Sequence[str] = _PlantKinds()
 """Plant kinds the built-in emulator offers (``--plant``), as its public API states them."""
+
+
+def check_plant_params(plant: str, params: Mapping[str, Any], label: str) -> None:
+    """Refuse (UsageError, naming ``label`` and the parameter) a plant parameter set the emulator would
+    refuse: the emulator's own validation, run here before anything starts."""
+    from emulator.config import ConfigError, check_plant_mapping
+
+    try:
+        check_plant_mapping(plant, params, label)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def running_emulators() -> list[dict[str, Any]]:
+    """The emulators running on this machine as they announced themselves (their ``--json`` line), for
+    ``pneumo-bench ports``; an emulator that died without saying so is left out."""
+    from emulator.cli import running_emulators as announced
+
+    return announced()
 
 
 @dataclass
@@ -86,6 +146,8 @@ class EmulatorHandle:
 
     async def stop(self, timeout_s: float = EMULATOR_STOP_TIMEOUT_S) -> int:
         """SIGTERM, wait up to ``timeout_s``, then SIGKILL; return the exit code. Idempotent."""
+        import asyncio
+
         if self.process.returncode is None:
             with contextlib.suppress(ProcessLookupError):
                 self.process.send_signal(signal.SIGTERM)
@@ -182,8 +244,11 @@ async def launch_emulator(
     """Start the emulator and wait for its JSON line; the caller must ``await handle.stop()``.
 
     Raises :class:`EmulatorStartError` with the emulator's stderr when it exits early, prints something
-    that is not the expected JSON, or is not ready within ``start_timeout_s``.
+    that is not the expected JSON, or is not ready within ``start_timeout_s``; with
+    :class:`EmulatorConfigError` (a usage error) when it refused its configuration.
     """
+    import asyncio
+
     argv = emulator_argv(plant=plant, boards=boards, seed=seed, speed=speed, extra_args=extra_args)
     process = await asyncio.create_subprocess_exec(
         *argv,
@@ -199,6 +264,9 @@ async def launch_emulator(
     handle._drainers.append(asyncio.create_task(_drain_lines(process.stderr, handle._stderr_tail)))
     try:
         line = await asyncio.wait_for(process.stdout.readline(), start_timeout_s)
+    except asyncio.CancelledError:  # Ctrl-C while it starts: it must not outlive this wait
+        await asyncio.shield(handle.stop())
+        raise
     except TimeoutError:
         await handle.stop()
         raise EmulatorStartError(
@@ -207,7 +275,8 @@ async def launch_emulator(
         ) from None
     if not line:  # end of output: the emulator exited before it was ready (bad option, bad plant file)
         code = await handle.stop()
-        raise EmulatorStartError(
+        error = EmulatorConfigError if code == EMULATOR_EXIT_USAGE else EmulatorStartError
+        raise error(
             f"the built-in emulator refused to start (exit code {code}; {' '.join(argv)}):\n"
             f"{handle.stderr_tail()}"
         )
