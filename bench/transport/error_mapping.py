@@ -46,8 +46,11 @@ def open_error(url: str, exc: BaseException) -> LinkError:
         return BadPortUrl(url, str(exc))
     code = _errno_of(exc)
     if code in _NOT_FOUND:
-        detail = "nothing listens there" if code == errno.ECONNREFUSED else ""
-        return PortNotFound(url, detail)
+        if code == errno.ECONNREFUSED:
+            return PortNotFound(url, "nothing listens there")
+        from bench.transport.ports import not_found_hint
+
+        return PortNotFound(url, not_found_hint())
     if code in _DENIED:
         return PortPermissionDenied(url)
     if code in _BUSY:
