@@ -176,3 +176,66 @@ def identify(
         y_offset=y_offset,
         validation_data=validation,
     )
+
+
+@dataclass(frozen=True)
+class DetrendChoice:
+    """The operating-point treatment chosen for a record, and the validation fit each one gave."""
+
+    chosen: str
+    fits: dict[str, float]
+    """Detrend -> validation fit (eq 5, %) of the structure the criterion picked with it."""
+    failures: dict[str, str]
+    """Detrend -> why no model could be fitted with it."""
+
+    def line(self) -> str:
+        """One line saying what was chosen and why."""
+        tried = ", ".join(f"{name} {fit:.2f} %" for name, fit in self.fits.items())
+        refused = "".join(f"; {name}: {why}" for name, why in self.failures.items())
+        return f"detrend {self.chosen}: the best validation fit of those tried ({tried}{refused})"
+
+
+def identify_choosing_detrend(
+    data: IdentData,
+    structures: Sequence[Structure],
+    detrends: Sequence[str],
+    *,
+    estimation_fraction: float,
+    criterion: Criterion = Criterion.FPE,
+    validation: IdentData | None = None,
+    margin_pct: float = 1.0,
+) -> tuple[Identification, DetrendChoice]:
+    """:func:`identify` with each of ``detrends`` (in order of preference); the first one is kept unless
+    another one's selected model simulates the validation data better (eq 5) by more than ``margin_pct``
+    percentage points, a stable model before an unstable one. The record's statistics cannot tell whether
+    its operating point is a mean (a PRBS around it), a rest state (a record from rest) or an input bias
+    (the position model's asymmetry), but the validation data can. A detrend with which nothing can be
+    fitted is skipped; DataError if none can."""
+    results: dict[str, Identification] = {}
+    failures: dict[str, str] = {}
+    for detrend in detrends:
+        try:
+            results[detrend] = identify(
+                data,
+                structures,
+                detrend=detrend,
+                estimation_fraction=estimation_fraction,
+                criterion=criterion,
+                validation=validation,
+            )
+        except DataError as exc:
+            failures[detrend] = str(exc)
+    if not results:
+        raise DataError("no operating-point treatment gives a model: " + "; ".join(failures.values()))
+    fits = {name: float(result.chosen.fit_pct) for name, result in results.items()}
+
+    def score(name: str) -> tuple[bool, float]:
+        return results[name].chosen.stable, float(np.nan_to_num(fits[name], nan=-np.inf))
+
+    best = next(iter(results))
+    for name in results:
+        stable, fit = score(name)
+        best_stable, best_fit = score(best)
+        if (stable and not best_stable) or (stable == best_stable and fit > best_fit + margin_pct):
+            best = name
+    return results[best], DetrendChoice(best, fits, failures)

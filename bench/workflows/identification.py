@@ -33,10 +33,11 @@ from bench.experiments.ident_plans import balanced_square_plan, board_square_pla
 from bench.experiments.params import check_params
 from bench.experiments.plan import Plan
 from bench.identify.data import IdentData
+from bench.identify.errors import DataError
 from bench.identify.model_file import ModelFile
-from bench.identify.options import Criterion
+from bench.identify.options import IDENT_DETRENDS, Criterion
 from bench.identify.pilot_rates import check_inside_stroke, half_period_rates, pilot_rates
-from bench.identify.pipeline import Identification, identify
+from bench.identify.pipeline import DetrendChoice, Identification, identify, identify_choosing_detrend
 from bench.identify.structures import parse_structures
 from bench.report.identification import write_report
 from bench.workflows.loaders import load_csv, load_run
@@ -53,8 +54,35 @@ IDENT_ESTIMATION_FRACTION: float = 0.5
 IDENT_DEFAULT_STRUCTURES: str = "2-2-1..3-3-1"
 """ARX grid tried by default (the paper: 2-2-1 up to 3-3-1)."""
 
-IDENT_DEFAULT_CSV_DETREND: str = "mean"
-"""Operating-point removal for a CSV record (MATLAB's ``detrend(data, 0)``)."""
+IDENT_DEFAULT_CSV_DETREND: str = "chosen by the validation fit"
+"""Operating-point removal for a CSV record when none is given: each treatment is tried and the
+one whose model follows the validation data best is kept (:func:`csv_detrends`; a CSV's record may be a PRBS
+around an operating point, a record from rest or a position record with its extend/retract asymmetry: its
+statistics cannot tell which, the validation data can)."""
+
+IDENT_DETREND_MARGIN_PCT: float = 1.0
+"""A CSV's operating-point removal departs from the output's usual one only for a validation fit better by
+more than this (percentage points): two treatments that fit alike give the usual model."""
+
+
+IDENT_CSV_DETREND_ORDER: tuple[str, ...] = ("bias", "mean", "initial", "none")
+"""After the usual one, the order a CSV's treatments are preferred in: the most general first (an input
+bias estimated with the model absorbs an offset of either signal)."""
+
+
+def csv_detrends(output: str) -> tuple[str, ...]:
+    """The treatments a CSV record's is chosen from, the usual one for its output first (a position record:
+    an input bias; a force record or another output: the means), then the others."""
+    usual = IDENT_POSITION_DETREND if output == MODELS["position"]["output"] else IDENT_FORCE_DETREND
+    return (usual, *(d for d in IDENT_CSV_DETREND_ORDER if d != usual))
+
+
+IDENT_MIN_FIT_PCT: float = 0.0
+"""A model whose validation fit (eq 5) is below this follows the data worse than the output's mean: refused,
+with what to try."""
+
+IDENT_POOR_FIT_PCT: float = 50.0
+"""Below this validation fit the result is kept but said to be poor, with what to try."""
 
 IDENT_POSITION_DETREND: str = "bias"
 """Position record: an input bias is estimated with each model (its rest position and the extend/retract
@@ -173,9 +201,12 @@ class IdentifyOptions:
     The source: a board (``model`` position or force, through ``session``; ``board`` its address) or a CSV
     file (``from_csv`` with ``input_column``, ``output_column``, ``ts_s`` and optionally ``time_column``;
     ``model`` then only puts the paper's model beside the result). The fit: the ARX grid ``structures``,
-    the criterion ``select``, the operating-point removal ``detrend`` (None: the model's or the CSV's
-    default), ``estimation_fraction`` (CSV only), ``split_at_gaps``. On a board: ``duration_s`` of each
-    run, ``excitation`` (position: ``board`` or ``host``), ``retract_ratio`` (skips the pilot). ``out``:
+    the criterion ``select``, the operating-point removal ``detrend`` (None: the model's default on a
+    board, chosen by the validation fit for a CSV), ``estimation_fraction`` (CSV only), ``split_at_gaps``.
+    On a board: ``duration_s`` of each run, ``excitation`` (position: ``board`` or ``host``),
+    ``retract_ratio`` (skips the pilot), ``registers`` (engineering values by name, written before each run
+    after the plant's own settings, e.g. ``{"FORCE_LIMIT": 0}`` for a cylinder stronger than its limit).
+    ``out``:
     the output folder (None: a new ``identify-<model>-<time>`` folder, or ``<csv>-identify`` beside the
     CSV).
     """
@@ -194,9 +225,14 @@ class IdentifyOptions:
     duration_s: float | None = None
     excitation: str = IDENT_POSITION_EXCITATIONS[0]
     retract_ratio: float | None = None
+    registers: Mapping[str, float] = field(default_factory=dict)
     out: Path | None = None
     board: int = DEFAULT_ACTUATOR_ADDRESS
     session: SessionOptions = field(default_factory=SessionOptions)
+
+    def run_registers(self) -> dict[str, float]:
+        """What each run writes before it starts: the plant's settings, then the options' registers."""
+        return {**plant_settings(self.session), **self.registers}
 
     @property
     def on_board_generator(self) -> bool:
@@ -273,6 +309,9 @@ class IdentifyResult:
     report: Path
     criterion: Criterion
     balance: BalancedDuty | None = None
+    detrend_choice: DetrendChoice | None = None
+    advice: tuple[str, ...] = ()
+    """What to try when the fit is poor (empty when it is not)."""
 
     def summary(self) -> dict[str, object]:
         """The command's ``--json`` summary of the model file."""
@@ -290,6 +329,11 @@ class IdentifyResult:
         }
         if self.balance is not None:
             summary["retract_ratio"] = self.balance.retract_ratio
+        summary["detrend"] = self.identification.detrend
+        if self.detrend_choice is not None:
+            summary["detrend_fits"] = self.detrend_choice.fits
+        if self.advice:
+            summary["advice"] = list(self.advice)
         if "paper_poles" in extra:
             summary["paper_equation"] = extra["paper_equation"]
             summary["paper_poles"] = extra["paper_poles"]
@@ -389,7 +433,7 @@ async def run_pilot(
         plan,
         db_path=db_path,
         experiment=plan.kind,
-        registers=plant_settings(options.session),
+        registers=options.run_registers(),
         extra_metadata={"purpose": "identification of the position model (pilot run: retract ratio)"},
         progress=_role_progress(progress, "pilot"),
     )
@@ -452,7 +496,7 @@ async def acquire(
             plan,
             db_path=db_path,
             experiment=plan.kind,
-            registers=plant_settings(options.session),
+            registers=options.run_registers(),
             extra_metadata={"purpose": f"identification of the {options.model} model ({role} run)"},
             progress=_role_progress(progress, role),
         )
@@ -486,6 +530,27 @@ def load_csv_record(options: IdentifyOptions) -> IdentData:
     )
 
 
+def fit_advice(identification: Identification, options: IdentifyOptions) -> list[str]:
+    """What to try when a fit is poor: the treatments, the grid, the record."""
+    advice = []
+    if options.detrend is not None:
+        others = ", ".join(d for d in IDENT_DETRENDS if d != options.detrend)
+        advice.append(
+            f"another operating-point removal (--detrend {others}; without --detrend a CSV's is chosen)"
+        )
+    advice.append("a wider grid (--structures 1-1-1..4-4-2)")
+    if len(identification.data.segments) > 1:
+        advice.append("check the gaps: each piece of the record must be long enough to fit")
+    else:
+        advice.append("--split-at-gaps when the record has lost samples")
+    advice.append(
+        "check that --input/--output/--ts name the record's excitation, its response and its sample time, "
+        "and that the excitation moves the output (a record that only sits at a stop or in a dead zone has "
+        "nothing to fit)"
+    )
+    return advice
+
+
 def fit(
     options: IdentifyOptions,
     data: IdentData,
@@ -494,29 +559,53 @@ def fit(
     balance: BalancedDuty | None = None,
 ) -> IdentifyResult:
     """Fit the options' ARX grid to ``data`` (validated on ``validation`` when it is a separate run),
-    select, write ``model.json`` and the report into ``out_dir``."""
-    if options.detrend is not None:
-        detrend = options.detrend
-    elif options.from_csv is not None:
-        detrend = IDENT_DEFAULT_CSV_DETREND
+    select, write ``model.json`` and the report into ``out_dir``.
+
+    Without a ``detrend`` a CSV's operating-point removal is chosen by the validation fit
+    (:func:`bench.identify.pipeline.identify_choosing_detrend`). A model whose validation fit is below
+    IDENT_MIN_FIT_PCT is refused (DataError, saying what to try) and nothing is written; below
+    IDENT_POOR_FIT_PCT the result carries that advice."""
+    common: dict[str, Any] = {
+        "estimation_fraction": options.estimation_fraction,
+        "criterion": options.select,
+        "validation": validation,
+    }
+    structures = parse_structures(options.structures)
+    choice: DetrendChoice | None = None
+    if options.detrend is None and options.from_csv is not None:
+        result, choice = identify_choosing_detrend(
+            data,
+            structures,
+            csv_detrends(data.output_name),
+            margin_pct=IDENT_DETREND_MARGIN_PCT,
+            **common,
+        )
     else:
-        detrend = MODELS[options.model or ""]["detrend"]
-    result = identify(
-        data,
-        parse_structures(options.structures),
-        detrend=detrend,
-        estimation_fraction=options.estimation_fraction,
-        criterion=options.select,
-        validation=validation,
-    )
+        detrend = options.detrend if options.detrend is not None else MODELS[options.model or ""]["detrend"]
+        result = identify(data, structures, detrend=detrend, **common)
+    fit_pct = float(result.chosen.fit_pct)
+    advice: list[str] = []
+    if not fit_pct >= IDENT_POOR_FIT_PCT:
+        advice = fit_advice(result, options)
+    if not fit_pct >= IDENT_MIN_FIT_PCT:
+        tried = f"({choice.line()})" if choice is not None else f"(detrend {result.detrend})"
+        raise DataError(
+            f"no usable model: the best validation fit is {fit_pct:.2f} % {tried}, worse than the output's "
+            "mean; nothing was written. Try: " + "; ".join(advice)
+        )
     model = result.model_file(kind=options.model)
     if balance is not None:
         model = dataclasses.replace(model, extra={**model.extra, **balance.model_keys()})
+    if choice is not None:
+        model = dataclasses.replace(model, extra={**model.extra, "detrend_fits": choice.fits})
     model_json = save_model(out_dir / MODEL_JSON, model)
     title = f"Identification of the {options.model} model" if options.model else "Identification"
     lines = balance.lines() if balance is not None else []
+    if choice is not None:
+        lines.append(f"- {choice.line()}")
+    lines += [f"- poor fit: try {item}" for item in advice]
     report = write_report(out_dir, result, kind=options.model, title=title, excitation=lines)
-    return IdentifyResult(result, model, model_json, report, options.select, balance)
+    return IdentifyResult(result, model, model_json, report, options.select, balance, choice, tuple(advice))
 
 
 def output_dir(options: IdentifyOptions) -> Path:
