@@ -12,27 +12,42 @@ the board is named in ``--enable-commands``. Topics and payloads: docs/mqtt.md.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from bench.cli.common import EXIT_OK, EXIT_USAGE, add_port_arguments, connected, fail, print_json, run
-from bench.mqtt.bridge import BridgeOptions, BridgeReport, parse_board_list, run_bridge
-from bench.mqtt.commands import DEFAULT_LEASE_MS, MAX_LEASE_MS
-from bench.mqtt.settings import MqttSettings, MqttUrlError, parse_mqtt_url
-from bench.mqtt.topics import DEFAULT_BENCH_ID, TopicError, format_board, validate_bench_id
+from bench.cli.common import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    add_port_arguments,
+    connected,
+    fail,
+    print_json,
+    run,
+)
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS
+
+if TYPE_CHECKING:
+    from bench.mqtt.bridge import BridgeOptions, BridgeReport
+    from bench.mqtt.settings import MqttSettings
+
+NAME = "bridge"
+HELP = "publish telemetry on MQTT and serve guarded commands"
 
 BRIDGE_DEFAULT_SPEED = "1"
 """The built-in emulator runs in real time under the bridge, like hardware."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from bench.mqtt.commands import DEFAULT_LEASE_MS, MAX_LEASE_MS
+    from bench.mqtt.topics import DEFAULT_BENCH_ID
+
     parser = subparsers.add_parser(
-        "bridge",
-        help="publish telemetry on MQTT and serve guarded commands",
+        NAME,
+        help=HELP,
         description="Stream the boards' telemetry to an MQTT broker (pneumo/v1/<bench-id>/...) and, for the "
         "boards named in --enable-commands, accept setpoint/ks/mode/stop commands. Without --port, the "
         "built-in emulator is started. Ctrl-C stops (exit 0).",
@@ -76,6 +91,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
+    from bench.mqtt.bridge import parse_board_list
+    from bench.mqtt.settings import MqttUrlError, parse_mqtt_url
+    from bench.mqtt.topics import TopicError, validate_bench_id
+
     try:
         settings = parse_mqtt_url(args.mqtt)
         validate_bench_id(args.bench_id)
@@ -96,7 +115,8 @@ def _main(args: argparse.Namespace) -> int:
     if args.db is not None and args.db.exists():
         fail(f"run database {args.db} already exists; choose a new file")
         return EXIT_USAGE
-    return run(_bridge(args, settings, enabled, stream_boards))
+    code = run(_bridge(args, settings, enabled, stream_boards))
+    return EXIT_OK if code == EXIT_INTERRUPTED else code  # Ctrl-C is how the bridge is meant to end
 
 
 async def _bridge(
@@ -105,6 +125,10 @@ async def _bridge(
     enabled: frozenset[int],
     stream_boards: frozenset[int] | None,
 ) -> int:
+    import asyncio
+
+    from bench.mqtt.bridge import BridgeOptions, run_bridge
+
     async with connected(args) as (client, handle):
         default = handle.boards if handle is not None and handle.boards else [DEFAULT_ACTUATOR_ADDRESS]
         boards = tuple(sorted(stream_boards)) if stream_boards else tuple(default)
@@ -146,6 +170,8 @@ async def _bridge(
 
 
 def _announce(settings: MqttSettings, options: BridgeOptions) -> None:
+    from bench.mqtt.topics import format_board
+
     boards = ", ".join(format_board(b) for b in options.boards)
     commands = ", ".join(format_board(b) for b in sorted(options.enable_commands)) or "none"
     print(
@@ -157,6 +183,8 @@ def _announce(settings: MqttSettings, options: BridgeOptions) -> None:
 
 
 def _summary(report: BridgeReport, *, as_json: bool) -> None:
+    from bench.mqtt.topics import format_board
+
     if as_json:
         print_json(report.as_dict())
         return

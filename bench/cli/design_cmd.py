@@ -13,18 +13,27 @@ ones and puts both results in the design report.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from bench.cli.common import EXIT_OK, add_board_argument, add_port_arguments, run, session_options
-from bench.design.design import DESIGN_FIRST_MOVE_FACTOR, DESIGN_REFERENCE_STEP
-from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX
-from bench.design.laws import law_name, parse_law
-from bench.design.registers import BANK_NAMES
+from bench.cli.common import (
+    EXIT_OK,
+    add_board_argument,
+    add_port_arguments,
+    json_text,
+    run,
+    session_options,
+)
 from bench.errors import UsageError
-from bench.workflows.design import DesignOptions, DesignResult, run_design
-from protocol.constants import ControlLaw
-from protocol.registers import by_name
+
+if TYPE_CHECKING:
+    from bench.workflows.design import DesignOptions, DesignResult
+
+NAME = "design"
+HELP = "design PFC-O gains from model.json (and load them)"
+
+MODEL_SUFFIX = ".json"
+"""What a model file written by ``identify`` ends in."""
 
 
 def parse_poles(text: str) -> list[complex]:
@@ -40,11 +49,14 @@ def parse_poles(text: str) -> list[complex]:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "design",
-        help="design PFC-O gains from model.json (and load them)",
-        description=__doc__.split("\n\n")[0],
-    )
+    from bench.design.design import DESIGN_FIRST_MOVE_FACTOR, DESIGN_REFERENCE_STEP
+    from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX
+    from bench.design.laws import law_name
+    from bench.design.registers import BANK_NAMES
+    from protocol.constants import ControlLaw
+    from protocol.registers import by_name
+
+    parser = subparsers.add_parser(NAME, help=HELP, description=__doc__.split("\n\n")[0])
     parser.add_argument("model", type=Path, help="model.json written by 'pneumo-bench identify'")
     parser.add_argument("--psi", type=float, required=True, help="reference trajectory pole of eq (15), 0..1")
     parser.add_argument("--n", type=int, help="coincidence point (default: the paper's search procedure)")
@@ -58,8 +70,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--bank", choices=BANK_NAMES, help="gain bank (default from the model's output)")
     parser.add_argument(
         "--law",
-        default=law_name(ControlLaw.OFFSET_FREE),
-        help="offset-free (default) or paper (the paper's PFC-O)",
+        default=law_name(ControlLaw.OFFSET_FREE).replace("_", "-"),
+        help="offset-free (default) or paper (the paper's PFC-O); offset_free is the same",
     )
     parser.add_argument(
         "--step",
@@ -94,10 +106,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=_handler)
 
 
+def check_model_path(path: Path) -> None:
+    """Refuse, with what to give instead, a model path that is not a model file (UsageError)."""
+    if path.is_dir():
+        raise UsageError(
+            f"{str(path)!r} is a folder: give the model.json in it ('pneumo-bench identify' writes one)"
+        )
+    if path.suffix.lower() != MODEL_SUFFIX and path.is_file():
+        raise UsageError(
+            f"{str(path)!r} is not a model file: design takes the model.json that 'pneumo-bench identify' "
+            "writes (a campaign file states its gains itself: 'pneumo-bench campaign run' designs them)"
+        )
+
+
 def design_options(args: argparse.Namespace) -> DesignOptions:
     """The workflow's options from the command's flags (UsageError for a bad law or pole list)."""
+    from bench.design.laws import parse_law
+    from bench.workflows.design import DesignOptions
+
+    check_model_path(args.model)
     try:
-        law = parse_law(args.law)
+        law = parse_law(args.law.replace("-", "_"))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     return DesignOptions(
@@ -121,7 +150,7 @@ def design_options(args: argparse.Namespace) -> DesignOptions:
 
 def print_result(result: DesignResult, options: DesignOptions, as_json: bool) -> None:
     if as_json:
-        print(json.dumps(result.body, sort_keys=True))
+        print(json_text(result.body), flush=True)
         return
     design, unit = result.design, result.unit
     print(
@@ -138,6 +167,8 @@ def print_result(result: DesignResult, options: DesignOptions, as_json: bool) ->
 
 
 async def _main(args: argparse.Namespace) -> int:
+    from bench.workflows.design import run_design
+
     if args.verify_step is not None and not args.apply:
         raise UsageError("--verify-step needs --apply")
     options = design_options(args)

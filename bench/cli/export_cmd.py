@@ -5,16 +5,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json
-from bench.errors import StoreError
-from bench.store import export_database_csv
+from bench.cli.common import EXIT_OK, EXIT_USAGE, fail, print_json
+
+NAME = "export"
+HELP = "export a run database to CSV"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "export",
-        help="export a run database to CSV",
-        description="Write <stem>-run<id>.csv (samples), -gaps.csv (lost samples) and -meta.json per run.",
+        NAME,
+        help=HELP,
+        description="Write <stem>-run<id>.csv (samples), -gaps.csv (lost samples) and -meta.json per run. "
+        "It reads a file and talks to no board. Exit 2 for a file that is not a run database.",
     )
     parser.add_argument("database", type=Path, metavar="RUN.db", help="run database written by the bench")
     parser.add_argument("--csv", action="store_true", help="export as CSV (the one format for now)")
@@ -29,11 +31,14 @@ def _main(args: argparse.Namespace) -> int:
     if not args.csv:
         fail("choose an export format: --csv")
         return EXIT_USAGE
+    from bench.errors import StoreError
+    from bench.store import export_database_csv
+
     try:
         files = export_database_csv(args.database, args.out)
-    except StoreError as exc:
+    except StoreError as exc:  # not a run database, or none there: bad input
         fail(str(exc))
-        return EXIT_DEVICE_ERROR
+        return EXIT_USAGE
     if args.json:
         print_json({"database": str(args.database), "files": [str(p) for p in files]})
     else:

@@ -1,30 +1,38 @@
 """``pneumo-bench monitor``: live telemetry of one board in the terminal (Ctrl-C to stop).
 
-The command keeps the board's watchdog fed (a TICK read each refresh) and, when the device runs in
-lockstep, grants credit at the wall-clock pace so that the emulator runs in real time while watched.
+It watches and does not hold the board: frames to the bridge feed no board's watchdog (docs/protocol.md,
+"Ownership"), so a board nobody holds goes idle as it would unwatched. When the device runs in lockstep it
+grants credit at the wall-clock pace so that the emulator runs in real time while watched.
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import (
+    EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
     add_board_argument,
     add_port_arguments,
     connected,
     fail,
+    pace_lockstep,
     print_json,
     run,
+    stop_task,
 )
-from bench.client import BoardClient, TelemetrySample, TelemetryStream
 from protocol.constants import FaultBit, Mode, StatusBit, TimeMode
+
+if TYPE_CHECKING:
+    from bench.client import BoardClient, TelemetrySample, TelemetryStream
+
+NAME = "monitor"
+HELP = "live telemetry of a board (Ctrl-C to stop)"
 
 MONITOR_REFRESH_S: float = 0.1
 """How often ``monitor`` redraws its line."""
@@ -35,9 +43,10 @@ DEFAULT_MONITOR_PERIOD_TICKS: int = 1
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "monitor",
-        help="live telemetry of a board (Ctrl-C to stop)",
-        description="Stream a board's telemetry and show it live; Ctrl-C stops (exit 0).",
+        NAME,
+        help=HELP,
+        description="Stream a board's telemetry and show it live; Ctrl-C stops (exit 0). It only watches: "
+        "the board stays under the control of whoever holds it.",
     )
     add_port_arguments(parser)
     add_board_argument(parser)
@@ -60,7 +69,7 @@ def _main(args: argparse.Namespace) -> int:
         fail(f"--duration must be positive, got {args.duration}")
         return EXIT_USAGE
     code = run(_monitor(args))
-    return EXIT_OK if code == 130 else code  # Ctrl-C is how monitor is meant to end
+    return EXIT_OK if code == EXIT_INTERRUPTED else code  # Ctrl-C is how monitor is meant to end
 
 
 def _flag_names(bits: int, flags: type[StatusBit] | type[FaultBit]) -> str:
@@ -84,32 +93,17 @@ def format_sample(sample: TelemetrySample, tick_s: float, lost: int, dropped: in
     )
 
 
-async def _pace_lockstep(client: BoardClient, period_s: float) -> None:
-    """Grant ticks at the wall-clock rate (real time) while monitoring a lockstep device."""
-    started = time.monotonic()
-    granted = 0
-    while True:
-        due = int((time.monotonic() - started) / client.tick_s) + 1
-        if due > granted:
-            await client.grant_ticks(due - granted)
-            granted = due
-        await asyncio.sleep(period_s)
-
-
 async def _monitor(args: argparse.Namespace) -> int:
     async with connected(args) as (client, _handle):
         stream = client.telemetry(args.board)
         await client.configure_stream(args.period, [args.board])
         pacer = None
         if client.time_mode is TimeMode.LOCKSTEP:
-            pacer = asyncio.create_task(_pace_lockstep(client, MONITOR_REFRESH_S))
+            pacer = pace_lockstep(client, MONITOR_REFRESH_S)
         try:
             await _show(client, stream, args)
         finally:
-            if pacer is not None:
-                pacer.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await pacer
+            await stop_task(pacer)
             stream.close()
             with contextlib.suppress(Exception):
                 await client.configure_stream(0, [])
@@ -131,7 +125,7 @@ async def _show(client: BoardClient, stream: TelemetryStream, args: argparse.Nam
                     record["time_s"] = sample.tick * client.tick_s
                     print_json(record)
                 sample = stream.get_nowait()
-        await client.device_tick()  # a host frame: keeps the board's watchdog fed
+        await client.device_tick()  # notices a device that stopped (the link's end) between samples
         if last is not None and not args.json and last.tick != shown:
             shown = last.tick
             line = format_sample(last, client.tick_s, stream.link_lost, stream.dropped)
