@@ -1,23 +1,53 @@
-"""``pneumo-bench set``: change a board's mode and setpoints in one atomic write, then show them."""
+"""``pneumo-bench set``: change a board's mode, setpoints and any writable register, and hold the board
+while it runs.
+
+A board in an active mode goes idle WATCHDOG_MS after the last frame for it (its watchdog; docs/protocol.md,
+"Ownership"). ``set`` is that board's owner while it runs: it keeps the watchdog fed, shows the board's live
+state, and puts the board idle when it ends (Ctrl-C, or after ``--for SECONDS``). A write that leaves the
+board idle (configuration registers, ``--mode idle``) is done at once. A board that must keep running
+without a terminal is owned by a campaign, or by the MQTT bridge on a command lease (docs/mqtt.md).
+"""
 
 from __future__ import annotations
 
 import argparse
-from typing import Any
+import sys
+import time
+from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import (
+    EXIT_DEVICE_ERROR,
+    EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
     add_board_argument,
     add_port_arguments,
+    add_register_argument,
     connected,
     fail,
+    note,
+    pace_lockstep,
+    positive_seconds,
     print_json,
+    register_values,
     run,
+    stop_task,
 )
-from bench.client import convert
 from bench.errors import UsageError
-from protocol.constants import Mode
+from protocol.constants import MAX_WRITE_REGISTERS, FaultBit, Mode
+from protocol.values import force_count_to_n
+
+if TYPE_CHECKING:
+    from bench.client import BoardClient
+
+NAME = "set"
+HELP = "set a board's mode, setpoints or registers, and hold it while it runs"
+
+OWNER = "pneumo-bench set"
+"""The name ``set`` holds a board under (what another owner of the same client is told)."""
+
+REFRESH_S: float = 0.2
+"""How often the live state is read and shown."""
 
 MODES: dict[str, Mode] = {
     "idle": Mode.IDLE,
@@ -30,18 +60,14 @@ MODES: dict[str, Mode] = {
 
 READ_BACK = ("MODE", "POSITION_SETPOINT", "FORCE_SETPOINT", "PWM_OPEN_LOOP", "KS", "KI", "WATCHDOG_MS",
              "POSITION", "STATUS", "FAULTS")  # fmt: skip
+LIVE = ("MODE", "POSITION", "FORCE_ADC", "PWM_APPLIED", "POSITION_SETPOINT", "FORCE_SETPOINT", "FAULTS")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "set",
-        help="set a board's mode and setpoints",
-        description=(
-            "Write mode and setpoints in one atomic write (setpoints first, the mode last), then read them "
-            "back. "
-            "An active board returns to idle WATCHDOG_MS after the last host frame (its watchdog): keep a "
-            "'monitor' running, or give --watchdog-ms 0 to switch it off."
-        ),
+        NAME,
+        help=HELP,
+        description=__doc__.split("\n\n", 1)[1].replace("``", "'"),
     )
     add_port_arguments(parser)
     add_board_argument(parser)
@@ -53,17 +79,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--ks", type=float, help="compliance stiffness ks in N/mm (eq 41)")
     parser.add_argument("--ki", type=float, help="compliance integral gain kI in N/(mm s) (eq 42)")
     parser.add_argument("--watchdog-ms", type=float, help="host watchdog timeout in ms (0 = off)")
+    add_register_argument(parser, "any writable register, written before the setpoints and the mode")
     parser.add_argument("--clear-faults", action="store_true", help="clear every latched fault first")
-    parser.add_argument("--json", action="store_true", help="print the registers read back as JSON")
+    parser.add_argument(
+        "--for",
+        dest="hold_s",
+        type=positive_seconds,
+        metavar="SECONDS",
+        help="hold the board this long (wall time), then put it idle (default: until Ctrl-C)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="JSON lines: the registers read back, the live states, a summary"
+    )
     parser.set_defaults(func=_main)
 
 
-def register_values(args: argparse.Namespace) -> dict[str, float]:
-    """The registers to write, setpoints before MODE (a write applies in order); ValueError for
-    contradictory options. Values are range-checked separately against the protocol table."""
+def register_values_of(args: argparse.Namespace) -> dict[str, float]:
+    """The registers to write in order: ``--reg`` settings, then the setpoints, MODE last (a write applies in
+    order). UsageError for contradictory options."""
     if args.setpoint_mm is not None and args.target_mm is not None and args.setpoint_mm != args.target_mm:
-        raise ValueError("--setpoint-mm and --target-mm are the same register (POSITION_SETPOINT); give one")
-    values: dict[str, float] = {}
+        raise UsageError("--setpoint-mm and --target-mm are the same register (POSITION_SETPOINT); give one")
+    settings = register_values(args.registers)
+    mode = settings.pop("MODE", None)
+    values: dict[str, float] = dict(settings)
     position = args.setpoint_mm if args.setpoint_mm is not None else args.target_mm
     for name, value in (
         ("POSITION_SETPOINT", position),
@@ -74,40 +112,159 @@ def register_values(args: argparse.Namespace) -> dict[str, float]:
         ("WATCHDOG_MS", args.watchdog_ms),
     ):
         if value is not None:
+            if name in settings and settings[name] != value:
+                raise UsageError(f"--reg {name} and its own option give two values; give one")
+            values.pop(name, None)
             values[name] = value
     if args.mode is not None:
-        values["MODE"] = int(MODES[args.mode])
+        if mode is not None and mode != int(MODES[args.mode]):
+            raise UsageError("--mode and --reg MODE=... give two modes; give one")
+        mode = int(MODES[args.mode])
+    if mode is not None:
+        values["MODE"] = int(mode)
     return values
+
+
+def write_batches(values: dict[str, float]) -> list[dict[str, float]]:
+    """The writes that apply ``values``: the last one atomic with MODE and as much as fits before it, the
+    others (configuration) first, in order, each within one atomic write."""
+    items = list(values.items())
+    last = items[-MAX_WRITE_REGISTERS:]
+    first = items[: len(items) - len(last)]
+    batches = [dict(first[i : i + MAX_WRITE_REGISTERS]) for i in range(0, len(first), MAX_WRITE_REGISTERS)]
+    return [*batches, dict(last)] if last else batches
 
 
 def _main(args: argparse.Namespace) -> int:
     try:
-        values = register_values(args)
-    except ValueError as exc:
-        fail(str(exc))
-        return EXIT_USAGE
-    if not values and not args.clear_faults:
-        fail("nothing to set: give --mode and/or a setpoint (see --help)")
-        return EXIT_USAGE
-    try:
-        convert.raw_writes(args.board, values)  # refuse a bad value before connecting to anything
+        values = register_values_of(args)
+        if not values and not args.clear_faults:
+            raise UsageError("nothing to set: give --mode, a setpoint or --reg NAME=VALUE (see --help)")
+        if values:
+            from bench.client import convert
+
+            convert.raw_writes(args.board, values)  # refuse a bad value before connecting to anything
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
-    return run(_set(args, values))
+    code = run(_set(args, values))
+    return EXIT_OK if code == EXIT_INTERRUPTED else code  # Ctrl-C is how a held board is let go
+
+
+def _mode_name(raw: float | int) -> str:
+    try:
+        return Mode(int(raw)).name.lower()
+    except ValueError:
+        return str(raw)
+
+
+def _faults(bits: float | int) -> list[str]:
+    return [flag.name.lower() for flag in FaultBit if int(bits) & flag and flag.name]
+
+
+def _fmt(state: dict[str, Any]) -> str:
+    return "  ".join(f"{k}={v}" if isinstance(v, str) else f"{k}={v:g}" for k, v in state.items())
 
 
 async def _set(args: argparse.Namespace, values: dict[str, float]) -> int:
+    if args.port is None:
+        note("no --port: this drives a built-in emulator, which stops when 'set' ends")
     async with connected(args) as (client, _handle):
-        if args.clear_faults:
-            await client.write(args.board, {"CLEAR_FAULTS": 0xFF})
-        tick = await client.write(args.board, values) if values else await client.device_tick()
-        state: dict[str, Any] = await client.read(args.board, READ_BACK)
-    state["MODE"] = Mode(int(state["MODE"])).name.lower()
+        await client.claim([args.board], OWNER)
+        try:
+            return await _write_and_hold(client, args, values)
+        finally:
+            await _let_go(client, args)
+
+
+async def _write_and_hold(client: BoardClient, args: argparse.Namespace, values: dict[str, float]) -> int:
+    board = args.board
+    if args.clear_faults:
+        await client.write(board, {"CLEAR_FAULTS": 0xFF})
+    tick = await client.device_tick()
+    for batch in write_batches(values):
+        tick = await client.write(board, batch)
+    state: dict[str, Any] = await client.read(board, READ_BACK)
+    running = int(state["MODE"]) != Mode.IDLE
+    state["MODE"] = _mode_name(state["MODE"])
     if args.json:
-        print_json({"board": f"0x{args.board:02X}", "tick": tick, "written": values, "registers": state})
+        print_json({"board": f"0x{board:02X}", "tick": tick, "written": values, "registers": state})
     else:
-        written = ", ".join(f"{k}={v:g}" for k, v in values.items())
-        print(f"board 0x{args.board:02X} at tick {tick}: wrote {written}")
-        print("  " + "  ".join(f"{k}={v}" if isinstance(v, str) else f"{k}={v:g}" for k, v in state.items()))
+        written = ", ".join(f"{k}={v:g}" for k, v in values.items()) or "nothing (faults cleared)"
+        print(f"board 0x{board:02X} at tick {tick}: wrote {written}")
+        print("  " + _fmt(state), flush=True)
+    if not running:
+        return EXIT_OK
+    return await _hold(client, args)
+
+
+async def _hold(client: BoardClient, args: argparse.Namespace) -> int:
+    """Show the live state until the time is up, Ctrl-C, or the board stops on its own (a fault)."""
+    import asyncio
+
+    from protocol.constants import TimeMode
+
+    board = args.board
+    until = "" if args.hold_s is None else f" for {args.hold_s:g} s"
+    note(f"holding board 0x{board:02X}{until}; Ctrl-C puts it idle and ends")
+    pacer = pace_lockstep(client, REFRESH_S / 2) if client.time_mode is TimeMode.LOCKSTEP else None
+    live_line = sys.stdout.isatty() and not args.json
+    started = time.monotonic()
+    shown = 0
+    try:
+        while args.hold_s is None or time.monotonic() - started < args.hold_s:
+            await asyncio.sleep(REFRESH_S)
+            raw = await client.read(board, LIVE)
+            live = {
+                "tick": client.latest_tick,
+                "mode": _mode_name(raw["MODE"]),
+                "position_mm": raw["POSITION"],
+                "force_n": round(force_count_to_n(int(raw["FORCE_ADC"])), 4),
+                "pwm": raw["PWM_APPLIED"],
+                "position_setpoint_mm": raw["POSITION_SETPOINT"],
+                "force_setpoint_n": raw["FORCE_SETPOINT"],
+                "faults": _faults(raw["FAULTS"]),
+            }
+            shown += 1
+            if args.json:
+                print_json({"state": live})
+            else:
+                line = (
+                    f"{live['mode']:<10} pos {live['position_mm']:7.2f} mm  force {live['force_n']:7.2f} N  "
+                    f"pwm {live['pwm']:4g}  setpoints {live['position_setpoint_mm']:.2f} mm / "
+                    f"{live['force_setpoint_n']:.2f} N  faults {','.join(live['faults']) or '-'}"
+                )
+                print(f"\r{line}" if live_line else line, end="" if live_line else "\n", flush=True)
+            if int(raw["MODE"]) == Mode.IDLE:
+                if live_line:
+                    print()
+                fail(
+                    f"board 0x{board:02X} went idle on its own"
+                    + (f" (faults: {', '.join(live['faults'])})" if live["faults"] else "")
+                )
+                return EXIT_DEVICE_ERROR
+    finally:
+        await stop_task(pacer)
+        if live_line and shown:
+            print()
     return EXIT_OK
+
+
+async def _let_go(client: BoardClient, args: argparse.Namespace) -> None:
+    """Put the board idle and stop holding it (also after Ctrl-C: the write is shielded from the
+    cancellation)."""
+    import asyncio
+
+    async def idle() -> None:
+        await client.write(args.board, {"MODE": int(Mode.IDLE)})
+
+    try:
+        await asyncio.shield(asyncio.ensure_future(idle()))
+    except asyncio.CancelledError:
+        pass
+    except Exception as exc:  # the link is gone: the watchdog puts the board idle instead
+        note(f"board 0x{args.board:02X} could not be put idle ({exc}); its watchdog will")
+    else:
+        note(f"board 0x{args.board:02X} is idle")
+    finally:
+        await client.release([args.board], OWNER)
