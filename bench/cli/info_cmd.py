@@ -1,9 +1,10 @@
-"""``pneumo-bench info``: who is on the port (bridge, boards, fixture) and their state."""
+"""``pneumo-bench info``: who is on the port (bridge, every actuator board on its bus, fixture) and their
+state."""
 
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import (
     EXIT_DEVICE_ERROR,
@@ -14,19 +15,26 @@ from bench.cli.common import (
     print_json,
     run,
 )
-from bench.client import BoardClient
-from bench.errors import DeviceError
 from protocol.constants import (
     ACTUATOR_ADDRESS_MAX,
     ACTUATOR_ADDRESS_MIN,
     BRIDGE_ADDRESS,
-    DEFAULT_ACTUATOR_ADDRESS,
+    ErrorCode,
     FaultBit,
     Mode,
     StatusBit,
     TimeMode,
 )
 from protocol.values import force_count_to_n
+
+if TYPE_CHECKING:
+    from bench.client import BoardClient
+
+NAME = "info"
+HELP = "identify the bridge, every actuator board on its bus and the fixture"
+
+ABSENT_CODES: frozenset[int] = frozenset({ErrorCode.NO_SUCH_BOARD, ErrorCode.BUS_TIMEOUT})
+"""The bridge's answers for an address where no board is: not there, skip it while scanning."""
 
 BRIDGE_STATE: tuple[str, ...] = (
     "TICK",
@@ -59,9 +67,11 @@ BOARD_STATE: tuple[str, ...] = (
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "info",
-        help="identify the bridge, the actuator boards and the fixture",
-        description="Identify the bridge, the actuator boards and the simulation fixture; show their state.",
+        NAME,
+        help=HELP,
+        description="Identify the bridge, every actuator board on its bus (it probes each actuator address "
+        f"0x{ACTUATOR_ADDRESS_MIN:02X}..0x{ACTUATOR_ADDRESS_MAX:02X}) and the simulation fixture; show their "
+        "state. Exit 1 when no board answers, or a board named with --board does not.",
     )
     add_port_arguments(parser, default_speed="max")
     parser.add_argument(
@@ -69,9 +79,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=address,
         action="append",
         dest="boards_to_show",
-        help="actuator board to show (repeatable; default: the emulator's boards, or 0x10)",
+        help="show only this actuator board (repeatable; default: every board on the bus)",
     )
-    parser.add_argument("--scan", action="store_true", help="probe every actuator address 0x08..0x77")
+    parser.add_argument("--scan", action="store_true", help=argparse.SUPPRESS)  # the default now
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=lambda args: run(_info(args)))
 
@@ -100,24 +110,25 @@ async def _board(client: BoardClient, board: int) -> dict[str, Any]:
 
 
 async def _info(args: argparse.Namespace) -> int:
+    from bench.errors import DeviceError, NoAnswer
+
     async with connected(args) as (client, handle):
         bridge = await client.identify(BRIDGE_ADDRESS)
         state = await client.read(BRIDGE_ADDRESS, BRIDGE_STATE)
-        if args.scan:
+        scan = not args.boards_to_show
+        if scan:
             candidates = list(range(ACTUATOR_ADDRESS_MIN, ACTUATOR_ADDRESS_MAX + 1))
-        elif args.boards_to_show:
-            candidates = list(args.boards_to_show)
-        elif handle is not None and handle.boards:
-            candidates = handle.boards
         else:
-            candidates = [DEFAULT_ACTUATOR_ADDRESS]
+            candidates = list(dict.fromkeys(args.boards_to_show))
         boards: list[dict[str, Any]] = []
         missing: list[dict[str, Any]] = []
         for board in candidates:
             try:
                 boards.append(await _board(client, board))
+            except NoAnswer:
+                raise  # the bridge itself went silent: a link problem, not an empty address
             except DeviceError as exc:
-                if not args.scan:
+                if not scan or exc.code not in ABSENT_CODES:
                     missing.append({"address": f"0x{board:02X}", "error": str(exc)})
         report = {
             "port": client.url,
