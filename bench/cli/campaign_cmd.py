@@ -1,45 +1,56 @@
-"""``pneumo-bench campaign run|resume|check|report``: run the paper's experiments and report on them.
+"""``pneumo-bench campaign run|resume|check|report|list``: run the paper's experiments and report on them.
 
-    pneumo-bench campaign run campaigns/paper.toml [--port URL] [--out DIR] [--mqtt URL]
+    pneumo-bench campaign run paper [--port URL] [--out DIR] [--mqtt URL]   # a built-in campaign, by name
+    pneumo-bench campaign run my.toml                     # or a campaign file
     pneumo-bench campaign resume results/paper-20250101-120000
-    pneumo-bench campaign check campaigns/paper.toml      # validate only: nothing is contacted
+    pneumo-bench campaign check paper                     # validate only: nothing is contacted
     pneumo-bench campaign report results/paper-...        # rebuild report.md/html + summary.json
+    pneumo-bench campaign list                            # the built-in campaigns
 
 Without ``--port`` both columns run on the built-in emulator (linear plant for "simulation", nonlinear for
 "experiment"); with ``--port`` the experiment column runs on the board there. Exit codes: 0 every run
-completed, 1 a run failed or the device/link failed, 2 a bad campaign file or option. The last line printed
-is the report's path (with ``--json``: one JSON object).
+completed, 1 a run failed or the device/link failed, 2 a bad campaign file or option (its plant parameters
+included: checked before anything moves), 130 interrupted by Ctrl-C (the runs completed so far are kept;
+``resume`` continues). The last line printed is the report's path (with ``--json``: one JSON object, and
+nothing else on stdout).
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from bench.campaign.errors import CampaignError
-from bench.campaign.layout import ResultsDir, default_out_dir
-from bench.campaign.loader import load_campaign
-from bench.campaign.runner import CampaignResult, report_inputs, run_campaign
 from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json, run
-from bench.recording import RecordStream
-from bench.report.build import build_report
+from bench.errors import UsageError
 from protocol.constants import DEFAULT_BAUD
+
+if TYPE_CHECKING:
+    from bench.campaign.layout import ResultsDir
+    from bench.campaign.runner import CampaignResult
+    from bench.campaign.schema import CampaignSpec
+
+NAME = "campaign"
+HELP = "run a campaign of experiments (e.g. the built-in 'paper') and write its report"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "campaign",
-        help="run a campaign of experiments (e.g. campaigns/paper.toml) and write its report",
-        description="Run, resume, check or re-report a campaign of experiments described in a TOML file.",
+        NAME,
+        help=HELP,
+        description="Run, resume, check or re-report a campaign of experiments described in a TOML file, "
+        "or one of the built-in campaigns by name ('campaign list').",
     )
     sub = parser.add_subparsers(dest="campaign_command", metavar="ACTION")
 
-    p_run = sub.add_parser("run", help="run a campaign file", description="Run every experiment of FILE.")
-    p_run.add_argument("file", type=Path, metavar="FILE", help="campaign TOML file")
+    p_run = sub.add_parser(
+        "run", help="run a campaign (a built-in name or a file)", description="Run every experiment of FILE."
+    )
+    p_run.add_argument(
+        "file", metavar="NAME|FILE", help="a built-in campaign's name (e.g. paper) or a TOML file"
+    )
     p_run.add_argument(
         "--out", type=Path, metavar="DIR", help="results directory (default results/<name>-<time>/)"
     )
@@ -53,8 +64,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _connection(p_resume)
     p_resume.set_defaults(func=_resume)
 
-    p_check = sub.add_parser("check", help="validate a campaign file (nothing moves)")
-    p_check.add_argument("file", type=Path, metavar="FILE")
+    p_check = sub.add_parser(
+        "check",
+        help="validate a campaign (nothing moves)",
+        description="Validate a campaign file: its keys, experiment parameters, gain designs and the plant "
+        "parameters the emulator would run with. Nothing is contacted.",
+    )
+    p_check.add_argument("file", metavar="NAME|FILE")
     p_check.add_argument("--json", action="store_true", help="print the runs as JSON")
     p_check.set_defaults(func=_check)
 
@@ -62,6 +78,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p_report.add_argument("dir", type=Path, metavar="DIR")
     p_report.add_argument("--json", action="store_true", help="print the files written as JSON")
     p_report.set_defaults(func=_report)
+
+    p_list = sub.add_parser("list", help="the built-in campaigns")
+    p_list.add_argument("--json", action="store_true", help="print them as JSON")
+    p_list.set_defaults(func=_list)
     parser.set_defaults(func=lambda args: _usage(parser))
 
 
@@ -78,37 +98,52 @@ def _connection(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--baud", type=int, default=DEFAULT_BAUD, help="baud rate (default %(default)s)")
     parser.add_argument("--mqtt", metavar="URL", help="also publish events and telemetry to this MQTT broker")
-    parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+    parser.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
+
+
+def load_checked(text: str | Path, *, hardware: bool = False) -> CampaignSpec:
+    """The campaign ``text`` names (a built-in name or a file), validated, its plant parameters included
+    (UsageError)."""
+    from bench.campaign.loader import load_campaign
+    from bench.campaigns import check_plants, resolve_campaign
+
+    spec = load_campaign(resolve_campaign(text))
+    check_plants(spec, hardware=hardware)
+    return spec
 
 
 # --- actions ------------------------------------------------------------------------------------------
 def _run(args: argparse.Namespace) -> int:
+    from bench.campaign.layout import ResultsDir, default_out_dir
+
     try:
-        spec = load_campaign(args.file)
+        spec = load_checked(args.file, hardware=args.port is not None)
         out = args.out if args.out is not None else default_out_dir(spec)
         results = ResultsDir.create(out, spec, args.port)
-    except CampaignError as exc:
+    except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
     return run(_execute(spec, results, args))
 
 
 def _resume(args: argparse.Namespace) -> int:
+    from bench.campaign.layout import ResultsDir
+
     try:
         results = ResultsDir.open(args.dir)
-        spec = load_campaign(results.campaign_copy)
-    except CampaignError as exc:
+        port = args.port if args.port is not None else results.info().get("port")
+        spec = load_checked(results.campaign_copy, hardware=port is not None)
+    except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
-    port = args.port if args.port is not None else results.info().get("port")
     args.port = port
     return run(_execute(spec, results, args))
 
 
 def _check(args: argparse.Namespace) -> int:
     try:
-        spec = load_campaign(args.file)
-    except CampaignError as exc:
+        spec = load_checked(args.file)
+    except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
     runs = [{"key": r.key, "device_s": r.plan().device_s} for r in spec.runs()]
@@ -122,10 +157,15 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from bench.campaign.layout import ResultsDir
+    from bench.campaign.loader import load_campaign
+    from bench.campaign.runner import report_inputs
+    from bench.report.build import build_report
+
     try:
         results = ResultsDir.open(args.dir)
         spec = load_campaign(results.campaign_copy)
-    except CampaignError as exc:
+    except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
     files = build_report(report_inputs(spec, results, results.info().get("port")), results.root)
@@ -136,7 +176,28 @@ def _report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _list(args: argparse.Namespace) -> int:
+    from bench.campaigns import builtin_campaigns, description
+
+    found = {
+        name: {"file": str(path), "description": description(path)}
+        for name, path in builtin_campaigns().items()
+    }
+    if args.json:
+        print_json({"campaigns": found})
+    else:
+        for name, info in found.items():
+            print(f"{name:<12} {info['description']}")
+            print(f"{'':<12} {info['file']}")
+    return EXIT_OK
+
+
 async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> int:
+    import asyncio
+
+    from bench.campaign.runner import run_campaign
+    from bench.recording import RecordStream
+
     stream = RecordStream()
     sink = None
     if args.mqtt:
