@@ -18,35 +18,52 @@ prints the result.
 from __future__ import annotations
 
 import argparse
-import json
+import sys
+import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from bench.cli.common import EXIT_OK, add_board_argument, add_port_arguments, run, session_options
-from bench.identify.options import IDENT_CRITERIA, IDENT_DETRENDS, Criterion
-from bench.workflows.identification import (
-    IDENT_DEFAULT_CSV_DETREND,
-    IDENT_DEFAULT_STRUCTURES,
-    IDENT_ESTIMATION_FRACTION,
-    IDENT_FORCE_DETREND,
-    IDENT_PILOT_RATIO_RANGE,
-    IDENT_POSITION_DETREND,
-    IDENT_POSITION_EXCITATIONS,
-    IDENT_PRBS_PARAMS,
-    IDENT_SQUARE_BURSTS,
-    MODELS,
-    IdentifyOptions,
-    IdentifyResult,
-    mean_burst_s,
-    run_identification,
+from bench.cli.common import (
+    EXIT_OK,
+    add_board_argument,
+    add_port_arguments,
+    add_register_argument,
+    json_text,
+    note,
+    register_values,
+    run,
+    session_options,
 )
+
+if TYPE_CHECKING:
+    from bench.workflows.identification import IdentifyOptions, IdentifyResult
+
+NAME = "identify"
+HELP = "identify ARX models of the board (or of a CSV record) and write model.json"
+
+PROGRESS_STEP_PCT: int = 10
+"""Off a terminal, acquisition progress is printed as a line every this many percent of each run."""
+
+PROGRESS_REFRESH_S: float = 0.2
+"""On a terminal, the progress line is redrawn at most this often."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "identify",
-        help="identify ARX models of the board (or of a CSV record) and write model.json",
-        description=__doc__.split("\n\n")[0],
+    from bench.identify.options import IDENT_CRITERIA, IDENT_DETRENDS
+    from bench.workflows.identification import (
+        IDENT_DEFAULT_CSV_DETREND,
+        IDENT_DEFAULT_STRUCTURES,
+        IDENT_ESTIMATION_FRACTION,
+        IDENT_FORCE_DETREND,
+        IDENT_POSITION_DETREND,
+        IDENT_POSITION_EXCITATIONS,
+        IDENT_PRBS_PARAMS,
+        IDENT_SQUARE_BURSTS,
+        MODELS,
+        mean_burst_s,
     )
+
+    parser = subparsers.add_parser(NAME, help=HELP, description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--model",
         choices=tuple(MODELS),
@@ -126,6 +143,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="output folder (default: a new identify-<model>-<time> folder; "
         "for --from-csv the folder <csv>-identify beside the CSV)",
     )
+    add_register_argument(parser, "on a board: a register written before each run (e.g. FORCE_LIMIT=0)")
     parser.add_argument("--json", action="store_true", help="print the model file's summary as one JSON line")
     add_board_argument(parser)
     add_port_arguments(parser, default_speed="max")
@@ -134,6 +152,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _ratio(text: str) -> float:
     """argparse type: a retract ratio within IDENT_PILOT_RATIO_RANGE."""
+    from bench.workflows.identification import IDENT_PILOT_RATIO_RANGE
+
     lo, hi = IDENT_PILOT_RATIO_RANGE
     try:
         value = float(text)
@@ -146,6 +166,13 @@ def _ratio(text: str) -> float:
 
 def identify_options(args: argparse.Namespace) -> IdentifyOptions:
     """The workflow's options from the command's flags."""
+    from bench.errors import UsageError
+    from bench.identify.options import Criterion
+    from bench.workflows.identification import IdentifyOptions
+
+    registers = register_values(args.registers)
+    if registers and args.from_csv is not None:
+        raise UsageError("--reg writes a board's registers; a CSV fit runs no board")
     return IdentifyOptions(
         model=args.model,
         from_csv=args.from_csv,
@@ -161,6 +188,7 @@ def identify_options(args: argparse.Namespace) -> IdentifyOptions:
         duration_s=args.duration_s,
         excitation=args.excitation,
         retract_ratio=args.retract_ratio,
+        registers=registers,
         out=args.out,
         board=args.board,
         session=session_options(args),
@@ -171,9 +199,41 @@ def _fmt_poles(pairs: list[list[float]]) -> str:
     return ", ".join(f"{re:.4f}" if im == 0.0 else f"{re:.4f}{im:+.4f}j" for re, im in pairs)
 
 
+class ProgressPrinter:
+    """Acquisition progress on stderr: one redrawn line on a terminal, a line every PROGRESS_STEP_PCT
+    percent of each run otherwise."""
+
+    def __init__(self) -> None:
+        self.tty = sys.stderr.isatty()
+        self._role = ""
+        self._shown = -1
+        self._drawn = 0.0
+
+    def __call__(self, role: str, done: int, total: int) -> None:
+        pct = 100 if total <= 0 else min(100, int(100 * done / total))
+        if role != self._role:
+            if self.tty and self._role:
+                print(file=sys.stderr)
+            self._role, self._shown = role, -1
+        if self.tty:
+            now = time.monotonic()
+            if pct == 100 or now - self._drawn >= PROGRESS_REFRESH_S:
+                self._drawn = now
+                print(f"\ridentify: {role} run {pct:3d} %", end="", file=sys.stderr, flush=True)
+            return
+        step = pct // PROGRESS_STEP_PCT * PROGRESS_STEP_PCT
+        if step > self._shown:
+            self._shown = step
+            print(f"identify: {role} run {step} %", file=sys.stderr, flush=True)
+
+    def end(self) -> None:
+        if self.tty and self._role:
+            print(file=sys.stderr)
+
+
 def print_result(result: IdentifyResult, as_json: bool) -> None:
     if as_json:
-        print(json.dumps(result.summary(), sort_keys=True))
+        print(json_text(result.summary()), flush=True)
         return
     chosen = result.identification.chosen
     extra = result.model.extra
@@ -182,6 +242,10 @@ def print_result(result: IdentifyResult, as_json: bool) -> None:
         f"(simulation), FPE {chosen.fpe:.6g}, {'stable' if chosen.stable else 'NOT stable'}"
     )
     print(f"poles: {_fmt_poles(extra['poles'])}")
+    if result.detrend_choice is not None:
+        print(result.detrend_choice.line())
+    for item in result.advice:
+        note(f"poor fit ({chosen.fit_pct:.2f} %): try {item}")
     for line in result.balance.lines() if result.balance is not None else []:
         print(line.removeprefix("- "))
     if "paper_poles" in extra:
@@ -190,7 +254,15 @@ def print_result(result: IdentifyResult, as_json: bool) -> None:
 
 
 async def _main(args: argparse.Namespace) -> int:
-    print_result(await run_identification(identify_options(args)), args.json)
+    from bench.workflows.identification import run_identification
+
+    options = identify_options(args)
+    progress = ProgressPrinter()
+    try:
+        result = await run_identification(options, progress if options.from_csv is None else None)
+    finally:
+        progress.end()
+    print_result(result, args.json)
     return EXIT_OK
 
 
