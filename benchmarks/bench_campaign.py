@@ -1,6 +1,6 @@
 """Wall time of the paper campaign against its device time, and the bench's per-sample overhead.
 
-    python benchmarks/bench_campaign.py            # all of campaigns/paper.toml (about 350 s device time)
+    python benchmarks/bench_campaign.py            # all of the paper campaign (about 350 s device time)
     python benchmarks/bench_campaign.py --quick    # its first three experiments
 
 1. The campaign runs on the built-in emulator (lockstep, as fast as possible) exactly as ``pneumo-bench
@@ -46,7 +46,7 @@ from protocol.messages import StreamConfig, Telemetry, WriteRequest  # noqa: E40
 from protocol.registers import by_name  # noqa: E402
 from protocol.values import to_raw  # noqa: E402
 
-PAPER = REPO / "campaigns" / "paper.toml"
+PAPER = REPO / "bench" / "campaigns" / "paper.toml"
 QUICK_EXPERIMENTS = 3
 OVERHEAD_DEVICE_S = 20.0
 """Device time of the per-sample overhead comparison (2000 samples at 100 Hz)."""

@@ -1,7 +1,7 @@
 """Read and validate a campaign TOML file before anything moves.
 
 Every error names the file, the dotted key and the reason (:class:`bench.campaign.errors.CampaignError`).
-The file's layout (see ``campaigns/paper.toml`` for a full example)::
+The file's layout (see ``bench/campaigns/paper.toml`` for a full example)::
 
     [campaign]                      name (required), description, board, seed, telemetry_period_ticks
     [columns.simulation]            plant = "linear" | "nonlinear", registers = { NAME = value, ... }

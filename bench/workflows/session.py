@@ -17,9 +17,9 @@ from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, DEFAULT_SPEED, EmulatorH
 from protocol.constants import DEFAULT_BAUD
 
 LINEAR_PLANT_REGISTERS: Mapping[str, float] = {"FORCE_LIMIT": 0.0, "PWM_DEADZONE": 0.0}
-"""Board settings for runs on the built-in emulator's linear plant (as campaigns/paper.toml's simulation
-column): its eq (7) force output reaches hundreds of newtons with the rod free, so the force limit is off,
-and it has no valve dead zone to compensate."""
+"""Board settings for runs on the built-in emulator's linear plant (as the simulation column of
+bench/campaigns/paper.toml): its eq (7) force output reaches hundreds of newtons with the rod free, so the
+force limit is off, and it has no valve dead zone to compensate."""
 
 
 @dataclass(frozen=True)

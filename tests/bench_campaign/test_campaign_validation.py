@@ -49,7 +49,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def test_the_paper_campaign_is_valid_and_covers_the_papers_set() -> None:
-    spec = load_campaign(REPO / "campaigns" / "paper.toml")
+    spec = load_campaign(REPO / "bench" / "campaigns" / "paper.toml")
     kinds = {e.kind for e in spec.experiments}
     assert kinds == {
         "position_step",
