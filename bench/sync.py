@@ -3,9 +3,12 @@
     from bench.sync import SyncBoardClient
     with SyncBoardClient() as board:                 # no URL: starts the built-in emulator
         print(board.identify(0x10))
+        board.claim([0x10])                          # hold it: its watchdog is fed from now on
         board.write(0x10, {"POSITION_SETPOINT": 120.0, "MODE": 2})
         board.configure_stream(1, [0x10])
         samples = board.collect(0x10, 200)           # 2 s of device time
+        board.write(0x10, {"MODE": 0})
+        board.release()
 
 The async client runs on its own event loop in a background thread, so this works where an event loop
 is already running (Jupyter) as well as in plain scripts. Every call blocks until the board answered.
@@ -137,6 +140,19 @@ class SyncBoardClient:
 
     def run_until_tick(self, tick: int) -> int:
         return self._run(self.client.run_until_tick(tick))
+
+    def claim(self, boards: Sequence[int], owner: str = "this host", *, lease_s: float | None = None) -> None:
+        """Hold the boards (:meth:`BoardClient.claim`): their watchdogs are fed while this client is open, a
+        board in an active mode keeps running between calls; :meth:`release` (or :meth:`close`) lets go."""
+        self._run(self.client.claim(boards, owner, lease_s=lease_s))
+
+    def release(self, boards: Sequence[int] | None = None, owner: str = "this host") -> list[int]:
+        """Stop holding ``owner``'s boards (None: all); they go idle within their watchdog time."""
+        return self._run(self.client.release(boards, owner))
+
+    @property
+    def held_boards(self) -> tuple[int, ...]:
+        return self.client.held_boards
 
     def fixture_present(self) -> bool:
         return self._run(self.client.fixture_present())
