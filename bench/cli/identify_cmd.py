@@ -245,7 +245,7 @@ def print_result(result: IdentifyResult, as_json: bool) -> None:
     if result.detrend_choice is not None:
         print(result.detrend_choice.line())
     for item in result.advice:
-        note(f"poor fit ({chosen.fit_pct:.2f} %): try {item}")
+        note(f"poor fit ({chosen.fit_pct:.2f} %): {item}")
     for line in result.balance.lines() if result.balance is not None else []:
         print(line.removeprefix("- "))
     if "paper_poles" in extra:

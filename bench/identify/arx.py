@@ -19,6 +19,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import signal
 
+from bench.identify.errors import ConstantOutput
+
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -149,7 +151,10 @@ def fit_percent(y: npt.ArrayLike, y_hat: npt.ArrayLike) -> float:
         raise ValueError(f"y and y_hat must have the same length, got {y_arr.size} and {yh.size}")
     spread = np.linalg.norm(y_arr - y_arr.mean())
     if spread == 0.0:
-        raise ValueError("fit is undefined for a constant y")
+        raise ConstantOutput(
+            "fit is undefined for a constant y: the output never moves in the validation data (a rod held at "
+            "an end stop, or an input that never leaves the valves' dead zone)"
+        )
     return float(100.0 * (1.0 - np.linalg.norm(yh - y_arr) / spread))
 
 

@@ -11,3 +11,7 @@ class DataError(UsageError):
 
 class TelemetryGapError(DataError):
     """The record has lost samples; a fit across them would be wrong. Split the record there instead."""
+
+
+class ConstantOutput(DataError, ValueError):
+    """The output never changes where a fit is measured: eq (5) divides by its spread."""

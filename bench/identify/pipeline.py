@@ -187,12 +187,17 @@ class DetrendChoice:
     """Detrend -> validation fit (eq 5, %) of the structure the criterion picked with it."""
     failures: dict[str, str]
     """Detrend -> why no model could be fitted with it."""
+    unstable: frozenset[str] = frozenset()
+    """The detrends whose selected model is not stable (never preferred to a stable one)."""
 
     def line(self) -> str:
         """One line saying what was chosen and why."""
-        tried = ", ".join(f"{name} {fit:.2f} %" for name, fit in self.fits.items())
+        tried = ", ".join(
+            f"{name} {fit:.2f} %" + (" (unstable)" if name in self.unstable else "")
+            for name, fit in self.fits.items()
+        )
         refused = "".join(f"; {name}: {why}" for name, why in self.failures.items())
-        return f"detrend {self.chosen}: the best validation fit of those tried ({tried}{refused})"
+        return f"detrend {self.chosen} chosen by the validation fit (tried: {tried}{refused})"
 
 
 def identify_choosing_detrend(
@@ -238,4 +243,5 @@ def identify_choosing_detrend(
         best_stable, best_fit = score(best)
         if (stable and not best_stable) or (stable == best_stable and fit > best_fit + margin_pct):
             best = name
-    return results[best], DetrendChoice(best, fits, failures)
+    unstable = frozenset(name for name, result in results.items() if not result.chosen.stable)
+    return results[best], DetrendChoice(best, fits, failures, unstable)

@@ -535,18 +535,16 @@ def fit_advice(identification: Identification, options: IdentifyOptions) -> list
     advice = []
     if options.detrend is not None:
         others = ", ".join(d for d in IDENT_DETRENDS if d != options.detrend)
-        advice.append(
-            f"another operating-point removal (--detrend {others}; without --detrend a CSV's is chosen)"
-        )
-    advice.append("a wider grid (--structures 1-1-1..4-4-2)")
+        advice.append(f"try another operating-point removal (--detrend {others}; for a CSV, leave it out)")
+    advice.append("try a wider grid (--structures 1-1-1..4-4-2)")
     if len(identification.data.segments) > 1:
-        advice.append("check the gaps: each piece of the record must be long enough to fit")
+        advice.append("check the record's pieces between gaps: each must be long enough to fit")
     else:
-        advice.append("--split-at-gaps when the record has lost samples")
+        advice.append("give --split-at-gaps if the record has lost samples")
     advice.append(
-        "check that --input/--output/--ts name the record's excitation, its response and its sample time, "
-        "and that the excitation moves the output (a record that only sits at a stop or in a dead zone has "
-        "nothing to fit)"
+        "check that --input/--output/--ts name the excitation, its response and the sample time, and that "
+        "the record holds only the excitation (a record that also holds closed-loop holds, or sits at a stop "
+        "or in the valves' dead zone, is not what an ARX model of the input follows)"
     )
     return advice
 
@@ -591,7 +589,7 @@ def fit(
         tried = f"({choice.line()})" if choice is not None else f"(detrend {result.detrend})"
         raise DataError(
             f"no usable model: the best validation fit is {fit_pct:.2f} % {tried}, worse than the output's "
-            "mean; nothing was written. Try: " + "; ".join(advice)
+            "mean; nothing was written. " + "; ".join(advice)
         )
     model = result.model_file(kind=options.model)
     if balance is not None:
@@ -603,7 +601,7 @@ def fit(
     lines = balance.lines() if balance is not None else []
     if choice is not None:
         lines.append(f"- {choice.line()}")
-    lines += [f"- poor fit: try {item}" for item in advice]
+    lines += [f"- poor fit: {item}" for item in advice]
     report = write_report(out_dir, result, kind=options.model, title=title, excitation=lines)
     return IdentifyResult(result, model, model_json, report, options.select, balance, choice, tuple(advice))
 
