@@ -1,4 +1,4 @@
-"""Every command of README.md's ``sh`` blocks runs, as written, from an installed package in a temporary folder.
+"""Every command in README.md's ``sh`` blocks runs as written, from a package installed in a temp folder.
 
 The package is installed the README's way (``python3 -m pip install .``, in a copy of the source tree, into a
 fresh virtual environment that reuses this interpreter's dependencies); every other command then runs in an
@@ -159,11 +159,11 @@ class Bench:
 
 def source_copy(target: Path) -> Path:
     """The checkout's tracked files (what a clone holds), copied to ``target``."""
-    listed = subprocess.run(
-        ["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=False, text=True
-    )
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=False, text=True)
     if listed.returncode != 0:
-        shutil.copytree(ROOT, target, ignore=shutil.ignore_patterns(".git", "results", "__pycache__", "*.egg-info"))
+        shutil.copytree(
+            ROOT, target, ignore=shutil.ignore_patterns(".git", "results", "__pycache__", "*.egg-info")
+        )
         return target
     for name in filter(None, listed.stdout.split("\0")):
         source = ROOT / name
@@ -199,7 +199,9 @@ def broker(bench: Bench) -> Iterator[str]:
     port = free_port()
     config = bench.root / "mosquitto.conf"
     config.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n")
-    process = subprocess.Popen([mosquitto, "-c", str(config)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        [mosquitto, "-c", str(config)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.monotonic() + 10
     while True:
         try:
@@ -257,8 +259,11 @@ def test_the_readme_commands_run_as_written_from_an_installed_package(bench: Ben
             if command.text == "pneumo-bench campaign run paper":
                 (results,) = (bench.cwd / "results").glob("paper-*")
                 bench.subs["results/paper-<time>/"] = str(results)
-                bench.subs["RUN.db"] = str(results / "runs" / "experiment" / "ident_square.r1.db")
-                assert result.stdout.strip().splitlines()[-1] == f"report: {results.relative_to(bench.cwd)}/report.md"
+                bench.subs["RUN.db"] = str(results / "runs" / "simulation" / "ident_square.r1.db")
+                assert (
+                    result.stdout.strip().splitlines()[-1]
+                    == f"report: {results.relative_to(bench.cwd)}/report.md"
+                )
     finally:
         os.kill(emulator.pid, signal.SIGINT)
         _, emulator_err = emulator.communicate(timeout=SIGINT_TIMEOUT_S)
