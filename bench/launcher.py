@@ -274,6 +274,8 @@ async def launch_emulator(
             f"({' '.join(argv)}); its stderr:\n{handle.stderr_tail()}"
         ) from None
     if not line:  # end of output: the emulator exited before it was ready (bad option, bad plant file)
+        with contextlib.suppress(TimeoutError):  # its own exit code says why: let it finish exiting
+            await asyncio.wait_for(process.wait(), EMULATOR_STOP_TIMEOUT_S)
         code = await handle.stop()
         error = EmulatorConfigError if code == EMULATOR_EXIT_USAGE else EmulatorStartError
         raise error(
