@@ -2,6 +2,9 @@
 
 import sys
 
-from bench.cli import main
+try:
+    from bench.cli import main
+except KeyboardInterrupt:  # Ctrl-C while the command line loads: interrupted, quietly
+    sys.exit(130)
 
 sys.exit(main())

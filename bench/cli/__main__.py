@@ -1,5 +1,8 @@
 import sys
 
-from bench.cli import main
+try:
+    from bench.cli import main
+except KeyboardInterrupt:  # Ctrl-C while the command line loads: interrupted, quietly
+    sys.exit(130)
 
 sys.exit(main())
