@@ -45,8 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         NAME,
         help=HELP,
-        description="Stream a board's telemetry and show it live; Ctrl-C stops (exit 0). It only watches: "
-        "the board stays under the control of whoever holds it.",
+        description="Stream a board's telemetry and show it live; Ctrl-C stops (exit 0; with --json the "
+        "summary line comes last either way). It only watches: the board stays under the control of whoever "
+        "holds it.",
     )
     add_port_arguments(parser)
     add_board_argument(parser)
@@ -111,7 +112,30 @@ async def _monitor(args: argparse.Namespace) -> int:
 
 
 async def _show(client: BoardClient, stream: TelemetryStream, args: argparse.Namespace) -> None:
+    """Show the samples until the duration is over or Ctrl-C; the summary (``--json``) either way."""
     live = sys.stdout.isatty() and not args.json
+    try:
+        await _follow(client, stream, args, live)
+    finally:
+        if live:
+            print()
+        if args.json:
+            stats = client.telemetry_stats()
+            print_json(
+                {
+                    "summary": {
+                        "board": args.board,
+                        "samples": stream.delivered,
+                        "received": stream.received,
+                        "link_lost": stream.link_lost,
+                        "dropped": stream.dropped,
+                        "frames_lost": stats.frames_lost,
+                    }
+                }
+            )
+
+
+async def _follow(client: BoardClient, stream: TelemetryStream, args: argparse.Namespace, live: bool) -> None:
     deadline = None if args.duration is None else time.monotonic() + args.duration
     last: TelemetrySample | None = None
     shown = 0
@@ -130,19 +154,3 @@ async def _show(client: BoardClient, stream: TelemetryStream, args: argparse.Nam
             shown = last.tick
             line = format_sample(last, client.tick_s, stream.link_lost, stream.dropped)
             print(f"\r{line}" if live else line, end="" if live else "\n", flush=True)
-    if live:
-        print()
-    if args.json:
-        stats = client.telemetry_stats()
-        print_json(
-            {
-                "summary": {
-                    "board": args.board,
-                    "samples": stream.delivered,
-                    "received": stream.received,
-                    "link_lost": stream.link_lost,
-                    "dropped": stream.dropped,
-                    "frames_lost": stats.frames_lost,
-                }
-            }
-        )
