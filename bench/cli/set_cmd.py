@@ -125,6 +125,14 @@ def register_values_of(args: argparse.Namespace) -> dict[str, float]:
     return values
 
 
+def read_back_names(board: int, values: dict[str, float]) -> list[str]:
+    """What is read back after the write: the usual state, then every other readable register written."""
+    from bench.client import convert
+
+    extra = [name for name in values if name not in READ_BACK and convert.register(board, name).readable]
+    return [*READ_BACK, *extra]
+
+
 def write_batches(values: dict[str, float]) -> list[dict[str, float]]:
     """The writes that apply ``values``: the last one atomic with MODE and as much as fits before it, the
     others (configuration) first, in order, each within one atomic write."""
@@ -184,7 +192,7 @@ async def _write_and_hold(client: BoardClient, args: argparse.Namespace, values:
     tick = await client.device_tick()
     for batch in write_batches(values):
         tick = await client.write(board, batch)
-    state: dict[str, Any] = await client.read(board, READ_BACK)
+    state: dict[str, Any] = await client.read(board, read_back_names(board, values))
     running = int(state["MODE"]) != Mode.IDLE
     state["MODE"] = _mode_name(state["MODE"])
     if args.json:
