@@ -433,9 +433,9 @@ def test_8_a_20_mm_bore_identifies_without_a_force_limit_fault(cli: Cli, tmp_pat
 
 
 def test_8_the_plant_template_of_the_docs_runs(cli: Cli, tmp_path: Path) -> None:
-    docs = (ROOT / "docs" / "plant.md").read_text() + (ROOT / "README.md").read_text()
+    docs = (ROOT / "docs" / "plant.md").read_text()
     commands = re.findall(r"pneumo-emulator --write-plant-template (\S+?\.(?:toml|json))", docs)
-    assert commands, "the docs show how to write a plant template"
+    assert commands, "docs/plant.md shows how to write a plant template"
     out = cli.run("emulator", "--write-plant-template", commands[0])
     assert out.returncode == 0, out.stderr
     template = cli.cwd / commands[0]
