@@ -59,7 +59,7 @@ def test_the_builtin_emulator_takes_the_users_plant_file(tmp_path: Path) -> None
     bad = tmp_path / "bad.toml"
     bad.write_text('kind = "nonlinear"\n[mechanics]\nmoving_mass_kg = -1.0\n')
     refused = bench("info", "--plant-params", str(bad))
-    assert refused.returncode == 1
+    assert refused.returncode == 2  # bad input, as the emulator itself says
     assert "refused to start" in refused.stderr and "mechanics.moving_mass_kg" in refused.stderr
 
     missing = bench("info", "--plant-params", str(tmp_path / "absent.toml"))
@@ -67,15 +67,17 @@ def test_the_builtin_emulator_takes_the_users_plant_file(tmp_path: Path) -> None
 
 
 def test_set_then_info_on_a_port(port: str) -> None:
-    out = bench("set", "--port", port, "--mode", "compliance", "--target-mm", "110", "--ks", "0.5", "--json")
+    args = ("--port", port, "--mode", "compliance", "--target-mm", "110", "--ks", "0.5", "--for", "0.5")
+    out = bench("set", *args, "--json")
     assert out.returncode == 0, out.stderr
-    written = json.loads(out.stdout)
+    written = json.loads(out.stdout.splitlines()[0])
     assert written["registers"]["MODE"] == "compliance"
     assert written["registers"]["POSITION_SETPOINT"] == pytest.approx(110.0)
     assert written["registers"]["KS"] == pytest.approx(0.5)
+    assert json.loads(out.stdout.splitlines()[-1])["state"]["mode"] == "compliance"
     info = json.loads(bench("info", "--port", port, "--json").stdout)
     assert info["builtin_emulator"] is False
-    assert info["boards"][0]["mode"] == "compliance"
+    assert info["boards"][0]["mode"] == "idle"  # set put it idle when it ended
     assert info["boards"][0]["position_setpoint_mm"] == pytest.approx(110.0)
     assert bench("set", "--port", port, "--mode", "idle").returncode == 0
 
@@ -97,7 +99,7 @@ def test_monitor_streams_json_lines_with_a_summary_last(port: str) -> None:
         (("set",), 2, "nothing to set"),
         (("set", "--setpoint-mm", "250"), 2, "POSITION_SETPOINT"),
         (("info", "--port", "/dev/ttyUSB-pneumo-missing"), 1, "not found"),
-        (("export", "missing.db", "--csv"), 1, "does not exist"),
+        (("export", "missing.db", "--csv"), 2, "does not exist"),
         (("export", "missing.db"), 2, "--csv"),
         (("frobnicate",), 2, "invalid choice"),
     ],
