@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
 EXIT_OK: int = 0
 EXIT_DEVICE_ERROR: int = 1
 EXIT_USAGE: int = 2
@@ -15,6 +13,8 @@ DISTRIBUTION = "pneumo-hil"
 
 def package_version() -> str:
     """The installed distribution's version, or ``0+unknown`` when run from a bare checkout."""
+    from importlib.metadata import PackageNotFoundError, version  # only when asked: it costs tens of ms
+
     try:
         return version(DISTRIBUTION)
     except PackageNotFoundError:
