@@ -47,6 +47,19 @@ def _listed_only(module: ModuleType, full: Collection[str] | None) -> bool:
     return full is not None and isinstance(name, str) and hasattr(module, "HELP") and name not in full
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the distribution's version, looked up only when asked (it costs tens of ms)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **_: object) -> None:
+        super().__init__(
+            option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="show the version and exit"
+        )
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        print(f"{parser.prog} {package_version()}")
+        parser.exit()
+
+
 def build_parser(full: Collection[str] | None = None) -> argparse.ArgumentParser:
     """The command line's parser; ``full`` names the commands whose own parsers are built (None: all)."""
     parser = argparse.ArgumentParser(
@@ -55,7 +68,7 @@ def build_parser(full: Collection[str] | None = None) -> argparse.ArgumentParser
         "Without --port, commands start the built-in emulator. Exit codes: 0 ok, 1 device or link error, "
         "2 usage error or bad input, 130 interrupted (Ctrl-C).",
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in command_modules():
         if _listed_only(module, full):
