@@ -422,12 +422,14 @@ def test_8_the_limits_follow_from_the_cylinders_parameters() -> None:
     assert plant_register_defaults(check_plant_mapping("linear", {}, "test")) == {}
 
 
-def test_8_a_20_mm_bore_identifies_without_a_force_limit_fault(cli: Cli, tmp_path: Path) -> None:
+@pytest.mark.parametrize("model", ["position", "force"])
+def test_8_a_20_mm_bore_identifies_without_a_force_limit_fault(cli: Cli, tmp_path: Path, model: str) -> None:
     own = tmp_path / "bore20.toml"
     own.write_text('kind = "nonlinear"\n[cylinder]\nbore_mm = 20.0\n')
-    out = cli.bench("identify", "--model", "force", "--plant-params", str(own), "--out", str(tmp_path / "f"))
+    out = cli.bench("identify", "--model", model, "--plant-params", str(own), "--out", str(tmp_path / "f"))
     assert out.returncode == 0, out.stderr
     assert "FORCE_LIMIT" not in out.stderr
+    assert (tmp_path / "f" / "model.json").is_file()
     set_limit = cli.bench("set", "--plant-params", str(own), "--reg", "FORCE_LIMIT=0", "--json")
     assert set_limit.returncode == 0, set_limit.stderr
 
