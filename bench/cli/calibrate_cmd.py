@@ -12,37 +12,40 @@ into its options and prints the result. Progress goes to stderr, so that ``--jso
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from bench.calibration.deadzone import DIRECTION_NAMES
-from bench.calibration.knee import DEFAULT_KNEE_COMMAND
-from bench.calibration.speed import DEFAULT_DUTY_OFFSETS, StrokeMissed, StrokeSpeed
-from bench.cli.common import EXIT_OK, PROG, add_board_argument, add_port_arguments, run, session_options
-from bench.workflows.calibration import (
-    CalibrateOptions,
-    CalibrateResult,
-    CalibrationProgress,
-    run_calibration,
+from bench.cli.common import (
+    EXIT_OK,
+    PROG,
+    add_board_argument,
+    add_port_arguments,
+    json_text,
+    run,
+    session_options,
 )
 from protocol.constants import PWM_MAX
-from protocol.registers import by_name
+
+if TYPE_CHECKING:
+    from bench.calibration.speed import StrokeMissed, StrokeSpeed
+    from bench.workflows.calibration import CalibrateOptions, CalibrateResult, CalibrationProgress
+
+NAME = "calibrate"
+HELP = "measure the valves' dead zone and speed characteristic, write the compensation registers"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "calibrate",
-        help="measure the valves' dead zone and speed characteristic, write the compensation registers",
-        description=__doc__.split("\n\n")[0],
-    )
+    from bench.calibration.knee import DEFAULT_KNEE_COMMAND
+    from bench.calibration.speed import DEFAULT_DUTY_OFFSETS
+
+    parser = subparsers.add_parser(NAME, help=HELP, description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--model",
         type=Path,
         metavar="FILE",
         help="position model the knee is matched to: a model.json of 'identify --model position', or a "
-        "TOML file with [gains.position] a, b (e.g. campaigns/paper.toml); default: the paper's eq (6)",
+        "TOML file with [gains.position] a, b (e.g. bench/campaigns/paper.toml); default: the paper's eq (6)",
     )
     parser.add_argument(
         "--duties",
@@ -105,6 +108,8 @@ def knee_command(text: str) -> int:
 
 def calibrate_options(args: argparse.Namespace) -> CalibrateOptions:
     """The workflow's options from the command's flags."""
+    from bench.workflows.calibration import CalibrateOptions
+
     return CalibrateOptions(
         board=args.board,
         model=args.model,
@@ -123,16 +128,23 @@ def show_progress(step: CalibrationProgress) -> None:
 
 
 def _unit(name: str) -> str:
+    from protocol.registers import by_name
+
     unit = by_name(name).unit
     return f" {unit}" if unit in ("mm", "N", "PWM") else ""
 
 
 def _speed(stroke: StrokeSpeed | StrokeMissed) -> str:
+    from bench.calibration.speed import StrokeSpeed
+
     return f"{stroke.speed_mm_s:10.1f}" if isinstance(stroke, StrokeSpeed) else f"{'missed':>10}"
 
 
 def result_lines(result: CalibrateResult) -> list[str]:
     """The human-readable report."""
+    from bench.calibration.deadzone import DIRECTION_NAMES
+    from bench.calibration.speed import StrokeSpeed
+
     cal = result.calibration
     low, high = cal.soft_limits_mm
     lines = [
@@ -191,9 +203,11 @@ def result_json(result: CalibrateResult) -> dict[str, Any]:
 
 
 async def _main(args: argparse.Namespace) -> int:
+    from bench.workflows.calibration import run_calibration
+
     result = await run_calibration(calibrate_options(args), progress=show_progress)
     if args.json:
-        print(json.dumps(result_json(result), sort_keys=True, allow_nan=False), flush=True)
+        print(json_text(result_json(result)), flush=True)
     else:
         print("\n".join(result_lines(result)))
     return EXIT_OK
