@@ -270,6 +270,36 @@ def exit_code_of(exc: BaseException) -> int | None:
     return None
 
 
+async def _wait_for_keeping_cancellation(aw: Any, timeout: float | None) -> Any:
+    """``asyncio.wait_for`` as Python 3.12 has it. Python 3.11's returns the result, and drops the
+    cancellation, when the awaited future completes in the same loop iteration as the task is cancelled: in
+    lockstep a board's reply often does, so a Ctrl-C could be lost and the command run on."""
+    import asyncio
+
+    if timeout is None:
+        return await aw
+    if timeout <= 0:
+        future = asyncio.ensure_future(aw)
+        if future.done():
+            return future.result()
+        future.cancel()
+        await asyncio.wait([future])  # returns once it ended, without raising what it raised
+        try:
+            return future.result()
+        except asyncio.CancelledError as exc:
+            raise TimeoutError from exc
+    async with asyncio.timeout(timeout):
+        return await aw
+
+
+def keep_cancellations() -> None:
+    """Give this process the ``asyncio.wait_for`` that never drops a cancellation (before Python 3.12)."""
+    import asyncio
+
+    if sys.version_info < (3, 12):
+        asyncio.wait_for = _wait_for_keeping_cancellation  # type: ignore[assignment]
+
+
 def run(coro: Coroutine[Any, Any, int]) -> int:
     """Run a command's coroutine and return its exit code; the bench's errors become one line on stderr and
     their code (:func:`exit_code_of`).
@@ -280,6 +310,7 @@ def run(coro: Coroutine[Any, Any, int]) -> int:
     until stopped maps 130 to 0 itself."""
     import asyncio
 
+    keep_cancellations()
     interrupts = 0
 
     async def main() -> int:
