@@ -715,7 +715,7 @@ def load_velocity_model(path: str | Path) -> VelocityModel:
         ):
             raise ModelError(
                 f"model file {str(source)!r} has no [gains.position] table with lists a and b (the position "
-                "bank of a campaign file, e.g. campaigns/paper.toml)"
+                "bank of a campaign file, e.g. bench/campaigns/paper.toml)"
             )
         try:
             a = [float(v) for v in bank["a"]]

@@ -165,7 +165,7 @@ def test_an_identified_position_model_and_a_campaigns_bank_give_eq6s_gain(tmp_pa
     from_json = load_velocity_model(_model_json(tmp_path, "position"))
     assert from_json.speed_gain_mm_s_per_pwm == pytest.approx(gain)
     assert "position.json" in from_json.source
-    from_campaign = load_velocity_model(ROOT / "campaigns" / "paper.toml")
+    from_campaign = load_velocity_model(ROOT / "bench" / "campaigns" / "paper.toml")
     assert from_campaign.speed_gain_mm_s_per_pwm == pytest.approx(gain)
     assert "[gains.position]" in from_campaign.source
 
