@@ -4,7 +4,7 @@ The firmware's knee map (emulator/firmware/actuation.py, "Valve characteristic c
 command u through the piecewise-linear inverse of the static characteristic: dz at u = 0+, p_k at u = u_k,
 255 at u = 255. Its rule: p_k is the duty at which the open-loop speed equals the model's speed for the
 command u_k (:mod:`bench.calibration.model`), so that, up to the knee, the loop sees about the speed the
-model (eq 6) predicts. u_k is a design choice (180 by default, as in campaigns/paper.toml); p_k is read off
+model (eq 6) predicts. u_k is a design choice (180 by default, as in the paper campaign); p_k is read off
 the measured curve by linear interpolation between the two duties whose speeds bracket the model's. The
 speed at the dead zone is zero (the dead-zone probes found the valve closed there), which brackets a knee
 below the first measured duty. When even the fastest duty measured is slower than the model at u_k, the
@@ -21,7 +21,7 @@ from bench.calibration.errors import CalibrationError
 from protocol.constants import PWM_MAX
 
 DEFAULT_KNEE_COMMAND: int = 180
-"""u_k: the command at the knee (campaigns/paper.toml); the measurement gives its duty p_k."""
+"""u_k: the command at the knee (bench/campaigns/paper.toml); the measurement gives its duty p_k."""
 
 
 @dataclass(frozen=True)
