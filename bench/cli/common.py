@@ -18,7 +18,7 @@ import math
 import os
 import signal
 import sys
-from collections.abc import AsyncIterator, Coroutine, Mapping
+from collections.abc import AsyncIterator, Coroutine, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -292,12 +292,19 @@ async def _wait_for_keeping_cancellation(aw: Any, timeout: float | None) -> Any:
         return await aw
 
 
-def keep_cancellations() -> None:
-    """Give this process the ``asyncio.wait_for`` that never drops a cancellation (before Python 3.12)."""
+@contextlib.contextmanager
+def keeping_cancellations() -> Iterator[None]:
+    """While the block runs, ``asyncio.wait_for`` is the one that never drops a cancellation (before Python
+    3.12; the library's code calls it as ``asyncio.wait_for``)."""
     import asyncio
 
+    original = asyncio.wait_for
     if sys.version_info < (3, 12):
         asyncio.wait_for = _wait_for_keeping_cancellation  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        asyncio.wait_for = original
 
 
 def run(coro: Coroutine[Any, Any, int]) -> int:
@@ -310,7 +317,6 @@ def run(coro: Coroutine[Any, Any, int]) -> int:
     until stopped maps 130 to 0 itself."""
     import asyncio
 
-    keep_cancellations()
     interrupts = 0
 
     async def main() -> int:
@@ -338,7 +344,8 @@ def run(coro: Coroutine[Any, Any, int]) -> int:
             loop.remove_signal_handler(signal.SIGINT)
 
     try:
-        code = asyncio.run(main())
+        with keeping_cancellations():
+            code = asyncio.run(main())
     except (KeyboardInterrupt, asyncio.CancelledError):
         code = EXIT_INTERRUPTED
     except BaseException as exc:

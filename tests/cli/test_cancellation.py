@@ -31,7 +31,16 @@ async def test_a_cancellation_with_the_result_in_the_same_iteration_is_kept() ->
 
 @pytest.mark.skipif(sys.version_info >= (3, 12), reason="the race is Python 3.11's")
 async def test_python_3_11_wait_for_drops_it() -> None:
-    assert await cancelled_as_the_reply_lands(asyncio.wait_for) == "returned 1"
+    assert await cancelled_as_the_reply_lands(asyncio.tasks.wait_for) == "returned 1"
+
+
+def test_the_replacement_holds_only_while_a_command_runs() -> None:
+    from bench.cli.common import keeping_cancellations
+
+    before = asyncio.wait_for
+    with keeping_cancellations():
+        assert asyncio.wait_for is (_wait_for_keeping_cancellation if sys.version_info < (3, 12) else before)
+    assert asyncio.wait_for is before
 
 
 async def test_timeouts_and_results_are_as_wait_for_s() -> None:
