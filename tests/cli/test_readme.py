@@ -80,7 +80,7 @@ def runs_until_stopped(command: str) -> bool:
         return "--duration" not in words
     if words[:2] == ["pneumo-bench", "set"]:
         return "--for" not in words
-    return False
+    return words[:2] == ["pneumo-bench", "dashboard"]
 
 
 def free_port() -> int:
@@ -221,15 +221,16 @@ def test_the_readme_commands_run_as_written_from_an_installed_package(bench: Ben
     assert development and all("pytest" in c or "ruff" in c for c in development)
     commands = [c for c in commands if c.section != "Development"]
     install = [c for c in commands if c.text.startswith("python3 -m pip install")]
-    assert [c.text for c in install] == ["python3 -m pip install ."]
+    assert install[0].text == "python3 -m pip install ."  # the quickstart's, before any other command
     linked = [c for c in commands if "--link /tmp/pneumo0" in c.text]
     assert len(linked) == 1, "the README starts one emulator on the link its other commands use"
 
     source = source_copy(bench.root / "src")
-    done = subprocess.run(
-        shlex.split(install[0].text), cwd=source, env=bench.env, capture_output=True, text=True, check=False
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
+    for step in install:  # in the source folder, as the README says ("in this folder")
+        done = subprocess.run(
+            shlex.split(step.text), cwd=source, env=bench.env, capture_output=True, text=True, check=False
+        )
+        assert done.returncode == 0, f"{step.text}: {done.stderr[-3000:]}"
     python = Path(bench.env["VIRTUAL_ENV"]) / "bin" / "python3"
     where = subprocess.run(
         [str(python), "-c", "import bench; print(bench.__file__)"], cwd=bench.cwd, env=bench.env,
@@ -277,4 +278,4 @@ def test_the_readme_commands_run_as_written_from_an_installed_package(bench: Ben
     assert "board    0x10" in info and "board    0x11" in info, info
     assert (bench.cwd / "pneumo_protocol.h").stat().st_size > 1000
     assert Path(bench.subs["model.json"]).is_file()
-    assert len(ran) == len(commands) - 2
+    assert len(ran) == len(commands) - len(install) - 1
