@@ -12,13 +12,19 @@ given) and records them to a run database; with ``--mqtt`` it shows every board 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bench.cli.common import EXIT_OK, EXIT_USAGE, add_port_arguments, connected, fail, run
+
+if TYPE_CHECKING:
+    import asyncio
+
+NAME = "dashboard"
+HELP = "serve a live web dashboard of the boards, and a viewer of recorded runs"
 
 DASHBOARD_DEFAULT_SPEED = "1"
 """The built-in emulator runs in real time under the dashboard, like hardware."""
@@ -26,8 +32,8 @@ DASHBOARD_DEFAULT_SPEED = "1"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "dashboard",
-        help="serve a live web dashboard of the boards, and a viewer of recorded runs",
+        NAME,
+        help=HELP,
         description="Serve a web page that plots every board live (position, force, setpoints, PWM, mode, "
         "faults, link health) and opens recorded runs. Without --port or --mqtt the built-in emulator is "
         "started. The URL printed carries the session token. Ctrl-C stops (exit 0).",
@@ -121,6 +127,8 @@ def _main(args: argparse.Namespace) -> int:
 
 @contextlib.contextmanager
 def _stop_on_signals(stop: asyncio.Event):  # type: ignore[no-untyped-def]
+    import asyncio
+
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
@@ -147,6 +155,8 @@ async def _embedded(
     stream_boards: frozenset[int] | None,
     buffer_s: float,
 ) -> int:
+    import asyncio
+
     from bench.dashboard.app import DashboardApp
     from bench.dashboard.commands import DashboardCommands
     from bench.dashboard.embedded import EmbeddedSource, default_boards
@@ -207,6 +217,8 @@ async def _embedded(
 async def _mqtt(
     args: argparse.Namespace, address: object, token: str, settings: object, buffer_s: float
 ) -> int:
+    import asyncio
+
     from bench.dashboard.app import DashboardApp
     from bench.dashboard.hub import DashboardHub
     from bench.dashboard.mqtt_source import MqttSource
