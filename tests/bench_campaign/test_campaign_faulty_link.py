@@ -17,7 +17,7 @@ BER_PPM = 100
 
 def test_every_kind_completes_over_a_noisy_lossy_link(tmp_path: Path) -> None:
     kinds = {e.kind for e in load_campaign(EVERY_KIND_CAMPAIGN).experiments}
-    assert kinds == {e.kind for e in load_campaign(ROOT / "campaigns" / "paper.toml").experiments}
+    assert kinds == {e.kind for e in load_campaign(ROOT / "bench" / "campaigns" / "paper.toml").experiments}
     with emulator_process(
         ("--tcp", "0", "--plant-params", str(vertical_plant_file(tmp_path))), seed=4
     ) as info:
