@@ -165,6 +165,7 @@ def build_bridge_sink(
         topics.reply,
         on_applied=on_applied,
         holder=hold,
+        reader=client.read,
         max_lease_ms=options.max_lease_ms,
     )
 

@@ -22,6 +22,10 @@ bridge keeps the board's host watchdog fed while the lease runs and puts the boa
 A commander that keeps a board moving renews the lease (any command, or ``renew``) before it ends; one that
 dies or loses the broker lets the board go idle within its lease.
 
+Replies say what the board applies, not what was asked: the bridge reads back every register it wrote, and
+a value the board bounds by another register (an open-loop PWM beyond ``PWM_LIMIT``) is answered as the board
+drives it, with ``requested`` holding what was asked and ``limited_by`` the register that bounded it.
+
 Rules: commands are off unless the board is enabled (``--enable-commands 0x10``); a command to a board
 that is not enabled is answered ``COMMANDS_DISABLED`` and changes nothing. Each value is validated like a
 register write with the protocol's table (:func:`protocol.values.to_raw`): a bad value is answered with the
@@ -78,6 +82,12 @@ SETPOINT_KEYS: dict[str, str] = {
     "pwm": "PWM_OPEN_LOOP",
 }
 """Payload key of a setpoint -> the register it writes (its unit is the register's)."""
+
+REQUESTED_KEY = "requested"
+"""Key of a reply's ``applied`` object holding what was asked where the board applies something else."""
+
+LIMITED_KEY = "limited_by"
+"""Key of a reply's ``applied`` object: written register -> the register that bounded it."""
 
 KS_KEY = "ks_n_per_mm"
 MODE_KEY = "mode"
@@ -241,6 +251,13 @@ BoardWriter = Callable[[int, Mapping[str, float]], Awaitable[object]]
 """Writes ``{register name: engineering value}`` to a board atomically (``BoardClient.write``); raises
 the bench's ``DeviceError`` (with ``code_name`` and ``register``) when the board refuses."""
 
+BoardReader = Callable[[int, list[str]], Awaitable[Mapping[str, float]]]
+"""Reads ``[register name]`` from a board in engineering units (``BoardClient.read``)."""
+
+LIMITED_BY: dict[str, str] = {"PWM_OPEN_LOOP": "PWM_LIMIT"}
+"""Register written -> the register bounding what the board drives from it: open loop sends the duty to the
+valves clamped to +-PWM_LIMIT (docs/protocol.md)."""
+
 ReplySink = Callable[[str, bytes], None]
 """Publishes a reply: ``(topic, payload)``; must not block (the publisher's queue)."""
 
@@ -276,6 +293,7 @@ class CommandService:
         on_applied: Callable[[Command], None] | None = None,
         *,
         holder: Holder | None = None,
+        reader: BoardReader | None = None,
         max_lease_ms: int = MAX_LEASE_MS,
     ) -> None:
         unknown = sorted(set(enabled_boards) - set(known_boards))
@@ -293,6 +311,7 @@ class CommandService:
         self._reply_topic = reply_topic
         self._on_applied = on_applied
         self._holder = holder
+        self._reader = reader
         self._max_lease_ms = max_lease_ms
         self._queue: asyncio.Queue[Command] = asyncio.Queue(maxsize=COMMAND_QUEUE)
         self._worker: asyncio.Task[None] | None = None
@@ -368,11 +387,14 @@ class CommandService:
                 await self._apply(Command(command.board, STOP, {"MODE": float(Mode.IDLE)}, None), quiet=True)
 
     async def _apply(self, command: Command, *, quiet: bool = False) -> None:
+        applied: dict[str, Any] = dict(command.writes)
         try:
             if command.name == STOP and self._holder is not None:
                 await self._holder(command.board, None)
             if command.writes:
                 await self._writer(command.board, dict(command.writes))
+                if self._reader is not None and not quiet:
+                    applied = await self._as_applied(command)
             if command.lease_ms is not None and self._holder is not None:
                 await self._holder(command.board, command.lease_ms)
         except asyncio.CancelledError:
@@ -386,12 +408,32 @@ class CommandService:
         if quiet:
             return
         self.stats.applied += 1
-        applied: dict[str, Any] = dict(command.writes)
         if command.lease_ms is not None and self._holder is not None:
             applied[LEASE_KEY] = command.lease_ms
         self._send(command.board, command.name, command.correlation_id, applied=applied)
         if self._on_applied is not None:
             self._on_applied(command)
+
+    async def _as_applied(self, command: Command) -> dict[str, Any]:
+        """The written registers as the board holds and drives them (read back after the write)."""
+        assert self._reader is not None
+        names = list(command.writes)
+        bounds = {name: LIMITED_BY[name] for name in names if name in LIMITED_BY}
+        values = await self._reader(command.board, [*names, *sorted(set(bounds.values()) - set(names))])
+        applied: dict[str, Any] = {name: values[name] for name in names}
+        requested: dict[str, Any] = {}
+        for name, bound in bounds.items():
+            limit = abs(values[bound])
+            if abs(applied[name]) > limit:
+                requested[name] = applied[name]
+                applied[name] = math.copysign(limit, applied[name])
+                applied.setdefault(LIMITED_KEY, {})[name] = bound
+        for name in names:
+            if name not in requested and applied[name] != command.writes[name]:
+                requested[name] = command.writes[name]
+        if requested:
+            applied[REQUESTED_KEY] = requested
+        return applied
 
     def _cancel_queued(self, board: int) -> None:
         keep: list[Command] = []

@@ -246,3 +246,48 @@ async def test_a_commanded_board_moves_while_its_lease_is_renewed_and_stops_when
         assert too_long["ok"] is False and too_long["error"]["code"] == "BAD_VALUE"
         stop.set()
         await asyncio.wait_for(bridge, 20)
+
+
+async def test_a_reply_says_what_the_board_drives_not_what_was_asked(mqtt_broker, collector) -> None:
+    sub = await collector("pneumo/v1/limit/+/reply/#", "pneumo/v1/limit/+/state")
+    stop = asyncio.Event()
+
+    async def command(board: int, name: str, payload: dict) -> dict:
+        before = len(sub.on(f"/reply/{name}"))
+        topic = f"pneumo/v1/limit/0x{board:02x}/cmd/{name}"
+        await sub.client.publish(topic, json.dumps(payload).encode(), qos=1)
+        await sub.wait_for(lambda: len(sub.on(f"/reply/{name}")) > before, what=f"reply to {name}")
+        return json.loads(sub.on(f"/reply/{name}")[-1])
+
+    async with (
+        start_builtin_emulator(plant="nonlinear", boards=1, seed=3, speed=1.0) as (url, handle),
+        await BoardClient.connect(url) as client,
+    ):
+        (a,) = handle.boards
+        await client.write(a, {"PWM_LIMIT": 100})
+        options = BridgeOptions(boards=(a,), bench_id="limit", enable_commands=frozenset({a}))
+        ready = asyncio.Event()
+        bridge = asyncio.create_task(
+            run_bridge(
+                client, parse_mqtt_url(mqtt_broker.url), options, stop=stop, on_ready=lambda r: ready.set()
+            )
+        )
+        await asyncio.wait_for(ready.wait(), 20)
+        await sub.wait_for(lambda: len(sub.on("/state")) >= 1, what="the board's retained state")
+        assert (await command(a, "mode", {"mode": "open_loop"}))["ok"] is True
+        within = await command(a, "setpoint", {"pwm": -60})
+        assert within["applied"] == {"PWM_OPEN_LOOP": -60, "lease_ms": DEFAULT_LEASE_MS}
+        beyond = await command(a, "setpoint", {"pwm": 200})
+        assert beyond["ok"] is True
+        assert beyond["applied"] == {
+            "PWM_OPEN_LOOP": 100,
+            "requested": {"PWM_OPEN_LOOP": 200},
+            "limited_by": {"PWM_OPEN_LOOP": "PWM_LIMIT"},
+            "lease_ms": DEFAULT_LEASE_MS,
+        }
+        await asyncio.sleep(0.1)  # some ticks: the board has driven the setpoint
+        assert (await client.read(a, ["PWM_APPLIED"]))["PWM_APPLIED"] == 100
+        await command(a, "stop", {})
+        stop.set()
+        report = await asyncio.wait_for(bridge, 20)
+    assert report.status == "completed"
