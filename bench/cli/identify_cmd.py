@@ -3,13 +3,14 @@
     pneumo-bench identify --model position|force [--port URL] [--structures 2-2-1..3-3-1] [--out DIR]
     pneumo-bench identify --from-csv FILE --input COLUMN --output COLUMN --ts 0.01 [--out DIR]
 
-On a board it runs two excitations in one command, an estimation run and a separate validation run
-(balanced +-255 square-wave bursts with the rod free for position, from the board's own generator with
-SQUARE_HIGH_TICKS by default, ``--excitation host`` for host-scheduled PWM_OPEN_LOOP writes; PRBS with the rod
-clamped for force; the clamp through the fixture on the emulator, by the operator on hardware), logs both into
-``ident.db`` in the output folder, then fits. For position a short pilot run comes first (its own run in
-``ident.db``): a symmetric +-255 square wave whose full-speed extend and retract rates give the balanced
-duty's retract ratio (``--retract-ratio R`` skips it). Output: ``model.json``, ``report.md`` and its figures.
+On a board it runs two excitations in one command, an estimation run and a separate validation run (balanced
++-255 square-wave bursts with the rod free for position, from the board's own generator with
+SQUARE_HIGH_TICKS by default, ``--excitation host`` for host-scheduled PWM_OPEN_LOOP writes; PRBS with the
+rod clamped for force (``--clamp-mm``, default 30 mm); the clamp through the fixture on the emulator, by the
+operator on hardware), logs both into ``ident.db`` in the output folder, then fits. For position a short
+pilot run comes first (its own run in ``ident.db``): a symmetric +-255 square wave whose full-speed extend
+and retract rates give the balanced duty's retract ratio (``--retract-ratio R`` skips it). Output:
+``model.json``, ``report.md`` and its figures.
 
 The work is :mod:`bench.workflows.identification`'s; this module turns the flags into its options and
 prints the result.
@@ -138,6 +139,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"{float(IDENT_SQUARE_BURSTS['retract_ratio']):g})",
     )
     parser.add_argument(
+        "--clamp-mm",
+        type=float,
+        metavar="MM",
+        help="force: rod position where the rod is clamped for the PRBS runs, 0..200 mm (default "
+        f"{float(IDENT_PRBS_PARAMS['clamp_mm']):g}: the paper campaign's; the force model's slow pole moves "
+        "with the clamp, docs/plant.md)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         help="output folder (default: a new identify-<model>-<time> folder; "
@@ -188,6 +197,7 @@ def identify_options(args: argparse.Namespace) -> IdentifyOptions:
         duration_s=args.duration_s,
         excitation=args.excitation,
         retract_ratio=args.retract_ratio,
+        clamp_mm=args.clamp_mm,
         registers=registers,
         out=args.out,
         board=args.board,

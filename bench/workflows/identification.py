@@ -159,7 +159,7 @@ IDENT_SQUARE_SEED: int = 1
 """Seed of the estimation run's half periods (burst i uses seed + i)."""
 
 IDENT_PRBS_PARAMS: Mapping[str, Any] = {
-    "clamp_mm": 100.0,
+    "clamp_mm": 30.0,
     "seed": 0x1AC,
     "bits": 10,
     "hold_ticks": 5,
@@ -167,10 +167,13 @@ IDENT_PRBS_PARAMS: Mapping[str, Any] = {
     "offset_pwm": 65,
     "duration_s": 20.0,
 }
-"""Force estimation run: PRBS 65 +- 20 PWM with the rod clamped (``ident_prbs``). Both levels stay above the
-valves' dead zone (41 counts, docs/plant.md) with a margin of 4 counts: at 60 +- 20 the low level 40 never
-opened the valve, a clipping no linear model follows (validation fit 89 % instead of 93 %). 20 s: the 0.84 N
-force quantisation needs the data (10 s fit the linear plant's eq 7 to only 84 %)."""
+"""Force estimation run: PRBS 65 +- 20 PWM with the rod clamped (``ident_prbs``) at 30 mm, the paper
+campaign's "fixed position": near the retracted end the small chamber gives eq 7's slow pole; at 100 mm
+the pole is 0.986 against eq 7's 0.958 (docs/plant.md, "Identification"; ``--clamp-mm`` for another).
+Both levels stay above the valves' dead zone (41 counts, docs/plant.md) with a margin of 4 counts: at 60
++- 20 the low level 40 never opened the valve, a clipping no linear model follows (validation fit 89 %
+instead of 93 %). 20 s: the 0.84 N force quantisation needs the data (10 s fit the linear plant's eq 7 to
+only 84 %)."""
 
 IDENT_PRBS_VALIDATION: Mapping[str, Any] = {"seed": 0x0B5, "bits": 9}
 """Force validation run: the same PRBS levels and bit hold from another register length and seed, a
@@ -204,7 +207,8 @@ class IdentifyOptions:
     the criterion ``select``, the operating-point removal ``detrend`` (None: the model's default on a
     board, chosen by the validation fit for a CSV), ``estimation_fraction`` (CSV only), ``split_at_gaps``.
     On a board: ``duration_s`` of each run, ``excitation`` (position: ``board`` or ``host``),
-    ``retract_ratio`` (skips the pilot), ``registers`` (engineering values by name, written before each run
+    ``retract_ratio`` (skips the pilot), ``clamp_mm`` (force: where the rod is clamped; None: the
+    default of IDENT_PRBS_PARAMS), ``registers`` (engineering values by name, written before each run
     after the plant's own settings, e.g. ``{"FORCE_LIMIT": 0}`` for a cylinder stronger than its limit).
     ``out``:
     the output folder (None: a new ``identify-<model>-<time>`` folder, or ``<csv>-identify`` beside the
@@ -225,6 +229,7 @@ class IdentifyOptions:
     duration_s: float | None = None
     excitation: str = IDENT_POSITION_EXCITATIONS[0]
     retract_ratio: float | None = None
+    clamp_mm: float | None = None
     registers: Mapping[str, float] = field(default_factory=dict)
     out: Path | None = None
     board: int = DEFAULT_ACTUATOR_ADDRESS
@@ -370,6 +375,12 @@ def check_options(options: IdentifyOptions) -> None:
             raise UsageError("--from-csv and --port exclude each other: fit a file or run a board")
     elif options.model is None:
         raise UsageError("say which model to identify on the board: --model position|force (or --from-csv)")
+    if options.clamp_mm is not None and (options.from_csv is not None or options.model != "force"):
+        raise UsageError("--clamp-mm places the clamp of a force identification on a board (--model force)")
+    if options.clamp_mm is not None:
+        lo, hi = reg.engineering_range(reg.POSITION_SETPOINT)
+        if not lo <= options.clamp_mm <= hi:
+            raise UsageError(f"--clamp-mm {options.clamp_mm:g} is outside the stroke, {lo:g}..{hi:g} mm")
 
 
 def excitation_plans(options: IdentifyOptions, retract_ratio: float | None = None) -> ExcitationPlans:
@@ -409,6 +420,8 @@ def excitation_plans(options: IdentifyOptions, retract_ratio: float | None = Non
     plans = []
     for extra in ({}, IDENT_PRBS_VALIDATION):
         given = {**IDENT_PRBS_PARAMS, **extra}
+        if options.clamp_mm is not None:
+            given["clamp_mm"] = options.clamp_mm
         if options.duration_s is not None:
             given["duration_s"] = options.duration_s
         params, _ = check_params(kind_def.params, given, prefix="")

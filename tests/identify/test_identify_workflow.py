@@ -12,6 +12,8 @@ import pytest
 from ident_data_gen import FORCE_A, FORCE_B, arx_record, prbs
 
 from bench.errors import UsageError
+from bench.experiments import registers as reg
+from bench.experiments.plan import Write
 from bench.identify.options import Criterion
 from bench.workflows.identification import (
     RETRACT_RATIO_GIVEN,
@@ -113,3 +115,22 @@ async def test_progress_is_reported_per_run_while_the_board_records(tmp_path: Pa
     assert (tmp_path / "ident.db").exists()
     with pytest.raises(UsageError, match="already exists"):
         await run_identification(options)
+
+
+def _clamp_setpoints(plan: object) -> set[float]:
+    return {
+        step.values[reg.POSITION_SETPOINT]
+        for step in plan.steps  # type: ignore[attr-defined]
+        if isinstance(step, Write) and reg.POSITION_SETPOINT in step.values
+    }
+
+
+def test_the_force_runs_clamp_the_rod_where_asked_and_only_force_takes_a_clamp() -> None:
+    default = excitation_plans(IdentifyOptions(model="force"))
+    assert _clamp_setpoints(default.estimation) == _clamp_setpoints(default.validation) == {30.0}
+    moved = excitation_plans(IdentifyOptions(model="force", clamp_mm=60.0))
+    assert _clamp_setpoints(moved.estimation) == _clamp_setpoints(moved.validation) == {60.0}
+    with pytest.raises(UsageError, match="--clamp-mm places the clamp of a force identification"):
+        check_options(IdentifyOptions(model="position", clamp_mm=60.0))
+    with pytest.raises(UsageError, match=r"--clamp-mm 250 is outside the stroke, 0\.\.200 mm"):
+        check_options(IdentifyOptions(model="force", clamp_mm=250.0))
