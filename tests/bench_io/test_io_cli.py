@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from emulator_proc import running_emulator
+from helpers.processes import emulator_process
 
 from bench.records import TelemetrySample
 from bench.store import RunStore, SampleWriter
@@ -34,7 +34,7 @@ def bench(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture(scope="module")
 def port() -> Iterator[str]:
-    with running_emulator() as info:
+    with emulator_process() as info:
         yield info["pty"]
 
 

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from emulator_proc import running_emulator
+from helpers.processes import emulator_process
 
 from bench.client import BoardClient, TelemetrySample
 from bench.errors import DeviceError
@@ -34,7 +34,7 @@ ROBUST = {"attempts": 10, "backoff": 1.0, "reply_margin_s": 0.05}
 
 @pytest.fixture(scope="module")
 def port() -> Iterator[str]:
-    with running_emulator() as info:
+    with emulator_process() as info:
         assert info["boards"] == [BOARD]
         yield info["pty"]
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
-import signal
 import subprocess
 import sys
 from collections.abc import Iterable, Iterator, Mapping
@@ -14,11 +12,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from bench.client import BoardClient
-from bench.launcher import emulator_argv, emulator_env
+from helpers.processes import ENV, ROOT, emulator_process
 
-ROOT = Path(__file__).resolve().parents[2]
-ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
+from bench.client import BoardClient
+
 BOARD = 0x10
 
 
@@ -26,23 +23,8 @@ BOARD = 0x10
 def running_emulator(plant_params: Path | None = None) -> Iterator[str]:
     """Yield the pty of a lockstep emulator (the default nonlinear plant, or ``plant_params``)."""
     extra = ("--plant-params", str(plant_params)) if plant_params else ()
-    argv = emulator_argv(plant="nonlinear", boards=1, seed=1, speed="max", extra_args=extra)
-    process = subprocess.Popen(
-        argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=emulator_env()
-    )
-    try:
-        assert process.stdout is not None
-        line = process.stdout.readline()
-        if not line:
-            raise RuntimeError(f"emulator exited with {process.wait()} before printing its endpoints")
-        yield str(json.loads(line)["pty"])
-    finally:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+    with emulator_process(extra) as info:
+        yield str(info["pty"])
 
 
 def calibrate(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:

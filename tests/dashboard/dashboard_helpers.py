@@ -4,19 +4,17 @@ from __future__ import annotations
 
 import contextlib
 import json
-import signal
-import subprocess
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from helpers.processes import emulator_process
 from starlette.testclient import TestClient
 
 from bench.dashboard.app import DashboardApp
 from bench.dashboard.commands import DashboardCommands
 from bench.dashboard.hub import DashboardHub
 from bench.dashboard.security import Guard, HttpAddress
-from bench.launcher import emulator_argv, emulator_env
 from bench.records import Gap, TelemetrySample
 
 TOKEN = "test-token-0123456789abcdef"
@@ -88,21 +86,5 @@ def buckets_of(messages: Iterable[dict[str, Any]], key: str = "0x10") -> dict[in
 @contextlib.contextmanager
 def emulator(boards: int = 1, speed: str = "1") -> Iterator[dict[str, Any]]:
     """A built-in emulator on a pty, as its own process; yields its JSON line."""
-    argv = emulator_argv(
-        plant="nonlinear", boards=boards, seed=3, speed=speed if speed == "max" else float(speed)
-    )
-    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                               env=emulator_env())  # fmt: skip
-    try:
-        assert process.stdout is not None
-        line = process.stdout.readline()
-        if not line:
-            raise RuntimeError(f"the emulator exited with {process.wait()} before printing its endpoints")
-        yield json.loads(line)
-    finally:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+    with emulator_process(boards=boards, seed=3, speed=speed if speed == "max" else float(speed)) as info:
+        yield info

@@ -43,6 +43,15 @@ def db_rows(db: Path, run_id: int, board: int) -> list[tuple]:
         store.close()
 
 
+async def send_command(sub, bench_id: str, board: int, name: str, payload: dict) -> dict:
+    """Publish a command as a commander does and return the bridge's reply to it."""
+    before = len(sub.on(f"/reply/{name}"))
+    topic = f"pneumo/v1/{bench_id}/0x{board:02x}/cmd/{name}"
+    await sub.client.publish(topic, json.dumps(payload).encode(), qos=1)
+    await sub.wait_for(lambda: len(sub.on(f"/reply/{name}")) > before, what=f"reply to {name}")
+    return json.loads(sub.on(f"/reply/{name}")[-1])
+
+
 async def test_subscriber_gets_every_sample_of_a_run_as_logged(
     mqtt_broker, collector, tmp_path: Path
 ) -> None:
@@ -140,12 +149,8 @@ async def test_commands_guarded_validated_and_applied(mqtt_broker, collector) ->
     sub = await collector("pneumo/v1/cmds/+/reply/#", "pneumo/v1/cmds/+/state")
     stop = asyncio.Event()
 
-    async def command(board: int, name: str, payload: dict) -> dict:
-        before = len(sub.on(f"/reply/{name}"))
-        topic = f"pneumo/v1/cmds/0x{board:02x}/cmd/{name}"
-        await sub.client.publish(topic, json.dumps(payload).encode(), qos=1)
-        await sub.wait_for(lambda: len(sub.on(f"/reply/{name}")) > before, what=f"reply to {name}")
-        return json.loads(sub.on(f"/reply/{name}")[-1])
+    def command(board: int, name: str, payload: dict):
+        return send_command(sub, "cmds", board, name, payload)
 
     async with (
         start_builtin_emulator(plant="nonlinear", boards=2, seed=1, speed=1.0) as (url, handle),
@@ -208,11 +213,8 @@ async def test_a_commanded_board_moves_while_its_lease_is_renewed_and_stops_when
     sub = await collector("pneumo/v1/lease/+/reply/#", "pneumo/v1/lease/+/state")
     stop = asyncio.Event()
 
-    async def command(name: str, payload: dict) -> dict:
-        before = len(sub.on(f"/reply/{name}"))
-        await sub.client.publish(f"pneumo/v1/lease/0x10/cmd/{name}", json.dumps(payload).encode(), qos=1)
-        await sub.wait_for(lambda: len(sub.on(f"/reply/{name}")) > before, what=f"reply to {name}")
-        return json.loads(sub.on(f"/reply/{name}")[-1])
+    def command(name: str, payload: dict):
+        return send_command(sub, "lease", 0x10, name, payload)
 
     async with (
         start_builtin_emulator(plant="nonlinear", boards=1, seed=4, speed=1.0) as (url, _),
@@ -252,12 +254,8 @@ async def test_a_reply_says_what_the_board_drives_not_what_was_asked(mqtt_broker
     sub = await collector("pneumo/v1/limit/+/reply/#", "pneumo/v1/limit/+/state")
     stop = asyncio.Event()
 
-    async def command(board: int, name: str, payload: dict) -> dict:
-        before = len(sub.on(f"/reply/{name}"))
-        topic = f"pneumo/v1/limit/0x{board:02x}/cmd/{name}"
-        await sub.client.publish(topic, json.dumps(payload).encode(), qos=1)
-        await sub.wait_for(lambda: len(sub.on(f"/reply/{name}")) > before, what=f"reply to {name}")
-        return json.loads(sub.on(f"/reply/{name}")[-1])
+    def command(board: int, name: str, payload: dict):
+        return send_command(sub, "limit", board, name, payload)
 
     async with (
         start_builtin_emulator(plant="nonlinear", boards=1, seed=3, speed=1.0) as (url, handle),
