@@ -52,7 +52,8 @@ def emulator(*args: str, env: dict[str, str] | None = None) -> Iterator[tuple[di
         assert process.returncode == 0, err
 
 
-def bench(*args: str) -> dict[str, Any]:
+def bench_lines(*args: str) -> list[dict[str, Any]]:
+    """``pneumo-bench ARGS --json``: its JSON lines."""
     result = subprocess.run(
         [sys.executable, "-m", "bench", *args, "--json"],
         capture_output=True,
@@ -62,16 +63,19 @@ def bench(*args: str) -> dict[str, Any]:
         check=False,
     )
     assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout)  # type: ignore[no-any-return]
+    return [json.loads(line) for line in result.stdout.splitlines() if line.strip()]
 
 
 def _session(firmware: str) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
+    """``set`` holding board 0x11 in position mode for a moment (its first line: the registers read back,
+    taken before the rod moves), then ``info`` on both boards (idle again: set let go of 0x11)."""
     with emulator("--firmware", firmware, "--boards", "2") as (info, stderr):
         port = info["url"]
-        written = bench("set", "--port", port, "--board", "0x11", "--mode", "position",
-                        "--setpoint-mm", "120", "--watchdog-ms", "0")  # fmt: skip
-        state = bench("info", "--port", port, "--board", "0x10", "--board", "0x11")
-    return written, state, stderr
+        lines = bench_lines("set", "--port", port, "--board", "0x11", "--mode", "position",
+                            "--setpoint-mm", "120", "--watchdog-ms", "0", "--for", "0.3")  # fmt: skip
+        (state,) = bench_lines("info", "--port", port, "--board", "0x10", "--board", "0x11")
+    assert any("state" in line for line in lines[1:]), lines  # the live state while it held the board
+    return lines[0], state, stderr
 
 
 def test_bench_commands_over_a_pty_against_the_c_firmware_give_the_python_firmware_s_answers() -> None:
@@ -80,12 +84,25 @@ def test_bench_commands_over_a_pty_against_the_c_firmware_give_the_python_firmwa
     assert c_written["registers"]["MODE"] == "position"
     assert c_written["registers"]["POSITION_SETPOINT"] == 120.0
     assert [b["address"] for b in c_state["boards"]] == ["0x10", "0x11"]
-    assert [b["mode"] for b in c_state["boards"]] == ["idle", "position"]
+    assert [b["mode"] for b in c_state["boards"]] == ["idle", "idle"]
     python_written, python_state, python_log = _session("python")
     assert any("run the Python firmware" in line for line in python_log)
     assert c_written == python_written
-    c_state.pop("port"), python_state.pop("port")  # two ptys
-    assert c_state == python_state
+    assert _configuration(c_state) == _configuration(python_state)
+
+
+MEASURED = {
+    "boards": ("position_mm", "force_n", "pwm", "status", "max_tick_lateness_us"),
+    "bridge": ("tick", "frames_in", "frames_out"),
+}
+"""What ``info`` reads that depends on how many ticks and frames the wall-timed ``set --for`` took."""
+
+
+def _configuration(state: dict[str, Any]) -> dict[str, Any]:
+    """``info``'s answer without the port (two ptys) and the measurements (MEASURED)."""
+    boards = [{k: v for k, v in b.items() if k not in MEASURED["boards"]} for b in state["boards"]]
+    bridge = {k: v for k, v in state["bridge"].items() if k not in MEASURED["bridge"]}
+    return {**{k: v for k, v in state.items() if k != "port"}, "boards": boards, "bridge": bridge}
 
 
 def test_the_firmware_comes_from_the_flag_the_file_or_the_environment(
