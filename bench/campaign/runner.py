@@ -48,7 +48,8 @@ class CampaignResult:
     """What a campaign run (or resume) did."""
 
     results: ResultsDir
-    report: ReportFiles
+    report: ReportFiles | None
+    """None when the run was asked for no report (a sweep task reduces its databases itself)."""
     runs_done: int
     runs_skipped: int
     device_s: float
@@ -212,8 +213,10 @@ async def run_campaign(
     progress: ConsoleProgress | None = None,
     ask: Ask = ask_on_terminal,
     stream: RecordStream | None = None,
+    report: bool = True,
 ) -> CampaignResult:
-    """Run every run of ``spec`` not yet completed in ``results``, then build the report.
+    """Run every run of ``spec`` not yet completed in ``results``, then build the report (unless
+    ``report`` is False: the figures cost a sweep task as much as a short run).
 
     ``stream``'s views (e.g. the MQTT view) see every recorded sample and every campaign and run event,
     after the run databases have them; nothing waits for a view.
@@ -221,7 +224,7 @@ async def run_campaign(
     stream = stream if stream is not None else RecordStream()
     stream.publish(run_event("campaign_started", campaign=spec.name, detail={"file": str(spec.path)}))
     try:
-        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream)
+        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream, report)
     except BaseException as exc:
         error = str(exc) or type(exc).__name__
         stream.publish(run_event("campaign_failed", campaign=spec.name, error=error))
@@ -238,6 +241,7 @@ async def _run_campaign(
     progress: ConsoleProgress | None,
     ask: Ask,
     stream: RecordStream,
+    report: bool,
 ) -> CampaignResult:
     wall0 = time.monotonic()
     runs = spec.runs()
@@ -279,11 +283,13 @@ async def _run_campaign(
                     samples += outcome.samples
                     lost += outcome.lost_samples
                     device_s += outcome.device_s
-    progress.message("building the report")
-    report = build_report(report_inputs(spec, results, port), results.root)
+    files = None
+    if report:
+        progress.message("building the report")
+        files = build_report(report_inputs(spec, results, port), results.root)
     return CampaignResult(
         results=results,
-        report=report,
+        report=files,
         runs_done=done,
         runs_skipped=skipped,
         device_s=device_s,
