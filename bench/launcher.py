@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.errors import EmulatorStartError, UsageError
-from emulator import PLANT_KINDS
+from emulator import PLANT_KINDS, check_plant_params, plant_param_defaults
 
 EMULATOR_MODULE: str = "emulator"
 """Module run with ``python -m`` to start the built-in emulator."""
@@ -48,6 +48,13 @@ DEFAULT_SEED: int = 0
 
 PLANTS: tuple[str, ...] = PLANT_KINDS
 """Plant kinds the built-in emulator offers (``--plant``), as its public API states them."""
+
+PLANT_PARAMS_CHECK = check_plant_params
+"""``(kind, overrides) -> None``: the emulator's own check of a ``--plant-params`` file's tables (raises
+``ValueError`` naming the parameter), for refusing a parameter set before an emulator is started."""
+
+PLANT_PARAMS_DEFAULTS = plant_param_defaults
+"""``kind -> tables``: the emulator's default plant parameters, as a ``--plant-params`` file lays them out."""
 
 
 @dataclass
