@@ -1,0 +1,267 @@
+"""``pneumo-bench sweep run|resume|report|check``: many emulated campaigns over plant, register and
+gain-design variations, on this machine's cores or on a Dask cluster (docs/sweeps.md).
+
+    pneumo-bench sweep run campaigns/sweeps/robustness.toml [--workers N] [--out DIR]
+    pneumo-bench sweep run campaigns/sweeps/robustness.toml --scheduler tcp://HOST:8786
+    pneumo-bench sweep resume results/sweeps/robustness-20250101-120000
+    pneumo-bench sweep report results/sweeps/robustness-20250101-120000
+    pneumo-bench sweep check campaigns/sweeps/robustness.toml     # validate only: nothing runs
+
+Exit codes: 0 the sweep ran to its end (the failures of its tasks are results, in the report), 1 the nominal
+run, the cluster or the link failed, 2 a bad sweep file or option or the ``sweep`` extra not installed
+(nothing is written then), 130 interrupted (resume continues). This module imports neither Dask nor
+pyarrow: ``pneumo-bench campaign`` does not need them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json
+from bench.errors import BenchError, UsageError
+from protocol.meta import EXIT_INTERRUPTED
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "sweep",
+        help="run many emulated campaigns over plant and gain variations (a sweep file) and report",
+        description="Run, resume, report or check a sweep: a base campaign run once per sampled parameter "
+        "set, on a local process pool or a Dask cluster.",
+    )
+    sub = parser.add_subparsers(dest="sweep_command", metavar="ACTION")
+
+    p_run = sub.add_parser("run", help="run a sweep file", description="Run every task of SWEEP.")
+    p_run.add_argument("file", type=Path, metavar="SWEEP", help="sweep TOML file")
+    p_run.add_argument(
+        "--out", type=Path, metavar="DIR", help="results directory (default results/sweeps/...)"
+    )
+    _executor_options(p_run)
+    p_run.set_defaults(func=_run)
+
+    p_resume = sub.add_parser(
+        "resume", help="run the tasks of a sweep directory that have no row yet", description="Resume DIR."
+    )
+    p_resume.add_argument("dir", type=Path, metavar="DIR", help="results directory of a sweep")
+    _executor_options(p_resume)
+    p_resume.set_defaults(func=_resume)
+
+    p_report = sub.add_parser("report", help="rebuild the report of a sweep directory from its rows")
+    p_report.add_argument("dir", type=Path, metavar="DIR")
+    p_report.add_argument("--json", action="store_true", help="print the files written as JSON")
+    p_report.set_defaults(func=_report)
+
+    p_check = sub.add_parser(
+        "check", help="validate a sweep file (every point drawn and checked; nothing runs)"
+    )
+    p_check.add_argument("file", type=Path, metavar="SWEEP")
+    p_check.add_argument("--json", action="store_true", help="print the points as JSON")
+    p_check.set_defaults(func=_check)
+    parser.set_defaults(func=lambda args: _usage(parser))
+
+
+def _usage(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return EXIT_USAGE
+
+
+def _workers(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of workers: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"at least one worker, got {value}")
+    return value
+
+
+def _executor_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--workers", type=_workers, metavar="N", help="local worker processes (default: every core)"
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="URL",
+        help="send the tasks to the Dask cluster whose scheduler is at URL (tcp://HOST:PORT) instead",
+    )
+    parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+
+
+def _guarded(action: Callable[[], int]) -> int:
+    """Map the bench's errors to exit codes (2 usage, 1 device or cluster), Ctrl-C to 130."""
+    try:
+        return action()
+    except UsageError as exc:
+        fail(str(exc))
+        return EXIT_USAGE
+    except BenchError as exc:
+        fail(str(exc))
+        return EXIT_DEVICE_ERROR
+    except KeyboardInterrupt:
+        fail("interrupted; the rows recorded are kept: 'pneumo-bench sweep resume DIR' continues")
+        return EXIT_INTERRUPTED
+
+
+def _require(args: argparse.Namespace) -> None:
+    from bench.sweep.errors import require
+
+    require("pyarrow")
+    if getattr(args, "scheduler", None):
+        require("distributed")
+        if args.workers is not None:
+            raise UsageError("--workers sizes the local pool; a Dask cluster's size is its workers' own")
+
+
+def _executor_factory(args: argparse.Namespace) -> Callable[[], Any]:
+    from bench.sweep.executors import DaskCluster, LocalPool
+
+    if args.scheduler:
+        return lambda: DaskCluster(args.scheduler)
+    return lambda: LocalPool(args.workers)
+
+
+def _progress(row: Mapping[str, Any], done: int, total: int) -> None:
+    if row["status"] == "completed":
+        verdict = "passed" if row["passed"] else f"not passed ({'; '.join(row['failed_criteria'])})"
+    else:
+        verdict = row["reason"]
+    retried = f", {row['attempts']} attempts" if row["attempts"] > 1 else ""
+    print(
+        f"[{done}/{total}] task {row['index']} ({row['task_id'][:8]}): {row['status']}, {verdict}; "
+        f"{row['device_s']:.1f} s device in {row['wall_s']:.1f} s{retried}",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def _execute(directory: Any, args: argparse.Namespace) -> int:
+    from bench.sweep.report import build_sweep_report
+    from bench.sweep.runner import run_sweep
+
+    factory = _executor_factory(args)
+
+    def make() -> Any:
+        executor = factory()
+        print(f"running on a {executor.description}", file=sys.stderr)
+        for warning in executor.warnings:
+            print(f"warning: {warning}", file=sys.stderr)
+        return executor
+
+    outcome = run_sweep(directory, make, _progress)
+    files = build_sweep_report(directory)
+    s = outcome.statuses
+    counts = f"{s['completed']} completed, {s['failed']} failed, {s['timeout']} timed out"
+    speed = (
+        f"{outcome.device_s:.1f} s device time in {outcome.wall_s:.1f} s ({outcome.device_s_per_wall_s:.1f}x)"
+    )
+    print(
+        f"{outcome.recorded} tasks run now, {outcome.skipped} already done, of {outcome.tasks}: {counts}, "
+        f"{outcome.passed} passed; {speed}",
+        file=sys.stderr,
+    )
+    if args.json:
+        print_json(
+            {
+                "directory": str(directory.root),
+                "report": str(files.markdown),
+                "summary": str(files.summary),
+                "tasks": outcome.tasks,
+                "skipped": outcome.skipped,
+                "recorded": outcome.recorded,
+                "statuses": outcome.statuses,
+                "passed": outcome.passed,
+                "device_s": outcome.device_s,
+                "wall_s": outcome.wall_s,
+                "executor": outcome.executor,
+            }
+        )
+    else:
+        print(f"report: {files.markdown}")
+    return EXIT_OK
+
+
+def _run(args: argparse.Namespace) -> int:
+    def action() -> int:
+        from bench.sweep.layout import SweepDir, default_out_dir
+        from bench.sweep.runner import prepare
+
+        _require(args)
+        from bench.sweep.spec import load_sweep
+
+        spec = load_sweep(args.file)
+        out = args.out if args.out is not None else default_out_dir(spec)
+        SweepDir.check_free(out)
+        print(f"{spec.name}: {spec.tasks} tasks; running the nominal campaign first", file=sys.stderr)
+        directory = prepare(spec, out)
+        return _execute(directory, args)
+
+    return _guarded(action)
+
+
+def _resume(args: argparse.Namespace) -> int:
+    def action() -> int:
+        _require(args)
+        from bench.sweep.layout import SweepDir
+
+        directory = SweepDir.open(args.dir)
+        return _execute(directory, args)
+
+    return _guarded(action)
+
+
+def _report(args: argparse.Namespace) -> int:
+    def action() -> int:
+        from bench.sweep.errors import require
+
+        require("pyarrow")
+        from bench.sweep.layout import SweepDir
+        from bench.sweep.report import build_sweep_report
+
+        files = build_sweep_report(SweepDir.open(args.dir))
+        if args.json:
+            print_json(
+                {
+                    "report": str(files.markdown),
+                    "html": str(files.html),
+                    "summary": str(files.summary),
+                    "figures": [str(p) for p in files.figures],
+                    "reruns": [str(p) for p in files.reruns],
+                }
+            )
+        else:
+            print(files.markdown)
+        return EXIT_OK
+
+    return _guarded(action)
+
+
+def _check(args: argparse.Namespace) -> int:
+    def action() -> int:
+        from bench.sweep.spec import load_sweep
+
+        spec = load_sweep(args.file)
+        if args.json:
+            print_json(
+                {
+                    "sweep": spec.name,
+                    "tasks": spec.tasks,
+                    "task_device_s": spec.task_device_s(),
+                    "timeout_s": spec.timeout_s,
+                    "parameters": [p.name for p in spec.parameters],
+                    "points": [list(v) for v in spec.design.values],
+                    "seeds": list(spec.seeds),
+                }
+            )
+        else:
+            runs = f"{', '.join(spec.experiments)} on column {spec.column}"
+            print(
+                f"{spec.name}: {spec.tasks} tasks of {spec.task_device_s():.1f} s device time each ({runs}), "
+                f"{len(spec.parameters)} parameters, {spec.sampler} sampler, valid"
+            )
+        return EXIT_OK
+
+    return _guarded(action)

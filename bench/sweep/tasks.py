@@ -1,0 +1,361 @@
+"""A task: one lockstep campaign of one parameter set on the built-in emulator, and the worker function that
+runs one attempt of it and reduces it to the row's content.
+
+A task is plain data (picklable, the same on a process pool and on a Dask worker). Its id hashes what
+decides its result: the campaign it runs (parameter values and seed included), the criteria, the trace
+policy, the code version (the package version and a hash of the bench, protocol and emulator sources, the
+Python firmware among them) and the firmware version the emulated board reports. Resume skips a task whose
+id has a row.
+
+The worker (:func:`run_task`) never raises for a task's own failure: a campaign or gain design the loader
+refuses (not retried: it would be refused again), a run that fails, the timeout (the campaign is cancelled,
+its emulators stopped), or any exception on the way, all become a result with status and reason. It writes
+the campaign as TOML in a temporary directory and runs it there with ``campaign run``'s own code
+(``bench.campaign.runner``: the launcher starts the emulator on a pty in lockstep), without its report, then
+reads the run databases back (``bench.report``) and reduces them (:mod:`bench.sweep.reduce`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import hashlib
+import importlib.util
+import io
+import json
+import os
+import socket
+import tempfile
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from bench.sweep.rows import STATUS_COMPLETED, STATUS_FAILED, STATUS_TIMEOUT
+from bench.sweep.spec import Criterion, SweepSpec
+from protocol.meta import package_version
+
+TASK_ID_CHARS = 20
+"""Hex digits of a task id (80 bits: no two tasks of any sweep meet)."""
+
+CODE_PACKAGES: tuple[str, ...] = ("protocol", "emulator", "bench")
+"""The packages whose sources make the code version."""
+
+CODE_SUFFIXES: tuple[str, ...] = (".py", ".toml", ".json")
+"""Source and package-data files hashed into the code version."""
+
+TASK_DIR_LABEL = "<task dir>"
+"""Stands for the attempt's temporary directory in a reason (so that reasons do not differ by machine)."""
+
+TRACE_COLUMNS: tuple[str, ...] = ("time_s", "position_mm", "force_n", "pwm", "setpoint", "mode")
+"""The samples a kept trace holds, per run (``bench.report.runs.RunData``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TaskSpec:
+    """Everything a worker needs to run one task (no reference to the sweep file or the driver)."""
+
+    task_id: str
+    index: int
+    """The point's number; -1 for the nominal run."""
+    seed: int
+    params: tuple[tuple[str, Any], ...]
+    campaign: Mapping[str, Any]
+    """The campaign to run, as parsed TOML (:func:`bench.sweep.overrides.task_campaign`)."""
+    labels: tuple[tuple[str, str], ...]
+    """Run key -> the run's name in metric names (:func:`bench.sweep.spec.run_label`)."""
+    criteria: tuple[Criterion, ...]
+    timeout_s: float
+    traces: str
+    code_version: str
+    firmware_version: str
+    """What the board must report; "" to take what it reports (the nominal run learns it)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TaskResult:
+    """One attempt of a task, reduced (what a worker sends back)."""
+
+    task_id: str
+    index: int
+    attempt: int
+    seed: int
+    params: tuple[tuple[str, Any], ...]
+    status: str
+    reason: str
+    retryable: bool
+    """Another attempt may end otherwise (a timeout, a run or link failure), unlike a refused campaign."""
+    metrics: Mapping[str, float] = field(default_factory=dict)
+    metric_errors: str = ""
+    passed: bool | None = None
+    failed_criteria: tuple[str, ...] = ()
+    runs: int = 0
+    runs_completed: int = 0
+    run_attempts: int = 0
+    samples: int = 0
+    lost_samples: int = 0
+    device_s: float = 0.0
+    wall_s: float = 0.0
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    worker: str = ""
+    code_version: str = ""
+    firmware_version: str = ""
+    traces: Mapping[str, Mapping[str, Any]] | None = None
+    """Run name -> :data:`TRACE_COLUMNS` arrays, when the trace policy keeps this task's samples."""
+
+
+# --- identity ----------------------------------------------------------------------------------------------
+def _package_files(name: str) -> list[tuple[str, Path]]:
+    spec = importlib.util.find_spec(name)
+    if spec is None or not spec.submodule_search_locations:
+        return []
+    root = Path(next(iter(spec.submodule_search_locations)))
+    return sorted(
+        (f"{name}/{p.relative_to(root).as_posix()}", p)
+        for p in root.rglob("*")
+        if p.suffix in CODE_SUFFIXES and "__pycache__" not in p.parts and p.is_file()
+    )
+
+
+@functools.cache
+def code_version() -> str:
+    """``<package version>+<hash>`` of the sources this process imports (computed once per process)."""
+    digest = hashlib.sha256()
+    for package in CODE_PACKAGES:
+        for rel, path in _package_files(package):
+            digest.update(rel.encode() + b"\0" + path.read_bytes() + b"\0")
+    return f"{package_version()}+{digest.hexdigest()[:12]}"
+
+
+def task_id(
+    campaign: Mapping[str, Any],
+    criteria: tuple[Criterion, ...],
+    traces: str,
+    code: str,
+    firmware: str,
+) -> str:
+    """The hash that identifies a task (see the module docstring)."""
+    content = {
+        "campaign": campaign,
+        "criteria": [[c.metric, c.min, c.max] for c in criteria],
+        "traces": traces,
+        "code_version": code,
+        "firmware_version": firmware,
+    }
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:TASK_ID_CHARS]
+
+
+def _labels(spec: SweepSpec) -> tuple[tuple[str, str], ...]:
+    from bench.sweep.spec import run_label
+
+    return tuple((r.key, run_label(r)) for r in spec.runs())
+
+
+def build_tasks(spec: SweepSpec, code: str, firmware: str) -> tuple[TaskSpec, ...]:
+    """Every task of ``spec``, in point order."""
+    labels = _labels(spec)
+    out = []
+    for i in range(spec.tasks):
+        campaign = spec.task_campaign(i)
+        params = tuple((p.name, v) for p, v in zip(spec.parameters, spec.design.values[i], strict=True))
+        out.append(
+            TaskSpec(
+                task_id=task_id(campaign, spec.criteria, spec.traces, code, firmware),
+                index=i,
+                seed=spec.seeds[i],
+                params=params,
+                campaign=campaign,
+                labels=labels,
+                criteria=spec.criteria,
+                timeout_s=spec.timeout_s,
+                traces=spec.traces,
+                code_version=code,
+                firmware_version=firmware,
+            )
+        )
+    return tuple(out)
+
+
+def nominal_task(spec: SweepSpec, code: str, timeout_s: float | None = None) -> TaskSpec:
+    """The base campaign on the sweep's column and experiments, nothing varied: the sweep's reference."""
+    campaign = spec.nominal_campaign()
+    return TaskSpec(
+        task_id=task_id(campaign, spec.criteria, "none", code, ""),
+        index=-1,
+        seed=spec.campaign.seed,
+        params=tuple((p.name, p.nominal) for p in spec.parameters),
+        campaign=campaign,
+        labels=_labels(spec),
+        criteria=spec.criteria,
+        timeout_s=spec.timeout_s if timeout_s is None else timeout_s,
+        traces="none",
+        code_version=code,
+        firmware_version="",
+    )
+
+
+# --- the worker ---------------------------------------------------------------------------------------------
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_task(task: TaskSpec, attempt: int = 1) -> TaskResult:
+    """Run one attempt of ``task`` in this process and reduce it (see the module docstring)."""
+    started = datetime.now(UTC)
+    t0 = time.perf_counter()
+    base: dict[str, Any] = {
+        "task_id": task.task_id,
+        "index": task.index,
+        "attempt": attempt,
+        "seed": task.seed,
+        "params": task.params,
+        "started_at": started,
+        "worker": worker_name(),
+        "code_version": code_version(),
+    }
+    if code_version() != task.code_version:
+        reason = (
+            f"this worker runs code {code_version()}, the sweep {task.code_version}: install the same "
+            "checkout on every worker"
+        )
+        return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=False)
+    tmp = tempfile.mkdtemp(prefix=f"sweep-{task.task_id[:8]}-")
+    try:
+        return _attempt(task, Path(tmp), base, t0)
+    except Exception as exc:  # the task's failure, whatever it is, is the row's reason: the sweep goes on
+        reason = f"{type(exc).__name__}: {exc}".replace(tmp, TASK_DIR_LABEL)
+        return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=True)
+    finally:
+        import shutil
+
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _finish(base: Mapping[str, Any], t0: float, **fields: Any) -> TaskResult:
+    return TaskResult(**base, **fields, wall_s=time.perf_counter() - t0, finished_at=datetime.now(UTC))
+
+
+async def _within(coro: Any, timeout_s: float) -> Any:
+    return await asyncio.wait_for(coro, timeout_s)
+
+
+def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> TaskResult:
+    from bench.campaign.errors import CampaignError
+    from bench.campaign.layout import ResultsDir
+    from bench.campaign.loader import load_campaign
+    from bench.campaign.progress import ConsoleProgress
+    from bench.campaign.runner import run_campaign
+    from bench.errors import UsageError
+    from bench.sweep import tomlfile
+
+    campaign_file = tmp / "campaign.toml"
+    campaign_file.write_text(tomlfile.dumps(task.campaign))
+    try:
+        spec = load_campaign(campaign_file)
+    except CampaignError as exc:  # e.g. a gain design the designer refuses: a finding, the same every time
+        reason = (
+            f"campaign refused: {exc.key}: {exc.reason}" if exc.key else f"campaign refused: {exc.reason}"
+        )
+        return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=False)
+    results = ResultsDir.create(tmp / "results", spec, None)
+    quiet = ConsoleProgress(len(spec.runs()), spec.device_s(), stream=io.StringIO())
+    status, reason, retryable = STATUS_COMPLETED, "", False
+    try:
+        outcome = asyncio.run(
+            _within(run_campaign(spec, results, progress=quiet, report=False), task.timeout_s)
+        )
+    except TimeoutError:
+        status, retryable = STATUS_TIMEOUT, True
+        reason = f"the campaign did not finish within timeout_s = {task.timeout_s:g} s (cancelled)"
+    except UsageError as exc:
+        status, reason, retryable = STATUS_FAILED, f"{type(exc).__name__}: {exc}", False
+    else:
+        if outcome.failures:
+            status, retryable = STATUS_FAILED, True
+            reason = "; ".join(f"{key}: {error}" for key, error in outcome.failures)
+    reason = reason.replace(str(tmp), TASK_DIR_LABEL)
+    return _collect(task, spec, results, base, t0, status, reason, retryable)
+
+
+def _collect(
+    task: TaskSpec,
+    spec: Any,
+    results: Any,
+    base: dict[str, Any],
+    t0: float,
+    status: str,
+    reason: str,
+    retryable: bool,
+) -> TaskResult:
+    """Read the run databases back; the metrics, the verdict and the trace of the task."""
+    from bench.report.analysis import run_summary
+    from bench.report.kinds import ReportContext
+    from bench.report.runs import RunData, load_runs
+    from bench.store import RunStore
+    from bench.sweep import reduce
+
+    labels = dict(task.labels)
+    run_specs = spec.runs()
+    paths = [results.db_path(r) for r in run_specs if results.db_path(r).exists()]
+    runs: list[RunData] = load_runs(paths)
+    run_attempts = (
+        sum(1 for _ in (results.root / "runs").rglob("*.db")) if (results.root / "runs").exists() else 0
+    )
+    firmware = ""
+    if paths:
+        with RunStore.open(paths[0]) as store:
+            recorded = store.runs()
+        boards = recorded[-1].metadata.get("boards", {}) if recorded else {}
+        firmware = str(next(iter(boards.values()), {}).get("identity", {}).get("firmware", ""))
+    completed = [r for r in runs if r.completed]
+    if status == STATUS_COMPLETED and len(completed) < len(run_specs):
+        missing = [labels.get(r.key, r.key) for r in run_specs if r.key not in {c.key for c in completed}]
+        status, retryable, reason = STATUS_FAILED, True, f"runs not completed: {', '.join(missing)}"
+    if status == STATUS_COMPLETED and task.firmware_version and firmware != task.firmware_version:
+        status, retryable = STATUS_FAILED, False
+        reason = f"the board reports firmware {firmware!r}, the sweep expects {task.firmware_version!r}"
+    metrics: dict[str, float] = {}
+    errors: list[str] = []
+    context = ReportContext(deflection_delays_s=spec.report.deflection_delays_s)
+    for run in completed:
+        label = labels.get(run.key, run.key)
+        summary = run_summary(run, context)
+        if "error" in summary:
+            errors.append(f"{label}: {summary['error']}")
+        metrics.update(reduce.run_metrics(label, summary, run.time_s, run.pwm))
+    passed: bool | None = None
+    failed_criteria: tuple[str, ...] = ()
+    if status == STATUS_COMPLETED:
+        passed, failed_criteria = reduce.evaluate(task.criteria, metrics)
+    keep = (
+        task.traces == "all"
+        or (task.traces in ("failed", "not_passed") and status != STATUS_COMPLETED)
+        or (task.traces == "not_passed" and passed is False)
+    )
+    traces = None
+    if keep:
+        traces = {labels.get(r.key, r.key): {c: getattr(r, c) for c in TRACE_COLUMNS} for r in runs}
+    device_s = sum(r.plan().device_s for r in run_specs if r.key in {c.key for c in completed})
+    return _finish(
+        base,
+        t0,
+        status=status,
+        reason=reason,
+        retryable=retryable and status != STATUS_COMPLETED,
+        metrics=metrics,
+        metric_errors="; ".join(errors),
+        passed=passed,
+        failed_criteria=failed_criteria,
+        runs=len(run_specs),
+        runs_completed=len(completed),
+        run_attempts=run_attempts,
+        samples=int(sum(r.time_s.size for r in runs)),
+        lost_samples=int(sum(r.lost_samples for r in runs)),
+        device_s=device_s,
+        firmware_version=firmware,
+        traces=traces,
+    )
