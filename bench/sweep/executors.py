@@ -204,7 +204,8 @@ class DaskCluster(Executor):
             )
         self.workers = sum(threads.values())
         self.description = f"Dask cluster {self.address}, {len(threads)} workers, {self.workers} threads"
-        self._as_completed = as_completed()
+        # this client's loop: the client is not made the process's default one (a library must not)
+        self._as_completed = as_completed(loop=self._client.loop)
         self._submitted: dict[str, tuple[TaskSpec, int]] = {}
 
     def submit(self, task: TaskSpec, attempt: int) -> None:

@@ -9,7 +9,8 @@ numbers its experiment kind's report summarises (``bench.report.kinds``; the con
 - the steps of a step kind are reduced to the worst step, for each of :data:`STEP_WORST_FIELDS` (a
   criterion then holds for every step; a step that never settles makes the settling time NaN, the worst);
 - nested figures are joined with dots (``position_step.settling_s`` of a compliance run), lists and
-  mappings keyed by numbers get brackets (``deflection.at_delay_mm[0.5]``);
+  mappings keyed by numbers get brackets (``deflection.at_delay_mm[0.5]``); a figure of the whole record
+  named like a step figure is prefixed ``record_`` (``record_rms_error``: over the record, not a step);
 
 and the control effort, from the recorded PWM: :data:`EFFORT_FIELDS`.
 """
@@ -68,10 +69,10 @@ def flatten(summary: Mapping[str, Any], prefix: str) -> dict[str, float]:
             for field in STEP_WORST_FIELDS:
                 values = [float(s[field]) if _is_number(s.get(field)) else math.nan for s in steps]
                 out[_join(prefix, field)] = _worst(values)
-        elif _is_number(value):
-            out[name] = float(value)
-        elif value is None:  # a NaN the summary already turned into null
-            out[name] = math.nan
+        elif _is_number(value) or value is None:  # None: a NaN the summary already turned into null
+            if "steps" in summary and key in STEP_WORST_FIELDS:
+                name = _join(prefix, f"record_{key}")
+            out[name] = math.nan if value is None else float(value)
         elif isinstance(value, Mapping):
             out.update(flatten(value, name))
         elif isinstance(value, list) and all(_is_number(v) for v in value):

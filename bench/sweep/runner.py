@@ -76,7 +76,10 @@ def _check_metric_names(spec: SweepSpec, metrics: Sequence[str]) -> None:
 
 def nominal_run(spec: SweepSpec) -> TaskResult:
     """The base campaign, unvaried, in this process (see the module docstring)."""
-    result = run_task(nominal_task(spec, code_version()))
+    # the sweep's timeout is for its tasks (a test may set it too short on purpose): the nominal run gets
+    # at least the default
+    timeout_s = max(spec.timeout_s, spec.default_timeout_s)
+    result = run_task(nominal_task(spec, code_version(), timeout_s))
     if result.status != STATUS_COMPLETED:
         if not result.retryable:
             raise SweepError(spec.path, "sweep.campaign", f"the nominal campaign is refused: {result.reason}")

@@ -176,6 +176,11 @@ class SweepSpec:
         """Device time of one task's runs, s."""
         return sum(r.plan().device_s for r in self.runs())
 
+    @property
+    def default_timeout_s(self) -> float:
+        """The timeout a task gets when the file states none (:data:`TIMEOUT_START_S`)."""
+        return TIMEOUT_START_S + self.task_device_s()
+
     def point(self, i: int) -> tuple[tuple[Target, Any], ...]:
         """(target, value) of every parameter at point ``i``."""
         return tuple((p.target, v) for p, v in zip(self.parameters, self.design.values[i], strict=True))
@@ -531,8 +536,7 @@ def parse_sweep(
     criteria = _criteria(ctx, data, runs)
     worst, pareto = _report(ctx, data, runs)
     design = _design(ctx, head, sampler, params, seed)
-    device_s = sum(r.plan().device_s for r in runs)
-    timeout_s = TIMEOUT_START_S + device_s
+    timeout_s = TIMEOUT_START_S + sum(r.plan().device_s for r in runs)
     if "timeout_s" in head:
         timeout_s = ctx.number(head["timeout_s"], "sweep.timeout_s")
         if timeout_s <= 0:
