@@ -16,7 +16,10 @@ WILSON_Z: float = 1.959963984540054
 """z of a two-sided 95 % interval: the pass rate's interval is Wilson's score interval at 95 %."""
 
 DEFAULT_BINS: int = 5
-"""A numeric parameter with more distinct values than this is cut into this many quantile bins."""
+"""Quantile bins of a numeric parameter with more than :data:`MAX_VALUES` distinct values."""
+
+MAX_VALUES: int = 10
+"""Up to this many distinct values (a grid's, a choice's), the pass rate is given per value."""
 
 QUANTILES: tuple[float, ...] = (0.05, 0.25, 0.5, 0.75, 0.95)
 
@@ -59,13 +62,16 @@ def _fmt(value: Any) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def pass_rate_by(values: Sequence[Any], passed: ArrayLike, bins: int = DEFAULT_BINS) -> list[Bin]:
-    """Pass rate per value of a parameter, or per quantile bin of a numeric one with more than ``bins``
-    distinct values (bins hold about equally many tasks; the last bin includes its upper edge)."""
+def pass_rate_by(
+    values: Sequence[Any], passed: ArrayLike, bins: int = DEFAULT_BINS, max_values: int = MAX_VALUES
+) -> list[Bin]:
+    """Pass rate per value of a parameter, or per quantile bin of a numeric one with more than
+    ``max_values`` distinct values (``bins`` bins of about equally many tasks; the last includes its upper
+    edge)."""
     p = np.asarray(passed, dtype=bool)
     distinct = sorted(set(values), key=lambda v: (isinstance(v, str), v))
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in distinct)
-    if not numeric or len(distinct) <= bins:
+    if not numeric or len(distinct) <= max_values:
         return [Bin(_fmt(v), v, v, pass_rate(p[[x == v for x in values]])) for v in distinct]
     x = np.asarray(values, dtype=float)
     edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, bins + 1)))

@@ -21,7 +21,7 @@ PANELS_PER_ROW: int = 3
 PANEL_SIZE_IN: tuple[float, float] = (4.0, 3.2)
 JITTER: float = 0.15
 """Half-width of the horizontal spread of points at one value of a categorical parameter."""
-NOT_FINITE_NOTE = "not finite: drawn at the top edge"
+NOT_FINITE_NOTE = "no value (never settled, or no run): at the top"
 
 
 @dataclass(frozen=True, slots=True)

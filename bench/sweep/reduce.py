@@ -12,7 +12,9 @@ numbers its experiment kind's report summarises (``bench.report.kinds``; the con
   mappings keyed by numbers get brackets (``deflection.at_delay_mm[0.5]``); a figure of the whole record
   named like a step figure is prefixed ``record_`` (``record_rms_error``: over the record, not a step);
 
-and the control effort, from the recorded PWM: :data:`EFFORT_FIELDS`.
+and the control effort, from the recorded PWM: :data:`EFFORT_FIELDS`; and ``fault_bits``, the FAULTS bits
+the board latched during the record (docs/protocol.md): a run whose board faulted (a soft limit, an
+implausible encoder jump) passes no criterion, since its response is the safety stop's, not the loop's.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from protocol.constants import TICK_PERIOD_S
+from protocol.constants import TICK_PERIOD_S, FaultBit
 
 STEP_WORST_FIELDS: tuple[str, ...] = ("rise_s", "settling_s", "overshoot_pct", "ess_pct", "rms_error")
 """Step figures where more is worse, each the largest over a run's steps (``bench.report.metrics``)."""
@@ -39,6 +41,9 @@ RUN_FIELDS: frozenset[str] = frozenset(
     {"column", "experiment", "kind", "variant", "repeat", "status", "samples", "lost_samples", "db", "error"}
 )
 """What every run summary holds about the run rather than its response (``bench.report.analysis``)."""
+
+FAULT_FIELD = "fault_bits"
+"""The FAULTS bits latched during a run's record, as a metric (0: none)."""
 
 IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -93,17 +98,27 @@ def effort(time_s: ArrayLike, pwm: ArrayLike) -> dict[str, float]:
     }
 
 
+def fault_names(bits: int) -> str:
+    """``SOFT_LIMIT|SENSOR`` for the FAULTS bits ``bits``."""
+    return "|".join(f.name for f in FaultBit if f & bits and f.name) or "none"
+
+
 def run_metrics(
-    label: str, summary: Mapping[str, Any], time_s: ArrayLike, pwm: ArrayLike
+    label: str, summary: Mapping[str, Any], time_s: ArrayLike, pwm: ArrayLike, fault_bits: int = 0
 ) -> dict[str, float]:
     """The metrics of one completed run named ``label``."""
     out = flatten(summary, label)
     out.update({_join(label, k): v for k, v in effort(time_s, pwm).items()})
+    out[_join(label, FAULT_FIELD)] = float(fault_bits)
     return out
 
 
-def evaluate(criteria: Sequence[Any], metrics: Mapping[str, float]) -> tuple[bool, tuple[str, ...]]:
-    """(every criterion holds, the labels of those that do not). ``criteria`` are
-    :class:`bench.sweep.spec.Criterion`; a missing metric fails its criterion."""
-    failed = tuple(c.label for c in criteria if not c.holds(metrics.get(c.metric)))
-    return not failed, failed
+def evaluate(
+    criteria: Sequence[Any], metrics: Mapping[str, float], faults: Mapping[str, int] | None = None
+) -> tuple[bool, tuple[str, ...]]:
+    """(every criterion holds and no run faulted, the labels of what does not hold). ``criteria`` are
+    :class:`bench.sweep.spec.Criterion`; a missing metric fails its criterion; ``faults`` maps a run's
+    name to the FAULTS bits it latched."""
+    failed = [c.label for c in criteria if not c.holds(metrics.get(c.metric))]
+    failed += [f"{run}: no fault (got {fault_names(bits)})" for run, bits in (faults or {}).items() if bits]
+    return not failed, tuple(failed)

@@ -23,6 +23,7 @@ import hashlib
 import importlib.util
 import io
 import json
+import operator
 import os
 import socket
 import tempfile
@@ -89,6 +90,8 @@ class TaskResult:
     """Another attempt may end otherwise (a timeout, a run or link failure), unlike a refused campaign."""
     metrics: Mapping[str, float] = field(default_factory=dict)
     metric_errors: str = ""
+    faults: str = ""
+    """Runs whose board latched a fault during the record, and which (``position_step: SOFT_LIMIT``)."""
     passed: bool | None = None
     failed_criteria: tuple[str, ...] = ()
     runs: int = 0
@@ -306,11 +309,16 @@ def _collect(
         sum(1 for _ in (results.root / "runs").rglob("*.db")) if (results.root / "runs").exists() else 0
     )
     firmware = ""
-    if paths:
-        with RunStore.open(paths[0]) as store:
-            recorded = store.runs()
-        boards = recorded[-1].metadata.get("boards", {}) if recorded else {}
-        firmware = str(next(iter(boards.values()), {}).get("identity", {}).get("firmware", ""))
+    faults: dict[str, int] = {}
+    for run in runs:
+        with RunStore.open(run.db_path) as store:
+            info = store.runs()[-1]
+            if not firmware:
+                boards = info.metadata.get("boards", {})
+                firmware = str(next(iter(boards.values()), {}).get("identity", {}).get("firmware", ""))
+            faults[labels.get(run.key, run.key)] = functools.reduce(
+                operator.or_, (s.faults or 0 for s in store.iter_samples(info.run_id)), 0
+            )
     completed = [r for r in runs if r.completed]
     if status == STATUS_COMPLETED and len(completed) < len(run_specs):
         missing = [labels.get(r.key, r.key) for r in run_specs if r.key not in {c.key for c in completed}]
@@ -326,11 +334,14 @@ def _collect(
         summary = run_summary(run, context)
         if "error" in summary:
             errors.append(f"{label}: {summary['error']}")
-        metrics.update(reduce.run_metrics(label, summary, run.time_s, run.pwm))
+        metrics.update(reduce.run_metrics(label, summary, run.time_s, run.pwm, faults[label]))
     passed: bool | None = None
     failed_criteria: tuple[str, ...] = ()
     if status == STATUS_COMPLETED:
-        passed, failed_criteria = reduce.evaluate(task.criteria, metrics)
+        ran = {labels.get(r.key, r.key) for r in completed}
+        passed, failed_criteria = reduce.evaluate(
+            task.criteria, metrics, {k: v for k, v in faults.items() if k in ran}
+        )
     keep = (
         task.traces == "all"
         or (task.traces in ("failed", "not_passed") and status != STATUS_COMPLETED)
@@ -348,6 +359,7 @@ def _collect(
         retryable=retryable and status != STATUS_COMPLETED,
         metrics=metrics,
         metric_errors="; ".join(errors),
+        faults="; ".join(f"{k}: {reduce.fault_names(v)}" for k, v in faults.items() if v),
         passed=passed,
         failed_criteria=failed_criteria,
         runs=len(run_specs),

@@ -128,6 +128,17 @@ def test_criteria_fail_on_a_missing_or_nan_metric() -> None:
     assert reduce.evaluate(criteria, {"a.ess_pct": 0.05}) == (False, ("a.settling_s <= 1.5",))
 
 
+def test_a_run_whose_board_faulted_does_not_pass() -> None:
+    ok = {"a.settling_s": 1.0}
+    criterion = (Criterion("a.settling_s", None, 1.5),)
+    assert reduce.evaluate(criterion, ok, {"a": 0, "b": 0}) == (True, ())
+    assert reduce.evaluate(criterion, ok, {"a": 0x02 | 0x08}) == (
+        False,
+        ("a: no fault (got SOFT_LIMIT|SENSOR)",),
+    )
+    assert reduce.run_metrics("a", {}, [0.0, 0.01], [0.0, 0.0], fault_bits=2)["a.fault_bits"] == 2.0
+
+
 # --- analysis ----------------------------------------------------------------------------------------------
 
 
@@ -146,7 +157,7 @@ def test_pass_rates_by_value_and_by_quantile_bin() -> None:
         ("20", 1, 1),
     ]
     x = list(range(10))
-    bins = analysis.pass_rate_by(x, [v < 5 for v in x], bins=2)
+    bins = analysis.pass_rate_by(x, [v < 5 for v in x], bins=2, max_values=4)
     assert [(b.rate.n, b.rate.passed) for b in bins] == [(5, 5), (5, 0)]
 
 
