@@ -10,12 +10,14 @@ that the load of a shared machine falls on all alike:
 1. bare loops: one pure-Python CPU loop (about two seconds) in one warm process, then the same loop in N warm
    processes at once: their speed-up N t_1 / t_N is what the machine grants N processes just now (on a
    shared 2-vCPU machine it moves between about 1.1 and 1.8);
-2. the sweep on a local process pool of 1 worker and of N workers (pool start included, the nominal run
-   not): device seconds per wall second;
+2. the sweep on a local process pool of 1 worker and of N workers: device seconds per wall second. The
+   pool is started first (its processes import numpy, scipy and python-control: seconds each on a loaded
+   machine) and that time is reported apart as ``pool_start_s``, as the cluster's below; the nominal run is
+   not timed;
 3. the same sweep on a local Dask cluster of N single-threaded workers (``dask scheduler`` and ``dask
    worker`` processes, started once before the repeats: an existing cluster);
 4. one bare campaign of the same task (``run_campaign`` in this process, no report): the per-task overhead
-   of a sweep is its wall time per task at 1 worker minus the bare campaign's.
+   of a sweep is its wall time per task at 1 worker (the started pool's) minus the bare campaign's.
 
 The scaling efficiency is the sweep's speed-up (N workers over 1) divided by the bare loops' speed-up
 (goal at least 0.8). Every figure is the median of the repeats. Last line: one JSON object.
@@ -229,8 +231,10 @@ def one_repeat(
 
     t1 = bare_loops(loops, iterations, 1)
     tn = bare_loops(loops, iterations, n)
-    one = timed_sweep(fresh_copy(template, folder, "pool1"), lambda: LocalPool(1))
-    many = timed_sweep(fresh_copy(template, folder, "pooln"), lambda: LocalPool(n))
+    pool1, pooln = LocalPool(1), LocalPool(n)
+    start1, startn = pool1.start(), pooln.start()
+    one = timed_sweep(fresh_copy(template, folder, "pool1"), lambda: pool1)
+    many = timed_sweep(fresh_copy(template, folder, "pooln"), lambda: pooln)
     dask = timed_sweep(fresh_copy(template, folder, "dask"), lambda: DaskCluster(address))
     bare = bare_campaign(task_campaign, folder)
     return {
@@ -242,6 +246,8 @@ def one_repeat(
         "bare": bare,
         "per_task_1": one["wall_s"] / tasks,
         "in_worker_1": one["task_wall_s"],
+        "pool_start_1": start1,
+        "pool_start_n": startn,
     }
 
 
@@ -249,7 +255,8 @@ def describe(r: dict[str, float], n: int) -> str:
     loops = f"loops 1 {r['loop1']:.2f} s, {n} {r['loopn']:.2f} s ({n * r['loop1'] / r['loopn']:.2f}x)"
     rates = f"pool 1 {r['pool1']:.1f}, pool {n} {r['pooln']:.1f}, Dask {n} {r['dask']:.1f}"
     task = f"a task at 1 worker {r['per_task_1']:.2f} s (in its worker {r['in_worker_1']:.2f} s)"
-    return f"{loops}; device s per wall s: {rates}; bare campaign {r['bare']:.2f} s, {task}"
+    starts = f"pools of 1 and {n} started in {r['pool_start_1']:.1f} / {r['pool_start_n']:.1f} s"
+    return f"{loops}; {starts}; device s per wall s: {rates}; bare campaign {r['bare']:.2f} s, {task}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -305,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
         "dask_device_s_per_wall_s_n": med["dask"],
         "dask_scaling_efficiency": dask_speedup / loop_speedup,
         "dask_start_s": dask_start_s,
+        "pool_start_s_1": med["pool_start_1"],
+        "pool_start_s_n": med["pool_start_n"],
         "bare_campaign_wall_s": med["bare"],
         "sweep_wall_per_task_s_1": med["per_task_1"],
         "task_overhead_s": med["per_task_1"] - med["bare"],

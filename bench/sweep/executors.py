@@ -19,6 +19,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -100,14 +101,35 @@ class Executor(ABC):
         self.close()
 
 
-def _pool_worker_init() -> None:
-    """In each pool process: die with the driver, and leave Ctrl-C to it (it stops the sweep in order)."""
+TASK_MODULES: tuple[str, ...] = ("bench.campaign.runner", "bench.report.analysis", "bench.sweep.reduce")
+"""What a task imports (numpy, scipy, python-control among them): a pool process imports them as it starts."""
+
+POOL_READY_TIMEOUT_S: float = 120.0
+
+_ready_barrier: Any = None
+
+
+def _pool_worker_init(barrier: Any) -> None:
+    """In each pool process: die with the driver, leave Ctrl-C to it (it stops the sweep in order), and
+    import what a task needs."""
+    global _ready_barrier
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
 
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    import importlib
+
+    for name in TASK_MODULES:
+        importlib.import_module(name)
+    _ready_barrier = barrier
+
+
+def _ready() -> int:
+    """Wait until every pool process runs this (so each has started and imported)."""
+    _ready_barrier.wait(POOL_READY_TIMEOUT_S)
+    return os.getpid()
 
 
 @dataclass
@@ -134,11 +156,23 @@ class LocalPool(Executor):
         self._futures: dict[cf.Future[TaskResult], _Submitted] = {}
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
+        context = multiprocessing.get_context("spawn")
+        self._barrier = context.Barrier(self.workers)
         return cf.ProcessPoolExecutor(
             max_workers=self.workers,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=context,
             initializer=_pool_worker_init,
+            initargs=(self._barrier,),
         )
+
+    def start(self) -> float:
+        """Start every worker process and wait until each has imported what a task needs; the seconds it
+        took. A sweep need not call it (its first tasks start the processes); a benchmark separates them."""
+        t0 = time.perf_counter()
+        pids = {f.result() for f in [self._pool.submit(_ready) for _ in range(self.workers)]}
+        if len(pids) != self.workers:
+            raise RuntimeError(f"{len(pids)} of {self.workers} pool processes answered")
+        return time.perf_counter() - t0
 
     def _submit(self, entry: _Submitted) -> None:
         if entry.generation < self._generation:

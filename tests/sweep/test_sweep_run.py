@@ -215,7 +215,7 @@ def test_a_task_that_times_out_is_retried_once_and_recorded(tmp_path: Path) -> N
     path = sweep_file(tmp_path, body, name="slow")
     spec = load_sweep(path)
     directory = prepare(spec, tmp_path / "out")  # the nominal run has no timeout of its own to miss
-    outcome = run_sweep(directory, lambda: LocalPool(2))
+    outcome = run_sweep(directory, lambda: LocalPool(1))
     assert outcome.statuses == {"completed": 0, "failed": 0, "timeout": 2}
     for row in rows_by_id(directory.root).values():
         assert row["status"] == "timeout" and row["attempts"] == 2
@@ -240,7 +240,7 @@ def test_tasks_that_raise_are_recorded_with_their_reason_and_the_sweep_goes_on(t
     path = sweep_file(tmp_path, body, name="raises")
     spec = load_sweep(path)
     directory = prepare(spec, tmp_path / "out")
-    outcome = run_sweep(directory, lambda: LocalPool(2, function=flaky))
+    outcome = run_sweep(directory, lambda: LocalPool(1, function=flaky))
     rows = {r["index"]: r for r in rows_by_id(directory.root).values()}
     assert outcome.recorded == 3 and outcome.statuses["completed"] == 1
     # psi 0.4: the designer refuses the design inside the task; deterministic, so not retried

@@ -90,3 +90,10 @@ def test_traces_are_partitioned_by_task_id(tmp_path: Path) -> None:
     assert one.num_rows == 10 and set(one.column("run").to_pylist()) == {"pstep", "fstep"}
     assert read_traces(tmp_path).num_rows == 15
     assert read_traces(tmp_path).column("task_id").type == "string"  # a digits-only id stays a string
+
+
+def test_docs_list_every_field_of_a_row() -> None:
+    text = (Path(__file__).resolve().parents[2] / "docs" / "sweeps.md").read_text()
+    table = text[text.index("## What a row holds") : text.index("## Reading the results")]
+    listed = [line.split("|")[1].strip().strip("`") for line in table.splitlines() if line.startswith("| `")]
+    assert listed == [f.name for f in FIELDS]
