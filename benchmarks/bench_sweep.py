@@ -8,16 +8,16 @@ plant with a random viscous friction, exactly as ``sweep run`` runs it. Each rep
 that the load of a shared machine falls on all alike:
 
 1. bare loops: one pure-Python CPU loop (about two seconds) in one warm process, then the same loop in N warm
-   processes at once: their speed-up N t_1 / t_N is what the machine grants N processes just now (on a
-   shared 2-vCPU machine it moves between about 1.1 and 1.8);
+   processes at once, before the sweeps and again after them (averaged): their speed-up N t_1 / t_N is what
+   the machine grants N processes just now (on a shared 2-vCPU machine it moves between about 1.1 and 1.8);
 2. the sweep on a local process pool of 1 worker and of N workers: device seconds per wall second. The
-   pool is started first (its processes import numpy, scipy and python-control: seconds each on a loaded
-   machine) and that time is reported apart as ``pool_start_s``, as the cluster's below; the nominal run is
-   not timed;
+   pools are started once before the repeats (their processes import numpy, scipy and python-control:
+   seconds each on a loaded machine) and that time is reported apart as ``pool_start_s``, as the cluster's
+   below; the nominal run is not timed;
 3. the same sweep on a local Dask cluster of N single-threaded workers (``dask scheduler`` and ``dask
    worker`` processes, started once before the repeats: an existing cluster);
-4. one bare campaign of the same task (``run_campaign`` in this process, no report): the per-task overhead
-   of a sweep is its wall time per task at 1 worker (the started pool's) minus the bare campaign's.
+4. the bare campaign of the same task (``run_campaign`` in this process, no report; the median of three):
+   the per-task overhead of a sweep is its wall time per task at 1 worker minus the bare campaign's.
 
 The scaling efficiency is the sweep's speed-up (N workers over 1) divided by the bare loops' speed-up
 (goal at least 0.8). Every figure is the median of the repeats. Last line: one JSON object.
@@ -50,6 +50,8 @@ PAPER = REPO / "campaigns" / "paper.toml"
 LOOP_TARGET_S = 2.0
 """Length of one bare loop on an idle core."""
 DASK_START_TIMEOUT_S = 120.0
+BARE_CAMPAIGNS = 3
+"""Bare campaigns per repeat (their median is the repeat's)."""
 
 
 def cpu_loop(iterations: int) -> float:
@@ -216,27 +218,41 @@ def local_dask(workers: int, folder: Path) -> Iterator[str]:
         log.close()
 
 
+class Warm:
+    """An executor kept open across repeats (a sweep closes its executor; these close at the end)."""
+
+    def __init__(self, executor: Any) -> None:
+        self.executor = executor
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.executor, name)
+
+    def close(self) -> None: ...
+
+
 def one_repeat(
     loops: Any,
     iterations: int,
     n: int,
+    pools: tuple[Any, Any],
     template: Path,
     folder: Path,
     address: str,
     task_campaign: str,
     tasks: int,
 ) -> dict[str, float]:
-    """Every measurement once, interleaved (see the module docstring)."""
-    from bench.sweep.executors import DaskCluster, LocalPool
+    """Every measurement once, interleaved (see the module docstring); the loops before and after the
+    sweeps, averaged, so that they see the load the sweeps saw."""
+    from bench.sweep.executors import DaskCluster
 
     t1 = bare_loops(loops, iterations, 1)
     tn = bare_loops(loops, iterations, n)
-    pool1, pooln = LocalPool(1), LocalPool(n)
-    start1, startn = pool1.start(), pooln.start()
-    one = timed_sweep(fresh_copy(template, folder, "pool1"), lambda: pool1)
-    many = timed_sweep(fresh_copy(template, folder, "pooln"), lambda: pooln)
+    one = timed_sweep(fresh_copy(template, folder, "pool1"), lambda: Warm(pools[0]))
+    bare = statistics.median(bare_campaign(task_campaign, folder) for _ in range(BARE_CAMPAIGNS))
+    many = timed_sweep(fresh_copy(template, folder, "pooln"), lambda: Warm(pools[1]))
     dask = timed_sweep(fresh_copy(template, folder, "dask"), lambda: DaskCluster(address))
-    bare = bare_campaign(task_campaign, folder)
+    tn = (tn + bare_loops(loops, iterations, n)) / 2
+    t1 = (t1 + bare_loops(loops, iterations, 1)) / 2
     return {
         "loop1": t1,
         "loopn": tn,
@@ -246,8 +262,6 @@ def one_repeat(
         "bare": bare,
         "per_task_1": one["wall_s"] / tasks,
         "in_worker_1": one["task_wall_s"],
-        "pool_start_1": start1,
-        "pool_start_n": startn,
     }
 
 
@@ -255,12 +269,11 @@ def describe(r: dict[str, float], n: int) -> str:
     loops = f"loops 1 {r['loop1']:.2f} s, {n} {r['loopn']:.2f} s ({n * r['loop1'] / r['loopn']:.2f}x)"
     rates = f"pool 1 {r['pool1']:.1f}, pool {n} {r['pooln']:.1f}, Dask {n} {r['dask']:.1f}"
     task = f"a task at 1 worker {r['per_task_1']:.2f} s (in its worker {r['in_worker_1']:.2f} s)"
-    starts = f"pools of 1 and {n} started in {r['pool_start_1']:.1f} / {r['pool_start_n']:.1f} s"
-    return f"{loops}; {starts}; device s per wall s: {rates}; bare campaign {r['bare']:.2f} s, {task}"
+    return f"{loops}; device s per wall s: {rates}; bare campaign {r['bare']:.2f} s, {task}"
 
 
 def main(argv: list[str] | None = None) -> int:
-    from bench.sweep.executors import default_workers
+    from bench.sweep.executors import LocalPool, default_workers
     from bench.sweep.runner import prepare
     from bench.sweep.spec import load_sweep
     from bench.sweep.tomlfile import dumps
@@ -286,15 +299,21 @@ def main(argv: list[str] | None = None) -> int:
         with local_dask(n, folder) as address:
             dask_start_s = time.perf_counter() - t0
             print(f"Dask cluster of {n} workers at {address} started in {dask_start_s:.1f} s", file=log)
-            with multiprocessing.get_context("spawn").Pool(n) as loops:
-                loops.map(cpu_loop, [1000] * n)  # the processes exist before the first timing
-                for r in range(options.repeats):
-                    runs.append(
-                        one_repeat(
-                            loops, iterations, n, template, folder, address, task_campaign, options.tasks
-                        )
-                    )
-                    print(f"repeat {r + 1}: {describe(runs[-1], n)}", file=log)
+            pools = (LocalPool(1), LocalPool(n))
+            pool_start = (pools[0].start(), pools[1].start())
+            print(
+                f"pools of 1 and {n} workers started in {pool_start[0]:.1f} / {pool_start[1]:.1f} s", file=log
+            )
+            try:
+                with multiprocessing.get_context("spawn").Pool(n) as loops:
+                    loops.map(cpu_loop, [1000] * n)  # the processes exist before the first timing
+                    for r in range(options.repeats):
+                        args = (loops, iterations, n, pools, template, folder, address, task_campaign)
+                        runs.append(one_repeat(*args, options.tasks))
+                        print(f"repeat {r + 1}: {describe(runs[-1], n)}", file=log)
+            finally:
+                for pool in pools:
+                    pool.close()
     med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     loop_speedup = n * med["loop1"] / med["loopn"]
     sweep_speedup = med["pooln"] / med["pool1"]
@@ -312,8 +331,8 @@ def main(argv: list[str] | None = None) -> int:
         "dask_device_s_per_wall_s_n": med["dask"],
         "dask_scaling_efficiency": dask_speedup / loop_speedup,
         "dask_start_s": dask_start_s,
-        "pool_start_s_1": med["pool_start_1"],
-        "pool_start_s_n": med["pool_start_n"],
+        "pool_start_s_1": pool_start[0],
+        "pool_start_s_n": pool_start[1],
         "bare_campaign_wall_s": med["bare"],
         "sweep_wall_per_task_s_1": med["per_task_1"],
         "task_overhead_s": med["per_task_1"] - med["bare"],

@@ -281,7 +281,15 @@ def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> Task
             status, retryable = STATUS_FAILED, True
             reason = "; ".join(f"{key}: {error}" for key, error in outcome.failures)
     reason = reason.replace(str(tmp), TASK_DIR_LABEL)
-    return _collect(task, spec, results, base, t0, status, reason, retryable)
+    if status == STATUS_COMPLETED:
+        return _collect(task, spec, results, base, t0, status, reason, retryable)
+    try:  # what an attempt that failed or timed out left is read for its trace; its status stands
+        return _collect(task, spec, results, base, t0, status, reason, retryable)
+    except Exception as exc:
+        unread = f"{reason} (its records could not be read: {type(exc).__name__}: {exc})"
+        return _finish(
+            base, t0, status=status, reason=unread.replace(str(tmp), TASK_DIR_LABEL), retryable=retryable
+        )
 
 
 def _collect(
@@ -348,7 +356,7 @@ def _collect(
         or (task.traces == "not_passed" and passed is False)
     )
     traces = None
-    if keep:
+    if keep and runs:  # a task that never recorded has no trace to keep
         traces = {labels.get(r.key, r.key): {c: getattr(r, c) for c in TRACE_COLUMNS} for r in runs}
     device_s = sum(r.plan().device_s for r in run_specs if r.key in {c.key for c in completed})
     return _finish(

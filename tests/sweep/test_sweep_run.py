@@ -25,7 +25,7 @@ from bench.sweep.layout import SweepDir
 from bench.sweep.rows import STATUS_COMPLETED, comparable
 from bench.sweep.runner import prepare, run_sweep
 from bench.sweep.spec import load_sweep
-from bench.sweep.store import PART_PATTERN, read_rows
+from bench.sweep.store import PART_PATTERN, read_rows, read_traces
 from bench.sweep.tasks import TaskSpec, run_task
 
 GRID = """
@@ -152,6 +152,7 @@ def test_a_sweep_whose_driver_is_killed_resumes_without_duplicate_or_corrupt_row
     samples = 6
     seed = 5
     batch_rows = 1
+    traces = "all"
     [[parameter]]
     name = "plant.friction.viscous_n_s_m"
     distribution = "uniform"
@@ -195,6 +196,10 @@ def test_a_sweep_whose_driver_is_killed_resumes_without_duplicate_or_corrupt_row
     assert sorted(r["index"] for r in after.values()) == list(range(6))
     assert all(comparable(after[k]) == comparable(v) for k, v in before.items())
     assert all(r["status"] == STATUS_COMPLETED for r in after.values())
+    for task_id, r in after.items():  # every kept trace whole, also one written just before the kill
+        trace = read_traces(out, task_id)
+        assert r["traces"] and trace.num_rows == r["samples"] == 180
+        assert set(trace.column("run").to_pylist()) == {"pstep"}
     assert not [f for f in (out / "rows").iterdir() if not PART_PATTERN.match(f.name)]
     sessions = SweepDir.open(out).manifest()["sessions"]
     assert (
