@@ -61,7 +61,6 @@ SWEEP_KEYS: tuple[str, ...] = (
     "traces",
     "batch_rows",
 )
-PARAMETER_KEYS: tuple[str, ...] = ("name", "distribution", "low", "high", "mean", "std", "values", "levels")
 CRITERION_KEYS: tuple[str, ...] = ("metric", "min", "max")
 REPORT_KEYS: tuple[str, ...] = ("worst", "pareto")
 
@@ -291,10 +290,12 @@ def _base_campaign(
     path = Path(override) if override is not None else (ctx.path.parent / given)
     try:
         spec = load_campaign(path)
-    except CampaignError as exc:
+        raw = path.read_bytes()  # the bytes the loader read (it reports a file it cannot read itself)
+    except (CampaignError, OSError) as exc:
         raise ctx.error("sweep.campaign", f"the base campaign is refused: {exc}") from None
-    raw = path.read_bytes()
-    return path, spec, tomllib.loads(raw.decode("utf-8")), hashlib.sha256(raw).hexdigest()
+    if hashlib.sha256(raw).hexdigest() != spec.sha256:
+        raise ctx.error("sweep.campaign", f"{path} changed while it was read")
+    return path, spec, tomllib.loads(raw.decode("utf-8")), spec.sha256
 
 
 def _column_and_experiments(
