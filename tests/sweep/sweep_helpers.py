@@ -12,14 +12,14 @@ REPO = Path(__file__).resolve().parents[2]
 SHORT_CAMPAIGN = Path(__file__).resolve().parent / "short_campaign.toml"
 
 
-def sweep_file(folder: Path, body: str, *, name: str = "t") -> Path:
-    """A sweep file on the short campaign's position step; ``body`` goes on in its [sweep] table."""
+def sweep_file(folder: Path, body: str, *, name: str = "t", experiment: str = "pstep") -> Path:
+    """A sweep file on one experiment of the short campaign; ``body`` goes on in its [sweep] table."""
     text = textwrap.dedent(
         f"""
             [sweep]
             name = "{name}"
             campaign = "{SHORT_CAMPAIGN}"
-            experiments = ["pstep"]
+            experiments = ["{experiment}"]
             """
     ) + textwrap.dedent(body)
     path = folder / f"{name}.toml"

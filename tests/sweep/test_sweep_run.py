@@ -210,22 +210,32 @@ def test_a_sweep_whose_driver_is_killed_resumes_without_duplicate_or_corrupt_row
 
 
 def test_a_task_that_times_out_is_retried_once_and_recorded(tmp_path: Path) -> None:
+    import psutil
+
     body = """
     sampler = "grid"
-    timeout_s = 0.3
+    timeout_s = 0.6
     [[parameter]]
     name = "plant.friction.viscous_n_s_m"
     values = [60.0, 120.0]
     """
-    path = sweep_file(tmp_path, body, name="slow")
+    path = sweep_file(tmp_path, body, name="slow", experiment="plong")
     spec = load_sweep(path)
     directory = prepare(spec, tmp_path / "out")  # the nominal run has no timeout of its own to miss
     outcome = run_sweep(directory, lambda: LocalPool(1))
     assert outcome.statuses == {"completed": 0, "failed": 0, "timeout": 2}
-    for row in rows_by_id(directory.root).values():
-        assert row["status"] == "timeout" and row["attempts"] == 2
-        assert "timeout_s = 0.3 s" in row["reason"] and "timeout_s = 0.3 s" in row["retry_reason"]
-        assert row["passed"] is None and row["total_wall_s"] >= row["wall_s"] >= 0.3
+    rows = rows_by_id(directory.root)
+    for row in rows.values():
+        assert row["status"] == "timeout" and row["attempts"] == 2 and row["runs_completed"] == 0
+        assert "timeout_s = 0.6 s" in row["reason"] and "timeout_s = 0.6 s" in row["retry_reason"]
+        assert row["passed"] is None and row["total_wall_s"] >= row["wall_s"] >= 0.6
+    # the cancelled campaigns stopped their emulators (each ran on a plant file in its task's directory)
+    left = [
+        p.info["cmdline"]
+        for p in psutil.process_iter(["cmdline"])
+        if any(f"sweep-{task_id[:8]}-" in arg for task_id in rows for arg in p.info["cmdline"] or ())
+    ]
+    assert left == []
 
 
 def flaky(task: TaskSpec, attempt: int) -> Any:
