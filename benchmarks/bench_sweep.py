@@ -1,13 +1,13 @@
 """How fast sweeps run, against the machine's own parallel limit measured in the same run.
 
-    python3 benchmarks/bench_sweep.py                 # 16 tasks, 3 repeats, every core (under 5 minutes)
+    python3 benchmarks/bench_sweep.py                 # 12 tasks, 3 repeats, every core (under 5 minutes)
     python3 benchmarks/bench_sweep.py --tasks 32 --repeats 5 --workers 2
 
 Each task is the paper's position step (campaigns/paper.toml, Table 1: 7 s of device time) on the nonlinear
 plant with a random viscous friction, exactly as ``sweep run`` runs it. Each repeat measures, interleaved so
 that the load of a shared machine falls on all alike:
 
-1. bare loops: one pure-Python CPU loop (about two seconds) in one warm process, then the same loop in N warm
+1. bare loops: one pure-Python CPU loop (about a second) in one warm process, then the same loop in N warm
    processes at once, before the sweeps and again after them (averaged): their speed-up N t_1 / t_N is what
    the machine grants N processes just now (on a shared 2-vCPU machine it moves between about 1.1 and 1.8);
 2. the sweep on a local process pool of 1 worker and of N workers: device seconds per wall second. The
@@ -15,7 +15,8 @@ that the load of a shared machine falls on all alike:
    seconds each on a loaded machine) and that time is reported apart as ``pool_start_s``, as the cluster's
    below; the nominal run is not timed;
 3. the same sweep on a local Dask cluster of N single-threaded workers (``dask scheduler`` and ``dask
-   worker`` processes, started once before the repeats: an existing cluster);
+   worker`` processes, started once before the repeats and the task modules imported in each: an existing
+   cluster; ``dask_start_s``);
 4. the bare campaign of the same task (``run_campaign`` in this process, no report; the median of three):
    the per-task overhead of a sweep is its wall time per task at 1 worker minus the bare campaign's.
 
@@ -47,7 +48,7 @@ if __package__ in (None, ""):  # run as a script from a checkout: make the proje
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "campaigns" / "paper.toml"
-LOOP_TARGET_S = 2.0
+LOOP_TARGET_S = 1.0
 """Length of one bare loop on an idle core."""
 DASK_START_TIMEOUT_S = 120.0
 BARE_CAMPAIGNS = 3
@@ -234,23 +235,20 @@ def one_repeat(
     loops: Any,
     iterations: int,
     n: int,
-    pools: tuple[Any, Any],
+    pools: tuple[Any, Any, Any],
     template: Path,
     folder: Path,
-    address: str,
     task_campaign: str,
     tasks: int,
 ) -> dict[str, float]:
     """Every measurement once, interleaved (see the module docstring); the loops before and after the
     sweeps, averaged, so that they see the load the sweeps saw."""
-    from bench.sweep.executors import DaskCluster
-
     t1 = bare_loops(loops, iterations, 1)
     tn = bare_loops(loops, iterations, n)
     one = timed_sweep(fresh_copy(template, folder, "pool1"), lambda: Warm(pools[0]))
     bare = statistics.median(bare_campaign(task_campaign, folder) for _ in range(BARE_CAMPAIGNS))
     many = timed_sweep(fresh_copy(template, folder, "pooln"), lambda: Warm(pools[1]))
-    dask = timed_sweep(fresh_copy(template, folder, "dask"), lambda: DaskCluster(address))
+    dask = timed_sweep(fresh_copy(template, folder, "dask"), lambda: Warm(pools[2]))
     tn = (tn + bare_loops(loops, iterations, n)) / 2
     t1 = (t1 + bare_loops(loops, iterations, 1)) / 2
     return {
@@ -273,13 +271,13 @@ def describe(r: dict[str, float], n: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from bench.sweep.executors import LocalPool, default_workers
+    from bench.sweep.executors import DaskCluster, LocalPool, default_workers
     from bench.sweep.runner import prepare
     from bench.sweep.spec import load_sweep
     from bench.sweep.tomlfile import dumps
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", type=int, default=16, help="tasks per sweep (default %(default)s)")
+    parser.add_argument("--tasks", type=int, default=12, help="tasks per sweep (default %(default)s)")
     parser.add_argument(
         "--repeats", type=int, default=3, help="repeats; figures are medians (default %(default)s)"
     )
@@ -297,9 +295,9 @@ def main(argv: list[str] | None = None) -> int:
         iterations = calibrate()
         t0 = time.perf_counter()
         with local_dask(n, folder) as address:
-            dask_start_s = time.perf_counter() - t0
+            pools = (LocalPool(1), LocalPool(n), DaskCluster(address))
+            dask_start_s = time.perf_counter() - t0 + pools[2].start()
             print(f"Dask cluster of {n} workers at {address} started in {dask_start_s:.1f} s", file=log)
-            pools = (LocalPool(1), LocalPool(n))
             pool_start = (pools[0].start(), pools[1].start())
             print(
                 f"pools of 1 and {n} workers started in {pool_start[0]:.1f} / {pool_start[1]:.1f} s", file=log
@@ -308,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
                 with multiprocessing.get_context("spawn").Pool(n) as loops:
                     loops.map(cpu_loop, [1000] * n)  # the processes exist before the first timing
                     for r in range(options.repeats):
-                        args = (loops, iterations, n, pools, template, folder, address, task_campaign)
+                        args = (loops, iterations, n, pools, template, folder, task_campaign)
                         runs.append(one_repeat(*args, options.tasks))
                         print(f"repeat {r + 1}: {describe(runs[-1], n)}", file=log)
             finally:

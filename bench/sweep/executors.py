@@ -119,11 +119,17 @@ def _pool_worker_init(barrier: Any) -> None:
 
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    import_task_modules()
+    _ready_barrier = barrier
+
+
+def import_task_modules() -> int:
+    """Import :data:`TASK_MODULES` in this process; its pid."""
     import importlib
 
     for name in TASK_MODULES:
         importlib.import_module(name)
-    _ready_barrier = barrier
+    return os.getpid()
 
 
 def _ready() -> int:
@@ -241,6 +247,12 @@ class DaskCluster(Executor):
         # this client's loop: the client is not made the process's default one (a library must not)
         self._as_completed = as_completed(loop=self._client.loop)
         self._submitted: dict[str, tuple[TaskSpec, int]] = {}
+
+    def start(self) -> float:
+        """Import what a task needs in every worker now (``Client.run``); the seconds it took."""
+        t0 = time.perf_counter()
+        self._client.run(import_task_modules)
+        return time.perf_counter() - t0
 
     def submit(self, task: TaskSpec, attempt: int) -> None:
         key = f"sweep-task-{task.task_id}-a{attempt}"
