@@ -50,6 +50,9 @@ CODE_SUFFIXES: tuple[str, ...] = (".py", ".toml", ".json")
 TASK_DIR_LABEL = "<task dir>"
 """Stands for the attempt's temporary directory in a reason (so that reasons do not differ by machine)."""
 
+CANCEL_RETRY_S: float = 0.05
+"""A timed-out campaign is cancelled again this often until it has stopped (see ``_within``)."""
+
 TRACE_COLUMNS: tuple[str, ...] = ("time_s", "position_mm", "force_n", "pwm", "setpoint", "mode")
 """The samples a kept trace holds, per run (``bench.report.runs.RunData``)."""
 
@@ -243,7 +246,23 @@ def _finish(base: Mapping[str, Any], t0: float, **fields: Any) -> TaskResult:
 
 
 async def _within(coro: Any, timeout_s: float) -> Any:
-    return await asyncio.wait_for(coro, timeout_s)
+    """``await coro``, or TimeoutError once ``timeout_s`` has passed, the coroutine then stopped.
+
+    Not ``asyncio.wait_for``: code that awaits a cancelled child task inside ``suppress(CancelledError)``
+    swallows its own cancellation too (the bench's client and executor do, in their clean-ups), and
+    ``wait_for`` then returns whatever the task went on to return, after the deadline. Here the task is
+    cancelled again every CANCEL_RETRY_S until it ends, and a task that outlives its deadline has timed out,
+    whatever it returns."""
+    task = asyncio.ensure_future(coro)
+    await asyncio.wait({task}, timeout=timeout_s)
+    if task.done():
+        return task.result()
+    while not task.done():
+        task.cancel()
+        await asyncio.wait({task}, timeout=CANCEL_RETRY_S)
+    if not task.cancelled():
+        task.exception()  # retrieved, so that asyncio does not log it as never retrieved
+    raise TimeoutError(f"not finished within {timeout_s:g} s")
 
 
 def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> TaskResult:
