@@ -138,20 +138,24 @@ def _progress(row: Mapping[str, Any], done: int, total: int) -> None:
     )
 
 
-def _execute(directory: Any, args: argparse.Namespace) -> int:
+def _connect(args: argparse.Namespace) -> Any:
+    """The executor, before anything is written (an unreachable cluster leaves no directory behind)."""
+    executor = _executor_factory(args)()
+    print(f"running on a {executor.description}", file=sys.stderr)
+    for warning in executor.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    return executor
+
+
+def _execute(directory: Any, executor: Any, args: argparse.Namespace) -> int:
     from bench.sweep.report import build_sweep_report
     from bench.sweep.runner import run_sweep
 
-    factory = _executor_factory(args)
-
-    def make() -> Any:
-        executor = factory()
-        print(f"running on a {executor.description}", file=sys.stderr)
-        for warning in executor.warnings:
-            print(f"warning: {warning}", file=sys.stderr)
-        return executor
-
-    outcome = run_sweep(directory, make, _progress)
+    try:
+        outcome = run_sweep(directory, lambda: executor, _progress)
+    except BaseException:
+        executor.close()  # run_sweep closes it too once it has started it; closing twice does nothing
+        raise
     files = build_sweep_report(directory)
     s = outcome.statuses
     counts = f"{s['completed']} completed, {s['failed']} failed, {s['timeout']} timed out"
@@ -195,9 +199,14 @@ def _run(args: argparse.Namespace) -> int:
         spec = load_sweep(args.file)
         out = args.out if args.out is not None else default_out_dir(spec)
         SweepDir.check_free(out)
-        print(f"{spec.name}: {spec.tasks} tasks; running the nominal campaign first", file=sys.stderr)
-        directory = prepare(spec, out)
-        return _execute(directory, args)
+        executor = _connect(args)
+        try:
+            print(f"{spec.name}: {spec.tasks} tasks; running the nominal campaign first", file=sys.stderr)
+            directory = prepare(spec, out)
+        except BaseException:
+            executor.close()
+            raise
+        return _execute(directory, executor, args)
 
     return _guarded(action)
 
@@ -208,7 +217,7 @@ def _resume(args: argparse.Namespace) -> int:
         from bench.sweep.layout import SweepDir
 
         directory = SweepDir.open(args.dir)
-        return _execute(directory, args)
+        return _execute(directory, _connect(args), args)
 
     return _guarded(action)
 
