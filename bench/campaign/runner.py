@@ -1,10 +1,12 @@
 """Run a campaign: column by column, each run's plan on a board, each run into its own database.
 
-The "simulation" column runs on the built-in emulator with the linear plant; the "experiment" column on
-the built-in emulator with the nonlinear plant, or on whatever board answers at ``port`` (real hardware:
-fixture steps are then asked of the operator). Runs already completed in the results directory are
-skipped, so a resumed campaign continues at the first run that did not complete; an interrupted attempt's
-database is kept beside it. The report is built from the databases at the end.
+The "simulation" column runs on the built-in emulator with the linear plant; the "experiment" and
+"paper_law" columns on the built-in emulator with the nonlinear plant, or on whatever board answers at
+``port`` (real hardware: fixture steps are then asked of the operator). On the emulator every run starts
+from the same state: the fixture resets plant and board before it, so no result depends on what ran before.
+Runs already completed in the results directory are skipped, so a resumed campaign continues at the first
+run that did not complete; an interrupted attempt's database is kept beside it. The report is built from
+the databases at the end.
 """
 
 from __future__ import annotations
@@ -14,24 +16,27 @@ import hashlib
 import json
 import time
 from collections.abc import AsyncIterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from bench.calibration.document import calibration_document
+from bench.calibration.model import VelocityModel, eq6_model, velocity_model
 from bench.campaign.layout import ResultsDir
 from bench.campaign.progress import ConsoleProgress
-from bench.campaign.schema import CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
+from bench.campaign.schema import HARDWARE_COLUMNS, CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
 from bench.client import BoardClient
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
 from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
-from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal
+from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal, check_mounting
 from bench.recording import RecordStream
 from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
 from bench.store import RUN_STATUS_COMPLETED, RunStore, export_run_csv
+from bench.workflows.calibration import calibrate_valves, save_calibration
 from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
-from protocol.constants import DEFAULT_BAUD, Mode
+from protocol.constants import DEFAULT_BAUD, TICK_PERIOD_S, Mode
 
 EMULATOR_SPEED = "max"
 """The built-in emulator runs in lockstep, as fast as the bench grants ticks."""
@@ -59,11 +64,14 @@ class CampaignResult:
     lost_samples: int
     failures: list[tuple[str, str]]
     """(run key, error) of the runs that failed this time (a resume runs them again)."""
+    link: dict[str, int] = field(default_factory=dict)
+    """The request channels' counters summed over the campaign's links (:class:`bench.client.RequestStats`
+    fields, and ``writes_resolved_by_read_back``): how hard the link made the campaign work."""
 
 
 def describe_column(column: ColumnSpec, port: str | None) -> str:
     """What runs a column, for the report."""
-    if column.name == "experiment" and port:
+    if column.name in HARDWARE_COLUMNS and port:
         return f"the board at {port}"
     equations = "eq (6)/(7)" if column.plant == "linear" else "physical model"
     return f"built-in emulator, {column.plant} plant ({equations})"
@@ -82,7 +90,9 @@ def report_inputs(spec: CampaignSpec, results: ResultsDir, port: str | None) -> 
         table1=spec.report.table1,
         table2=spec.report.table2,
         table3=spec.report.table3,
-        table3_metric=spec.report.table3_metric,
+        table1_sweep=spec.report.table1_sweep,
+        table2_sweep=spec.report.table2_sweep,
+        compliance=spec.report.compliance,
         deflection_delays_s=spec.report.deflection_delays_s,
         experiments={e.name: e.kind for e in spec.experiments},
         params={e.name: _file_params(e) for e in spec.experiments},
@@ -120,7 +130,7 @@ async def open_column(
     """A client for ``column``: the hardware at ``port`` (experiment column) or a fresh built-in emulator
     (with ``plant_file`` as its ``--plant-params``); the board is left idle."""
     options = SessionOptions(
-        port=port if column.name == "experiment" and port else None,
+        port=port if column.name in HARDWARE_COLUMNS and port else None,
         baudrate=baudrate,
         emulator=EmulatorOptions(
             plant=column.plant, boards=1, seed=spec.seed, speed=EMULATOR_SPEED, plant_params=plant_file
@@ -152,56 +162,119 @@ def _groups(runs: list[RunSpec], hardware: bool) -> list[list[RunSpec]]:
     return groups
 
 
+RUN_ATTEMPTS: int = 2
+"""A run that fails on the device or the link is tried once more before it is marked failed (each
+attempt's database is kept; the run's metadata counts the attempts)."""
+
+
+@dataclass(frozen=True)
+class ColumnRun:
+    """What every run of a column shares: where it runs, its fixture hands, and the valve calibration."""
+
+    column: ColumnSpec
+    hardware: bool
+    calibration: Mapping[str, Any] | None = None
+    """The calibration document (``pneumo-bench calibrate``'s) whose registers every run writes."""
+
+
 async def _one_run(
     executor: PlanExecutor,
     run: RunSpec,
-    column: ColumnSpec,
+    where: ColumnRun,
     results: ResultsDir,
-    hardware: bool,
     progress: ConsoleProgress,
     failures: list[tuple[str, str]],
     stream: RecordStream,
     campaign: str,
 ) -> RunOutcome | None:
-    """Execute one run into its database (an earlier attempt set aside); None when the board refused."""
-    results.set_aside(run)
+    """Execute one run into its database (an earlier attempt set aside), trying once more when the device
+    or the link fails it; None when both attempts failed."""
+    registers = dict(run.registers)
+    if where.calibration is not None:
+        registers.update(where.calibration["registers"])
     db = results.db_path(run)
     db.parent.mkdir(parents=True, exist_ok=True)
     plan = run.plan()
-    progress.run_started(run.key, plan.device_s)
-    try:
-        outcome = await executor.run(
-            plan,
-            db_path=db,
-            experiment=run.experiment.name,
-            registers=run.registers,
-            campaign_path=results.campaign_copy,
-            extra_metadata={
-                "run": {
-                    "key": run.key,
-                    "column": run.column,
-                    "experiment": run.experiment.name,
-                    "kind": run.experiment.kind,
-                    "variant": run.variant,
-                    "repeat": run.repeat,
-                    "params": dict(run.params),
+    for attempt in range(1, RUN_ATTEMPTS + 1):
+        results.set_aside(run)
+        progress.run_started(run.key, plan.device_s)
+        try:
+            outcome = await executor.run(
+                plan,
+                db_path=db,
+                experiment=run.experiment.name,
+                registers=registers,
+                campaign_path=results.campaign_copy,
+                extra_metadata={
+                    "run": {
+                        "key": run.key,
+                        "column": run.column,
+                        "experiment": run.experiment.name,
+                        "kind": run.experiment.kind,
+                        "variant": run.variant,
+                        "repeat": run.repeat,
+                        "params": dict(run.params),
+                        "attempt": attempt,
+                    },
+                    "plant": "hardware" if where.hardware else where.column.plant,
+                    "plant_params": {} if where.hardware else dict(run.plant_params),
+                    "campaign_source": str(results.info().get("source", "")),
+                    "valve_calibration": where.calibration,
                 },
-                "plant": "hardware" if hardware else column.plant,
-                "plant_params": {} if hardware else dict(run.plant_params),
-                "campaign_source": str(results.info().get("source", "")),
-            },
-            progress=progress.ticks,
-            stream=stream,
-            labels=RunLabels(campaign=campaign, experiment=run.experiment.name, run=run.key),
-        )
-    except DeviceError as exc:  # the board refused a step: this run failed, the campaign goes on
-        failures.append((run.key, str(exc)))
-        progress.message(f"{run.key}: FAILED: {exc}")
-        return None
-    if outcome.status == RUN_STATUS_COMPLETED:
-        _export_csv(run, results, outcome)
-    progress.run_finished(run.key, outcome.status, outcome.samples, outcome.lost_samples, outcome.wall_s)
-    return outcome
+                progress=progress.ticks,
+                stream=stream,
+                labels=RunLabels(campaign=campaign, experiment=run.experiment.name, run=run.key),
+            )
+        except DeviceError as exc:  # the board refused a step, or the link lost it
+            if attempt < RUN_ATTEMPTS:
+                progress.message(f"{run.key}: attempt {attempt} failed ({exc}); trying once more")
+                continue
+            failures.append((run.key, str(exc)))
+            progress.message(f"{run.key}: FAILED: {exc}")
+            return None
+        if outcome.status == RUN_STATUS_COMPLETED:
+            _export_csv(run, results, outcome)
+        progress.run_finished(run.key, outcome.status, outcome.samples, outcome.lost_samples, outcome.wall_s)
+        return outcome
+    return None
+
+
+def _position_model(spec: CampaignSpec) -> VelocityModel:
+    """The campaign's position bank as the model the valve calibration's knee matches (eq 6 by default)."""
+    regs = spec.registers
+    names = [f"POSITION_A{i}" for i in (1, 2, 3)] + [f"POSITION_C{i}" for i in (1, 2, 3)]
+    if not all(n in regs for n in names):
+        return eq6_model()
+    a = [regs[f"POSITION_A{i}"] for i in (1, 2, 3)]
+    b = [regs[f"POSITION_C{i}"] for i in (1, 2, 3)]
+    return velocity_model(a, b, TICK_PERIOD_S, f"campaign {spec.name} [gains.position]")
+
+
+async def _calibrate(
+    spec: CampaignSpec,
+    column: ColumnSpec,
+    client: BoardClient,
+    results: ResultsDir,
+    progress: ConsoleProgress,
+) -> dict[str, Any]:
+    """Measure the column's valves (the board idle, as the fixture reset left it), save the document in the
+    results directory and return it."""
+    progress.message(f"column '{column.name}': calibrating the valves (docs/calibration.md)")
+    if await client.fixture_present():
+        await client.reset_board(spec.board)
+    calibration = await calibrate_valves(client, spec.board, model=_position_model(spec))
+    path = save_calibration(
+        results.root / f"calibration-{column.name}.json", calibration_document(calibration)
+    )
+    regs = ", ".join(f"{k} {v:g}" for k, v in calibration.registers().items())
+    progress.message(f"column '{column.name}': measured {regs}")
+    zones = calibration.deadzone
+    return {
+        "file": path.name,
+        "registers": calibration.registers(),
+        "deadzone_pwm": {"extend": zones.extend.deadzone_pwm, "retract": zones.retract.deadzone_pwm},
+        "knee_speed_mm_s": round(calibration.knee.target_speed_mm_s, 2),
+    }
 
 
 async def run_campaign(
@@ -248,6 +321,7 @@ async def _run_campaign(
     progress = progress or ConsoleProgress(len(runs), spec.device_s())
     done = skipped = samples = lost = 0
     failures: list[tuple[str, str]] = []
+    link: dict[str, int] = {}
     device_s = 0.0
     for column in spec.columns:
         pending: list[RunSpec] = []
@@ -259,7 +333,8 @@ async def _run_campaign(
                 pending.append(run)
         if not pending:
             continue
-        hardware = column.name == "experiment" and port is not None
+        hardware = column.name in HARDWARE_COLUMNS and port is not None
+        calibration: dict[str, Any] | None = None  # the column's valves are measured once, on its first group
         for group in _groups(pending, hardware):
             plant_file = None if hardware else plant_params_file(results, column, group[0].plant_params)
             where = describe_column(column, port)
@@ -272,10 +347,17 @@ async def _run_campaign(
                     if await client.fixture_present()
                     else OperatorHands(ask)
                 )
+                # a mass experiment on a horizontal cylinder is refused before anything of the group runs
+                for run in group:
+                    if run.plan().hangs_mass:
+                        await check_mounting(hands, run.plan(), run.experiment.name)
+                if column.calibrate_valves and calibration is None:
+                    calibration = await _calibrate(spec, column, client, results, progress)
+                where = ColumnRun(column, hardware, calibration)
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
                     outcome = await _one_run(
-                        executor, run, column, results, hardware, progress, failures, stream, spec.name
+                        executor, run, where, results, progress, failures, stream, spec.name
                     )
                     if outcome is None:
                         continue
@@ -283,6 +365,13 @@ async def _run_campaign(
                     samples += outcome.samples
                     lost += outcome.lost_samples
                     device_s += outcome.device_s
+            # counted after the column's session ended: its last write (the board idle) included
+            stats = client.request_stats
+            for f in fields(stats):
+                link[f.name] = link.get(f.name, 0) + getattr(stats, f.name)
+            link["writes_resolved_by_read_back"] = (
+                link.get("writes_resolved_by_read_back", 0) + client.writes_resolved_by_read_back
+            )
     files = None
     if report:
         progress.message("building the report")
@@ -297,4 +386,5 @@ async def _run_campaign(
         samples=samples,
         lost_samples=lost,
         failures=failures,
+        link=link,
     )

@@ -63,6 +63,7 @@ from protocol.constants import (
     DeviceKind,
     ErrorCode,
     MessageType,
+    Mounting,
     TimeMode,
 )
 from protocol.legacy import decode_identify_reply_v1, identify_request_v1
@@ -124,6 +125,8 @@ class BoardClient:
         self._granted: int | None = None
         self.url: str | None = None
         self.frame_errors = 0
+        self.writes_resolved_by_read_back = 0
+        """Writes no attempt was answered, found applied by reading the registers back."""
         self.tick_s: float = TICK_PERIOD_S
         """Device sample time Ts in s: the time base of every tick."""
         self.time_mode: TimeMode | None = None
@@ -249,7 +252,8 @@ class BoardClient:
 
     @property
     def request_stats(self) -> RequestStats:
-        return self._require_channel().stats
+        """The request channel's counters of this session (kept after :meth:`close`)."""
+        return self._channel.stats if self._channel is not None else RequestStats()
 
     def _require_link(self) -> Link:
         if self._link is None:
@@ -307,19 +311,37 @@ class BoardClient:
     async def _read_registers(self, address: int, regs: Sequence[Register]) -> dict[int, int]:
         values: dict[int, int] = {}
         for start in range(0, len(regs), MAX_READ_REGISTERS):
-            chunk = tuple(reg.address for reg in regs[start : start + MAX_READ_REGISTERS])
+            values.update(
+                await self._read_chunk(
+                    address, tuple(r.address for r in regs[start : start + MAX_READ_REGISTERS])
+                )
+            )
+        return values
+
+    async def _read_chunk(self, address: int, chunk: tuple[int, ...]) -> dict[int, int]:
+        """One ReadRequest; when no attempt is answered, the halves are read apart: on a link that loses
+        bytes a long reply fails far more often than two short ones (a read changes nothing, so reading
+        again is harmless; the values may then come from two ticks, as a read of more than 11 does)."""
+        try:
             reply = await self._request(
-                lambda seq, chunk=chunk: ReadRequest(address, seq, chunk),
+                lambda seq: ReadRequest(address, seq, chunk),
                 f"read of {len(chunk)} registers at 0x{address:02X}",
             )
-            if not isinstance(reply, ReadReply):
-                raise WrongDevice(address, f"answered a read with {type(reply).__name__}")
-            got = reply.as_dict()
-            missing = [f"0x{r:02X}" for r in chunk if r not in got]
-            if missing:
-                raise WrongDevice(address, f"read reply lacks registers {', '.join(missing)}")
-            values.update(got)
-        return values
+        except NoAnswer:
+            if len(chunk) < 2:
+                raise
+            half = len(chunk) // 2
+            return {
+                **await self._read_chunk(address, chunk[:half]),
+                **await self._read_chunk(address, chunk[half:]),
+            }
+        if not isinstance(reply, ReadReply):
+            raise WrongDevice(address, f"answered a read with {type(reply).__name__}")
+        got = reply.as_dict()
+        missing = [f"0x{r:02X}" for r in chunk if r not in got]
+        if missing:
+            raise WrongDevice(address, f"read reply lacks registers {', '.join(missing)}")
+        return got
 
     async def write(self, address: int, values: Mapping[str, float]) -> int:
         """Write registers atomically (all or none) from engineering values; return the device tick.
@@ -344,10 +366,31 @@ class BoardClient:
         await self._ensure_contacted(address)
         writes = tuple((reg.address, raw) for reg, raw in pairs)
         names = ", ".join(reg.name for reg, _ in pairs)
-        reply = await self._request(lambda seq: WriteRequest(address, seq, writes), f"write of {names}")
+        try:
+            reply = await self._request(lambda seq: WriteRequest(address, seq, writes), f"write of {names}")
+        except NoAnswer as exc:
+            return await self._resolve_unanswered_write(address, pairs, exc)
         if not isinstance(reply, WriteReply):
             raise WrongDevice(address, f"answered a write with {type(reply).__name__}")
         return reply.tick
+
+    async def _resolve_unanswered_write(
+        self, address: int, pairs: Sequence[tuple[Register, int]], error: NoAnswer
+    ) -> int:
+        """No attempt of a write was answered: the device may have applied it and only the replies were lost.
+        Read the registers back; if they hold what was written, the write is taken as applied and the
+        device's tick returned (in lockstep the device waits there), else the NoAnswer stands. A write of
+        a register that cannot be read back stays unresolved."""
+        if not all(reg.readable for reg, _ in pairs):
+            raise error
+        try:
+            back = await self._read_registers(address, [reg for reg, _ in pairs])
+        except NoAnswer:
+            raise error from None
+        if any(back[reg.address] != raw for reg, raw in pairs):
+            raise error
+        self.writes_resolved_by_read_back += 1
+        return await self.device_tick()
 
     async def snapshot(self, address: int) -> dict[str, float | int]:
         """Every readable register of the device, in engineering units (for run metadata)."""
@@ -591,6 +634,18 @@ class BoardClient:
     async def set_supply_kpa(self, board: int, kpa: float) -> int:
         """Set ``board``'s absolute supply pressure through the fixture."""
         return await self._fixture_write({"TARGET_BOARD": board, "SUPPLY_KPA": kpa})
+
+    async def reset_board(self, board: int) -> int:
+        """Power-cycle ``board`` and put its plant back to its construction state through the fixture's
+        RESET (registers to their defaults, idle, faults cleared; payload off, rod free): every experiment
+        can start from the same state. Returns the device tick."""
+        return await self._fixture_write({"TARGET_BOARD": board, "RESET": 1})
+
+    async def mounting(self, board: int) -> Mounting:
+        """How ``board``'s cylinder is mounted, as the fixture reports it (the MOUNTING register)."""
+        await self._fixture_write({"TARGET_BOARD": board})
+        raw = await self.read_raw(FIXTURE_ADDRESS, ("MOUNTING",))
+        return Mounting(raw["MOUNTING"])
 
     async def set_link_faults(self, *, drop_ppm: int = 0, ber_ppm: int = 0, latency_us: int = 0) -> int:
         """Make the emulator's endpoint drop frames, flip bits or add latency (0 = off)."""
