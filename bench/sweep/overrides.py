@@ -35,7 +35,7 @@ from bench.campaign.registers import (
 )
 from bench.campaign.schema import merge_tables
 from bench.design.registers import BANK_NAMES
-from bench.launcher import PLANT_PARAMS_CHECK, PLANT_PARAMS_DEFAULTS
+from bench.launcher import plant_param_defaults, plant_param_error
 from protocol.constants import DeviceKind
 from protocol.errors import RegisterError
 from protocol.registers import by_name
@@ -133,7 +133,7 @@ def check_target(target: Target, base: Mapping[str, Any], column: str, plant_kin
 
 
 def _check_plant_target(target: Target, plant_kind: str) -> None:
-    node: Any = PLANT_PARAMS_DEFAULTS(plant_kind)
+    node: Any = plant_param_defaults(plant_kind)
     walked = ["plant"]
     for key in target.path:
         if not isinstance(node, Mapping) or key not in node:
@@ -154,7 +154,7 @@ def _check_plant_target(target: Target, plant_kind: str) -> None:
 
 def plant_default(target: Target, plant_kind: str) -> Any:
     """The default value of a plant parameter (the nominal plant, docs/plant.md)."""
-    node: Any = PLANT_PARAMS_DEFAULTS(plant_kind)
+    node: Any = plant_param_defaults(plant_kind)
     for key in target.path:
         node = node[key]
     return node if target.index is None else node[target.index]
@@ -251,7 +251,7 @@ def task_campaign(
 
 
 def _plant_list(target: Target, plant_kind: str) -> list[Any]:
-    node: Any = PLANT_PARAMS_DEFAULTS(plant_kind)
+    node: Any = plant_param_defaults(plant_kind)
     for key in target.path:
         node = node[key]
     return list(node)
@@ -270,7 +270,7 @@ def check_task_campaign(data: Mapping[str, Any], column: str, targets: Sequence[
         tables += [merge_tables(tables[0], e.get("plant_params", {})) for e in data.get("experiment", [])]
         for table in tables:
             try:
-                PLANT_PARAMS_CHECK(plant_kind, table)
+                plant_param_error(plant_kind, table)
             except ValueError as exc:
                 blamed = getattr(exc, "name", None)
                 raise TargetError(str(exc), f"plant.{blamed}" if blamed else None) from None

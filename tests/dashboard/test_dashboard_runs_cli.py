@@ -153,7 +153,7 @@ def test_addresses_and_the_warning_off_loopback() -> None:
         (["dashboard", "--mqtt", "mqtt://127.0.0.1", "--enable-commands", "0x10"], "own topics"),
         (["dashboard", "--buffer-s", "0"], "--buffer-s"),
         (["dashboard", "--runs", "/no/such/results"], "no such file"),
-        (["campaign", "run", "campaigns/paper.toml", "--dashboard", "127.0.0.1:99999"], "0..65535"),
+        (["campaign", "run", "paper", "--dashboard", "127.0.0.1:99999"], "0..65535"),
     ],
 )
 def test_bad_input_is_a_clear_error_and_exit_code_2(argv: list[str], message: str, capsys, tmp_path) -> None:
