@@ -1,11 +1,14 @@
 """``pneumo-bench sweep run|resume|report|check``: many emulated campaigns over plant, register and
 gain-design variations, on this machine's cores or on a Dask cluster (docs/sweeps.md).
 
-    pneumo-bench sweep run campaigns/sweeps/robustness.toml [--workers N] [--out DIR]
-    pneumo-bench sweep run campaigns/sweeps/robustness.toml --scheduler tcp://HOST:8786
+    pneumo-bench sweep run robustness [--workers N] [--out DIR]
+    pneumo-bench sweep run robustness --scheduler tcp://HOST:8786
     pneumo-bench sweep resume results/sweeps/robustness-20250101-120000
     pneumo-bench sweep report results/sweeps/robustness-20250101-120000
-    pneumo-bench sweep check campaigns/sweeps/robustness.toml     # validate only: nothing runs
+    pneumo-bench sweep check robustness     # validate only: nothing runs
+    pneumo-bench sweep list                 # the built-in sweeps
+
+SWEEP is a sweep file or the name of a built-in one (``bench/campaigns/sweeps``).
 
 Exit codes: 0 the sweep ran to its end (the failures of its tasks are results, in the report), 1 the nominal
 run, the cluster or the link failed, 2 a bad sweep file or option or the ``sweep`` extra not installed
@@ -36,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = parser.add_subparsers(dest="sweep_command", metavar="ACTION")
 
     p_run = sub.add_parser("run", help="run a sweep file", description="Run every task of SWEEP.")
-    p_run.add_argument("file", type=Path, metavar="SWEEP", help="sweep TOML file")
+    p_run.add_argument("file", metavar="SWEEP", help="sweep TOML file, or a built-in sweep's name")
     p_run.add_argument(
         "--out", type=Path, metavar="DIR", help="results directory (default results/sweeps/...)"
     )
@@ -58,9 +61,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p_check = sub.add_parser(
         "check", help="validate a sweep file (every point drawn and checked; nothing runs)"
     )
-    p_check.add_argument("file", type=Path, metavar="SWEEP")
+    p_check.add_argument("file", metavar="SWEEP", help="sweep TOML file, or a built-in sweep's name")
     p_check.add_argument("--json", action="store_true", help="print the points as JSON")
     p_check.set_defaults(func=_check)
+
+    p_list = sub.add_parser("list", help="the built-in sweeps")
+    p_list.add_argument("--json", action="store_true", help="print them as JSON")
+    p_list.set_defaults(func=_list)
     parser.set_defaults(func=lambda args: _usage(parser))
 
 
@@ -194,9 +201,10 @@ def _run(args: argparse.Namespace) -> int:
         from bench.sweep.runner import prepare
 
         _require(args)
+        from bench.campaigns.sweeps import resolve_sweep
         from bench.sweep.spec import load_sweep
 
-        spec = load_sweep(args.file)
+        spec = load_sweep(resolve_sweep(args.file))
         out = args.out if args.out is not None else default_out_dir(spec)
         SweepDir.check_free(out)
         executor = _connect(args)
@@ -250,9 +258,10 @@ def _report(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     def action() -> int:
+        from bench.campaigns.sweeps import resolve_sweep
         from bench.sweep.spec import load_sweep
 
-        spec = load_sweep(args.file)
+        spec = load_sweep(resolve_sweep(args.file))
         if args.json:
             print_json(
                 {
@@ -274,3 +283,15 @@ def _check(args: argparse.Namespace) -> int:
         return EXIT_OK
 
     return _guarded(action)
+
+
+def _list(args: argparse.Namespace) -> int:
+    from bench.campaigns.sweeps import builtin_sweeps
+
+    sweeps = {name: str(path) for name, path in builtin_sweeps().items()}
+    if args.json:
+        print_json(sweeps)
+    else:
+        for name, path in sweeps.items():
+            print(f"{name}  {path}")
+    return EXIT_OK

@@ -1,7 +1,7 @@
 """Read and validate a sweep file before anything runs or is written.
 
 Every error names the file, the dotted key and the reason (:class:`bench.sweep.errors.SweepError`); the
-command line exits with code 2 on it. The layout (``campaigns/sweeps/`` holds full examples)::
+command line exits with code 2 on it. The layout (``bench/campaigns/sweeps/`` holds full examples)::
 
     [sweep]        name (required), description, campaign (the base campaign file, relative to this one;
                    required), column (default "experiment"), experiments (default: all on the column),

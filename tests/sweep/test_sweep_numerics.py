@@ -185,7 +185,7 @@ def test_the_worst_cases_are_the_failures_then_the_largest_excess() -> None:
 
 
 def test_a_campaign_written_as_toml_reads_back_the_same() -> None:
-    data = tomllib.loads((REPO / "campaigns" / "paper.toml").read_text())
+    data = tomllib.loads((REPO / "bench" / "campaigns" / "paper.toml").read_text())
     data["columns"]["experiment"]["plant_params"] = {"friction": {"viscous_n_s_m": 1e-3}, "a b": [1, 2.5]}
     assert tomllib.loads(tomlfile.dumps(data, header=["a comment", ""])) == data
     with pytest.raises(ValueError):

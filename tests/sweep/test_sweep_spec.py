@@ -255,3 +255,25 @@ def test_sweep_commands_name_the_extra_when_it_is_missing(tmp_path: Path) -> Non
     assert "the sweep commands need the 'sweep' extra (pyarrow is not installed)" in out.stderr
     assert "pip install 'pneumo-hil[sweep]'" in out.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", ["robustness", "design"])
+def test_a_built_in_sweep_is_checked_by_name_from_any_folder(
+    name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["sweep", "list", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert Path(listed[name]).is_file()
+    assert main(["sweep", "check", name, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["sweep"] == name and out["tasks"] == len(out["points"]) > 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unknown_sweep_name_names_the_built_in_ones(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sweep", "check", "robustnes"]) == 2
+    err = capsys.readouterr().err
+    assert "no sweep file 'robustnes'" in err and "built-in: design, robustness" in err
