@@ -91,6 +91,21 @@ PLANTS: Sequence[str] = _PlantKinds()
 """Plant kinds the built-in emulator offers (``--plant``), as its public API states them."""
 
 
+def plant_param_error(kind: str, overrides: Mapping[str, Any]) -> None:
+    """The emulator's own check of a ``--plant-params`` file's tables: raises ``ValueError`` (its ``name`` the
+    dotted parameter) where the emulator would refuse them; for a caller that blames the parameter itself."""
+    from emulator import check_plant_params as check
+
+    check(kind, overrides)
+
+
+def plant_param_defaults(kind: str) -> dict[str, Any]:
+    """The emulator's default plant parameters of ``kind``, as a ``--plant-params`` file lays them out."""
+    from emulator import plant_param_defaults as defaults
+
+    return defaults(kind)
+
+
 def check_plant_params(plant: str, params: Mapping[str, Any], label: str) -> None:
     """Refuse (UsageError, naming ``label`` and the parameter) a plant parameter set the emulator would
     refuse: the emulator's own validation, run here before anything starts."""
