@@ -7,7 +7,8 @@ replaced by what earlier commands made: ``URL`` and ``/dev/ttyUSB0`` by the link
 starts, ``mqtt://127.0.0.1:1883`` by a broker of the test's own, ``results/paper-<time>/`` by the results of
 the quickstart's campaign, ``RUN.db``, ``FILE.csv`` and ``model.json`` by files of later commands, ``DIR`` by
 a new folder. A command that runs until stopped gets SIGINT after a few seconds; every command must exit as
-the README's exit-code table says (0). The Development block (this suite itself, and its lint) is not run.
+the README's exit-code table says (0). The commands that run this suite itself and its lint (the quickstart's
+second command, the Development block) are not run.
 """
 
 from __future__ import annotations
@@ -217,9 +218,11 @@ def broker(bench: Bench) -> Iterator[str]:
 
 def test_the_readme_commands_run_as_written_from_an_installed_package(bench: Bench, broker: str) -> None:
     commands = readme_commands(README.read_text())
-    development = [c.text for c in commands if c.section == "Development"]
-    assert development and all("pytest" in c or "ruff" in c for c in development)
-    commands = [c for c in commands if c.section != "Development"]
+    development = [c for c in commands if c.section == "Development"]
+    assert development and all("pytest" in c.text or "ruff" in c.text for c in development)
+    suite = [c for c in commands if "pytest" in c.text]
+    assert [c.section for c in suite] == ["Quickstart", "Development"] and suite[0].text == suite[1].text
+    commands = [c for c in commands if c.section != "Development" and c not in suite]
     install = [c for c in commands if c.text.startswith("python3 -m pip install")]
     assert install[0].text == "python3 -m pip install ."  # the quickstart's, before any other command
     linked = [c for c in commands if "--link /tmp/pneumo0" in c.text]
