@@ -3,7 +3,7 @@
     python3 benchmarks/bench_sweep.py                 # 12 tasks, 3 repeats, every core (under 5 minutes)
     python3 benchmarks/bench_sweep.py --tasks 32 --repeats 5 --workers 2
 
-Each task is the paper's position step (bench/campaigns/paper.toml, Table 1: 7 s of device time) on the nonlinear
+Each task is the paper's position step (the built-in paper.toml, Table 1: 7 s of device time) on the nonlinear
 plant with a random viscous friction, exactly as ``sweep run`` runs it. Each repeat measures, interleaved so
 that the load of a shared machine falls on all alike:
 
