@@ -47,10 +47,8 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from emulator.bus.fixture import FixtureDevice
-from emulator.bus.i2cbus import BoardFirmware, I2CBus
+from emulator.bus.i2cbus import BusView, I2CBus
 from emulator.firmware.registers import RegisterFile
-from emulator.plant.base import Plant
 from protocol import cobs, i2c
 from protocol.codec import DELIMITER, Decoder, FrameError, encode, encode_body, encode_frame
 from protocol.constants import (
@@ -137,7 +135,7 @@ class _Scheduled:
     writes: tuple[tuple[int, tuple[tuple[int, int], ...]], ...]
 
 
-class Bridge:
+class Bridge(BusView):
     """The bridge board in front of the devices on ``bus`` (see the module doc).
 
     ``baud`` is shown in the BAUD register; ``time_mode`` / ``speed_factor`` are the initial TIME_MODE /
@@ -182,22 +180,6 @@ class Bridge:
         if baud is not None:
             self.set_baud(baud)
         self.set_time_mode(time_mode, speed_factor)
-
-    # -- what hangs on the bus (the emulator's view, never used to serve the host) ---------------------
-    @property
-    def boards(self) -> dict[int, BoardFirmware]:
-        """Address -> each actuator board's firmware (:attr:`emulator.bus.i2cbus.I2CBus.boards`)."""
-        return self.bus.boards
-
-    @property
-    def plants(self) -> dict[int, Plant]:
-        """Address -> each board's plant."""
-        return self.bus.plants
-
-    @property
-    def fixture(self) -> FixtureDevice | None:
-        """The simulation-only fixture on the bus (None: absent)."""
-        return self.bus.fixture
 
     # -- device time ------------------------------------------------------------------------------------
     @property

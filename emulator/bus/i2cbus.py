@@ -105,3 +105,25 @@ class I2CBus:
     def plants(self) -> dict[int, Plant]:
         """Address -> the board's plant."""
         return {address: slot.plant for address, slot in self._slots.items()}
+
+
+class BusView:
+    """What hangs on a bridge's bus, as the emulator (never the host) sees it; both bridges, the Python and
+    the C one, own an :class:`I2CBus` as ``bus`` and share this view of it."""
+
+    bus: I2CBus
+
+    @property
+    def boards(self) -> dict[int, BoardFirmware]:
+        """Address -> each actuator board's firmware (:attr:`I2CBus.boards`)."""
+        return self.bus.boards
+
+    @property
+    def plants(self) -> dict[int, Plant]:
+        """Address -> each board's plant."""
+        return self.bus.plants
+
+    @property
+    def fixture(self) -> FixtureDevice | None:
+        """The simulation-only fixture on the bus (None: absent)."""
+        return self.bus.fixture

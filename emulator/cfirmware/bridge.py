@@ -14,10 +14,8 @@ import ctypes
 from collections.abc import Sequence
 from typing import Final
 
-from emulator.bus.fixture import FixtureDevice
-from emulator.bus.i2cbus import BoardFirmware, I2CBus
+from emulator.bus.i2cbus import BusView, I2CBus
 from emulator.cfirmware.board import Identity, board_library
-from emulator.plant.base import Plant
 from protocol.constants import BRIDGE_ADDRESS, GENERAL_CALL_ADDRESS, DeviceKind, TimeMode
 from protocol.firmware import BOARD_ID_BASE, BRIDGE_CAPABILITIES, FIRMWARE_VERSION
 from protocol.registers import by_name
@@ -74,7 +72,7 @@ def _clamp_u32(value: int) -> int:
     return 0 if value < 0 else _U32_MAX if value > _U32_MAX else value
 
 
-class CBridge:
+class CBridge(BusView):
     """The C bridge in front of the devices on ``bus`` (the constructor and interface of ``Bridge``)."""
 
     def __init__(
@@ -131,19 +129,6 @@ class CBridge:
         if self._failure is not None:
             failure, self._failure = self._failure, None
             raise failure
-
-    # -- what hangs on the bus (the emulator's view) --------------------------------------------------
-    @property
-    def boards(self) -> dict[int, BoardFirmware]:
-        return self.bus.boards
-
-    @property
-    def plants(self) -> dict[int, Plant]:
-        return self.bus.plants
-
-    @property
-    def fixture(self) -> FixtureDevice | None:
-        return self.bus.fixture
 
     # -- device time ------------------------------------------------------------------------------------
     @property
