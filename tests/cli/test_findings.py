@@ -359,11 +359,15 @@ def test_7_sigint_always_stops_a_campaign_with_130(cli: Cli, tmp_path: Path) -> 
         if process.poll() is not None:  # it finished before the moment: nothing to interrupt
             assert process.returncode == 0
             continue
-        _, err = cli.interrupt(process)
+        out, err = cli.interrupt(process)
+        assert "Traceback" not in err
+        if process.returncode == 0:  # the signal came as it was exiting, its work done: nothing stopped
+            assert out.strip().splitlines()[-1].startswith("report: "), (moment, out[-2000:])
+            assert (out_dir / "report.md").is_file()
+            continue
         # 130 from the command; killed by SIGINT itself (the shell's 130 too) in the instant before the
         # interpreter has its handler
         assert process.returncode in (130, -signal.SIGINT), (moment, err[-2000:])
-        assert "Traceback" not in err
         seen_done += 1
     assert seen_done >= len(moments) // 2
 
