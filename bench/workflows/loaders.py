@@ -142,14 +142,19 @@ def load_run(
     period_ticks: int = 1,
     split_at_gaps: bool = False,
     mode: int | None = None,
+    skip_ticks: int = 0,
 ) -> IdentData:
     """The record of one board in a run database: u = applied PWM, y = ``output`` (``position_mm`` or
     ``force_n``), Ts = the run's tick time x ``period_ticks``. Defaults: the last run, its only board.
 
     With ``mode`` only the samples taken in that board mode are kept (e.g. excitation bursts), each
-    stretch of them a segment of its own; lost samples inside a stretch are telemetry gaps as usual."""
+    stretch of them a segment of its own; lost samples inside a stretch are telemetry gaps as usual.
+    ``skip_ticks`` (with ``mode``) leaves out the samples of each stretch's first ``skip_ticks`` device
+    ticks, counted from its first sample (a warm-up run in the same mode before the excitation)."""
     if output not in OUTPUT_UNITS:
         raise DataError(f"output {output!r}: expected one of {', '.join(OUTPUT_UNITS)}")
+    if skip_ticks < 0 or (skip_ticks and mode is None):
+        raise ValueError(f"skip_ticks = {skip_ticks}: 0, or a positive count with a mode")
     with RunStore.open(db_path) as store:
         runs = store.runs()
         if not runs:
@@ -173,6 +178,15 @@ def load_run(
         keep = np.flatnonzero(modes == mode)
         if keep.size == 0:
             raise DataError(f"run {info.run_id} has no sample of board 0x{board:02X} in mode {mode}")
+        if skip_ticks > 0:
+            starts = np.r_[0, np.flatnonzero(np.diff(keep) > 1) + 1]  # each stretch's first sample
+            stretch = np.cumsum(np.isin(np.arange(keep.size), starts)) - 1
+            keep = keep[ticks[keep] - ticks[keep[starts]][stretch] >= skip_ticks]
+            if keep.size == 0:
+                raise DataError(
+                    f"run {info.run_id}: no sample of board 0x{board:02X} in mode {mode} after the first "
+                    f"{skip_ticks} ticks of each stretch"
+                )
         # a change of mode ends a stretch: an intended boundary, not a lost sample
         cut = np.flatnonzero(np.diff(keep) > 1)
         bounds = [Gap(before=int(i), missing=0) for i in cut]
