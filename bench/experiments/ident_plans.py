@@ -2,24 +2,28 @@
 in bursts, its duty balanced so that the rod stays mid-stroke, the rod brought back (position PFC-O) between
 bursts.
 
-A pneumatic rod is an integrator whose extend and retract speeds differ (piston and rod side areas), so a
-symmetric square wave at full duty walks into an end stop (docs/plant.md, 166 against 142 mm/s). Each period
-here extends for T_e and retracts for ``retract_ratio`` x T_e (the time ratio of zero mean drift), so the rod
-oscillates about its start. Two ways to run it:
+A pneumatic rod is an integrator whose extend and retract speeds and reversal lags differ (piston and rod
+side areas, the chamber that must bleed before the rod reverses), so a symmetric square wave at full duty
+walks into an end stop (the default plant extends at 156 mm/s, retracts at 138 mm/s, 182 ms after the
+reversal against 65 ms). Each period here extends for T_e and retracts for ``retract_ratio`` x T_e (the
+time ratio of zero mean drift), so the rod oscillates about its start. Every burst opens with a few short
+pulses that pressurise the chambers (:func:`pressurise_ticks`): with 3/2 valves the hold before it vents
+both, and out of vented chambers a full-duty stroke lunges. Two ways to run it:
 
 - :func:`board_square_plan` (the default of ``identify --model position``): the board's own square-wave
   generator (excitation mode, EXC_KIND square) with SQUARE_PERIOD = T_e + T_r and SQUARE_HIGH_TICKS = T_e,
   so every switching instant is set by the board's tick, not by the host. One (T_e, T_r) per burst, drawn at
   random from ``half_period_s``: the period varies from burst to burst. The identification keeps the samples
-  taken in excitation mode.
+  taken in excitation mode (the pressurising pulses are written in open-loop mode).
 - :func:`balanced_square_plan` (the fallback, ``identify --excitation host``, for a board whose firmware has
   no SQUARE_HIGH_TICKS): the duty is written into PWM_OPEN_LOOP at the switching ticks (open-loop mode: the
   duty goes to the valves unmodified, as the generator's does), a fresh T_e for every period; exact only
   when the host's writes land at the tick it intends (lockstep on the emulator). The identification keeps
-  the samples taken in open-loop mode.
+  the samples taken in open-loop mode after the pressurising pulses that open each stretch of them.
 
-Before either, :func:`pilot_square_plan` (a symmetric square wave on the same generator) measures the
-retract ratio of the rod at hand (``bench.identify.pilot_rates``, run by ``bench.workflows.identification``).
+Before either, :func:`pilot_square_plan` (a few periods of the same square wave on the same generator, at a
+guessed ratio) measures the retract ratio of the rod at hand (``bench.identify.pilot_rates``, run by
+``bench.workflows.identification``).
 
 Either way one segment per burst, and no regressor row spans two bursts. The random half periods are drawn
 from a seeded generator on the host, so a second plan with another seed is a separate excitation with
@@ -67,6 +71,42 @@ def balanced_half_periods(
     return out
 
 
+def pressurise_ticks(pressurise_periods: int, pressurise_half_s: float) -> int:
+    """Ticks of the pulses that pressurise the chambers before a burst: ``pressurise_periods`` periods of
+    two ``pressurise_half_s`` halves (0 without them)."""
+    if pressurise_periods < 0:
+        raise ValueError(f"pressurise_periods = {pressurise_periods}: must be 0 or more")
+    if pressurise_periods == 0:
+        return 0
+    return 2 * pressurise_periods * _ticks(pressurise_half_s, "pressurise_half_s")
+
+
+def _pressurise(tick: int, amplitude_pwm: int, periods: int, half_s: float, label: str) -> list[Step]:
+    """The pressurising pulses of one burst from ``tick``: ``periods`` periods of +amplitude for half_s then
+    -amplitude as long, written into PWM_OPEN_LOOP (open-loop mode), ending on a retraction.
+
+    Out of vented chambers (3/2 valves vent both while the rod is held) a full-duty stroke lunges until the
+    rod has compressed the exhausting chamber enough for its meter-out exhaust to hold it; pulses this
+    short end before the rod gets going and leave the rod-side chamber near supply pressure and the cap
+    side well above the atmosphere, so the burst's first extension starts against back-pressure like every
+    later one."""
+    half = _ticks(half_s, "pressurise_half_s") if periods else 0
+    steps: list[Step] = []
+    for j in range(periods):
+        at = tick + 2 * half * j
+        name = f"{label}: pressurising pulse {j + 1}"
+        steps.append(Write(at, {PWM_OPEN_LOOP: amplitude_pwm, reg.MODE: int(Mode.OPEN_LOOP)}, name))
+        steps.append(Write(at + half, {PWM_OPEN_LOOP: -amplitude_pwm}, name))
+    return steps
+
+
+def _check_burst_args(bursts: int, amplitude_pwm: int) -> None:
+    if bursts < 1:
+        raise ValueError(f"bursts = {bursts}: need at least one")
+    if not 0 < amplitude_pwm <= PWM_MAX:
+        raise ValueError(f"amplitude_pwm = {amplitude_pwm}: must be 1..{PWM_MAX}")
+
+
 def balanced_square_plan(
     *,
     start_mm: float,
@@ -78,28 +118,34 @@ def balanced_square_plan(
     settle_s: float,
     seed: int,
     warmup_periods: int = 1,
+    pressurise_periods: int = 0,
+    pressurise_half_s: float = 0.08,
     kind: str = "ident_balanced_square",
 ) -> Plan:
     """Hold start_mm for settle_s, a warm-up burst of ``warmup_periods`` periods and a hold (not
     recorded), then ``bursts`` times: ``periods_per_burst`` balanced square-wave periods (+amplitude for
-    T_e, -amplitude for retract_ratio T_e, open loop), then hold start_mm for settle_s.
+    T_e, -amplitude for retract_ratio T_e, open loop), then hold start_mm for settle_s. Every burst, the
+    warm-up's too, opens with the pressurising pulses (``pressurise_periods`` periods of two
+    ``pressurise_half_s`` halves, :func:`pressurise_ticks`).
 
-    The warm-up takes the first strokes after the board was prepared: out of chambers at their resting
-    pressures the first full-duty stroke lunges (calibrate_plant.py drops one period for the same reason),
-    and a model fitted with it drifts. Burst i uses the half periods of seed ``seed + i`` (the warm-up
-    ``seed - 1``), so every burst is a different excitation. The record window spans every burst and the
-    holds between them; the identification keeps the open-loop samples.
+    The warm-up burst takes the first strokes after the board was prepared and leaves the rod where the hold
+    brings it back to after a burst, so every recorded burst starts from the same rest. Burst i uses the
+    half periods of seed ``seed + i`` (the warm-up ``seed - 1``), so every burst is a different
+    excitation. The record window spans every burst and the holds between them; pulses and periods are
+    both open-loop samples: the identification keeps the open-loop samples after each stretch's first
+    :func:`pressurise_ticks`.
     """
-    if bursts < 1:
-        raise ValueError(f"bursts = {bursts}: need at least one")
-    if not 0 < amplitude_pwm <= PWM_MAX:
-        raise ValueError(f"amplitude_pwm = {amplitude_pwm}: must be 1..{PWM_MAX}")
+    _check_burst_args(bursts, amplitude_pwm)
     settle = _ticks(settle_s, "settle_s")
+    pulses = pressurise_ticks(pressurise_periods, pressurise_half_s)
     hold = {reg.POSITION_SETPOINT: start_mm, reg.MODE: int(Mode.POSITION)}
     steps: list[Step] = list(hold_position(0, start_mm))
     tick = settle
     record_start = settle
     for i in range(-1 if warmup_periods > 0 else 0, bursts):
+        label = "warm-up" if i < 0 else f"burst {i + 1}"
+        steps += _pressurise(tick, amplitude_pwm, pressurise_periods, pressurise_half_s, label)
+        tick += pulses
         halves = balanced_half_periods(
             seed=seed + i,
             periods=warmup_periods if i < 0 else periods_per_burst,
@@ -107,9 +153,9 @@ def balanced_square_plan(
             retract_ratio=retract_ratio,
         )
         for j, (n_ext, n_ret) in enumerate(halves):
-            label = f"warm-up period {j + 1}" if i < 0 else f"burst {i + 1} period {j + 1}"
-            steps.append(Write(tick, {PWM_OPEN_LOOP: amplitude_pwm, reg.MODE: int(Mode.OPEN_LOOP)}, label))
-            steps.append(Write(tick + n_ext, {PWM_OPEN_LOOP: -amplitude_pwm}, label))
+            name = f"{label} period {j + 1}"
+            steps.append(Write(tick, {PWM_OPEN_LOOP: amplitude_pwm, reg.MODE: int(Mode.OPEN_LOOP)}, name))
+            steps.append(Write(tick + n_ext, {PWM_OPEN_LOOP: -amplitude_pwm}, name))
             tick += n_ext + n_ret
         steps.append(Write(tick, hold, "back to the start position"))
         tick += settle
@@ -125,6 +171,8 @@ def balanced_square_plan(
         settle_s,
         seed,
         warmup_periods,
+        pressurise_periods,
+        pressurise_half_s,
     )
     record = Record(record_start, tick - settle - record_start)
     return Plan(kind, tuple(steps), record, MappingProxyType(params))
@@ -141,24 +189,28 @@ def board_square_plan(
     settle_s: float,
     seed: int,
     warmup_periods: int = 1,
+    pressurise_periods: int = 0,
+    pressurise_half_s: float = 0.08,
     kind: str = "ident_board_square",
 ) -> Plan:
     """Hold start_mm for settle_s, a warm-up burst of ``warmup_periods`` periods and a hold (not recorded),
     then ``bursts`` times: ``periods_per_burst`` periods of the board's square wave (excitation mode,
     +amplitude for T_e = SQUARE_HIGH_TICKS ticks, -amplitude for T_r = retract_ratio T_e, SQUARE_PERIOD =
-    T_e + T_r), then hold start_mm for settle_s.
+    T_e + T_r), then hold start_mm for settle_s. Every burst, the warm-up's too, opens with the
+    pressurising pulses (``pressurise_periods`` periods of two ``pressurise_half_s`` halves, host-written
+    in open-loop mode, :func:`pressurise_ticks`); excitation mode is entered on the tick they end.
 
     The generator starts at phase 0 (high) on the tick excitation mode is entered and reads its registers
     there, so they are written with the MODE of each burst. (T_e, T_r) of the warm-up and of burst i are the
     first and the (i+1)-th of :func:`balanced_half_periods` with ``seed`` (one draw per burst, so the period
-    varies from burst to burst). The record window spans every burst and the holds between them; the
-    identification keeps the excitation-mode samples.
+    varies from burst to burst). The warm-up burst leaves the rod where the hold brings it back to after a
+    burst, so every recorded burst starts from the same rest. The record window spans every burst and the
+    holds between them; the identification keeps the excitation-mode samples (the pulses, in open-loop
+    mode, drop out).
     """
-    if bursts < 1:
-        raise ValueError(f"bursts = {bursts}: need at least one")
-    if not 0 < amplitude_pwm <= PWM_MAX:
-        raise ValueError(f"amplitude_pwm = {amplitude_pwm}: must be 1..{PWM_MAX}")
+    _check_burst_args(bursts, amplitude_pwm)
     settle = _ticks(settle_s, "settle_s")
+    pulses = pressurise_ticks(pressurise_periods, pressurise_half_s)
     warm = warmup_periods > 0
     halves = balanced_half_periods(
         seed=seed, periods=bursts + int(warm), half_period_s=half_period_s, retract_ratio=retract_ratio
@@ -171,6 +223,8 @@ def board_square_plan(
         warm_up = warm and i == 0
         periods = warmup_periods if warm_up else periods_per_burst
         label = "warm-up" if warm_up else f"burst {i + int(not warm)}"
+        steps += _pressurise(tick, amplitude_pwm, pressurise_periods, pressurise_half_s, label)
+        tick += pulses
         excite = {
             reg.EXC_KIND: int(ExcitationKind.SQUARE),
             reg.SQUARE_PERIOD: n_ext + n_ret,
@@ -195,6 +249,8 @@ def board_square_plan(
         settle_s,
         seed,
         warmup_periods,
+        pressurise_periods,
+        pressurise_half_s,
     )
     record = Record(record_start, tick - settle - record_start)
     return Plan(kind, tuple(steps), record, MappingProxyType(params))
@@ -204,30 +260,37 @@ def pilot_square_plan(
     *,
     start_mm: float,
     amplitude_pwm: int,
-    half_period_s: float,
+    extend_s: float,
+    retract_ratio: float,
     periods: int,
     settle_s: float,
+    warmup_periods: int = 0,
+    pressurise_periods: int = 0,
+    pressurise_half_s: float = 0.08,
     on_board: bool = True,
     kind: str = "ident_pilot",
 ) -> Plan:
-    """The pilot run: hold start_mm for settle_s, ``periods`` periods of a symmetric square wave (+amplitude
-    for half_period_s, -amplitude for as long), then hold start_mm for settle_s. On the board's generator
+    """The pilot run: one burst of ``periods`` periods of the square wave (+amplitude for extend_s,
+    -amplitude for retract_ratio x extend_s) with the bursts' warm-up burst and hold before it and their
+    pressurising pulses, then hold start_mm for settle_s. On the board's generator
     (:func:`board_square_plan`, excitation mode) or, with ``on_board`` false, written by the host
-    (:func:`balanced_square_plan`, open-loop mode): the same timing as the excitation it measures for.
-    No warm-up: the pilot's rates and lags are medians over its half periods."""
+    (:func:`balanced_square_plan`, open-loop mode): the same timing, the same start and the same pulses as
+    the excitation it measures for."""
     if periods < 1:
         raise ValueError(f"periods = {periods}: the pilot needs at least one period")
     build = board_square_plan if on_board else balanced_square_plan
     return build(
         start_mm=start_mm,
         amplitude_pwm=amplitude_pwm,
-        half_period_s=(half_period_s, half_period_s),
-        retract_ratio=1.0,
+        half_period_s=(extend_s, extend_s),
+        retract_ratio=retract_ratio,
         periods_per_burst=periods,
         bursts=1,
         settle_s=settle_s,
-        seed=0,
-        warmup_periods=0,
+        seed=1,  # one half period: any seed draws it (the host plan's warm-up takes seed - 1, >= 0)
+        warmup_periods=warmup_periods,
+        pressurise_periods=pressurise_periods,
+        pressurise_half_s=pressurise_half_s,
         kind=kind,
     )
 
@@ -242,6 +305,8 @@ def _burst_params(
     settle_s: float,
     seed: int,
     warmup_periods: int,
+    pressurise_periods: int,
+    pressurise_half_s: float,
 ) -> dict[str, object]:
     """The parameters a burst plan records with its results (the same for the host- and board-timed waves)."""
     return {
@@ -254,4 +319,6 @@ def _burst_params(
         "settle_s": settle_s,
         "seed": seed,
         "warmup_periods": warmup_periods,
+        "pressurise_periods": pressurise_periods,
+        "pressurise_half_s": pressurise_half_s,
     }

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bench.errors import UsageError
+from bench.errors import BenchError, UsageError
 
 
 class DataError(UsageError):
@@ -15,3 +15,9 @@ class TelemetryGapError(DataError):
 
 class ConstantOutput(DataError, ValueError):
     """The output never changes where a fit is measured: eq (5) divides by its spread."""
+
+
+class ExcitationError(BenchError):
+    """An identification run on a board tripped a fault or carried the rod out of its soft limits: a device
+    problem (exit 1), said with the run, where the rod went and what to try, instead of a fault left
+    latched for the next run to find."""

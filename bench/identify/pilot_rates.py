@@ -13,9 +13,12 @@ v_e (T_e - tau_e) = v_r (T_r - tau_r), gives
 
     T_r / T_e = tau_r / T_e + (v_e / v_r) (1 - tau_e / T_e),
 
-the retract ratio at the excitation's mean extend time T_e. On the default plant v_e / v_r = 166 / 142 =
-1.170 alone would be 4.6 % short: the reversal into retraction lags longer (about 70 ms against 41 ms), and
-the ratio at T_e = 0.35 s is 1.228, the calibration's zero-drift 1.227.
+the retract ratio at the excitation's mean extend time T_e. On the default plant v_e / v_r = 156 / 138 =
+1.13 alone would be 21 % short: the reversal into retraction lags much longer (182 ms against 65 ms: the
+cap chamber must bleed through its meter-out exhaust before the rod turns, docs/plant.md), and the ratio at
+T_e = 0.35 s is 1.44. The retract rate is reached only some 0.3 s after the reversal there, so the pilot's
+retractions must be about as long as the ones it balances (``IDENT_PILOT`` in
+``bench.workflows.identification``).
 """
 
 from __future__ import annotations
@@ -24,10 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.errors import BenchError
+from bench.identify.errors import ExcitationError
 
 
-class PilotError(BenchError):
+class PilotError(ExcitationError):
     """The pilot run cannot give a retract ratio (no motion, a stop reached, too few half periods): a
     device problem (exit 1), not a usage error."""
 
@@ -171,14 +174,17 @@ def pilot_rates(
     )
 
 
-def check_inside_stroke(position_mm: np.ndarray, stroke_mm: tuple[float, float], margin_mm: float) -> None:
-    """Refuse a pilot record whose rod came within ``margin_mm`` of an end of ``stroke_mm``: a half period
-    ended on a stop, its slope is not the full speed."""
+def check_inside_stroke(position_mm: np.ndarray, limits_mm: tuple[float, float], margin_mm: float) -> None:
+    """Refuse a pilot record whose rod came within ``margin_mm`` of the board's soft limits ``limits_mm``
+    (SOFT_MIN, SOFT_MAX): beyond them the board trips SOFT_LIMIT and idles the valves, so a half period
+    that gets that close was about to end on a fault or a stop, and bursts sized from it would get there."""
     position_mm = np.asarray(position_mm, dtype=float)
-    lo, hi = stroke_mm
+    lo, hi = limits_mm
     low, high = float(position_mm.min()), float(position_mm.max())
     if low < lo + margin_mm or high > hi - margin_mm:
         raise PilotError(
-            f"pilot run: the rod reached {low:.1f}..{high:.1f} mm, within {margin_mm:g} mm of a stop of the "
-            f"{lo:g}..{hi:g} mm stroke: shorten the pilot's half periods or pass --retract-ratio"
+            f"pilot run: the rod reached {low:.1f}..{high:.1f} mm, within {margin_mm:g} mm of the soft "
+            f"limits {lo:g}..{hi:g} mm: the bursts, whose extensions are longer, would reach them; check "
+            "the soft limits (SOFT_MIN, SOFT_MAX) and the air supply, or pass --retract-ratio to skip "
+            "the pilot"
         )

@@ -5,9 +5,13 @@ On a board it runs two excitations in one command, an estimation run and a separ
 SQUARE_HIGH_TICKS by default, ``excitation="host"`` for host-scheduled PWM_OPEN_LOOP writes; PRBS with the rod
 clamped for force; the clamp through the fixture on the emulator, by the operator on hardware), logs both into
 ``ident.db`` in the output folder, then fits. For position a short pilot run comes first (its own run in
-``ident.db``): a symmetric +-255 square wave whose full-speed extend and retract rates give the balanced
-duty's retract ratio (a given ``retract_ratio`` skips it). A CSV record is fitted without a board. Output:
-``model.json``, ``report.md`` and its figures (:mod:`bench.report.identification`).
+``ident.db``): three periods of the bursts' +-255 square wave whose full-speed extend and retract rates and
+reversal lags give the balanced duty's retract ratio (a given ``retract_ratio`` skips it). Every position
+burst, the pilot's too, opens with short pulses that pressurise the chambers the holds vent
+(IDENT_SQUARE_BURSTS). A run that trips a fault or carries the rod out of the board's soft limits fails the
+command with what happened (:func:`run_checked`) instead of leaving the fault for the next run. A CSV
+record is fitted without a board. Output: ``model.json``, ``report.md`` and its figures
+(:mod:`bench.report.identification`).
 
 :func:`run_identification` does the whole command from an :class:`IdentifyOptions`; :func:`run_pilot`,
 :func:`acquire` and :func:`fit` are its steps, each usable alone (the first two on an open client).
@@ -24,26 +28,32 @@ from pathlib import Path
 from typing import Any
 
 from bench.client import BoardClient
-from bench.errors import UsageError
+from bench.errors import DeviceError, UsageError
 from bench.experiments import registers as reg
 from bench.experiments.catalog import KINDS
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands, OperatorHands
-from bench.experiments.ident_plans import balanced_square_plan, board_square_plan, pilot_square_plan
+from bench.experiments.ident_plans import (
+    balanced_square_plan,
+    board_square_plan,
+    pilot_square_plan,
+    pressurise_ticks,
+)
 from bench.experiments.params import check_params
 from bench.experiments.plan import Plan
 from bench.identify.data import IdentData
-from bench.identify.errors import DataError
+from bench.identify.errors import DataError, ExcitationError
 from bench.identify.model_file import ModelFile
 from bench.identify.options import IDENT_DETRENDS, Criterion
-from bench.identify.pilot_rates import check_inside_stroke, half_period_rates, pilot_rates
+from bench.identify.pilot_rates import PilotError, check_inside_stroke, half_period_rates, pilot_rates
 from bench.identify.pipeline import DetrendChoice, Identification, identify, identify_choosing_detrend
 from bench.identify.structures import parse_structures
 from bench.report.identification import write_report
+from bench.store import RunStore, SampleRecord
 from bench.workflows.loaders import load_csv, load_run
 from bench.workflows.model_files import save_model
 from bench.workflows.session import SessionOptions, open_session, plant_settings
-from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, Mode
+from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, ErrorCode, FaultBit, Mode
 
 IDENT_TIME_TOLERANCE: float = 0.5
 """A CSV time column step longer than (1 + this) Ts is a gap; shorter than (1 - this) Ts is an error."""
@@ -95,36 +105,87 @@ IDENT_SQUARE_BURSTS: Mapping[str, Any] = {
     "start_mm": 100.0,
     "amplitude_pwm": 255,
     "half_period_s": (0.25, 0.45),
-    "retract_ratio": 1.227,
+    "retract_ratio": 1.44,
     "periods_per_burst": 5,
     "bursts": 6,
     "settle_s": 2.0,
     "warmup_periods": 1,
+    "pressurise_periods": 2,
+    "pressurise_half_s": 0.08,
 }
 """Position: the paper's square wave of +-255 ("the signal amplitude is set to 255 and -255", Section 2)
-with the rod free, in bursts from mid stroke. Each period extends for T_e drawn uniformly from
-half_period_s (once per burst on the board's generator, every period on the host-scheduled fallback) and
-retracts retract_ratio x T_e: the rod extends faster than it retracts (166 against 142 mm/s on the default
-plant, the area ratio). retract_ratio is measured by the pilot run before the estimation run (IDENT_PILOT,
-``bench/identify/pilot_rates.py``; a given retract ratio replaces it); the 1.227 here is only the nominal one
-(the default plant's zero-drift ratio from scripts/calibrate_plant.py) that sizes bursts for ``duration_s``
-(a residual drift only moves the rod within a burst, which the hold between bursts undoes)."""
+with the rod free, in bursts from mid stroke, each after a position hold of settle_s at start_mm. Each
+period extends for T_e drawn uniformly from half_period_s (once per burst on the board's generator, every
+period on the host-scheduled fallback) and retracts retract_ratio x T_e. The rod extends faster than it
+retracts (156 against 138 mm/s at full duty on the default plant) and reverses into a retraction more
+slowly (a lag of 182 ms against 65 ms: the cap chamber must bleed first), so the zero-drift ratio is well
+above the rate ratio 1.13. retract_ratio is measured by the pilot before the estimation run (IDENT_PILOT,
+``bench/identify/pilot_rates.py``; a given retract ratio replaces it); the 1.44 here, what the pilot
+measures on the default plant, only sizes the bursts for ``duration_s``.
+
+Pressurising pulses open every burst (pressurise_periods periods of pressurise_half_s out and as long back,
+host-written in open-loop mode, left out of the fit). The 3/2 valves vent both chambers while the rod is
+held, and out of vented chambers a full-duty stroke lunges until the rod has compressed the exhausting
+chamber enough for its meter-out exhaust to hold it: on the default plant the first +255 stroke from
+100 mm moves 20 / 62 / 95 mm in 0.1 / 0.2 / 0.3 s, at up to 440 mm/s, so a 0.35 s extension reaches the
+end stop (from 40 mm a 0.45 s one still does), and the first burst's extension tripped SOFT_LIMIT. Two
+periods of 80 ms pulses end before the rod gets going (the first moves it 13 mm) and leave the rod-side
+chamber at 7.0 bar and the cap side at 5.5 bar (supply 7 bar): the burst's first extension then covers
+what the later ones do to within 1 % at T_e = 0.25 and 0.45 s (a 20 mm bore: 3 %), where one period of
+50 ms pulses left it 3-25 % short (a 20 mm bore: 9-37 % long). The pulses leave the rod some 30 mm below
+where they start (100 -> 115 -> 68 mm from the initial rest).
+
+The warm-up burst (warmup_periods periods before the record window) leaves the rod where the holds bring
+it back to after a burst (the position loop stops short of start_mm: about 72 mm on the default plant), so
+every recorded burst starts from the same rest; with the first recorded burst from 100 mm instead the
+fit on the preset plant fell from 94.6 to 88.3 %. On the default plant the rod then stays within
+46..124 mm (soft limits 2..198 mm); one ratio for every T_e leaves a drift of up to 3.8 mm a period at
+the ends of half_period_s, which the hold after the burst undoes. A burst that trips a fault or leaves
+the soft limits fails the command (:func:`run_checked`)."""
 
 IDENT_PILOT: Mapping[str, Any] = {
-    "start_mm": 100.0,
+    "start_mm": IDENT_SQUARE_BURSTS["start_mm"],
     "amplitude_pwm": 255,
-    "half_period_s": 0.3,
+    "extend_s": 0.35,
+    "retract_ratio": 1.25,
     "periods": 3,
     "settle_s": 2.0,
+    "warmup_periods": 1,
+    "pressurise_periods": 2,
+    "pressurise_half_s": 0.08,
 }
-"""Position pilot run (before the estimation run, unless a retract ratio is given): a symmetric square wave
-of +-amplitude_pwm, ``periods`` periods of two half_period_s halves from start_mm, on the same generator as
-the excitation, the rod brought back in position mode after. From the excitation's own start_mm: the reversal
-lags depend on the chamber volumes (from 80 mm the default plant's ratio came out 1.211, from 100 mm 1.228).
-0.3 s reaches full speed (the transient is over in about 0.1 s; 0.25 s gave 1.204) and, on the default plant,
-moves 50 mm out, 43 mm back: the rod drifts 7 mm a period and stays within 100..170 mm (0.4 s reached
-192 mm). A plant with a 10 mm rod (99 mm/s retracting) reaches 197 mm and is refused
-(IDENT_PILOT_STOP_MARGIN_MM): give the retract ratio there."""
+"""Position pilot (before the estimation run, unless a retract ratio is given): one burst of ``periods``
+periods of +-amplitude_pwm that extend for extend_s (the bursts' mean T_e) and retract for retract_ratio x
+extend_s, on the same generator as the excitation, with the bursts' warm-up burst, hold and pressurising
+pulses before it; the rod brought back in position mode after. Its full-speed rates and reversal lags
+give the zero-drift ratio at the bursts' mean T_e (``bench/identify/pilot_rates.py``).
+
+It retracts about as long as the bursts do: on the default plant the rod reaches its retract speed only
+some 0.3 s after a reversal, so the slope over a short retraction's last half is too low. The symmetric
+pilot of 0.3 s halves this replaces measured 104 mm/s and a ratio of 1.74, with which the bursts walked
+into SOFT_MIN (and out of vented chambers, without the pulses, its first extension lunged from 100 to
+194.95 mm, 3 mm short of SOFT_MAX); from 100 mm, run at 1.0 / 1.227 / 1.49 it measured 109 / 126 /
+136 mm/s and ratios 1.72 / 1.56 / 1.48. So a pilot whose measured ratio is far from the one it ran at
+runs again at the measured one (IDENT_PILOT_RERUN_FRACTION). Its first run's 1.25 lies among the ratios
+of the plants at hand (the linear plant 0.96, the preset and a 20 mm bore 1.20-1.23, an 8 mm rod 1.40,
+the default plant 1.44), which keeps that run's drift to 12-13 mm a period (the linear plant down, the
+default one up).
+
+The warm-up burst and hold start it from the rest the bursts start from (after the pulses about 60 mm on
+the default plant, 80 mm on the preset): the ratio depends on the chamber volumes (the preset's was 1.226
+from 100 mm, is 1.196 from there). The pilot's runs then stay within 55..131 mm on the default plant,
+39..128 mm on the linear plant, 75..154 mm with an 8 mm rod. Three periods: the first extension has no half
+period before it for its lag, and two lags of each sign are needed (IDENT_PILOT_MIN_HALVES)."""
+
+IDENT_PILOT_RERUN_FRACTION: float = 0.1
+"""Pilot: a ratio measured this far (relative) from the one the pilot ran at runs the pilot again at the
+measured one (up to IDENT_PILOT_RUNS runs), since the retract rate it measures depends on how long it
+retracts (IDENT_PILOT). On the default plant: run at 1.25 it measured 1.50, run again at that 1.44 (4 %
+off: done); the linear plant runs twice as well (0.98 at 1.25, then 0.96); the preset (1.196) and a
+20 mm bore (1.225) once."""
+
+IDENT_PILOT_RUNS: int = 2
+"""Pilot: most runs of the pilot (each a run in ``ident.db``); the last one's ratio is used."""
 
 IDENT_PILOT_STEADY_FRACTION: float = 0.5
 """Pilot: each half period's rate is the slope over its last half (the first part is the reversal)."""
@@ -140,10 +201,14 @@ IDENT_PILOT_MIN_RATE_MM_S: float = 5.0
 
 IDENT_PILOT_RATIO_RANGE: tuple[float, float] = (0.5, 2.0)
 """Pilot: the measured retract ratio is clamped to this range (a cylinder's area ratio with its lags stays
-well inside it; the default plant's is 1.227); a clamped ratio is said in the output and model.json."""
+well inside it; the default plant's is 1.44); a clamped ratio is said in the output and model.json."""
 
-IDENT_PILOT_STOP_MARGIN_MM: float = 5.0
-"""Pilot: a rod within this of an end of the stroke reached a stop; the pilot is refused."""
+IDENT_PILOT_STOP_MARGIN_MM: float = 20.0
+"""Pilot: a rod that came within this of the board's soft limits (SOFT_MIN, SOFT_MAX, read from the board)
+is refused, as is a pilot that tripped a fault. The bursts' extensions are up to 0.1 s longer than the
+pilot's (0.45 against 0.35 s), their retractions as much times the ratio: 16 and 20 mm further at the
+default plant's 156 / 138 mm/s, so a pilot that close is that close to a fault in a burst. A 5 mm margin
+to the 0..200 mm stroke let a lunging pilot's 194.95 mm through, 3 mm short of SOFT_MAX."""
 
 IDENT_POSITION_EXCITATIONS: tuple[str, ...] = ("board", "host")
 """Who times the position square wave (the first is the default): the board's generator with
@@ -245,6 +310,11 @@ class IdentifyOptions:
         return self.excitation == IDENT_POSITION_EXCITATIONS[0]
 
 
+def _run_names(sources: list[str]) -> str:
+    """``run1/board0x10, run2/board0x10`` for the sources of the pilot's runs."""
+    return ", ".join(source.rsplit("#", 1)[-1] for source in sources)
+
+
 @dataclass(frozen=True)
 class BalancedDuty:
     """The position square wave's balanced duty: the retract ratio T_r / T_e, where it came from (the pilot
@@ -274,7 +344,8 @@ class BalancedDuty:
             f"- pilot: full-speed extend {pilot['extend_mm_s']:.4g} mm/s "
             f"(lag {pilot['extend_lag_s'] * 1e3:.0f} ms), retract {pilot['retract_mm_s']:.4g} mm/s "
             f"(lag {pilot['retract_lag_s'] * 1e3:.0f} ms), rate ratio {pilot['rate_ratio']:.4g}; "
-            f"zero drift at T_e = {pilot['extend_time_s']:g} s: {pilot['measured_ratio']:.4g}",
+            f"zero drift at T_e = {pilot['extend_time_s']:g} s: {pilot['measured_ratio']:.4g} "
+            f"(run at {pilot['run_at_ratio']:.4g}; pilot {_run_names(pilot['runs'])})",
         ]
         if pilot["clamped"]:
             lo, hi = IDENT_PILOT_RATIO_RANGE
@@ -284,12 +355,14 @@ class BalancedDuty:
 
 @dataclass(frozen=True)
 class ExcitationPlans:
-    """The estimation and validation plans of one identification and the board mode whose samples are
-    kept (the excitation's)."""
+    """The estimation and validation plans of one identification, the board mode whose samples are kept
+    (the excitation's) and how many ticks at the start of each stretch in that mode are left out (a warm-up
+    in the same mode: the host-scheduled square wave's)."""
 
     estimation: Plan
     validation: Plan
     mode: int
+    skip_ticks: int = 0
 
 
 @dataclass(frozen=True)
@@ -410,7 +483,8 @@ def excitation_plans(options: IdentifyOptions, retract_ratio: float | None = Non
             seed=IDENT_SQUARE_SEED + IDENT_VALIDATION_SEED_OFFSET,
             kind=f"{kind}_val",
         )
-        return ExcitationPlans(estimation, validation, int(kept))
+        skip = 0 if on_board else _pressurise_ticks(bursts)  # the host's pulses share the kept mode
+        return ExcitationPlans(estimation, validation, int(kept), skip)
     spec = MODELS.get(options.model or "")
     if spec is None:
         raise UsageError(
@@ -430,40 +504,155 @@ def excitation_plans(options: IdentifyOptions, retract_ratio: float | None = Non
     return ExcitationPlans(plans[0], plans[1], int(Mode.EXCITATION))
 
 
+def _pressurise_ticks(params: Mapping[str, Any]) -> int:
+    return pressurise_ticks(int(params["pressurise_periods"]), float(params["pressurise_half_s"]))
+
+
 def _role_progress(progress: Progress | None, role: str) -> Callable[[int, int], None] | None:
     return None if progress is None else functools.partial(progress, role)
+
+
+def _fault_names(faults: int) -> str:
+    return ", ".join(f.name or "" for f in FaultBit if f & faults) or f"0x{faults:02X}"
+
+
+PILOT_ADVICE: str = (
+    "check the air supply and the soft limits (SOFT_MIN, SOFT_MAX), or pass --retract-ratio to skip the pilot"
+)
+"""What to try when the pilot run trips a fault or leaves the soft limits."""
+
+
+def burst_advice(balance: BalancedDuty | None) -> str:
+    """What to try when an estimation or validation run trips a fault or leaves the soft limits."""
+    if balance is None:
+        return "check the air supply and the soft limits (SOFT_MIN, SOFT_MAX)"
+    origin = "given" if balance.pilot is None else "measured by the pilot"
+    return (
+        f"the balanced duty (retract ratio {balance.retract_ratio:.4g}, {origin}) did not keep the rod in "
+        "the stroke: check the air supply and the soft limits (SOFT_MIN, SOFT_MAX), or give another "
+        "--retract-ratio"
+    )
+
+
+async def run_checked(
+    executor: PlanExecutor,
+    plan: Plan,
+    role: str,
+    db_path: Path,
+    options: IdentifyOptions,
+    progress: Progress | None,
+    advice: str,
+) -> tuple[int, tuple[float, float]]:
+    """Run one identification plan and refuse it, with :class:`ExcitationError` (exit 1), when the board
+    latched a fault while it ran (a write refused for it, a fault in the recorded samples or still latched
+    after the run) or the rod left the board's soft limits. Returns the run's id and the soft limits
+    (SOFT_MIN, SOFT_MAX) in mm. Each run prepares the board by clearing its faults, so a fault this does not
+    report would be lost, and the run after it would fail on it or fit records cut short by it."""
+    client, board = executor.client, executor.board
+    purpose = "pilot run: retract ratio" if role == "pilot" else f"{role} run"
+    runs_before = _run_count(db_path)
+    try:
+        outcome = await executor.run(
+            plan,
+            db_path=db_path,
+            experiment=plan.kind,
+            registers=options.run_registers(),
+            extra_metadata={"purpose": f"identification of the {options.model} model ({purpose})"},
+            progress=_role_progress(progress, role),
+        )
+        run_id: int | None = outcome.run_id
+        refused: DeviceError | None = None
+    except DeviceError as exc:
+        if exc.code != ErrorCode.FAULT_ACTIVE:
+            raise
+        run_id, refused = None, exc
+    state = await client.read(board, [reg.SOFT_MIN, reg.SOFT_MAX, reg.FAULTS])
+    limits = (float(state[reg.SOFT_MIN]), float(state[reg.SOFT_MAX]))
+    latched = int(state[reg.FAULTS])
+    samples: list[SampleRecord] = []
+    where = f"the {role} run"
+    if run_id is not None or _run_count(db_path) > runs_before:  # else it failed before its record opened
+        with RunStore.open(db_path) as store:
+            info = store.run(run_id) if run_id is not None else store.runs()[-1]
+            samples = store.samples(info.run_id, board)
+        run_id = info.run_id
+        where = f"the {role} run (run {run_id} in {db_path})"
+    faulted = next((s for s in samples if s.faults), None)
+    if faulted is not None or latched or refused is not None:
+        names = _fault_names(faulted.faults if faulted is not None else latched)
+        at = ""
+        if faulted is not None:
+            at = f" at t = {faulted.time_s:.2f} s with the rod at {faulted.position_mm:.1f} mm"
+        elif run_id is None:
+            at = " before its record window opened (in the warm-up burst before it)"
+        raise ExcitationError(
+            f"{where} latched {names}{at} (soft limits {limits[0]:g}..{limits[1]:g} mm); the board idled "
+            f"the valves and the run is unusable: {advice}"
+        ) from refused
+    if samples:
+        low = min(s.position_mm for s in samples)
+        high = max(s.position_mm for s in samples)
+        if low < limits[0] or high > limits[1]:
+            raise ExcitationError(
+                f"{where}: the rod reached {low:.1f}..{high:.1f} mm, outside the soft limits "
+                f"{limits[0]:g}..{limits[1]:g} mm: {advice}"
+            )
+    assert run_id is not None  # a run that ended without a fault has recorded its window
+    return run_id, limits
+
+
+def _run_count(db_path: Path) -> int:
+    if not db_path.exists():
+        return 0
+    with RunStore.open(db_path) as store:
+        return len(store.runs())
 
 
 async def run_pilot(
     options: IdentifyOptions, executor: PlanExecutor, db_path: Path, progress: Progress | None = None
 ) -> BalancedDuty:
-    """The position pilot run (IDENT_PILOT, its own run in ``db_path``) and the retract ratio it measures.
-    A pilot that shows no motion or reaches a stop raises :class:`bench.identify.pilot_rates.PilotError`
-    (a device error, exit 1)."""
+    """The position pilot (IDENT_PILOT, each pass its own run in ``db_path``) and the retract ratio it
+    measures: a pass whose measured ratio differs from the one it ran at by more than
+    IDENT_PILOT_RERUN_FRACTION is run again at the measured one, up to IDENT_PILOT_RUNS passes, and the last
+    pass gives the ratio. A pass that trips a fault or comes within IDENT_PILOT_STOP_MARGIN_MM of the
+    board's soft limits, or shows no motion, raises :class:`bench.identify.pilot_rates.PilotError` (a device
+    error, exit 1)."""
+    ratio = float(IDENT_PILOT["retract_ratio"])
+    runs: list[str] = []
+    while True:
+        duty = await _pilot_pass(options, executor, db_path, progress, ratio)
+        runs.append(duty.source)
+        assert duty.pilot is not None
+        measured = float(duty.pilot["measured_ratio"])
+        if len(runs) == IDENT_PILOT_RUNS or abs(measured / ratio - 1.0) <= IDENT_PILOT_RERUN_FRACTION:
+            return BalancedDuty(duty.retract_ratio, duty.source, {**duty.pilot, "runs": runs})
+        ratio = duty.retract_ratio
+
+
+async def _pilot_pass(
+    options: IdentifyOptions, executor: PlanExecutor, db_path: Path, progress: Progress | None, ratio: float
+) -> BalancedDuty:
+    """One pilot run at the retract ratio ``ratio`` and what it measured."""
     on_board = options.on_board_generator
-    plan = pilot_square_plan(**IDENT_PILOT, on_board=on_board)
-    outcome = await executor.run(
-        plan,
-        db_path=db_path,
-        experiment=plan.kind,
-        registers=options.run_registers(),
-        extra_metadata={"purpose": "identification of the position model (pilot run: retract ratio)"},
-        progress=_role_progress(progress, "pilot"),
-    )
+    params = {**IDENT_PILOT, "retract_ratio": ratio}
+    plan = pilot_square_plan(**params, on_board=on_board)
+    try:
+        run_id, limits = await run_checked(executor, plan, "pilot", db_path, options, progress, PILOT_ADVICE)
+    except ExcitationError as exc:
+        raise PilotError(str(exc)) from exc
     mode = Mode.EXCITATION if on_board else Mode.OPEN_LOOP
     record = load_run(
         db_path,
         output="position_mm",
-        run_id=outcome.run_id,
+        run_id=run_id,
         board=options.board,
         split_at_gaps=True,
         mode=mode,
+        skip_ticks=0 if on_board else _pressurise_ticks(params),
     )
     halves = []
     for segment in record.segments:
-        check_inside_stroke(
-            segment.y, reg.engineering_range(reg.POSITION_SETPOINT), IDENT_PILOT_STOP_MARGIN_MM
-        )
+        check_inside_stroke(segment.y, limits, IDENT_PILOT_STOP_MARGIN_MM)
         halves += half_period_rates(
             segment.y,
             segment.u,
@@ -479,8 +668,9 @@ async def run_pilot(
         ratio_range=IDENT_PILOT_RATIO_RANGE,
         min_halves=IDENT_PILOT_MIN_HALVES,
     )
-    source = f"{db_path}#run{outcome.run_id}/board0x{options.board:02X}"
-    return BalancedDuty(rates.retract_ratio, source, {**rates.summary(), "run": source})
+    source = f"{db_path}#run{run_id}/board0x{options.board:02X}"
+    summary = {**rates.summary(), "run": source, "run_at_ratio": ratio}
+    return BalancedDuty(rates.retract_ratio, source, summary)
 
 
 async def acquire(
@@ -505,15 +695,8 @@ async def acquire(
     plans = excitation_plans(options, balance.retract_ratio if balance is not None else None)
     run_ids = []
     for plan, role in ((plans.estimation, "estimation"), (plans.validation, "validation")):
-        outcome = await executor.run(
-            plan,
-            db_path=db_path,
-            experiment=plan.kind,
-            registers=options.run_registers(),
-            extra_metadata={"purpose": f"identification of the {options.model} model ({role} run)"},
-            progress=_role_progress(progress, role),
-        )
-        run_ids.append(outcome.run_id)
+        run_id, _ = await run_checked(executor, plan, role, db_path, options, progress, burst_advice(balance))
+        run_ids.append(run_id)
     estimation, validation = (
         load_run(
             db_path,
@@ -522,6 +705,7 @@ async def acquire(
             board=options.board,
             split_at_gaps=options.split_at_gaps,
             mode=plans.mode,
+            skip_ticks=plans.skip_ticks,
         )
         for run_id in run_ids
     )

@@ -40,11 +40,14 @@ def test_linear_position_identification_recovers_eq6(position_model_dir) -> None
     model = load_model(position_model_dir / "model.json")
     truth = paper_model("position")
     assert model.fit_pct >= 90.0
-    # 15 s of bursts of 5 periods of (1 + 1.227) x 0.35 s on average: 4 bursts, one segment each, none
-    # across the holds between them; run 1 is the pilot, the validation the third run of the same command
+    # 15 s of bursts of 5 periods of (1 + 1.44) x 0.35 s on average (the nominal ratio sizes them): 4
+    # bursts, one segment each, none across the holds between them nor holding a pressurising pulse; runs 1
+    # and 2 are the pilot (eq 6's ratio, about 1, is 21 % from the 1.25 its first run is run at), the
+    # validation the run after the estimation run of the same command
     assert model.extra["segments"] == 4
     assert model.extra["validation"] == "separate run"
-    assert [s.rsplit("#", 1)[1] for s in model.extra["sources"]] == ["run2/board0x10", "run3/board0x10"]
+    assert [s.rsplit("#", 1)[1] for s in model.extra["sources"]] == ["run3/board0x10", "run4/board0x10"]
+    assert len(model.extra["pilot"]["runs"]) == 2
     assert velocity_gain(model.arx()) == pytest.approx(velocity_gain(truth), rel=0.02)
     identified, expected = poles(model.arx()), poles(truth)
     assert abs(identified[0] - expected[0]) < 0.005  # the near-integrator

@@ -17,7 +17,7 @@ from bench.experiments.hands import EmulatorHands
 from bench.identify.arx import velocity_gain
 from bench.identify.paper import paper_model
 from bench.identify.pilot_rates import PilotError, check_inside_stroke, half_period_rates, pilot_rates
-from bench.workflows.identification import IdentifyOptions, run_pilot
+from bench.workflows.identification import IDENT_PILOT_STOP_MARGIN_MM, IdentifyOptions, run_pilot
 from bench.workflows.model_files import load_model
 from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
 from emulator.plant.presets import PREVIOUS_DEFAULT, preset_path
@@ -82,9 +82,13 @@ def test_pilot_refuses_no_motion_a_stop_and_too_few_halves_and_clamps() -> None:
         measure(pwm, np.full(pwm.size, 100.0) + 0.0)
     with pytest.raises(PilotError, match="1 extend half period"):
         measure(pwm[:90], rod([(1, 30), (-1, 30), (1, 30)], 166.0, 142.0, 0.02, 0.04)[1])
-    with pytest.raises(PilotError, match="within 5 mm of a stop"):
-        check_inside_stroke(np.linspace(100.0, 197.0, 50), (0.0, 200.0), 5.0)
-    check_inside_stroke(np.linspace(100.0, 190.0, 50), (0.0, 200.0), 5.0)
+    # the soft limits, not the stroke, bound the pilot: the 194.95 mm a lunging pilot reached on the default
+    # plant once passed a 5 mm margin to the 200 mm stroke, and the board tripped SOFT_LIMIT at 198 mm
+    soft_limits = (2.0, 198.0)
+    for reached in ((100.0, 194.95), (100.0, 180.0), (21.0, 100.0)):
+        with pytest.raises(PilotError, match=r"within 20 mm of the soft limits 2\.\.198 mm"):
+            check_inside_stroke(np.linspace(*reached, 50), soft_limits, IDENT_PILOT_STOP_MARGIN_MM)
+    check_inside_stroke(np.linspace(23.0, 177.0, 50), soft_limits, IDENT_PILOT_STOP_MARGIN_MM)
     pwm, y = rod([(1, 30), (-1, 30)] * 3, 400.0, 100.0, 0.02, 0.02)  # a 4:1 rod: outside the sane range
     rates = measure(pwm, y)
     assert rates.measured_ratio > 2.0

@@ -183,6 +183,31 @@ def test_balanced_plan_draws_other_half_periods_for_another_seed_and_balances_th
     first_burst = next(s for s in plan.steps if getattr(s, "label", "") == "burst 1 period 1")
     warm_up = next(s for s in plan.steps if getattr(s, "label", "") == "warm-up period 1")
     assert warm_up.tick < plan.record.tick <= first_burst.tick
+    # with pressurising pulses every burst (the warm-up's too) opens with them, right before its first period
+    pressurised = balanced_square_plan(
+        start_mm=100.0,
+        amplitude_pwm=255,
+        half_period_s=(0.25, 0.45),
+        retract_ratio=1.227,
+        periods_per_burst=5,
+        bursts=2,
+        settle_s=2.0,
+        seed=1,
+        pressurise_periods=2,
+        pressurise_half_s=0.08,
+    )
+    writes = [s for s in pressurised.steps if "PWM_OPEN_LOOP" in getattr(s, "values", {})]
+    assert len(writes) == len(duties) + 3 * 4
+    for label in ("warm-up period 1", "burst 1 period 1", "burst 2 period 1"):
+        first = next(i for i, s in enumerate(writes) if s.label == label)
+        pulses = writes[first - 4 : first]
+        assert [(s.tick - writes[first].tick, s.values["PWM_OPEN_LOOP"]) for s in pulses] == [
+            (-32, 255),
+            (-24, -255),
+            (-16, 255),
+            (-8, -255),
+        ]
+        assert all("pressurising pulse" in s.label for s in pulses)
 
 
 def test_balanced_plan_refuses_bad_parameters() -> None:
