@@ -343,7 +343,9 @@ def test_7_a_closed_pipe_ends_the_command_quietly_as_unix_tools_do(
         timeout=120,
         check=False,
     )
-    assert out.returncode == 141, out.stderr  # 128 + SIGPIPE, as `yes | head -n 1`
+    # 128 + SIGPIPE, as `yes | head -n 1`; a check prints a few kB, which the pipe may take whole before
+    # head closes it (then it ends 0, as `seq 3 | head -n 1` does)
+    assert out.returncode in ((141,) if command == "monitor" else (0, 141)), out.stderr
     assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr
     assert len(out.stdout.splitlines()) == 1
 
