@@ -45,3 +45,28 @@ def test_a_wrong_password_is_an_error_after_a_few_tries(locked_broker: Broker) -
 def test_the_right_password_connects(locked_broker: Broker) -> None:
     done = _bridge(f"mqtt://lab:right-password@127.0.0.1:{locked_broker.port}", "--duration", "0.5", "--json")
     assert done.returncode == 0, done.stderr
+
+
+def test_a_campaign_stops_early_with_exit_2_when_the_broker_refuses_it(
+    locked_broker: Broker, tmp_path: Path
+) -> None:
+    campaign = tmp_path / "long.toml"
+    campaign.write_text(
+        '[campaign]\nname = "long"\n[columns.simulation]\nplant = "linear"\n'
+        "registers = { FORCE_LIMIT = 0 }\n[device]\nWATCHDOG_MS = 500\n"
+        '[[experiment]]\nname = "pstep"\nkind = "position_step"\nstart_mm = 100.0\ntarget_mm = 120.0\n'
+        "pre_s = 0.5\nduration_s = 5.0\nsettle_s = 0.5\nrepeats = 100\n"
+    )
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "bench", "campaign", "run", str(campaign), "--out", str(out),
+         "--mqtt", f"mqtt://lab:wrong@127.0.0.1:{locked_broker.port}"],
+        capture_output=True, text=True, env=ENV, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "--mqtt: MQTT broker" in done.stderr and "refused the connection 3 times" in done.stderr
+    assert "campaign resume" in done.stderr and "wrong" not in done.stderr
+    runs = sorted((out / "runs").rglob("*.db"))
+    assert len(runs) < 10  # it stopped within seconds, not after the 100 runs
+    assert (out / "campaign.json").is_file()  # the folder stays resumable
+    assert not (out / "report.md").exists()
