@@ -20,9 +20,7 @@ The file's layout (see ``bench/campaigns/paper.toml`` for a full example)::
 
 from __future__ import annotations
 
-import hashlib
 import re
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -33,6 +31,7 @@ from bench.campaign.schema import COLUMNS, CampaignSpec, ColumnSpec, ExperimentS
 from bench.experiments.catalog import KINDS
 from bench.experiments.params import ParamError, check_params
 from bench.launcher import DEFAULT_SEED, PLANTS
+from bench.tomlfile import read_toml
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
 
 MAX_REPEATS: int = 100
@@ -139,19 +138,8 @@ class _Ctx:
 def load_campaign(path: Path | str) -> CampaignSpec:
     """Parse and validate the campaign file at ``path`` (nothing is contacted or moved)."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise CampaignError(p, "", "no such file") from None
-    except OSError as exc:
-        raise CampaignError(p, "", f"cannot read: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise CampaignError(p, "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(p, "", f"not valid TOML: {exc}") from None
-    return parse_campaign(data, p, hashlib.sha256(raw).hexdigest())
+    data, sha256 = read_toml(p, CampaignError)
+    return parse_campaign(data, p, sha256)
 
 
 def _columns(ctx: _Ctx, data: Mapping[str, Any]) -> tuple[ColumnSpec, ...]:

@@ -2,27 +2,16 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from bench.errors import BenchError, UsageError
+from bench.tomlfile import FileKeyError
 
 SWEEP_EXTRA = "sweep"
 """The optional dependencies the sweep commands need: ``pip install 'pneumo-hil[sweep]'``."""
 
 
-class SweepError(UsageError):
-    """A sweep file (or sweep directory) cannot be used; nothing has been written.
-
-    ``key`` is the dotted path of the offending value, e.g. ``parameter[2].high`` (``parameter[2]`` is the
-    third ``[[parameter]]`` table, counting from 0), or ``""`` for the whole file.
-    """
-
-    def __init__(self, path: Path | str, key: str, reason: str) -> None:
-        self.path = str(path)
-        self.key = key
-        self.reason = reason
-        where = f"{self.path}: {key}" if key else self.path
-        super().__init__(f"{where}: {reason}")
+class SweepError(FileKeyError):
+    """A sweep file (or sweep directory) cannot be used; nothing has been written (``key``: e.g.
+    ``parameter[2].high``, the third ``[[parameter]]`` table's)."""
 
 
 class MissingExtra(UsageError):

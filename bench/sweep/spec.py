@@ -45,6 +45,7 @@ from bench.sweep.overrides import (
     task_campaign,
 )
 from bench.sweep.sampling import DISTRIBUTIONS, SAMPLERS, Design, Distribution
+from bench.tomlfile import read_toml
 
 TOP_LEVEL: tuple[str, ...] = ("sweep", "parameter", "criterion", "report")
 SWEEP_KEYS: tuple[str, ...] = (
@@ -266,19 +267,8 @@ def load_sweep(path: Path | str, campaign_path: Path | str | None = None) -> Swe
     """Parse and validate the sweep file at ``path`` (nothing runs, nothing is written). ``campaign_path``
     replaces the file's ``campaign`` (a sweep directory resumes from its own copy)."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise SweepError(p, "", "no such file") from None
-    except OSError as exc:
-        raise SweepError(p, "", f"cannot read: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise SweepError(p, "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(p, "", f"not valid TOML: {exc}") from None
-    return parse_sweep(data, p, hashlib.sha256(raw).hexdigest(), campaign_path)
+    data, sha256 = read_toml(p, SweepError)
+    return parse_sweep(data, p, sha256, campaign_path)
 
 
 def _base_campaign(
