@@ -26,27 +26,35 @@ FOLDER: Path = Path(__file__).resolve().parent
 """Where the built-in campaign files are (inside the installed package)."""
 
 
+def builtin_files(folder: Path) -> dict[str, Path]:
+    """Name -> file of every ``<name>.toml`` in ``folder`` (the built-in campaigns, or the sweeps)."""
+    return {path.stem: path for path in sorted(folder.glob(f"*{CAMPAIGN_SUFFIX}"))}
+
+
+def resolve_file(text: str | Path, builtin: Mapping[str, Path], what: str) -> Path:
+    """The file ``text`` names: an existing file, else a built-in one's name (UsageError naming the
+    built-in ones, ``what`` being "campaign" or "sweep", when it is neither)."""
+    path = Path(text)
+    if path.is_file():
+        return path
+    if str(text) in builtin:
+        return builtin[str(text)]
+    if path.is_dir():
+        raise UsageError(f"{str(text)!r} is a folder, not a {what} file (resume a results folder with "
+                         f"'pneumo-bench {what} resume')")  # fmt: skip
+    names = ", ".join(builtin) or "none"
+    raise UsageError(f"no {what} file {str(text)!r}, and no built-in {what} of that name (built-in: {names})")
+
+
 def builtin_campaigns() -> dict[str, Path]:
     """Name -> file of every built-in campaign, by name."""
-    return {path.stem: path for path in sorted(FOLDER.glob(f"*{CAMPAIGN_SUFFIX}"))}
+    return builtin_files(FOLDER)
 
 
 def resolve_campaign(text: str | Path) -> Path:
     """The campaign file ``text`` names: an existing file, else a built-in campaign's name (UsageError naming
     the built-in ones when it is neither)."""
-    path = Path(text)
-    if path.is_file():
-        return path
-    builtin = builtin_campaigns()
-    if str(text) in builtin:
-        return builtin[str(text)]
-    if path.is_dir():
-        raise UsageError(f"{str(text)!r} is a folder, not a campaign file (resume a results folder with "
-                         "'pneumo-bench campaign resume')")  # fmt: skip
-    names = ", ".join(builtin) or "none"
-    raise UsageError(
-        f"no campaign file {str(text)!r}, and no built-in campaign of that name (built-in: {names})"
-    )
+    return resolve_file(text, builtin_campaigns(), "campaign")
 
 
 def description(path: Path) -> str:

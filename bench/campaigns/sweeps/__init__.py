@@ -10,9 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bench.errors import UsageError
-
-SWEEP_SUFFIX = ".toml"
+from bench.campaigns import builtin_files, resolve_file
 
 FOLDER: Path = Path(__file__).resolve().parent
 """Where the built-in sweep files are (inside the installed package)."""
@@ -20,17 +18,10 @@ FOLDER: Path = Path(__file__).resolve().parent
 
 def builtin_sweeps() -> dict[str, Path]:
     """Name -> file of every built-in sweep."""
-    return {path.stem: path for path in sorted(FOLDER.glob(f"*{SWEEP_SUFFIX}"))}
+    return builtin_files(FOLDER)
 
 
 def resolve_sweep(text: str | Path) -> Path:
     """The sweep file ``text`` names: an existing file, else a built-in sweep's name (UsageError naming the
     built-in ones when it is neither)."""
-    path = Path(text)
-    if path.is_file():
-        return path
-    builtin = builtin_sweeps()
-    if str(text) in builtin:
-        return builtin[str(text)]
-    names = ", ".join(builtin) or "none"
-    raise UsageError(f"no sweep file {str(text)!r}, and no built-in sweep of that name (built-in: {names})")
+    return resolve_file(text, builtin_sweeps(), "sweep")
