@@ -44,8 +44,11 @@ async def test_real_time_plan_with_an_operator(tmp_path: Path) -> None:
             assert client.time_mode is TimeMode.ACCELERATED
             executor = PlanExecutor(client, 0x10, OperatorHands(operator))
             plan = force_step_plan()
+            # at 10x a 500 ms watchdog is 50 ms of wall time, which a loaded machine's scheduler can
+            # miss between two keep-alives; this test is about the schedule, not the watchdog
+            registers = {"FORCE_LIMIT": 0, "WATCHDOG_MS": 5000}
             outcome = await executor.run(
-                plan, db_path=tmp_path / "rt.db", experiment="force_step", registers={"FORCE_LIMIT": 0}
+                plan, db_path=tmp_path / "rt.db", experiment="force_step", registers=registers
             )
         finally:
             await client.close()
