@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-import httpx
+import httpx2
 from websockets.asyncio.client import connect
 
 from bench.campaign.layout import ResultsDir
@@ -67,7 +67,7 @@ async def test_a_campaign_serves_its_own_dashboard_while_it_runs(tmp_path: Path,
     try:
         result = await run_campaign(spec, results, stream=stream)
         await asyncio.wait_for(watcher, 10.0)
-        async with httpx.AsyncClient() as http:
+        async with httpx2.AsyncClient() as http:
             page = await http.get(url, follow_redirects=True)
             runs = await http.get(f"{base}/api/runs")  # the cookie: the results folder is open there
     finally:
