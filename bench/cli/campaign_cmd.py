@@ -201,7 +201,6 @@ def _list(args: argparse.Namespace) -> int:
 
 async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> int:
     import asyncio
-    import contextlib
 
     from bench.campaign.runner import run_campaign
     from bench.recording import RecordStream
@@ -229,29 +228,18 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
             fail(f"--dashboard {args.dashboard}: {exc}")
             return EXIT_USAGE
     try:
-        campaign = asyncio.ensure_future(
-            run_campaign(spec, results, port=args.port, baudrate=args.baud, stream=stream)
-        )
-        refused = None
-        if sink is not None:  # a broker that refuses the credentials is a mistake to stop at, not ride out
-            refused = asyncio.ensure_future(sink.publisher.wait_refused())
-        try:
-            await asyncio.wait({campaign, refused} - {None}, return_when=asyncio.FIRST_COMPLETED)
-        except BaseException:  # Ctrl-C: the campaign ends its run in progress as aborted, then this raises
-            campaign.cancel()
-            await asyncio.wait({campaign})
-            raise
-        finally:
-            if refused is not None and not refused.done():
-                refused.cancel()
-        if refused is not None and refused.done() and not refused.cancelled() and not campaign.done():
-            campaign.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await campaign
-            kept = f"the runs completed are kept ('pneumo-bench campaign resume {results.root}')"
-            fail(f"--mqtt: {refused.result()}; {kept}")
-            return EXIT_USAGE
-        result = campaign.result()
+        campaign = run_campaign(spec, results, port=args.port, baudrate=args.baud, stream=stream)
+        if sink is None:
+            result = await campaign
+        else:  # a broker that refuses the credentials is a mistake to stop at, not ride out
+            from bench.mqtt import BrokerRefused
+
+            try:
+                result = await sink.publisher.unless_refused(campaign)
+            except BrokerRefused as exc:
+                kept = f"the runs completed are kept ('pneumo-bench campaign resume {results.root}')"
+                fail(f"--mqtt: {exc}; {kept}")
+                return EXIT_USAGE
     finally:
         if sink is not None:
             await asyncio.shield(sink.close())

@@ -22,8 +22,9 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import asdict, dataclass
+from typing import TypeVar
 
 import aiomqtt
 
@@ -40,6 +41,8 @@ from bench.mqtt.outqueue import Outgoing, OutgoingQueue
 from bench.mqtt.payloads import encode_stats
 from bench.mqtt.settings import MqttSettings
 from bench.mqtt.topics import AVAILABILITY_OFFLINE, AVAILABILITY_ONLINE, QOS_CONTROL, Topics
+
+T = TypeVar("T")
 
 QUEUE_MESSAGES: int = 2000
 """Capacity of the outgoing queue in messages (8 boards x 10 batches/s = 25 s of telemetry). When full, the
@@ -191,6 +194,28 @@ class MqttPublisher:
             await asyncio.Event().wait()  # the loop ended without a refusal (closing): nothing to report
         assert refused is not None
         return refused
+
+    async def unless_refused(self, work: Awaitable[T]) -> T:
+        """``work``'s result, unless the broker refuses this client for good first: then ``work`` is
+        cancelled, waited for, and :class:`BrokerRefused` raised. A producer whose output is only worth
+        having with its MQTT view (a campaign run with ``--mqtt``) stops at wrong credentials this way."""
+        task = asyncio.ensure_future(work)
+        refused = asyncio.ensure_future(self.wait_refused())
+        try:
+            await asyncio.wait({task, refused}, return_when=asyncio.FIRST_COMPLETED)
+        except BaseException:  # cancelled (Ctrl-C): the work ends its own way first
+            task.cancel()
+            await asyncio.wait({task})
+            raise
+        finally:
+            if not refused.done():
+                refused.cancel()
+        if not task.done():
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+            raise refused.result()
+        return task.result()
 
     async def wait_connected(self, timeout_s: float) -> bool:
         """True once connected (for tools and tests; producers never need to wait)."""
