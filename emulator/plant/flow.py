@@ -84,6 +84,56 @@ def port_flow(p_src: float, p_ch: float, o: Orifice) -> tuple[float, float]:
     return -o.g_lam * (p_ch - p_src), -o.g_lam
 
 
+def flow_between(p_a: float, p_b: float, o: Orifice) -> tuple[float, float, float]:
+    """Mass flow (kg/s) from a node at ``p_a`` into a node at ``p_b`` through ``o`` (negative: from b into
+    a), by ISO 6358, and its derivatives with respect to ``p_a`` (>= 0) and ``p_b`` (<= 0)."""
+    if p_a >= p_b:
+        r = p_b / p_a
+        if r <= o.b:
+            return o.k * p_a, o.k, 0.0
+        if r < o.b_lam:
+            s = (r - o.b) * o.inv_1mb
+            phi = math.sqrt(1.0 - s * s)
+            dphi = -s * o.inv_1mb / phi
+            return o.k * p_a * phi, o.k * (phi - r * dphi), o.k * dphi
+        return o.g_lam * (p_a - p_b), o.g_lam, -o.g_lam
+    q, d_b, d_a = flow_between(p_b, p_a, o)
+    return -q, -d_a, -d_b
+
+
+def _phi(r: float, b: float) -> float:
+    """ISO 6358's subsonic factor at pressure ratio ``r`` (1 when choked)."""
+    if r <= b:
+        return 1.0
+    s = (r - b) / (1.0 - b)
+    return math.sqrt(max(0.0, 1.0 - s * s))
+
+
+def series_conductance(c1: float, b1: float, c2: float, b2: float) -> tuple[float, float]:
+    """(C, b) of two ISO 6358 elements in series, ``c1`` upstream: C from the choked flow of the pair (the
+    downstream element choked at the pressure x Pu between them, c1 phi1(x) = c2 x, or the upstream element
+    choked when c2 b1 >= c1), b from the pair's pressure drop at small flows, where each element's drop is
+    q^2 (1 - b_i) / (2 C_i^2 rho^2 P): (1 - b) / C^2 = sum (1 - b_i) / C_i^2. A zero conductance is no
+    element (the other is returned)."""
+    if c1 <= 0.0:
+        return c2, b2
+    if c2 <= 0.0:
+        return c1, b1
+    if c2 * b1 >= c1:
+        c = c1
+    else:
+        lo, hi = b1, 1.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if c1 * _phi(mid, b1) - c2 * mid > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        c = c2 * 0.5 * (lo + hi)
+    b = 1.0 - c * c * ((1.0 - b1) / (c1 * c1) + (1.0 - b2) / (c2 * c2))
+    return c, max(0.0, b)
+
+
 def pressure_pa(mass_kg: float, volume_m3: float, p_atm_pa: float, rho_atm_kg_m3: float, n: float) -> float:
     """Polytropic chamber pressure P = Pa (rho / rho_a)^n with rho = mass / volume."""
     return p_atm_pa * (mass_kg / (rho_atm_kg_m3 * volume_m3)) ** n

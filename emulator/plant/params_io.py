@@ -53,6 +53,7 @@ def from_mapping(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
     """Build the parameter dataclass ``cls`` from a (parsed TOML/JSON) mapping, validating every value."""
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    data = _expand_aliases(cls, data, prefix)
     for key in data:
         if key not in names:
             raise InvalidParameterError(f"{prefix}{key}", f"unknown parameter (known: {sorted(names)})")
@@ -63,6 +64,23 @@ def from_mapping(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
         if prefix and not exc.name.startswith(prefix):
             raise InvalidParameterError(f"{prefix}{exc.name}", str(exc).split(": ", 1)[1]) from None
         raise
+
+
+def _expand_aliases(cls: type, data: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """``data`` with the keys of ``cls.ALIASES`` (an earlier file's key -> the fields it sets) replaced by
+    the fields they stand for; a file that gives both an alias and one of its fields is refused."""
+    aliases: dict[str, tuple[str, ...]] = getattr(cls, "ALIASES", {})
+    if not any(key in aliases for key in data):
+        return data
+    out = {k: v for k, v in data.items() if k not in aliases}
+    for key, fields in aliases.items():
+        if key not in data:
+            continue
+        for name in fields:
+            if name in data:
+                raise InvalidParameterError(f"{prefix}{name}", f"given twice: also by {prefix}{key}")
+            out[name] = data[key]
+    return out
 
 
 def to_mapping(params: Any) -> dict[str, Any]:

@@ -1,25 +1,34 @@
 """The physical plant: a double-acting single-rod cylinder driven by two on/off valves.
 
 States: rod position x and velocity v, the air masses m1, m2 of the cap-side (1) and rod-side (2)
-chambers; the stuck flag of the friction model. Equations (Richer & Hurmuzlu 2000, ISO 6358):
+chambers, the air masses mL1, mL2 of the chambers' supply lines (only where a line has a volume); the
+stuck flag of the friction model; the PWM generator's phase and each valve armature's lift (exact
+functions of the commands, :mod:`emulator.plant.valves`). Equations (Richer & Hurmuzlu 2000, ISO 6358):
 
 - volumes V1 = V01 + A1 x, V2 = V02 + A2 (L - x); pressures Pi = Pa (mi / (rho_a Vi))^n (polytropic);
-- dm1/dt = w_s1 q(Ps, P1) + w_e1 q(Pa, P1) - c_p (P1 - P2); dm2/dt = w_s2 q(Ps, P2) + w_e2 q(Pa, P2)
-  + c_p (P1 - P2) - c_r (P2 - Pa), with q the ISO 6358 port flow (:mod:`emulator.plant.flow`) and w the
-  valve weights (:mod:`emulator.plant.valves`);
+  a line's pressure PLi = Pa mLi / (rho_a VLi) (isothermal: a thin tube exchanges its heat);
+- dm1/dt = w_s1 q(PS1, P1) + w_e1 q(Pa, P1) - c_p (P1 - P2); dm2/dt = w_s2 q(PS2, P2) + w_e2 q(Pa, P2)
+  + c_p (P1 - P2) - c_r (P2 - Pa), with q the ISO 6358 port flow (:mod:`emulator.plant.flow`), w the
+  valve weights (:mod:`emulator.plant.valves`: armature lift, arrangement, series restriction) and PSi
+  the supply the valve sees: the line pressure PLi, or the regulator's Ps where the line has no volume;
+- dmLi/dt = q(Ps, PLi) - w_si q(PLi, Pi): the regulator refills the line through its restriction while
+  the valve draws from it (the supply sags while a chamber fills);
 - (M + m_payload) dv/dt = F - F_f(v) + F_g, F = P1 A1 - P2 A2 - Pa Ar (what the force sensor reads),
   F_f the friction model of :mod:`emulator.plant.friction` (default Stribeck + Coulomb + viscous), stuck
   while |F + F_g| <= its breakaway force; F_g = +/-(M + m_payload) g along the rod when vertical;
 - inelastic end stops at 0 and L; a clamped rod has v = 0.
 
-Integration (fixed step of at most ``integrator.max_step_s``, split at every valve switching instant so
-each substep has constant valves): a leapfrog (drift half a step, kick, drift half a step) for the
+Integration (fixed step of at most ``integrator.max_step_s``, split at every instant a valve armature
+starts or stops moving, its weights taken at each substep's midpoint): a leapfrog (drift half a step, kick, drift half a step) for the
 mechanics, with the forces at mid-step, the viscous term implicit (the theta-method below) and a
 projection onto v = 0 with a stuck state at each velocity zero crossing; for each chamber's mass a
 linearly implicit theta-method, m+ = m + h f / (1 + theta z), z = -h df/dm, whose theta goes from
 1/2 (second order) when the flow is not stiff to 1 (L-stable) when it is, so the stiff laminar flow
-at small volumes neither rings nor settles on a wrong pressure, and the mass stays positive; a step
-that would carry a chamber past the pressure of what it is connected to is cut there. Masses rather
+at small volumes neither rings nor settles on a wrong pressure, and the mass stays positive; a chamber
+with a line volume steps together with its line by the same method on their 2 x 2 Jacobian (the matrix
+I - theta h J of a compartmental system is an M-matrix: no ringing, and the mass leaving the line is the
+mass entering the chamber exactly); a step that would carry a chamber past the pressure of what it is
+connected to is cut there. Masses rather
 than pressures are the states, so the air mass is conserved exactly when no air flows; pressures
 follow from masses and volumes. Error against a 100x smaller step: see ``docs/plant.md``
 (``benchmarks/bench_plant.py`` measures it).
@@ -32,25 +41,25 @@ import math
 from emulator.plant.base import MOUNTING_NAMES, PlantBase, gravity_direction
 from emulator.plant.flow import (
     R_AIR_J_KG_K,
-    choked_flow_coefficient,
-    make_orifice,
+    Orifice,
+    flow_between,
     mass_kg,
     port_flow,
     pressure_pa,
 )
 from emulator.plant.friction import make_friction
+from emulator.plant.paths import ChamberPaths
 from emulator.plant.physical_params import PRESSURE_CEILING_FACTOR, PRESSURE_FLOOR_FRACTION, PhysicalParams
 from emulator.plant.units import M3_PER_CM3, MM_PER_M
 from emulator.plant.validation import InvalidParameterError
-from emulator.plant.valves import schedule
+from emulator.plant.valves import PWM_START, Armature, Pwm, Substep, initial_armatures, schedule
 from protocol.constants import PWM_MAX
 
 _SCHEDULE_CACHE_LIMIT = 8192
 LARGE_STEP = 0.1  # a mass step beyond this fraction of the chamber's air is checked against the bounds
 
-Substeps = list[tuple[int, float, float, float, float, float]]
-"""One sample's substeps: (count, length in s, weights supply 1, exhaust 1, supply 2, exhaust 2) per
-constant-valve segment."""
+Substeps = list[Substep]
+"""One sample's substeps: (count, length in s, weights supply 1, exhaust 1, supply 2, exhaust 2)."""
 
 
 def _limit_step(
@@ -90,6 +99,50 @@ def _end_stop(x: float, stroke: float) -> tuple[float, float, bool]:
     return (0.0 if x <= 0.0 else stroke), 0.0, True
 
 
+def _line_step(
+    h: float,
+    ps: float,
+    pl: float,
+    ml: float,
+    line: Orifice,
+    ws: float,
+    sup: Orifice,
+    pc: float,
+    mc: float,
+    n: float,
+    f_rest: float,
+    j_rest: float,
+) -> tuple[float, float]:
+    """(dm_line, dm_chamber) of one step of a chamber and its supply line together: the regulator at ``ps``
+    refills the line (pressure ``pl``, mass ``ml``, isothermal) through ``line``, the valve path ``sup`` at
+    weight ``ws`` carries air from the line into the chamber (``pc``, ``mc``, exponent ``n``), whose other
+    net inflow is ``f_rest`` with derivative ``j_rest`` = d f_rest / d pc. The theta-method of the chamber
+    on the pair's 2 x 2 Jacobian (theta from the stiffer diagonal): the line-to-chamber flow enters both rows
+    with opposite signs, so the step moves exactly as much air out of the line as into the chamber."""
+    q_reg, j_reg = port_flow(ps, pl, line)
+    q = da = db = 0.0
+    if ws:
+        q, da, db = flow_between(pl, pc, sup)
+        q, da, db = ws * q, ws * da, ws * db
+    f_line = q_reg - q
+    f_ch = q + f_rest
+    k_line = pl / ml
+    k_ch = n * pc / mc
+    j11 = (j_reg - da) * k_line
+    j12 = -db * k_ch
+    j21 = da * k_line
+    j22 = (db + j_rest) * k_ch
+    z = -h * min(j11, j22)
+    theta_h = h * (1.0 + 2.0 * z) / (2.0 + 2.0 * z)
+    a11, a12, a21, a22 = 1.0 - theta_h * j11, -theta_h * j12, -theta_h * j21, 1.0 - theta_h * j22
+    det = a11 * a22 - a12 * a21
+    d_line = h * (f_line * a22 - a12 * f_ch) / det
+    d_ch = h * (a11 * f_ch - a21 * f_line) / det
+    if ml + d_line > ml * ps / pl:  # the line never fills past the regulator's pressure
+        d_line = ml * (ps / pl - 1.0)
+    return d_line, d_ch
+
+
 def clip_pwm(pwm: int) -> int:
     """The duty as the valve driver takes it: a whole count within -255..255."""
     u = int(pwm)
@@ -119,12 +172,12 @@ class PhysicalPlant(PlantBase):
         self._rho_a = air.atmosphere_pa / (R_AIR_J_KG_K * air.temperature_k)
         self._n = air.polytropic_exponent
         self._p_floor = PRESSURE_FLOOR_FRACTION * air.atmosphere_pa
-        vp, t = p.valves, air.temperature_k
-        b, b_lam = vp.critical_ratio, vp.laminar_ratio
-        self._supply_1 = make_orifice(choked_flow_coefficient(vp.c_supply_1_dm3_s_bar, t), b, b_lam)
-        self._exhaust_1 = make_orifice(choked_flow_coefficient(vp.c_exhaust_1_dm3_s_bar, t), b, b_lam)
-        self._supply_2 = make_orifice(choked_flow_coefficient(vp.c_supply_2_dm3_s_bar, t), b, b_lam)
-        self._exhaust_2 = make_orifice(choked_flow_coefficient(vp.c_exhaust_2_dm3_s_bar, t), b, b_lam)
+        self._paths = ChamberPaths(p)
+        paths = self._paths
+        self._supply_1, self._exhaust_1, self._supply_2, self._exhaust_2 = paths.orifices
+        self._line_1, self._line_2 = paths.lines
+        self._vline_1, self._vline_2 = paths.line_volumes_m3
+        self._valves = paths.valve_setup(p.integrator.sample_time_s, p.integrator.max_step_s)
         self._leak_piston = p.leakage.piston_kg_s_pa
         self._leak_rod = p.leakage.rod_seal_kg_s_pa
         # friction and mechanics
@@ -134,7 +187,9 @@ class PhysicalPlant(PlantBase):
         mounting = MOUNTING_NAMES[p.mechanics.mounting]
         self._gravity = p.mechanics.gravity_m_s2 * gravity_direction(mounting)
         self._max_step = p.integrator.max_step_s
-        self._cache: dict[tuple[int, float, float], tuple[Substeps, float, float]] = {}
+        self._cache: dict[
+            tuple[int, Pwm, tuple[Armature, ...]], tuple[Substeps, Pwm, tuple[Armature, ...]]
+        ] = {}
         super().__init__(p.sensors, p.integrator.sample_time_s, seed, mounting)
 
     def _reset_state(self) -> None:
@@ -149,8 +204,11 @@ class PhysicalPlant(PlantBase):
         v1, v2 = self._volumes(self._x)
         self._m1 = mass_kg(p.initial.pressure_1_pa, v1, self._pa, self._rho_a, self._n)
         self._m2 = mass_kg(p.initial.pressure_2_pa, v2, self._pa, self._rho_a, self._n)
-        self._carry_1 = 0.0
-        self._carry_2 = 0.0
+        # the lines start charged to the supply (the regulator is on)
+        self._ml1 = self._supply_pa * self._vline_1 / (self._pa / self._rho_a)
+        self._ml2 = self._supply_pa * self._vline_2 / (self._pa / self._rho_a)
+        self._pwm = PWM_START
+        self._armatures = initial_armatures(self._valves.layout)
         self._time_s = 0.0
 
     # -- helpers --------------------------------------------------------------------------------------
@@ -163,33 +221,18 @@ class PhysicalPlant(PlantBase):
         self._inv_mass = 1.0 / total
         self._gravity_force = total * self._gravity
 
-    def _segments(self, u: int) -> tuple[Substeps, float, float]:
-        """Substeps of one sample at duty ``u`` and the valves' carries after it (cached per duty and the
-        carries before it)."""
-        key = (u, self._carry_1, self._carry_2)
+    def _segments(self, u: int) -> Substeps:
+        """Substeps of one sample at duty ``u`` (cached per duty and the valves' state before it); advances
+        the valves' state."""
+        key = (u, self._pwm, self._armatures)
         plan = self._cache.get(key)
         if plan is None:
-            vp = self.params.valves
-            segs, c1, c2 = schedule(
-                u,
-                self._carry_1,
-                self._carry_2,
-                layout=vp.layout,
-                mode=vp.mode,
-                sample_s=self.ts_s,
-                period_s=vp.pwm_period_s,
-                t_on=vp.opening_delay_s,
-                t_off=vp.closing_delay_s,
-            )
-            steps = []
-            for s in segs:
-                n = max(1, math.ceil(s.duration_s / self._max_step - 1e-9))
-                steps.append((n, s.duration_s / n, s.supply_1, s.exhaust_1, s.supply_2, s.exhaust_2))
-            plan = (steps, c1, c2)
+            plan = schedule(u, self._pwm, self._armatures, self._valves)
             if len(self._cache) >= _SCHEDULE_CACHE_LIMIT:
                 self._cache.clear()
             self._cache[key] = plan
-        return plan
+        steps, self._pwm, self._armatures = plan
+        return steps
 
     def _pressure_in_bounds(self, p: float, volume_m3: float) -> tuple[float, float]:
         """(pressure, mass) of a chamber whose pressure left the safety net, put back on its edge."""
@@ -199,20 +242,21 @@ class PhysicalPlant(PlantBase):
     # -- the board's side -------------------------------------------------------------------------
     def step(self, pwm: int) -> None:
         """Hold ``pwm`` (clipped to -255..255) for one sample Ts and integrate the plant over it."""
-        steps, self._carry_1, self._carry_2 = self._segments(clip_pwm(pwm))
-        self._integrate(steps)
+        self._integrate(self._segments(clip_pwm(pwm)))
         self._time_s += self.ts_s
         self._sample_sensors()
 
     def _integrate(self, steps: Substeps) -> None:
         """Advance the state over one sample's substeps by the scheme of the module docstring.
 
-        Per substep: drift x half a step; the chamber pressures at mid-step and each chamber's mass step;
-        the kick of v with the forces at mid-step; drift the second half. Everything the loop needs is a
-        local variable, and only rare events (an end stop, the pressure safety net, a large mass step)
-        call out of it: this loop is the plant's hot path.
+        Per substep: drift x half a step; the chamber pressures at mid-step and each chamber's mass step
+        (with its line's, where it has one: :func:`_line_step`); the kick of v with the forces at mid-step;
+        drift the second half. Everything the loop needs is a local variable, and only rare events (an end
+        stop, the pressure safety net, a large mass step, a line) call out of it: this loop is the plant's
+        hot path.
         """
         x, v, m1, m2, stuck = self._x, self._v, self._m1, self._m2, self._stuck
+        ml1, ml2 = self._ml1, self._ml2
         clamped = self._clamped
         a1, a2, stroke = self._a1, self._a2, self._stroke_m
         v01, v02 = self._v01, self._v02
@@ -222,6 +266,9 @@ class PhysicalPlant(PlantBase):
         p_floor, p_ceil = self._p_floor, PRESSURE_CEILING_FACTOR * ps
         pa_ar = pa * self._ar
         sup1, exh1, sup2, exh2 = self._supply_1, self._exhaust_1, self._supply_2, self._exhaust_2
+        line1, line2 = self._line_1, self._line_2
+        kl1 = pa * inv_rho_a / self._vline_1 if line1 is not None else 0.0  # line pressure per kg
+        kl2 = pa * inv_rho_a / self._vline_2 if line2 is not None else 0.0
         c_pis, c_rod = self._leak_piston, self._leak_rod
         friction = self.friction
         breakaway, c_visc, sliding = friction.breakaway_n, friction.viscous_n_s_m, friction.sliding_function()
@@ -251,12 +298,15 @@ class PhysicalPlant(PlantBase):
                     p1, m1 = self._pressure_in_bounds(p1, vol1)
                 if p2 < p_floor or p2 > p_ceil:
                     p2, m2 = self._pressure_in_bounds(p2, vol2)
-                # pneumatics: each chamber's net inflow f (kg/s) and its derivative j = df/dP
+                # pneumatics: each chamber's net inflow f (kg/s) and its derivative j = df/dP, the
+                # supply flow apart where the chamber has a line (it steps with its line)
                 f1 = 0.0
                 j1 = 0.0
                 f2 = -c_rod * (p2 - pa)
                 j2 = -c_rod
-                if ws1:
+                src1 = ps if line1 is None else kl1 * ml1
+                src2 = ps if line2 is None else kl2 * ml2
+                if ws1 and line1 is None:
                     q, dq = port_flow(ps, p1, sup1)
                     f1 += ws1 * q
                     j1 += ws1 * dq
@@ -264,7 +314,7 @@ class PhysicalPlant(PlantBase):
                     q, dq = port_flow(pa, p1, exh1)
                     f1 += we1 * q
                     j1 += we1 * dq
-                if ws2:
+                if ws2 and line2 is None:
                     q, dq = port_flow(ps, p2, sup2)
                     f2 += ws2 * q
                     j2 += ws2 * dq
@@ -275,10 +325,18 @@ class PhysicalPlant(PlantBase):
                 # linearly implicit mass step, theta = 1/2 (2nd order) when non-stiff -> 1 (L-stable) when
                 # stiff: with z = -h df/dm >= 0, dm = h f / (1 + theta z), theta = (1 + 2z) / (2 + 2z); the
                 # update factor of a decaying mode, (2 + z) / (2 + 2z + z(1 + 2z)), stays in (0, 1]
-                z1 = -h * j1 * n_poly * p1 / m1
-                z2 = -h * j2 * n_poly * p2 / m2
-                dm1 = h * f1 / (1.0 + z1 * (1.0 + 2.0 * z1) / (2.0 + 2.0 * z1))
-                dm2 = h * f2 / (1.0 + z2 * (1.0 + 2.0 * z2) / (2.0 + 2.0 * z2))
+                if line1 is None:
+                    z1 = -h * j1 * n_poly * p1 / m1
+                    dm1 = h * f1 / (1.0 + z1 * (1.0 + 2.0 * z1) / (2.0 + 2.0 * z1))
+                else:
+                    dml1, dm1 = _line_step(h, ps, src1, ml1, line1, ws1, sup1, p1, m1, n_poly, f1, j1)
+                    ml1 += dml1
+                if line2 is None:
+                    z2 = -h * j2 * n_poly * p2 / m2
+                    dm2 = h * f2 / (1.0 + z2 * (1.0 + 2.0 * z2) / (2.0 + 2.0 * z2))
+                else:
+                    dml2, dm2 = _line_step(h, ps, src2, ml2, line2, ws2, sup2, p2, m2, n_poly, f2, j2)
+                    ml2 += dml2
                 # piston leak, linearly implicit in P1 - P2 and the same mass out of 1 as into 2
                 if c_pis:
                     dm_leak = h * c_pis * (p1 - p2) / (1.0 + h * c_pis * n_poly * (p1 / m1 + p2 / m2))
@@ -290,19 +348,19 @@ class PhysicalPlant(PlantBase):
                 if (
                     r1 > LARGE_STEP
                     or r1 < -LARGE_STEP
-                    or (r1 > 0.0 and p1 < ps < p1 * (1.0 + 2.0 * n_poly * r1))
+                    or (r1 > 0.0 and p1 < src1 < p1 * (1.0 + 2.0 * n_poly * r1))
                     or (r1 < 0.0 and p1 > pa > p1 * (1.0 + n_poly * r1))
                 ):
-                    dm1 = _limit_step(dm1, m1, p1, n_poly, ws1 > 0.0, we1 > 0.0, ps, pa, p2, c_pis > 0.0)
+                    dm1 = _limit_step(dm1, m1, p1, n_poly, ws1 > 0.0, we1 > 0.0, src1, pa, p2, c_pis > 0.0)
                 r2 = dm2 / m2
                 if (
                     r2 > LARGE_STEP
                     or r2 < -LARGE_STEP
-                    or (r2 > 0.0 and p2 < ps < p2 * (1.0 + 2.0 * n_poly * r2))
+                    or (r2 > 0.0 and p2 < src2 < p2 * (1.0 + 2.0 * n_poly * r2))
                     or (r2 < 0.0 and p2 > pa > p2 * (1.0 + n_poly * r2))
                 ):
                     dm2 = _limit_step(
-                        dm2, m2, p2, n_poly, ws2 > 0.0, we2 > 0.0 or c_rod > 0.0, ps, pa, p1, c_pis > 0.0
+                        dm2, m2, p2, n_poly, ws2 > 0.0, we2 > 0.0 or c_rod > 0.0, src2, pa, p1, c_pis > 0.0
                     )
                 # the force acts with the pressures at mid-step: masses half-way through their update
                 g1 = 1.0 + 0.5 * dm1 / m1
@@ -339,6 +397,7 @@ class PhysicalPlant(PlantBase):
                     if x <= 0.0 or x >= stroke:
                         x, v, stuck = _end_stop(x, stroke)
         self._x, self._v, self._m1, self._m2, self._stuck = x, v, m1, m2, stuck
+        self._ml1, self._ml2 = ml1, ml2
 
     # -- fixture --------------------------------------------------------------------------------------
     def set_payload_kg(self, mass_kg: float) -> None:
@@ -391,6 +450,26 @@ class PhysicalPlant(PlantBase):
             pressure_pa(self._m1, v1, self._pa, self._rho_a, self._n),
             pressure_pa(self._m2, v2, self._pa, self._rho_a, self._n),
         )
+
+    @property
+    def line_pressures_pa(self) -> tuple[float, float]:
+        """Absolute pressure in each chamber's supply line (the regulator's where a line has no volume)."""
+        k = self._pa / self._rho_a
+        return (
+            k * self._ml1 / self._vline_1 if self._line_1 is not None else self._supply_pa,
+            k * self._ml2 / self._vline_2 if self._line_2 is not None else self._supply_pa,
+        )
+
+    @property
+    def line_masses_kg(self) -> tuple[float, float]:
+        """Air masses in the supply lines (0 where a line has no volume)."""
+        return self._ml1, self._ml2
+
+    @property
+    def valve_lifts(self) -> tuple[float, ...]:
+        """Each valve armature's lift at the end of the last sample, 0 closed .. 1 open (in the order of
+        the arrangement's armatures, emulator/plant/valves.py)."""
+        return tuple(a.lift for a in self._armatures)
 
     @property
     def air_masses_kg(self) -> tuple[float, float]:

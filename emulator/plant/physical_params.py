@@ -16,7 +16,7 @@ from emulator.plant.base import MOUNTING_NAMES
 from emulator.plant.flow import ATMOSPHERE_PA, T_REF_K
 from emulator.plant.friction import FrictionParams
 from emulator.plant.sensors import SensorParams
-from protocol.constants import TICK_PERIOD_S
+from protocol.constants import PWM_MAX, TICK_PERIOD_S
 
 __all__ = [
     "AirParams",
@@ -28,6 +28,7 @@ __all__ = [
     "MechanicsParams",
     "PhysicalParams",
     "SensorParams",
+    "SupplyParams",
     "ValveParams",
 ]
 
@@ -43,16 +44,23 @@ PRESSURE_CEILING_FACTOR: float = 4.0
 (a moving rod can compress the rod chamber above the supply by at most the area ratio A1/A2 for the loads
 the actuator itself produces)."""
 
+MIN_PWM_PERIOD_S: float = 0.0005
+MAX_PWM_PERIOD_S: float = 0.1
+"""The PWM carrier periods accepted: 10 kHz down to 10 Hz."""
+
 FORCE_SENSOR_LAG_S = 0.005
 """The force sensor path's lag: a pressure transducer responds in about 1 ms, the delta-sigma ADC's
 decimation filter adds a few ms (docs/plant.md: at most 10 ms). Eq 7's slow pole is the chamber's own."""
 
-VALVE_LAYOUTS = ("3/2", "5/3")
-"""'3/2': two 3/2 valves, de-energised = chamber to exhaust (PWM 0 vents both chambers).
-'5/3': one closed-centre 5/3 valve with two solenoids (PWM 0 traps the air in both chambers)."""
+VALVE_LAYOUTS = ("3/2", "closed_centre", "pressure_centre", "2/2", "5/3")
+"""What the valves do at rest (emulator/plant/valves.py): '3/2' two 3/2 valves that vent both chambers at
+PWM 0; 'closed_centre' a 5/3 closed-centre valve (PWM 0 holds the air in both; '5/3' is its older name);
+'pressure_centre' a 5/3 pressure-centre valve (PWM 0 puts both on the supply); '2/2' four 2/2 valves, a fill
+and an exhaust valve per chamber, that hold at rest."""
 
 VALVE_MODES = ("switched", "averaged")
-"""'switched': exact open windows (the reference); 'averaged': open fraction applied continuously."""
+"""'switched': the exact lift of each armature within the sample (the reference); 'averaged': each path's
+mean weight over the sample applied continuously."""
 
 MOUNTINGS = tuple(MOUNTING_NAMES)
 """The accepted ``mechanics.mounting`` values (:class:`emulator.plant.base.Mounting` by name): 'vertical'
@@ -116,19 +124,44 @@ class AirParams:
 
 @dataclass(frozen=True)
 class ValveParams:
-    """The on/off valves: layout, timing (dead zone), ISO 6358 flow (sonic conductance C, ratio b)."""
+    """The on/off valves: arrangement, PWM carrier, armature timing and ISO 6358 flow, per chamber.
+
+    Chamber i's valve (the solenoid of +PWM for chamber 1, of -PWM for chamber 2, or in the '2/2'
+    arrangement both valves of chamber i) has its own four armature times (emulator/plant/valves.py) and
+    its own supply and exhaust conductances.
+    """
+
+    ALIASES: ClassVar[dict[str, tuple[str, ...]]] = {
+        "opening_delay_s": ("opening_delay_1_s", "opening_delay_2_s"),
+        "closing_delay_s": ("closing_delay_1_s", "closing_delay_2_s"),
+    }
+    """Keys of earlier parameter files that set both chambers' field at once."""
 
     layout: str = "3/2"
-    """See VALVE_LAYOUTS; +PWM pulses valve 1 (chamber 1 to supply), -PWM valve 2 (chamber 2)."""
+    """See VALVE_LAYOUTS; +PWM pulses solenoid 1 (chamber 1 to supply), -PWM solenoid 2 (chamber 2)."""
     mode: str = "switched"
     """See VALVE_MODES."""
     pwm_period_s: float = 0.01
-    """PWM period; the sample time must be a whole number of periods."""
-    opening_delay_s: float = 0.0016
-    """t_on: a pulse shorter than this never opens the valve; dead zone = 255 t_on / T_pwm counts."""
-    closing_delay_s: float = 0.001
-    """t_off: the valve closes this long after its pulse ends (the release time of a small solenoid
-    valve, 1-4 ms in datasheets)."""
+    """The PWM carrier period; the duty is latched at each period's start (it need not divide Ts)."""
+    opening_delay_1_s: float = 0.0016
+    """Chamber 1's valve: from the command's rise until the armature starts to open (the coil current
+    reaching the pull-in force); a pulse of at most this never opens the valve: the opening threshold is
+    255 t_d,on / T_pwm counts."""
+    opening_delay_2_s: float = 0.0016
+    """Chamber 2's valve, as ``opening_delay_1_s``."""
+    opening_time_1_s: float = 0.0
+    """Chamber 1's valve: the armature's travel from closed to open (0: at once)."""
+    opening_time_2_s: float = 0.0
+    """Chamber 2's valve, as ``opening_time_1_s``."""
+    closing_delay_1_s: float = 0.001
+    """Chamber 1's valve: from the command's fall until the armature starts to close (the current decaying
+    to the drop-out force)."""
+    closing_delay_2_s: float = 0.001
+    """Chamber 2's valve, as ``closing_delay_1_s``."""
+    closing_time_1_s: float = 0.0
+    """Chamber 1's valve: the armature's travel from open to closed (0: at once)."""
+    closing_time_2_s: float = 0.0
+    """Chamber 2's valve, as ``closing_time_1_s``."""
     c_supply_1_dm3_s_bar: float = 0.077
     """Sonic conductance C of chamber 1's supply path: the valve and the free-flow (check-valve) path of
     the miniature speed controller on the cap port, in series. With the exhaust it sets eq 7's force gain
@@ -150,23 +183,84 @@ class ValveParams:
     def __post_init__(self) -> None:
         v.one_of("valves.layout", self.layout, VALVE_LAYOUTS)
         v.one_of("valves.mode", self.mode, VALVE_MODES)
-        v.positive("valves.pwm_period_s", self.pwm_period_s)
-        v.non_negative("valves.opening_delay_s", self.opening_delay_s)
-        v.non_negative("valves.closing_delay_s", self.closing_delay_s)
-        if self.opening_delay_s >= self.pwm_period_s:
-            raise v.InvalidParameterError(
-                "valves.opening_delay_s",
-                f"must be < pwm_period_s {self.pwm_period_s}, got {self.opening_delay_s}",
-            )
-        if self.closing_delay_s >= self.pwm_period_s:
-            raise v.InvalidParameterError(
-                "valves.closing_delay_s",
-                f"must be < pwm_period_s {self.pwm_period_s}, got {self.closing_delay_s}",
-            )
+        v.in_range("valves.pwm_period_s", self.pwm_period_s, MIN_PWM_PERIOD_S, MAX_PWM_PERIOD_S)
+        for chamber in (1, 2):
+            for name in ("opening_delay", "opening_time", "closing_delay", "closing_time"):
+                key = f"{name}_{chamber}_s"
+                v.in_range(f"valves.{key}", getattr(self, key), 0.0, self.pwm_period_s)
         for name in ("c_supply_1", "c_exhaust_1", "c_supply_2", "c_exhaust_2"):
             v.positive(f"valves.{name}_dm3_s_bar", getattr(self, f"{name}_dm3_s_bar"))
         v.in_range("valves.critical_ratio", self.critical_ratio, 0.0, 0.99)
         v.in_range("valves.laminar_ratio", self.laminar_ratio, self.critical_ratio, 0.9999, low_open=True)
+
+    def _both(self, name: str) -> float:
+        first, second = getattr(self, f"{name}_1_s"), getattr(self, f"{name}_2_s")
+        if first != second:
+            raise ValueError(f"valves.{name}_1_s {first} and _2_s {second} differ: ask for one chamber's")
+        return float(first)
+
+    @property
+    def opening_delay_s(self) -> float:
+        """Both valves' opening delay, where they agree (ValueError when the chambers' differ)."""
+        return self._both("opening_delay")
+
+    @property
+    def closing_delay_s(self) -> float:
+        """Both valves' closing delay, where they agree (ValueError when the chambers' differ)."""
+        return self._both("closing_delay")
+
+    def opening_threshold_pwm(self, chamber: int) -> float:
+        """The duty below which chamber ``chamber``'s valve never opens: 255 t_d,on / T_pwm counts (a pulse
+        no longer than the opening delay never moves the armature)."""
+        return PWM_MAX * getattr(self, f"opening_delay_{chamber}_s") / self.pwm_period_s
+
+
+@dataclass(frozen=True)
+class SupplyParams:
+    """The supply path and the restrictions between valve and chamber, per chamber (0 switches one off).
+
+    The regulator holds ``air.supply_pa`` at its outlet (an ideal source: the regulator's own restriction is
+    lumped into each branch's line restriction). Chamber i's branch: the line restriction, then the line
+    volume (the tube and the valve's inlet, a state: its pressure sags while the chamber fills), then the
+    valve's supply path into the chamber. Between the valve and the chamber, both the supply and the exhaust
+    flow pass the port restriction (a fitting or a narrow port), beside the chamber's dead volume.
+    """
+
+    line_conductance_1_dm3_s_bar: float = 0.0
+    """Sonic conductance of the regulator and chamber 1's supply line (0: no restriction)."""
+    line_conductance_2_dm3_s_bar: float = 0.0
+    """Chamber 2's, as ``line_conductance_1_dm3_s_bar``."""
+    line_volume_1_cm3: float = 0.0
+    """Volume of chamber 1's supply line between its restriction and the valve (0: none, no state)."""
+    line_volume_2_cm3: float = 0.0
+    """Chamber 2's, as ``line_volume_1_cm3``."""
+    port_conductance_1_dm3_s_bar: float = 0.0
+    """Sonic conductance of the restriction between valve and chamber 1 (0: none)."""
+    port_conductance_2_dm3_s_bar: float = 0.0
+    """Chamber 2's, as ``port_conductance_1_dm3_s_bar``."""
+    critical_ratio: float = 0.45
+    """b of the line and port restrictions (ISO 6358; tubes and fittings: 0.4-0.5)."""
+
+    def __post_init__(self) -> None:
+        for chamber in (1, 2):
+            v.non_negative(f"supply.line_conductance_{chamber}_dm3_s_bar", self.line_conductance(chamber))
+            v.non_negative(f"supply.line_volume_{chamber}_cm3", self.line_volume_cm3(chamber))
+            v.non_negative(f"supply.port_conductance_{chamber}_dm3_s_bar", self.port_conductance(chamber))
+            if self.line_volume_cm3(chamber) > 0.0 and self.line_conductance(chamber) == 0.0:
+                raise v.InvalidParameterError(
+                    f"supply.line_conductance_{chamber}_dm3_s_bar",
+                    "must be > 0 when the line has a volume (an ideal source would hold it at the supply)",
+                )
+        v.in_range("supply.critical_ratio", self.critical_ratio, 0.0, 0.99)
+
+    def line_conductance(self, chamber: int) -> float:
+        return float(getattr(self, f"line_conductance_{chamber}_dm3_s_bar"))
+
+    def line_volume_cm3(self, chamber: int) -> float:
+        return float(getattr(self, f"line_volume_{chamber}_cm3"))
+
+    def port_conductance(self, chamber: int) -> float:
+        return float(getattr(self, f"port_conductance_{chamber}_dm3_s_bar"))
 
 
 @dataclass(frozen=True)
@@ -249,6 +343,7 @@ class PhysicalParams:
     cylinder: CylinderParams = field(default_factory=CylinderParams)
     air: AirParams = field(default_factory=AirParams)
     valves: ValveParams = field(default_factory=ValveParams)
+    supply: SupplyParams = field(default_factory=SupplyParams)
     leakage: LeakageParams = field(default_factory=LeakageParams)
     friction: FrictionParams = field(default_factory=FrictionParams)
     mechanics: MechanicsParams = field(default_factory=MechanicsParams)
@@ -257,13 +352,6 @@ class PhysicalParams:
     initial: InitialParams = field(default_factory=InitialParams)
 
     def __post_init__(self) -> None:
-        periods = self.integrator.sample_time_s / self.valves.pwm_period_s
-        if abs(periods - round(periods)) > 1e-9 * periods or round(periods) < 1:
-            raise v.InvalidParameterError(
-                "valves.pwm_period_s",
-                f"must divide integrator.sample_time_s {self.integrator.sample_time_s} a whole number of "
-                f"times, got {self.valves.pwm_period_s}",
-            )
         if not 0.0 <= self.initial.position_mm <= self.cylinder.stroke_mm:
             raise v.InvalidParameterError(
                 "initial.position_mm",

@@ -40,7 +40,7 @@ from emulator.plant.presets import PREVIOUS_DEFAULT, load_preset
         (lambda: CylinderParams(rod_mm=20.0), "cylinder.rod_mm"),
         (lambda: FrictionParams(coulomb_n=9.0, static_n=6.0), "friction.coulomb_n"),
         (lambda: ValveParams(layout="4/2"), "valves.layout"),
-        (lambda: ValveParams(opening_delay_s=0.02), "valves.opening_delay_s"),
+        (lambda: ValveParams(opening_delay_1_s=0.02), "valves.opening_delay_1_s"),
         (lambda: ValveParams(critical_ratio=float("nan")), "valves.critical_ratio"),
         (lambda: MechanicsParams(mounting="sideways"), "mechanics.mounting"),
     ],
@@ -52,9 +52,10 @@ def test_invalid_parameter_is_refused_naming_it(build, name: str) -> None:
     assert name in str(info.value)
 
 
-def test_pwm_period_must_divide_the_sample_time() -> None:
-    with pytest.raises(InvalidParameterError, match=r"valves\.pwm_period_s"):
-        PhysicalParams(valves=ValveParams(pwm_period_s=0.003, opening_delay_s=0.001, closing_delay_s=0.001))
+def test_pwm_period_outside_10_hz_to_10_khz_is_refused() -> None:
+    for period in (0.0001, 0.2):
+        with pytest.raises(InvalidParameterError, match=r"valves\.pwm_period_s"):
+            PhysicalParams(valves=ValveParams(pwm_period_s=period))
 
 
 def test_initial_position_outside_the_stroke_is_refused() -> None:

@@ -272,7 +272,13 @@ def test_gravity_acts_along_the_rod_when_vertical(mounting: str, end_mm: float) 
 
 def test_valve_dead_zone_from_the_opening_delay() -> None:
     p = params(
-        valves={"pwm_period_s": 0.01, "opening_delay_s": 0.0016, "closing_delay_s": 0.001},
+        valves={
+            "pwm_period_s": 0.01,
+            "opening_delay_1_s": 0.0016,
+            "opening_delay_2_s": 0.0016,
+            "closing_delay_1_s": 0.001,
+            "closing_delay_2_s": 0.001,
+        },
         air=AIR,
         initial={"clamped": True},
     )
