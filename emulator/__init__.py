@@ -2,7 +2,9 @@
 
 The public surface a host program may rely on (the bench's launcher starts ``python -m emulator``): the
 command line, the plant kinds it accepts, and the check its ``--plant-params`` file goes through, so that a
-host can refuse a parameter set before it starts anything.
+host can refuse a parameter set before it starts anything; for a host that evaluates plants in process (the
+bench's plant fit, docs/architecture.md), the replay API (:mod:`emulator.replay`: one board on one plant,
+writes in, samples out) and the documented physical ranges of the plant's parameters.
 """
 
 from __future__ import annotations
@@ -31,4 +33,43 @@ def plant_param_defaults(kind: str) -> dict[str, Any]:
     return mapping
 
 
-__all__ = ["PLANT_KINDS", "check_plant_params", "plant_param_defaults"]
+def save_plant_params(path: str, kind: str, overrides: Mapping[str, Any], header: str = "") -> None:
+    """Write the complete parameter set ``overrides`` gives (the defaults for what it does not state) as a
+    ``--plant-params`` file (TOML or JSON by the suffix), ``header`` as its leading comment (TOML)."""
+    from pathlib import Path
+
+    from emulator.plant.params import params_from_mapping, params_to_mapping
+    from emulator.plant.params_io import dumps_toml, write_mapping
+
+    mapping = params_to_mapping(params_from_mapping({**overrides, "kind": kind}))
+    target = Path(path)
+    if target.suffix.lower() == ".toml":
+        comment = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
+        target.write_text(comment + ("\n" if comment else "") + dumps_toml(mapping), encoding="utf-8")
+    else:
+        write_mapping(target, mapping)
+
+
+def plant_param_ranges() -> tuple[Any, ...]:
+    """The physical range and source of every parameter a plant fit may move (:mod:`emulator.plant.ranges`:
+    ``name`` dotted, ``low``, ``high``, ``scale``, ``source``)."""
+    from emulator.plant.ranges import PHYSICAL_RANGES
+
+    return PHYSICAL_RANGES
+
+
+def valve_layouts() -> tuple[str, ...]:
+    """The valve arrangements at rest the physical plant offers (``valves.layout``, without aliases)."""
+    from emulator.plant.physical_params import VALVE_LAYOUTS
+
+    return tuple(name for name in VALVE_LAYOUTS if name != "5/3")
+
+
+__all__ = [
+    "PLANT_KINDS",
+    "check_plant_params",
+    "plant_param_defaults",
+    "plant_param_ranges",
+    "save_plant_params",
+    "valve_layouts",
+]

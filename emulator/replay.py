@@ -30,6 +30,7 @@ from emulator.bus.builder import plant_register_defaults
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
+from emulator.plant.params import params_from_mapping
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DeviceKind
 from protocol.errors import RegisterError
 from protocol.messages import BoardSample
@@ -45,7 +46,9 @@ class ReplayError(ValueError):
 
 
 class Replay:
-    """A board at ``address`` on a new plant of ``kind`` built from ``params`` (None: the default set).
+    """A board at ``address`` on a new plant of ``kind`` built from ``params``: a parameter set, the tables
+    of a ``--plant-params`` file as a mapping (validated as the emulator validates that file), or None for
+    the default set.
 
     ``registers`` overrides the board's power-up values by name in engineering units (as a campaign's
     ``[device]`` table does); they are what :meth:`reset` returns to. ``seed`` seeds the plant's sensor noise.
@@ -62,6 +65,10 @@ class Replay:
         seed: int | None = 0,
         registers: Mapping[str, float] | None = None,
     ) -> None:
+        if isinstance(params, Mapping):
+            params = params_from_mapping({**params, "kind": kind})
+        self.params = params
+        """The plant's parameter set (None: the default)."""
         self.plant: Plant = make_plant(kind, params, seed=seed)
         raw = dict(plant_register_defaults(params)) if params is not None else {}
         raw.update(_raw(registers or {}))

@@ -424,10 +424,12 @@ def _opened(direction: int, duty: int, rest: RestState, tick_s: float) -> Condit
 
 
 def _moving_duties(opens_at: int | None) -> tuple[int, ...]:
-    """Duties to move the rod with: a little above a duty known to open the valves, or a ladder up from
-    a quarter of full PWM before one is known."""
+    """Duties to move the rod with: a little above a duty known to open the valves, then the ladder's
+    stronger duties (a valve whose armature opens slowly barely lifts just above its threshold), or the
+    ladder up from a quarter of full PWM before one is known."""
     if opens_at is not None:
-        return (min(PWM_MAX, opens_at + MOVE_MARGIN_PWM),)
+        gentle = min(PWM_MAX, opens_at + MOVE_MARGIN_PWM)
+        return (gentle, *(d for d in MOVE_LADDER_PWM if d > gentle))
     return MOVE_LADDER_PWM
 
 
@@ -533,7 +535,9 @@ async def measure_speed_curve(
     if duties:
         # out of vented chambers the rod lunges at full PWM: start gently, then press on at full PWM into
         # the first run-up as every later stroke's run-out does
-        await move_towards(drive, high_turn - RUNOUT_MM, (moving_pwm,), "warm-up")
+        await move_towards(
+            drive, high_turn - RUNOUT_MM, _moving_duties(moving_pwm - MOVE_MARGIN_PWM), "warm-up"
+        )
         await drive.hold(RUNUP_PWM, max_s=RUNUP_MAX_S, until=_past(high_turn, 1), what="warm-up")
     for duty in duties:
         found: dict[int, Stroke] = {}

@@ -171,21 +171,56 @@ def load_run(
     ticks = np.fromiter((s.tick for s in samples), dtype=np.int64, count=len(samples))
     u = np.fromiter((s.pwm for s in samples), dtype=float, count=len(samples))
     y = np.fromiter((getattr(s, output) for s in samples), dtype=float, count=len(samples))
+    modes = np.fromiter((s.mode for s in samples), dtype=np.int64, count=len(samples))
+    return record_from_arrays(
+        ticks,
+        u,
+        y,
+        modes,
+        ts_s=info.tick_s * period_ticks,
+        output=output,
+        period_ticks=period_ticks,
+        split_at_gaps=split_at_gaps,
+        mode=mode,
+        skip_ticks=skip_ticks,
+        source=f"{db_path}#run{info.run_id}/board0x{board:02X}",
+    )
+
+
+def record_from_arrays(
+    ticks: np.ndarray,
+    u: np.ndarray,
+    y: np.ndarray,
+    modes: np.ndarray,
+    *,
+    ts_s: float,
+    output: str,
+    period_ticks: int = 1,
+    split_at_gaps: bool = False,
+    mode: int | None = None,
+    skip_ticks: int = 0,
+    source: str = "",
+) -> IdentData:
+    """:func:`load_run`'s record from one board's samples as arrays (device ticks, applied PWM, the output,
+    the board mode of each sample): the same gaps, mode stretches and skipped ticks."""
+    if output not in OUTPUT_UNITS:
+        raise DataError(f"output {output!r}: expected one of {', '.join(OUTPUT_UNITS)}")
+    if skip_ticks < 0 or (skip_ticks and mode is None):
+        raise ValueError(f"skip_ticks = {skip_ticks}: 0, or a positive count with a mode")
+    where = source or "the record"
     gaps = gaps_from_ticks(ticks, period_ticks)
     bounds: list[Gap] = []
     if mode is not None:
-        modes = np.fromiter((s.mode for s in samples), dtype=np.int64, count=len(samples))
         keep = np.flatnonzero(modes == mode)
         if keep.size == 0:
-            raise DataError(f"run {info.run_id} has no sample of board 0x{board:02X} in mode {mode}")
+            raise DataError(f"{where} has no sample in mode {mode}")
         if skip_ticks > 0:
             starts = np.r_[0, np.flatnonzero(np.diff(keep) > 1) + 1]  # each stretch's first sample
             stretch = np.cumsum(np.isin(np.arange(keep.size), starts)) - 1
             keep = keep[ticks[keep] - ticks[keep[starts]][stretch] >= skip_ticks]
             if keep.size == 0:
                 raise DataError(
-                    f"run {info.run_id}: no sample of board 0x{board:02X} in mode {mode} after the first "
-                    f"{skip_ticks} ticks of each stretch"
+                    f"{where}: no sample in mode {mode} after the first {skip_ticks} ticks of each stretch"
                 )
         # a change of mode ends a stretch: an intended boundary, not a lost sample
         cut = np.flatnonzero(np.diff(keep) > 1)
@@ -200,12 +235,12 @@ def load_run(
     data = make_data(
         u,
         y,
-        info.tick_s * period_ticks,
+        ts_s,
         gaps=gaps,
         split_at_gaps=split_at_gaps,
         input_name="pwm",
         output_name=output,
         output_unit=OUTPUT_UNITS[output],
-        sources=(f"{db_path}#run{info.run_id}/board0x{board:02X}",),
+        sources=(source,) if source else (),
     )
     return split_segments(data, bounds) if bounds else data

@@ -328,15 +328,33 @@ class PhysicalPlant(PlantBase):
                 if line1 is None:
                     z1 = -h * j1 * n_poly * p1 / m1
                     dm1 = h * f1 / (1.0 + z1 * (1.0 + 2.0 * z1) / (2.0 + 2.0 * z1))
-                else:
+                elif ws1:
                     dml1, dm1 = _line_step(h, ps, src1, ml1, line1, ws1, sup1, p1, m1, n_poly, f1, j1)
                     ml1 += dml1
+                else:  # valve shut on the supply side: the line refills alone, the chamber steps alone
+                    z1 = -h * j1 * n_poly * p1 / m1
+                    dm1 = h * f1 / (1.0 + z1 * (1.0 + 2.0 * z1) / (2.0 + 2.0 * z1))
+                    if src1 < ps:
+                        q, dq = port_flow(ps, src1, line1)
+                        zl = -h * dq * src1 / ml1
+                        ml1 = min(
+                            ml1 + h * q / (1.0 + zl * (1.0 + 2.0 * zl) / (2.0 + 2.0 * zl)), ml1 * ps / src1
+                        )
                 if line2 is None:
                     z2 = -h * j2 * n_poly * p2 / m2
                     dm2 = h * f2 / (1.0 + z2 * (1.0 + 2.0 * z2) / (2.0 + 2.0 * z2))
-                else:
+                elif ws2:
                     dml2, dm2 = _line_step(h, ps, src2, ml2, line2, ws2, sup2, p2, m2, n_poly, f2, j2)
                     ml2 += dml2
+                else:
+                    z2 = -h * j2 * n_poly * p2 / m2
+                    dm2 = h * f2 / (1.0 + z2 * (1.0 + 2.0 * z2) / (2.0 + 2.0 * z2))
+                    if src2 < ps:
+                        q, dq = port_flow(ps, src2, line2)
+                        zl = -h * dq * src2 / ml2
+                        ml2 = min(
+                            ml2 + h * q / (1.0 + zl * (1.0 + 2.0 * zl) / (2.0 + 2.0 * zl)), ml2 * ps / src2
+                        )
                 # piston leak, linearly implicit in P1 - P2 and the same mass out of 1 as into 2
                 if c_pis:
                     dm_leak = h * c_pis * (p1 - p2) / (1.0 + h * c_pis * n_poly * (p1 / m1 + p2 / m2))

@@ -299,24 +299,35 @@ def _weights(setup: ValveSetup, lifts: list[float]) -> tuple[float, float, float
     return out[0], out[1], out[2], out[3]
 
 
-def schedule(
+def sample_motion(
     duty: int, pwm: Pwm, armatures: tuple[Armature, ...], setup: ValveSetup
-) -> tuple[list[Substep], Pwm, tuple[Armature, ...]]:
-    """One sample at ``duty``: its substeps (module docstring) and the generator's and armatures' states
-    after it."""
+) -> tuple[list[list[Piece]], Pwm, tuple[Armature, ...]]:
+    """Every armature's motion over one sample at ``duty`` and the generator's and armatures' states after
+    it."""
     highs, pwm_after = command_intervals(duty, pwm, setup.period_s, setup.sample_s)
     motions = []
     after = []
     for (sign, chamber), state in zip(setup.layout.armatures, armatures, strict=True):
         mine = [(a, b) for a, b, s in highs if s == sign]
-        points, new = armature_motion(state, mine, setup.timings[chamber - 1], setup.sample_s)
-        motions.append(points)
+        pieces, new = armature_motion(state, mine, setup.timings[chamber - 1], setup.sample_s)
+        motions.append(pieces)
         after.append(new)
-    if setup.averaged:
-        steps = _averaged(setup, motions)
-    else:
-        steps = _switched(setup, motions)
-    return steps, pwm_after, tuple(after)
+    return motions, pwm_after, tuple(after)
+
+
+def weights_at(setup: ValveSetup, motions: list[list[Piece]], t: float) -> tuple[float, float, float, float]:
+    """The four path weights at time ``t`` into the sample of ``motions``."""
+    return _weights(setup, [lift_at(p, t) for p in motions])
+
+
+def schedule(
+    duty: int, pwm: Pwm, armatures: tuple[Armature, ...], setup: ValveSetup
+) -> tuple[list[Substep], Pwm, tuple[Armature, ...]]:
+    """One sample at ``duty``: its substeps (module docstring) and the generator's and armatures' states
+    after it."""
+    motions, pwm_after, after = sample_motion(duty, pwm, armatures, setup)
+    steps = _averaged(setup, motions) if setup.averaged else _switched(setup, motions)
+    return steps, pwm_after, after
 
 
 def _switched(setup: ValveSetup, motions: list[list[Piece]]) -> list[Substep]:

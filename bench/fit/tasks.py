@@ -1,0 +1,57 @@
+"""What a worker process runs for one fit evaluation: the target rebuilt from its recipe (once per process),
+the candidate evaluated, its result as plain data.
+
+A target's recipe is (kind, argument): ``("paper", campaign file or "")`` or ``("recorded", the recording
+spec's JSON)``; it travels with every task, so a worker needs nothing from the driver but the task.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+_TARGETS: dict[tuple[str, str], Any] = {}
+
+
+def make_target(recipe: tuple[str, str]) -> Any:
+    """The target of ``recipe`` (cached in this process)."""
+    target = _TARGETS.get(recipe)
+    if target is None:
+        kind, argument = recipe
+        if kind == "paper":
+            from bench.fit.paper import PaperTarget
+
+            target = PaperTarget(Path(argument) if argument else None)
+        elif kind == "recorded":
+            from bench.fit.recorded import RecordedTarget
+
+            target = RecordedTarget.from_spec(json.loads(argument))
+        else:
+            raise ValueError(f"unknown fit target {kind!r}")
+        _TARGETS[recipe] = target
+    return target
+
+
+def evaluate(recipe: tuple[str, str], overrides: dict[str, Any], held_out: bool = False) -> dict[str, Any]:
+    """One evaluation as plain data (``loss``, ``figures``, ``failures``, ``wall_s``, ...); a parameter set
+    the plant refuses is a failed evaluation, not an exception."""
+    from emulator import check_plant_params
+
+    t0 = time.perf_counter()
+    target = make_target(recipe)
+    try:
+        check_plant_params("nonlinear", overrides)
+    except ValueError as exc:  # the emulator refuses the parameters (InvalidParameterError)
+        from bench.fit.optimise import FAILED_LOSS
+
+        return {"loss": FAILED_LOSS, "figures": [], "failures": [f"parameters refused: {exc}"], "wall_s": 0.0}
+    result = target.evaluate(overrides, held_out=held_out).as_dict()
+    result["wall_s"] = time.perf_counter() - t0
+    return result
+
+
+def evaluate_task(task: Any, attempt: int) -> dict[str, Any]:
+    """The executors' task function (:mod:`bench.sweep.executors`): a :class:`bench.fit.optimise.FitTask`."""
+    return evaluate(task.target, task.overrides, task.held_out)
