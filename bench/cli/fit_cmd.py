@@ -45,6 +45,15 @@ def _names(text: str) -> list[str]:
     return [n.strip() for n in text.split(",") if n.strip()]
 
 
+def _range(text: str) -> tuple[str, tuple[float, float]]:
+    name, _, span = text.partition("=")
+    low, _, high = span.partition(":")
+    try:
+        return name.strip(), (float(low), float(high))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--range takes NAME=LOW:HIGH, got {text!r}") from None
+
+
 def _search_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, metavar="DIR", required=True, help="the fit's folder (new)")
     parser.add_argument(
@@ -72,6 +81,13 @@ def _search_options(parser: argparse.ArgumentParser) -> None:
         type=_names,
         metavar="NAMES",
         help="valve arrangements the fit may choose (default: all; one: fixed)",
+    )
+    parser.add_argument(
+        "--range",
+        type=_range,
+        action="append",
+        metavar="NAME=LOW:HIGH",
+        help="search NAME within LOW..HIGH only (inside its physical range; repeatable)",
     )
     parser.add_argument(
         "--base", type=Path, metavar="FILE", help="plant parameter file the unmoved parameters come from"
@@ -137,6 +153,7 @@ def _options(args: argparse.Namespace, target: tuple[str, str]) -> Any:
         out=args.out,
         names=args.vary,
         layouts=args.layouts,
+        narrow=dict(args.range or []),
         base=base,
         settings=settings,
         workers=args.workers,
@@ -173,7 +190,7 @@ def _check_space(options: Any) -> None:
     from bench.fit.space import physical_dimensions
 
     try:
-        physical_dimensions(options.names, layouts=options.layouts)
+        physical_dimensions(options.names, layouts=options.layouts, narrow=options.narrow)
     except (KeyError, ValueError) as exc:
         raise UsageError(str(exc).strip("'\"")) from None
     from emulator import valve_layouts

@@ -9,7 +9,7 @@ Each figure says how it is compared (``how``):
 - ``"true"``: a statement (value 1 true, 0 false), penalty 0 or 1.
 
 A value that could not be measured (NaN: the run failed, the step never rose) or is infinite (never
-settled) costs :data:`MISSING_PENALTY`, more than any figure 4 tolerances off. A figure's ``role`` is
+settled) costs :data:`MISSING_PENALTY`, as much as a figure 10 tolerances off. A figure's ``role`` is
 ``"fit"`` (the loss sums these), ``"held_out"`` (measured on the fitted plant, not fitted: it says whether the
 fit generalises) or ``"report"`` (shown beside the others, e.g. a figure the loss reads in another form).
 
@@ -23,8 +23,8 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
-MISSING_PENALTY: float = 25.0
-"""Penalty of a figure that could not be measured or never happened (5 tolerances off, squared)."""
+MISSING_PENALTY: float = 100.0
+"""Penalty of a figure that could not be measured or never happened (10 tolerances off, squared)."""
 
 
 @dataclass(frozen=True)

@@ -24,12 +24,14 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import differential_evolution
+from scipy.stats import qmc
 
 from bench.fit.space import Space
 from bench.sweep.executors import Executor
 
 EVALUATIONS = "evaluations.jsonl"
 STATE = "state.json"
+MIN_POPULATION = 5
 FAILED_LOSS = 1e4
 """Loss of a candidate whose evaluation raised (the plant refused its parameters, a worker died)."""
 
@@ -49,7 +51,8 @@ class SearchSettings:
     """Stop after this many evaluations (None: maxiter decides)."""
 
     def population(self, dimensions: int) -> int:
-        return self.popsize * dimensions
+        """popsize x dimensions, at least 5 (what differential evolution needs)."""
+        return max(MIN_POPULATION, self.popsize * dimensions)
 
     def evaluations(self, dimensions: int) -> int:
         """Most evaluations the search can take: the initial population and maxiter generations."""
@@ -124,7 +127,9 @@ class EvaluationMap:
 
     def __call__(self, func: Callable[[Any], float], population: Iterable[Any]) -> list[float]:
         xs = [list(map(float, x)) for x in population]
-        todo = [x for x in xs if candidate_key(x) not in self.journal.records]
+        todo = list(
+            {candidate_key(x): x for x in xs if candidate_key(x) not in self.journal.records}.values()
+        )
         if self.budget is not None:
             room = self.budget - len(self.journal.records)
             if room <= 0 and todo:
@@ -179,11 +184,16 @@ def search(
     n = len(space.dimensions)
     mapper = EvaluationMap(journal, submit, settings.budget, progress)
     init: Any = settings.init
-    if x0 is not None:
+    if x0 is not None or settings.population(n) != settings.popsize * n:
         # the population's first member is the start (the base plant); the rest as settings.init draws
         rng = np.random.default_rng(settings.seed)
-        pop = rng.random((settings.population(n), n))
-        pop[0] = np.clip(np.asarray(x0, dtype=float), 0.0, 1.0)
+        pop = (
+            qmc.Sobol(d=n, seed=rng).random(settings.population(n))
+            if settings.init == "sobol"
+            else rng.random((settings.population(n), n))
+        )
+        if x0 is not None:
+            pop[0] = np.clip(np.asarray(x0, dtype=float), 0.0, 1.0)
         init = pop
     try:
         differential_evolution(

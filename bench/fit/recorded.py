@@ -15,7 +15,8 @@ A recording is one of:
   first sample's position.
 
 Each trace is compared by its NRMSE, ||simulated - recorded|| / ||recorded - mean(recorded)|| (1 - fit of
-eq 5): a figure per recording and signal, penalty (NRMSE / :data:`NRMSE_SCALE`)^2.
+eq 5; the spread at least :data:`SPREAD_FLOOR` RMS): a figure per recording and signal, penalty (NRMSE /
+:data:`NRMSE_SCALE`)^2.
 """
 
 from __future__ import annotations
@@ -38,12 +39,15 @@ from bench.fit.paper import Evaluation
 from bench.store import RunStore
 from emulator.replay import Replay
 from protocol.constants import TICK_PERIOD_S, DeviceKind, Mode
-from protocol.registers import table_of
+from protocol.registers import registers as table_of
 
 NRMSE_SCALE: float = 0.1
 """A trace whose NRMSE is this (a fit of 90 %) costs 1."""
 
 SIGNALS: tuple[str, ...] = ("position_mm", "force_n")
+SPREAD_FLOOR: dict[str, float] = {"position_mm": 5.0, "force_n": 5.0}
+"""The smallest RMS spread a trace is normalised by (mm, N): a trace the run hardly moves (the position of
+a clamped rod) is compared in these units, not blown up by its own spread of a few counts."""
 NOT_REPLAYED: frozenset[str] = frozenset({"MODE", "CLEAR_FAULTS"})
 """Registers of a snapshot the replay does not write (the plan drives them)."""
 
@@ -162,15 +166,14 @@ def load_csv(path: Path) -> Recording:
     return Recording(path.name, {}, plan, traces, plant)
 
 
-def nrmse(simulated: np.ndarray, recorded: np.ndarray) -> float:
-    """||simulated - recorded|| / ||recorded - mean(recorded)|| over the samples both have."""
+def nrmse(simulated: np.ndarray, recorded: np.ndarray, floor: float = 0.0) -> float:
+    """||simulated - recorded|| / ||recorded - mean(recorded)|| over the samples both have, the spread at
+    least ``floor`` RMS (:data:`SPREAD_FLOOR`)."""
     ok = np.isfinite(simulated) & np.isfinite(recorded)
     if not np.any(ok):
         return math.nan
     rec = recorded[ok]
-    spread = float(np.linalg.norm(rec - rec.mean()))
-    if spread == 0.0:
-        spread = 1.0  # a constant trace: compare in its own unit
+    spread = max(float(np.linalg.norm(rec - rec.mean())), floor * math.sqrt(rec.size), 1e-12)
     return float(np.linalg.norm(simulated[ok] - rec)) / spread
 
 
@@ -220,7 +223,7 @@ class RecordedTarget:
                 simulated = np.full(n, np.nan)
                 ok = (k >= 0) & (k < n)
                 simulated[k[ok]] = run.signal(signal.split("_")[0])[ok]
-                value = nrmse(simulated, rec.traces[signal])
+                value = nrmse(simulated, rec.traces[signal], SPREAD_FLOOR[signal])
                 figures.append(Figure(f"{rec.name} {signal} NRMSE", value, 0.0, NRMSE_SCALE, "absolute"))
             if keep_runs:
                 runs.append(run)

@@ -183,7 +183,8 @@ def write(
             "",
             "Around the best plant (+-10 % of each value, a Latin hypercube): `effect` is how far the loss moves "
             "when the parameter alone crosses that box (bin means), `share` the part of the loss's variance it "
-            "explains; `determined` when the effect reaches 1 (one figure taken to its tolerance).",
+            "explains; `determined` when the effect reaches the target's threshold (the paper's: 1, one figure taken "
+            "to its tolerance; recorded runs: 0.01, a trace moved by 1 % of its spread).",
             "",
             "| parameter | effect | share | determined |",
             "|---|---|---|---|",

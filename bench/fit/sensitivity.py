@@ -6,9 +6,9 @@ result. For each parameter, the points are cut into :data:`BINS` equal-count bin
 response of each bin is taken (the response as a function of that parameter alone, the others averaged
 over): the parameter's
 
-- ``effect``: the spread (largest minus smallest) of those bin means, in the response's unit;
-- ``share``: the correlation ratio eta^2, the part of the response's variance those bin means explain
-  (a first-order sensitivity index; it sees effects that are not monotonic, as near a fit's optimum).
+- ``effect``: the spread (largest minus smallest) of its step function, in the response's unit;
+- ``share``: the part of the response's variance its step function explains (a first-order sensitivity
+  index; it sees effects that are not monotonic, as near a fit's optimum).
 
 The ranking orders by ``effect``. A parameter is ``determined`` by the data when its effect reaches
 ``threshold``: a fit's loss rises by at least that much when the parameter alone moves across the sampled
@@ -25,6 +25,9 @@ import numpy as np
 
 BINS: int = 4
 """Bins along each parameter (equal counts of points)."""
+
+BACKFIT_ROUNDS: int = 5
+"""Rounds of backfitting of the additive model (module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -66,16 +69,27 @@ def rank(
         raise ValueError(f"{len(pts)} points with a finite response: a ranking needs at least {2 * bins}")
     names = [n for n in pts[0] if len({repr(p[n]) for p in pts}) > 1]
     total = float(np.var(y))
-    out = []
+    groups = {}
     for name in names:
         x = _numeric([p[name] for p in pts])
         order = np.argsort(x, kind="stable")
-        groups = [g for g in np.array_split(order, min(bins, len({*x}))) if g.size]
-        means = np.array([y[g].mean() for g in groups])
-        sizes = np.array([g.size for g in groups])
+        groups[name] = [g for g in np.array_split(order, min(bins, len({*x}))) if g.size]
+    # an additive model by backfitting: each parameter's bin means of what the others leave unexplained,
+    # so a strong parameter's effect does not show up as noise in a weak one's bins
+    effects = {name: np.zeros(y.size) for name in names}
+    mean = float(y.mean())
+    for _ in range(BACKFIT_ROUNDS):
+        for name in names:
+            rest = y - mean - sum(effects[n] for n in names if n != name)
+            f = np.zeros(y.size)
+            for g in groups[name]:
+                f[g] = rest[g].mean()
+            effects[name] = f - f.mean()
+    out = []
+    for name in names:
+        means = np.array([effects[name][g[0]] for g in groups[name]])
         effect = float(means.max() - means.min())
-        between = float(np.sum(sizes * (means - y.mean()) ** 2) / y.size)
-        share = between / total if total > 0.0 else 0.0
+        share = float(np.var(effects[name])) / total if total > 0.0 else 0.0
         out.append(Sensitivity(name, effect, share, effect >= threshold))
     out.sort(key=lambda s: (-s.effect, s.name))
     return out

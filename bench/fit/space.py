@@ -63,11 +63,25 @@ class Dimension:
 
 
 def physical_dimensions(
-    names: Sequence[str] | None = None, *, layouts: Sequence[str] | None = None
+    names: Sequence[str] | None = None,
+    *,
+    layouts: Sequence[str] | None = None,
+    narrow: Mapping[str, tuple[float, float]] | None = None,
 ) -> list[Dimension]:
     """The documented physical ranges as dimensions (all of them, or those ``names``), and the valve
-    arrangement as a choice among ``layouts`` (None: every arrangement; an empty list: not moved)."""
+    arrangement as a choice among ``layouts`` (None: every arrangement; an empty list: not moved).
+    ``narrow`` replaces some ranges by narrower ones (what a user knows of the rig); each must lie within
+    the documented range (ValueError)."""
     ranges = {r.name: r for r in plant_param_ranges()}
+    for name, (low, high) in (narrow or {}).items():
+        if name not in ranges:
+            raise ValueError(f"--range {name}: no documented range for it")
+        r = ranges[name]
+        if not r.low <= low < high <= r.high:
+            raise ValueError(
+                f"--range {name}={low:g}:{high:g} must lie within its physical range {r.low:g}..{r.high:g}"
+            )
+        ranges[name] = type(r)(r.name, low, high, r.scale, f"narrowed from {r.low:g}..{r.high:g}: {r.source}")
     chosen = list(ranges) if names is None else list(names)
     unknown = [n for n in chosen if n not in ranges and n != "valves.layout"]
     if unknown:

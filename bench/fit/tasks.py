@@ -34,6 +34,12 @@ def make_target(recipe: tuple[str, str]) -> Any:
     return target
 
 
+SENSITIVITY_THRESHOLDS: dict[str, float] = {"paper": 1.0, "recorded": 0.01}
+"""The loss change that makes a parameter "determined" (bench.fit.sensitivity), per target kind: the paper
+target's 1 is one figure taken to its tolerance; the recorded target's 0.01 is a trace that moves by 1 %
+of its spread (an NRMSE of 0.01: noiseless recordings tell that much apart)."""
+
+
 def evaluate(recipe: tuple[str, str], overrides: dict[str, Any], held_out: bool = False) -> dict[str, Any]:
     """One evaluation as plain data (``loss``, ``figures``, ``failures``, ``wall_s``, ...); a parameter set
     the plant refuses is a failed evaluation, not an exception."""

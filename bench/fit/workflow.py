@@ -39,16 +39,13 @@ from bench.fit.optimise import (
 )
 from bench.fit.sensitivity import local_box, rank
 from bench.fit.space import Dimension, Space, physical_dimensions
-from bench.fit.tasks import evaluate_task
+from bench.fit.tasks import SENSITIVITY_THRESHOLDS, evaluate_task
 from bench.sweep.executors import DaskCluster, Executor, LocalPool
 
 PLANT_FILE = "plant.toml"
 SENSITIVITY_BOX = 0.1
 """The local sample's half-width, as a fraction of each parameter's value (10 %)."""
 SENSITIVITY_POINTS_PER_DIMENSION = 4
-SENSITIVITY_THRESHOLD = 1.0
-"""A parameter is determined when moving it alone across the box changes the loss by this much (one
-figure taken to the edge of its tolerance)."""
 
 Progress = Callable[[str], None]
 
@@ -62,6 +59,7 @@ class FitOptions:
     out: Path
     names: Sequence[str] | None = None
     layouts: Sequence[str] | None = None
+    narrow: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     base: Mapping[str, Any] = field(default_factory=dict)
     settings: SearchSettings = field(default_factory=SearchSettings)
     workers: int | None = None
@@ -91,7 +89,8 @@ def make_executor(workers: int | None, scheduler: str | None) -> Executor:
 
 
 def _space(options: FitOptions) -> Space:
-    return Space(tuple(physical_dimensions(options.names, layouts=options.layouts)), dict(options.base))
+    dims = physical_dimensions(options.names, layouts=options.layouts, narrow=options.narrow)
+    return Space(tuple(dims), dict(options.base))
 
 
 def _write_state(out: Path, state: Mapping[str, Any]) -> None:
@@ -242,4 +241,4 @@ def _sensitivity(
         task, result = executor.next_done()
         if isinstance(result, dict):
             losses[tasks[task.task_id]] = float(result.get("loss", math.nan))
-    return rank(points, losses, threshold=SENSITIVITY_THRESHOLD)
+    return rank(points, losses, threshold=SENSITIVITY_THRESHOLDS[target[0]])

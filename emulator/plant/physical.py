@@ -37,6 +37,7 @@ follow from masses and volumes. Error against a 100x smaller step: see ``docs/pl
 from __future__ import annotations
 
 import math
+from math import exp
 
 from emulator.plant.base import MOUNTING_NAMES, PlantBase, gravity_direction
 from emulator.plant.flow import (
@@ -132,15 +133,48 @@ def _line_step(
     j12 = -db * k_ch
     j21 = da * k_line
     j22 = (db + j_rest) * k_ch
-    z = -h * min(j11, j22)
-    theta_h = h * (1.0 + 2.0 * z) / (2.0 + 2.0 * z)
-    a11, a12, a21, a22 = 1.0 - theta_h * j11, -theta_h * j12, -theta_h * j21, 1.0 - theta_h * j22
-    det = a11 * a22 - a12 * a21
-    d_line = h * (f_line * a22 - a12 * f_ch) / det
-    d_ch = h * (a11 * f_ch - a21 * f_line) / det
+    d_line, d_ch = _phi1_step(h, j11, j12, j21, j22, f_line, f_ch)
     if ml + d_line > ml * ps / pl:  # the line never fills past the regulator's pressure
         d_line = ml * (ps / pl - 1.0)
     return d_line, d_ch
+
+
+def _phi1(x: float) -> float:
+    """(e^x - 1) / x, 1 at 0."""
+    return (math.exp(x) - 1.0) / x if abs(x) > 1e-8 else 1.0 + 0.5 * x
+
+
+def _dphi1(x: float) -> float:
+    """The derivative of :func:`_phi1`."""
+    return (math.exp(x) * (x - 1.0) + 1.0) / (x * x) if abs(x) > 1e-5 else 0.5 + x / 3.0
+
+
+def _phi1_step(
+    h: float, j11: float, j12: float, j21: float, j22: float, f1: float, f2: float
+) -> tuple[float, float]:
+    """h phi1(h J) f for a 2 x 2 Jacobian J and rate f: the exponential Euler step of the linearised
+    pair, exact for a linear system (so stiff modes decay without ringing and slow ones are followed to
+    second order). J is compartmental (Metzler), so its eigenvalues are real: Sylvester's formula."""
+    a, b, c, d = h * j11, h * j12, h * j21, h * j22
+    half_tr = 0.5 * (a + d)
+    disc = math.sqrt(max(0.0, 0.25 * (a - d) ** 2 + b * c))
+    mu1, mu2 = half_tr + disc, half_tr - disc
+    if disc > 1e-9 * (1.0 + abs(half_tr)):
+        p1, p2 = _phi1(mu1), _phi1(mu2)
+        k1 = p1 / (mu1 - mu2)
+        k2 = p2 / (mu2 - mu1)
+        # phi1(A) = k1 (A - mu2 I) + k2 (A - mu1 I)
+        m11 = k1 * (a - mu2) + k2 * (a - mu1)
+        m22 = k1 * (d - mu2) + k2 * (d - mu1)
+        m12 = (k1 + k2) * b
+        m21 = (k1 + k2) * c
+    else:
+        p, dp = _phi1(half_tr), _dphi1(half_tr)
+        m11 = p + dp * (a - half_tr)
+        m22 = p + dp * (d - half_tr)
+        m12 = dp * b
+        m21 = dp * c
+    return h * (m11 * f1 + m12 * f2), h * (m21 * f1 + m22 * f2)
 
 
 def clip_pwm(pwm: int) -> int:
@@ -327,13 +361,13 @@ class PhysicalPlant(PlantBase):
                 # update factor of a decaying mode, (2 + z) / (2 + 2z + z(1 + 2z)), stays in (0, 1]
                 if line1 is None:
                     z1 = -h * j1 * n_poly * p1 / m1
-                    dm1 = h * f1 / (1.0 + z1 * (1.0 + 2.0 * z1) / (2.0 + 2.0 * z1))
+                    dm1 = h * f1 * (1.0 - exp(-z1)) / z1 if z1 > 1e-6 else h * f1 * (1.0 - 0.5 * z1)
                 elif ws1:
                     dml1, dm1 = _line_step(h, ps, src1, ml1, line1, ws1, sup1, p1, m1, n_poly, f1, j1)
                     ml1 += dml1
                 else:  # valve shut on the supply side: the line refills alone, the chamber steps alone
                     z1 = -h * j1 * n_poly * p1 / m1
-                    dm1 = h * f1 / (1.0 + z1 * (1.0 + 2.0 * z1) / (2.0 + 2.0 * z1))
+                    dm1 = h * f1 * (1.0 - exp(-z1)) / z1 if z1 > 1e-6 else h * f1 * (1.0 - 0.5 * z1)
                     if src1 < ps:
                         q, dq = port_flow(ps, src1, line1)
                         zl = -h * dq * src1 / ml1
@@ -342,13 +376,13 @@ class PhysicalPlant(PlantBase):
                         )
                 if line2 is None:
                     z2 = -h * j2 * n_poly * p2 / m2
-                    dm2 = h * f2 / (1.0 + z2 * (1.0 + 2.0 * z2) / (2.0 + 2.0 * z2))
+                    dm2 = h * f2 * (1.0 - exp(-z2)) / z2 if z2 > 1e-6 else h * f2 * (1.0 - 0.5 * z2)
                 elif ws2:
                     dml2, dm2 = _line_step(h, ps, src2, ml2, line2, ws2, sup2, p2, m2, n_poly, f2, j2)
                     ml2 += dml2
                 else:
                     z2 = -h * j2 * n_poly * p2 / m2
-                    dm2 = h * f2 / (1.0 + z2 * (1.0 + 2.0 * z2) / (2.0 + 2.0 * z2))
+                    dm2 = h * f2 * (1.0 - exp(-z2)) / z2 if z2 > 1e-6 else h * f2 * (1.0 - 0.5 * z2)
                     if src2 < ps:
                         q, dq = port_flow(ps, src2, line2)
                         zl = -h * dq * src2 / ml2

@@ -189,6 +189,7 @@ def test_the_line_and_chamber_step_neither_rings_nor_overshoots_when_stiff() -> 
         valves={"c_supply_1_dm3_s_bar": 0.5},
         supply={"line_conductance_1_dm3_s_bar": 0.5, "line_volume_1_cm3": 0.05},
         air={"supply_pa": PS},
+        leakage={"piston_kg_s_pa": 0.0, "rod_seal_kg_s_pa": 0.0},
         initial={"position_mm": 5.0, "clamped": True},
     )
     plant = PhysicalPlant(p)

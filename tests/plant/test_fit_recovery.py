@@ -1,0 +1,138 @@
+"""``pneumo-bench fit-plant runs`` recovers the parameters of a plant from runs recorded on that plant.
+
+The recordings are real: a small campaign run by ``pneumo-bench campaign run`` on the emulator, its
+plant three parameters away from the default one. The fit starts from the default plant, moves those
+three parameters within a narrowed range (a user who knows the rig's size narrows as much), a small
+population, and must land within 10 % of the truth wherever its own sensitivity ranking says the
+recordings determine the parameter (and the ranking must say so of at least two of them: a test in which
+the data determine nothing would prove nothing).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from emulator import check_plant_params
+from tests.helpers.processes import ENV, bench_argv
+
+TRUTH = {
+    "valves.c_exhaust_1_dm3_s_bar": 0.034,
+    "valves.c_exhaust_2_dm3_s_bar": 0.021,
+    "valves.c_supply_1_dm3_s_bar": 0.10,
+}
+"""The recorded plant: the default one with these (default 0.0285, 0.0265, 0.077)."""
+
+RANGES = {
+    "valves.c_exhaust_1_dm3_s_bar": (0.018, 0.05),
+    "valves.c_exhaust_2_dm3_s_bar": (0.015, 0.045),
+    "valves.c_supply_1_dm3_s_bar": (0.05, 0.16),
+}
+
+CAMPAIGN = """
+[campaign]
+name = "recorded"
+description = "recordings of one plant for the fit's recovery test"
+board = 0x10
+seed = 1
+telemetry_period_ticks = 1
+
+[columns.experiment]
+plant = "nonlinear"
+plant_params = { valves = { c_exhaust_1_dm3_s_bar = 0.034, c_exhaust_2_dm3_s_bar = 0.021, c_supply_1_dm3_s_bar = 0.1 } }
+registers = { POSITION_DEADBAND = 0.05, FORCE_PWM_DITHER = 1, PWM_DEADZONE = 40 }
+
+[device]
+CONTROL_LAW = "offset_free"
+WATCHDOG_MS = 500
+
+[[experiment]]
+name = "retract"
+kind = "position_step"
+start_mm = 140.0
+target_mm = 60.0
+pre_s = 0.5
+duration_s = 3.0
+
+[[experiment]]
+name = "extend"
+kind = "position_step"
+start_mm = 60.0
+target_mm = 140.0
+pre_s = 0.5
+duration_s = 3.0
+
+[[experiment]]
+name = "force"
+kind = "force_step"
+clamp_mm = 30.0
+start_n = 0.0
+target_n = 60.0
+pre_s = 0.5
+duration_s = 2.0
+"""
+
+
+def _value(tables: dict, dotted: str) -> float:
+    section, key = dotted.split(".", 1)
+    return float(tables[section][key])
+
+
+@pytest.mark.timeout(900)
+def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(tmp_path: Path) -> None:
+    campaign = tmp_path / "recorded.toml"
+    campaign.write_text(CAMPAIGN, encoding="utf-8")
+    results = tmp_path / "results"
+    subprocess.run(
+        bench_argv("campaign", "run", str(campaign), "--out", str(results)),
+        env=ENV,
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    recordings = sorted((results / "runs" / "experiment").glob("*.db"))
+    assert len(recordings) == 3
+    fit = tmp_path / "fit"
+    ranges = [arg for name, (lo, hi) in RANGES.items() for arg in ("--range", f"{name}={lo}:{hi}")]
+    done = subprocess.run(
+        bench_argv(
+            "fit-plant",
+            "runs",
+            *map(str, recordings),
+            "--out",
+            str(fit),
+            "--vary",
+            ",".join(TRUTH),
+            *ranges,
+            "--popsize",
+            "4",
+            "--maxiter",
+            "8",
+            "--seed",
+            "3",
+            "--workers",
+            "2",
+            "--json",
+        ),
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    plant = tomllib.loads(Path(summary["plant_file"]).read_text(encoding="utf-8"))
+    assert plant["kind"] == "nonlinear"
+    report = json.loads((fit / "fit_report.json").read_text(encoding="utf-8"))
+    determined = [s["name"] for s in report["sensitivity"] if s["determined"]]
+    assert len(determined) >= 2, report["sensitivity"]
+    for name in determined:
+        assert _value(plant, name) == pytest.approx(TRUTH[name], rel=0.10), (name, report["sensitivity"])
+    # the plant file is what --plant-params takes: the emulator accepts it as it is
+    tables = {k: v for k, v in plant.items() if k != "kind"}
+    check_plant_params("nonlinear", tables)
