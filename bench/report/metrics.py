@@ -8,7 +8,9 @@ Conventions (stated in every report):
   short of the reference is seen as such.
 - Rise time: 10 % to 90 % of the reference step; settling time: the first time after which the response
   stays within 2 % of the reference step around the reference (``control.step_info`` defaults, the paper's
-  T_R and T_S); overshoot in percent of the reference step.
+  T_R and T_S), the band never narrower than one sensor step (``settling_floor``: a 30 N force step's 2 %
+  is 0.60 N, less than one 0.8437 N count of eq 40's ADC, and a loop that dithers between the two counts
+  around its setpoint would never settle); overshoot in percent of the reference step.
 - Percent steady-state error (the paper's %e_ss): ``100 |r - y_ss| / |r - y0|``, with ``y_ss`` the mean
   of the response over the last ``steady_window_s`` of the step's segment; for a step from zero this is
   the textbook ``100 |r - y_ss| / |r|``.
@@ -24,6 +26,8 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from protocol.constants import FORCE_ADC_SLOPE_N, POSITION_COUNT_MM
+
 RISE_LIMITS: tuple[float, float] = (0.1, 0.9)
 """Rise time from 10 % to 90 % of the reference step (the paper's T_R; ``control.step_info`` default)."""
 
@@ -32,6 +36,10 @@ SETTLING_BAND: float = 0.02
 
 STEADY_WINDOW_S: float = 0.5
 """The steady-state value y_ss of a step is the mean response over this last part of its segment."""
+
+SENSOR_STEP: dict[str, float] = {"position": POSITION_COUNT_MM, "force": FORCE_ADC_SLOPE_N}
+"""One sensor step of each controlled quantity (mm, N): the narrowest settling band a reading can resolve
+(the encoder's count; eq 40's ADC count)."""
 
 SETPOINT_CHANGE_TOLERANCE: float = 1e-9
 """Two successive setpoint samples further apart than this (engineering unit) mark a step."""
@@ -73,6 +81,12 @@ class StepMetrics:
     """Percent steady-state error, 100 |r - y_ss| / |r - y0|."""
     rms_error: float
     """RMS of r - y over the segment, in the signal's unit."""
+    steady_end_s: float = math.nan
+    """When the steady-state window ends, s after the step (the end of the step's segment): y_ss is the mean
+    over the ``steady_window_s`` before it."""
+    settling_band: float = math.nan
+    """Half-width of the settling band used, in the signal's unit: the larger of the band fraction of
+    the step and the sensor step."""
 
     def as_dict(self) -> dict[str, float]:
         """Plain dict for JSON (NaN stays NaN; the JSON writer turns it into null)."""
@@ -110,12 +124,14 @@ def step_metrics(
     steady_window_s: float = STEADY_WINDOW_S,
     settling_band: float = SETTLING_BAND,
     rise_limits: tuple[float, float] = RISE_LIMITS,
+    settling_floor: float = 0.0,
 ) -> StepMetrics:
     """Rise, settling, overshoot, %e_ss and RMS error of one step from ``initial`` to ``reference``.
 
     Uses the samples with ``t_step_s <= t < t_end_s`` (to the end when ``t_end_s`` is None). The response
     handed to ``control.step_info`` is ``y - initial`` on ``t - t_step_s`` with ``final_output =
-    reference - initial`` (see the module docstring for the conventions).
+    reference - initial`` (see the module docstring for the conventions). The settling band is
+    ``settling_band`` of the step, widened to ``settling_floor`` (the signal's unit) where that is more.
     """
     t = _as_1d("time_s", time_s)
     y = _as_1d("output", output)
@@ -135,12 +151,11 @@ def step_metrics(
             f"segment of {ts[-1]:.3f} s is shorter than the steady-state window of {steady_window_s} s"
         )
     dev = ys - initial
+    band = max(settling_band, settling_floor / abs(step))
     lo, hi = rise_limits
     # control.step_info indexes the first crossing of each rise limit and fails when there is none
     if np.any(np.sign(step) * (dev - hi * step) >= 0.0):
-        info = control.step_info(
-            dev, ts, yfinal=step, SettlingTimeThreshold=settling_band, RiseTimeLimits=(lo, hi)
-        )
+        info = control.step_info(dev, ts, yfinal=step, SettlingTimeThreshold=band, RiseTimeLimits=(lo, hi))
         rise = float(info["RiseTime"])
         settling = float(info["SettlingTime"])
         overshoot = float(info["Overshoot"])
@@ -160,6 +175,8 @@ def step_metrics(
         overshoot_pct=overshoot,
         ess_pct=ess,
         rms_error=rms_error(ys, np.full_like(ys, reference)),
+        steady_end_s=float(ts[-1]),
+        settling_band=band * abs(step),
     )
 
 
@@ -176,6 +193,7 @@ def multistep_metrics(
     *,
     steady_window_s: float = STEADY_WINDOW_S,
     tolerance: float = SETPOINT_CHANGE_TOLERANCE,
+    settling_floor: float = 0.0,
 ) -> list[StepMetrics]:
     """:func:`step_metrics` of every setpoint change in a record, each up to the next change.
 
@@ -207,6 +225,7 @@ def multistep_metrics(
                 reference=float(r[i]),
                 t_end_s=t_end,
                 steady_window_s=steady_window_s,
+                settling_floor=settling_floor,
             )
         )
     return result

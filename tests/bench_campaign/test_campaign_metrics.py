@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from bench.report.metrics import (
+    SENSOR_STEP,
+    SETTLING_BAND,
     STEADY_WINDOW_S,
     MetricError,
     deflection_metrics,
@@ -17,6 +19,8 @@ from bench.report.metrics import (
     static_deflection,
     step_metrics,
 )
+from bench.report.reference import quantize_force_n
+from protocol.constants import FORCE_ADC_SLOPE_N
 
 DT = 0.001
 
@@ -162,3 +166,45 @@ def test_metric_errors_name_what_is_wrong() -> None:
         multistep_metrics(t, t, np.ones_like(t))
     with pytest.raises(MetricError, match="before the event"):
         deflection_metrics(t, t, t_event_s=0.0, t_end_s=1.0, delays_s=(0.5,))
+
+
+def _dithering_force(step_n: float) -> tuple[np.ndarray, np.ndarray]:
+    """A first-order force step to ``step_n`` read through eq (40)'s ADC, then dithering between the two
+    counts either side of the setpoint, alternately, as a loop that carries its rounding residual does."""
+    t = np.arange(0.0, 6.0, 0.01)
+    y = np.array([quantize_force_n(v) for v in step_n * first_order(t, 0.1)])
+    below = quantize_force_n(step_n - 0.5 * FORCE_ADC_SLOPE_N)
+    above = quantize_force_n(step_n + 0.5 * FORCE_ADC_SLOPE_N)
+    late = t >= 2.0
+    y[late] = np.where(np.arange(np.count_nonzero(late)) % 2 == 0, below, above)
+    return t, y
+
+
+def test_a_force_dithering_between_two_adc_counts_settles_within_one_count() -> None:
+    """A 30 N step's 2 % band (+-0.60 N) is narrower than one ADC count (0.8437 N): with the band alone the
+    dithering step never settles; with the band at least one sensor step it settles when the dither begins."""
+    t, y = _dithering_force(30.0)
+    assert max(abs(v - 30.0) for v in y[t >= 2.0]) > SETTLING_BAND * 30.0  # the dither leaves the 2 % band
+    narrow = step_metrics(t, y, t_step_s=0.0, initial=0.0, reference=30.0)
+    assert math.isnan(narrow.settling_s) or narrow.settling_s > 5.9  # leaves the band at the record's end
+    floor = SENSOR_STEP["force"]
+    wide = step_metrics(t, y, t_step_s=0.0, initial=0.0, reference=30.0, settling_floor=floor)
+    assert wide.settling_band == pytest.approx(FORCE_ADC_SLOPE_N)
+    assert wide.settling_s <= 2.0
+    # a 90 N step's 2 % (1.8 N) is wider than a count: the floor changes nothing there
+    t, y = _dithering_force(90.0)
+    plain = step_metrics(t, y, t_step_s=0.0, initial=0.0, reference=90.0)
+    floored = step_metrics(t, y, t_step_s=0.0, initial=0.0, reference=90.0, settling_floor=floor)
+    assert floored.settling_s == plain.settling_s and floored.settling_band == pytest.approx(1.8)
+
+
+def test_the_steady_state_is_read_at_the_end_of_the_segment() -> None:
+    """e_ss is the mean over the segment's last STEADY_WINDOW_S, and the metrics say when that ends."""
+    t = np.arange(0.0, 18.0, 0.01)
+    y = first_order(t, 0.2) * (1.0 - 0.01 * np.exp(-t / 5.0))  # a slow 1 % creep towards the reference
+    m = step_metrics(t, y, t_step_s=1.0, initial=0.0, reference=1.0)
+    assert m.steady_end_s == pytest.approx(17.0 - 0.01, abs=1e-9)
+    expected = 100 * np.mean(1.0 - y[t >= 17.99 - STEADY_WINDOW_S])
+    assert m.ess_pct == pytest.approx(expected, rel=1e-6)
+    short = step_metrics(t[t < 5.0], y[t < 5.0], t_step_s=1.0, initial=0.0, reference=1.0)
+    assert short.ess_pct > 5 * m.ess_pct  # read at 4 s the creep is far from over
