@@ -7,6 +7,7 @@ their times from the record start) and every register value at the start.
 
 from __future__ import annotations
 
+import sqlite3
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bench.errors import StoreError
 from bench.store import RunStore
 
 
@@ -37,6 +39,10 @@ class RunData:
     pwm: NDArray[np.float64]
     setpoint: NDArray[np.float64]
     mode: NDArray[np.int64]
+    faults: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """The FAULTS register with each sample (latched fault bits)."""
+    error: str = ""
+    """Why the run did not complete, as its database says ("" when it did)."""
     events: list[dict[str, Any]] = field(default_factory=list)
     registers: Mapping[str, float] = field(default_factory=dict)
     lost_samples: int = 0
@@ -80,10 +86,16 @@ def load_run(db_path: Path | str, board: int | None = None) -> RunData:
     if boards:
         registers = next(iter(boards.values())).get("registers", {})
     cols = list(
-        zip(*((s.time_s, s.position_mm, s.force_n, s.pwm, s.setpoint, s.mode) for s in samples), strict=True)
+        zip(
+            *(
+                (s.time_s, s.position_mm, s.force_n, s.pwm, s.setpoint, s.mode, s.faults or 0)
+                for s in samples
+            ),
+            strict=True,
+        )
     )
     if not cols:
-        cols = [(), (), (), (), (), ()]
+        cols = [(), (), (), (), (), (), ()]
     return RunData(
         key=str(run.get("key", path.stem)),
         column=str(run.get("column", "")),
@@ -100,6 +112,8 @@ def load_run(db_path: Path | str, board: int | None = None) -> RunData:
         pwm=np.asarray(cols[3], dtype=float),
         setpoint=np.asarray(cols[4], dtype=float),
         mode=np.asarray(cols[5], dtype=np.int64),
+        faults=np.asarray(cols[6], dtype=np.int64),
+        error=str(meta.get("error") or ""),
         events=list(meta.get("events", [])),
         registers=registers,
         lost_samples=sum(g.lost_samples for g in gaps),
@@ -107,6 +121,36 @@ def load_run(db_path: Path | str, board: int | None = None) -> RunData:
         mounting=str(meta.get("mounting") or ""),
         calibration=meta.get("valve_calibration"),
     )
+
+
+@dataclass(frozen=True)
+class Unreadable:
+    """A database the report could not read, and why (corrupt, empty, not a run database)."""
+
+    path: Path
+    reason: str
+
+
+def read_runs(db_paths: Iterable[Path]) -> tuple[list[RunData], list[Unreadable]]:
+    """:func:`load_run` of each database that holds a run, in the given order, and every database that
+    could not be read with the reason: one bad file never hides the good runs beside it."""
+    runs: list[RunData] = []
+    bad: list[Unreadable] = []
+    for p in db_paths:
+        try:
+            with RunStore.open(p) as store:
+                if not store.runs():
+                    continue
+            runs.append(load_run(p))
+        except (StoreError, sqlite3.DatabaseError, ValueError, KeyError, TypeError) as exc:
+            bad.append(Unreadable(Path(p), str(exc) or type(exc).__name__))
+    return runs, bad
+
+
+def earlier_attempts(db_path: Path) -> list[Path]:
+    """The databases of earlier attempts at the run of ``db_path`` that a resume set aside
+    (``<stem>.interrupted-<n>.db`` beside it; bench/campaign/layout.py)."""
+    return sorted(db_path.parent.glob(f"{db_path.stem}.interrupted-*.db"))
 
 
 def load_runs(db_paths: Iterable[Path]) -> list[RunData]:
