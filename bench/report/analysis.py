@@ -18,7 +18,9 @@ import numpy as np
 
 from bench.experiments.catalog import KINDS
 from bench.report.kinds import ReportContext
+from bench.report.limits import StrokeReading, stroke_reading
 from bench.report.metrics import (
+    SENSOR_STEP,
     DeflectionMetrics,
     MetricError,
     StepMetrics,
@@ -54,6 +56,17 @@ class StepSummary:
     """The python-control simulation of the same step (None where it does not apply)."""
     reference_note: str = ""
     steps: list[StepMetrics] = field(default_factory=list)
+    strokes: list[StrokeReading] = field(default_factory=list)
+    """Where the rod went in each run read (completed or not)."""
+    failed: list[str] = field(default_factory=list)
+    """The runs of this column that did not complete, each with its status and error."""
+
+    @property
+    def invalid(self) -> str:
+        """Why this column's figures of the step cannot stand ("" when they can): a run that reached an end
+        stop or left the soft limits, or one that did not complete."""
+        reasons = [s.reason() for s in self.strokes if not s.ok]
+        return "; ".join([*reasons, *self.failed])
 
 
 @dataclass
@@ -72,11 +85,43 @@ class DeflectionRow:
     column: str = "experiment"
     static_mm: float = math.nan
     static_residual_mm: float = math.nan
+    invalid: str = ""
+    """Why the row cannot stand although measured (a run reached an end stop, left the soft limits)."""
+
+
+TIMING_FIELDS: tuple[str, ...] = ("rise_s", "settling_s")
+"""Figures that are NaN when the step never got there (StepMetrics): the report reads those as never."""
 
 
 def _mean(values: Iterable[float]) -> float:
     vals = list(values)
     return float(np.mean(vals)) if vals and all(math.isfinite(v) for v in vals) else math.nan
+
+
+def _mean_timing(values: Iterable[float]) -> float:
+    """The mean of a rise or settling time over repeats; +inf (never) when any repeat never got there."""
+    vals = list(values)
+    if not vals:
+        return math.nan
+    return math.inf if any(not math.isfinite(v) for v in vals) else float(np.mean(vals))
+
+
+def _mean_step(steps: Sequence[StepMetrics]) -> dict[str, float]:
+    return {
+        f: (_mean_timing if f in TIMING_FIELDS else _mean)(getattr(s, f) for s in steps) for f in STEP_FIELDS
+    }
+
+
+def run_stroke(run: RunData) -> StrokeReading:
+    """The end stops and soft limits of ``run``'s record (bench.report.limits)."""
+    return stroke_reading(run.time_s, run.position_mm, run.registers, run.faults)
+
+
+def not_completed(run: RunData) -> str:
+    """A run that did not complete, in words ("" when it did)."""
+    if run.completed:
+        return ""
+    return f"run {run.key} {run.status}" + (f": {run.error}" if run.error else "")
 
 
 def _step_dict(m: StepMetrics) -> dict[str, float]:
@@ -90,7 +135,9 @@ def quantity_of(run: RunData) -> str:
 
 def step_of_run(run: RunData) -> StepMetrics:
     """The (single) step of a position_step / force_step run, from its recorded setpoint."""
-    return multistep_metrics(run.time_s, run.signal(quantity_of(run)), run.setpoint)[0]
+    quantity = quantity_of(run)
+    floor = SENSOR_STEP[quantity]
+    return multistep_metrics(run.time_s, run.signal(quantity), run.setpoint, settling_floor=floor)[0]
 
 
 def reference_step(run: RunData, step: StepMetrics) -> tuple[dict[str, float] | None, str]:
@@ -129,25 +176,48 @@ def reference_step(run: RunData, step: StepMetrics) -> tuple[dict[str, float] | 
         pwm_limit=float(regs.get("PWM_LIMIT", 255)),
         quantize=quantize,
     )
-    m = step_metrics(resp.time_s, resp.output, t_step_s=0.0, initial=step.initial, reference=step.reference)
+    m = step_metrics(
+        resp.time_s,
+        resp.output,
+        t_step_s=0.0,
+        initial=step.initial,
+        reference=step.reference,
+        settling_floor=SENSOR_STEP[quantity],
+    )
     return _step_dict(m), ""
 
 
 def summarize_steps(runs: Sequence[RunData], experiment: str | None) -> dict[str, StepSummary]:
-    """Table 1 or 2: per column, the mean figures of ``experiment``'s completed runs."""
+    """Table 1 or 2: per column, the mean figures of ``experiment``'s completed runs (never, +inf, for a
+    timing that some repeat never reached), where the rod went in every run, and the runs that failed."""
     out: dict[str, StepSummary] = {}
     if experiment is None:
         return out
-    for column in dict.fromkeys(r.column for r in runs if r.experiment == experiment and r.completed):
-        chosen = [r for r in runs if r.experiment == experiment and r.column == column and r.completed]
-        steps = [step_of_run(r) for r in chosen]
-        values = {f: _mean(getattr(s, f) for s in steps) for f in STEP_FIELDS}
-        summary = StepSummary(column, experiment, len(steps), values, steps=steps)
+    for column in dict.fromkeys(r.column for r in runs if r.experiment == experiment):
+        mine = [r for r in runs if r.experiment == experiment and r.column == column]
+        chosen: list[RunData] = []
+        steps: list[StepMetrics] = []
+        failed = [not_completed(r) for r in mine if not r.completed]
+        for r in mine:
+            if not r.completed:
+                continue
+            try:
+                steps.append(step_of_run(r))
+            except MetricError as exc:
+                failed.append(f"run {r.key}: {exc}")
+                continue
+            chosen.append(r)
+        summary = StepSummary(column, experiment, len(steps), _mean_step(steps), steps=steps)
+        summary.strokes = [run_stroke(r) for r in mine if r.time_s.size]
+        summary.failed = failed
         if column == "simulation":
             refs = [reference_step(r, s) for r, s in zip(chosen, steps, strict=True)]
             good = [ref for ref, _ in refs if ref is not None]
             if good:
-                summary.reference = {f: _mean(g[f] for g in good) for f in STEP_FIELDS}
+                summary.reference = {
+                    f: (_mean_timing if f in TIMING_FIELDS else _mean)(g[f] for g in good)
+                    for f in STEP_FIELDS
+                }
             else:
                 summary.reference_note = refs[0][1] if refs else ""
         out[column] = summary
@@ -198,6 +268,9 @@ def table3_rows(
                 column=column,
                 static_mm=_mean(d.static_mm for _, d in items),
                 static_residual_mm=_mean(d.static_residual_mm for _, d in items),
+                invalid="; ".join(
+                    f"{r.key} {stroke.reason()}" for r, _ in items if not (stroke := run_stroke(r)).ok
+                ),
             )
         )
     return rows
@@ -217,6 +290,8 @@ def run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
         "lost_samples": run.lost_samples,
         "db": str(run.db_path),
     }
+    if run.time_s.size:
+        out["stroke"] = run_stroke(run).as_dict()
     if not run.completed or run.time_s.size == 0:
         return out
     kind = KINDS.get(run.kind)
@@ -232,10 +307,12 @@ def run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
 
 def describe_run(run: RunData, summary: Mapping[str, Any]) -> str:
     """The runs table's line for one run, by its kind's report (the error, if its summary has one)."""
+    stroke = (summary.get("stroke") or {}).get("reason") or ""
     if "error" in summary:
-        return str(summary["error"])
+        return "; ".join(p for p in (str(summary["error"]), stroke) if p)
     kind = KINDS.get(run.kind)
-    return "" if kind is None else kind.report.describe(summary)
+    said = "" if kind is None else kind.report.describe(summary)
+    return "; ".join(p for p in (said, f"FAIL: {stroke}" if stroke else "") if p)
 
 
 def ess_by_experiment(
@@ -261,3 +338,37 @@ def ess_by_experiment(
                 )
             )
     return out
+
+
+@dataclass(frozen=True)
+class LevelsSummary:
+    """Every level of a multistep experiment in one column: its steady-state errors, and why they cannot
+    stand when a run reached an end stop, left the soft limits or did not complete."""
+
+    experiment: str
+    column: str
+    labels: tuple[str, ...]
+    ess_pct: tuple[float, ...]
+    invalid: str = ""
+
+
+def summarize_levels(
+    runs: Sequence[RunData],
+    summaries: Mapping[str, Mapping[str, Any]],
+    experiment: str | None,
+    column: str = "experiment",
+) -> LevelsSummary | None:
+    """The levels of ``experiment``'s runs in ``column`` (None when the campaign has no such runs)."""
+    mine = [r for r in runs if experiment is not None and r.experiment == experiment and r.column == column]
+    if not mine:
+        return None
+    entries = ess_by_experiment(mine, summaries, column).get(str(experiment), [])
+    reasons = [f"{r.key} {s.reason()}" for r in mine if r.time_s.size and not (s := run_stroke(r)).ok]
+    reasons += [not_completed(r) for r in mine if not r.completed]
+    return LevelsSummary(
+        str(experiment),
+        column,
+        tuple(label for label, _ in entries),
+        tuple(value for _, value in entries),
+        "; ".join(reasons),
+    )

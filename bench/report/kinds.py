@@ -33,6 +33,8 @@ class ReportContext:
     table3: Sequence[DeflectionRow] = field(default_factory=tuple)
     """Table 3's rows (the compliance-with-mass figure draws them)."""
     table3_experiment: str | None = None
+    paper_steps: Mapping[str, Mapping[str, Mapping[str, float]]] = field(default_factory=dict)
+    """Experiment -> the paper's table its step figures are marked with (Table 1 or 2: column -> figure)."""
 
 
 Summarize = Callable[["RunData", ReportContext], dict[str, Any]]
@@ -61,9 +63,10 @@ def _no_figures(runs: Sequence[RunData], experiment: str, out: Path, context: Re
 
 def _steps_summary(quantity: str) -> Summarize:
     def summarize(run: RunData, context: ReportContext) -> dict[str, Any]:
-        from bench.report.metrics import multistep_metrics, rms_error
+        from bench.report.metrics import SENSOR_STEP, multistep_metrics, rms_error
 
-        steps = multistep_metrics(run.time_s, run.signal(quantity), run.setpoint)
+        floor = SENSOR_STEP[quantity]
+        steps = multistep_metrics(run.time_s, run.signal(quantity), run.setpoint, settling_floor=floor)
         return {
             "steps": [s.as_dict() for s in steps],
             "rms_error": rms_error(run.signal(quantity), run.setpoint),
@@ -72,37 +75,52 @@ def _steps_summary(quantity: str) -> Summarize:
     return summarize
 
 
-def _describe_steps(summary: Mapping[str, Any]) -> str:
+def _timing(value: float | None) -> str:
+    """A rise or settling time for a runs-table line: a step that never reached 90 % or never settled
+    has NaN (None once in JSON) there (bench.report.metrics), which reads as never."""
     from bench.report.tables import fmt
+
+    if value is None or value != value:
+        return "never"
+    return fmt(value, "s")
+
+
+def _describe_steps(summary: Mapping[str, Any]) -> str:
 
     steps = summary.get("steps")
     if not steps:
         return ""
     first = steps[0]
-    rise, settling = fmt(first["rise_s"], "s"), fmt(first["settling_s"], "s")
+    rise, settling = (_timing(first[f]) for f in ("rise_s", "settling_s"))
     return f"{len(steps)} step(s); first: rise {rise}, settling {settling}"
 
 
-FigureSpec = Callable[[Sequence["RunData"], str, str, Path], "Figure | None"]
-"""One figure of a steps kind: (runs, experiment, quantity, folder) -> figure or None."""
+FigureSpec = Callable[[Sequence["RunData"], str, str, Path, ReportContext], "Figure | None"]
+"""One figure of a steps kind: (runs, experiment, quantity, folder, context) -> figure or None."""
 
 
 def overlay(title: str, filename: str, caption: str) -> FigureSpec:
-    """Both columns of the experiment on one pair of axes (response with setpoint, control signal)."""
+    """Every column of the experiment on one pair of axes (response with setpoint, control signal), the
+    paper's settling times marked when the experiment fills Table 1 or 2."""
 
-    def draw(runs: Sequence[RunData], experiment: str, quantity: str, out: Path) -> Figure | None:
+    def draw(
+        runs: Sequence[RunData], experiment: str, quantity: str, out: Path, context: ReportContext
+    ) -> Figure | None:
         from bench.report import figures
 
-        path = figures.response_overlay(runs, experiment, quantity, title, out / filename)
+        paper = context.paper_steps.get(experiment)
+        path = figures.response_overlay(runs, experiment, quantity, title, out / filename, paper)
         return None if path is None else (path, caption)
 
     return draw
 
 
 def side_by_side(title: str, filename: str, caption: str) -> FigureSpec:
-    """One panel pair per column, side by side."""
+    """One panel pair per column, side by side on shared scales."""
 
-    def draw(runs: Sequence[RunData], experiment: str, quantity: str, out: Path) -> Figure | None:
+    def draw(
+        runs: Sequence[RunData], experiment: str, quantity: str, out: Path, context: ReportContext
+    ) -> Figure | None:
         from bench.report import figures
 
         path = figures.response_columns(runs, experiment, quantity, title, out / filename)
@@ -113,12 +131,18 @@ def side_by_side(title: str, filename: str, caption: str) -> FigureSpec:
 
 def normalized_overlay(title: str, filename: str, caption: str) -> FigureSpec:
     """Every run of a sweep of steps, each as the fraction of its step covered, against the time since it,
-    one panel per column (so steps of any size and direction compare at a glance)."""
+    one panel per direction with every column on it (so steps of any size and direction compare at a
+    glance), the paper's settling times marked when the sweep fills Table 1 or 2."""
 
-    def draw(runs: Sequence[RunData], experiment: str, quantity: str, out: Path) -> Figure | None:
+    def draw(
+        runs: Sequence[RunData], experiment: str, quantity: str, out: Path, context: ReportContext
+    ) -> Figure | None:
         from bench.report import figures
+        from bench.report.sweeps import direction_name
 
-        path = figures.normalized_steps(runs, experiment, quantity, title, out / filename)
+        paper = context.paper_steps.get(experiment)
+        names = {d: direction_name(quantity, d) for d in (1, -1)}
+        path = figures.normalized_steps(runs, experiment, quantity, title, out / filename, paper, names)
         return None if path is None else (path, caption)
 
     return draw
@@ -128,7 +152,7 @@ def steps_report(quantity: str, *specs: FigureSpec) -> KindReport:
     """A kind that steps the setpoint of ``quantity`` ("position" or "force"): every step's metrics."""
 
     def draw(runs: Sequence[RunData], experiment: str, out: Path, context: ReportContext) -> list[Figure]:
-        made = (spec(runs, experiment, quantity, out) for spec in specs)
+        made = (spec(runs, experiment, quantity, out, context) for spec in specs)
         return [figure for figure in made if figure is not None]
 
     return KindReport(_steps_summary(quantity), _describe_steps, draw)
@@ -140,7 +164,7 @@ def steps_report(quantity: str, *specs: FigureSpec) -> KindReport:
 def _compliance_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
     import numpy as np
 
-    from bench.report.metrics import STEADY_WINDOW_S, step_metrics
+    from bench.report.metrics import SENSOR_STEP, STEADY_WINDOW_S, step_metrics
 
     out: dict[str, Any] = {}
     t_on = run.event_time("target step")
@@ -153,6 +177,7 @@ def _compliance_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
             t_step_s=t_on,
             initial=start,
             reference=float(run.params["target_mm"]),
+            settling_floor=SENSOR_STEP["position"],
         )
         out["position_step"] = m.as_dict()
     out["final_force_n"] = float(np.mean(run.force_n[run.time_s >= run.time_s[-1] - STEADY_WINDOW_S]))
@@ -160,12 +185,12 @@ def _compliance_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
 
 
 def _describe_compliance(summary: Mapping[str, Any]) -> str:
-    from bench.report.tables import fmt
 
     step = summary.get("position_step")
     if not step:
         return ""
-    return f"position rise {fmt(step['rise_s'], 's')}, settling {fmt(step['settling_s'], 's')}"
+    rise, settling = (_timing(step[f]) for f in ("rise_s", "settling_s"))
+    return f"position rise {rise}, settling {settling}"
 
 
 def _compliance_figures(

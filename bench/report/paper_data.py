@@ -44,3 +44,39 @@ def paper_summary() -> dict[str, Any]:
         "table3": [dict(row) for row in TABLE3_DEFLECTION],
         "table3_mass_kg": TABLE3_MASS_KG,
     }
+
+
+SIMULATION_REASONS: dict[tuple[str, str], str] = {
+    ("table1", "rise_s"): (
+        "the paper's stated parameters (psi 0.95, n 2, observer poles 0.05/0.04/0.001 on eq 6) rise in "
+        "0.43 s for a step small enough not to saturate the PWM and reach Table 1's 0.57 s only near a "
+        "90 mm step, where they settle in 0.98 s: no amplitude gives Table 1's rise and settling together "
+        "(docs/paper.md, Tables and step amplitudes)"
+    ),
+    ("table1", "settling_s"): (
+        "the paper's stated parameters settle in 0.78 s only for a step small enough not to saturate the "
+        "PWM, where they rise in 0.43 s instead of 0.57 s; larger steps saturate at +-255 and settle later "
+        "(80 mm: 0.93 s): no amplitude gives Table 1's rise and settling together (docs/paper.md, Tables and "
+        "step amplitudes)"
+    ),
+    ("table2", "rise_s"): (
+        "the paper's stated parameters (psi 0.92, n 2, observer poles 0.05/0.23/0.01 on eq 7) rise in "
+        "0.26-0.27 s at every amplitude from 30 to 120 N (the force loop does not saturate); no reading of "
+        "them reproduces Table 2's 0.16 s (psi = 0.92^2 gives 0.14 s, the nearest; docs/paper.md, PFC law)"
+    ),
+    ("table2", "settling_s"): (
+        "the paper's stated parameters settle in 0.48-0.50 s at every amplitude from 30 to 120 N; no reading "
+        "of them reproduces Table 2's 0.279 s (psi = 0.92^2 gives 0.25 s, the nearest; docs/paper.md, PFC "
+        "law)"
+    ),
+    ("table2", "ess_pct"): (
+        "the simulation column reads the force through eq (40)'s ADC as the board does: one count "
+        "(0.8437 N) is 0.94 % of a 90 N step, so where the loop rests between two counts the error is "
+        "bounded by the count, not by the law; the paper's Simulink model had no ADC (docs/paper.md, Force "
+        "sensor)"
+    ),
+}
+"""Why the simulation column cannot give the paper's simulated figure, where docs/paper.md shows that the
+stated parameters (eq 6/7, psi, n, the observer poles) cannot: shown beside a simulation figure that misses.
+The linear loop's figures quoted are the python-control reference's (bench/report/reference.py) on eq 6/7,
+which no plant change moves."""

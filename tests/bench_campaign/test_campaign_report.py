@@ -5,12 +5,23 @@ from __future__ import annotations
 
 import json
 import math
+import sqlite3
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from campaign_synthetic import SAG_HOLD_S, mass_run, position_step_run, sag_mm
+from campaign_synthetic import (
+    SAG_HOLD_S,
+    SYNTHETIC_CAMPAIGN,
+    mass_run,
+    position_step_run,
+    results_folder,
+    sag_mm,
+)
+from helpers.processes import ENV, bench_argv
 
+from bench.campaign.loader import load_campaign
 from bench.report.build import ReportInputs, build_report
 from bench.report.paper_data import TABLE1_POSITION
 
@@ -69,9 +80,9 @@ def test_the_simulation_column_equals_its_python_control_reference(report: tuple
     sim = s["table1"]["simulation"]
     for f in ("rise_s", "settling_s", "ess_pct"):
         assert sim[f] == pytest.approx(sim["python_control"][f])
-    verdicts = {c["name"]: c["passed"] for c in s["fidelity"]}
-    assert verdicts["Table 1 simulation rise_s vs python-control"]
-    assert verdicts["Table 1 simulation settling_s vs python-control"]
+    verdicts = {c["key"]: c["passed"] for c in s["fidelity"]}
+    assert verdicts["table1.simulation.rise_s.python_control"]
+    assert verdicts["table1.simulation.settling_s.python_control"]
 
 
 def test_a_slower_experiment_shows_in_its_figures(report: tuple[Path, dict]) -> None:
@@ -93,10 +104,9 @@ def test_table3_reads_the_peak_and_the_fixed_delays(report: tuple[Path, dict]) -
         # as peak exp(-(t - 0.5) kI / ks), so the fit recovers its amplitude with a residual from the hold
         assert row["fitted_static_mm"] == pytest.approx(peak * math.exp(SAG_HOLD_S * 0.1 / ks), rel=1e-9)
         assert row["fitted_static_residual_mm"] < 1e-6
-    verdicts = {c["name"]: c["passed"] for c in s["fidelity"]}
-    assert verdicts["Table 3 ks 0.5 N/mm peak deflection vs paper (NI)"]
-    assert verdicts["Table 3 ks 1 N/mm peak deflection vs paper (NI)"]
-    assert not verdicts["Table 3 ks 2 N/mm peak deflection vs paper (NI)"]
+    verdicts = {c["key"]: c["passed"] for c in s["fidelity"]}
+    assert verdicts["table3.0.5"] and verdicts["table3.1"]
+    assert not verdicts["table3.2"]
 
 
 def test_report_files_hold_the_tables_and_the_figures(report: tuple[Path, dict]) -> None:
@@ -123,3 +133,127 @@ def test_nan_metrics_become_null_in_json(report: tuple[Path, dict]) -> None:
     for run in s["runs"].values():
         for step in run.get("steps", []):
             assert all(v is None or math.isfinite(v) for v in step.values() if not isinstance(v, str))
+
+
+def test_every_table_carries_verdicts_and_the_html_colours_them(report: tuple[Path, dict]) -> None:
+    out, _ = report
+    html = (out / "report.html").read_text()
+    tables = html.split("<table>")[1:]
+    assert len(tables) >= 5  # scorecard, Table 1, Table 1's (missing) sweep is a paragraph, Table 3, runs
+    for table in tables:
+        body = table.split("</table>")[0]
+        assert "class='pass'" in body or "class='miss'" in body, body[:200]
+    md = (out / "report.md").read_text()
+    for block in md.split("\n\n"):
+        if block.startswith("| "):
+            cells = {c.strip().split(" ")[0].rstrip(":") for c in block.replace("\n", "|").split("|")}
+            assert cells & {"pass", "MISS", "FAIL", "ok"}, block[:200]
+
+
+def test_figures_sit_beside_their_tables_under_a_contents_list(report: tuple[Path, dict]) -> None:
+    out, _ = report
+    md = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    contents = md[md.index("**Contents**") : md.index("## Scorecard")]
+    for heading in ("Table 1: position control", "Table 3 and Figure 18: compliance with mass", "Runs"):
+        anchor = heading.lower().replace(":", "").replace(" ", "-")
+        assert f"[{heading}](#{anchor})" in contents
+        assert f"id='{anchor}'" in html
+    sections = {part.split("\n", 1)[0]: part for part in md.split("\n## ")[1:]}
+    assert "figures/fig_position_step.png" in sections["Table 1: position control"]
+    assert "figures/fig18_deflection.png" in sections["Table 3 and Figure 18: compliance with mass"]
+    assert md.index("## Scorecard") < md.index("## Table 1") < md.index("## Conventions")
+
+
+BAD_DATABASES = {
+    "experiment/position_sweep[step_mm=-20]/r1": "corrupt",
+    "experiment/position_sweep[step_mm=50]/r1": "empty",
+    "experiment/position_sweep[step_mm=-50]/r1": "foreign",
+}
+
+
+def _spoil(path: Path, how: str) -> None:
+    for suffix in ("-wal", "-shm"):
+        path.with_name(path.name + suffix).unlink(missing_ok=True)
+    if how == "corrupt":
+        path.write_bytes(b"SQLite format 3\x00" + bytes(range(256)) * 8)
+    elif how == "empty":
+        path.write_bytes(b"")
+    else:
+        path.unlink()
+        with sqlite3.connect(path) as conn:
+            conn.execute("CREATE TABLE recipes (name TEXT)")
+
+
+def _campaign_report(results: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        bench_argv("campaign", "report", str(results)),
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=results.parent,
+    )
+
+
+def test_campaign_report_builds_from_the_good_runs_and_names_the_bad_ones(tmp_path: Path) -> None:
+    """A corrupt, an empty and a foreign database, and an unreadable earlier attempt kept by resume: the
+    command builds the report from the good runs, names every bad file on stderr, in the report and in
+    summary.json, and still counts every figure of the paper campaign."""
+    results = results_folder(tmp_path, SYNTHETIC_CAMPAIGN)
+    spec = load_campaign(results.campaign_copy)
+    runs = {r.key: r for r in spec.runs()}
+    for key, how in BAD_DATABASES.items():
+        _spoil(results.db_path(runs[key]), how)
+    kept = results.db_path(runs["experiment/position_step/r1"]).with_name("position_step.r1.interrupted-1.db")
+    _spoil(kept, "corrupt")
+    done = _campaign_report(results.root)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((results.root / "summary.json").read_text())
+    named = {Path(u["db"]).name for u in summary["unreadable"]}
+    spoiled = {results.db_path(runs[k]).name for k in BAD_DATABASES} | {kept.name}
+    assert named == spoiled
+    md = (results.root / "report.md").read_text()
+    assert "## Databases that could not be read" in md
+    for name in spoiled:
+        assert name in done.stderr and name in md
+    assert [s["label"] for s in summary["table1_sweep"]["experiment"]["steps"]] == ["step_mm=20"]
+    assert summary["table1"]["experiment"]["repeats"] == 1  # the good attempt beside the bad one is read
+    assert len(summary["fidelity"]) == 46
+    assert summary["totals"]["read"] == len(runs) - len(BAD_DATABASES)
+
+
+def test_a_run_at_the_end_stop_is_said_on_stdout_and_fails_its_row(tmp_path: Path) -> None:
+    """The table's step dipping to 0 mm: stdout says so and the report's stroke row fails, coloured; a
+    sweep step that never settles reads never on stdout as in the report. The same folder without the dip
+    says neither."""
+    stop = results_folder(
+        tmp_path / "stop",
+        SYNTHETIC_CAMPAIGN,
+        **{
+            "experiment/position_step/r1": {"dip_to_mm": 0.0},
+            "experiment/position_sweep[step_mm=20]/r1": {"stall": True},
+            "experiment/position_sweep[step_mm=50]/r1": {"stall": True},
+        },
+    )
+    done = _campaign_report(stop.root)
+    assert done.returncode == 0, done.stderr
+    fail = [line for line in done.stdout.splitlines() if "FAIL" in line]
+    assert any("the table's step: reached the end stop at 0 mm" in line for line in fail), done.stdout
+    md = (stop.root / "report.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| End stops and soft limits |"))
+    assert "FAIL: end stop at 0 mm" in row and "| MISS |" in row
+    html = (stop.root / "report.html").read_text()
+    assert "<td class='miss'>MISS</td>" in html.split("End stops and soft limits")[1].split("</tr>")[0]
+    sweep = done.stdout[done.stdout.index("Table 1 sweep") :].splitlines()
+    settling = next(line for line in sweep if line.strip().startswith("settling s"))
+    assert settling.split()[2] == "never" and "n/a" not in settling  # the extending median never settles
+    assert "| median, extending |" in md and "never" in md.split("| median, extending |")[1].split("\n")[0]
+
+    clean = results_folder(tmp_path / "clean", SYNTHETIC_CAMPAIGN)
+    done = _campaign_report(clean.root)
+    assert done.returncode == 0, done.stderr
+    assert "end stop" not in done.stdout
+    summary = json.loads((clean.root / "summary.json").read_text())
+    stroke = next(c for c in summary["fidelity"] if c["key"] == "table1.step.stroke")
+    assert stroke["passed"] and stroke["value"] == 0
