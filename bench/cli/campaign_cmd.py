@@ -176,8 +176,18 @@ def _report(args: argparse.Namespace) -> int:
         fail(str(exc))
         return EXIT_USAGE
     files = build_report(report_inputs(spec, results, results.info().get("port")), results.root)
+    for bad in files.unreadable:  # the report is built from the others and names it too
+        print(f"warning: {bad.path}: not read ({bad.reason})", file=sys.stderr)
+    _print_verdict(files, args.json)
     if args.json:
-        print_json({"report": str(files.markdown), "html": str(files.html), "summary": str(files.summary)})
+        print_json(
+            {
+                "report": str(files.markdown),
+                "html": str(files.html),
+                "summary": str(files.summary),
+                "unreadable": [{"db": str(b.path), "reason": b.reason} for b in files.unreadable],
+            }
+        )
     else:
         print(files.markdown)
     return EXIT_OK
@@ -249,12 +259,17 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
     return EXIT_DEVICE_ERROR if result.failures else EXIT_OK
 
 
-def _print_summary(result: CampaignResult, as_json: bool) -> None:
+def _print_verdict(files: Any, as_json: bool) -> None:
+    """The report's tables and scorecard as text (bench.report.console), on stderr beside --json."""
     import json
 
     from bench.report.console import summary_lines
 
-    summary = json.loads(result.report.summary.read_text())
+    for line in summary_lines(json.loads(files.summary.read_text())):
+        print(line, file=sys.stderr if as_json else sys.stdout)
+
+
+def _print_summary(result: CampaignResult, as_json: bool) -> None:
     speed = result.device_s / result.wall_s if result.wall_s > 0 else math.inf
     print(
         f"{result.runs_done} runs done, {result.runs_skipped} already complete, "
@@ -265,8 +280,7 @@ def _print_summary(result: CampaignResult, as_json: bool) -> None:
     )
     for key, error in result.failures:
         print(f"FAILED {key}: {error}", file=sys.stderr)
-    for line in summary_lines(summary):
-        print(line, file=sys.stderr if as_json else sys.stdout)
+    _print_verdict(result.report, as_json)
     if as_json:
         print_json(
             {
