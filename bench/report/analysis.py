@@ -290,8 +290,6 @@ def run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
         "lost_samples": run.lost_samples,
         "db": str(run.db_path),
     }
-    if run.time_s.size:
-        out["stroke"] = run_stroke(run).as_dict()
     if not run.completed or run.time_s.size == 0:
         return out
     kind = KINDS.get(run.kind)

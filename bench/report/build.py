@@ -102,13 +102,22 @@ def _levels(
     return out
 
 
+def _run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
+    """A run's figures (analysis.run_summary, which the sweeps reduce too) and, for the report, where its
+    rod went (bench.report.limits)."""
+    out = analysis.run_summary(run, context)
+    if run.time_s.size:
+        out["stroke"] = analysis.run_stroke(run).as_dict()
+    return out
+
+
 def analyse(inputs: ReportInputs, runs: Sequence[RunData], context: ReportContext) -> Analysis:
     """The tables, sweeps, levels, statements and scorecard of a campaign's runs."""
     table1 = analysis.summarize_steps(runs, inputs.table1)
     table2 = analysis.summarize_steps(runs, inputs.table2)
     sweep1 = sweeps.summarize_sweep(runs, inputs.table1_sweep, paper_data.TABLE1_POSITION["experiment"])
     sweep2 = sweeps.summarize_sweep(runs, inputs.table2_sweep, paper_data.TABLE2_FORCE["experiment"])
-    summaries = {r.key: analysis.run_summary(r, context) for r in runs}
+    summaries = {r.key: _run_summary(r, context) for r in runs}
     multisteps = {q: inputs.first_of_kind(kind) for q, kind in MULTISTEP_KINDS.items()}
     said = statements.compliance_statements(runs, inputs.compliance)
     gated = scorecard.GATED_COLUMN
