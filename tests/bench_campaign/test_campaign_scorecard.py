@@ -92,6 +92,12 @@ def test_a_run_that_reaches_the_end_stop_fails_every_figure_read_from_it(tmp_pat
             and "FAIL: reached the end stop" in stop[f"table1.step.{f}"].note
         )
     assert clean["table1.step.ess_pct"].passed and clean["table1.step.overshoot_pct"].passed
+    # the reference step rises in 0.54 s (33 % short of the paper's 0.80 s): slowed 1.4x it is within 30 %
+    assert not clean["table1.step.rise_s"].passed
+    slow = _checks(tmp_path / "slow", **{"experiment/position_step/r1": {"stretch": 1.4}})
+    assert slow["table1.step.rise_s"].passed and slow["table1.step.settling_s"].passed
+    off = _checks(tmp_path / "offset", **{"experiment/position_step/r1": {"offset": 0.2, "stretch": 1.4}})
+    assert not off["table1.step.ess_pct"].passed and off["table1.step.ess_pct"].value == pytest.approx(0.25)
 
 
 def test_a_sweep_step_at_the_end_stop_counts_as_never_in_its_direction(tmp_path: Path) -> None:
@@ -118,6 +124,18 @@ def test_sweep_figures_per_direction_follow_their_own_steps(tmp_path: Path) -> N
     assert slowed[down] == base[down]
     # the reference loop rises in about 0.44 s: 45 % short of the paper's 0.80 s; slowed 2x, 10 % long
     assert not base[up].passed and slowed[up].passed
+    # the worst rise, 0.43 s, is 46 % short (within 50 %); one step slowed 3x is 61 % long
+    assert base["table1.sweep.+1.rise_s.worst"].passed
+    three = _checks(tmp_path / "three", **{"experiment/position_sweep[step_mm=20]/r1": {"stretch": 3.0}})
+    assert (
+        not three["table1.sweep.+1.rise_s.worst"].passed
+        and "at step_mm=20" in three["table1.sweep.+1.rise_s.worst"].note
+    )
+    # settling about 0.80 s (29 % short of 1.12 s) passes; slowed 2x (43 % long) the median misses, the worst
+    # (within 50 %) passes
+    settle = "table1.sweep.+1.settling_s"
+    assert base[f"{settle}.median"].passed and base[f"{settle}.worst"].passed
+    assert not slowed[f"{settle}.median"].passed and slowed[f"{settle}.worst"].passed
     offset = {f"experiment/position_sweep[step_mm={s:g}]/r1": {"offset": 0.5} for s in (20.0, 50.0)}
     off = _checks(tmp_path / "offset", **offset)
     assert base["table1.sweep.+1.ess_pct.median"].passed and not off["table1.sweep.+1.ess_pct.median"].passed
@@ -134,8 +152,15 @@ def test_the_simulation_is_held_against_the_papers_simulation_with_the_reason(tm
     slowed = _checks(tmp_path / "slowed", **{"simulation/position_step/r1": {"stretch": 1.3}})
     check = slowed["table1.simulation.settling_s.paper"]
     assert not check.passed and "why: the paper's stated parameters" in check.note
-    assert base["table1.simulation.settling_s.python_control"].passed
-    assert not slowed["table1.simulation.settling_s.python_control"].passed  # no longer the reference
+    # the rise: 0.54 s is 5 % from the paper's 0.57 s; slowed 1.3x, 23 % long
+    assert base["table1.simulation.rise_s.paper"].passed
+    assert (
+        not slowed["table1.simulation.rise_s.paper"].passed
+        and "why:" in slowed["table1.simulation.rise_s.paper"].note
+    )
+    for f in ("rise_s", "settling_s"):
+        assert base[f"table1.simulation.{f}.python_control"].passed
+        assert not slowed[f"table1.simulation.{f}.python_control"].passed  # no longer the reference
     offset = _checks(tmp_path / "offset", **{"simulation/position_step/r1": {"offset": 0.2}})
     assert (
         base["table1.simulation.ess_pct.paper"].passed
@@ -282,3 +307,57 @@ def test_the_reasons_beside_the_simulation_column_are_what_the_stated_parameters
             f"{settling_s:.2f} s"
             in SIMULATION_REASONS[("table1", "settling_s" if step == 80.0 else "rise_s")]
         )
+
+
+FORCE_CAMPAIGN = """
+[campaign]
+name = "force"
+[columns.simulation]
+plant = "linear"
+[columns.experiment]
+plant = "nonlinear"
+[[experiment]]
+name = "force_step"
+kind = "force_step"
+clamp_mm = 30.0
+target_n = 90.0
+pre_s = 1.0
+duration_s = 4.0
+[[experiment]]
+name = "force_sweep"
+kind = "force_step_sweep"
+columns = ["experiment"]
+clamp_mm = 30.0
+step_n = [30.0, -30.0]
+pre_s = 1.0
+duration_s = 4.0
+[report]
+table2 = "force_step"
+table2_sweep = "force_sweep"
+"""
+
+
+def test_table_2_is_read_from_force_runs_per_direction(tmp_path: Path) -> None:
+    """Table 2's figures from force runs: the simulation against python-control passes (it is its response),
+    against the paper's 0.16 s rise it misses with the reason; the table's step slowed to the paper's pace
+    passes; the sweep reads loading and unloading apart, each passing or missing on its own steps."""
+    paced = {"stretch": 1.4}
+    slowed = {"experiment/force_step/r1": paced, "experiment/force_sweep[step_n=-30]/r1": {"stretch": 2.0}}
+    results = results_folder(tmp_path, FORCE_CAMPAIGN, **slowed)
+    inputs = report_inputs(load_campaign(results.campaign_copy), results, None)
+    runs, _ = read_runs(inputs.db_paths)
+    checks = by_key(analyse(inputs, runs, ReportContext(inputs.deflection_delays_s)).checks)
+    assert checks["table2.simulation.rise_s.python_control"].passed
+    assert (
+        not checks["table2.simulation.rise_s.paper"].passed
+        and "why:" in checks["table2.simulation.rise_s.paper"].note
+    )
+    assert checks["table2.step.rise_s"].passed  # 0.27 s x 1.4 = 0.38 s against 0.3616 s
+    # loading: 0.26 s, 28 % short of 0.3616 s (within 30 %); unloading slowed 2x: 0.52 s, 44 % long
+    assert checks["table2.sweep.+1.rise_s.median"].passed
+    assert not checks["table2.sweep.-1.rise_s.median"].passed
+    assert checks["table2.sweep.+1.rise_s.median"].name.startswith("Table 2 sweep, loading")
+    assert checks["table2.sweep.-1.rise_s.median"].name.startswith("Table 2 sweep, unloading")
+    assert checks["table2.sweep.-1.rise_s.median"].ours == pytest.approx(
+        2.0 * checks["table2.sweep.+1.rise_s.median"].ours, abs=0.02
+    )
