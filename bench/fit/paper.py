@@ -41,7 +41,7 @@ from bench.report.analysis import step_of_run, table3_rows
 from bench.report.metrics import MetricError, multistep_metrics
 from bench.report.paper_data import TABLE1_POSITION, TABLE2_FORCE, TABLE3_DEFLECTION
 from bench.report.runs import RunData
-from bench.report.statements import approach_time_s
+from bench.report.statements import compliance_statements
 from bench.report.sweeps import summarize_sweep
 from emulator.replay import Replay, ReplayError
 from protocol.constants import PWM_MAX, TICK_PERIOD_S
@@ -57,6 +57,9 @@ TIMING_TOLERANCE = 0.30
 WORST_TOLERANCE = 0.50
 TABLE3_TOLERANCE = 0.10
 ESS_LIMIT_PCT = 0.1
+ESS_SCALE_PCT = 0.25
+"""Penalty scale of e_ss above its limit: the position e_ss is mostly the firmware's (dead zone, deadband,
+integrator), so 0.25 % above the limit costs 1, not 25."""
 OVERSHOOT_LIMIT_PCT = 5.0
 EQ6_POLE_TOLERANCE = 0.1
 EQ6_FIT_MIN_PCT = 85.0
@@ -321,7 +324,7 @@ def _sweep_figures(
             Figure(f"{table} sweep {label} worst", worst, paper[key], WORST_TOLERANCE, "relative", role, "s")
         )
     ess = summary.figures["ess_pct"].median if summary else math.nan
-    out.append(Figure(f"{table} sweep e_ss median", ess, ESS_LIMIT_PCT, ESS_LIMIT_PCT, "at_most", role, "%"))
+    out.append(Figure(f"{table} sweep e_ss median", ess, ESS_LIMIT_PCT, ESS_SCALE_PCT, "at_most", role, "%"))
     return out
 
 
@@ -370,7 +373,7 @@ def _multistep_figures(runs: Sequence[RunData], paper: Mapping[str, float]) -> l
             "Figure 13 multistep e_ss median",
             med("ess_pct"),
             ESS_LIMIT_PCT,
-            ESS_LIMIT_PCT,
+            ESS_SCALE_PCT,
             "at_most",
             "held_out",
             "%",
@@ -379,13 +382,8 @@ def _multistep_figures(runs: Sequence[RunData], paper: Mapping[str, float]) -> l
 
 
 def _ordering(runs: Sequence[RunData], experiment: str | None) -> Figure:
-    """Figure 17: the smaller ks, the later the rod covers 90 % of the way to the target (1 true, 0 false)."""
-    times = {}
-    for run in runs:
-        if run.experiment == experiment and run.completed:
-            times[float(run.params["ks_n_per_mm"])] = approach_time_s(run)
-    ordered = sorted(times)
-    value = math.nan
-    if len(ordered) >= 2:
-        value = float(all(times[a] > times[b] for a, b in zip(ordered, ordered[1:], strict=False)))
+    """Figure 17: the smaller ks, the later the rod reaches the target (the report's statement, 1 true, 0
+    false, NaN undecided)."""
+    order = compliance_statements(list(runs), experiment, COLUMN)[1]
+    value = math.nan if order.holds is None or order.invalid else float(order.holds)
     return Figure("Figure 17 ordering (smaller ks, slower approach)", value, 1.0, 0.0, "true", "held_out")

@@ -117,64 +117,64 @@ def _line_step(
     """(dm_line, dm_chamber) of one step of a chamber and its supply line together: the regulator at ``ps``
     refills the line (pressure ``pl``, mass ``ml``, isothermal) through ``line``, the valve path ``sup`` at
     weight ``ws`` carries air from the line into the chamber (``pc``, ``mc``, exponent ``n``), whose other
-    net inflow is ``f_rest`` with derivative ``j_rest`` = d f_rest / d pc. The theta-method of the chamber
-    on the pair's 2 x 2 Jacobian (theta from the stiffer diagonal): the line-to-chamber flow enters both rows
+    net inflow is ``f_rest`` with derivative ``j_rest`` = d f_rest / d pc.
+
+    The exponential Euler step h phi1(h J) f of the pair linearised about the step's start, phi1(z) =
+    (e^z - 1) / z: exact for a linear system, so the stiff mode decays without ringing and the slow one is
+    followed to second order. J is compartmental (a Metzler matrix: off-diagonals >= 0), so its eigenvalues
+    mu are real, and phi1(h J) comes from Sylvester's formula. The line-to-chamber flow enters both rows
     with opposite signs, so the step moves exactly as much air out of the line as into the chamber."""
     q_reg, j_reg = port_flow(ps, pl, line)
     q = da = db = 0.0
     if ws:
         q, da, db = flow_between(pl, pc, sup)
         q, da, db = ws * q, ws * da, ws * db
-    f_line = q_reg - q
-    f_ch = q + f_rest
-    k_line = pl / ml
-    k_ch = n * pc / mc
-    j11 = (j_reg - da) * k_line
-    j12 = -db * k_ch
-    j21 = da * k_line
-    j22 = (db + j_rest) * k_ch
-    d_line, d_ch = _phi1_step(h, j11, j12, j21, j22, f_line, f_ch)
+    f1 = q_reg - q
+    f2 = q + f_rest
+    k_line = h * pl / ml
+    k_ch = h * n * pc / mc
+    a = (j_reg - da) * k_line  # h J
+    b = -db * k_ch
+    c = da * k_line
+    d = (db + j_rest) * k_ch
+    half_tr = 0.5 * (a + d)
+    disc = math.sqrt(max(0.0, 0.25 * (a - d) * (a - d) + b * c))
+    if disc > 1e-9 * (1.0 + abs(half_tr)):
+        mu1, mu2 = half_tr + disc, half_tr - disc
+        p1 = (math.exp(mu1) - 1.0) / mu1 if abs(mu1) > 1e-8 else 1.0 + 0.5 * mu1
+        p2 = (math.exp(mu2) - 1.0) / mu2 if abs(mu2) > 1e-8 else 1.0 + 0.5 * mu2
+        k1 = p1 / (mu1 - mu2)
+        k2 = p2 / (mu2 - mu1)
+        m11 = k1 * (a - mu2) + k2 * (a - mu1)
+        m22 = k1 * (d - mu2) + k2 * (d - mu1)
+        m12 = (k1 + k2) * b
+        m21 = (k1 + k2) * c
+    else:  # a double eigenvalue: phi1(A) = phi1(mu) I + phi1'(mu) (A - mu I)
+        mu = half_tr
+        e = math.exp(mu)
+        p = (e - 1.0) / mu if abs(mu) > 1e-8 else 1.0 + 0.5 * mu
+        dp = (e * (mu - 1.0) + 1.0) / (mu * mu) if abs(mu) > 1e-5 else 0.5 + mu / 3.0
+        m11 = p + dp * (a - mu)
+        m22 = p + dp * (d - mu)
+        m12 = dp * b
+        m21 = dp * c
+    d_line = h * (m11 * f1 + m12 * f2)
+    d_ch = h * (m21 * f1 + m22 * f2)
     if ml + d_line > ml * ps / pl:  # the line never fills past the regulator's pressure
         d_line = ml * (ps / pl - 1.0)
     return d_line, d_ch
 
 
-def _phi1(x: float) -> float:
-    """(e^x - 1) / x, 1 at 0."""
-    return (math.exp(x) - 1.0) / x if abs(x) > 1e-8 else 1.0 + 0.5 * x
-
-
-def _dphi1(x: float) -> float:
-    """The derivative of :func:`_phi1`."""
-    return (math.exp(x) * (x - 1.0) + 1.0) / (x * x) if abs(x) > 1e-5 else 0.5 + x / 3.0
-
-
-def _phi1_step(
-    h: float, j11: float, j12: float, j21: float, j22: float, f1: float, f2: float
-) -> tuple[float, float]:
-    """h phi1(h J) f for a 2 x 2 Jacobian J and rate f: the exponential Euler step of the linearised
-    pair, exact for a linear system (so stiff modes decay without ringing and slow ones are followed to
-    second order). J is compartmental (Metzler), so its eigenvalues are real: Sylvester's formula."""
-    a, b, c, d = h * j11, h * j12, h * j21, h * j22
-    half_tr = 0.5 * (a + d)
-    disc = math.sqrt(max(0.0, 0.25 * (a - d) ** 2 + b * c))
-    mu1, mu2 = half_tr + disc, half_tr - disc
-    if disc > 1e-9 * (1.0 + abs(half_tr)):
-        p1, p2 = _phi1(mu1), _phi1(mu2)
-        k1 = p1 / (mu1 - mu2)
-        k2 = p2 / (mu2 - mu1)
-        # phi1(A) = k1 (A - mu2 I) + k2 (A - mu1 I)
-        m11 = k1 * (a - mu2) + k2 * (a - mu1)
-        m22 = k1 * (d - mu2) + k2 * (d - mu1)
-        m12 = (k1 + k2) * b
-        m21 = (k1 + k2) * c
-    else:
-        p, dp = _phi1(half_tr), _dphi1(half_tr)
-        m11 = p + dp * (a - half_tr)
-        m22 = p + dp * (d - half_tr)
-        m12 = dp * b
-        m21 = dp * c
-    return h * (m11 * f1 + m12 * f2), h * (m21 * f1 + m22 * f2)
+def _refill(ml: float, pl: float, ps: float, line: Orifice, h: float) -> float:
+    """A supply line's mass after ``h`` of refilling from the regulator alone (its valve shut): one
+    exponential Euler step of the line's own flow (exact while the flow is choked or laminar, both linear
+    in the line's pressure), never past the regulator's pressure."""
+    if pl >= ps:
+        return ml
+    q, dq = port_flow(ps, pl, line)
+    z = -h * dq * pl / ml
+    dm = h * q * (1.0 - math.exp(-z)) / z if z > 1e-6 else h * q * (1.0 - 0.5 * z)
+    return min(ml + dm, ml * ps / pl)
 
 
 def clip_pwm(pwm: int) -> int:
@@ -316,6 +316,11 @@ class PhysicalPlant(PlantBase):
             keep = 1.0 - (1.0 - theta_v) * zv
             hm = h * inv_m
             hh = 0.5 * h
+            # a line behind a valve shut on the supply side refills alone over the whole stretch
+            if line1 is not None and not ws1:
+                ml1 = _refill(ml1, kl1 * ml1, ps, line1, n_sub * h)
+            if line2 is not None and not ws2:
+                ml2 = _refill(ml2, kl2 * ml2, ps, line2, n_sub * h)
             for _ in range(n_sub):
                 # drift half a step (leapfrog: the pressures and forces are taken at mid-step)
                 if not stuck:
@@ -365,15 +370,9 @@ class PhysicalPlant(PlantBase):
                 elif ws1:
                     dml1, dm1 = _line_step(h, ps, src1, ml1, line1, ws1, sup1, p1, m1, n_poly, f1, j1)
                     ml1 += dml1
-                else:  # valve shut on the supply side: the line refills alone, the chamber steps alone
+                else:  # valve shut on the supply side: the chamber steps alone (its line refilled above)
                     z1 = -h * j1 * n_poly * p1 / m1
                     dm1 = h * f1 * (1.0 - exp(-z1)) / z1 if z1 > 1e-6 else h * f1 * (1.0 - 0.5 * z1)
-                    if src1 < ps:
-                        q, dq = port_flow(ps, src1, line1)
-                        zl = -h * dq * src1 / ml1
-                        ml1 = min(
-                            ml1 + h * q / (1.0 + zl * (1.0 + 2.0 * zl) / (2.0 + 2.0 * zl)), ml1 * ps / src1
-                        )
                 if line2 is None:
                     z2 = -h * j2 * n_poly * p2 / m2
                     dm2 = h * f2 * (1.0 - exp(-z2)) / z2 if z2 > 1e-6 else h * f2 * (1.0 - 0.5 * z2)
@@ -383,12 +382,6 @@ class PhysicalPlant(PlantBase):
                 else:
                     z2 = -h * j2 * n_poly * p2 / m2
                     dm2 = h * f2 * (1.0 - exp(-z2)) / z2 if z2 > 1e-6 else h * f2 * (1.0 - 0.5 * z2)
-                    if src2 < ps:
-                        q, dq = port_flow(ps, src2, line2)
-                        zl = -h * dq * src2 / ml2
-                        ml2 = min(
-                            ml2 + h * q / (1.0 + zl * (1.0 + 2.0 * zl) / (2.0 + 2.0 * zl)), ml2 * ps / src2
-                        )
                 # piston leak, linearly implicit in P1 - P2 and the same mass out of 1 as into 2
                 if c_pis:
                     dm_leak = h * c_pis * (p1 - p2) / (1.0 + h * c_pis * n_poly * (p1 / m1 + p2 / m2))
