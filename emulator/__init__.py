@@ -50,6 +50,24 @@ def save_plant_params(path: str, kind: str, overrides: Mapping[str, Any], header
         write_mapping(target, mapping)
 
 
+def plant_preset(name: str) -> dict[str, Any]:
+    """The tables of the shipped plant preset ``name`` (emulator/plant/presets, without ``kind``); KeyError
+    naming the presets there are when there is none."""
+    from emulator.plant.params import params_to_mapping
+    from emulator.plant.presets import load_preset
+
+    mapping = params_to_mapping(load_preset(name))
+    mapping.pop("kind")
+    return mapping
+
+
+def plant_preset_names() -> tuple[str, ...]:
+    """The shipped plant presets, by name."""
+    from emulator.plant.presets import preset_names
+
+    return preset_names()
+
+
 def plant_param_ranges() -> tuple[Any, ...]:
     """The physical range and source of every parameter a plant fit may move (:mod:`emulator.plant.ranges`:
     ``name`` dotted, ``low``, ``high``, ``scale``, ``source``)."""
@@ -70,6 +88,8 @@ __all__ = [
     "check_plant_params",
     "plant_param_defaults",
     "plant_param_ranges",
+    "plant_preset",
+    "plant_preset_names",
     "save_plant_params",
     "valve_layouts",
 ]

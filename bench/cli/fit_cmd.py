@@ -90,7 +90,10 @@ def _search_options(parser: argparse.ArgumentParser) -> None:
         help="search NAME within LOW..HIGH only (inside its physical range; repeatable)",
     )
     parser.add_argument(
-        "--base", type=Path, metavar="FILE", help="plant parameter file the unmoved parameters come from"
+        "--base",
+        metavar="FILE|PRESET",
+        help="plant parameter file or shipped preset the search starts from and the unmoved parameters "
+        "come from (default: the default plant)",
     )
     parser.add_argument(
         "--no-sensitivity", action="store_true", help="skip the sensitivity ranking at the end"
@@ -146,7 +149,7 @@ def _options(args: argparse.Namespace, target: tuple[str, str]) -> Any:
         raise UsageError("--workers sizes the local pool; a Dask cluster's size is its workers' own")
     base: dict[str, Any] = {}
     if args.base is not None:
-        base = _plant_file(args.base)
+        base = _base(args.base)
     settings = SearchSettings(seed=args.seed, popsize=args.popsize, maxiter=args.maxiter, budget=args.budget)
     return FitOptions(
         target=target,
@@ -159,6 +162,20 @@ def _options(args: argparse.Namespace, target: tuple[str, str]) -> Any:
         workers=args.workers,
         scheduler=args.scheduler,
         sensitivity=not args.no_sensitivity,
+    )
+
+
+def _base(text: str) -> dict[str, Any]:
+    """``--base``: a plant parameter file, else a shipped preset's name."""
+    from emulator import plant_preset, plant_preset_names
+
+    path = Path(text)
+    if path.is_file():
+        return _plant_file(path)
+    if text in plant_preset_names():
+        return plant_preset(text)
+    raise UsageError(
+        f"--base {text}: no such file and no such preset (presets: {', '.join(plant_preset_names())})"
     )
 
 
