@@ -9,10 +9,11 @@ rod clamped under a PRBS around PWM 62, and full PWM into each end stop.
 
 Accuracy: the largest position error over the WHOLE free run against the same fixed-step scheme at a 100x
 smaller step. solve_ivp (:mod:`emulator.plant.ode`: the same equations, the valves as exact functions of
-time; LSODA, RK45, BDF; one call for the run, or one call per sample) walks a tolerance ladder from rtol
-1e-2 down and keeps, per configuration, the loosest tolerance that is at least as accurate over the whole
-run. Then the fixed-step plant and every chosen configuration are run alternately, REPEATS times (so the
-machine's load falls on both alike), and the medians compared.
+time; LSODA, RK45 and BDF in one call for the run, LSODA also one call per sample) walks a tolerance
+ladder from rtol 1e-2 down and keeps, per configuration, the loosest tolerance that is at least as accurate over the whole
+run (a rung that takes longer than :data:`RUNG_WALL_LIMIT_S` ends that configuration's ladder: it is
+slower than the best by far). Then the fixed-step plant and the fastest accurate configuration are run
+alternately, ``--repeats`` times (so the machine's load falls on both alike), and the medians compared.
 
 Goal (the fidelity issue): at least 100x real time and 3x the best solve_ivp configuration.
 
@@ -61,7 +62,9 @@ ATOL_SCALE = (
     1e-6,
     1e-6,
 )  # x (m), v (m/s), m1, m2, mL1, mL2 (kg): atol = rtol * scale
-METHODS = ("LSODA", "RK45", "BDF")
+CONFIGURATIONS = (("LSODA", True), ("LSODA", False), ("RK45", True), ("BDF", True))
+"""(method, one call for the run) of solve_ivp tried; one call per sample otherwise."""
+RUNG_WALL_LIMIT_S = 15.0
 
 MECHANISMS_ON: dict[str, dict[str, float]] = {
     "valves": {
@@ -216,14 +219,14 @@ def main(argv: list[str] | None = None) -> int:
     _, x_ref = run_fixed(ref, u_free)
     err_fixed = float(np.max(np.abs(x_fixed - x_ref)))
     print(
-        f"fixed step {params.integrator.max_step_s * 1e3:g} ms: max |x - x_ref| over the whole {args.seconds:g} s "
-        f"= {err_fixed:.4f} mm (reference step {ref.integrator.max_step_s * 1e6:g} us; rod within "
-        f"{x_ref.min():.1f}..{x_ref.max():.1f} mm)"
+        f"fixed step {params.integrator.max_step_s * 1e3:g} ms: max |x - x_ref| over the whole "
+        f"{args.seconds:g} s = {err_fixed:.4f} mm (reference step {ref.integrator.max_step_s * 1e6:g} us; "
+        f"rod within {x_ref.min():.1f}..{x_ref.max():.1f} mm)"
     )
     plan = motions(params, u_free)
     chosen: list[dict[str, Any]] = []
-    for method in METHODS:
-        for single in (True, False):
+    for method, single in CONFIGURATIONS:
+        if True:
             found = None
             for rtol in RTOL_LADDER:
                 wall, xs, ok = run_ivp(params, u_free, plan, method, rtol, single)
@@ -236,18 +239,22 @@ def main(argv: list[str] | None = None) -> int:
                     "as_accurate": err <= err_fixed,
                     "walls": [wall],
                 }
-                if found["as_accurate"] or wall > 60.0:
+                if found["as_accurate"] or wall > RUNG_WALL_LIMIT_S:
                     break
             assert found is not None
             print(
                 f"  solve_ivp {method:5s} {found['calls']:10s}: rtol {found['rtol']:.0e}, error "
-                f"{found['max_position_error_mm']:.4f} mm{'' if found['as_accurate'] else ' (never as accurate)'}"
+                f"{found['max_position_error_mm']:.4f} mm"
+                f"{'' if found['as_accurate'] else ' (not as accurate within the wall-time limit)'}"
             )
             chosen.append(found)
     clamped = dataclasses.replace(params, initial=dataclasses.replace(params.initial, clamped=True))
     u_clamped, u_stops = clamped_input(n), stops_input(n)
     walls: dict[str, list[float]] = {"free": [], "clamped": [], "stops": []}
     accurate = [c for c in chosen if c["as_accurate"]]
+    fastest = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
+    if fastest is not None:
+        fastest["walls"] = []  # measured again below, alternately with the fixed step
     for repeat in range(args.repeats):
         sides = ["fixed", "ivp"] if repeat % 2 == 0 else ["ivp", "fixed"]
         for side in sides:
@@ -263,8 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     rt = {name: args.seconds / statistics.median(w) for name, w in walls.items()}
     for c in chosen:
         c["realtime_factor"] = args.seconds / statistics.median(c["walls"])
-        del c["walls"]
-    best = max(accurate, key=lambda c: c["realtime_factor"]) if accurate else None
+        c["runs"] = len(c.pop("walls"))
+    best = fastest
     speedup = rt["free"] / best["realtime_factor"] if best else float("inf")
     for name, value in rt.items():
         print(f"  fixed step {name:8s} {value:8.1f} x real time (median of {args.repeats})")
