@@ -11,9 +11,10 @@ Accuracy: the largest position error over the WHOLE free run against the same fi
 smaller step. solve_ivp (:mod:`emulator.plant.ode`: the same equations, the valves as exact functions of
 time; LSODA, RK45 and BDF in one call for the run, LSODA also one call per sample) walks a tolerance
 ladder from rtol 1e-2 down and keeps, per configuration, the loosest tolerance that is at least as
-accurate over the whole run (a rung that takes longer than :data:`RUNG_WALL_LIMIT_S` ends that configuration's ladder: it is
-slower than the best by far). Then the fixed-step plant and the fastest accurate configuration are run
-alternately, ``--repeats`` times (so the machine's load falls on both alike), and the medians compared.
+accurate over the whole run (a rung that takes longer than :data:`RUNG_WALL_LIMIT_S` ends that
+configuration's ladder: it is slower than the best by far). Then the fixed-step plant and the fastest
+accurate configuration are run alternately, ``--repeats`` times (so the machine's load falls on both
+alike), and the medians compared.
 
 Goal (the fidelity issue): at least 100x real time and 3x the best solve_ivp configuration.
 
