@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from bench.fit.recorded import RecordedTarget
 from emulator import check_plant_params
 from tests.helpers.processes import ENV, bench_argv
 
@@ -97,6 +98,10 @@ def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(tmp
     )
     recordings = sorted((results / "runs" / "experiment").glob("*.db"))
     assert len(recordings) == 3
+    # a run replayed in process on the recorded plant gives the emulator's samples bit for bit
+    truth = {"valves": {k.split(".", 1)[1]: v for k, v in TRUTH.items()}}
+    replayed = RecordedTarget.from_paths(recordings).evaluate(truth)
+    assert replayed.failures == [] and all(f.value == 0.0 for f in replayed.figures)
     fit = tmp_path / "fit"
     ranges = [arg for name, (lo, hi) in RANGES.items() for arg in ("--range", f"{name}={lo}:{hi}")]
     done = subprocess.run(
