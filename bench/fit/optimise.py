@@ -104,8 +104,9 @@ class Journal:
         return min(finite, key=lambda r: r.loss) if finite else None
 
 
-Submit = Callable[[list[list[float]]], list[Record]]
-"""Evaluates candidates (unit coordinates) and returns their records in the same order."""
+Submit = Callable[[list[list[float]], list[float]], list[Record]]
+"""Evaluates candidates (unit coordinates; each with the loss bound past which its evaluation may stop)
+and returns their records in the same order."""
 
 
 class StopSearch(Exception):
@@ -114,7 +115,13 @@ class StopSearch(Exception):
 
 class EvaluationMap:
     """The ``workers`` map differential evolution calls once per generation: cached candidates from the
-    journal, new ones through ``submit``; counts evaluations and enforces the budget."""
+    journal, new ones through ``submit``; counts evaluations and enforces the budget.
+
+    It mirrors the population's losses: with ``updating="deferred"`` scipy evaluates the initial
+    population, then each generation's trials in population order, trial i replacing member i only if it
+    is better. So trial i may stop its evaluation as soon as its loss passes member i's (a lower bound then
+    decides the same), which is the bound handed to ``submit``; the initial population is evaluated whole.
+    The same search asks the same questions with the same bounds, so a resumed fit stays the same fit."""
 
     def __init__(self, journal: Journal, submit: Submit, budget: int | None, progress: Callable[[str], None]):
         self.journal = journal
@@ -124,9 +131,12 @@ class EvaluationMap:
         self.calls = 0
         self.started = time.perf_counter()
         self.generation = 0
+        self.population: list[float] | None = None
 
     def __call__(self, func: Callable[[Any], float], population: Iterable[Any]) -> list[float]:
         xs = [list(map(float, x)) for x in population]
+        first = self.population is None or len(self.population) != len(xs)
+        bounds = {candidate_key(x): math.inf if first else self.population[i] for i, x in enumerate(xs)}
         todo = list(
             {candidate_key(x): x for x in xs if candidate_key(x) not in self.journal.records}.values()
         )
@@ -136,13 +146,22 @@ class EvaluationMap:
                 raise StopSearch
             todo = todo[: max(0, room)]
         if todo:
-            for record in self.submit(todo):
+            for record in self.submit(todo, [bounds[candidate_key(x)] for x in todo]):
                 self.journal.add(record)
         self.calls += len(xs)
         losses = []
         for x in xs:
             record = self.journal.records.get(candidate_key(x))
             losses.append(record.loss if record is not None else FAILED_LOSS)
+        # scipy's bookkeeping (DifferentialEvolutionSolver.__next__, "deferred"): a trial no worse than its
+        # member replaces it, then the best member is swapped to the front (_promote_lowest_energy)
+        if first or self.population is None:
+            pop = list(losses)
+        else:
+            pop = [t if t <= o else o for t, o in zip(losses, self.population, strict=True)]
+        lowest = int(np.argmin(pop))
+        pop[0], pop[lowest] = pop[lowest], pop[0]
+        self.population = pop
         best = self.journal.best()
         self.generation += 1
         elapsed = time.perf_counter() - self.started
@@ -232,6 +251,7 @@ class FitTask:
     overrides: dict[str, Any]
     x: tuple[float, ...]
     held_out: bool = False
+    bound: float = math.inf
     seed: int = 0
     params: tuple[tuple[str, Any], ...] = ()
     code_version: str = ""
@@ -244,11 +264,13 @@ def executor_submit(
     (a module-level ``(task, attempt) -> dict`` the worker can import)."""
     counter = [0]
 
-    def submit(xs: list[list[float]]) -> list[Record]:
+    def submit(xs: list[list[float]], bounds: list[float]) -> list[Record]:
         tasks = {}
-        for x in xs:
+        for x, bound in zip(xs, bounds, strict=True):
             counter[0] += 1
-            task = FitTask(f"eval-{counter[0]}", counter[0], target, space.overrides(x), tuple(x))
+            task = FitTask(
+                f"eval-{counter[0]}", counter[0], target, space.overrides(x), tuple(x), bound=bound
+            )
             tasks[task.task_id] = (task, x)
             executor.submit(task, 1)
         done: dict[str, Record] = {}

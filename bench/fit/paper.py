@@ -52,6 +52,10 @@ TRAINING = ("table1", "table1_sweep", "table3")
 HELD_OUT = ("table2", "table2_sweep", "compliance")
 """... and the ones it only measures on the result (with the position multistep)."""
 MULTISTEP_KIND = "position_multistep"
+STAGES = ("table1", "table3", "eq6", "eq7")
+"""The evaluation's stages, the cheapest and most telling first: Table 1's runs, Table 3's runs, identify
+position (eq 6), identify force (eq 7); a search can stop a candidate after the first stage whose figures
+already cost more than the candidate it competes with."""
 
 TIMING_TOLERANCE = 0.30
 WORST_TOLERANCE = 0.50
@@ -78,6 +82,8 @@ class Evaluation:
     wall_s: float = 0.0
     calibration: Mapping[str, float] = field(default_factory=dict)
     runs: list[RunData] = field(default_factory=list)
+    partial: bool = False
+    """Stopped early (``evaluate``'s ``bound``): the figures of the stages run, the loss a lower bound."""
 
     @property
     def loss(self) -> float:
@@ -91,6 +97,7 @@ class Evaluation:
             "device_s": self.device_s,
             "wall_s": self.wall_s,
             "calibration": dict(self.calibration),
+            "partial": self.partial,
         }
 
 
@@ -136,9 +143,17 @@ class PaperTarget:
 
     # -- one evaluation ------------------------------------------------------------------------------
     def evaluate(
-        self, overrides: Mapping[str, Any], *, held_out: bool = False, keep_runs: bool = False
+        self,
+        overrides: Mapping[str, Any],
+        *,
+        held_out: bool = False,
+        keep_runs: bool = False,
+        bound: float = math.inf,
     ) -> Evaluation:
-        """The figures of the plant ``overrides`` (parameter tables over the emulator's defaults)."""
+        """The figures of the plant ``overrides`` (parameter tables over the emulator's defaults), stage by
+        stage (:data:`STAGES`). With a finite ``bound`` the evaluation stops after the first stage whose
+        figures already cost more than ``bound`` (``partial``: the loss is then a lower bound, enough for
+        a search that only needs to know that the candidate loses, module docstring)."""
         t0 = time.perf_counter()
         failures: list[str] = []
         replays: dict[str, Replay] = {}
@@ -156,25 +171,46 @@ class PaperTarget:
                 calibration = asyncio.run(calibrate_valves(base)).registers()
             except (CalibrationError, ReplayError) as exc:
                 failures.append(f"valve calibration: {exc}")
+        figures: list[Figure] = []
         runs: list[RunData] = []
-        if not failures:
-            chosen = self.training_runs + (self.held_out_runs if held_out else [])
-            runs = [self._run(replay_for(r.plant_params), r, calibration, failures) for r in chosen]
-        models = {}
-        if not failures:
-            for kind in ("position", "force"):
+        partial = False
+        device = 0.0
+        for stage in STAGES:
+            if failures and failures[0].startswith("valve calibration"):
+                figures += self._stage_figures(stage, [], {})
+                continue
+            stage_runs = [r for r in self.training_runs if r.experiment.name == self._names.get(stage, "")]
+            if stage == "table1":
+                stage_runs = [r for r in self.training_runs if r.experiment.name in self._table1_names]
+            new_runs = [self._run(replay_for(r.plant_params), r, calibration, failures) for r in stage_runs]
+            device += sum(r.plan().device_s for r in stage_runs)
+            runs += new_runs
+            models = {}
+            if stage in ("eq6", "eq7"):
+                kind = "position" if stage == "eq6" else "force"
                 try:
                     models[kind] = identify_model(base, kind)
                 except IdentificationFailed as exc:
                     failures.append(f"identify {kind}: {exc}")
-        figures = self._figures(runs, models, held_out)
+            figures += self._stage_figures(stage, runs, models)
+            if loss(figures) > bound and stage != STAGES[-1]:
+                partial = True
+                break
+        if held_out and not partial:
+            chosen = [
+                self._run(replay_for(r.plant_params), r, calibration, failures) for r in self.held_out_runs
+            ]
+            device += sum(r.plan().device_s for r in self.held_out_runs)
+            runs += chosen
+            figures += self._held_out_figures(runs)
         return Evaluation(
             figures,
             failures,
-            device_s=self.device_s(held_out),
+            device_s=device,
             wall_s=time.perf_counter() - t0,
             calibration=calibration,
             runs=runs if keep_runs else [],
+            partial=partial,
         )
 
     def _run(
@@ -197,40 +233,46 @@ class PaperTarget:
         return data
 
     # -- figures -------------------------------------------------------------------------------------
-    def _figures(self, runs: Sequence[RunData], models: Mapping[str, Any], held_out: bool) -> list[Figure]:
-        out: list[Figure] = []
-        t1 = TABLE1_POSITION[COLUMN]
-        out += _sweep_figures(runs, self._names["table1_sweep"], "Table 1", t1, "fit")
-        out.append(
-            Figure(
-                "Table 1 paper step overshoot",
-                _single(runs, self._names["table1"], "overshoot_pct"),
-                OVERSHOOT_LIMIT_PCT,
-                OVERSHOOT_LIMIT_PCT,
-                "at_most",
-                unit="%",
-            )
-        )
-        for row_paper in TABLE3_DEFLECTION:
-            ks = row_paper["ks_n_per_mm"]
-            peak = _table3_peak(runs, self._names["table3"], ks)
-            out.append(
+    @property
+    def _table1_names(self) -> set[str]:
+        return {self._names["table1"] or "", self._names["table1_sweep"] or ""}
+
+    def _stage_figures(self, stage: str, runs: Sequence[RunData], models: Mapping[str, Any]) -> list[Figure]:
+        """The fitted figures of one stage from what it ran (NaN where a run or a model is missing)."""
+        if stage == "table1":
+            t1 = TABLE1_POSITION[COLUMN]
+            return [
+                *_sweep_figures(runs, self._names["table1_sweep"], "Table 1", t1, "fit"),
                 Figure(
-                    f"Table 3 peak ks {ks:g}",
-                    peak,
-                    row_paper["ni_mm"],
+                    "Table 1 paper step overshoot",
+                    _single(runs, self._names["table1"], "overshoot_pct"),
+                    OVERSHOOT_LIMIT_PCT,
+                    OVERSHOOT_LIMIT_PCT,
+                    "at_most",
+                    unit="%",
+                ),
+            ]
+        if stage == "table3":
+            return [
+                Figure(
+                    f"Table 3 peak ks {row['ks_n_per_mm']:g}",
+                    _table3_peak(runs, self._names["table3"], row["ks_n_per_mm"]),
+                    row["ni_mm"],
                     TABLE3_TOLERANCE,
                     "relative",
                     unit="mm",
                 )
-            )
-        out += self._model_figures(models)
-        if held_out:
-            t2 = TABLE2_FORCE[COLUMN]
-            out += _sweep_figures(runs, self._names["table2_sweep"], "Table 2", t2, "held_out")
-            out += _multistep_figures(runs, t1)
-            out.append(_ordering(runs, self._names["compliance"]))
-        return out
+                for row in TABLE3_DEFLECTION
+            ]
+        figures = self._model_figures(models)
+        return [f for f in figures if f.name.startswith("eq 6" if stage == "eq6" else "eq 7")]
+
+    def _held_out_figures(self, runs: Sequence[RunData]) -> list[Figure]:
+        return [
+            *_sweep_figures(runs, self._names["table2_sweep"], "Table 2", TABLE2_FORCE[COLUMN], "held_out"),
+            *_multistep_figures(runs, TABLE1_POSITION[COLUMN]),
+            _ordering(runs, self._names["compliance"]),
+        ]
 
     def _model_figures(self, models: Mapping[str, Any]) -> list[Figure]:
         ref = self.references

@@ -33,7 +33,7 @@ import numpy as np
 
 from bench.campaign.schema import merge_tables
 from bench.experiments.plan import Fixture, Plan, Record, Write
-from bench.fit.figures import Figure
+from bench.fit.figures import Figure, loss
 from bench.fit.inprocess import run_plan
 from bench.fit.paper import Evaluation
 from bench.store import RunStore
@@ -206,8 +206,15 @@ class RecordedTarget:
         return sum(r.plan.device_s for r in self.recordings)
 
     def evaluate(
-        self, overrides: Mapping[str, Any], *, held_out: bool = False, keep_runs: bool = False
+        self,
+        overrides: Mapping[str, Any],
+        *,
+        held_out: bool = False,
+        keep_runs: bool = False,
+        bound: float = math.inf,
     ) -> Evaluation:
+        """The NRMSE figures of the plant ``overrides`` on every recording (``bound``: stop after the
+        recording whose figures already cost more; the loss is then a lower bound)."""
         t0 = time.perf_counter()
         figures: list[Figure] = []
         failures: list[str] = []
@@ -227,4 +234,8 @@ class RecordedTarget:
                 figures.append(Figure(f"{rec.name} {signal} NRMSE", value, 0.0, NRMSE_SCALE, "absolute"))
             if keep_runs:
                 runs.append(run)
+            if loss(figures) > bound:
+                return Evaluation(
+                    figures, failures, self.device_s(), time.perf_counter() - t0, runs=runs, partial=True
+                )
         return Evaluation(figures, failures, self.device_s(), time.perf_counter() - t0, runs=runs)

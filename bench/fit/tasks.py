@@ -8,6 +8,7 @@ spec's JSON)``; it travels with every task, so a worker needs nothing from the d
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -40,7 +41,9 @@ target's 1 is one figure taken to its tolerance; the recorded target's 0.01 is a
 of its spread (an NRMSE of 0.01: noiseless recordings tell that much apart)."""
 
 
-def evaluate(recipe: tuple[str, str], overrides: dict[str, Any], held_out: bool = False) -> dict[str, Any]:
+def evaluate(
+    recipe: tuple[str, str], overrides: dict[str, Any], held_out: bool = False, bound: float = math.inf
+) -> dict[str, Any]:
     """One evaluation as plain data (``loss``, ``figures``, ``failures``, ``wall_s``, ...); a parameter set
     the plant refuses is a failed evaluation, not an exception."""
     from emulator import check_plant_params
@@ -53,11 +56,11 @@ def evaluate(recipe: tuple[str, str], overrides: dict[str, Any], held_out: bool 
         from bench.fit.optimise import FAILED_LOSS
 
         return {"loss": FAILED_LOSS, "figures": [], "failures": [f"parameters refused: {exc}"], "wall_s": 0.0}
-    result = target.evaluate(overrides, held_out=held_out).as_dict()
+    result = target.evaluate(overrides, held_out=held_out, bound=bound).as_dict()
     result["wall_s"] = time.perf_counter() - t0
     return result
 
 
 def evaluate_task(task: Any, attempt: int) -> dict[str, Any]:
     """The executors' task function (:mod:`bench.sweep.executors`): a :class:`bench.fit.optimise.FitTask`."""
-    return evaluate(task.target, task.overrides, task.held_out)
+    return evaluate(task.target, task.overrides, task.held_out, task.bound)

@@ -93,7 +93,7 @@ def test_a_resumed_search_asks_for_the_same_candidates_and_evaluates_only_the_ne
     space = Space((Dimension("x.a", 0.0, 1.0), Dimension("x.b", 0.0, 1.0)), {})
     evaluated: list[str] = []
 
-    def submit(xs: list[list[float]]) -> list[Record]:
+    def submit(xs: list[list[float]], bounds: list[float]) -> list[Record]:
         evaluated.extend(candidate_key(x) for x in xs)
         return [Record(x, (x[0] - 0.3) ** 2 + (x[1] - 0.7) ** 2, {"figures": []}) for x in xs]
 
@@ -134,3 +134,40 @@ def test_bad_input_is_refused_with_exit_2_and_nothing_written(
     assert done.returncode == 2, done.stderr
     assert message in done.stderr
     assert not out.exists()
+
+
+def test_stopping_a_losing_candidate_early_changes_nothing_in_the_search(tmp_path: Path) -> None:
+    # a loss of two stages; stopped after the first when that already passes the member it competes with
+    space = Space(tuple(Dimension(f"x.{k}", 0.0, 1.0) for k in "abc"), {})
+
+    def stages(x: list[float]) -> tuple[float, float]:
+        return abs(x[0] - 0.2) + (x[1] - 0.6) ** 2, 3.0 * (x[2] - 0.4) ** 2
+
+    asked: dict[str, list[str]] = {"full": [], "staged": []}
+    stopped = [0]
+
+    def full(xs: list[list[float]], bounds: list[float]) -> list[Record]:
+        asked["full"] += [candidate_key(x) for x in xs]
+        return [Record(x, sum(stages(x))) for x in xs]
+
+    def staged(xs: list[list[float]], bounds: list[float]) -> list[Record]:
+        asked["staged"] += [candidate_key(x) for x in xs]
+        out = []
+        for x, bound in zip(xs, bounds, strict=True):
+            first, second = stages(x)
+            if first > bound:
+                stopped[0] += 1
+                out.append(Record(x, first, {"partial": True}))
+            else:
+                out.append(Record(x, first + second))
+        return out
+
+    settings = SearchSettings(seed=7, popsize=6, maxiter=25)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    best_full = search(space, settings, Journal(tmp_path / "a"), full, progress=lambda line: None)
+    best_staged = search(space, settings, Journal(tmp_path / "b"), staged, progress=lambda line: None)
+    assert asked["staged"] == asked["full"]  # the same candidates in the same order
+    assert best_staged is not None and best_full is not None
+    assert best_staged.x == best_full.x and best_staged.loss == best_full.loss
+    assert stopped[0] > len(asked["full"]) // 4  # and the early stops did happen
