@@ -96,9 +96,8 @@ def figure_rows(figures: Sequence[Mapping[str, Any]], role: str) -> list[str]:
             else value
         )
         verdict = "green" if f["within"] else "**red**"
-        lines.append(
-            f"| {f['name']} | {_target(f)} | {_fmt(shown, f.get('unit', ''))} | {verdict} | {f['penalty']:.3g} |"
-        )
+        measured = _fmt(shown, f.get("unit", ""))
+        lines.append(f"| {f['name']} | {_target(f)} | {measured} | {verdict} | {f['penalty']:.3g} |")
     return lines
 
 
@@ -110,9 +109,8 @@ def _parameter_rows(space: Space, x: Sequence[float]) -> list[str]:
             lines.append(f"| {dim.name} | {value} | {' / '.join(dim.choices)} | - | {dim.source} |")
             continue
         limit = "low" if u <= AT_LIMIT else "high" if u >= 1.0 - AT_LIMIT else ""
-        lines.append(
-            f"| {dim.name} | {value:.4g} | {dim.low:g} .. {dim.high:g} ({dim.scale}) | {limit} | {dim.source} |"
-        )
+        span = f"{dim.low:g} .. {dim.high:g} ({dim.scale})"
+        lines.append(f"| {dim.name} | {value:.4g} | {span} | {limit} | {dim.source} |")
     return lines
 
 
@@ -158,10 +156,11 @@ def write(
         f"- search: differential evolution, seed {settings.seed}, {n} parameters, population "
         f"{settings.population(n)}, {evaluations} evaluations"
         + (f" (budget {settings.budget})" if settings.budget else ""),
-        f"- wall time: {wall_s / 60:.1f} min in all; one evaluation {sum(per_eval) / max(1, len(per_eval)):.2f} s "
-        "of a worker on average",
-        f"- best loss (the fitted figures' summed penalties; 1 = one figure at its tolerance): {best.loss:.4g}; "
-        f"measured again with the held-out figures: {final.get('loss', math.nan):.4g}",
+        f"- wall time: {wall_s / 60:.1f} min in all; one evaluation "
+        f"{sum(per_eval) / max(1, len(per_eval)):.2f} s of a worker on average (a losing candidate stops "
+        "early)",
+        "- best loss (the fitted figures' summed penalties; 1 = one figure at its tolerance): "
+        f"{best.loss:.4g}; measured again with the held-out figures: {final.get('loss', math.nan):.4g}",
     ]
     failures = final.get("failures") or []
     if failures:
@@ -181,10 +180,11 @@ def write(
         lines += [
             "## Sensitivity ranking",
             "",
-            "Around the best plant (+-10 % of each value, a Latin hypercube): `effect` is how far the loss moves "
-            "when the parameter alone crosses that box (bin means), `share` the part of the loss's variance it "
-            "explains; `determined` when the effect reaches the target's threshold (the paper's: 1, one figure taken "
-            "to its tolerance; recorded runs: 0.01, a trace moved by 1 % of its spread).",
+            "Around the best plant (+-10 % of each value, a Latin hypercube): `effect` is how far the loss "
+            "moves when the parameter alone crosses that box (an additive model fitted by backfitting), "
+            "`share` the part of the loss's variance it explains; `determined` when the effect reaches the "
+            "target's threshold (the paper's: 1, one figure taken to its tolerance; recorded runs: 0.01, a "
+            "trace moved by 1 % of its spread).",
             "",
             "| parameter | effect | share | determined |",
             "|---|---|---|---|",

@@ -185,8 +185,9 @@ def run_fit(
     overrides = space.overrides(best.x)
     plant_file = out / PLANT_FILE
     header = (
-        f"The plant fitted by pneumo-bench fit-plant ({options.target[0]} target): loss {best.loss:.4g} after "
-        f"{searched} evaluations (seed {options.settings.seed}); the fit's report: fit_report.md beside this file."
+        f"The plant fitted by pneumo-bench fit-plant ({options.target[0]} target): loss {best.loss:.4g} "
+        f"after {searched} evaluations (seed {options.settings.seed}); the fit's report: fit_report.md "
+        "beside this file."
     )
     save_plant_params(str(plant_file), "nonlinear", overrides, header)
     state.update({"evaluations": searched, "best_loss": best.loss, "wall_s": wall, "done": True})

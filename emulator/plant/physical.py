@@ -19,9 +19,10 @@ functions of the commands, :mod:`emulator.plant.valves`). Equations (Richer & Hu
 - inelastic end stops at 0 and L; a clamped rod has v = 0.
 
 Integration (fixed step of at most ``integrator.max_step_s``, split at every instant a valve armature
-starts or stops moving, its weights taken at each substep's midpoint): a leapfrog (drift half a step, kick, drift half a step) for the
-mechanics, with the forces at mid-step, the viscous term implicit (the theta-method below) and a
-projection onto v = 0 with a stuck state at each velocity zero crossing; for each chamber's mass a
+starts or stops moving, its weights taken at each substep's midpoint): a leapfrog (drift half a step,
+kick, drift half a step) for the mechanics, with the forces at mid-step, the viscous term implicit (the
+theta-method below) and a projection onto v = 0 with a stuck state at each velocity zero crossing; for
+each chamber's mass a
 linearly implicit theta-method, m+ = m + h f / (1 + theta z), z = -h df/dm, whose theta goes from
 1/2 (second order) when the flow is not stiff to 1 (L-stable) when it is, so the stiff laminar flow
 at small volumes neither rings nor settles on a wrong pressure, and the mass stays positive; a chamber

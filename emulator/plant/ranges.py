@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class ParamRange:
-    """One parameter's physical range (``name`` dotted as in a parameter file: ``valves.c_supply_1_dm3_s_bar``)."""
+    """One parameter's physical range (``name`` dotted as in a parameter file, e.g.
+    ``valves.c_supply_1_dm3_s_bar``)."""
 
     name: str
     low: float
@@ -115,7 +116,8 @@ PHYSICAL_RANGES: tuple[ParamRange, ...] = (
         1.0,
         15.0,
         "linear",
-        "breakaway of 16 mm bore seals: minimum operating pressure 0.05-0.07 MPa x 2 cm^2 = 1-15 N with rod seal",
+        "breakaway of 16 mm bore seals: minimum operating pressure 0.05-0.07 MPa x 2 cm^2 = 1-15 N with "
+        "the rod seal",
     ),
     ParamRange("friction.coulomb_n", 0.5, 12.0, "linear", "kinetic friction, at most the breakaway force"),
     ParamRange(

@@ -47,6 +47,7 @@ path's mean weight over the sample as one constant piece.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -337,7 +338,7 @@ def _switched(setup: ValveSetup, motions: list[list[Piece]]) -> list[Substep]:
     )
     steps: list[Substep] = []
     pending = 0.0
-    for a, b in zip(cuts, cuts[1:], strict=False):
+    for a, b in itertools.pairwise(cuts):
         if b - a <= MIN_STEP_S:
             pending += b - a
             continue
@@ -367,7 +368,7 @@ def _append(steps: list[Substep], step: Substep) -> None:
 
 
 def _averaged(setup: ValveSetup, motions: list[list[Piece]]) -> list[Substep]:
-    """The mean of each path's weight over the sample (midpoint rule on a fine grid), as one constant piece."""
+    """The mean of each path's weight over the sample (midpoint rule on a fine grid), one constant piece."""
     sample = setup.sample_s
     n_grid = 200
     sums = [0.0, 0.0, 0.0, 0.0]

@@ -33,7 +33,7 @@ def test_a_replay_runs_the_board_on_its_plant_tick_by_tick() -> None:
     assert replay.plant.position_mm == pytest.approx(60.0)
     with pytest.raises(ReplayError, match="POSITION_SETPOINT"):
         replay.write({"POSITION_SETPOINT": 1e6})
-    with pytest.raises(ValueError, match="cylinder.bore_mm"):
+    with pytest.raises(ValueError, match=r"cylinder\.bore_mm"):
         Replay({"cylinder": {"bore_mm": -1.0}})
 
 
@@ -78,7 +78,7 @@ def test_the_sensitivity_ranking_finds_the_parameters_a_response_depends_on() ->
     # depends strongly on a, weakly and not monotonically on b, not at all on c
     responses = [10.0 * p["a"] + 0.5 * math.cos(6.0 * p["b"]) for p in points]
     ranking = rank(points, responses, threshold=1.0)
-    assert [s.name for s in ranking][0] == "a"
+    assert ranking[0].name == "a"
     by = {s.name: s for s in ranking}
     assert by["a"].determined and not by["c"].determined
     assert by["a"].share > 0.8 and by["c"].share < 0.05

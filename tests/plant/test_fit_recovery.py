@@ -44,7 +44,8 @@ telemetry_period_ticks = 1
 
 [columns.experiment]
 plant = "nonlinear"
-plant_params = { valves = { c_exhaust_1_dm3_s_bar = 0.034, c_exhaust_2_dm3_s_bar = 0.021, c_supply_1_dm3_s_bar = 0.1 } }
+plant_params = { valves = { c_exhaust_1_dm3_s_bar = 0.034, c_exhaust_2_dm3_s_bar = 0.021, \
+  c_supply_1_dm3_s_bar = 0.1 } }
 registers = { POSITION_DEADBAND = 0.05, FORCE_PWM_DITHER = 1, PWM_DEADZONE = 40 }
 
 [device]
