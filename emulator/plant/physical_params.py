@@ -44,6 +44,10 @@ PRESSURE_CEILING_FACTOR: float = 4.0
 (a moving rod can compress the rod chamber above the supply by at most the area ratio A1/A2 for the loads
 the actuator itself produces)."""
 
+MAX_VALVE_TIME_S: float = 0.1
+"""The longest armature delay or travel time accepted (a valve may take longer than a PWM period to open:
+it then never opens fully at that carrier, which the armature model follows across periods)."""
+
 MIN_PWM_PERIOD_S: float = 0.0005
 MAX_PWM_PERIOD_S: float = 0.1
 """The PWM carrier periods accepted: 10 kHz down to 10 Hz."""
@@ -187,7 +191,7 @@ class ValveParams:
         for chamber in (1, 2):
             for name in ("opening_delay", "opening_time", "closing_delay", "closing_time"):
                 key = f"{name}_{chamber}_s"
-                v.in_range(f"valves.{key}", getattr(self, key), 0.0, self.pwm_period_s)
+                v.in_range(f"valves.{key}", getattr(self, key), 0.0, MAX_VALVE_TIME_S)
         for name in ("c_supply_1", "c_exhaust_1", "c_supply_2", "c_exhaust_2"):
             v.positive(f"valves.{name}_dm3_s_bar", getattr(self, f"{name}_dm3_s_bar"))
         v.in_range("valves.critical_ratio", self.critical_ratio, 0.0, 0.99)

@@ -240,3 +240,21 @@ def test_the_ideal_preset_switches_every_mechanism_off() -> None:
     for chamber in (1, 2):
         assert s.line_volume_cm3(chamber) == s.line_conductance(chamber) == s.port_conductance(chamber) == 0.0
     assert math.isclose(preset.friction.static_n, 2.5) and math.isclose(preset.friction.viscous_n_s_m, 90.0)
+
+
+def test_a_valve_slower_than_its_carrier_never_opens_fully_at_partial_duty() -> None:
+    # 8 ms to open at a 5 ms carrier: each pulse lifts it part way, each pause lets it fall back
+    timing = ArmatureTiming(0.001, 0.008, 0.0005, 0.004)
+    s = setup(timing, period=0.005)
+    pwm, arm = PWM_START, initial_armatures(s.layout)
+    lifts = []
+    for _ in range(50):
+        _, pwm, arm = schedule(180, pwm, arm, s)
+        lifts.append(arm[0].lift)
+    assert max(lifts) < 1.0
+    assert lifts[-1] == pytest.approx(lifts[-2], abs=1e-9)  # a periodic steady state
+    # the same valve at full duty opens fully and stays open
+    pwm, arm = PWM_START, initial_armatures(s.layout)
+    for _ in range(5):
+        _, pwm, arm = schedule(255, pwm, arm, s)
+    assert arm[0].lift == 1.0

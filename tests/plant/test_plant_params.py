@@ -40,7 +40,7 @@ from emulator.plant.presets import PREVIOUS_DEFAULT, load_preset
         (lambda: CylinderParams(rod_mm=20.0), "cylinder.rod_mm"),
         (lambda: FrictionParams(coulomb_n=9.0, static_n=6.0), "friction.coulomb_n"),
         (lambda: ValveParams(layout="4/2"), "valves.layout"),
-        (lambda: ValveParams(opening_delay_1_s=0.02), "valves.opening_delay_1_s"),
+        (lambda: ValveParams(opening_delay_1_s=0.2), "valves.opening_delay_1_s"),
         (lambda: ValveParams(critical_ratio=float("nan")), "valves.critical_ratio"),
         (lambda: MechanicsParams(mounting="sideways"), "mechanics.mounting"),
     ],
