@@ -104,9 +104,10 @@ class Journal:
         return min(finite, key=lambda r: r.loss) if finite else None
 
 
-Submit = Callable[[list[list[float]], list[float]], list[Record]]
-"""Evaluates candidates (unit coordinates; each with the loss bound past which its evaluation may stop)
-and returns their records in the same order."""
+Submit = Callable[[list[list[float]], list[float], Callable[[Record], None]], list[Record]]
+"""Evaluates candidates (unit coordinates; each with the loss bound past which its evaluation may stop),
+hands each record to the callback as it comes back (the journal keeps it at once, so a fit stopped in the
+middle of a generation keeps what that generation evaluated) and returns them in the candidates' order."""
 
 
 class StopSearch(Exception):
@@ -146,8 +147,7 @@ class EvaluationMap:
                 raise StopSearch
             todo = todo[: max(0, room)]
         if todo:
-            for record in self.submit(todo, [bounds[candidate_key(x)] for x in todo]):
-                self.journal.add(record)
+            self.submit(todo, [bounds[candidate_key(x)] for x in todo], self.journal.add)
         self.calls += len(xs)
         losses = []
         for x in xs:
@@ -264,7 +264,7 @@ def executor_submit(
     (a module-level ``(task, attempt) -> dict`` the worker can import)."""
     counter = [0]
 
-    def submit(xs: list[list[float]], bounds: list[float]) -> list[Record]:
+    def submit(xs: list[list[float]], bounds: list[float], keep: Callable[[Record], None]) -> list[Record]:
         tasks = {}
         for x, bound in zip(xs, bounds, strict=True):
             counter[0] += 1
@@ -278,12 +278,12 @@ def executor_submit(
             task, result = executor.next_done()
             x = tasks[task.task_id][1]
             if isinstance(result, dict):
-                done[task.task_id] = Record(
-                    x, float(result.get("loss", FAILED_LOSS)), result, result.get("wall_s", 0.0)
-                )
+                record = Record(x, float(result.get("loss", FAILED_LOSS)), result, result.get("wall_s", 0.0))
             else:  # the executor's failure record: the function raised or its process died
                 reason = getattr(result, "reason", repr(result))
-                done[task.task_id] = Record(x, FAILED_LOSS, {"failures": [reason]}, 0.0)
+                record = Record(x, FAILED_LOSS, {"failures": [reason]}, 0.0)
+            done[task.task_id] = record
+            keep(record)
         return [done[t] for t in tasks]
 
     return submit

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -93,9 +94,12 @@ def test_a_resumed_search_asks_for_the_same_candidates_and_evaluates_only_the_ne
     space = Space((Dimension("x.a", 0.0, 1.0), Dimension("x.b", 0.0, 1.0)), {})
     evaluated: list[str] = []
 
-    def submit(xs: list[list[float]], bounds: list[float]) -> list[Record]:
+    def submit(xs: list[list[float]], bounds: list[float], keep: Callable[[Record], None]) -> list[Record]:
         evaluated.extend(candidate_key(x) for x in xs)
-        return [Record(x, (x[0] - 0.3) ** 2 + (x[1] - 0.7) ** 2, {"figures": []}) for x in xs]
+        out = [Record(x, (x[0] - 0.3) ** 2 + (x[1] - 0.7) ** 2, {"figures": []}) for x in xs]
+        for record in out:
+            keep(record)
+        return out
 
     def quiet(line: str) -> None:
         pass
@@ -146,11 +150,14 @@ def test_stopping_a_losing_candidate_early_changes_nothing_in_the_search(tmp_pat
     asked: dict[str, list[str]] = {"full": [], "staged": []}
     stopped = [0]
 
-    def full(xs: list[list[float]], bounds: list[float]) -> list[Record]:
+    def full(xs: list[list[float]], bounds: list[float], keep: Callable[[Record], None]) -> list[Record]:
         asked["full"] += [candidate_key(x) for x in xs]
-        return [Record(x, sum(stages(x))) for x in xs]
+        out = [Record(x, sum(stages(x))) for x in xs]
+        for record in out:
+            keep(record)
+        return out
 
-    def staged(xs: list[list[float]], bounds: list[float]) -> list[Record]:
+    def staged(xs: list[list[float]], bounds: list[float], keep: Callable[[Record], None]) -> list[Record]:
         asked["staged"] += [candidate_key(x) for x in xs]
         out = []
         for x, bound in zip(xs, bounds, strict=True):
@@ -160,6 +167,7 @@ def test_stopping_a_losing_candidate_early_changes_nothing_in_the_search(tmp_pat
                 out.append(Record(x, first, {"partial": True}))
             else:
                 out.append(Record(x, first + second))
+            keep(out[-1])
         return out
 
     settings = SearchSettings(seed=7, popsize=6, maxiter=25)
