@@ -53,9 +53,13 @@ class Dimension:
         return self.low + u * (self.high - self.low)
 
     def unit(self, value: Any) -> float:
-        """The unit coordinate of ``value`` (clipped into the range; a choice's middle of its slot)."""
+        """The unit coordinate of ``value`` (clipped into the range; a choice's middle of its slot). A
+        restriction's conductance of 0 means none (emulator/plant/physical_params.py, SupplyParams): on a
+        log scale it maps to the range's high end, the least restricting value the search knows."""
         if self.scale == "choice":
             return (self.choices.index(value) + 0.5) / len(self.choices)
+        if self.scale == "log" and float(value) <= 0.0:
+            return 1.0
         v = min(self.high, max(self.low, float(value)))
         if self.scale == "log":
             return (math.log(v) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))

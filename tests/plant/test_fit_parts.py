@@ -51,6 +51,7 @@ def test_the_space_maps_the_unit_cube_onto_the_physical_ranges() -> None:
         assert d.unit(d.value(0.37)) == pytest.approx(0.37)
     log = Dimension("x", 0.01, 1.0, "log")
     assert log.value(0.5) == pytest.approx(0.1)
+    assert log.unit(0.0) == 1.0  # a restriction of 0 (none) starts at the least restricting end
     with pytest.raises(ValueError, match="within its physical range"):
         physical_dimensions(["friction.static_n"], narrow={"friction.static_n": (0.1, 5.0)})
     # the couplings: Coulomb friction never above the static friction
