@@ -11,7 +11,9 @@ the data determine nothing would prove nothing).
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -84,11 +86,13 @@ def _value(tables: dict, dotted: str) -> float:
     return float(tables[section][key])
 
 
-@pytest.mark.timeout(900)
-def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(tmp_path: Path) -> None:
-    campaign = tmp_path / "recorded.toml"
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    """Three runs recorded by ``pneumo-bench campaign run`` on the emulator with the TRUTH plant."""
+    folder = tmp_path_factory.mktemp("recorded")
+    campaign = folder / "recorded.toml"
     campaign.write_text(CAMPAIGN, encoding="utf-8")
-    results = tmp_path / "results"
+    results = folder / "results"
     subprocess.run(
         bench_argv("campaign", "run", str(campaign), "--out", str(results)),
         env=ENV,
@@ -97,38 +101,44 @@ def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(tmp
         text=True,
         timeout=600,
     )
-    recordings = sorted((results / "runs" / "experiment").glob("*.db"))
-    assert len(recordings) == 3
+    found = sorted((results / "runs" / "experiment").glob("*.db"))
+    assert len(found) == 3
+    return found
+
+
+def _fit(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        bench_argv("fit-plant", *args), env=ENV, capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.mark.timeout(900)
+def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(
+    recordings: list[Path], tmp_path: Path
+) -> None:
     # a run replayed in process on the recorded plant gives the emulator's samples bit for bit
     truth = {"valves": {k.split(".", 1)[1]: v for k, v in TRUTH.items()}}
     replayed = RecordedTarget.from_paths(recordings).evaluate(truth)
     assert replayed.failures == [] and all(f.value == 0.0 for f in replayed.figures)
     fit = tmp_path / "fit"
     ranges = [arg for name, (lo, hi) in RANGES.items() for arg in ("--range", f"{name}={lo}:{hi}")]
-    done = subprocess.run(
-        bench_argv(
-            "fit-plant",
-            "runs",
-            *map(str, recordings),
-            "--out",
-            str(fit),
-            "--vary",
-            ",".join(TRUTH),
-            *ranges,
-            "--popsize",
-            "4",
-            "--maxiter",
-            "8",
-            "--seed",
-            "3",
-            "--workers",
-            "2",
-            "--json",
-        ),
-        env=ENV,
-        capture_output=True,
-        text=True,
-        timeout=900,
+    done = _fit(
+        "runs",
+        *map(str, recordings),
+        "--out",
+        str(fit),
+        "--vary",
+        ",".join(TRUTH),
+        *ranges,
+        "--popsize",
+        "4",
+        "--maxiter",
+        "8",
+        "--seed",
+        "3",
+        "--workers",
+        "2",
+        "--json",
     )
     assert done.returncode == 0, done.stderr[-3000:]
     summary = json.loads(done.stdout.strip().splitlines()[-1])
@@ -142,3 +152,117 @@ def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(tmp
     # the plant file is what --plant-params takes: the emulator accepts it as it is
     tables = {k: v for k, v in plant.items() if k != "kind"}
     check_plant_params("nonlinear", tables)
+
+
+@pytest.mark.timeout(600)
+def test_a_fit_stopped_by_its_budget_resumes_from_its_journal(recordings: list[Path], tmp_path: Path) -> None:
+    fit = tmp_path / "fit"
+    name = "valves.c_exhaust_2_dm3_s_bar"
+    common = ("--vary", name, "--range", f"{name}={RANGES[name][0]}:{RANGES[name][1]}")
+    first = _fit(
+        "runs",
+        str(recordings[0]),
+        "--out",
+        str(fit),
+        *common,
+        "--budget",
+        "6",
+        "--workers",
+        "1",
+        "--no-sensitivity",
+    )
+    assert first.returncode == 0, first.stderr[-3000:]
+    lines = (fit / "evaluations.jsonl").read_text().splitlines()
+    assert len(lines) == 6
+    again = _fit("resume", str(fit), "--budget", "10", "--workers", "1", "--json")
+    assert again.returncode == 0, again.stderr[-3000:]
+    after = (fit / "evaluations.jsonl").read_text().splitlines()
+    assert after[:6] == lines and len(after) == 10  # the first six came from the journal
+    assert "6 already in" in again.stderr
+    state = json.loads((fit / "state.json").read_text())
+    assert state["done"] and state["evaluations"] == 10
+    # a second fit into the same folder is refused, and nothing of the first is touched
+    refused = _fit("runs", str(recordings[0]), "--out", str(fit), *common, "--budget", "3")
+    assert refused.returncode == 2 and "already holds a fit" in refused.stderr
+    assert (fit / "evaluations.jsonl").read_text().splitlines() == after
+
+
+def _start(argv: list[str], log: Path) -> subprocess.Popen[bytes]:
+    with log.open("wb") as out:
+        return subprocess.Popen(argv, env=ENV, stdout=out, stderr=subprocess.STDOUT)
+
+
+@pytest.mark.timeout(600)
+def test_a_fit_runs_its_evaluations_on_a_dask_cluster(recordings: list[Path], tmp_path: Path) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    processes = [
+        _start(
+            [
+                sys.executable,
+                "-m",
+                "dask",
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--no-dashboard",
+            ],
+            tmp_path / "scheduler.log",
+        ),
+        _start(
+            [
+                sys.executable,
+                "-m",
+                "dask",
+                "worker",
+                address,
+                "--nthreads",
+                "1",
+                "--nworkers",
+                "2",
+                "--no-dashboard",
+                "--memory-limit",
+                "0",
+                "--local-directory",
+                str(tmp_path / "work"),
+            ],
+            tmp_path / "workers.log",
+        ),
+    ]
+    try:
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=90)
+        fit = tmp_path / "fit"
+        name = "valves.c_exhaust_2_dm3_s_bar"
+        done = _fit(
+            "runs",
+            str(recordings[0]),
+            "--out",
+            str(fit),
+            "--vary",
+            name,
+            "--budget",
+            "6",
+            "--scheduler",
+            address,
+            "--no-sensitivity",
+            "--json",
+        )
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert "Dask cluster" in done.stderr
+        assert len((fit / "evaluations.jsonl").read_text().splitlines()) == 6
+        assert (fit / "plant.toml").is_file()
+    finally:
+        for process in reversed(processes):
+            process.terminate()
+            try:
+                process.wait(10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
