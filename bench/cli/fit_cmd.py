@@ -5,6 +5,7 @@
     pneumo-bench fit-plant runs my_rig.db other.csv --out fits/rig       # a user's recorded runs
     pneumo-bench fit-plant runs my_rig.db --vary valves.c_supply_1_dm3_s_bar,friction.static_n
     pneumo-bench fit-plant resume fits/paper                              # continue a stopped fit
+    pneumo-bench fit-plant report fits/paper                              # its report written again
     pneumo-bench fit-plant ranges                                         # the parameters and ranges
 
 Each evaluation replays the target's command sequences in process (the emulator's firmware and plant, no
@@ -131,6 +132,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     _executor_options(p_resume)
     p_resume.set_defaults(func=_resume)
+    p_report = sub.add_parser("report", help="write a finished fit's report again from its folder DIR")
+    p_report.add_argument("dir", type=Path, metavar="DIR")
+    p_report.set_defaults(func=_report)
     p_ranges = sub.add_parser("ranges", help="the parameters a fit may move, with their physical ranges")
     p_ranges.add_argument("--json", action="store_true")
     p_ranges.set_defaults(func=_ranges)
@@ -303,6 +307,17 @@ def _resume(args: argparse.Namespace) -> int:
             options.settings = dataclasses.replace(options.settings, budget=args.budget)
         options.workers, options.scheduler = args.workers, args.scheduler
         return _finish(run_fit(options, _progress, resume=True, space=space), args)
+
+    return _guarded(action)
+
+
+def _report(args: argparse.Namespace) -> int:
+    def action() -> int:
+        from bench.fit.workflow import rebuild_report
+
+        md, _ = rebuild_report(args.dir)
+        print(f"report: {md}")
+        return EXIT_OK
 
     return _guarded(action)
 

@@ -103,12 +103,14 @@ def figure_rows(figures: Sequence[Mapping[str, Any]], role: str) -> list[str]:
 
 def _parameter_rows(space: Space, x: Sequence[float]) -> list[str]:
     lines = ["| parameter | value | physical range | at a limit | source |", "|---|---|---|---|---|"]
-    for dim, u in zip(space.dimensions, x, strict=True):
-        value = dim.value(u)
+    values = space.values(x)
+    for dim in space.dimensions:
+        value = values[dim.name]
         if dim.scale == "choice":
             lines.append(f"| {dim.name} | {value} | {' / '.join(dim.choices)} | - | {dim.source} |")
             continue
-        limit = "low" if u <= AT_LIMIT else "high" if u >= 1.0 - AT_LIMIT else ""
+        at = dim.unit(value)
+        limit = "low" if at <= AT_LIMIT else "high" if at >= 1.0 - AT_LIMIT else ""
         span = f"{dim.low:g} .. {dim.high:g} ({dim.scale})"
         lines.append(f"| {dim.name} | {value:.4g} | {span} | {limit} | {dim.source} |")
     return lines

@@ -139,8 +139,10 @@ class Space:
         return tree
 
     def values(self, x: Sequence[float]) -> dict[str, Any]:
-        """Each moved parameter's value at ``x`` (dotted name -> value)."""
-        return {d.name: d.value(u) for d, u in zip(self.dimensions, x, strict=True)}
+        """Each moved parameter's value at ``x`` as the plant gets it (dotted name -> value; the couplings
+        of :meth:`overrides` applied)."""
+        tree = self.overrides(x)
+        return {d.name: _get(tree, d.name) for d in self.dimensions}
 
     def unit_of(self, tables: Mapping[str, Any], defaults: Mapping[str, Any]) -> list[float]:
         """The unit coordinates of the parameter set ``tables`` (``defaults`` for what it does not state)."""

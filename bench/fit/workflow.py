@@ -243,3 +243,34 @@ def _sensitivity(
         if isinstance(result, dict):
             losses[tasks[task.task_id]] = float(result.get("loss", math.nan))
     return rank(points, losses, threshold=SENSITIVITY_THRESHOLDS[target[0]])
+
+
+def rebuild_report(out: Path) -> tuple[Path, Path]:
+    """Write a finished fit's report again from its folder (its journal, state and the measurements the
+    report holds: the best plant's held-out evaluation and the sensitivity ranking), e.g. after the report
+    itself changed."""
+    from bench.fit.sensitivity import Sensitivity
+
+    options, space = load_state(out)
+    state = json.loads((out / STATE).read_text(encoding="utf-8"))
+    report_json = out / fit_report.REPORT_JSON
+    if not state.get("done") or not report_json.is_file():
+        raise UsageError(f"{out} holds no finished fit (resume it first)")
+    data = json.loads(report_json.read_text(encoding="utf-8"))
+    journal = Journal(out)
+    best = journal.best()
+    if best is None:
+        raise UsageError(f"{out}: its journal holds no evaluation")
+    ranking = [Sensitivity(**row) for row in data.get("sensitivity", [])]
+    return fit_report.write(
+        out,
+        target=options.target,
+        space=space,
+        best=best,
+        final=data.get("final", {}),
+        ranking=ranking,
+        journal=journal,
+        settings=options.settings,
+        wall_s=float(data.get("wall_s", state.get("wall_s", 0.0))),
+        plant_file=out / PLANT_FILE,
+    )
