@@ -55,10 +55,6 @@ sensor fault."""
 STALL_TICKS: Final = 20
 """Ticks without an encoder change, with the duty beyond the dead zone, before STATUS shows STALLED."""
 
-BUS_NACK_TIMEOUT_US: Final = 1000
-"""How long the bridge retries an I2C address that NACKs before answering NO_SUCH_BOARD: shorter than one
-tick, so in device time the NACK reply is ready before the next tick (it costs no tick)."""
-
 PRBS_TAPS: Final[dict[int, tuple[int, ...]]] = {
     2: (2, 1),
     3: (3, 2),

@@ -92,6 +92,22 @@ MAX_PAIRS: Final = MAX_SYNC_ENTRIES
 NOT_ANSWERED: Final = b"\x00"
 """The answer of a device that has nothing to say (length 0)."""
 
+BIT_RATE_HZ: Final = 400_000
+"""The bus clock (fast mode, which the ATmega328P's TWI and every Cortex-M0+ I2C support); one byte with
+its acknowledge bit takes 9 clocks, 22.5 us."""
+POLL_US: Final = 100
+"""A device that acknowledged a write but has not built its answer yet answers length 0 (the busy answer);
+the master reads it again after this long. A board takes a write into its receive ring at once and answers
+from its main loop, so the answer's time is the firmware's own (a FORWARDed gain-bank write costs an
+ATmega328P 60,392 cycles, 3.8 ms)."""
+ANSWER_TIMEOUT_US: Final = 8000
+"""How long the master keeps asking before it gives up: for an address to be acknowledged (a NACK: nobody
+there, or a board whose receive ring is full), then NO_SUCH_BOARD; for a non-empty answer, then
+BUS_TIMEOUT. It covers the slowest answer a board gives on hardware, a full frame that arrives while a
+control period runs (the budget of docs/firmware.md: worst tick + full frame within 10 ms at 16 MHz;
+measured 107,556 cycles, 6.7 ms), and it stays below one tick, so a request to an absent board is answered
+before the next tick and costs no device tick."""
+
 _U32 = struct.Struct(">I")
 _LATENESS = struct.Struct(">BIIB")
 _SAMPLE = struct.Struct(">BhhhhBBB")

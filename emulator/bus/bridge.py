@@ -21,10 +21,11 @@ Requests are served as they are decoded, between ticks:
 - 0x01 (the bridge): Identify, Read, Write of the bridge registers, StreamConfig, KeepAlive;
 - 0x7E (the fixture, if present) and 0x08..0x77 (actuator boards): the request's frame body FORWARDed over
   I2C, the device's reply body sent back. An address the scan found nobody at is answered NO_SUCH_BOARD, as
-  the I2C NACK of the address byte would be; a device that does not answer gives BUS_TIMEOUT. Bus timing in
-  device time: the bridge firmware retries the address for BUS_NACK_TIMEOUT_US (less than one tick),
-  between two ticks, so the NACK reply is ready before the next tick runs and costs no device tick (in
-  lockstep the host gets it without granting credit);
+  the I2C NACK of the address byte would be; a device that does not answer gives BUS_TIMEOUT. Bus timing
+  (protocol/i2c.py, modelled by :mod:`emulator.bus.i2cbus`): the master retries a NACKed address and reads
+  a busy answer again for ANSWER_TIMEOUT_US (less than one tick), between two ticks, so the NACK reply is
+  ready before the next tick runs and costs no device tick (in lockstep the host gets it without granting
+  credit), and a board's answer later than that is a BUS_TIMEOUT;
 - 0x00 (general call): SyncWrite. Checked as a whole on arrival (CHECK transactions) against each device's
   current state (any refused entry refuses the frame: ErrorReply with the entry's board; QUEUE_FULL beyond
   SYNC_QUEUE_DEPTH pending; TOO_LATE for 0 < at_tick < TICK), then queued and acknowledged with WriteReply.
@@ -73,7 +74,7 @@ from protocol.constants import (
     TimeMode,
 )
 from protocol.crc import crc_register
-from protocol.firmware import BOARD_ID_BASE, BRIDGE_CAPABILITIES, BUS_NACK_TIMEOUT_US
+from protocol.firmware import BOARD_ID_BASE, BRIDGE_CAPABILITIES
 from protocol.i2c import Command
 from protocol.messages import (
     ErrorReply,
@@ -90,7 +91,7 @@ from protocol.messages import (
 from protocol.registers import by_name, device_kind_for_address
 from protocol.reply_cache import ReplyCache
 
-__all__ = ["BRIDGE_CAPABILITIES", "BUS_NACK_TIMEOUT_US", "Bridge"]
+__all__ = ["BRIDGE_CAPABILITIES", "Bridge"]
 
 _KIND = DeviceKind.BRIDGE
 
@@ -122,8 +123,8 @@ _U32_MASK = 0xFFFF_FFFF
 _U32 = struct.Struct(">I")
 _US_PER_TICK = TICK_PERIOD_S * 1e6
 _SAMPLE_ANSWER = 1 + BOARD_SAMPLE_SIZE
-if BUS_NACK_TIMEOUT_US >= _US_PER_TICK:
-    raise ImportError("the NO_SUCH_BOARD model assumes the I2C NACK timeout is shorter than one tick")
+if i2c.ANSWER_TIMEOUT_US >= _US_PER_TICK:
+    raise ImportError("the NO_SUCH_BOARD model assumes the I2C answer timeout is shorter than one tick")
 
 
 @dataclass(frozen=True, slots=True)

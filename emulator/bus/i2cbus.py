@@ -7,6 +7,15 @@ neither the bus nor the bridge knows which firmware runs on a board. An actuator
 :class:`BoardFirmware` methods) on its plant, which is the board's hardware: the TICK general call runs the
 firmware's control period on the plant's sensors and steps the plant with the duty.
 
+Timing as on hardware (protocol/i2c.py): a board takes a write at once and builds its answer in its main
+loop; until then a read gets the busy answer (length 0) and the master reads again every ``POLL_US``, for
+at most ``ANSWER_TIMEOUT_US``, then gives up (BUS_TIMEOUT). So the bus asks each slot how long its
+board's answer took (:attr:`BoardSlot.answer_us`): the firmware's own measure where it has one (the AVR
+image in simavr counts its cycles and does the polling itself, :mod:`emulator.cfirmware.avr`), else the
+slot's parameter (0 by default: a host CPU answers at once). An answer later than the timeout reaches the
+bridge as the busy answer, exactly as the master's last read would; the bridges (Python and C) then answer
+the host BUS_TIMEOUT. The worst answer time per command is kept (:attr:`BoardSlot.worst_answer_us`).
+
 The bus also gives the emulator its view of what hangs on it (:attr:`I2CBus.boards`, :attr:`I2CBus.plants`,
 :attr:`I2CBus.fixture`): the app logs fault changes from there and tests look in; the bridge never does.
 """
@@ -18,6 +27,7 @@ from typing import Protocol
 
 from emulator.bus.fixture import FixtureDevice
 from emulator.plant.base import Plant
+from protocol import i2c
 
 
 class BoardFirmware(Protocol):
@@ -38,21 +48,44 @@ class BoardFirmware(Protocol):
 class BoardSlot:
     """One actuator board on the bus: ``firmware`` running on ``plant`` (read once at power-up).
 
+    ``answer_us`` is how long the board takes to build an answer when its firmware does not measure it
+    itself (a firmware with an ``answer_us`` attribute reports the time of the transaction it just
+    answered); ``timeout_us`` is the master's (protocol/i2c.py).
+
     Before each control period the slot tells the plant when the board has entered another control mode
     since the last one (``Plant.control_mode_changed``): the linear plant restarts its models at rest there,
     a physical plant ignores it (docs/plant.md, "The linear plant").
     """
 
-    __slots__ = ("_mode", "firmware", "plant")
+    __slots__ = ("_measured", "_mode", "answer_us", "firmware", "plant", "timeout_us", "worst_answer_us")
 
-    def __init__(self, firmware: BoardFirmware, plant: Plant) -> None:
+    def __init__(
+        self,
+        firmware: BoardFirmware,
+        plant: Plant,
+        *,
+        answer_us: int = 0,
+        timeout_us: int = i2c.ANSWER_TIMEOUT_US,
+    ) -> None:
         self.firmware = firmware
         self.plant = plant
+        self.answer_us = answer_us
+        self.timeout_us = timeout_us
+        self.worst_answer_us: dict[int, int] = {}
+        """Command byte -> the longest answer time seen (us), of the transactions that have an answer."""
+        self._measured = hasattr(firmware, "answer_us")
         firmware.observe(plant)
         self._mode = firmware.mode
 
     def i2c_transfer(self, tx: bytes) -> bytes:
-        return self.firmware.i2c_transfer(tx)
+        answer = self.firmware.i2c_transfer(tx)
+        if not answer:
+            return answer  # no answer expected (FEED, the scan's probe): nothing to wait for
+        took = int(getattr(self.firmware, "answer_us")) if self._measured else self.answer_us
+        command = tx[0]
+        if took > self.worst_answer_us.get(command, -1):
+            self.worst_answer_us[command] = took
+        return answer if took <= self.timeout_us else i2c.NOT_ANSWERED
 
     def i2c_general_call(self, data: bytes) -> None:
         firmware = self.firmware

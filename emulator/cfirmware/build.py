@@ -39,6 +39,8 @@ SANITIZE_FLAGS: Final = (
     "-fno-omit-frame-pointer",
 )
 LIBRARY_NAME: Final = "libpneumo_fw.so"
+HOST_TARGET: Final = "targets/host"
+"""The host target's folder (its HAL and the ctypes glue), relative to the firmware tree."""
 PROTOCOL_HEADER: Final = "pneumo_protocol.h"
 
 
@@ -180,7 +182,7 @@ def build_shared_library(sanitize: bool = False, compiler: str | None = None) ->
     """
     cc = find_compiler(compiler)
     root = firmware_dir()
-    files = source_files(root, ("include", "src", "host", "app"))
+    files = source_files(root, ("include", "src", HOST_TARGET, "app"))
     generated = generated_files()
     flags = (*HOST_FLAGS, *(SANITIZE_FLAGS if sanitize else ()))
     key = [
@@ -193,7 +195,7 @@ def build_shared_library(sanitize: bool = False, compiler: str | None = None) ->
     def produce(directory: Path) -> None:
         tree = SourceTree(root, write_generated(directory / "generated", generated))
         includes = [f"-I{d}" for d in tree.include_dirs]
-        host_sources = sorted((root / "host").glob("*.c")) + sorted((root / "app").glob("*.c"))
+        host_sources = sorted((root / HOST_TARGET).glob("*.c")) + sorted((root / "app").glob("*.c"))
         run_compiler([cc, *flags, *includes, "-o", directory / LIBRARY_NAME, *tree.sources(), *host_sources])
 
     return cached_build("host", key, produce, LIBRARY_NAME)

@@ -1,10 +1,11 @@
 /* pn_bridge.h: the bridge (communication) board - the host's UART on one side, the I2C master on the other.
  *
  * The same behaviour as the Python bridge (emulator/bus/bridge.py, whose module doc describes it):
- * - bytes from the host (pn_bridge_receive, any chunking; an interrupt handler may pass one at a time) are
- *   decoded; every valid request feeds the watchdog of each board it is for (a FEED transaction), a retry
- *   of the last request to an address is answered from the reply cache, anything else is served: the
- *   bridge's own requests here, a device's FORWARDed over I2C, a SyncWrite checked (CHECK) and queued;
+ * - bytes from the host (pn_bridge_receive, any chunking, from the main loop: the UART's interrupt handler
+ *   only puts them into a ring, pn_bridge_service takes them out) are decoded; every valid request feeds
+ *   the watchdog of each board it is for (a FEED transaction), a retry of the last request to an address
+ *   is answered from the reply cache, anything else is served: the bridge's own requests here, a device's
+ *   FORWARDed over I2C, a SyncWrite checked (CHECK) and queued;
  * - pn_bridge_tick runs one device tick: due SyncWrites applied (APPLY), the TICK general call (every
  *   board runs its control period), and telemetry gathered (SAMPLE) when the stream period is due;
  * - every frame for the host leaves through hal_uart_write, whole.
@@ -12,6 +13,7 @@
 #ifndef PN_BRIDGE_H
 #define PN_BRIDGE_H
 
+#include "pn_board.h" /* the identity type and the I2C answer size the boards and the bridge share */
 #include "pn_codec.h"
 #include "pn_hal.h"
 #include "pn_regs.h"
@@ -22,11 +24,6 @@
 /* A reply cache entry per device, the bridge itself and the general call; a request to an address nobody
  * answers is never cached (its NO_SUCH_BOARD reply is the same when it is served again). */
 #define PN_BRIDGE_CACHE_SLOTS (PN_BRIDGE_MAX_BOARDS + 3)
-
-/* HAL I2C status (hal_i2c_transfer) */
-#define PN_I2C_ACK 0u
-#define PN_I2C_NACK 1u
-#define PN_I2C_TIMEOUT 2u
 
 /* The last request to one address and the frame that answered it (protocol/reply_cache.py). */
 typedef struct {
@@ -60,6 +57,8 @@ typedef struct {
     uint32_t sync_failed;
     uint32_t writes_served;      /* WriteRequests and SyncWrites served (not from the cache) */
     uint32_t retries_answered;   /* requests answered from the reply cache */
+    uint32_t late_us;            /* on a target: how late the last tick ran (pn_bridge_service) */
+    uint32_t max_late_us;        /* and the most so far */
     uint16_t stream_period;
     uint8_t storage[PN_BRG_STORAGE_SIZE];
     uint8_t boards[PN_BRIDGE_MAX_BOARDS];   /* actuator boards found by the scan, ascending */
@@ -75,8 +74,13 @@ typedef struct {
 
 /* A bridge with its registers at their defaults and this identity; scans the bus through `hal`. */
 void pn_bridge_init(pn_bridge_t *b, pn_hal_t *hal, const pn_board_identity_t *identity);
-/* Bytes from the host, any chunking: every completed request is served at once. */
+/* Bytes from the host, any chunking: every completed request is served at once. Main loop only: a decoded
+ * frame is a view into the decoder's buffer, valid until the next byte is pushed. */
 void pn_bridge_receive(pn_bridge_t *b, pn_hal_t *hal, const uint8_t *data, uint16_t len);
+/* The bridge's main loop step on a target (app/pn_bridge_loop.c): every byte the UART received is decoded
+ * and served, then one device tick per control period the tick timer counted (in lockstep only while the
+ * host has granted credit). */
+void pn_bridge_service(pn_bridge_t *b, pn_hal_t *hal);
 /* One device tick. */
 void pn_bridge_tick(pn_bridge_t *b, pn_hal_t *hal);
 /* The device clock's lateness of the tick about to run (us) to every board; in real time, a tick more than

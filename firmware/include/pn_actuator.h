@@ -1,0 +1,29 @@
+/* pn_actuator.h: an actuator board's main loop on its HAL (app/pn_actuator.c).
+ *
+ * The target's main() initialises its HAL, then calls pn_actuator_start once and, for ever,
+ * pn_actuator_service and hal_idle. The I2C slave's interrupt handler only collects the master's writes
+ * into a ring (pn_ring.h); pn_actuator_service takes them out in arrival order and answers each one
+ * (pn_board_i2c_transfer builds the answer in the HAL's answer buffer) or, for a general call, runs the
+ * control period when it is the TICK. A request is therefore handled whole in the main loop, never while
+ * another one is half received, and an answer is read by the master only once it is complete (until then
+ * it reads the busy answer, length 0, and asks again). */
+#ifndef PN_ACTUATOR_H
+#define PN_ACTUATOR_H
+
+#include "pn_board.h"
+#include "pn_hal.h"
+
+/* An actuator board and the transaction its main loop handles (in the target's static RAM). */
+typedef struct {
+    pn_board_t board;
+    pn_i2c_write_t write;
+} pn_actuator_t;
+
+/* The board at `address` with its defaults, its sensors read once (the live registers show them). */
+void pn_actuator_start(pn_actuator_t *a, pn_hal_t *hal, uint8_t address, const pn_board_identity_t *identity);
+/* Handle every transaction waiting, in arrival order. */
+void pn_actuator_service(pn_actuator_t *a, pn_hal_t *hal);
+/* One control period: sensors in, fw_tick, duty out. Returns the duty. */
+int16_t pn_actuator_period(pn_board_t *board, pn_hal_t *hal);
+
+#endif /* PN_ACTUATOR_H */
