@@ -272,7 +272,7 @@ def _i2c_block() -> list[str]:
         ("I2C_MAX_PAIRS", i2c.MAX_PAIRS, "pairs in one CHECK or APPLY"),
         ("I2C_BIT_RATE_HZ", f"{i2c.BIT_RATE_HZ}uL", "bus clock; 9 clocks per byte and its acknowledge"),
         ("I2C_POLL_US", f"{i2c.POLL_US}u", "a busy answer (length 0) is read again after this long"),
-        ("I2C_ANSWER_TIMEOUT_US", f"{i2c.ANSWER_TIMEOUT_US}u", "then NACK: NO_SUCH_BOARD, empty: BUS_TIMEOUT"),
+        ("I2C_ANSWER_TIMEOUT_US", f"{i2c.ANSWER_TIMEOUT_US}u", "NACK: NO_SUCH_BOARD, empty: BUS_TIMEOUT"),
     ]
     lines += [_define(f"{PREFIX}_{name}", str(value), doc) for name, value, doc in rows]
     return [*lines, ""]

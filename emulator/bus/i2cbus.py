@@ -81,7 +81,7 @@ class BoardSlot:
         answer = self.firmware.i2c_transfer(tx)
         if not answer:
             return answer  # no answer expected (FEED, the scan's probe): nothing to wait for
-        took = int(getattr(self.firmware, "answer_us")) if self._measured else self.answer_us
+        took = int(self.firmware.answer_us) if self._measured else self.answer_us  # type: ignore[attr-defined]
         command = tx[0]
         if took > self.worst_answer_us.get(command, -1):
             self.worst_answer_us[command] = took
