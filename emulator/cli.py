@@ -76,7 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant", metavar="{nonlinear,linear}", help="plant model (default nonlinear)")
     parser.add_argument("--plant-params", dest="plant_params", metavar="FILE", help="plant parameter file")
     parser.add_argument(
-        "--firmware", metavar="{python,c}", help="bridge and board firmware: python (default) or c (C99)"
+        "--firmware",
+        metavar="{python,c,avr}",
+        help="firmware: python (default), c (the C99 firmware built for this machine), or avr (the C bridge "
+        "and the boards' flashable ATmega328P image in simavr)",
     )
     parser.add_argument("--pty", action="store_true", help="open a pty (the default when no --tcp is given)")
     parser.add_argument("--link", metavar="PATH", help="publish the pty as this stable symlink")

@@ -11,7 +11,8 @@ given explicitly overrides the file's value::
     seed = 0                        # sensor noise and link-fault seed
     speed = 1.0                     # device time: 1 real time, X accelerated, "max" lockstep
     realtime_priority = true        # SCHED_FIFO for the clock thread in real time (if permitted)
-    firmware = "python"             # or "c": the C99 firmware (firmware/) on the bridge and every board;
+    firmware = "python"             # or "c": the C99 firmware (firmware/) on the bridge and every board,
+                                    # or "avr": the C bridge and the boards' ATmega328P image in simavr;
                                     # default $PNEUMO_EMULATOR_FIRMWARE, else "python"
 
     [endpoints]
@@ -88,7 +89,8 @@ class EmulatorConfig:
     realtime_priority: bool = True
     """Run the device clock's thread SCHED_FIFO while in real time (devicetime/priority.py)."""
     firmware: str = "python"
-    """What runs on the bridge and every board: "python" (emulator/firmware) or "c" (firmware/)."""
+    """What runs on the bridge and every board: "python" (emulator/firmware), "c" (firmware/, built for the
+    host), or "avr" (the C bridge and the boards' ATmega328P image in simavr)."""
     pty: bool = True
     link: Path | None = None
     tcp_port: int | None = None

@@ -26,10 +26,13 @@ PLANT_SEED_STRIDE: int = 1 << 8
 """build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
 
 
-FIRMWARES: Final = ("python", "c")
-"""The firmware the bridge and every board run: the Python one (emulator/firmware, emulator/bus) or the C99
-one (firmware/, compiled for the host on first use)."""
+FIRMWARES: Final = ("python", "c", "avr")
+"""The firmware the bridge and every board run: the Python one (emulator/firmware, emulator/bus), the C99
+one (firmware/, compiled for the host on first use), or the C bridge before the boards' flashable
+ATmega328P image run in simavr (firmware/targets/avr, :mod:`emulator.cfirmware.avr`)."""
 
+
+FIRMWARE_NAMES: Final = {"python": "Python", "c": "C", "avr": "ATmega328P image (in simavr)"}
 
 FORCE_LIMIT_HEADROOM: float = 1.15
 """A user's cylinder: FORCE_LIMIT sits this factor above the largest force its air can make (the blocked
@@ -92,7 +95,8 @@ def build_bridge(
     ``ideal_io`` is the boards' verification configuration (unquantised sensors and duty, see Board; the
     Python firmware only). ``firmware`` ("python" or "c") is what the bridge and every board run; the
     result is a :class:`emulator.bus.bridge.Bridge` or an :class:`emulator.cfirmware.bridge.CBridge`, with
-    the same interface. Refuses, naming the problem: an unknown firmware, a board count outside 1..16,
+    the same interface ("avr": the C bridge, and boards that are the ATmega328P image, at 0x10..0x1F).
+    Refuses, naming the problem: an unknown firmware, a board count outside 1..16,
     addresses that do not match the count, repeat, or fall outside 0x08..0x77.
     """
     if firmware not in FIRMWARES:
@@ -116,6 +120,11 @@ def build_bridge(
 
         board_type: Any = CBoard
         bridge_type: Any = CBridge
+    elif firmware == "avr":
+        from emulator.cfirmware.avr import AvrBoard
+        from emulator.cfirmware.bridge import CBridge
+
+        board_type, bridge_type = AvrBoard, CBridge
     else:
         board_type, bridge_type = Board, Bridge
     plants: dict[int, Plant] = {}
@@ -128,5 +137,5 @@ def build_bridge(
         slots[address] = BoardSlot(board, plants[address])
     boards = {address: slot.firmware for address, slot in slots.items()}
     bridge = bridge_type(I2CBus(slots, FixtureDevice(plants, boards=boards) if fixture else None))
-    log.info("bridge and %d board(s) run the %s firmware", n_boards, "C" if firmware == "c" else "Python")
+    log.info("bridge and %d board(s) run the %s firmware", n_boards, FIRMWARE_NAMES[firmware])
     return bridge

@@ -41,7 +41,7 @@ class BoardFirmware(Protocol):
     def faults(self) -> int: ...
     def observe(self, plant: Plant) -> None: ...
     def tick(self, plant: Plant) -> None: ...
-    def i2c_transfer(self, tx: bytes) -> bytes: ...
+    def i2c_transfer(self, tx: bytes) -> bytes | None: ...
     def i2c_general_call(self, data: bytes) -> bool: ...
 
 
@@ -77,10 +77,10 @@ class BoardSlot:
         firmware.observe(plant)
         self._mode = firmware.mode
 
-    def i2c_transfer(self, tx: bytes) -> bytes:
+    def i2c_transfer(self, tx: bytes) -> bytes | None:
         answer = self.firmware.i2c_transfer(tx)
         if not answer:
-            return answer  # no answer expected (FEED, the scan's probe): nothing to wait for
+            return answer  # none expected (FEED, the scan's probe), or None: the address was NACKed
         took = int(self.firmware.answer_us) if self._measured else self.answer_us  # type: ignore[attr-defined]
         command = tx[0]
         if took > self.worst_answer_us.get(command, -1):
