@@ -117,6 +117,22 @@ def check_plant_params(plant: str, params: Mapping[str, Any], label: str) -> Non
         raise UsageError(str(exc)) from None
 
 
+def use_firmware(firmware: str) -> None:
+    """Every emulator this process starts from now on (and its workers') runs ``firmware`` ("python", "c",
+    "avr": the emulator's ``--firmware``), through the emulator's environment variable, built here first
+    (the emulator's ``prepare_firmware``); UsageError naming the choices for another name, EmulatorStartError
+    when it cannot be built."""
+    from emulator import FIRMWARE_ENV, firmwares, prepare_firmware
+
+    if firmware not in firmwares():
+        raise UsageError(f"firmware must be one of {', '.join(firmwares())}, got {firmware!r}")
+    try:
+        prepare_firmware(firmware)
+    except RuntimeError as exc:  # the emulator's CompilerMissing / BuildFailed: what to install, or why
+        raise EmulatorStartError(f"the {firmware} firmware cannot be built: {exc}") from exc
+    os.environ[FIRMWARE_ENV] = firmware
+
+
 def running_emulators() -> list[dict[str, Any]]:
     """The emulators running on this machine as they announced themselves (their ``--json`` line), for
     ``pneumo-bench ports``; an emulator that died without saying so is left out."""

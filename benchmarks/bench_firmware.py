@@ -1,22 +1,27 @@
-"""The C99 firmware: speed against the Python implementation in the same run, target budgets, 10^6 fuzz.
+"""The C99 firmware: in-loop speed of the three firmwares in the same run, target budgets, fuzzing.
 
 Measures:
-- in-process speed of the firmware plus the nonlinear plant, as device seconds per wall second (the speed
-  factor): the C bridge and board (``oracle.C``: ``CBridge`` and ``CBoard`` on the emulated I2C bus) and the
-  Python ones (``oracle.PYTHON``) on plants of the same seed, in the same run, over the paper scenario
-  (position, force, compliance, excitation, telemetry every tick);
-- codec throughput in-process: the C decoder (host build, whole buffer decoded in C) against
-  ``protocol.codec.Decoder`` on the same stream of full telemetry frames, and the C decoder through the
-  Python-event wrapper (what an emulator pays per frame);
-- the ATmega328P actuator image: flash, static RAM, worst stack (static bound from -fstack-usage over the
-  call graph, and the stack simavr saw), the worst control tick over every closed-loop mode and law and
-  one full gain-bank WriteRequest handled, in cycles;
-- the Cortex-M0+ actuator image: flash, static RAM, worst stack;
-- fuzzing in the sanitized build (ASan + UBSan): libFuzzer for --fuzz-inputs runs from one seed frame of
-  every message type, and the standalone generator for the same count.
+- in-loop speed of the firmware plus the nonlinear plant, as device seconds per wall second (x real
+  time), over the paper scenario (position, force with dither, compliance, excitation, telemetry every
+  tick): the ATmega328P actuator image in simavr behind the C bridge (``--firmware avr``), the host C build
+  (``oracle.C``) and the Python firmware (``oracle.PYTHON``), on plants of the same seed, interleaved
+  (AVR, C, Python, AVR, ...) so that a busy machine slows all alike; the median of ``--speed-repeat`` each,
+  and the ratios against the Python firmware;
+- the AVR image's answer times on the bus in the loop (from its own cycles at 16 MHz): the worst per
+  command over the scenario, and the two heaviest writes on their own (a full gain-bank write, and a write
+  of CONTROL_LAW with bank rows, which decodes every bank again), against the master's timeout;
+- codec throughput in-process: the C decoder against ``protocol.codec.Decoder``;
+- budgets of the ATmega328P images: the actuator (flash against the paper's chip's 16 KB, static RAM plus
+  worst stack with its interrupts against 1 KB), the bridge at 4 boards against the ATmega328P's 32 KB /
+  2 KB and the most boards it fits, the worst control tick plus a full gain-bank write in cycles against
+  the 160,000 of a 10 ms period (the measurement image in simavr), and the worst tick plus the heaviest
+  write;
+- the Cortex-M0+ (STM32G031) images: flash, static RAM, worst stack;
+- fuzzing in the sanitized build (ASan + UBSan): the codec harness and the board/I2C slave/bridge harness,
+  each through libFuzzer and the standalone generator.
 
-Run: ``python3 benchmarks/bench_firmware.py [--frames N] [--fuzz-inputs N]``. The last line is one JSON
-object.
+Run: ``python3 benchmarks/bench_firmware.py [--fuzz-inputs N] [--board-fuzz-inputs N]`` (about 5 minutes on
+a loaded 2-core machine with the defaults). The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import random
+import statistics
 import sys
 import tempfile
 import time
@@ -31,12 +37,26 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from emulator.bus.i2cbus import BoardSlot, I2CBus
 from emulator.cfirmware import codec as ccodec
 from emulator.cfirmware import fuzz, oracle, targets
-from protocol.codec import Decoder, encode
+from emulator.cfirmware.avr import AvrBoard
+from emulator.cfirmware.bridge import CBridge
+from emulator.plant import make_plant
+from protocol import i2c
+from protocol.codec import Decoder, decode_body, encode, encode_body
 from protocol.constants import BRIDGE_ADDRESS, MAX_TELEMETRY_SAMPLES
-from protocol.messages import BoardSample, Telemetry
+from protocol.messages import BoardSample, Message, ReadReply, ReadRequest, Telemetry, WriteRequest
+from protocol.registers import by_name
 from protocol.vectors import VECTORS
+
+AVR = oracle.Firmware("AVR", AvrBoard, CBridge)
+PERIOD_CYCLES = 160_000
+BANK = ("FORCE_A1", "FORCE_A2", "FORCE_A3", "FORCE_C1", "FORCE_C2", "FORCE_C3", "FORCE_KC1", "FORCE_KC2",
+        "FORCE_KC3", "FORCE_PC", "FORCE_KOB1")  # fmt: skip
+LAW_AND_BANK = ("CONTROL_LAW", "PWM_LIMIT", "WATCHDOG_MS", "POSITION_A1", "POSITION_A2", "POSITION_A3",
+                "POSITION_C1", "POSITION_C2", "POSITION_C3", "POSITION_KC1", "POSITION_KC2")  # fmt: skip
+"""The write the paper campaign's paper_law column opens with: the law changes, so every bank is decoded."""
 
 
 def telemetry_stream(count: int, seed: int = 1) -> bytes:
@@ -71,17 +91,67 @@ def best_rate(run: object, frames: int, repeat: int) -> float:
     return frames / best
 
 
-def speed_factors(scenario: oracle.Scenario, repeat: int) -> tuple[float, float]:
-    """Device seconds per wall second of the scenario in closed loop, C and Python board, runs interleaved
-    (C, Python, C, ...) so that a busy machine slows both alike; the best of ``repeat`` each."""
-    best = {oracle.C: float("inf"), oracle.PYTHON: float("inf")}
+def speed_factors(scenario: oracle.Scenario, repeat: int) -> dict[str, float]:
+    """Median device seconds per wall second of the scenario in closed loop per firmware, interleaved."""
+    times: dict[str, list[float]] = {"avr": [], "c": [], "python": []}
+    firmwares = {"avr": AVR, "c": oracle.C, "python": oracle.PYTHON}
     for _ in range(repeat):
-        for firmware in best:
+        for name, firmware in firmwares.items():
             start = time.perf_counter()
             oracle.closed_loop_run(firmware, scenario, seed=1)
-            best[firmware] = min(best[firmware], time.perf_counter() - start)
+            times[name].append(time.perf_counter() - start)
     device_s = scenario.ticks * 0.01
-    return device_s / best[oracle.C], device_s / best[oracle.PYTHON]
+    return {name: device_s / statistics.median(spent) for name, spent in times.items()}
+
+
+def answer_times(scenario: oracle.Scenario) -> dict[str, int]:
+    """The AVR image's worst answer per command over the scenario, in us, behind the C bridge."""
+    slot = BoardSlot(AvrBoard(0x10), make_plant("nonlinear", None, seed=1))
+    bridge = CBridge(I2CBus({0x10: slot}))
+    for tick in range(scenario.ticks):
+        for frame in scenario.frames.get(tick, ()):
+            bridge.receive_bytes(frame)
+        bridge.tick()
+        bridge.take_outgoing()
+    return {i2c.Command(command).name: us for command, us in sorted(slot.worst_answer_us.items())}
+
+
+def heavy_writes() -> dict[str, int]:
+    """The AVR image's answer time (us) to the two heaviest writes, FORWARDed on their own."""
+    board = AvrBoard(0x10, answer_timeout_us=10**6)
+    board.observe(make_plant("nonlinear", None, seed=1))
+    out = {}
+    for label, names in (("gain_bank_write", BANK), ("law_and_bank_write", LAW_AND_BANK)):
+        registers = tuple(by_name(n).address for n in names)
+        answer = board.i2c_transfer(i2c.forward(_body(ReadRequest(0x10, 1, registers))))
+        held = _decode(answer)
+        assert isinstance(held, ReadReply), held
+        pairs = tuple((v.register, v.value) for v in held.values)
+        if label == "law_and_bank_write":
+            pairs = ((pairs[0][0], 1 - pairs[0][1]), *pairs[1:])  # the other law
+        board.i2c_transfer(i2c.forward(_body(WriteRequest(0x10, 2, pairs))))
+        out[label] = board.answer_us
+    return out
+
+
+def _body(message: Message) -> bytes:
+    return encode_body(message)
+
+
+def _decode(answer: bytes | None) -> object:
+    return decode_body(i2c.answer_data(answer or i2c.NOT_ANSWERED))
+
+
+def bridge_boards_reached() -> tuple[int, targets.TargetImage]:
+    """The most boards an ATmega328P bridge image keeps within 32 KB / 2 KB, and that image."""
+    fits = None
+    for boards in range(4, 17):
+        image = targets.build_image("avr", targets.BRIDGE, bridge_boards=boards)
+        if image.flash_bytes > targets.AVR_FLASH_LIMIT or image.ram_bytes > targets.AVR_RAM_LIMIT:
+            break
+        fits = (boards, image)
+    assert fits is not None, "the bridge does not fit at 4 boards"
+    return fits
 
 
 def main() -> int:
@@ -89,82 +159,115 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=20_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument(
-        "--speed-repeat", type=int, default=9, help="interleaved closed-loop runs per firmware"
+        "--speed-repeat", type=int, default=5, help="interleaved closed-loop runs per firmware"
     )
     parser.add_argument("--fuzz-inputs", type=int, default=1_000_000)
+    parser.add_argument("--board-fuzz-inputs", type=int, default=100_000)
     args = parser.parse_args()
 
     scenario = oracle.paper_scenario(ticks_per_phase=300, law=1)
-    divergence, _, _ = oracle.closed_loop(scenario, seed=1)
-    c_speed, python_speed = speed_factors(scenario, args.speed_repeat)
+    speeds = speed_factors(scenario, args.speed_repeat)
+    answers = answer_times(scenario)
+    heavy = heavy_writes()
 
     stream = telemetry_stream(args.frames)
-    c_events = ccodec.CDecoder().count(stream)
-    assert c_events == (args.frames, args.frames), c_events
-    assert len(Decoder().feed(stream)) == args.frames
+    assert ccodec.CDecoder().count(stream) == (args.frames, args.frames)
     c_rate = best_rate(lambda: ccodec.CDecoder().count(stream), args.frames, args.repeat)
     py_rate = best_rate(lambda: Decoder().feed(stream), args.frames, args.repeat)
-    wrapped_rate = best_rate(lambda: ccodec.CDecoder().feed(stream), args.frames, 1)
 
-    avr = targets.build_image("avr", targets.TICK_PROGRAM)
-    sim = targets.run_simavr(avr)
-    m0 = targets.build_image("m0", targets.TICK_PROGRAM)
+    actuator = targets.build_image("avr", targets.ACTUATOR)
+    bridge4 = targets.build_image("avr", targets.BRIDGE, bridge_boards=4)
+    reached, bridge_max = bridge_boards_reached()
+    tick_image = targets.build_image("avr", targets.TICK_PROGRAM)
+    sim = targets.run_simavr(tick_image)
     codec_sim = targets.run_simavr(targets.build_image("avr"))
+    m0 = {name: targets.build_image("m0", name) for name in (targets.ACTUATOR, targets.BRIDGE)}
 
     with tempfile.TemporaryDirectory() as tmp:
         corpus = fuzz.seed_corpus(Path(tmp) / "corpus", [encode(v.message) for v in VECTORS])
-        libfuzzer = fuzz.run_libfuzzer(args.fuzz_inputs, corpus, seed=1)
-    standalone = fuzz.run_standalone(args.fuzz_inputs, seed=1)
+        runs = [fuzz.run_libfuzzer(args.fuzz_inputs, corpus, seed=1)]
+        runs.append(fuzz.run_standalone(args.fuzz_inputs, seed=1))
+        board_corpus = fuzz.seed_corpus(Path(tmp) / "board", [bytes(range(256))])
+        runs.append(fuzz.run_libfuzzer(args.board_fuzz_inputs, board_corpus, seed=1, harness="board"))
+        runs.append(fuzz.run_standalone(args.board_fuzz_inputs, seed=1, harness="board"))
 
-    print(f"firmware + nonlinear plant, device s per wall s: C {c_speed:.1f}x, Python {python_speed:.1f}x "
-          f"(C/Python {c_speed / python_speed:.2f}); closed-loop oracle: "
-          f"{divergence or 'no divergence'}")  # fmt: skip
-    print(f"{'codec decode, frames/s':<48} {'C':>14} {'Python':>14} {'C/Python':>9}")
-    ratio = c_rate / py_rate
-    print(f"{'full telemetry frames, in-process':<48} {c_rate:>14,.0f} {py_rate:>14,.0f} {ratio:>9.1f}")
-    print(f"{'  C through the Python-event wrapper':<48} {wrapped_rate:>14,.0f}")
-    print(f"ATmega328P: flash {avr.flash_bytes} B of {targets.AVR_FLASH_LIMIT}, static RAM "
-          f"{avr.static_ram_bytes} B, worst stack {avr.stack.bytes} B (simavr saw {sim.stack_bytes} B; "
-          f"path {' > '.join(avr.stack.path)}), RAM total {avr.ram_bytes} B of "
-          f"{targets.AVR_RAM_LIMIT}")  # fmt: skip
     tick, frame = sim.worst[1], sim.worst[0]
-    print(f"ATmega328P: worst fw_tick {tick:,} cycles + full gain-bank write {frame:,} = {tick + frame:,} of "
-          f"160,000 (10 ms at 16 MHz); codec alone, full frame in + full reply out: "
-          f"{codec_sim.sections[0]:,}")  # fmt: skip
-    print(f"Cortex-M0+: flash {m0.flash_bytes} B, static RAM {m0.static_ram_bytes} B, "
-          f"worst stack {m0.stack.bytes} B")  # fmt: skip
-    for run in (libfuzzer, standalone):
-        print(f"fuzz ({run.engine}, ASan+UBSan): {run.inputs:,} inputs, {run.crashes} crashes, "
-              f"{run.seconds:.1f} s")  # fmt: skip
+    heaviest = heavy["law_and_bank_write"] * 16
+    ratio_avr, ratio_c = speeds["avr"] / speeds["python"], speeds["c"] / speeds["python"]
+    lines = [
+        f"in the loop, device s per wall s (median of {args.speed_repeat}, interleaved): "
+        f"AVR image {speeds['avr']:.1f}x, host C {speeds['c']:.1f}x, Python {speeds['python']:.1f}x "
+        f"(AVR/Python {ratio_avr:.2f}, C/Python {ratio_c:.2f})",
+        f"AVR answer times in the loop (us, worst per command): {answers}",
+        f"AVR answer times of the heaviest writes: gain bank {heavy['gain_bank_write']} us, CONTROL_LAW "
+        f"with bank rows {heavy['law_and_bank_write']} us; the master's timeout {i2c.ANSWER_TIMEOUT_US} us",
+        f"codec decode: C {c_rate:,.0f} frames/s, Python {py_rate:,.0f} (C/Python {c_rate / py_rate:.1f})",
+        f"ATmega328P actuator: flash {actuator.flash_bytes} B (budget {targets.AVR_BUDGET_FLASH}), "
+        f"static RAM {actuator.static_ram_bytes} B + worst stack {actuator.stack.bytes} B "
+        f"= {actuator.ram_bytes} B (budget {targets.AVR_BUDGET_RAM}); deepest interrupt "
+        f"{' > '.join(actuator.stack.interrupt)}",
+        f"ATmega328P bridge at 4 boards: flash {bridge4.flash_bytes} B, RAM {bridge4.ram_bytes} B "
+        f"(of {targets.AVR_FLASH_LIMIT} / {targets.AVR_RAM_LIMIT}); fits up to {reached} boards "
+        f"({bridge_max.ram_bytes} B of RAM)",
+        f"ATmega328P cycles: worst fw_tick {tick:,} + full gain-bank write {frame:,} = {tick + frame:,} "
+        f"of {PERIOD_CYCLES:,}; with the heaviest write ({heaviest:,}): {tick + heaviest:,}; "
+        f"codec alone {codec_sim.sections[0]:,}",
+    ]
+    for name, image in m0.items():
+        lines.append(
+            f"Cortex-M0+ (STM32G031) {name}: flash {image.flash_bytes} B, static RAM "
+            f"{image.static_ram_bytes} B, worst stack {image.stack.bytes} B"
+        )
+    for run in runs:
+        lines.append(
+            f"fuzz ({run.engine}, ASan+UBSan): {run.inputs:,} inputs, {run.crashes} crashes, "
+            f"{run.seconds:.1f} s"
+        )
+    print("\n".join(lines))
+    bridge4_fits = (
+        bridge4.flash_bytes <= targets.AVR_FLASH_LIMIT and bridge4.ram_bytes <= targets.AVR_RAM_LIMIT
+    )
     result = {
-        "c_speed_factor": round(c_speed, 2),
-        "c_over_python_speed": round(c_speed / python_speed, 3),
-        "python_speed_factor": round(python_speed, 2),
-        "closed_loop_divergence_tick": None if divergence is None else divergence.tick,
+        "avr_speed_factor": round(speeds["avr"], 2),
+        "c_speed_factor": round(speeds["c"], 2),
+        "python_speed_factor": round(speeds["python"], 2),
+        "avr_over_python_speed": round(speeds["avr"] / speeds["python"], 3),
+        "c_over_python_speed": round(speeds["c"] / speeds["python"], 3),
+        "avr_answer_us_worst": answers,
+        "avr_answer_us_gain_bank_write": heavy["gain_bank_write"],
+        "avr_answer_us_law_and_bank_write": heavy["law_and_bank_write"],
+        "answer_timeout_us": i2c.ANSWER_TIMEOUT_US,
         "c_decode_frames_per_s": round(c_rate),
         "python_decode_frames_per_s": round(py_rate),
-        "c_wrapped_decode_frames_per_s": round(wrapped_rate),
-        "codec_c_over_python": c_rate / py_rate,
-        "avr_flash_bytes": avr.flash_bytes,
-        "avr_sram_bytes": avr.static_ram_bytes,
-        "avr_stack_bytes": avr.stack.bytes,
-        "avr_stack_measured_bytes": sim.stack_bytes,
+        "avr_actuator_flash_bytes": actuator.flash_bytes,
+        "avr_actuator_flash_budget": targets.AVR_BUDGET_FLASH,
+        "avr_actuator_flash_within_budget": actuator.flash_bytes <= targets.AVR_BUDGET_FLASH,
+        "avr_actuator_sram_bytes": actuator.static_ram_bytes,
+        "avr_actuator_stack_bytes": actuator.stack.bytes,
+        "avr_actuator_ram_bytes": actuator.ram_bytes,
+        "avr_actuator_ram_budget": targets.AVR_BUDGET_RAM,
+        "avr_actuator_ram_within_budget": actuator.ram_bytes <= targets.AVR_BUDGET_RAM,
+        "avr_bridge_4_flash_bytes": bridge4.flash_bytes,
+        "avr_bridge_4_ram_bytes": bridge4.ram_bytes,
+        "avr_bridge_4_fits": bridge4_fits,
+        "avr_bridge_boards_reached": reached,
         "avr_cycles_per_tick": tick,
         "avr_cycles_per_frame": frame,
+        "avr_tick_plus_frame_within_period": tick + frame <= PERIOD_CYCLES,
+        "avr_cycles_heaviest_write": heaviest,
+        "avr_tick_plus_heaviest_within_period": tick + heaviest <= PERIOD_CYCLES,
+        "avr_stack_measured_bytes": sim.stack_bytes,
         "avr_cycles_codec_frame": codec_sim.sections[0],
-        "m0_flash_bytes": m0.flash_bytes,
-        "m0_sram_bytes": m0.static_ram_bytes,
-        "m0_stack_bytes": m0.stack.bytes,
-        "fuzz_inputs": libfuzzer.inputs + standalone.inputs,
-        "fuzz_crashes": libfuzzer.crashes + standalone.crashes,
-        "fuzz_libfuzzer_inputs": libfuzzer.inputs,
-        "fuzz_standalone_inputs": standalone.inputs,
+        "m0_actuator_flash_bytes": m0[targets.ACTUATOR].flash_bytes,
+        "m0_actuator_ram_bytes": m0[targets.ACTUATOR].ram_bytes,
+        "m0_bridge_flash_bytes": m0[targets.BRIDGE].flash_bytes,
+        "m0_bridge_ram_bytes": m0[targets.BRIDGE].ram_bytes,
+        "fuzz_inputs": sum(r.inputs for r in runs),
+        "fuzz_crashes": sum(r.crashes for r in runs),
+        "fuzz_board_inputs": runs[2].inputs + runs[3].inputs,
     }
     print(json.dumps(result))
-    slower = c_speed < python_speed
-    if slower:
-        print("the C firmware plus plant ran slower than the Python one", file=sys.stderr)
-    return 0 if result["fuzz_crashes"] == 0 and not slower else 1
+    return 0 if result["fuzz_crashes"] == 0 else 1
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """The emulated PSoC board: firmware loop, I2C bus, pneumatic plant, pty and TCP endpoints.
 
 The public surface a host program may rely on (the bench's launcher starts ``python -m emulator``): the
-command line, the plant kinds it accepts, and the check its ``--plant-params`` file goes through, so that a
-host can refuse a parameter set before it starts anything.
+command line, the plant kinds and firmwares it accepts (and the environment variable that chooses the
+firmware of every emulator a program starts), and the check its ``--plant-params`` file goes through, so
+that a host can refuse a parameter set before it starts anything.
 """
 
 from __future__ import annotations
@@ -11,6 +12,33 @@ from collections.abc import Mapping
 from typing import Any
 
 from emulator.plant.factory import KINDS as PLANT_KINDS
+
+FIRMWARE_ENV = "PNEUMO_EMULATOR_FIRMWARE"
+"""Environment variable giving the emulator's default firmware (``--firmware`` overrides it), so that a
+program that starts emulators (the bench's campaign runner, a sweep's workers) chooses their firmware
+without a flag of its own."""
+
+
+def firmwares() -> tuple[str, ...]:
+    """The firmwares ``--firmware`` accepts (emulator.bus.builder.FIRMWARES)."""
+    from emulator.bus.builder import FIRMWARES
+
+    return tuple(FIRMWARES)
+
+
+def prepare_firmware(firmware: str) -> None:
+    """Build what ``--firmware`` needs now, once for every emulator started afterwards (the C library, or
+    the AVR image and its simavr harness; cached per source hash), so that a program starting many
+    emulators does not see the first one spend its start-up compiling. Raises the build's own error
+    (``CompilerMissing``, ``BuildFailed``) when it cannot."""
+    if firmware == "c":
+        from emulator.cfirmware.build import build_shared_library
+
+        build_shared_library()
+    elif firmware == "avr":
+        from emulator.cfirmware.avr import prepare
+
+        prepare()
 
 
 def check_plant_params(kind: str, overrides: Mapping[str, Any]) -> None:
@@ -31,4 +59,11 @@ def plant_param_defaults(kind: str) -> dict[str, Any]:
     return mapping
 
 
-__all__ = ["PLANT_KINDS", "check_plant_params", "plant_param_defaults"]
+__all__ = [
+    "FIRMWARE_ENV",
+    "PLANT_KINDS",
+    "check_plant_params",
+    "firmwares",
+    "plant_param_defaults",
+    "prepare_firmware",
+]

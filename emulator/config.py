@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from emulator import FIRMWARE_ENV  # a program that starts emulators (the bench) sets their firmware there
 from emulator.bus.builder import FIRMWARES, MAX_BOARD_COUNT
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST
 from emulator.plant.factory import KINDS as PLANT_KINDS
@@ -60,9 +61,6 @@ LATENCY_MS_MAX = 10_000.0
 TOP_LEVEL_KEYS = (
     "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware"
 )  # fmt: skip
-FIRMWARE_ENV = "PNEUMO_EMULATOR_FIRMWARE"
-"""Environment variable giving the default firmware (so a program that starts the emulator, such as the
-bench's campaign runner, can run it on the C firmware without a flag of its own)."""
 ENDPOINT_KEYS = ("pty", "link", "tcp", "host", "baud", "latency_ms")
 
 

@@ -98,15 +98,16 @@ its acknowledge bit takes 9 clocks, 22.5 us."""
 POLL_US: Final = 100
 """A device that acknowledged a write but has not built its answer yet answers length 0 (the busy answer);
 the master reads it again after this long. A board takes a write into its receive ring at once and answers
-from its main loop, so the answer's time is the firmware's own (a FORWARDed gain-bank write costs an
-ATmega328P 60,392 cycles, 3.8 ms)."""
-ANSWER_TIMEOUT_US: Final = 8000
+from its main loop, so the answer's time is the firmware's own: on the ATmega328P at 16 MHz a SAMPLE takes
+0.2 ms, a FORWARDed gain-bank write 4.4 ms, a write that changes CONTROL_LAW with bank rows 8.2 ms (every
+bank is decoded again: 131,000 cycles), as measured in the loop (benchmarks/bench_firmware.py)."""
+ANSWER_TIMEOUT_US: Final = 9500
 """How long the master keeps asking before it gives up: for an address to be acknowledged (a NACK: nobody
 there, or a board whose receive ring is full), then NO_SUCH_BOARD; for a non-empty answer, then
-BUS_TIMEOUT. It covers the slowest answer a board gives on hardware, a full frame that arrives while a
-control period runs (the budget of docs/firmware.md: worst tick + full frame within 10 ms at 16 MHz;
-measured 107,556 cycles, 6.7 ms), and it stays below one tick, so a request to an absent board is answered
-before the next tick and costs no device tick."""
+BUS_TIMEOUT. It covers the slowest answer of the boards' firmware (8.2 ms, above) and stays below one tick,
+so a request to an absent board is answered before the next tick and costs no device tick. A request that
+reaches a board during its control period (up to 2.5 ms on the ATmega328P) waits for the period too: the
+slowest write then outlasts the timeout (docs/firmware.md, "Bus timing")."""
 
 _U32 = struct.Struct(">I")
 _LATENESS = struct.Struct(">BIIB")

@@ -2,7 +2,8 @@
 
     results/<campaign>-<timestamp>/
         campaign.toml          the campaign file as it was run (resume reads this copy)
-        campaign.json          where it came from, its sha256, the port, when it started
+        campaign.json          where it came from, its sha256, the port, the emulators' firmware, when it
+                               started
         runs/<column>/<experiment>[.<variant>].r<k>.db      one SQLite database per run
         runs/<column>/csv/...  the CSV export of each completed run
         runs/<column>/<stem>.interrupted-<n>.db             earlier attempts that did not complete
@@ -49,8 +50,9 @@ class ResultsDir:
 
     # --- creation and reopening -------------------------------------------------------------------------
     @classmethod
-    def create(cls, root: Path, spec: CampaignSpec, port: str | None) -> ResultsDir:
-        """Make the directory (it must not hold another campaign) and store the campaign file's copy."""
+    def create(cls, root: Path, spec: CampaignSpec, port: str | None, firmware: str = "python") -> ResultsDir:
+        """Make the directory (it must not hold another campaign) and store the campaign file's copy;
+        ``firmware`` is what the built-in emulators run (their ``--firmware``)."""
         out = cls(root)
         if (out.root / CAMPAIGN_INFO).exists():
             raise CampaignError(
@@ -63,6 +65,7 @@ class ResultsDir:
             "source": str(spec.path.resolve()),
             "sha256": spec.sha256,
             "port": port,
+            "firmware": firmware,
             "started_at": datetime.now(UTC).isoformat(timespec="seconds"),
             "package_version": package_version(),
         }

@@ -86,6 +86,7 @@ def report_inputs(spec: CampaignSpec, results: ResultsDir, port: str | None) -> 
         campaign_file=str(results.info().get("source", spec.path)),
         campaign_sha256=spec.sha256,
         columns={c.name: describe_column(c, port) for c in spec.columns},
+        firmware=str(results.info().get("firmware", "python")),
         db_paths=[results.db_path(r) for r in runs],
         table1=spec.report.table1,
         table2=spec.report.table2,

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json, run
-from bench.errors import UsageError
+from bench.errors import EmulatorStartError, UsageError
 from protocol.constants import DEFAULT_BAUD
 
 if TYPE_CHECKING:
@@ -105,6 +105,12 @@ def _connection(parser: argparse.ArgumentParser) -> None:
         metavar="HOST:PORT",
         help="also serve the live dashboard from this process (default 127.0.0.1:8050; URL on stderr)",
     )
+    parser.add_argument(
+        "--firmware",
+        metavar="{python,c,avr}",
+        help="firmware of every built-in emulator: python (default), c (the C99 build for this machine) or "
+        "avr (the boards' flashable ATmega328P image in simavr); recorded in summary.json",
+    )
     parser.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
 
 
@@ -122,27 +128,41 @@ def load_checked(text: str | Path, *, hardware: bool = False) -> CampaignSpec:
 # --- actions ------------------------------------------------------------------------------------------
 def _run(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir, default_out_dir
+    from bench.launcher import use_firmware
 
     try:
         spec = load_checked(args.file, hardware=args.port is not None)
+        firmware = args.firmware or "python"
+        use_firmware(firmware)
         out = args.out if args.out is not None else default_out_dir(spec)
-        results = ResultsDir.create(out, spec, args.port)
+        results = ResultsDir.create(out, spec, args.port, firmware)
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
+    except EmulatorStartError as exc:
+        fail(str(exc))
+        return EXIT_DEVICE_ERROR
     return run(_execute(spec, results, args))
 
 
 def _resume(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir
+    from bench.launcher import use_firmware
 
     try:
         results = ResultsDir.open(args.dir)
         port = args.port if args.port is not None else results.info().get("port")
         spec = load_checked(results.campaign_copy, hardware=port is not None)
+        recorded = str(results.info().get("firmware", "python"))
+        if args.firmware is not None and args.firmware != recorded:
+            raise UsageError(f"{results.root} ran on the {recorded} firmware: resume it on the same")
+        use_firmware(recorded)
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
+    except EmulatorStartError as exc:
+        fail(str(exc))
+        return EXIT_DEVICE_ERROR
     args.port = port
     return run(_execute(spec, results, args))
 

@@ -63,6 +63,8 @@ class ReportInputs:
     """Experiment name -> kind, in file order."""
     params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     """Experiment name -> its parameters as the file states them."""
+    firmware: str = "python"
+    """What the built-in emulators ran (``campaign run --firmware``)."""
 
 
 @dataclass(frozen=True)
@@ -223,6 +225,7 @@ def summary_json(inputs: ReportInputs, runs: Sequence[RunData], result: Analysis
                 "file": inputs.campaign_file,
                 "sha256": inputs.campaign_sha256,
                 "columns": dict(inputs.columns),
+                "firmware": inputs.firmware,
             },
             "conventions": list(CONVENTIONS),
             "table1": _table_summary(result.table1),

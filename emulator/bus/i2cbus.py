@@ -50,14 +50,15 @@ class BoardSlot:
 
     ``answer_us`` is how long the board takes to build an answer when its firmware does not measure it
     itself (a firmware with an ``answer_us`` attribute reports the time of the transaction it just
-    answered); ``timeout_us`` is the master's (protocol/i2c.py).
+    answered, and polls for it with the master's timeout, which it gets from here as
+    ``answer_timeout_us``); ``timeout_us`` is the master's (protocol/i2c.py).
 
     Before each control period the slot tells the plant when the board has entered another control mode
     since the last one (``Plant.control_mode_changed``): the linear plant restarts its models at rest there,
     a physical plant ignores it (docs/plant.md, "The linear plant").
     """
 
-    __slots__ = ("_measured", "_mode", "answer_us", "firmware", "plant", "timeout_us", "worst_answer_us")
+    __slots__ = ("_measured", "_mode", "_timeout_us", "answer_us", "firmware", "plant", "worst_answer_us")
 
     def __init__(
         self,
@@ -70,12 +71,23 @@ class BoardSlot:
         self.firmware = firmware
         self.plant = plant
         self.answer_us = answer_us
-        self.timeout_us = timeout_us
         self.worst_answer_us: dict[int, int] = {}
         """Command byte -> the longest answer time seen (us), of the transactions that have an answer."""
         self._measured = hasattr(firmware, "answer_us")
+        self.timeout_us = timeout_us
         firmware.observe(plant)
         self._mode = firmware.mode
+
+    @property
+    def timeout_us(self) -> int:
+        """How long the master waits for an answer (and retries a NACKed address)."""
+        return self._timeout_us
+
+    @timeout_us.setter
+    def timeout_us(self, value: int) -> None:
+        self._timeout_us = value
+        if self._measured:
+            self.firmware.answer_timeout_us = value  # type: ignore[attr-defined]
 
     def i2c_transfer(self, tx: bytes) -> bytes | None:
         answer = self.firmware.i2c_transfer(tx)

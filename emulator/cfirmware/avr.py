@@ -67,6 +67,19 @@ _NO_ANSWER: Final = frozenset({Command.FEED})
 _DEVICE_CLOCK_FIELDS: Final = ("tick_count", "reg_tick", "reg_last_lateness", "reg_max_lateness")
 
 
+def prepare() -> Path:
+    """Build everything an ``AvrBoard`` needs (the image, its RAM layout, the simavr harness, the host C
+    library of the bridge); the actuator image's ELF."""
+    from emulator.cfirmware.build import build_shared_library
+    from emulator.cfirmware.simavr import harness_library
+
+    elf = images.build_image("avr", "actuator").elf
+    images.layout("avr")
+    harness_library()
+    build_shared_library()
+    return elf
+
+
 def identity_block(board_id: int, capabilities: int, address: int) -> bytes:
     """The EEPROM production block the image reads its identity and I2C address from
     (targets/avr/actuator_main.c)."""
@@ -127,6 +140,15 @@ class AvrBoard:
 
     def close(self) -> None:
         self._sim.close()
+
+    @property
+    def answer_timeout_us(self) -> int:
+        """How long this board's master polls for an answer (the bus slot sets it to its own)."""
+        return self._timeout_cycles // CYCLES_PER_US
+
+    @answer_timeout_us.setter
+    def answer_timeout_us(self, value: int) -> None:
+        self._timeout_cycles = value * CYCLES_PER_US
 
     # -- power ----------------------------------------------------------------------------------------------
     def observe(self, plant: Plant) -> None:

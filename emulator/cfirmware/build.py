@@ -32,7 +32,6 @@ FIRMWARE_ENV: Final = "PNEUMO_FIRMWARE_DIR"
 CACHE_ENV: Final = "PNEUMO_HIL_CACHE"
 """Environment variable naming the build cache directory (default: $XDG_CACHE_HOME/pneumo-hil)."""
 WARNINGS: Final = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
-HOST_FLAGS: Final = (*WARNINGS, "-O2", "-fPIC", "-shared")
 SANITIZE_FLAGS: Final = (
     "-fsanitize=address,undefined",
     "-fno-sanitize-recover=all",
@@ -175,27 +174,32 @@ def cached_build(
 
 
 def build_shared_library(sanitize: bool = False, compiler: str | None = None) -> Path:
-    """The host shared library (``libpneumo_fw.so``) of the current sources, built if not cached.
+    """The host shared library (``libpneumo_fw.so``) of the current sources, built if not cached, through
+    the host target's Makefile (firmware/targets/host/Makefile: its flags are the only ones).
 
     ``sanitize`` adds AddressSanitizer and UndefinedBehaviorSanitizer (for a process that preloads the
     sanitizer runtime; the fuzz driver uses an executable instead).
     """
     cc = find_compiler(compiler)
+    make = shutil.which("make")
+    if make is None:
+        raise CompilerMissing("the C firmware is built with `make`: install the Debian package make")
     root = firmware_dir()
     files = source_files(root, ("include", "src", HOST_TARGET, "app"))
+    makefile = root / HOST_TARGET / "Makefile"
     generated = generated_files()
-    flags = (*HOST_FLAGS, *(SANITIZE_FLAGS if sanitize else ()))
+    extra = " ".join(SANITIZE_FLAGS if sanitize else ())
     key = [
         compiler_identity(cc),
-        " ".join(flags).encode(),
+        extra.encode(),
+        makefile.read_bytes(),
         *(name.encode() + content for name, content in sorted(files.items())),
         *(name.encode() + text.encode() for name, text in sorted(generated.items())),
     ]
 
     def produce(directory: Path) -> None:
-        tree = SourceTree(root, write_generated(directory / "generated", generated))
-        includes = [f"-I{d}" for d in tree.include_dirs]
-        host_sources = sorted((root / HOST_TARGET).glob("*.c")) + sorted((root / "app").glob("*.c"))
-        run_compiler([cc, *flags, *includes, "-o", directory / LIBRARY_NAME, *tree.sources(), *host_sources])
+        gen = write_generated(directory / "generated", generated)  # present: make does not render them
+        run_compiler([make, "-s", "-C", root / HOST_TARGET, f"OUT={directory}", f"GEN={gen}", f"CC={cc}",
+                      f"EXTRA_CFLAGS={extra}"])  # fmt: skip
 
     return cached_build("host", key, produce, LIBRARY_NAME)

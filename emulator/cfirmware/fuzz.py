@@ -1,10 +1,12 @@
-"""Fuzzing the C codec in its sanitized build (AddressSanitizer + UndefinedBehaviorSanitizer).
+"""Fuzzing the C firmware in its sanitized build (AddressSanitizer + UndefinedBehaviorSanitizer).
 
-Two engines over the same harness (``firmware/tests/fuzz_decoder.c``, whose invariants are described
-there): libFuzzer from the distribution's clang (``clang -fsanitize=fuzzer``, runtime from
+Two harnesses, each with its invariants described in its file: ``decoder`` (``firmware/tests/
+fuzz_decoder.c``: the codec) and ``board`` (``firmware/tests/fuzz_board.c``: two actuator boards, their I2C
+slave side and the bridge in front of them, driven by scripts of transactions, periods and host frames).
+Two engines over each: libFuzzer from the distribution's clang (``clang -fsanitize=fuzzer``, runtime from
 libclang-rt-14-dev), seeded with one valid frame of every message type, and a standalone driver that
-generates random, mutated, truncated, oversize and concatenated inputs itself and splits streams at every
-point. Both stop at the first violation (a crash); a run returns how many inputs it fed.
+generates its inputs itself. Both stop at the first violation (a crash); a run returns how many inputs it
+fed.
 """
 
 from __future__ import annotations
@@ -30,7 +32,12 @@ from emulator.cfirmware.build import (
     write_generated,
 )
 
-HARNESS: Final = "tests/fuzz_decoder.c"
+HARNESSES: Final = {
+    "decoder": ("tests/fuzz_decoder.c",),
+    "board": ("tests/fuzz_board.c", "app/pn_bridge.c"),
+}
+"""Harness -> its file and what it links beyond firmware/src (relative to firmware/)."""
+HARNESS: Final = HARNESSES["decoder"][0]
 FUZZ_FLAGS: Final = (*WARNINGS, "-O1", "-g", *SANITIZE_FLAGS)
 
 
@@ -45,10 +52,11 @@ class FuzzRun:
     output: str
 
 
-def _build(engine: str) -> Path:
+def _build(engine: str, harness: str = "decoder") -> Path:
     cc = find_compiler("clang" if engine == "libfuzzer" else None)
     root = firmware_dir()
-    files = source_files(root, ("include", "src", "tests"))
+    extra = HARNESSES[harness]
+    files = source_files(root, ("include", "src", "tests", "app"))
     generated = generated_files()
     flags = (*FUZZ_FLAGS, "-fsanitize=fuzzer" if engine == "libfuzzer" else "-DPN_FUZZ_STANDALONE")
     key = [
@@ -61,9 +69,9 @@ def _build(engine: str) -> Path:
     def produce(directory: Path) -> None:
         tree = SourceTree(root, write_generated(directory / "generated", generated))
         includes = [f"-I{d}" for d in tree.include_dirs]
-        run_compiler([cc, *flags, *includes, "-o", directory / "fuzz", *tree.sources(HARNESS)])
+        run_compiler([cc, *flags, *includes, "-o", directory / "fuzz", *tree.sources(*extra)])
 
-    return cached_build(f"fuzz-{engine}", key, produce, "fuzz")
+    return cached_build(f"fuzz-{engine}-{harness}", key, produce, "fuzz")
 
 
 def seed_corpus(directory: Path, frames: list[bytes]) -> Path:
@@ -74,9 +82,9 @@ def seed_corpus(directory: Path, frames: list[bytes]) -> Path:
     return directory
 
 
-def run_standalone(inputs: int, seed: int = 1, split_every: int = 64) -> FuzzRun:
-    """The standalone driver (gcc or cc) over ``inputs`` generated inputs."""
-    binary = _build("standalone")
+def run_standalone(inputs: int, seed: int = 1, split_every: int = 64, harness: str = "decoder") -> FuzzRun:
+    """The standalone driver (gcc or cc) of ``harness`` over ``inputs`` generated inputs."""
+    binary = _build("standalone", harness)
     start = time.perf_counter()
     result = subprocess.run([str(binary), str(inputs), str(seed), str(split_every)],
                             capture_output=True, text=True, check=False)  # fmt: skip
@@ -87,10 +95,14 @@ def run_standalone(inputs: int, seed: int = 1, split_every: int = 64) -> FuzzRun
     return FuzzRun("standalone", 0, 1, seconds, result.stdout + result.stderr)
 
 
-def run_libfuzzer(runs: int, corpus: Path, seed: int = 1, max_seconds: int = 0) -> FuzzRun:
-    """libFuzzer for ``runs`` inputs (or ``max_seconds``) from the seed ``corpus``."""
-    binary = _build("libfuzzer")
-    args = [str(binary), f"-runs={runs}", f"-seed={seed}", "-timeout=5", "-rss_limit_mb=1024", "-max_len=512"]
+def run_libfuzzer(
+    runs: int, corpus: Path, seed: int = 1, max_seconds: int = 0, harness: str = "decoder"
+) -> FuzzRun:
+    """libFuzzer on ``harness`` for ``runs`` inputs (or ``max_seconds``) from the seed ``corpus``."""
+    binary = _build("libfuzzer", harness)
+    max_len = 512 if harness == "decoder" else 2048
+    args = [str(binary), f"-runs={runs}", f"-seed={seed}", "-timeout=5", "-rss_limit_mb=1024"]
+    args.append(f"-max_len={max_len}")
     if max_seconds:
         args.append(f"-max_total_time={max_seconds}")
     start = time.perf_counter()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import enum
+from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
 from typing import Final
@@ -95,6 +96,9 @@ def _library() -> ctypes.CDLL:
         "pn_sim_set_adc": (None, [p, ctypes.c_int16]),
         "pn_sim_encoder_move": (None, [p, ctypes.c_int32, u32]),
         "pn_sim_encoder_left": (ctypes.c_int32, [p]),
+        "pn_sim_encoder_script": (ctypes.c_int, [p, ctypes.POINTER(ctypes.c_int8), ctypes.POINTER(u32), u32]),
+        "pn_sim_encoder_counts": (ctypes.c_int32, [p]),
+        "pn_sim_read_answer": (ctypes.c_int, [p, u8, buf, u8, u32, u32, ctypes.POINTER(u64)]),
         "pn_sim_duty": (ctypes.c_int16, [p]),
         "pn_sim_write_transaction": (ctypes.c_int, [p, u8, buf, u8, u32, u32]),
         "pn_sim_transfer": (ctypes.c_int, [p, u8, buf, u8, buf, u8, u32, u32, ctypes.POINTER(u64)]),
@@ -188,6 +192,20 @@ class Simavr:
         return int(self._lib.pn_sim_encoder_left(self.handle))
 
     @property
+    def encoder_counts(self) -> int:
+        """The count the encoder pins have shown since the board's power-up."""
+        return int(self._lib.pn_sim_encoder_counts(self.handle))
+
+    def script_encoder(self, steps: Sequence[int], gaps: Sequence[int]) -> None:
+        """Edges at chosen times from now: edge k moves the count by ``steps[k]`` (+1 or -1) ``gaps[k]``
+        cycles after the one before (interrupts at those points of whatever the image does then)."""
+        n = len(steps)
+        step_array = (ctypes.c_int8 * max(n, 1))(*steps)
+        gap_array = (ctypes.c_uint32 * max(n, 1))(*gaps)
+        if self._lib.pn_sim_encoder_script(self.handle, step_array, gap_array, n) != 0:
+            raise SimavrError("no memory for an encoder script")
+
+    @property
     def duty(self) -> int:
         """The valves' signed duty as the PWM pins drive them (0 while they are not PWM outputs)."""
         return int(self._lib.pn_sim_duty(self.handle))
@@ -220,6 +238,24 @@ class Simavr:
         raw = self._answer.raw
         answer = raw[: 1 + raw[0]] if status is Status.ACK else b""
         return status, answer, int(self._took.value)
+
+    def read_answer(self, address: int, poll_cycles: int, timeout_cycles: int) -> tuple[Status, bytes, int]:
+        """The answer to the write just made (read again while busy): (status, [length][data] or b"",
+        cycles from now to the answer)."""
+        status = self._check(
+            self._lib.pn_sim_read_answer(
+                self.handle,
+                address,
+                self._answer,
+                ANSWER_BYTES,
+                poll_cycles,
+                timeout_cycles,
+                ctypes.byref(self._took),
+            ),
+            "an answer",
+        )
+        raw = self._answer.raw
+        return status, raw[: 1 + raw[0]] if status is Status.ACK else b"", int(self._took.value)
 
     @property
     def handler_cycles(self) -> int:

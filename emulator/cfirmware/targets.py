@@ -1,15 +1,18 @@
-"""Microcontroller builds of the C firmware and their measurements: flash, static RAM, worst stack, cycles.
+"""Microcontroller images of the C firmware and their measurements: flash, static RAM, worst stack, cycles.
 
 Two stand-ins for the paper's CY8C27443 (no compiler for its M8C core is to be had): an ATmega328P at
-16 MHz (``avr-gcc``, ``avr-libc``; cycles counted in ``simavr`` through ``libsimavr``) and a Cortex-M0+ of
-the PSoC 4 class (``arm-none-eabi-gcc``; size only). Both are built with ``-Os``, unused sections dropped,
-and ``-fstack-usage``.
+16 MHz (``avr-gcc``, ``avr-libc``; cycles counted in ``simavr`` through ``libsimavr``) and a Cortex-M0+, an
+STM32G031 (``arm-none-eabi-gcc``; size only). Every image is built through its target's Makefile
+(:mod:`emulator.cfirmware.images`): the flashable ``actuator`` and ``bridge`` and the two measurement
+images, ``tick`` (a full gain-bank write handled, then the tick in every closed-loop mode, each timed) and
+``codec`` (a full frame in, a full reply out).
 
 Worst stack is computed statically: the per-function frames of ``-fstack-usage`` along the deepest path of
 the call graph read from the disassembly (calls and tail jumps to other functions), plus the return address
-each call pushes on the AVR; a recursive or indirect call makes the bound unknown and is refused. The AVR
-run in simavr also paints the free SRAM and reports how much of it the stack really touched, which the
-static bound must cover.
+each call pushes on the AVR, plus the deepest interrupt handler (interrupts do not nest on either target)
+with what the hardware pushes on entry; a recursive or indirect call makes the bound unknown and is
+refused. The AVR run in simavr also paints the free SRAM and reports how much of it the stack really
+touched, which the static bound must cover.
 """
 
 from __future__ import annotations
@@ -22,18 +25,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
 
+from emulator.cfirmware import images
 from emulator.cfirmware.build import (
     WARNINGS,
     BuildFailed,
     CompilerMissing,
-    SourceTree,
     cached_build,
     compiler_identity,
     firmware_dir,
-    generated_files,
     run_compiler,
-    source_files,
-    write_generated,
 )
 
 AVR_MCU: Final = "atmega328p"
@@ -43,32 +43,43 @@ AVR_RAM_LIMIT: Final = 2 * 1024
 """Static RAM plus worst stack must fit the ATmega328P's 2 KB of SRAM."""
 AVR_CALL_BYTES: Final = 2
 """A call on a 32 KB AVR pushes a 2-byte return address that -fstack-usage does not count."""
-TARGET_FLAGS: Final = (*WARNINGS, "-Os", "-ffunction-sections", "-fdata-sections", "-fstack-usage")
-AVR_FLAGS: Final = (f"-mmcu={AVR_MCU}", f"-DF_CPU={AVR_F_CPU}UL", *TARGET_FLAGS, "-Wl,--gc-sections")
-M0_FLAGS: Final = (
-    "-mcpu=cortex-m0plus",
-    "-mthumb",
-    *TARGET_FLAGS,
-    "-nostartfiles",
-    "-Wl,--gc-sections",
-)
+AVR_BUDGET_FLASH: Final = 16 * 1024
+AVR_BUDGET_RAM: Final = 1024
+"""The actuator's budget: the paper's CY8C27443 has 16 KB of flash; 1 KB of RAM, worst stack included."""
+M0_FLASH_LIMIT: Final = 62 * 1024
+M0_RAM_LIMIT: Final = 8 * 1024
+"""The STM32G031K8's flash (less the non-volatile page) and SRAM."""
+PSOC4_FLASH: Final = 32 * 1024
+PSOC4_RAM: Final = 4 * 1024
+"""A PSoC 4 class part (CY8C4245: 32 KB flash, 4 KB SRAM), the paper's chip's successor."""
 UNKNOWN_LIBRARY_FRAME: Final = 16
 """Stack charged to a library routine without -fstack-usage data (libgcc arithmetic helpers push a few
 registers at most); the simavr measurement checks the bound."""
-BENCH_PROGRAM: Final = "targets/bench_main.c"
-TICK_PROGRAM: Final = "targets/tick_main.c"
-"""The actuator image of the budgets: a full frame handled and the tick in every closed-loop mode."""
+BENCH_PROGRAM: Final = "codec"
+"""The codec measurement image (targets/bench_main.c): a full frame decoded, a full reply built."""
+TICK_PROGRAM: Final = "tick"
+"""The actuator measurement image of the budgets (targets/tick_main.c): a full frame handled and the tick
+in every closed-loop mode."""
+ACTUATOR: Final = "actuator"
+BRIDGE: Final = "bridge"
+"""The flashable images (targets/<target>/actuator_main.c, bridge_main.c)."""
+INTERRUPT_ENTRY_BYTES: Final = {"avr": 2, "m0": 32 + 4}
+"""What the hardware pushes when an interrupt is taken: the AVR its 2-byte return address, a Cortex-M0+ its
+8-word exception frame and up to 4 bytes of alignment."""
+_HANDLER: Final = {"avr": re.compile(r"^__vector_\d+$"), "m0": re.compile(r"^\w+_(IRQ)?Handler$")}
 SIMAVR_HARNESS: Final = "tools/simavr_cycles.c"
 
 
 @dataclass(frozen=True, slots=True)
 class StackBound:
-    """Deepest call path from the entry and its stack in bytes."""
+    """Deepest call path from the entry and its stack in bytes (the deepest interrupt included)."""
 
     bytes: int
     path: tuple[str, ...]
     unknown: tuple[str, ...] = ()
     """Functions on the graph without -fstack-usage data (charged UNKNOWN_LIBRARY_FRAME each)."""
+    interrupt: tuple[str, ...] = ()
+    """The deepest interrupt handler's path (its bytes and the hardware's entry frame are in ``bytes``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,71 +245,36 @@ def _symbols(nm_tool: str, elf: Path) -> dict[str, int]:
     return symbols
 
 
-@dataclass(frozen=True, slots=True)
-class _Toolchain:
-    target: str
-    cc: str
-    size: str
-    nm: str
-    objdump: str
-    flags: tuple[str, ...]
-    target_dir: str
-    extra_sources: tuple[str, ...]
-    link_script: str | None
-    call_bytes: int
+_TOOLS: Final = {"avr": ("avr-", "binutils-avr"), "m0": ("arm-none-eabi-", "binutils-arm-none-eabi")}
+_CALL_BYTES: Final = {"avr": AVR_CALL_BYTES, "m0": 0}
+_ENTRY: Final = {"avr": "main", "m0": "pn_reset_handler"}
 
 
-def _avr() -> _Toolchain:
-    return _Toolchain("avr", tool("avr-gcc", "gcc-avr"), tool("avr-size", "binutils-avr"),
-                      tool("avr-nm", "binutils-avr"), tool("avr-objdump", "binutils-avr"), AVR_FLAGS,
-                      "targets/avr", (), None, AVR_CALL_BYTES)  # fmt: skip
-
-
-def _m0() -> _Toolchain:
-    return _Toolchain("m0", tool("arm-none-eabi-gcc", "gcc-arm-none-eabi"),
-                      tool("arm-none-eabi-size", "binutils-arm-none-eabi"),
-                      tool("arm-none-eabi-nm", "binutils-arm-none-eabi"),
-                      tool("arm-none-eabi-objdump", "binutils-arm-none-eabi"), M0_FLAGS,
-                      "targets/m0", ("targets/m0/startup.c",), "targets/m0/link.ld", 0)  # fmt: skip
-
-
-def build_image(target: str, program: str = BENCH_PROGRAM) -> TargetImage:
-    """Build ``program`` (relative to firmware/) with the portable sources for ``target`` ("avr" or "m0")
-    and measure it."""
-    chain = {"avr": _avr, "m0": _m0}[target]()
-    root = firmware_dir()
-    files = source_files(root, ("include", "src", "targets"))
-    generated = generated_files()
-    key = [
-        compiler_identity(chain.cc),
-        " ".join(chain.flags).encode(),
-        program.encode(),
-        *(name.encode() + content for name, content in sorted(files.items())),
-        *(name.encode() + text.encode() for name, text in sorted(generated.items())),
-    ]
-
-    def produce(directory: Path) -> None:
-        tree = SourceTree(root, write_generated(directory / "generated", generated))
-        includes = [f"-I{d}" for d in (*tree.include_dirs, root / chain.target_dir)]
-        link = [f"-T{root / chain.link_script}"] if chain.link_script else []
-        sources = tree.sources(program, *chain.extra_sources)
-        objects = []
-        for index, source in enumerate(sources):
-            obj = directory / f"{index:02d}_{source.stem}.o"
-            run_compiler([chain.cc, *chain.flags, *includes, "-c", source, "-o", obj])
-            objects.append(obj)
-        run_compiler([chain.cc, *chain.flags, *link, "-o", directory / "image.elf", *objects])
-
-    elf = cached_build(f"target-{target}", key, produce, "image.elf")
-    sizes = _section_sizes(chain.size, elf)
-    flash = sum(sizes.get(name, 0) for name in (".text", ".data", ".rodata", ".vectors"))
+def build_image(target: str, program: str = BENCH_PROGRAM, bridge_boards: int | None = None) -> TargetImage:
+    """Build one image of ``target`` ("avr" or "m0") through its Makefile and measure it: ``program`` is
+    BENCH_PROGRAM, TICK_PROGRAM, ACTUATOR or BRIDGE; ``bridge_boards`` sizes a bridge (BRIDGE_BOARDS)."""
+    prefix, package = _TOOLS[target]
+    size_tool, nm_tool, objdump = (tool(prefix + name, package) for name in ("size", "nm", "objdump"))
+    variables = {"BRIDGE_BOARDS": str(bridge_boards)} if bridge_boards is not None else None
+    built = images.build_image(target, program, variables)
+    elf = built.elf
+    sizes = _section_sizes(size_tool, elf)
+    flash = sum(sizes.get(name, 0) for name in (".text", ".data", ".rodata", ".vectors", ".ARM.exidx"))
     ram = sum(sizes.get(name, 0) for name in (".data", ".bss", ".noinit"))
-    frames = parse_stack_usage([p.read_text() for p in sorted(elf.parent.glob("*.su"))])
-    dump = subprocess.run([chain.objdump, "-d", str(elf)], capture_output=True, text=True, check=True).stdout
+    frames = parse_stack_usage([p.read_text() for p in sorted(built.objects.glob("*.su"))])
+    dump = subprocess.run([objdump, "-d", str(elf)], capture_output=True, text=True, check=True).stdout
     graph, indirect = parse_call_graph(dump)
-    entry = "pn_reset_handler" if target == "m0" else "main"
-    stack = worst_stack(graph, frames, entry, chain.call_bytes, indirect)
-    return TargetImage(target, elf, flash, ram, stack, _symbols(chain.nm, elf))
+    stack = worst_stack(graph, frames, _ENTRY[target], _CALL_BYTES[target], indirect)
+    handlers = sorted(name for name in graph if _HANDLER[target].match(name))
+    deepest: StackBound | None = None
+    for handler in handlers:
+        bound = worst_stack(graph, frames, handler, _CALL_BYTES[target], indirect)
+        if deepest is None or bound.bytes > deepest.bytes:
+            deepest = bound
+    if deepest is not None:
+        stack = StackBound(stack.bytes + deepest.bytes + INTERRUPT_ENTRY_BYTES[target], stack.path,
+                           tuple(sorted({*stack.unknown, *deepest.unknown})), deepest.path)  # fmt: skip
+    return TargetImage(target, elf, flash, ram, stack, _symbols(nm_tool, elf))
 
 
 def simavr_harness() -> Path:

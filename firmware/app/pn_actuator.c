@@ -10,6 +10,34 @@ int16_t pn_actuator_period(pn_board_t *board, pn_hal_t *hal)
     return duty;
 }
 
+uint8_t pn_actuator_identity(pn_hal_t *hal, uint8_t fallback_address, pn_board_identity_t *identity)
+{
+    uint8_t block[PN_IDENTITY_BYTES];
+    uint16_t sum = 0;
+    uint16_t check;
+    uint8_t i;
+    identity->firmware_major = PN_FW_FIRMWARE_MAJOR;
+    identity->firmware_minor = PN_FW_FIRMWARE_MINOR;
+    identity->firmware_patch = PN_FW_FIRMWARE_PATCH;
+    identity->board_id = fallback_address;
+    identity->capabilities = (uint16_t)(PN_FW_BOARD_CAPABILITIES & ~PNEUMO_CAP_SIMULATED);
+    if (hal_nv_read(hal, (uint16_t)(hal_nv_size(hal) - PN_IDENTITY_BYTES), block, PN_IDENTITY_BYTES) != PN_NV_OK) {
+        return fallback_address;
+    }
+    for (i = 0; i < PN_IDENTITY_BYTES - 2u; i++) {
+        sum = (uint16_t)(sum + block[i]);
+    }
+    check = (uint16_t)(block[8] | (uint16_t)block[9] << 8);
+    sum = (uint16_t)~sum;
+    if (sum != check || block[6] < PNEUMO_ACTUATOR_ADDRESS_MIN || block[6] > PNEUMO_ACTUATOR_ADDRESS_MAX) {
+        return fallback_address; /* erased, or never written */
+    }
+    identity->board_id = (uint32_t)block[0] | (uint32_t)block[1] << 8 | (uint32_t)block[2] << 16 |
+                         (uint32_t)block[3] << 24;
+    identity->capabilities = (uint16_t)(block[4] | (uint16_t)block[5] << 8);
+    return block[6];
+}
+
 void pn_actuator_start(pn_actuator_t *a, pn_hal_t *hal, uint8_t address, const pn_board_identity_t *identity)
 {
     pn_board_init(&a->board, address, identity);

@@ -19,6 +19,13 @@ typedef struct {
     pn_i2c_write_t write;
 } pn_actuator_t;
 
+/* The identity block at the end of the non-volatile store: production data written once per board
+ * (BOARD_ID, CAPABILITIES, the I2C address; little-endian, and the complement of the bytes' sum). */
+#define PN_IDENTITY_BYTES 10u
+
+/* The board's identity and address: the block's when it is valid, else BOARD_ID = `fallback_address`, the
+ * image's capabilities without SIMULATED, and `fallback_address` (the target's address jumpers). */
+uint8_t pn_actuator_identity(pn_hal_t *hal, uint8_t fallback_address, pn_board_identity_t *identity);
 /* The board at `address` with its defaults, its sensors read once (the live registers show them). */
 void pn_actuator_start(pn_actuator_t *a, pn_hal_t *hal, uint8_t address, const pn_board_identity_t *identity);
 /* Handle every transaction waiting, in arrival order. */

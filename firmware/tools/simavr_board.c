@@ -64,6 +64,10 @@ typedef struct pn_sim {
     uint32_t edge_cycles;      /* spacing of the edges under way */
     avr_irq_t *pin_a;
     avr_irq_t *pin_b;
+    int8_t *script_steps;      /* scripted edges: direction of each, and the cycles before it */
+    uint32_t *script_gaps;
+    uint32_t script_len;
+    uint32_t script_at;
     /* force ADC */
     uint16_t adc_code;
     uint8_t adc_byte;          /* which byte of the conversion the next SPI transfer reads */
@@ -229,25 +233,38 @@ static int master_read(pn_sim_t *sim, uint8_t address, uint8_t *out, uint8_t cap
 
 static const uint8_t quadrature_levels[4] = {0u, 1u, 3u, 2u}; /* bit 0 = A, bit 1 = B; A leads B counting up */
 
+static void encoder_step(pn_sim_t *sim, int8_t step)
+{
+    uint8_t levels;
+    sim->encoder_at += step;
+    sim->encoder_phase = (uint8_t)((sim->encoder_phase + (step > 0 ? 1u : 3u)) & 3u);
+    levels = quadrature_levels[sim->encoder_phase];
+    avr_raise_irq(sim->pin_a, levels & 1u); /* one of the two changes: one edge */
+    avr_raise_irq(sim->pin_b, (levels >> 1) & 1u);
+}
+
 static avr_cycle_count_t encoder_edge(avr_t *avr, avr_cycle_count_t when, void *param)
 {
     pn_sim_t *sim = param;
-    uint8_t levels;
     (void)avr;
     if (sim->encoder_at == sim->encoder_target) {
         return 0;
     }
-    if (sim->encoder_target > sim->encoder_at) {
-        sim->encoder_at++;
-        sim->encoder_phase = (uint8_t)((sim->encoder_phase + 1u) & 3u);
-    } else {
-        sim->encoder_at--;
-        sim->encoder_phase = (uint8_t)((sim->encoder_phase + 3u) & 3u);
-    }
-    levels = quadrature_levels[sim->encoder_phase];
-    avr_raise_irq(sim->pin_a, levels & 1u); /* one of the two changes: one edge */
-    avr_raise_irq(sim->pin_b, (levels >> 1) & 1u);
+    encoder_step(sim, sim->encoder_target > sim->encoder_at ? 1 : -1);
     return sim->encoder_at == sim->encoder_target ? 0 : when + sim->edge_cycles;
+}
+
+static avr_cycle_count_t scripted_edge(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    pn_sim_t *sim = param;
+    (void)avr;
+    if (sim->script_at >= sim->script_len) {
+        return 0;
+    }
+    encoder_step(sim, sim->script_steps[sim->script_at]);
+    sim->encoder_target = sim->encoder_at;
+    sim->script_at++;
+    return sim->script_at < sim->script_len ? when + sim->script_gaps[sim->script_at] : 0;
 }
 
 static void spi_out(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -381,6 +398,10 @@ int pn_sim_eeprom(pn_sim_t *sim, uint16_t offset, const uint8_t *data, uint16_t 
 void pn_sim_set_adc(pn_sim_t *sim, int16_t count);
 void pn_sim_encoder_move(pn_sim_t *sim, int32_t target, uint32_t edge_cycles);
 int32_t pn_sim_encoder_left(const pn_sim_t *sim);
+int pn_sim_encoder_script(pn_sim_t *sim, const int8_t *steps, const uint32_t *gaps, uint32_t n);
+int32_t pn_sim_encoder_counts(const pn_sim_t *sim);
+int pn_sim_read_answer(pn_sim_t *sim, uint8_t address, uint8_t *rx, uint8_t rx_cap, uint32_t poll_cycles,
+                       uint32_t timeout_cycles, uint64_t *answer_cycles);
 int16_t pn_sim_duty(const pn_sim_t *sim);
 int pn_sim_write_transaction(pn_sim_t *sim, uint8_t address, const uint8_t *tx, uint8_t len,
                              uint32_t poll_cycles, uint32_t timeout_cycles);
@@ -418,6 +439,8 @@ void pn_sim_close(pn_sim_t *sim)
 {
     if (sim != NULL) {
         avr_terminate(sim->avr);
+        free(sim->script_steps);
+        free(sim->script_gaps);
         free(sim);
     }
 }
@@ -427,6 +450,8 @@ void pn_sim_close(pn_sim_t *sim)
 void pn_sim_reset(pn_sim_t *sim)
 {
     avr_cycle_timer_cancel(sim->avr, encoder_edge, sim);
+    avr_cycle_timer_cancel(sim->avr, scripted_edge, sim);
+    sim->script_len = 0;
     avr_reset(sim->avr);
     power_up(sim);
 }
@@ -512,6 +537,34 @@ int32_t pn_sim_encoder_left(const pn_sim_t *sim)
     return left < 0 ? -left : left;
 }
 
+/* Edges at scripted times: edge k moves the count by steps[k] (+1 or -1) gaps[k] cycles after edge k-1
+ * (the first gaps[0] cycles from now): interrupts at chosen points of whatever the image does then. */
+int pn_sim_encoder_script(pn_sim_t *sim, const int8_t *steps, const uint32_t *gaps, uint32_t n)
+{
+    avr_cycle_timer_cancel(sim->avr, scripted_edge, sim);
+    free(sim->script_steps);
+    free(sim->script_gaps);
+    sim->script_steps = malloc(n ? n : 1u);
+    sim->script_gaps = malloc(sizeof(uint32_t) * (n ? n : 1u));
+    if (sim->script_steps == NULL || sim->script_gaps == NULL) {
+        return -1;
+    }
+    memcpy(sim->script_steps, steps, n);
+    memcpy(sim->script_gaps, gaps, sizeof(uint32_t) * n);
+    sim->script_len = n;
+    sim->script_at = 0;
+    if (n > 0u) {
+        avr_cycle_timer_register(sim->avr, gaps[0] > 0u ? gaps[0] : 1u, scripted_edge, sim);
+    }
+    return 0;
+}
+
+/* The count the encoder pins have shown since the board's power-up (edges delivered). */
+int32_t pn_sim_encoder_counts(const pn_sim_t *sim)
+{
+    return sim->encoder_at;
+}
+
 /* The valves' duty as the pins drive them: Timer0's compare values where the PWM is on an output. */
 int16_t pn_sim_duty(const pn_sim_t *sim)
 {
@@ -541,23 +594,19 @@ int pn_sim_write_transaction(pn_sim_t *sim, uint8_t address, const uint8_t *tx, 
     }
 }
 
-/* A transaction with an answer: the write, then reads every poll_cycles while the answer is busy (length
- * 0), up to timeout_cycles from the write's end. rx gets [length][data] (rx[0] = 0 on a timeout);
- * *answer_cycles the time from the write's end to the read that got the answer. */
-int pn_sim_transfer(pn_sim_t *sim, uint8_t address, const uint8_t *tx, uint8_t tx_len, uint8_t *rx,
-                    uint8_t rx_cap, uint32_t poll_cycles, uint32_t timeout_cycles, uint64_t *answer_cycles)
+/* The answer to the write just made: reads every poll_cycles while it is busy (length 0), up to
+ * timeout_cycles from now. rx gets [length][data] (rx[0] = 0 on a timeout); *answer_cycles the time from
+ * now to the read that got the answer. SIM_ACK, SIM_TIMEOUT, or SIM_NACK (no read ever acknowledged). */
+int pn_sim_read_answer(pn_sim_t *sim, uint8_t address, uint8_t *rx, uint8_t rx_cap, uint32_t poll_cycles,
+                       uint32_t timeout_cycles, uint64_t *answer_cycles)
 {
-    uint64_t written;
+    uint64_t written = sim->avr->cycle;
     uint8_t length = 0;
-    int rc = pn_sim_write_transaction(sim, address, tx, tx_len, poll_cycles, timeout_cycles);
+    int acknowledged = 0;
     *answer_cycles = 0;
-    if (rc != SIM_ACK) {
-        return rc;
-    }
-    written = sim->avr->cycle;
     for (;;) {
         uint64_t asked = sim->avr->cycle;
-        rc = master_read(sim, address, rx, rx_cap, &length);
+        int rc = master_read(sim, address, rx, rx_cap, &length);
         if (rc == SIM_ACK && length != 0u) {
             *answer_cycles = asked - written;
             return SIM_ACK;
@@ -565,17 +614,30 @@ int pn_sim_transfer(pn_sim_t *sim, uint8_t address, const uint8_t *tx, uint8_t t
         if (rc != SIM_ACK && rc != SIM_NACK) {
             return rc;
         }
+        acknowledged |= rc == SIM_ACK;
         if (sim->avr->cycle - written > timeout_cycles) {
             *answer_cycles = sim->avr->cycle - written;
             if (rx_cap > 0u) {
                 rx[0] = 0;
             }
-            return SIM_TIMEOUT;
+            return acknowledged ? SIM_TIMEOUT : SIM_NACK;
         }
         if ((rc = run_cycles(sim, poll_cycles)) != SIM_ACK) {
             return rc;
         }
     }
+}
+
+/* A transaction with an answer: the write (the address retried while NACKed), then its answer. */
+int pn_sim_transfer(pn_sim_t *sim, uint8_t address, const uint8_t *tx, uint8_t tx_len, uint8_t *rx,
+                    uint8_t rx_cap, uint32_t poll_cycles, uint32_t timeout_cycles, uint64_t *answer_cycles)
+{
+    int rc = pn_sim_write_transaction(sim, address, tx, tx_len, poll_cycles, timeout_cycles);
+    *answer_cycles = 0;
+    if (rc != SIM_ACK) {
+        return rc;
+    }
+    return pn_sim_read_answer(sim, address, rx, rx_cap, poll_cycles, timeout_cycles, answer_cycles);
 }
 
 uint64_t pn_sim_handler_cycles(const pn_sim_t *sim)

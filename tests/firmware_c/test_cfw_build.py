@@ -58,12 +58,17 @@ def test_a_compile_error_names_the_compiler_output(tmp_path: Path, monkeypatch: 
 
 def test_every_firmware_source_ships_with_the_package() -> None:
     """An installed copy compiles the same sources: pyproject's package data for emulator.cfirmware (read
-    through the package's link to firmware/) names every .c, .h and linker script a build may use."""
+    through the package's link to firmware/) names every .c, .h, linker script and target Makefile a build
+    may use."""
     root = Path(__file__).resolve().parents[2]
     config = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
     patterns = config["tool"]["setuptools"]["package-data"]["emulator.cfirmware"]
     package = root / "emulator" / "cfirmware"
     shipped = {p.resolve() for pattern in patterns for p in package.glob(pattern)}
-    sources = {p.resolve() for p in (root / "firmware").rglob("*") if p.suffix in (".c", ".h", ".ld")}
+    sources = {
+        p.resolve()
+        for p in (root / "firmware").rglob("*")
+        if (p.suffix in (".c", ".h", ".ld") or p.name == "Makefile") and "build" not in p.parts
+    }
     assert sources and shipped == sources
     assert build.firmware_dir() == build.SOURCES and (build.SOURCES / "src" / "pn_board.c").is_file()

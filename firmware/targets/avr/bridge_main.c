@@ -11,7 +11,7 @@
 #ifndef PN_AVR_BAUD
 #define PN_AVR_BAUD 115200uL
 #endif
-#define BOARDS_SETTLE 30u /* periods: the boards take 200 ms to join the bus after power-up */
+#define BOARDS_SETTLE 70u /* periods: the boards take 600 ms to join the bus after power-up */
 
 pn_bridge_t pn_avr_bridge;
 

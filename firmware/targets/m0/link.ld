@@ -1,8 +1,10 @@
-/* A PSoC 4 class part (CY8C4245: 32 KB flash, 4 KB SRAM) for the size build. */
+/* The STM32G031K8 (64 KB flash, 8 KB SRAM): the image in the first 62 KB, the last 2 KB page is the
+ * non-volatile store (hal_m0_actuator.c), never part of an image. */
 MEMORY
 {
-    FLASH (rx) : ORIGIN = 0x00000000, LENGTH = 32K
-    RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 4K
+    FLASH (rx) : ORIGIN = 0x08000000, LENGTH = 62K
+    NV (r) : ORIGIN = 0x0800F800, LENGTH = 2K
+    RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 8K
 }
 _estack = ORIGIN(RAM) + LENGTH(RAM);
 SECTIONS

@@ -1,0 +1,91 @@
+"""The ATmega328P actuator image in the loop (``AvrBoard``, simavr): the board the Python and C firmware
+are, byte for byte, through its own pins and its TWI."""
+
+from __future__ import annotations
+
+import pytest
+
+from emulator.bus.bridge import Bridge
+from emulator.bus.i2cbus import BoardSlot, I2CBus
+from emulator.cfirmware import oracle
+from emulator.cfirmware.avr import AvrBoard
+from emulator.cfirmware.board import CBoard
+from emulator.cfirmware.bridge import CBridge
+from emulator.firmware.board import Board
+from emulator.plant import make_plant
+from protocol import i2c
+from protocol.codec import decode_body, encode_body
+from protocol.constants import DeviceKind
+from protocol.messages import IdentifyRequest, ReadReply, ReadRequest
+from protocol.registers import REGISTER_TABLES
+from tests.firmware_avr.timing import gain_bank_write
+
+AVR = oracle.Firmware("AVR", AvrBoard, CBridge)
+
+
+def _forward(board: object, request: object) -> object:
+    answer = board.i2c_transfer(i2c.forward(encode_body(request)))  # type: ignore[attr-defined]
+    return decode_body(i2c.answer_data(answer))
+
+
+@pytest.fixture(scope="module")
+def boards() -> tuple[AvrBoard, Board]:
+    avr, python = AvrBoard(0x12), Board(0x12)
+    for board in (avr, python):
+        board.observe(make_plant("nonlinear", None, seed=4))
+    return avr, python
+
+
+def test_it_announces_the_emulated_board_identity(boards: tuple[AvrBoard, Board]) -> None:
+    avr, python = boards
+    assert _forward(avr, IdentifyRequest(0x12, 9)) == _forward(python, IdentifyRequest(0x12, 9))
+
+
+def test_every_register_reads_as_on_the_python_board(boards: tuple[AvrBoard, Board]) -> None:
+    avr, python = boards
+    readable = [r.address for r in REGISTER_TABLES[DeviceKind.ACTUATOR] if r.readable]
+    for start in range(0, len(readable), 11):
+        request = ReadRequest(0x12, 3, tuple(readable[start : start + 11]))
+        got, want = _forward(avr, request), _forward(python, request)
+        assert isinstance(got, ReadReply)
+        assert got == want
+    assert avr.mode == python.mode == 0 and avr.faults == 0
+
+
+def test_the_image_runs_the_paper_scenario_as_the_host_build_does() -> None:
+    # the same C core on two targets, each on its own plant of the same seed: every frame and duty equal
+    scenario = oracle.paper_scenario(ticks_per_phase=120, law=1)
+    c = oracle.closed_loop_run(oracle.C, scenario, seed=2)
+    avr = oracle.closed_loop_run(AVR, scenario, seed=2)
+    for tick in range(scenario.ticks):
+        assert avr.duties[0x10][tick] == c.duties[0x10][tick], f"duty at tick {tick}"
+        assert avr.frames[tick] == c.frames[tick], f"frames at tick {tick}"
+    assert sum(abs(d) for d in c.duties[0x10]) > 0
+
+
+@pytest.mark.parametrize("bridge_type", [Bridge, CBridge], ids=["python-bridge", "c-bridge"])
+def test_a_gain_bank_write_through_the_bridge_works_on_hardware_timing(bridge_type: type) -> None:
+    bridge = bridge_type(I2CBus({0x10: BoardSlot(AvrBoard(0x10), make_plant("nonlinear", None, seed=1))}))
+    reply, took_us, answered = gain_bank_write(bridge)
+    assert reply == "WriteReply"
+    assert 1000 < took_us < i2c.ANSWER_TIMEOUT_US  # the old 1 ms timeout would have failed it
+    assert answered
+
+
+@pytest.mark.parametrize("bridge_type", [Bridge, CBridge], ids=["python-bridge", "c-bridge"])
+def test_a_master_that_gives_up_first_gets_bus_timeout(bridge_type: type) -> None:
+    slot = BoardSlot(AvrBoard(0x10), make_plant("nonlinear", None, seed=1))
+    reply, took_us, answered = gain_bank_write(bridge_type(I2CBus({0x10: slot})), timeout_us=1000)
+    assert reply == "ErrorReply BUS_TIMEOUT"
+    assert took_us > 1000
+    assert answered  # the board applied the write all the same: only its answer was late
+
+
+@pytest.mark.parametrize("board_type", [Board, CBoard], ids=["python-board", "c-board"])
+def test_a_host_board_answers_in_the_time_it_is_given(board_type: type) -> None:
+    for answer_us, expected in ((0, "WriteReply"), (4_000, "WriteReply"), (i2c.ANSWER_TIMEOUT_US + 1, None)):
+        slot = BoardSlot(board_type(0x10), make_plant("nonlinear", None, seed=1), answer_us=answer_us)
+        reply, took_us, answered = gain_bank_write(CBridge(I2CBus({0x10: slot})))
+        assert took_us == answer_us
+        assert reply == (expected or "ErrorReply BUS_TIMEOUT")
+        assert answered
