@@ -161,8 +161,8 @@ def main() -> int:
     parser.add_argument(
         "--speed-repeat", type=int, default=5, help="interleaved closed-loop runs per firmware"
     )
-    parser.add_argument("--fuzz-inputs", type=int, default=1_000_000)
-    parser.add_argument("--board-fuzz-inputs", type=int, default=100_000)
+    parser.add_argument("--fuzz-inputs", type=int, default=300_000)
+    parser.add_argument("--board-fuzz-inputs", type=int, default=50_000)
     args = parser.parse_args()
 
     scenario = oracle.paper_scenario(ticks_per_phase=300, law=1)

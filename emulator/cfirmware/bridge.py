@@ -1,11 +1,12 @@
 """The C bridge (``firmware/src/pn_bridge.c``) behind the Python bridge's interface, on the emulated I2C bus.
 
 A ``CBridge`` stands wherever an :class:`emulator.bus.bridge.Bridge` stands (the app, the device clock, the
-tests): the same methods and properties. The C code runs on the host HAL (``firmware/host/pn_hal_host.c``)
-connected to two Python functions: its I2C transactions go to the :class:`emulator.bus.i2cbus.I2CBus` (so
-the boards behind it may run either firmware), its UART frames into the list :meth:`take_outgoing` hands
-out. An exception raised inside one of those callbacks cannot cross the C code; it is kept and raised
-again when the C call returns, so a failing device fails the emulator as it would with the Python bridge.
+tests): the same methods and properties. The C code runs on the host HAL
+(``firmware/targets/host/pn_hal_host.c``) connected to two Python functions: its I2C transactions go to the
+:class:`emulator.bus.i2cbus.I2CBus` (so the boards behind it may run either firmware), its UART frames into
+the list :meth:`take_outgoing` hands out. An exception raised inside one of those callbacks cannot cross the
+C code; it is kept and raised again when the C call returns, so a failing device fails the emulator as it
+would with the Python bridge.
 """
 
 from __future__ import annotations

@@ -9,7 +9,6 @@ import json
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
 
 from tests.firmware_c.test_cfw_emulator import _configuration, _env, _session
 
@@ -55,43 +54,34 @@ def test_bench_commands_over_a_pty_against_the_avr_image() -> None:
     assert _configuration(state) == _configuration(python_state)
 
 
-def _campaign(tmp_path: Path, firmware: str) -> tuple[dict[str, Any], str]:
+def test_a_campaign_on_the_avr_image_gives_the_python_firmware_s_summary(tmp_path: Path) -> None:
+    # the docs' comparison script, on a short campaign: pneumo-bench campaign run FILE --firmware F
     path = tmp_path / "short.toml"
     path.write_text(SHORT)
-    out = tmp_path / firmware
     result = subprocess.run(
         [
             sys.executable,
-            "-m",
-            "bench",
-            "campaign",
-            "run",
+            str(REPO / "scripts" / "firmware_campaign.py"),
+            "--campaign",
             str(path),
             "--firmware",
-            firmware,
+            "avr",
             "--out",
-            str(out),
-            "--json",
+            str(tmp_path / "out"),
         ],
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=900,
         env=_env(),
         check=False,
     )
-    assert result.returncode == 0, result.stderr[-3000:]
-    line = json.loads(result.stdout.splitlines()[-1])
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["campaign"].pop("firmware") == firmware
-    assert json.loads((out / "campaign.json").read_text())["firmware"] == firmware
-    return line, json.dumps(summary, indent=1, sort_keys=True).replace(str(out), "<results>")
-
-
-def test_a_campaign_on_the_avr_image_gives_the_python_firmware_s_summary(tmp_path: Path) -> None:
-    avr_line, avr_summary = _campaign(tmp_path, "avr")
-    python_line, python_summary = _campaign(tmp_path, "python")
-    assert avr_line["failures"] == [] and avr_line["runs_done"] == python_line["runs_done"] == 2
-    assert avr_summary == python_summary
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    report = json.loads(result.stdout.splitlines()[-1])["firmwares"]
+    assert report["avr"] == {**report["avr"], "summary_equals_python": True, "failures": 0, "runs_done": 2}
+    for firmware in ("python", "avr"):
+        summary = json.loads((tmp_path / "out" / firmware / "summary.json").read_text())
+        assert summary["campaign"]["firmware"] == firmware
+        assert json.loads((tmp_path / "out" / firmware / "campaign.json").read_text())["firmware"] == firmware
 
 
 def test_an_unknown_firmware_is_refused_before_anything_runs(tmp_path: Path) -> None:

@@ -83,3 +83,47 @@ def test_the_core_never_includes_a_target() -> None:
             for header in target_headers:
                 assert f"{header}>" not in text and f'{header}"' not in text, (source, header)
     assert "pn_board.h" not in (root / "include" / "pn_hal.h").read_text()
+
+
+def test_the_host_target_builds_the_emulator_s_library(tmp_path: Path) -> None:
+    result = subprocess.run(
+        ["make", "-C", str(REPO / "firmware" / "targets" / "host"), f"OUT={tmp_path}"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    library = tmp_path / "libpneumo_fw.so"
+    symbols = subprocess.run(["nm", "-D", str(library)], capture_output=True, text=True, check=True).stdout
+    for name in (
+        "fw_tick",
+        "pn_bridge_service",
+        "pn_actuator_service",
+        "hal_nv_write",
+        "pn_host_hal_connect",
+    ):
+        assert f" T {name}" in symbols, name
+
+
+def test_the_flash_commands_call_avrdude_on_the_image(tmp_path: Path) -> None:
+    # no board here: make's dry run prints what `make flash-actuator PORT=...` would run
+    for image in ("actuator", "bridge"):
+        result = subprocess.run(
+            [
+                "make",
+                "-n",
+                "-C",
+                str(REPO / "firmware" / "targets" / "avr"),
+                f"flash-{image}",
+                "PORT=/dev/ttyACM1",
+                f"OUT={tmp_path}",
+            ],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert result.returncode == 0, result.stderr
+        expected = (
+            f"avrdude -p m328p -c arduino -P /dev/ttyACM1 -b 115200 -U flash:w:{tmp_path}/{image}.hex:i"
+        )
+        assert expected in result.stdout
