@@ -11,13 +11,15 @@ from emulator.cfirmware import oracle
 from emulator.cfirmware.avr import AvrBoard
 from emulator.cfirmware.board import CBoard
 from emulator.cfirmware.bridge import CBridge
+from emulator.cfirmware.simavr import CYCLES_PER_US, Status
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from protocol import i2c
 from protocol.codec import decode_body, encode_body
 from protocol.constants import DeviceKind
-from protocol.messages import IdentifyRequest, ReadReply, ReadRequest
-from protocol.registers import REGISTER_TABLES
+from protocol.messages import IdentifyRequest, ReadReply, ReadRequest, WriteReply, WriteRequest
+from protocol.registers import REGISTER_TABLES, by_name
+from tests.firmware_avr.timing import BANK as BANK_NAMES
 from tests.firmware_avr.timing import gain_bank_write
 
 AVR = oracle.Firmware("AVR", AvrBoard, CBridge)
@@ -89,3 +91,44 @@ def test_a_host_board_answers_in_the_time_it_is_given(board_type: type) -> None:
         assert took_us == answer_us
         assert reply == (expected or "ErrorReply BUS_TIMEOUT")
         assert answered
+
+
+def test_the_heaviest_write_is_answered_within_the_master_s_timeout() -> None:
+    # a write of CONTROL_LAW with bank rows decodes every bank again: the slowest answer the image gives
+    board = AvrBoard(0x10)
+    board.observe(make_plant("nonlinear", None, seed=1))
+    names = ("CONTROL_LAW", "POSITION_A1", "POSITION_A2", "POSITION_A3", "POSITION_C1", "POSITION_C2",
+             "POSITION_C3", "POSITION_KC1", "POSITION_KC2", "POSITION_KC3", "POSITION_PC")  # fmt: skip
+    pairs = tuple((by_name(n).address, board.read_raw(by_name(n).address)) for n in names)
+    pairs = ((pairs[0][0], 1 - pairs[0][1]), *pairs[1:])
+    reply = _forward(board, WriteRequest(0x10, 4, pairs))
+    assert isinstance(reply, WriteReply), reply
+    assert 4_000 < board.answer_us < i2c.ANSWER_TIMEOUT_US
+
+
+def test_a_board_whose_ring_is_full_is_nacked_until_it_has_room() -> None:
+    # general calls while a gain-bank write is handled fill the receive ring; the board stops acknowledging
+    # and the master retries until the main loop has taken the write (NACK and retry), nothing is lost
+    board = AvrBoard(0x10)
+    board.observe(make_plant("nonlinear", None, seed=1))
+    sim = board._sim
+    poll, timeout = i2c.POLL_US * CYCLES_PER_US, i2c.ANSWER_TIMEOUT_US * CYCLES_PER_US
+    bank = tuple((by_name(n).address, board.read_raw(by_name(n).address)) for n in BANK_NAMES)
+    write = i2c.forward(encode_body(WriteRequest(0x10, 5, bank)))
+    assert sim.write_transaction(0x10, write, poll, timeout) is Status.ACK
+    sim.run(2_000)  # the main loop has taken the write and is decoding the bank
+    waits = []
+    for k in range(12):
+        call = i2c.lateness_call(100 + k, 200 + k, False)
+        start = sim.cycle
+        assert sim.write_transaction(0, call, poll, timeout) is Status.ACK
+        waits.append(sim.cycle - start)
+    status, answer, _ = sim.read_answer(0x10, poll, timeout)
+    assert status is Status.ACK and isinstance(decode_body(i2c.answer_data(answer)), WriteReply)
+    # the first calls went straight into the ring (their bytes on the bus, about 5,000 cycles each); then
+    # one waited for room, the board NACKing its address while the bank was decoded
+    assert max(waits) > 10 * poll and max(waits) > 5 * min(waits)
+    assert waits.index(max(waits)) > 0
+    sim.run_until_sleep(10**6)
+    assert board.read_raw(by_name("LAST_TICK_LATENESS_US").address) == 111  # every call, in order
+    assert board.read_raw(by_name("MAX_TICK_LATENESS_US").address) == 211
