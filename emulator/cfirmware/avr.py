@@ -90,7 +90,7 @@ def identity_block(board_id: int, capabilities: int, address: int) -> bytes:
 @lru_cache(maxsize=4)
 def _ram_base(elf: Path) -> int:
     """The data address of the image's actuator object (avr-nm shows data at 0x800000 + address)."""
-    nm = images._compiler("avr").replace("gcc", "nm")
+    nm = images.compiler("avr").replace("gcc", "nm")
     listing = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
     match = re.search(rf"^([0-9a-f]+) [bBdD] {IMAGE_SYMBOL}$", listing, re.MULTILINE)
     if match is None:

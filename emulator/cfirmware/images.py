@@ -55,7 +55,8 @@ def _make() -> str:
     return path
 
 
-def _compiler(target: str) -> str:
+def compiler(target: str) -> str:
+    """The target's C compiler (CompilerMissing naming its Debian package)."""
     name, package = COMPILERS[target]
     path = shutil.which(name)
     if path is None:
@@ -70,14 +71,14 @@ def build_image(target: str, image: str, variables: Mapping[str, str] | None = N
     folder = root / "targets" / target
     if not (folder / "Makefile").is_file():
         raise BuildFailed(f"no Makefile for target {target!r} in {folder}")
-    compiler = _compiler(target)
+    cc = compiler(target)
     make = _make()
     files = source_files(root, ("include", "src", "app", "targets"))
     files[f"targets/{target}/Makefile"] = (folder / "Makefile").read_bytes()
     generated = generated_files()
     settings = sorted((variables or {}).items())
     key = [
-        compiler_identity(compiler),
+        compiler_identity(cc),
         image.encode(),
         repr(settings).encode(),
         *(name.encode() + content for name, content in sorted(files.items())),
@@ -111,13 +112,13 @@ def layout(target: str) -> dict[str, int]:
     """Field name -> offset in the image's RAM object, as the target's compiler lays out the structs
     (``firmware/tools/layout.c``: each offset is the size of an array, read back with nm)."""
     root = firmware_dir()
-    compiler = _compiler(target)
-    nm = compiler.replace("gcc", "nm")
+    cc = compiler(target)
+    nm = cc.replace("gcc", "nm")
     generated = generated_files()
     source = root / LAYOUT_SOURCE
     files = source_files(root, ("include",))
     key = [
-        compiler_identity(compiler),
+        compiler_identity(cc),
         source.read_bytes(),
         *(name.encode() + content for name, content in sorted(files.items())),
         *(name.encode() + text.encode() for name, text in sorted(generated.items())),
@@ -127,7 +128,7 @@ def layout(target: str) -> dict[str, int]:
     def produce(directory: Path) -> None:
         gen = write_generated(directory / "generated", generated)
         output = str(directory / "layout.o")
-        command = [compiler, *mcu, "-std=c99", "-fno-common", "-c", str(source), "-o", output,
+        command = [cc, *mcu, "-std=c99", "-fno-common", "-c", str(source), "-o", output,
                    f"-I{root / 'include'}", f"-I{gen}"]  # fmt: skip
         result = subprocess.run(command, capture_output=True, text=True, check=False)
         if result.returncode != 0:

@@ -9,6 +9,7 @@
  * on the host: the critical section, the watchdog and the idle wait do nothing, and the emulator's device
  * clock, not a timer, runs the ticks. Host only: the function pointers are an indirect call the target
  * builds' stack bound refuses. */
+#include "pn_actuator.h"
 #include "pn_hal.h"
 
 #define HOST_UART_BYTES 256
@@ -40,6 +41,7 @@ struct pn_hal {
 };
 
 size_t pn_host_hal_size(void);
+size_t pn_host_actuator_size(void);
 void pn_host_hal_init(pn_hal_t *hal);
 void pn_host_hal_connect(pn_hal_t *hal, pn_host_i2c_fn i2c, pn_host_uart_fn uart);
 void pn_host_hal_sensors(pn_hal_t *hal, int32_t encoder, int16_t adc);
@@ -51,6 +53,11 @@ uint8_t pn_host_hal_slave_answer(const pn_hal_t *hal, uint8_t *out);
 size_t pn_host_hal_size(void)
 {
     return sizeof(struct pn_hal);
+}
+
+size_t pn_host_actuator_size(void)
+{
+    return sizeof(pn_actuator_t);
 }
 
 void pn_host_hal_init(pn_hal_t *hal)
