@@ -48,9 +48,12 @@ FIXTURE_CAPABILITIES: Final = Capability.FIXTURE | Capability.SIMULATED
 MS_PER_TICK: Final = round(TICK_PERIOD_S * 1000)
 """Milliseconds per device tick (WATCHDOG_MS is counted in whole ticks, rounded up)."""
 
-ENCODER_JUMP_COUNTS: Final = 1000
-"""An encoder change of more than 10 mm in one 10 ms tick (1 m/s, six times the actuator's top speed) is a
-sensor fault."""
+ENCODER_JUMP_COUNTS: Final = 3000
+"""An encoder change of more than 30 mm in one 10 ms tick (3 m/s) is a sensor fault. The limit must lie above
+the fastest physical motion, which is not the steady meter-out speed (about 0.15 m/s) but a full-PWM reversal
+or a lunge out of vented chambers: the default plant reaches 0.85 m/s in the valve calibration's run-ups, and
+plants within docs/plant.md's ranges up to 1.5 m/s (a 20 mm bore at 8 bar with little friction), which a
+limit of 1 m/s latched as SENSOR; 3 m/s keeps twice that margin and still catches a glitch of the counter."""
 
 STALL_TICKS: Final = 20
 """Ticks without an encoder change, with the duty beyond the dead zone, before STATUS shows STALLED."""

@@ -24,7 +24,7 @@ from emulator.firmware.safety import (
 from emulator.plant import make_plant
 from emulator.plant.params import PAPER_FORCE_ARX, ArxParams, LinearParams
 from protocol.constants import ControlLaw, Mode
-from protocol.firmware import force_e4
+from protocol.firmware import ENCODER_JUMP_COUNTS, force_e4
 from protocol.registers import by_name
 from protocol.values import to_raw
 
@@ -161,7 +161,10 @@ def test_watchdog_counts_device_ticks() -> None:
 
 def test_sensor_plausibility() -> None:
     assert not sensor_fault(10_000, 9_900, 100)
-    assert sensor_fault(10_000, 8_000, 100)  # 20 mm in one tick
+    assert not sensor_fault(10_000, 8_500, 100)  # 15 mm in one tick: the fastest plant's reversal
+    assert not sensor_fault(10_000, 10_000 - ENCODER_JUMP_COUNTS, 100)
+    assert sensor_fault(10_000, 10_000 - ENCODER_JUMP_COUNTS - 1, 100)
+    assert sensor_fault(10_000, 10_000 + ENCODER_JUMP_COUNTS + 1, 100)
     assert sensor_fault(10_000, 10_000, 1023)
     assert sensor_fault(10_000, 10_000, -1024)
 
