@@ -27,7 +27,14 @@ from typing import Any
 
 from bench.campaign.errors import CampaignError
 from bench.campaign.registers import RegisterSettingError, bank_settings, check_settings
-from bench.campaign.schema import COLUMNS, CampaignSpec, ColumnSpec, ExperimentSpec, ReportSpec
+from bench.campaign.schema import (
+    COLUMNS,
+    REPORT_EXPERIMENT_KINDS,
+    CampaignSpec,
+    ColumnSpec,
+    ExperimentSpec,
+    ReportSpec,
+)
 from bench.experiments.catalog import KINDS
 from bench.experiments.params import ParamError, check_params
 from bench.launcher import DEFAULT_SEED, PLANTS
@@ -63,15 +70,6 @@ REPORT_KEYS = (
     "deflection_delays_s",
 )
 EXPERIMENT_COMMON = ("name", "kind", "repeats", "columns", "registers", "plant_params")
-TABLE_KINDS = {
-    "table1": "position_step",
-    "table2": "force_step",
-    "table3": "compliance_mass",
-    "table1_sweep": "position_step_sweep",
-    "table2_sweep": "force_step_sweep",
-    "compliance": "compliance",
-}
-"""Which experiment kind can fill each of the paper's tables and figures."""
 
 REMOVED_REPORT_KEYS = {
     "table3_metric": "Table 3 is compared on the peak deflection read from the samples; the fitted static "
@@ -230,7 +228,7 @@ def _report(ctx: _Ctx, data: Mapping[str, Any], experiments: tuple[ExperimentSpe
     ctx.only(table, REPORT_KEYS, "report.")
     by_name = {e.name: e for e in experiments}
     chosen: dict[str, str | None] = {}
-    for tkey, kind in TABLE_KINDS.items():
+    for tkey, kind in REPORT_EXPERIMENT_KINDS.items():
         if tkey in table:
             name = ctx.string(table[tkey], f"report.{tkey}")
             if name not in by_name:

@@ -23,6 +23,17 @@ HARDWARE_COLUMNS: tuple[str, ...] = ("experiment", "paper_law")
 GATED_COLUMNS: tuple[str, ...] = ("simulation", "experiment")
 """The columns whose figures the fidelity scorecard holds against the paper's."""
 
+REPORT_EXPERIMENT_KINDS: Mapping[str, str] = {
+    "table1": "position_step",
+    "table2": "force_step",
+    "table3": "compliance_mass",
+    "table1_sweep": "position_step_sweep",
+    "table2_sweep": "force_step_sweep",
+    "compliance": "compliance",
+}
+"""The keys of a campaign's ``[report]`` that name an experiment, and the kind each needs (the paper's tables
+and figures each experiment fills)."""
+
 
 def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     """``over`` merged into ``base``, table by table (a plain copy of both; inputs unchanged)."""

@@ -11,7 +11,8 @@ A name is one of::
     gains.<bank>.n                   psi, the coincidence point n (docs/paper.md, PFC law) and one
     gains.<bank>.observer_poles[<i>] observer pole (docs/paper.md, Observer); Kc, Pc and K_ob follow
 
-A task's campaign is the base campaign cut to the sweep's column and experiments, with the task's seed and
+A task's campaign is the base campaign cut to the sweep's column and experiments
+(:func:`bench.campaign.subset.subset_campaign`), with the task's seed and
 each parameter's value written where the campaign's loader will read it: a plant parameter into the column's
 ``plant_params`` (and into an experiment's own ``plant_params`` when that sets the same parameter, so the
 sweep's value wins everywhere), a register into the column's registers (and an experiment's, likewise), a
@@ -20,12 +21,13 @@ design value into its ``[gains.<bank>]`` table. The campaign's loader then valid
 
 from __future__ import annotations
 
-import copy
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from bench.campaign.loader import load_campaign
 from bench.campaign.registers import (
     DESIGN_KEY,
     PLAN_OWNED,
@@ -33,9 +35,11 @@ from bench.campaign.registers import (
     bank_settings,
     check_setting,
 )
-from bench.campaign.schema import merge_tables
+from bench.campaign.schema import CampaignSpec, merge_tables
+from bench.campaign.subset import subset_campaign
 from bench.design.registers import BANK_NAMES
 from bench.launcher import plant_param_defaults, plant_param_error
+from bench.sweep import tomlfile
 from protocol.constants import DeviceKind
 from protocol.errors import RegisterError
 from protocol.registers import by_name
@@ -48,9 +52,6 @@ DESIGN_FIELDS: Mapping[str, int | None] = {"psi": None, "n": None, DESIGN_KEY: 3
 scalar)."""
 
 NAME_PATTERN = re.compile(r"^(?P<path>[A-Za-z0-9_]+(?:\.[A-Za-z0-9_]+)+)(?:\[(?P<index>[0-9]+)\])?$")
-
-REPORT_TABLE_KEYS: tuple[str, ...] = ("table1", "table2", "table3")
-"""Keys of a campaign's ``[report]`` that name an experiment (dropped when the sweep leaves it out)."""
 
 
 class TargetError(ValueError):
@@ -214,22 +215,12 @@ def task_campaign(
     assignments: Sequence[tuple[Target, Any]],
 ) -> dict[str, Any]:
     """The campaign one task runs (a new mapping; ``base`` is unchanged): see the module docstring."""
-    data = copy.deepcopy(dict(base))
+    data = subset_campaign(base, column=column, experiments=experiments)
     head = data.setdefault("campaign", {})
     head["name"] = name
     head["seed"] = seed
     col = data["columns"][column]
-    data["columns"] = {column: col}
-    kept = [e for e in data.get("experiment", []) if e.get("name") in experiments]
-    for entry in kept:
-        if "columns" in entry:
-            entry["columns"] = [column]
-    data["experiment"] = kept
-    report = data.get("report")
-    if isinstance(report, dict):
-        for key in REPORT_TABLE_KEYS:
-            if key in report and report[key] not in experiments:
-                del report[key]
+    kept = data["experiment"]
     plant_kind = col["plant"]
     for target, value in assignments:
         if target.section == "plant":
@@ -248,6 +239,13 @@ def task_campaign(
             bank, field = target.path
             _set_path(data["gains"][bank], (field,), target.index, value, data["gains"][bank].get(field, ()))
     return data
+
+
+def load_task_campaign(data: Mapping[str, Any], path: Path) -> CampaignSpec:
+    """A task's campaign as its worker runs it: written as TOML at ``path`` and read back by the campaign
+    loader (CampaignError when the loader refuses it; ``sweep check`` does the same with the nominal one)."""
+    path.write_text(tomlfile.dumps(data))
+    return load_campaign(path)
 
 
 def _plant_list(target: Target, plant_kind: str) -> list[Any]:
