@@ -17,8 +17,6 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing
 import os
-import signal
-import sys
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -27,11 +25,9 @@ from datetime import UTC, datetime
 from typing import Any
 
 from bench.errors import LinkError
+from bench.sweep import pool_process
 from bench.sweep.rows import STATUS_FAILED
 from bench.sweep.tasks import TaskResult, TaskSpec, run_task
-
-PR_SET_PDEATHSIG: int = 1
-"""prctl(2) option: the signal a pool process gets when the driver dies (a SIGKILLed driver leaves none)."""
 
 POOL_RESUBMITS: int = 1
 """A task whose pool process died is resubmitted this many times to a new pool."""
@@ -101,43 +97,6 @@ class Executor(ABC):
         self.close()
 
 
-TASK_MODULES: tuple[str, ...] = ("bench.campaign.runner", "bench.report.analysis", "bench.sweep.reduce")
-"""What a task imports (numpy, scipy, python-control among them): a pool process imports them as it starts."""
-
-POOL_READY_TIMEOUT_S: float = 120.0
-
-_ready_barrier: Any = None
-
-
-def _pool_worker_init(barrier: Any) -> None:
-    """In each pool process: die with the driver, leave Ctrl-C to it (it stops the sweep in order), and
-    import what a task needs."""
-    global _ready_barrier
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-    import_task_modules()
-    _ready_barrier = barrier
-
-
-def import_task_modules() -> int:
-    """Import :data:`TASK_MODULES` in this process; its pid."""
-    import importlib
-
-    for name in TASK_MODULES:
-        importlib.import_module(name)
-    return os.getpid()
-
-
-def _ready() -> int:
-    """Wait until every pool process runs this (so each has started and imported)."""
-    _ready_barrier.wait(POOL_READY_TIMEOUT_S)
-    return os.getpid()
-
-
 @dataclass
 class _Submitted:
     task: TaskSpec
@@ -167,15 +126,15 @@ class LocalPool(Executor):
         return cf.ProcessPoolExecutor(
             max_workers=self.workers,
             mp_context=context,
-            initializer=_pool_worker_init,
-            initargs=(self._barrier,),
+            initializer=pool_process.initialize,
+            initargs=(self._barrier, os.getpid()),
         )
 
     def start(self) -> float:
         """Start every worker process and wait until each has imported what a task needs; the seconds it
         took. A sweep need not call it (its first tasks start the processes); a benchmark separates them."""
         t0 = time.perf_counter()
-        pids = {f.result() for f in [self._pool.submit(_ready) for _ in range(self.workers)]}
+        pids = {f.result() for f in [self._pool.submit(pool_process.ready) for _ in range(self.workers)]}
         if len(pids) != self.workers:
             raise RuntimeError(f"{len(pids)} of {self.workers} pool processes answered")
         return time.perf_counter() - t0
@@ -251,7 +210,7 @@ class DaskCluster(Executor):
     def start(self) -> float:
         """Import what a task needs in every worker now (``Client.run``); the seconds it took."""
         t0 = time.perf_counter()
-        self._client.run(import_task_modules)
+        self._client.run(pool_process.import_task_modules)
         return time.perf_counter() - t0
 
     def submit(self, task: TaskSpec, attempt: int) -> None:
