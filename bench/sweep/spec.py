@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+import tempfile
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -34,12 +35,14 @@ from bench.campaign.errors import CampaignError
 from bench.campaign.loader import load_campaign
 from bench.campaign.schema import CampaignSpec, RunSpec
 from bench.sweep import sampling
+from bench.sweep.catalog import metric_catalog
 from bench.sweep.errors import SweepError
 from bench.sweep.overrides import (
     Target,
     TargetError,
     check_target,
     check_task_campaign,
+    load_task_campaign,
     nominal_value,
     parse_target,
     task_campaign,
@@ -122,6 +125,13 @@ class Criterion:
             return f"{self.metric} <= {self.max:g}"
         return f"{self.metric} >= {self.min:g}"
 
+    @property
+    def bound(self) -> str:
+        """The bound alone: ``<= 1.5``, ``>= 2``, ``within 1..2``."""
+        if self.min is not None and self.max is not None:
+            return f"within {self.min:g}..{self.max:g}"
+        return f"<= {self.max:g}" if self.max is not None else f">= {self.min:g}"
+
     def holds(self, value: float | None) -> bool:
         if value is None or not math.isfinite(value):
             return False
@@ -158,10 +168,23 @@ class SweepSpec:
     pareto: tuple[str, ...]
     design: Design
     seeds: tuple[int, ...]
-    """Each task's campaign seed (:func:`bench.sweep.sampling.task_seeds`)."""
+    """Each point's campaign seed (:func:`bench.sweep.sampling.task_seeds`)."""
+    indices: tuple[int, ...] = ()
+    """The points this sweep runs: every point of the design, or on a task budget (``max_tasks``) that many
+    spread over it (:func:`bench.sweep.sampling.budget_indices`)."""
+    max_tasks: int | None = None
+    """The task budget (None: every point)."""
+    metrics: Mapping[str, frozenset[str] | None] | None = None
+    """Run label -> the metric names its reduction gives (:mod:`bench.sweep.catalog`; None: not known)."""
 
     @property
     def tasks(self) -> int:
+        """The tasks this sweep runs (every point, or the budget's)."""
+        return len(self.indices)
+
+    @property
+    def points(self) -> int:
+        """The points of the sweep's design."""
         return len(self.design)
 
     def runs(self) -> tuple[RunSpec, ...]:
@@ -263,12 +286,15 @@ class _Ctx:
         return float(value)
 
 
-def load_sweep(path: Path | str, campaign_path: Path | str | None = None) -> SweepSpec:
+def load_sweep(
+    path: Path | str, campaign_path: Path | str | None = None, *, max_tasks: int | None = None
+) -> SweepSpec:
     """Parse and validate the sweep file at ``path`` (nothing runs, nothing is written). ``campaign_path``
-    replaces the file's ``campaign`` (a sweep directory resumes from its own copy)."""
+    replaces the file's ``campaign`` (a sweep directory resumes from its own copy); ``max_tasks``: run only
+    that many of its points (:attr:`SweepSpec.indices`)."""
     p = Path(path)
     data, sha256 = read_toml(p, SweepError)
-    return parse_sweep(data, p, sha256, campaign_path)
+    return parse_sweep(data, p, sha256, campaign_path, max_tasks=max_tasks)
 
 
 def _base_campaign(
@@ -420,15 +446,16 @@ def _parameters(
     return tuple(out)
 
 
-def _criteria(ctx: _Ctx, data: Mapping[str, Any], runs: Sequence[RunSpec]) -> tuple[Criterion, ...]:
-    labels = sorted({run_label(r) for r in runs})
+def _criteria(
+    ctx: _Ctx, data: Mapping[str, Any], catalog: Mapping[str, frozenset[str] | None]
+) -> tuple[Criterion, ...]:
     out: list[Criterion] = []
     for i, entry in enumerate(ctx.tables(data, "criterion")):
         key = f"criterion[{i}]"
         ctx.only(entry, CRITERION_KEYS, f"{key}.")
         if "metric" not in entry:
             raise ctx.error(f"{key}.metric", "required, e.g. 'position_step.settling_s'")
-        metric = _metric_name(ctx, entry["metric"], f"{key}.metric", labels)
+        metric = _metric_name(ctx, entry["metric"], f"{key}.metric", catalog)
         lo = ctx.number(entry["min"], f"{key}.min") if "min" in entry else None
         hi = ctx.number(entry["max"], f"{key}.max") if "max" in entry else None
         if lo is None and hi is None:
@@ -439,10 +466,11 @@ def _criteria(ctx: _Ctx, data: Mapping[str, Any], runs: Sequence[RunSpec]) -> tu
     return tuple(out)
 
 
-def _metric_name(ctx: _Ctx, value: Any, key: str, labels: Sequence[str]) -> str:
-    """A metric's name: one of the task's runs, then the run's metric. The run part is checked here; the
-    metric part against the nominal run, before the sweep starts (bench.sweep.runner)."""
+def _metric_name(ctx: _Ctx, value: Any, key: str, catalog: Mapping[str, frozenset[str] | None]) -> str:
+    """A metric's name: one of the task's runs, then one of that run's metrics (:mod:`bench.sweep.catalog`;
+    the nominal run checks them again on its samples, bench.sweep.runner)."""
     name = ctx.string(value, key)
+    labels = sorted(catalog)
     run = next(
         (label for label in sorted(labels, key=len, reverse=True) if name.startswith(label + ".")), None
     )
@@ -450,18 +478,22 @@ def _metric_name(ctx: _Ctx, value: Any, key: str, labels: Sequence[str]) -> str:
         raise ctx.error(
             key, f"{name!r} names no run of the sweep: '<run>.<metric>' with <run> one of {labels}"
         )
+    known = catalog[run]
+    if known is not None and name not in known:
+        raise ctx.error(key, f"run {run} has no metric {name!r}; its metrics: {', '.join(sorted(known))}")
     return name
 
 
-def _report(ctx: _Ctx, data: Mapping[str, Any], runs: Sequence[RunSpec]) -> tuple[int, tuple[str, ...]]:
+def _report(
+    ctx: _Ctx, data: Mapping[str, Any], catalog: Mapping[str, frozenset[str] | None]
+) -> tuple[int, tuple[str, ...]]:
     table = ctx.table(data, "report")
     ctx.only(table, REPORT_KEYS, "report.")
     worst = ctx.integer(table.get("worst", DEFAULT_WORST), "report.worst", 1, MAX_WORST)
     pareto_raw = table.get("pareto", [])
     if not isinstance(pareto_raw, list) or (pareto_raw and not 2 <= len(pareto_raw) <= 3):
         raise ctx.error("report.pareto", f"must list 2 or 3 metrics to minimise, got {pareto_raw!r}")
-    labels = sorted({run_label(r) for r in runs})
-    pareto = tuple(_metric_name(ctx, m, f"report.pareto[{j}]", labels) for j, m in enumerate(pareto_raw))
+    pareto = tuple(_metric_name(ctx, m, f"report.pareto[{j}]", catalog) for j, m in enumerate(pareto_raw))
     if len(set(pareto)) != len(pareto):
         raise ctx.error("report.pareto", f"lists a metric twice: {list(pareto)}")
     return worst, pareto
@@ -491,9 +523,15 @@ def _design(
 
 
 def parse_sweep(
-    data: Mapping[str, Any], path: Path, sha256: str, campaign_path: Path | str | None = None
+    data: Mapping[str, Any],
+    path: Path,
+    sha256: str,
+    campaign_path: Path | str | None = None,
+    *,
+    max_tasks: int | None = None,
 ) -> SweepSpec:
-    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``)."""
+    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``); ``max_tasks``: see
+    :func:`load_sweep`."""
     ctx = _Ctx(path)
     ctx.only(data, TOP_LEVEL, "")
     head = ctx.table(data, "sweep")
@@ -524,8 +562,9 @@ def parse_sweep(
     )
     params = _parameters(ctx, data, sampler, campaign_data, column, plant)
     runs = [r for r in campaign.runs() if r.column == column and r.experiment.name in experiments]
-    criteria = _criteria(ctx, data, runs)
-    worst, pareto = _report(ctx, data, runs)
+    catalog = metric_catalog(((r, run_label(r)) for r in runs), campaign.report.deflection_delays_s)
+    criteria = _criteria(ctx, data, catalog)
+    worst, pareto = _report(ctx, data, catalog)
     design = _design(ctx, head, sampler, params, seed)
     timeout_s = TIMEOUT_START_S + sum(r.plan().device_s for r in runs)
     if "timeout_s" in head:
@@ -555,9 +594,33 @@ def parse_sweep(
         pareto=pareto,
         design=design,
         seeds=sampling.task_seeds(seed, len(design)),
+        indices=sampling.budget_indices(len(design), max_tasks),
+        max_tasks=max_tasks,
+        metrics=catalog,
     )
+    _check_nominal(ctx, spec)
     _check_points(ctx, spec)
     return spec
+
+
+def _check_nominal(ctx: _Ctx, spec: SweepSpec) -> None:
+    """The nominal campaign (the base one cut to the sweep's column and experiments) through what a task's
+    worker does with its campaign (:func:`bench.sweep.overrides.load_task_campaign`) and the plant check
+    ``campaign run`` makes: ``sweep check`` refuses what ``sweep run`` would."""
+    from bench.campaigns import check_plants
+    from bench.errors import UsageError
+
+    cut = f"the base campaign on column {spec.column!r} with experiments {', '.join(spec.experiments)}"
+    with tempfile.TemporaryDirectory(prefix="sweep-check-") as tmp:
+        file = Path(tmp) / "campaign.toml"
+        try:
+            check_plants(load_task_campaign(spec.nominal_campaign(), file))
+        except CampaignError as exc:
+            where = f"{exc.key}: " if exc.key else ""
+            raise ctx.error("sweep.campaign", f"{cut} is refused: {where}{exc.reason}") from None
+        except UsageError as exc:
+            reason = str(exc).replace(f"{file}: ", "")
+            raise ctx.error("sweep.campaign", f"{cut} is refused: {reason}") from None
 
 
 def _check_points(ctx: _Ctx, spec: SweepSpec) -> None:

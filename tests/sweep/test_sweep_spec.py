@@ -156,7 +156,7 @@ def test_sweep_run_on_a_bad_file_exits_2_and_writes_nothing(
     assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
 
 
-def test_a_criterion_on_a_metric_the_nominal_run_lacks_is_refused_before_anything_is_written(
+def test_a_criterion_on_a_metric_the_run_lacks_is_refused_before_anything_is_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     body = 'sampler = "grid"\n' + PARAM.format(name="plant.friction.viscous_n_s_m", rest="values = [60.0]")
@@ -164,7 +164,7 @@ def test_a_criterion_on_a_metric_the_nominal_run_lacks_is_refused_before_anythin
     out = tmp_path / "out"
     assert main(["sweep", "run", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "criterion[0].metric: the nominal run has no metric 'pstep.setling_s'" in err
+    assert "criterion[0].metric: run pstep has no metric 'pstep.setling_s'" in err
     assert "pstep.settling_s" in err  # the metrics it has are listed
     assert not out.exists()
 
