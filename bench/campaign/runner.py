@@ -26,7 +26,7 @@ from bench.campaign.layout import ResultsDir
 from bench.campaign.progress import ConsoleProgress
 from bench.campaign.schema import HARDWARE_COLUMNS, CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
 from bench.client import BoardClient
-from bench.errors import DeviceError
+from bench.errors import DeviceError, NoAnswer
 from bench.experiments import registers as reg
 from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
 from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal, check_mounting
@@ -64,6 +64,9 @@ class CampaignResult:
     lost_samples: int
     failures: list[tuple[str, str]]
     """(run key, error) of the runs that failed this time (a resume runs them again)."""
+    link_failures: list[str] = field(default_factory=list)
+    """The keys of those whose last attempt the link failed (no valid answer), not the board: the ones
+    another attempt may end otherwise on the emulator, which replays a run bit for bit."""
     link: dict[str, int] = field(default_factory=dict)
     """The request channels' counters summed over the campaign's links (:class:`bench.client.RequestStats`
     fields, and ``writes_resolved_by_read_back``): how hard the link made the campaign work."""
@@ -163,8 +166,10 @@ def _groups(runs: list[RunSpec], hardware: bool) -> list[list[RunSpec]]:
 
 
 RUN_ATTEMPTS: int = 2
-"""A run that fails on the device or the link is tried once more before it is marked failed (each
-attempt's database is kept; the run's metadata counts the attempts)."""
+"""A run that fails on the link, or on the device of a hardware column, is tried once more before it is
+marked failed (each attempt's database is kept; the run's metadata counts the attempts). The built-in
+emulator replays a run bit for bit (the fixture resets plant and board before it, in lockstep): a refusal
+of its board would come again, so it is not tried again."""
 
 
 @dataclass(frozen=True)
@@ -186,9 +191,11 @@ async def _one_run(
     failures: list[tuple[str, str]],
     stream: RecordStream,
     campaign: str,
+    link_failures: list[str] | None = None,
 ) -> RunOutcome | None:
-    """Execute one run into its database (an earlier attempt set aside), trying once more when the device
-    or the link fails it; None when both attempts failed."""
+    """Execute one run into its database (an earlier attempt set aside), trying once more when the link,
+    or the device of a hardware column, fails it (:data:`RUN_ATTEMPTS`); None when it failed, its key then
+    in ``failures`` (and in ``link_failures`` when the link failed it)."""
     registers = dict(run.registers)
     if where.calibration is not None:
         registers.update(where.calibration["registers"])
@@ -226,10 +233,13 @@ async def _one_run(
                 labels=RunLabels(campaign=campaign, experiment=run.experiment.name, run=run.key),
             )
         except DeviceError as exc:  # the board refused a step, or the link lost it
-            if attempt < RUN_ATTEMPTS:
+            on_link = isinstance(exc, NoAnswer)
+            if attempt < RUN_ATTEMPTS and (on_link or where.hardware):
                 progress.message(f"{run.key}: attempt {attempt} failed ({exc}); trying once more")
                 continue
             failures.append((run.key, str(exc)))
+            if on_link and link_failures is not None:
+                link_failures.append(run.key)
             progress.message(f"{run.key}: FAILED: {exc}")
             return None
         if outcome.status == RUN_STATUS_COMPLETED:
@@ -321,6 +331,7 @@ async def _run_campaign(
     progress = progress or ConsoleProgress(len(runs), spec.device_s())
     done = skipped = samples = lost = 0
     failures: list[tuple[str, str]] = []
+    link_failures: list[str] = []
     link: dict[str, int] = {}
     device_s = 0.0
     for column in spec.columns:
@@ -357,7 +368,7 @@ async def _run_campaign(
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
                     outcome = await _one_run(
-                        executor, run, where, results, progress, failures, stream, spec.name
+                        executor, run, where, results, progress, failures, stream, spec.name, link_failures
                     )
                     if outcome is None:
                         continue
@@ -386,5 +397,6 @@ async def _run_campaign(
         samples=samples,
         lost_samples=lost,
         failures=failures,
+        link_failures=link_failures,
         link=link,
     )

@@ -8,8 +8,9 @@ Python firmware among them) and the firmware version the emulated board reports.
 id has a row.
 
 The worker (:func:`run_task`) never raises for a task's own failure: a campaign or gain design the loader
-refuses (not retried: it would be refused again), a run that fails, the timeout (the campaign is cancelled,
-its emulators stopped), or any exception on the way, all become a result with status and reason. It writes
+refuses, a run that fails, the timeout (the campaign is cancelled, its emulators stopped), or any exception
+on the way, all become a result with status and reason, marked retryable only when another attempt may end
+otherwise (:func:`transient`: the same seed and point replay the same failure bit for bit). It writes
 the campaign as TOML in a temporary directory and runs it there with ``campaign run``'s own code
 (``bench.campaign.runner``: the launcher starts the emulator on a pty in lockstep), without its report, then
 reads the run databases back (``bench.report``) and reduces them (:mod:`bench.sweep.reduce`).
@@ -52,6 +53,9 @@ TASK_DIR_LABEL = "<task dir>"
 
 CANCEL_RETRY_S: float = 0.05
 """A timed-out campaign is cancelled again this often until it has stopped (see ``_within``)."""
+
+CAMPAIGN_REFUSED = "campaign refused"
+"""How the reason of a task whose campaign the loader refuses begins."""
 
 TRACE_COLUMNS: tuple[str, ...] = ("time_s", "position_mm", "force_n", "pwm", "setpoint", "mode")
 """The samples a kept trace holds, per run (``bench.report.runs.RunData``)."""
@@ -162,10 +166,11 @@ def _labels(spec: SweepSpec) -> tuple[tuple[str, str], ...]:
 
 
 def build_tasks(spec: SweepSpec, code: str, firmware: str) -> tuple[TaskSpec, ...]:
-    """Every task of ``spec``, in point order."""
+    """Every task of ``spec`` (the points it runs, :attr:`bench.sweep.spec.SweepSpec.indices`), in point
+    order."""
     labels = _labels(spec)
     out = []
-    for i in range(spec.tasks):
+    for i in spec.indices:
         campaign = spec.task_campaign(i)
         params = tuple((p.name, v) for p, v in zip(spec.parameters, spec.design.values[i], strict=True))
         out.append(
@@ -205,6 +210,19 @@ def nominal_task(spec: SweepSpec, code: str, timeout_s: float | None = None) -> 
 
 
 # --- the worker ---------------------------------------------------------------------------------------------
+def transient(exc: BaseException) -> bool:
+    """Whether another attempt of the task may end otherwise than with ``exc``.
+
+    Only the machine and the link can make it: a link that gives no answer in time, an OS error, the
+    emulator failing to start, a timeout (a loaded machine). Everything else a task meets is decided by its
+    seed and point, since the emulator runs in lockstep and replays a run bit for bit: a board's refusal or
+    latched fault, a calibration that measures nothing usable, a campaign the loader refuses, a bug. Such a
+    failure would come again, so it is not retried."""
+    from bench.errors import EmulatorStartError, LinkError, NoAnswer
+
+    return isinstance(exc, LinkError | NoAnswer | EmulatorStartError | OSError | TimeoutError)
+
+
 def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
@@ -234,7 +252,7 @@ def run_task(task: TaskSpec, attempt: int = 1) -> TaskResult:
         return _attempt(task, Path(tmp), base, t0)
     except Exception as exc:  # the task's failure, whatever it is, is the row's reason: the sweep goes on
         reason = f"{type(exc).__name__}: {exc}".replace(tmp, TASK_DIR_LABEL)
-        return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=True)
+        return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=transient(exc))
     finally:
         import shutil
 
@@ -268,20 +286,16 @@ async def _within(coro: Any, timeout_s: float) -> Any:
 def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> TaskResult:
     from bench.campaign.errors import CampaignError
     from bench.campaign.layout import ResultsDir
-    from bench.campaign.loader import load_campaign
     from bench.campaign.progress import ConsoleProgress
     from bench.campaign.runner import run_campaign
     from bench.errors import UsageError
-    from bench.sweep import tomlfile
+    from bench.sweep.overrides import load_task_campaign
 
-    campaign_file = tmp / "campaign.toml"
-    campaign_file.write_text(tomlfile.dumps(task.campaign))
     try:
-        spec = load_campaign(campaign_file)
+        spec = load_task_campaign(task.campaign, tmp / "campaign.toml")
     except CampaignError as exc:  # e.g. a gain design the designer refuses: a finding, the same every time
-        reason = (
-            f"campaign refused: {exc.key}: {exc.reason}" if exc.key else f"campaign refused: {exc.reason}"
-        )
+        where = f"{exc.key}: " if exc.key else ""
+        reason = f"{CAMPAIGN_REFUSED}: {where}{exc.reason}"
         return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=False)
     results = ResultsDir.create(tmp / "results", spec, None)
     quiet = ConsoleProgress(len(spec.runs()), spec.device_s(), stream=io.StringIO())
@@ -295,9 +309,11 @@ def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> Task
         reason = f"the campaign did not finish within timeout_s = {task.timeout_s:g} s (cancelled)"
     except UsageError as exc:
         status, reason, retryable = STATUS_FAILED, f"{type(exc).__name__}: {exc}", False
+    except Exception as exc:  # e.g. a calibration that latched a fault: its records are read below
+        status, reason, retryable = STATUS_FAILED, f"{type(exc).__name__}: {exc}", transient(exc)
     else:
         if outcome.failures:
-            status, retryable = STATUS_FAILED, True
+            status, retryable = STATUS_FAILED, bool(outcome.link_failures)
             reason = "; ".join(f"{key}: {error}" for key, error in outcome.failures)
     reason = reason.replace(str(tmp), TASK_DIR_LABEL)
     if status == STATUS_COMPLETED:
@@ -349,7 +365,9 @@ def _collect(
     completed = [r for r in runs if r.completed]
     if status == STATUS_COMPLETED and len(completed) < len(run_specs):
         missing = [labels.get(r.key, r.key) for r in run_specs if r.key not in {c.key for c in completed}]
-        status, retryable, reason = STATUS_FAILED, True, f"runs not completed: {', '.join(missing)}"
+        # a run that ended without an error of the link or the board (e.g. aborted on a latched fault):
+        # the emulator would replay it
+        status, retryable, reason = STATUS_FAILED, False, f"runs not completed: {', '.join(missing)}"
     if status == STATUS_COMPLETED and task.firmware_version and firmware != task.firmware_version:
         status, retryable = STATUS_FAILED, False
         reason = f"the board reports firmware {firmware!r}, the sweep expects {task.firmware_version!r}"
