@@ -43,6 +43,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p_run.add_argument(
         "--out", type=Path, metavar="DIR", help="results directory (default results/sweeps/...)"
     )
+    p_run.add_argument(
+        "--max-tasks",
+        type=_positive("tasks"),
+        metavar="N",
+        help="run only N of the sweep's points, spread evenly over them (a quick look; resume keeps it)",
+    )
     _executor_options(p_run)
     p_run.set_defaults(func=_run)
 
@@ -76,19 +82,25 @@ def _usage(parser: argparse.ArgumentParser) -> int:
     return EXIT_USAGE
 
 
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number of workers: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"at least one worker, got {value}")
-    return value
+def _positive(what: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number of {what}: {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"at least one of the {what}, got {value}")
+        return value
+
+    return parse
 
 
 def _executor_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--workers", type=_workers, metavar="N", help="local worker processes (default: every core)"
+        "--workers",
+        type=_positive("workers"),
+        metavar="N",
+        help="local worker processes (default: every core)",
     )
     parser.add_argument(
         "--scheduler",
@@ -154,10 +166,22 @@ def _connect(args: argparse.Namespace) -> Any:
     return executor
 
 
+def _warn_nominal(directory: Any, args: argparse.Namespace) -> str | None:
+    """Say first, on stdout (stderr with --json), when the nominal point fails the sweep's own criteria."""
+    from bench.sweep.runner import nominal_verdict
+
+    warning = nominal_verdict(directory.manifest().get("nominal", {}))
+    if warning is not None:
+        text = f"WARNING: the nominal point fails the sweep's own criteria. {warning}"
+        print(text, file=sys.stderr if args.json else sys.stdout, flush=True)
+    return warning
+
+
 def _execute(directory: Any, executor: Any, args: argparse.Namespace) -> int:
     from bench.sweep.report import build_sweep_report
     from bench.sweep.runner import run_sweep
 
+    warning = _warn_nominal(directory, args)
     try:
         outcome = run_sweep(directory, lambda: executor, _progress)
     except BaseException:
@@ -188,6 +212,8 @@ def _execute(directory: Any, executor: Any, args: argparse.Namespace) -> int:
                 "device_s": outcome.device_s,
                 "wall_s": outcome.wall_s,
                 "executor": outcome.executor,
+                "nominal_passed": warning is None,
+                "nominal_warning": warning,
             }
         )
     else:
@@ -204,12 +230,13 @@ def _run(args: argparse.Namespace) -> int:
         from bench.campaigns.sweeps import resolve_sweep
         from bench.sweep.spec import load_sweep
 
-        spec = load_sweep(resolve_sweep(args.file))
+        spec = load_sweep(resolve_sweep(args.file), max_tasks=args.max_tasks)
         out = args.out if args.out is not None else default_out_dir(spec)
         SweepDir.check_free(out)
         executor = _connect(args)
         try:
-            print(f"{spec.name}: {spec.tasks} tasks; running the nominal campaign first", file=sys.stderr)
+            of = "" if spec.tasks == spec.points else f" of its {spec.points} points (--max-tasks)"
+            print(f"{spec.name}: {spec.tasks} tasks{of}; running the nominal campaign first", file=sys.stderr)
             directory = prepare(spec, out)
         except BaseException:
             executor.close()

@@ -93,5 +93,6 @@ class SweepDir:
         os.replace(tmp, self.manifest_path)
 
     def load_spec(self) -> SweepSpec:
-        """The sweep as this directory holds it (its own copies of both files)."""
-        return load_sweep(self.sweep_copy, campaign_path=self.campaign_copy)
+        """The sweep as this directory holds it (its own copies of both files, its task budget)."""
+        budget = self.manifest().get("max_tasks")
+        return load_sweep(self.sweep_copy, campaign_path=self.campaign_copy, max_tasks=budget)

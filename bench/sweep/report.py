@@ -33,6 +33,7 @@ from bench.report.document import (
 from bench.sweep import analysis, tomlfile
 from bench.sweep.layout import SweepDir
 from bench.sweep.rows import STATUS_COMPLETED, STATUSES, metric_column, param_column
+from bench.sweep.runner import nominal_verdict
 from bench.sweep.spec import SweepSpec, run_label
 
 FIGURES_DIR = "figures"
@@ -139,15 +140,24 @@ def build_sweep_report(directory: SweepDir) -> SweepReportFiles:
 
     nominal = manifest.get("nominal", {})
     nominal_metrics: Mapping[str, Any] = nominal.get("metrics", {})
-    blocks: list[Block] = [
-        Heading(1, f"Sweep {spec.name}"),
+    warning = nominal_verdict(nominal)
+    budget = (
+        ""
+        if spec.max_tasks is None or spec.tasks == spec.points
+        else f" (a budget of {spec.max_tasks} of the design's {spec.points} points, spread over it)"
+    )
+    blocks: list[Block] = [Heading(1, f"Sweep {spec.name}")]
+    if warning is not None:
+        title = "Warning: the nominal point fails the sweep's own criteria"
+        blocks += [Heading(2, title), Paragraph(warning)]
+    blocks += [
         Paragraph(spec.description or "(no description)"),
         Bullets(
             (
                 f"Sweep file: {manifest.get('source', spec.path)} (sha256 {spec.sha256})",
                 f"Base campaign: {manifest.get('campaign_source', spec.campaign_path)}, column "
                 f"'{spec.column}', experiments {', '.join(spec.experiments)}",
-                f"Sampler: {spec.sampler}, seed {spec.seed}; {spec.tasks} tasks, {n} recorded"
+                f"Sampler: {spec.sampler}, seed {spec.seed}; {spec.tasks} tasks{budget}, {n} recorded"
                 + ("" if n == spec.tasks else f" (the sweep is not finished: sweep resume {directory.root})"),
                 f"Code {manifest.get('code_version')}, firmware {manifest.get('firmware_version')}",
                 "Criteria: " + ("; ".join(c.label for c in spec.criteria) or "none (passed = completed)"),
@@ -157,6 +167,9 @@ def build_sweep_report(directory: SweepDir) -> SweepReportFiles:
     summary: dict[str, Any] = {
         "sweep": {"name": spec.name, "file": str(manifest.get("source", spec.path)), "sha256": spec.sha256},
         "tasks": spec.tasks,
+        "points": spec.points,
+        "max_tasks": spec.max_tasks,
+        "nominal_warning": warning,
         "recorded": n,
         "statuses": {s: int(sum(1 for x in status if x == s)) for s in STATUSES},
         "criteria": [c.label for c in spec.criteria],

@@ -24,7 +24,14 @@ from bench.sweep.executors import Executor
 from bench.sweep.layout import SweepDir, utc_now
 from bench.sweep.rows import STATUS_COMPLETED, STATUSES, make_row
 from bench.sweep.spec import SweepSpec
-from bench.sweep.tasks import TaskResult, build_tasks, code_version, nominal_task, run_task
+from bench.sweep.tasks import (
+    CAMPAIGN_REFUSED,
+    TaskResult,
+    build_tasks,
+    code_version,
+    nominal_task,
+    run_task,
+)
 
 FLUSH_S: float = 10.0
 """Rows are written at least this often (wall time) even when a batch is not full."""
@@ -81,7 +88,7 @@ def nominal_run(spec: SweepSpec) -> TaskResult:
     timeout_s = max(spec.timeout_s, spec.default_timeout_s)
     result = run_task(nominal_task(spec, code_version(), timeout_s))
     if result.status != STATUS_COMPLETED:
-        if not result.retryable:
+        if result.reason.startswith(CAMPAIGN_REFUSED):
             raise SweepError(spec.path, "sweep.campaign", f"the nominal campaign is refused: {result.reason}")
         raise NominalRunFailed(
             f"the nominal campaign (the base campaign on column {spec.column!r}, nothing varied) did not "
@@ -89,6 +96,42 @@ def nominal_run(spec: SweepSpec) -> TaskResult:
         )
     _check_metric_names(spec, sorted(result.metrics))
     return result
+
+
+def nominal_criteria(spec: SweepSpec, metrics: Mapping[str, float]) -> list[dict[str, Any]]:
+    """Each criterion on the nominal run's metrics: its label, the value and whether it holds."""
+    out = []
+    for c in spec.criteria:
+        value = metrics.get(c.metric)
+        out.append(
+            {
+                "criterion": c.label,
+                "bound": c.bound,
+                "metric": c.metric,
+                "value": None if value is None else _finite_or_none(value),
+                "holds": c.holds(value),
+            }
+        )
+    return out
+
+
+def nominal_verdict(nominal: Mapping[str, Any]) -> str | None:
+    """The warning a sweep whose nominal point fails its own criteria opens with (None when it passes):
+    every criterion that does not hold, with the nominal value (from the manifest's ``nominal``)."""
+    if nominal.get("passed", True):
+        return None
+    missed = [
+        f"{c['metric']} = {'NaN' if c['value'] is None else format(c['value'], '.4g')} (required "
+        f"{c['bound']})"
+        for c in nominal.get("criteria", [])
+        if not c["holds"]
+    ]
+    missed += [f for f in nominal.get("failed_criteria", []) if ": no fault" in f]
+    return (
+        "The base campaign, nothing varied, gives "
+        + "; ".join(missed)
+        + ". Every pass rate is measured against criteria the unvaried plant does not meet."
+    )
 
 
 def prepare(spec: SweepSpec, out: Path) -> SweepDir:
@@ -106,6 +149,8 @@ def prepare(spec: SweepSpec, out: Path) -> SweepDir:
         "firmware_version": nominal.firmware_version,
         "created_at": utc_now(),
         "tasks": spec.tasks,
+        "points": spec.points,
+        "max_tasks": spec.max_tasks,
         "params": [[p.name, p.dtype] for p in spec.parameters],
         "metrics": sorted(nominal.metrics),
         "nominal": {
@@ -113,6 +158,7 @@ def prepare(spec: SweepSpec, out: Path) -> SweepDir:
             "metrics": {k: _finite_or_none(v) for k, v in sorted(nominal.metrics.items())},
             "passed": nominal.passed,
             "failed_criteria": list(nominal.failed_criteria),
+            "criteria": nominal_criteria(spec, nominal.metrics),
             "device_s": nominal.device_s,
             "wall_s": nominal.wall_s,
         },

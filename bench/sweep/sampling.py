@@ -173,3 +173,17 @@ def draw(distributions: Sequence[Distribution], sampler: str, n: int, seed: int)
     u = unit_points(sampler, n, len(distributions), np.random.default_rng(points_seed))
     columns = [d.from_unit(u[:, j]) for j, d in enumerate(distributions)]
     return Design(tuple(zip(*columns, strict=True)), u)
+
+
+def budget_indices(points: int, max_tasks: int | None) -> tuple[int, ...]:
+    """The points a sweep run on a budget of ``max_tasks`` tasks runs: all of them without a budget or when
+    it covers them; else that many, evenly spread over the point numbers from the first to the last (a
+    grid's corners and a Latin hypercube's points alike keep their own values and seeds)."""
+    if max_tasks is None or max_tasks >= points:
+        return tuple(range(points))
+    if max_tasks < 1:
+        raise ValueError(f"a budget of at least one task, got {max_tasks}")
+    if max_tasks == 1:
+        return (0,)
+    step = (points - 1) / (max_tasks - 1)
+    return tuple(sorted({round(k * step) for k in range(max_tasks)}))
