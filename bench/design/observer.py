@@ -3,9 +3,11 @@
 The observer is eq (20): x_hat(k+1) = A x_hat(k) + B u(k) + K_ob (y(k) - C x_hat(k)); its error obeys
 eq (21), x~(k+1) = (A - K_ob C) x~(k), whose eigenvalues (eq 22) are the chosen poles.
 
-The placement is scipy's Tits-Yang algorithm called exactly as ``control.place`` calls it (the gains are
-the same to the bit), without python-control: importing it imports matplotlib, and the numerics stay free
-of plotting.
+With one output the gain that places N distinct poles is unique, and Ackermann's formula gives it in closed
+form: K_ob = phi(A) O^-1 e_N, with phi the polynomial whose roots are the poles and O = [C; CA; ...;
+C A^(N-1)] the observability matrix. It is computed with numpy alone: the placement of ``control.place``
+(scipy's Tits-Yang, ``scipy.signal.place_poles``) gives the same gain (tests/design compares them), but
+importing scipy.signal takes longer than validating a whole campaign, whose designed banks need this.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.signal import place_poles
 
 from bench.design.statespace import StateSpace
 
@@ -39,12 +40,17 @@ def check_observer_poles(poles: Sequence[complex], order: int) -> np.ndarray:
     return arr
 
 
-def observability_rank(model: StateSpace) -> int:
-    """Rank of the observability matrix [C; CA; ...; C A^(N-1)]."""
-    rows = [model.c]
+def observability_matrix(model: StateSpace) -> np.ndarray:
+    """The observability matrix [C; CA; ...; C A^(N-1)] (N, N)."""
+    rows = [np.asarray(model.c, dtype=float).reshape(1, -1)]
     for _ in range(model.order - 1):
         rows.append(rows[-1] @ model.a)
-    return int(np.linalg.matrix_rank(np.vstack(rows)))
+    return np.vstack(rows)
+
+
+def observability_rank(model: StateSpace) -> int:
+    """Rank of the observability matrix [C; CA; ...; C A^(N-1)]."""
+    return int(np.linalg.matrix_rank(observability_matrix(model)))
 
 
 def observer_gain(model: StateSpace, poles: Sequence[complex]) -> np.ndarray:
@@ -57,7 +63,11 @@ def observer_gain(model: StateSpace, poles: Sequence[complex]) -> np.ndarray:
         raise ValueError(
             "model is not observable (its A and B polynomials share a root): no gain places every pole"
         )
-    dual_a = np.array(model.a.T, dtype=float)
-    dual_b = np.array(model.c.T, dtype=float)
-    gain = place_poles(dual_a, dual_b, np.atleast_1d(np.squeeze(arr)), method="YT").gain_matrix
-    return np.asarray(gain, dtype=float).reshape(-1)
+    a = np.asarray(model.a, dtype=float)
+    phi = np.real(np.poly(arr))  # z^N + p1 z^(N-1) + ... + pN: real, the poles coming in conjugate pairs
+    phi_a = np.zeros_like(a)
+    for coefficient in phi:  # Horner: phi(A) = (((A + p1 I) A + p2 I) A + ...)
+        phi_a = phi_a @ a + coefficient * np.eye(model.order)
+    last = np.zeros(model.order)
+    last[-1] = 1.0
+    return np.asarray(phi_a @ np.linalg.solve(observability_matrix(model), last), dtype=float)

@@ -96,3 +96,15 @@ def test_an_unstable_pfc_loop_is_reported() -> None:
     assert not verdict.stable
     assert verdict.max_modulus == pytest.approx(1.5, rel=1e-9)
     assert "eq 23" in verdict.reasons[0]
+
+
+def test_observer_gain_is_the_gain_scipy_places() -> None:
+    # the placement is Ackermann's formula in numpy; control.place (scipy's Tits-Yang) is the reference
+    from scipy.signal import place_poles
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        model = companion_form(np.poly(rng.uniform(-0.95, 0.99, 3))[1:], rng.normal(size=3))
+        poles = np.sort(rng.uniform(-0.9, 0.9, 3))
+        reference = place_poles(model.a.T, model.c.T, poles, method="YT").gain_matrix.ravel()
+        np.testing.assert_allclose(observer_gain(model, poles), reference, rtol=1e-6, atol=1e-9)
