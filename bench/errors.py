@@ -96,19 +96,47 @@ class DeviceError(BenchError):
 
 
 class NoAnswer(DeviceError):
-    """No valid reply after every retry: wrong device, wrong baud rate, or no board at that address."""
+    """No valid reply after every retry: a link that loses frames (when this link has carried answers or
+    damaged frames: the counts say so), or wrong device, wrong baud rate, no board at that address.
 
-    def __init__(self, address: int, what: str, attempts: int, timeout_s: float) -> None:
+    ``answered`` and ``requests``: the requests this link has had answered and sent before this one;
+    ``retries``: the attempts they needed beyond the first; ``damaged``: the frames that arrived damaged (bad
+    CRC or framing)."""
+
+    def __init__(
+        self,
+        address: int,
+        what: str,
+        attempts: int,
+        timeout_s: float,
+        *,
+        answered: int = 0,
+        requests: int = 0,
+        retries: int = 0,
+        damaged: int = 0,
+    ) -> None:
         self.address = address
         self.code = -1
         self.code_name = "NO_ANSWER"
         self.register = None
         self.attempts = attempts
-        Exception.__init__(
-            self,
-            f"no answer from 0x{address:02X} to {what} after {attempts} attempts "
-            f"({timeout_s:.3f} s in all): is this a pneumo-hil board, at this baud rate?",
-        )
+        self.answered = answered
+        self.damaged = damaged
+        head = f"no answer from 0x{address:02X} to {what} after {attempts} attempts"
+        head += f" ({timeout_s:.3f} s in all)"
+        if answered or damaged:
+            counts = (
+                f"on this link so far {answered} of {requests} requests answered, {retries} attempts "
+                f"retried, {damaged} frames received damaged"
+            )
+            why = (
+                f"the link is losing frames ({counts}): check the cable and its connectors, interference "
+                "and the baud rate at both ends (on the emulator: its link faults, LINK_DROP_PPM and "
+                "LINK_BER_PPM)"
+            )
+        else:
+            why = "is this a pneumo-hil board, at this baud rate?"
+        Exception.__init__(self, f"{head}: {why}")
 
 
 class WrongDevice(DeviceError):

@@ -46,7 +46,7 @@ from bench.errors import (
 )
 from bench.records import sample_from_wire
 from bench.transport import Link, open_link
-from protocol.codec import DELIMITER, Decoder, DecoderStats, FrameError
+from protocol.codec import DELIMITER, Decoder, DecoderStats, FrameError, FrameErrorKind
 from protocol.constants import (
     BRIDGE_ADDRESS,
     DEFAULT_BAUD,
@@ -93,6 +93,17 @@ OTHER_HOST_DETAIL = "port busy: another host is connected (the bridge answered O
 HOST_ACCEPTS: frozenset[int] = frozenset(t for t in MessageType if t not in REQUEST_TYPES)
 """Message types a host decodes: replies and telemetry. A request coming back (an echoing port, another
 host on the line) is an ``unknown_message`` frame error, never mistaken for a reply."""
+
+DAMAGED_FRAME_KINDS: frozenset[FrameErrorKind] = frozenset(
+    {
+        FrameErrorKind.COBS_ERROR,
+        FrameErrorKind.TOO_SHORT,
+        FrameErrorKind.BAD_CRC,
+        FrameErrorKind.LENGTH_MISMATCH,
+        FrameErrorKind.OVERSIZE,
+    }
+)
+"""Frame errors that mean bytes were lost or changed on the link (a NoAnswer then says it loses frames)."""
 
 _FLUSH_RECEIVER = b"\x00"
 """A lone delimiter: ends whatever partial frame the device holds (pyserial may have cut our last one)."""
@@ -154,7 +165,11 @@ class BoardClient:
         self._link = await open_link(url, _Receiver(self), baudrate=baudrate)
         self.url = url
         self._channel = RequestChannel(
-            self._link, attempts=self._attempts, backoff=self._backoff, margin_s=self._margin_s
+            self._link,
+            attempts=self._attempts,
+            backoff=self._backoff,
+            margin_s=self._margin_s,
+            damaged_frames=self._damaged_frames,
         )
         try:
             self._link.write(_FLUSH_RECEIVER)
@@ -671,6 +686,12 @@ class BoardClient:
         if self._channel is not None:
             self._channel.fail(exc)
         self._hub.end(exc)
+
+    def _damaged_frames(self) -> int:
+        """Frames that arrived damaged (their bytes lost or changed on the way), not intact ones this host
+        does not take (an echo of its own requests, another device's traffic)."""
+        errors = self._decoder.stats.errors
+        return sum(errors[kind] for kind in DAMAGED_FRAME_KINDS)
 
     @property
     def decoder_stats(self) -> DecoderStats:

@@ -64,8 +64,10 @@ class RequestChannel:
         backoff: float = RETRY_BACKOFF,
         margin_s: float = REPLY_MARGIN_S,
         first_sequence: int | None = None,
+        damaged_frames: Callable[[], int] = lambda: 0,
     ) -> None:
         self._link = link
+        self._damaged_frames = damaged_frames
         self._attempts = attempts
         self._backoff = backoff
         self._margin_s = margin_s
@@ -125,10 +127,22 @@ class RequestChannel:
                     if is_write:
                         self.stats.writes_answered += 1
                     return reply
+                before = self.stats.requests - 1
+                answered = before - self.stats.no_answer
+                retried = self.stats.retries - (len(timeouts) - 1)
                 self.stats.no_answer += 1
                 if is_write:
                     self.stats.writes_unanswered += 1
-                raise NoAnswer(message.address, what, len(timeouts), sum(timeouts))
+                raise NoAnswer(
+                    message.address,
+                    what,
+                    len(timeouts),
+                    sum(timeouts),
+                    answered=answered,
+                    requests=before,
+                    retries=retried,
+                    damaged=self._damaged_frames(),
+                )
             finally:
                 self._pending = None
                 if not future.done():
