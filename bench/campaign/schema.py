@@ -23,6 +23,18 @@ HARDWARE_COLUMNS: tuple[str, ...] = ("experiment", "paper_law")
 GATED_COLUMNS: tuple[str, ...] = ("simulation", "experiment")
 """The columns whose figures the fidelity scorecard holds against the paper's."""
 
+EXPERIMENT_KEYS: Mapping[str, str] = {
+    "name": "the experiment's name: lower case letters, digits, '_' or '-' (it names the run files)",
+    "kind": "what it does: one of the kinds below",
+    "repeats": "how many times each variant runs (default 1, at most 100)",
+    "columns": "the result columns it runs on (default: every column of the campaign)",
+    "registers": "REGISTER = value settings written before this experiment only, over the campaign's and "
+    "the column's (engineering units, docs/protocol.md)",
+    "plant_params": "emulated plant parameters for this experiment only, merged over the column's "
+    "(docs/plant.md; ignored on hardware)",
+}
+"""The keys every ``[[experiment]]`` table may hold besides its kind's parameters, and what each means."""
+
 REPORT_EXPERIMENT_KINDS: Mapping[str, str] = {
     "table1": "position_step",
     "table2": "force_step",
@@ -158,6 +170,8 @@ class CampaignSpec:
     registers: Mapping[str, float]
     experiments: tuple[ExperimentSpec, ...]
     report: ReportSpec
+    plant_files: Mapping[str, Path] = field(default_factory=dict)
+    """The plant parameter files its columns name: the name as the file gives it -> the file read."""
 
     def column(self, name: str) -> ColumnSpec:
         """The column called ``name`` (KeyError if the campaign has none)."""

@@ -6,6 +6,7 @@
     pneumo-bench campaign check paper                     # validate only: nothing is contacted
     pneumo-bench campaign report results/paper-...        # rebuild report.md/html + summary.json
     pneumo-bench campaign list                            # the built-in campaigns
+    pneumo-bench campaign kinds                           # the experiment kinds and their parameters
 
 Without ``--port`` both columns run on the built-in emulator (linear plant for "simulation", nonlinear for
 "experiment"); with ``--port`` the experiment column runs on the board there. Exit codes: 0 every run
@@ -54,6 +55,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p_run.add_argument(
         "--out", type=Path, metavar="DIR", help="results directory (default results/<name>-<time>/)"
     )
+    p_run.add_argument(
+        "--plant-params",
+        type=Path,
+        metavar="FILE",
+        help="plant parameter file (docs/plant.md) for every emulated column of its plant kind; the "
+        "columns' and experiments' own plant_params are merged over it (resume keeps it)",
+    )
     _connection(p_run)
     p_run.set_defaults(func=_run)
 
@@ -82,6 +90,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p_list = sub.add_parser("list", help="the built-in campaigns")
     p_list.add_argument("--json", action="store_true", help="print them as JSON")
     p_list.set_defaults(func=_list)
+
+    p_kinds = sub.add_parser(
+        "kinds",
+        help="the experiment kinds a campaign may name: their parameters, units, ranges and defaults",
+        description="Every experiment kind, what it does and its parameters (generated from the kinds).",
+    )
+    how = p_kinds.add_mutually_exclusive_group()
+    how.add_argument("--json", action="store_true", help="print them as JSON")
+    how.add_argument("--markdown", action="store_true", help="print the page docs/campaign-kinds.md")
+    p_kinds.set_defaults(func=_kinds)
     parser.set_defaults(func=lambda args: _usage(parser))
 
 
@@ -108,13 +126,23 @@ def _connection(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
 
 
-def load_checked(text: str | Path, *, hardware: bool = False) -> CampaignSpec:
+def load_checked(
+    text: str | Path,
+    *,
+    hardware: bool = False,
+    plant_file: Path | None = None,
+    plant_files: dict[str, Path] | None = None,
+) -> CampaignSpec:
     """The campaign ``text`` names (a built-in name or a file), validated, its plant parameters included
-    (UsageError)."""
+    (UsageError); ``plant_file``: ``--plant-params`` (bench.campaign.plants); ``plant_files``: where the
+    plant parameter files it names are (a results folder's copies)."""
     from bench.campaign.loader import load_campaign
+    from bench.campaign.plants import with_plant_file
     from bench.campaigns import check_plants, resolve_campaign
 
-    spec = load_campaign(resolve_campaign(text))
+    spec = load_campaign(resolve_campaign(text), plant_files=plant_files)
+    if plant_file is not None:
+        spec = with_plant_file(spec, plant_file, hardware=hardware)
     check_plants(spec, hardware=hardware)
     return spec
 
@@ -124,13 +152,17 @@ def _run(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir, default_out_dir
 
     try:
-        spec = load_checked(args.file, hardware=args.port is not None)
+        spec = load_checked(args.file, hardware=args.port is not None, plant_file=args.plant_params)
         out = args.out if args.out is not None else default_out_dir(spec)
-        results = ResultsDir.create(out, spec, args.port)
+        results = ResultsDir.create(out, spec, args.port, args.plant_params)
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
-    return run(_execute(spec, results, args))
+    try:
+        return run(_execute(spec, results, args))
+    finally:
+        # refused, busy or interrupted before any run recorded: no results folder left to refuse a retry
+        results.discard_if_unused()
 
 
 def _resume(args: argparse.Namespace) -> int:
@@ -139,7 +171,12 @@ def _resume(args: argparse.Namespace) -> int:
     try:
         results = ResultsDir.open(args.dir)
         port = args.port if args.port is not None else results.info().get("port")
-        spec = load_checked(results.campaign_copy, hardware=port is not None)
+        spec = load_checked(
+            results.campaign_copy,
+            hardware=port is not None,
+            plant_file=results.plant_params_file(),
+            plant_files=results.plant_files(),
+        )
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
@@ -171,7 +208,7 @@ def _report(args: argparse.Namespace) -> int:
 
     try:
         results = ResultsDir.open(args.dir)
-        spec = load_campaign(results.campaign_copy)
+        spec = load_campaign(results.campaign_copy, plant_files=results.plant_files())
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
@@ -180,6 +217,16 @@ def _report(args: argparse.Namespace) -> int:
         print_json({"report": str(files.markdown), "html": str(files.html), "summary": str(files.summary)})
     else:
         print(files.markdown)
+    return EXIT_OK
+
+
+def _kinds(args: argparse.Namespace) -> int:
+    from bench.campaign.kinds_reference import reference, render_markdown, render_text
+
+    if args.json:
+        print_json(reference())
+    else:
+        sys.stdout.write(render_markdown() if args.markdown else render_text())
     return EXIT_OK
 
 
