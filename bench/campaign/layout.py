@@ -3,6 +3,7 @@
     results/<campaign>-<timestamp>/
         campaign.toml          the campaign file as it was run (resume reads this copy)
         campaign.json          where it came from, its sha256, the port, when it started
+        plant-files/           copies of the plant parameter files it names and of --plant-params
         runs/<column>/<experiment>[.<variant>].r<k>.db      one SQLite database per run
         runs/<column>/csv/...  the CSV export of each completed run
         runs/<column>/<stem>.interrupted-<n>.db             earlier attempts that did not complete
@@ -13,6 +14,7 @@ The databases are the record: a run is done when its database holds a run with s
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 from datetime import UTC, datetime
@@ -30,6 +32,9 @@ CAMPAIGN_COPY = "campaign.toml"
 CAMPAIGN_INFO = "campaign.json"
 RUNS_DIR = "runs"
 CSV_DIR = "csv"
+PLANT_FILES_DIR = "plant-files"
+RUN_PLANTS_DIR = "plants"
+"""The emulator's plant parameter files of the runs (bench.campaign.runner)."""
 DEFAULT_RESULTS_ROOT = Path("results")
 
 
@@ -46,28 +51,87 @@ class ResultsDir:
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
+        self._created_root = False
+        """This process made the folder itself (:meth:`discard_if_unused` may remove it)."""
 
     # --- creation and reopening -------------------------------------------------------------------------
     @classmethod
-    def create(cls, root: Path, spec: CampaignSpec, port: str | None) -> ResultsDir:
-        """Make the directory (it must not hold another campaign) and store the campaign file's copy."""
+    def create(
+        cls, root: Path, spec: CampaignSpec, port: str | None, plant_file: Path | None = None
+    ) -> ResultsDir:
+        """Make the directory (it must not hold another campaign) and store copies of the campaign file, of
+        the plant parameter files it names and of ``plant_file`` (``campaign run --plant-params``); an
+        unusable folder (a file there, a name too long, no permission) is refused naming it."""
         out = cls(root)
         if (out.root / CAMPAIGN_INFO).exists():
             raise CampaignError(
                 out.root, "", "already holds a campaign's results: use 'campaign resume' on it"
             )
-        out.root.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(spec.path, out.campaign_copy)
-        info = {
-            "name": spec.name,
-            "source": str(spec.path.resolve()),
-            "sha256": spec.sha256,
-            "port": port,
-            "started_at": datetime.now(UTC).isoformat(timespec="seconds"),
-            "package_version": package_version(),
-        }
-        out.info_path.write_text(json.dumps(info, indent=2) + "\n")
+        try:
+            out._created_root = not out.root.exists()
+            out.root.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(spec.path, out.campaign_copy)
+            files = enumerate(spec.plant_files.items())
+            copies = {name: out._keep(path, f"{i}-{path.name}") for i, (name, path) in files}
+            given = None
+            if plant_file is not None:
+                given = {
+                    "source": str(plant_file.resolve()),
+                    "copy": out._keep(plant_file, f"cli-{plant_file.name}"),
+                }
+            info = {
+                "name": spec.name,
+                "source": str(spec.path.resolve()),
+                "sha256": spec.sha256,
+                "port": port,
+                "started_at": datetime.now(UTC).isoformat(timespec="seconds"),
+                "package_version": package_version(),
+                "plant_files": copies,
+                "plant_params_file": given,
+            }
+            out.info_path.write_text(json.dumps(info, indent=2) + "\n")
+        except OSError as exc:
+            out.discard_if_unused()
+            raise CampaignError(
+                out.root, "", f"cannot be used as the results folder: {exc.strerror or exc}"
+            ) from None
         return out
+
+    def _keep(self, path: Path, name: str) -> str:
+        """Copy ``path`` into the plant files folder as ``name``; its path relative to the root."""
+        folder = self.root / PLANT_FILES_DIR
+        folder.mkdir(exist_ok=True)
+        shutil.copyfile(path, folder / name)
+        return f"{PLANT_FILES_DIR}/{name}"
+
+    def plant_files(self) -> dict[str, Path]:
+        """The copies of the plant parameter files the campaign names, by the name it gives them (what
+        ``load_campaign(..., plant_files=)`` reads on a resume)."""
+        return {name: self.root / rel for name, rel in (self.info().get("plant_files") or {}).items()}
+
+    def plant_params_file(self) -> Path | None:
+        """The copy of the run's ``--plant-params`` file (None: it had none)."""
+        given = self.info().get("plant_params_file")
+        return None if not given else self.root / given["copy"]
+
+    def has_runs(self) -> bool:
+        """True when any run database (an attempt set aside included) is in the folder."""
+        runs = self.root / RUNS_DIR
+        return runs.is_dir() and any(runs.rglob("*.db"))
+
+    def discard_if_unused(self) -> bool:
+        """Remove what :meth:`create` (and the runner's set-up) wrote when no run got as far as its
+        database: a refused or busy start leaves no results folder behind, so the same command can be
+        run again into it. Only a folder created by this object; True when it removed something."""
+        if not self._created_root or self.has_runs():
+            return False
+        for name in (CAMPAIGN_COPY, CAMPAIGN_INFO):
+            (self.root / name).unlink(missing_ok=True)
+        for name in (PLANT_FILES_DIR, RUN_PLANTS_DIR, RUNS_DIR):
+            shutil.rmtree(self.root / name, ignore_errors=True)
+        with contextlib.suppress(OSError):  # not empty: something else is in it (a calibration record)
+            self.root.rmdir()
+        return True
 
     @classmethod
     def open(cls, root: Path) -> ResultsDir:

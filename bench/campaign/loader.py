@@ -6,7 +6,9 @@ The file's layout (see ``bench/campaigns/paper.toml`` for a full example)::
     [campaign]                      name (required), description, board, seed, telemetry_period_ticks
     [columns.simulation]            plant = "linear" | "nonlinear", registers = { NAME = value, ... }
     [columns.experiment]            the same; with --port the experiment column runs on that hardware
-                                    plant_params = { mechanics = { mounting = "vertical" } } (emulator)
+                                    plant_params = { mechanics = { mounting = "vertical" } } (emulator),
+                                    or a plant parameter file: plant_params = "my_cylinder.toml"
+                                    (TOML or JSON, relative to the campaign file; docs/plant.md)
     [columns.paper_law]             the same, reported beside the experiment and not gated (--port too)
                                     calibrate_valves = true: measure the valves first (nonlinear, hardware)
     [device]                        NAME = value: actuator registers written (idle) before every experiment
@@ -29,6 +31,7 @@ from bench.campaign.errors import CampaignError
 from bench.campaign.registers import RegisterSettingError, bank_settings, check_settings
 from bench.campaign.schema import (
     COLUMNS,
+    EXPERIMENT_KEYS,
     REPORT_EXPERIMENT_KINDS,
     CampaignSpec,
     ColumnSpec,
@@ -38,7 +41,7 @@ from bench.campaign.schema import (
 from bench.experiments.catalog import KINDS
 from bench.experiments.params import ParamError, check_params
 from bench.launcher import DEFAULT_SEED, PLANTS
-from bench.tomlfile import read_toml
+from bench.tomlfile import read_data, read_toml
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
 
 MAX_REPEATS: int = 100
@@ -57,6 +60,11 @@ Compliance)."""
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 """Campaign and experiment names: lower case, digits, '_' and '-' (they become file names)."""
 
+MAX_NAME_CHARS: int = 64
+"""Longest campaign or experiment name: a results folder is named ``<campaign>-<time>`` and a run's
+database ``<experiment>.<variant>.r<k>.interrupted-<n>.db-wal``, within the 255 bytes a file name may
+have."""
+
 TOP_LEVEL = ("campaign", "columns", "device", "gains", "report", "experiment")
 CAMPAIGN_KEYS = ("name", "description", "board", "seed", "telemetry_period_ticks")
 COLUMN_KEYS = ("plant", "registers", "plant_params", "calibrate_valves")
@@ -69,7 +77,7 @@ REPORT_KEYS = (
     "compliance",
     "deflection_delays_s",
 )
-EXPERIMENT_COMMON = ("name", "kind", "repeats", "columns", "registers", "plant_params")
+EXPERIMENT_COMMON = tuple(EXPERIMENT_KEYS)
 
 REMOVED_REPORT_KEYS = {
     "table3_metric": "Table 3 is compared on the peak deflection read from the samples; the fitted static "
@@ -79,10 +87,12 @@ REMOVED_REPORT_KEYS = {
 
 
 class _Ctx:
-    """Error construction bound to one file."""
+    """Error construction bound to one file, and the plant parameter files it names."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, plant_files: Mapping[str, Path] | None = None) -> None:
         self.path = path
+        self.given_files = dict(plant_files or {})
+        self.plant_files: dict[str, Path] = {}
 
     def error(self, key: str, reason: str) -> CampaignError:
         return CampaignError(self.path, key, reason)
@@ -112,6 +122,10 @@ class _Ctx:
 
     def name(self, value: Any, key: str) -> str:
         text = self.string(value, key)
+        if len(text) > MAX_NAME_CHARS:
+            raise self.error(
+                key, f"is {len(text)} characters long, at most {MAX_NAME_CHARS} (it names files and folders)"
+            )
         if not NAME_PATTERN.match(text):
             raise self.error(key, f"{text!r} must be lower case letters, digits, '_' or '-' (a file name)")
         return text
@@ -119,9 +133,28 @@ class _Ctx:
     def plant_params(self, table: Any, key: str) -> dict[str, Any]:
         """Plant parameter overrides: a table (its keys are checked by the emulator when it starts)."""
         if not isinstance(table, dict):
-            raise self.error(key, f"must be a table of plant parameters, got {type(table).__name__}")
+            raise self.error(
+                key, f"must be a table of plant parameters or a file's name, got {type(table).__name__}"
+            )
         if "kind" in table:
             raise self.error(f"{key}.kind", "is set by the column's plant, not here")
+        return table
+
+    def plant_file(self, name: str, key: str, plant: str) -> dict[str, Any]:
+        """The tables of the plant parameter file a column names (relative to the campaign file, unless
+        the file was given, e.g. a results folder's copy); its ``kind``, if stated, must be the column's
+        plant."""
+        path = self.given_files.get(name, self.path.parent / name)
+        try:
+            table, _ = read_data(path, CampaignError)
+        except CampaignError as exc:
+            where = f"{exc.key}: " if exc.key else ""
+            raise self.error(key, f"plant parameter file {str(path)!r}: {where}{exc.reason}") from None
+        kind = table.pop("kind", plant)
+        if kind != plant:
+            what = f"plant parameter file {str(path)!r} describes a {kind!r} plant"
+            raise self.error(key, f"{what}, the column runs {plant!r}")
+        self.plant_files[name] = path
         return table
 
     def registers(self, table: Any, key: str) -> dict[str, float]:
@@ -133,11 +166,13 @@ class _Ctx:
             raise self.error(f"{key}.{exc.key}", exc.reason) from None
 
 
-def load_campaign(path: Path | str) -> CampaignSpec:
-    """Parse and validate the campaign file at ``path`` (nothing is contacted or moved)."""
+def load_campaign(path: Path | str, *, plant_files: Mapping[str, Path] | None = None) -> CampaignSpec:
+    """Parse and validate the campaign file at ``path`` (nothing is contacted or moved). ``plant_files``:
+    where the plant parameter files it names are, by the name it gives them (a results folder keeps copies;
+    default: relative to the campaign file)."""
     p = Path(path)
     data, sha256 = read_toml(p, CampaignError)
-    return parse_campaign(data, p, sha256)
+    return parse_campaign(data, p, sha256, plant_files=plant_files)
 
 
 def _columns(ctx: _Ctx, data: Mapping[str, Any]) -> tuple[ColumnSpec, ...]:
@@ -165,7 +200,10 @@ def _columns(ctx: _Ctx, data: Mapping[str, Any]) -> tuple[ColumnSpec, ...]:
             raise ctx.error(
                 f"{key}.calibrate_valves", "the linear plant of eq (6)/(7) has no valves to calibrate"
             )
-        params = ctx.plant_params(col.get("plant_params", {}), f"{key}.plant_params")
+        given = col.get("plant_params", {})
+        if isinstance(given, str):
+            given = ctx.plant_file(given, f"{key}.plant_params", plant)
+        params = ctx.plant_params(given, f"{key}.plant_params")
         out.append(ColumnSpec(name, plant, regs, params, calibrate_valves=calibrate))
     return tuple(out)
 
@@ -261,9 +299,12 @@ def _report(ctx: _Ctx, data: Mapping[str, Any], experiments: tuple[ExperimentSpe
     )
 
 
-def parse_campaign(data: Mapping[str, Any], path: Path, sha256: str) -> CampaignSpec:
-    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``)."""
-    ctx = _Ctx(path)
+def parse_campaign(
+    data: Mapping[str, Any], path: Path, sha256: str, *, plant_files: Mapping[str, Path] | None = None
+) -> CampaignSpec:
+    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``); ``plant_files``: see
+    :func:`load_campaign`."""
+    ctx = _Ctx(path, plant_files)
     ctx.only(data, TOP_LEVEL, "")
     head = ctx.table(data, "campaign", "campaign")
     ctx.only(head, CAMPAIGN_KEYS, "campaign.")
@@ -312,4 +353,5 @@ def parse_campaign(data: Mapping[str, Any], path: Path, sha256: str) -> Campaign
         registers=registers,
         experiments=experiments,
         report=report,
+        plant_files=dict(ctx.plant_files),
     )

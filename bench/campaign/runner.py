@@ -22,7 +22,7 @@ from typing import Any
 
 from bench.calibration.document import calibration_document
 from bench.calibration.model import VelocityModel, eq6_model, velocity_model
-from bench.campaign.layout import ResultsDir
+from bench.campaign.layout import RUN_PLANTS_DIR, ResultsDir
 from bench.campaign.progress import ConsoleProgress
 from bench.campaign.schema import HARDWARE_COLUMNS, CampaignSpec, ColumnSpec, ExperimentSpec, RunSpec
 from bench.client import BoardClient
@@ -41,7 +41,7 @@ from protocol.constants import DEFAULT_BAUD, TICK_PERIOD_S, Mode
 EMULATOR_SPEED = "max"
 """The built-in emulator runs in lockstep, as fast as the bench grants ticks."""
 
-PLANTS_DIR = "plants"
+PLANTS_DIR = RUN_PLANTS_DIR
 """Folder of the results directory holding the plant parameter files given to the emulator."""
 
 PLANT_FILE_HASH_CHARS = 10

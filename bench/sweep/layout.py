@@ -3,6 +3,7 @@
 results/sweeps/<name>-<UTC time>/
     sweep.toml      the sweep file as it was run (resume and report read this copy)
     campaign.toml   its base campaign, likewise
+    plant-files/    the plant parameter files the base campaign names, likewise
     sweep.json      the manifest: sources and hashes, code and firmware versions, the parameters' types,
                     the metrics, the nominal run, each run or resume of the sweep
     rows/           the rows, Parquet (bench.sweep.store)
@@ -24,6 +25,7 @@ from bench.sweep.spec import SweepSpec, load_sweep
 
 SWEEP_COPY = "sweep.toml"
 CAMPAIGN_COPY = "campaign.toml"
+PLANT_FILES_DIR = "plant-files"
 MANIFEST = "sweep.json"
 DEFAULT_SWEEPS_ROOT = Path("results") / "sweeps"
 
@@ -64,13 +66,23 @@ class SweepDir:
 
     @classmethod
     def create(cls, root: Path, spec: SweepSpec, manifest: dict[str, Any]) -> SweepDir:
-        """Make the directory, copy the sweep and campaign files into it and write the manifest."""
+        """Make the directory, copy the sweep and campaign files (and the plant parameter files the
+        campaign names) into it and write the manifest; a folder that cannot be made is refused."""
         cls.check_free(root)
         out = cls(root)
-        out.root.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(spec.path, out.sweep_copy)
-        shutil.copyfile(spec.campaign_path, out.campaign_copy)
-        out.write_manifest(manifest)
+        try:
+            out.root.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(spec.path, out.sweep_copy)
+            shutil.copyfile(spec.campaign_path, out.campaign_copy)
+            copies: dict[str, str] = {}
+            for i, (name, path) in enumerate(spec.campaign.plant_files.items()):
+                (out.root / PLANT_FILES_DIR).mkdir(exist_ok=True)
+                copies[name] = f"{PLANT_FILES_DIR}/{i}-{path.name}"
+                shutil.copyfile(path, out.root / copies[name])
+            out.write_manifest({**manifest, "plant_files": copies})
+        except OSError as exc:
+            reason = f"cannot be used as the sweep's folder: {exc.strerror or exc}"
+            raise SweepError(root, "", reason) from None
         return out
 
     @classmethod
@@ -94,5 +106,11 @@ class SweepDir:
 
     def load_spec(self) -> SweepSpec:
         """The sweep as this directory holds it (its own copies of both files, its task budget)."""
-        budget = self.manifest().get("max_tasks")
-        return load_sweep(self.sweep_copy, campaign_path=self.campaign_copy, max_tasks=budget)
+        manifest = self.manifest()
+        files = {name: self.root / rel for name, rel in (manifest.get("plant_files") or {}).items()}
+        return load_sweep(
+            self.sweep_copy,
+            campaign_path=self.campaign_copy,
+            max_tasks=manifest.get("max_tasks"),
+            plant_files=files,
+        )

@@ -21,18 +21,18 @@ the refusal: that is what a design sweep finds out).
 
 from __future__ import annotations
 
-import hashlib
+import copy
 import math
 import re
 import tempfile
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from bench.campaign.errors import CampaignError
-from bench.campaign.loader import load_campaign
+from bench.campaign.loader import MAX_NAME_CHARS as MAX_CAMPAIGN_NAME_CHARS
+from bench.campaign.loader import parse_campaign
 from bench.campaign.schema import CampaignSpec, RunSpec
 from bench.sweep import sampling
 from bench.sweep.catalog import metric_catalog
@@ -91,6 +91,12 @@ campaign runs tens of times faster than real time: a task slower than real time 
 
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 """Sweep names: lower case, digits, '_' and '-' (they become directory names)."""
+
+NOMINAL_SUFFIX = "-nominal"
+"""The nominal campaign's name is the sweep's with this; a task's with ``-t<index>`` (no longer)."""
+
+MAX_NAME_CHARS: int = MAX_CAMPAIGN_NAME_CHARS - len(NOMINAL_SUFFIX)
+"""Longest sweep name: its tasks' campaigns are named after it (bench.campaign.loader.MAX_NAME_CHARS)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,7 +229,7 @@ class SweepSpec:
         """The base campaign cut to the sweep's column and experiments, nothing varied (its own seed)."""
         return task_campaign(
             self.campaign_data,
-            name=f"{self.name}-nominal",
+            name=f"{self.name}{NOMINAL_SUFFIX}",
             seed=self.campaign.seed,
             column=self.column,
             experiments=self.experiments,
@@ -287,31 +293,43 @@ class _Ctx:
 
 
 def load_sweep(
-    path: Path | str, campaign_path: Path | str | None = None, *, max_tasks: int | None = None
+    path: Path | str,
+    campaign_path: Path | str | None = None,
+    *,
+    max_tasks: int | None = None,
+    plant_files: Mapping[str, Path] | None = None,
 ) -> SweepSpec:
     """Parse and validate the sweep file at ``path`` (nothing runs, nothing is written). ``campaign_path``
-    replaces the file's ``campaign`` (a sweep directory resumes from its own copy); ``max_tasks``: run only
-    that many of its points (:attr:`SweepSpec.indices`)."""
+    replaces the file's ``campaign`` and ``plant_files`` the plant parameter files it names (a sweep
+    directory resumes from its own copies); ``max_tasks``: run only that many of its points
+    (:attr:`SweepSpec.indices`)."""
     p = Path(path)
     data, sha256 = read_toml(p, SweepError)
-    return parse_sweep(data, p, sha256, campaign_path, max_tasks=max_tasks)
+    return parse_sweep(data, p, sha256, campaign_path, max_tasks=max_tasks, plant_files=plant_files)
 
 
 def _base_campaign(
-    ctx: _Ctx, head: Mapping[str, Any], override: Path | str | None
+    ctx: _Ctx,
+    head: Mapping[str, Any],
+    override: Path | str | None,
+    plant_files: Mapping[str, Path] | None,
 ) -> tuple[Path, CampaignSpec, dict[str, Any], str]:
+    """The base campaign as its loader validates it, and its table as the tasks' campaigns start from: one
+    read of the file, and a column's plant parameter file replaced by its tables (a task's campaign then
+    holds everything it runs, wherever its worker is)."""
     if "campaign" not in head:
         raise ctx.error("sweep.campaign", "required: the base campaign file, relative to this file")
     given = ctx.string(head["campaign"], "sweep.campaign")
     path = Path(override) if override is not None else (ctx.path.parent / given)
     try:
-        spec = load_campaign(path)
-        raw = path.read_bytes()  # the bytes the loader read (it reports a file it cannot read itself)
-    except (CampaignError, OSError) as exc:
+        data, sha256 = read_toml(path, CampaignError)
+        spec = parse_campaign(copy.deepcopy(data), path, sha256, plant_files=plant_files)
+    except CampaignError as exc:
         raise ctx.error("sweep.campaign", f"the base campaign is refused: {exc}") from None
-    if hashlib.sha256(raw).hexdigest() != spec.sha256:
-        raise ctx.error("sweep.campaign", f"{path} changed while it was read")
-    return path, spec, tomllib.loads(raw.decode("utf-8")), spec.sha256
+    for column in spec.columns:
+        if isinstance(data["columns"][column.name].get("plant_params"), str):
+            data["columns"][column.name]["plant_params"] = copy.deepcopy(dict(column.plant_params))
+    return path, spec, data, sha256
 
 
 def _column_and_experiments(
@@ -529,9 +547,10 @@ def parse_sweep(
     campaign_path: Path | str | None = None,
     *,
     max_tasks: int | None = None,
+    plant_files: Mapping[str, Path] | None = None,
 ) -> SweepSpec:
-    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``); ``max_tasks``: see
-    :func:`load_sweep`."""
+    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``); ``max_tasks`` and
+    ``plant_files``: see :func:`load_sweep`."""
     ctx = _Ctx(path)
     ctx.only(data, TOP_LEVEL, "")
     head = ctx.table(data, "sweep")
@@ -539,12 +558,16 @@ def parse_sweep(
     if "name" not in head:
         raise ctx.error("sweep.name", "required")
     name = ctx.string(head["name"], "sweep.name")
+    if len(name) > MAX_NAME_CHARS:
+        raise ctx.error(
+            "sweep.name", f"is {len(name)} characters long, at most {MAX_NAME_CHARS} (it names folders)"
+        )
     if not NAME_PATTERN.match(name):
         raise ctx.error(
             "sweep.name", f"{name!r} must be lower case letters, digits, '_' or '-' (a directory)"
         )
     description = ctx.string(head.get("description", ""), "sweep.description")
-    cpath, campaign, campaign_data, campaign_sha = _base_campaign(ctx, head, campaign_path)
+    cpath, campaign, campaign_data, campaign_sha = _base_campaign(ctx, head, campaign_path, plant_files)
     column, experiments = _column_and_experiments(ctx, head, campaign)
     plant = campaign.column(column).plant
     if "sampler" not in head:
