@@ -125,10 +125,11 @@ class NoAnswer(DeviceError):
         head = f"no answer from 0x{address:02X} to {what} after {attempts} attempts"
         head += f" ({timeout_s:.3f} s in all)"
         if answered or damaged:
-            counts = (
-                f"on this link so far {answered} of {requests} requests answered, {retries} attempts "
-                f"retried, {damaged} frames received damaged"
-            )
+            counts = f"{damaged} frames received damaged"
+            if requests:
+                counts = f"{answered} of {requests} earlier requests answered, {retries} retries; " + counts
+            else:
+                counts = f"no request answered yet; {counts}"
             why = (
                 f"the link is losing frames ({counts}): check the cable and its connectors, interference "
                 "and the baud rate at both ends (on the emulator: its link faults, LINK_DROP_PPM and "

@@ -63,7 +63,13 @@ class ResultsDir:
         the plant parameter files it names and of ``plant_file`` (``campaign run --plant-params``); an
         unusable folder (a file there, a name too long, no permission) is refused naming it."""
         out = cls(root)
-        if (out.root / CAMPAIGN_INFO).exists():
+        try:
+            held = (out.root / CAMPAIGN_INFO).exists()
+        except OSError as exc:  # a name too long for the file system, a component that is a file
+            raise CampaignError(
+                out.root, "", f"cannot be used as the results folder: {exc.strerror}"
+            ) from None
+        if held:
             raise CampaignError(
                 out.root, "", "already holds a campaign's results: use 'campaign resume' on it"
             )

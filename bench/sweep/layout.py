@@ -61,7 +61,11 @@ class SweepDir:
     @classmethod
     def check_free(cls, root: Path) -> None:
         """Refuse a directory that already holds a sweep (before anything is run)."""
-        if (Path(root) / MANIFEST).exists():
+        try:
+            held = (Path(root) / MANIFEST).exists()
+        except OSError as exc:  # a name too long for the file system, a component that is a file
+            raise SweepError(root, "", f"cannot be used as the sweep's folder: {exc.strerror}") from None
+        if held:
             raise SweepError(root, "", "already holds a sweep's results: use 'sweep resume' on it")
 
     @classmethod
