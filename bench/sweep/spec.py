@@ -87,7 +87,12 @@ MAX_WORST = 100
 
 TIMEOUT_START_S: float = 30.0
 """Default per-task timeout: this for starting the emulators, plus the task's device time (a lockstep
-campaign runs tens of times faster than real time: a task slower than real time is stuck)."""
+campaign runs tens of times faster than real time: a task slower than real time is stuck), plus
+:data:`CALIBRATION_DEVICE_S` when the column calibrates its valves first."""
+
+CALIBRATION_DEVICE_S: float = 150.0
+"""Device time allowed for the valve calibration a column may make before its first run (the procedure ends
+on what it measures: 80-100 s on the default plant and at the robustness sweep's corners)."""
 
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 """Sweep names: lower case, digits, '_' and '-' (they become directory names)."""
@@ -208,7 +213,7 @@ class SweepSpec:
     @property
     def default_timeout_s(self) -> float:
         """The timeout a task gets when the file states none (:data:`TIMEOUT_START_S`)."""
-        return TIMEOUT_START_S + self.task_device_s()
+        return default_timeout_s(self.campaign, self.column, self.runs())
 
     def point(self, i: int) -> tuple[tuple[Target, Any], ...]:
         """(target, value) of every parameter at point ``i``."""
@@ -240,6 +245,13 @@ class SweepSpec:
     def varies_design(self) -> bool:
         """True when a gain design is varied (a design sweep: the report draws the Pareto front)."""
         return any(p.target.section == "gains" for p in self.parameters)
+
+
+def default_timeout_s(campaign: CampaignSpec, column: str, runs: Sequence[RunSpec]) -> float:
+    """The timeout of a task of ``runs`` on ``column`` when the sweep file states none (see
+    :data:`TIMEOUT_START_S`)."""
+    calibration = CALIBRATION_DEVICE_S if campaign.column(column).calibrate_valves else 0.0
+    return TIMEOUT_START_S + calibration + sum(r.plan().device_s for r in runs)
 
 
 def run_label(run: RunSpec) -> str:
@@ -589,7 +601,7 @@ def parse_sweep(
     criteria = _criteria(ctx, data, catalog)
     worst, pareto = _report(ctx, data, catalog)
     design = _design(ctx, head, sampler, params, seed)
-    timeout_s = TIMEOUT_START_S + sum(r.plan().device_s for r in runs)
+    timeout_s = default_timeout_s(campaign, column, runs)
     if "timeout_s" in head:
         timeout_s = ctx.number(head["timeout_s"], "sweep.timeout_s")
         if timeout_s <= 0:
