@@ -120,6 +120,11 @@ def test_the_design_sweep_runs_every_task_on_a_budget(design_run: tuple) -> None
     assert summary["statuses"]["timeout"] == 0
     assert "Pareto front" in (out / "report.md").read_text()
     assert_report(out, summary, done)
+    # resume keeps the budget: every task of it has its row, nothing runs again
+    resumed = bench("sweep", "resume", str(out), "--workers", "1", "--json")
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    again = json.loads(resumed.stdout.strip().splitlines()[-1])
+    assert (again["tasks"], again["skipped"], again["recorded"]) == (BUDGET, BUDGET, 0)
 
 
 def test_docs_sweeps_examples_run_with_the_sweep_extra(robustness_run: tuple) -> None:
