@@ -3,9 +3,11 @@
     python3 benchmarks/bench_sweep.py                 # 12 tasks, 3 repeats, every core (under 5 minutes)
     python3 benchmarks/bench_sweep.py --tasks 32 --repeats 5 --workers 2
 
-Each task is the paper's position step (the built-in paper.toml, Table 1: 7 s of device time) on the nonlinear
-plant with a random viscous friction, exactly as ``sweep run`` runs it. Each repeat measures, interleaved so
-that the load of a shared machine falls on all alike:
+Each task is the paper's position step (the built-in paper.toml, Table 1: 20 s of device time) on the
+nonlinear plant with a random viscous friction, exactly as ``sweep run`` runs it, but without the valve
+calibration paper.toml's experiment column makes before its first run (80-100 s of device time of open-loop
+probes: it would be most of every task, and it is not what a sweep adds). Each repeat measures, interleaved
+so that the load of a shared machine falls on all alike:
 
 1. bare loops: one pure-Python CPU loop (about a second) in one warm process, then the same loop in N warm
    processes at once, before the sweeps and again after them (averaged): their speed-up N t_1 / t_N is what
@@ -48,6 +50,7 @@ if __package__ in (None, ""):  # run as a script from a checkout: make the proje
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "bench" / "campaigns" / "paper.toml"
+CALIBRATION_LINE = "calibrate_valves = true\n"
 LOOP_TARGET_S = 1.0
 """Length of one bare loop on an idle core."""
 DASK_START_TIMEOUT_S = 120.0
@@ -76,11 +79,21 @@ def bare_loops(pool: Any, iterations: int, n: int) -> float:
     return time.perf_counter() - t0
 
 
+def base_campaign(folder: Path) -> Path:
+    """paper.toml without its experiment column's valve calibration (see the module docstring)."""
+    text = PAPER.read_text()
+    if CALIBRATION_LINE not in text:
+        raise SystemExit(f"{PAPER} no longer holds {CALIBRATION_LINE.strip()!r}: update the benchmark")
+    path = folder / "paper-uncalibrated.toml"
+    path.write_text(text.replace(CALIBRATION_LINE, ""))
+    return path
+
+
 def sweep_file(folder: Path, tasks: int) -> Path:
     text = f"""
 [sweep]
 name = "bench"
-campaign = "{PAPER}"
+campaign = "{base_campaign(folder)}"
 column = "experiment"
 experiments = ["position_step"]
 sampler = "random"
