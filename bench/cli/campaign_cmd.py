@@ -314,7 +314,10 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
             try:
                 result = await sink.publisher.unless_refused(campaign)
             except BrokerRefused as exc:
-                kept = f"the runs completed are kept ('pneumo-bench campaign resume {results.root}')"
+                if results.has_runs():
+                    kept = f"the runs completed are kept ('pneumo-bench campaign resume {results.root}')"
+                else:  # the folder is removed on the way out: the same command runs again into it
+                    kept = "no run was recorded: run the same command again"
                 fail(f"--mqtt: {exc}; {kept}")
                 return EXIT_USAGE
     finally:

@@ -65,8 +65,11 @@ def test_a_campaign_stops_early_with_exit_2_when_the_broker_refuses_it(
     )  # fmt: skip
     assert done.returncode == 2, done.stderr[-2000:]
     assert "--mqtt: MQTT broker" in done.stderr and "refused the connection 3 times" in done.stderr
-    assert "campaign resume" in done.stderr and "wrong" not in done.stderr
+    assert "wrong" not in done.stderr
     runs = sorted((out / "runs").rglob("*.db"))
     assert len(runs) < 10  # it stopped within seconds, not after the 100 runs
-    assert (out / "campaign.json").is_file()  # the folder stays resumable
+    if runs:  # the folder stays resumable, and the message says how
+        assert (out / "campaign.json").is_file() and "campaign resume" in done.stderr
+    else:  # nothing recorded: no folder left to refuse the same command, and the message says so
+        assert not out.exists() and "run the same command again" in done.stderr
     assert not (out / "report.md").exists()
