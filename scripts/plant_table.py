@@ -2,7 +2,7 @@
 value, its physical range and source (emulator/plant/ranges.py for what a fit may move; the fixed ones'
 sources below). ``--check docs/plant.md`` exits 1 when the file's table differs from the code's.
 
-Usage: ``python3 scripts/plant_table.py [--check docs/plant.md]``
+Usage: ``python3 scripts/plant_table.py [--check docs/plant.md | --write docs/plant.md]``
 """
 
 from __future__ import annotations
@@ -73,17 +73,23 @@ def table() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", type=Path, metavar="FILE", help="compare with the table in FILE")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--check", type=Path, metavar="FILE", help="compare with the table in FILE")
+    group.add_argument("--write", type=Path, metavar="FILE", help="replace the table in FILE")
     args = parser.parse_args(argv)
     text = table()
-    if args.check is None:
+    if args.check is None and args.write is None:
         print(text)
         return 0
-    doc = args.check.read_text(encoding="utf-8")
+    path = args.check or args.write
+    doc = path.read_text(encoding="utf-8")
     if BEGIN not in doc or END not in doc:
-        print(f"{args.check} has no plant table (markers {BEGIN!r} ... {END!r})", file=sys.stderr)
+        print(f"{path} has no plant table (markers {BEGIN!r} ... {END!r})", file=sys.stderr)
         return 1
     current = doc[doc.index(BEGIN) : doc.index(END) + len(END)]
+    if args.write is not None:
+        path.write_text(doc.replace(current, text), encoding="utf-8")
+        return 0
     if current != text:
         print(f"{args.check}'s plant table differs from the code's; regenerate it", file=sys.stderr)
         return 1

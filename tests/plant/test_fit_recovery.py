@@ -1,11 +1,12 @@
 """``pneumo-bench fit-plant runs`` recovers the parameters of a plant from runs recorded on that plant.
 
 The recordings are real: a small campaign run by ``pneumo-bench campaign run`` on the emulator, its
-plant three parameters away from the default one. The fit starts from the default plant, moves those
-three parameters within a narrowed range (a user who knows the rig's size narrows as much), a small
-population, and must land within 10 % of the truth wherever its own sensitivity ranking says the
-recordings determine the parameter (and the ranking must say so of at least two of them: a test in which
-the data determine nothing would prove nothing).
+plant three parameters away from a fixed base plant (the ``ideal_valves_and_supply`` preset, so that the
+test does not move with the default plant). The fit starts from that base, moves those three parameters
+within a narrowed range (a user who knows the rig's size narrows as much), a small population, and must
+land within 10 % of the truth wherever its own sensitivity ranking says the recordings determine the
+parameter (and the ranking must say so of at least two of them: a test in which the data determine
+nothing would prove nothing).
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ from pathlib import Path
 
 import pytest
 
+from bench.campaign.schema import merge_tables
 from bench.fit.recorded import RecordedTarget
-from emulator import check_plant_params
+from emulator import check_plant_params, plant_preset
+from emulator.plant.presets import preset_path
 from tests.helpers.processes import ENV, bench_argv
 
 TRUTH = {
@@ -28,7 +31,8 @@ TRUTH = {
     "valves.c_exhaust_2_dm3_s_bar": 0.021,
     "valves.c_supply_1_dm3_s_bar": 0.10,
 }
-"""The recorded plant: the default one with these (default 0.0285, 0.0265, 0.077)."""
+"""The recorded plant: the base preset with these (its own: 0.0285, 0.0265, 0.077)."""
+BASE = "ideal_valves_and_supply"
 
 RANGES = {
     "valves.c_exhaust_1_dm3_s_bar": (0.018, 0.05),
@@ -94,7 +98,9 @@ def recordings(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     campaign.write_text(CAMPAIGN, encoding="utf-8")
     results = folder / "results"
     subprocess.run(
-        bench_argv("campaign", "run", str(campaign), "--out", str(results)),
+        bench_argv(
+            "campaign", "run", str(campaign), "--plant-params", str(preset_path(BASE)), "--out", str(results)
+        ),
         env=ENV,
         check=True,
         capture_output=True,
@@ -117,7 +123,7 @@ def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(
     recordings: list[Path], tmp_path: Path
 ) -> None:
     # a run replayed in process on the recorded plant gives the emulator's samples bit for bit
-    truth = {"valves": {k.split(".", 1)[1]: v for k, v in TRUTH.items()}}
+    truth = merge_tables(plant_preset(BASE), {"valves": {k.split(".", 1)[1]: v for k, v in TRUTH.items()}})
     replayed = RecordedTarget.from_paths(recordings).evaluate(truth)
     assert replayed.failures == [] and all(f.value == 0.0 for f in replayed.figures)
     fit = tmp_path / "fit"
@@ -127,6 +133,8 @@ def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(
         *map(str, recordings),
         "--out",
         str(fit),
+        "--base",
+        BASE,
         "--vary",
         ",".join(TRUTH),
         *ranges,
@@ -165,6 +173,8 @@ def test_a_fit_stopped_by_its_budget_resumes_from_its_journal(recordings: list[P
         "--out",
         str(fit),
         *common,
+        "--base",
+        BASE,
         "--budget",
         "6",
         "--workers",
@@ -245,6 +255,8 @@ def test_a_fit_runs_its_evaluations_on_a_dask_cluster(recordings: list[Path], tm
             str(recordings[0]),
             "--out",
             str(fit),
+            "--base",
+            BASE,
             "--vary",
             name,
             "--budget",

@@ -13,6 +13,11 @@ from typing import Any
 
 from emulator.plant.params import load_params
 
+DEFAULT = "ideal_valves_and_supply"
+"""The preset the default plant's values are (``PhysicalParams()``; tests/plant/test_plant_docs.py holds the
+two equal). ``scripts/plant_defaults.py FILE`` makes a fit's plant file the default: it writes the values
+into the parameter dataclasses, the file to the ``paper_fit`` preset and this name to ``paper_fit``."""
+
 PREVIOUS_DEFAULT = "viscous_main_62b62a1"
 """The default plant of main 62b62a1: fast valves, viscous friction 700 N s/m, a 0.18 s force-sensor lag."""
 
