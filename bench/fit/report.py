@@ -144,8 +144,10 @@ def write(
     settings: SearchSettings,
     wall_s: float,
     plant_file: Path,
+    from_journal: int = 0,
 ) -> tuple[Path, Path]:
-    """Write the report's two files into ``out``; their paths."""
+    """Write the report's two files into ``out``; their paths. ``wall_s`` is the last run's wall time,
+    ``from_journal`` how many evaluations it found in the journal of an earlier run (a resumed fit)."""
     figures = final.get("figures") or best.result.get("figures", [])
     front = pareto_front(list(journal.records.values()))
     n = len(space.dimensions)
@@ -158,8 +160,13 @@ def write(
         f"- search: differential evolution, seed {settings.seed}, {n} parameters, population "
         f"{settings.population(n)}, {evaluations} evaluations"
         + (f" (budget {settings.budget})" if settings.budget else ""),
-        f"- wall time: {wall_s / 60:.1f} min in all; one evaluation "
-        f"{sum(per_eval) / max(1, len(per_eval)):.2f} s of a worker on average (a losing candidate stops "
+        (
+            f"- wall time: {wall_s / 60:.1f} min in all; one evaluation "
+            if not from_journal
+            else f"- wall time: {wall_s / 60:.1f} min in the last run, which found {from_journal} "
+            "evaluations in the journal of an earlier one (that run's time not counted); one evaluation "
+        )
+        + f"{sum(per_eval) / max(1, len(per_eval)):.2f} s of a worker on average (a losing candidate stops "
         "early)",
         "- best loss (the fitted figures' summed penalties; 1 = one figure at its tolerance): "
         f"{best.loss:.4g}; measured again with the held-out figures: {final.get('loss', math.nan):.4g}",
@@ -223,6 +230,7 @@ def write(
         "settings": asdict(settings),
         "evaluations": evaluations,
         "wall_s": wall_s,
+        "from_journal": from_journal,
         "best": {"loss": best.loss, "index": best.index, "values": space.values(best.x), "x": best.x},
         "final": dict(final),
         "sensitivity": [s.as_dict() for s in ranking],

@@ -160,6 +160,7 @@ def run_fit(
     state = _state(options, space, digest)
     _write_state(out, state)
     journal = Journal(out)
+    from_journal = len(journal.records)
     n = len(space.dimensions)
     progress(
         f"fit-plant: {n} parameters, population {options.settings.population(n)}, at most "
@@ -203,6 +204,7 @@ def run_fit(
         settings=options.settings,
         wall_s=wall,
         plant_file=plant_file,
+        from_journal=from_journal,
     )
     return FitResult(out, plant_file, md, js, best, searched, wall)
 
@@ -273,4 +275,5 @@ def rebuild_report(out: Path) -> tuple[Path, Path]:
         settings=options.settings,
         wall_s=float(data.get("wall_s", state.get("wall_s", 0.0))),
         plant_file=out / PLANT_FILE,
+        from_journal=int(data.get("from_journal", 0)),
     )

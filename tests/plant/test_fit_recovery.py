@@ -189,6 +189,10 @@ def test_a_fit_stopped_by_its_budget_resumes_from_its_journal(recordings: list[P
     after = (fit / "evaluations.jsonl").read_text().splitlines()
     assert after[:6] == lines and len(after) == 10  # the first six came from the journal
     assert "6 already in" in again.stderr
+    # its report does not pass the resumed run's wall time off as the whole fit's
+    report = (fit / "fit_report.md").read_text()
+    assert "found 6 evaluations in the journal of an earlier one" in report
+    assert json.loads((fit / "fit_report.json").read_text())["from_journal"] == 6
     state = json.loads((fit / "state.json").read_text())
     assert state["done"] and state["evaluations"] == 10
     # a second fit into the same folder is refused, and nothing of the first is touched
