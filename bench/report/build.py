@@ -11,11 +11,12 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from bench.experiments.catalog import KINDS
-from bench.report import analysis, paper_data, scorecard, statements, summary, sweeps
+from bench.report import analysis, paper_data, render, scorecard, statements, summary, sweeps
 from bench.report.document import render_html, render_markdown
 from bench.report.kinds import ReportContext
 from bench.report.runs import RunData, Unreadable, earlier_attempts, read_runs
@@ -193,16 +194,15 @@ def summary_json(
 def _figures(
     inputs: ReportInputs, runs: Sequence[RunData], context: ReportContext, out: Path
 ) -> dict[str, list[tuple[Path, str]]]:
-    """Each kind's figures, for the first experiment of each kind in the campaign file, by experiment."""
-    made: dict[str, list[tuple[Path, str]]] = {}
+    """Each kind's figures, for the first experiment of each kind in the campaign file, by experiment;
+    the kinds drawn side by side on the cores there are (:mod:`bench.report.render`)."""
     first_of_kind: dict[str, str] = {}
     for name, kind in inputs.experiments.items():
         first_of_kind.setdefault(kind, name)
-    for kind_name, experiment in first_of_kind.items():
-        kind = KINDS.get(kind_name)
-        if kind is not None:
-            made[experiment] = kind.report.figures(runs, experiment, out, context)
-    return made
+    chosen = [(KINDS[k], e) for k, e in first_of_kind.items() if k in KINDS]
+    tasks = [partial(kind.report.figures, runs, experiment, out, context) for kind, experiment in chosen]
+    made = render.draw_all(tasks)
+    return {experiment: figures for (_, experiment), figures in zip(chosen, made, strict=True)}
 
 
 def build_report(inputs: ReportInputs, out_dir: Path) -> ReportFiles:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -32,6 +33,10 @@ from protocol.constants import PWM_MAX, TICK_PERIOD_S
 FIGURE_DPI: int = 100
 """Resolution of the report's PNG figures."""
 
+PNG_COMPRESS_LEVEL: int = 1
+"""zlib level of the PNG files: level 1 encodes several times faster than Pillow's default 6 and the
+files (lines on white) grow by only a fraction."""
+
 PWM_AXIS_MARGIN: float = 1.06
 """Control-signal axes span +-PWM_MAX times this, so a saturated signal stays visible."""
 
@@ -41,10 +46,40 @@ THEORY_LINE_POINTS: int = 200
 PWM_AXIS = (-PWM_MAX * PWM_AXIS_MARGIN, PWM_MAX * PWM_AXIS_MARGIN)
 """Control-signal axes always span the whole PWM range, so figures compare at a glance."""
 
-LAYOUT = "constrained"
-"""matplotlib's constrained layout: one solve per figure, far cheaper than tight_layout's repeated fits."""
+MARGINS_IN = {"left": 0.85, "right": 0.25, "bottom": 0.55, "top": 0.4}
+"""Fixed margins of every figure (inches): room for the tick labels, an axis label and a title. A fixed
+layout costs nothing to solve; matplotlib's constrained layout took about a quarter of the report's time."""
+
+GAP_IN = {"row": 0.75, "row_shared": 0.25, "col": 0.9, "col_shared": 0.45}
+"""Fixed gaps between panels (inches): below a row, its tick labels, x label and the next row's title
+(only a margin when the column shares its x axis: the figures then title the top row alone); beside a
+panel, the y tick labels and label (less when the row shares its y axis: no tick labels inside)."""
 
 UNITS = {"position": ("position (mm)", "position_mm"), "force": ("force (N)", "force_n")}
+
+
+def _subplots(
+    nrows: int, ncols: int, figsize: tuple[float, float], **kwargs: object
+) -> tuple[plt.Figure, Any]:
+    """``plt.subplots`` on a fixed layout (:data:`MARGINS_IN`, :data:`GAP_IN`) instead of a solved one."""
+    width, height = figsize
+    m = MARGINS_IN
+    col_gap = GAP_IN["col_shared"] if kwargs.get("sharey") in (True, "row", "all") else GAP_IN["col"]
+    row_gap = GAP_IN["row_shared"] if kwargs.get("sharex") in (True, "col", "all") else GAP_IN["row"]
+    axes_w = (width - m["left"] - m["right"] - (ncols - 1) * col_gap) / ncols
+    axes_h = (height - m["bottom"] - m["top"] - (nrows - 1) * row_gap) / nrows
+    grid = {
+        "left": m["left"] / width,
+        "right": 1.0 - m["right"] / width,
+        "bottom": m["bottom"] / height,
+        "top": 1.0 - m["top"] / height,
+        "wspace": col_gap / axes_w,
+        "hspace": row_gap / axes_h,
+    }
+    ratios = kwargs.pop("height_ratios", None)
+    if ratios is not None:
+        grid["height_ratios"] = ratios
+    return plt.subplots(nrows, ncols, figsize=figsize, gridspec_kw=grid, **kwargs)  # type: ignore[arg-type]
 
 
 def _first(runs: Sequence[RunData], experiment: str, column: str) -> RunData | None:
@@ -59,7 +94,7 @@ def _label(r: RunData) -> str:
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=FIGURE_DPI)
+    fig.savefig(path, dpi=FIGURE_DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     plt.close(fig)
     return path
 
@@ -154,7 +189,7 @@ def response_overlay(
     if not chosen:
         return None
     ylabel, attr = UNITS[quantity]
-    fig, (ax, axu) = plt.subplots(2, 1, sharex=True, figsize=(9, 6.5), height_ratios=(2, 1), layout=LAYOUT)
+    fig, (ax, axu) = _subplots(2, 1, (9, 6.5), sharex=True, height_ratios=(2, 1))
     for r in chosen:
         c, ls = COLORS[r.column], STYLES[r.column]
         draw_signal(ax, r.time_s, getattr(r, attr), color=c, ls=ls, label=_label(r))
@@ -182,9 +217,7 @@ def response_columns(
     if not chosen:
         return None
     ylabel, attr = UNITS[quantity]
-    fig, axes = plt.subplots(
-        2, len(chosen), sharex=True, sharey="row", squeeze=False, figsize=(6 * len(chosen), 6), layout=LAYOUT
-    )
+    fig, axes = _subplots(2, len(chosen), (6 * len(chosen), 6), sharex=True, sharey="row", squeeze=False)
     for j, r in enumerate(chosen):
         ax, axu = axes[0][j], axes[1][j]
         draw_signal(ax, r.time_s, getattr(r, attr), color=COLORS[r.column], label=quantity)
@@ -222,7 +255,7 @@ def normalized_steps(
         return None
     _, attr = UNITS[quantity]
     names = directions or {1: "up", -1: "down"}
-    fig, axes = plt.subplots(1, 2, sharey=True, squeeze=False, figsize=(13, 4.8), layout=LAYOUT)
+    fig, axes = _subplots(1, 2, (13, 4.8), sharey=True, squeeze=False)
     variants = list(dict.fromkeys(r.variant or r.key for r in chosen))
     cmap = plt.get_cmap("viridis", max(len(variants), 2))
     for j, d in enumerate((1, -1)):
@@ -279,16 +312,9 @@ def compliance_figures(runs: Sequence[RunData], experiment: str, out: Path) -> l
             by_ks.setdefault(float(r.params["ks_n_per_mm"]), {})[column] = r
     ks_list = sorted(by_ks, reverse=True)
     n = len(ks_list)
-    fig16, ax16 = plt.subplots(2, n, squeeze=False, sharey="row", figsize=(5.5 * n, 7.5), layout=LAYOUT)
-    fig17, ax17 = plt.subplots(
-        2,
-        n,
-        sharex=True,
-        sharey="row",
-        squeeze=False,
-        figsize=(5.5 * n, 6.5),
-        height_ratios=(2, 1),
-        layout=LAYOUT,
+    fig16, ax16 = _subplots(2, n, (5.5 * n, 7.5), squeeze=False, sharey="row")
+    fig17, ax17 = _subplots(
+        2, n, (5.5 * n, 6.5), sharex=True, sharey="row", squeeze=False, height_ratios=(2, 1)
     )
     for j, ks in enumerate(ks_list):
         for column, r in by_ks[ks].items():
@@ -350,7 +376,7 @@ def deflection_figure(
         return None
     paper = paper_data.TABLE3_DEFLECTION
     paper_ni = {p["ks_n_per_mm"]: p["ni_mm"] for p in paper}
-    fig, (ax, axd) = plt.subplots(1, 2, figsize=(13, 5), layout=LAYOUT)
+    fig, (ax, axd) = _subplots(1, 2, (13, 5))
     first = _sweep(runs, experiment, chosen)[0]
     mass = float(first.params["mass_kg"])
     for r in _sweep(runs, experiment, chosen):
@@ -412,7 +438,7 @@ def excitation_figure(
     if not chosen:
         return None
     ylabel, attr = UNITS[quantity]
-    fig, (ax, axu) = plt.subplots(2, 1, sharex=True, figsize=(9, 6), layout=LAYOUT)
+    fig, (ax, axu) = _subplots(2, 1, (9, 6), sharex=True)
     for r in chosen:
         c, ls = COLORS[r.column], STYLES[r.column]
         ax.plot(r.time_s, getattr(r, attr), color=c, ls=ls, lw=0.8, label=_label(r))

@@ -3,9 +3,9 @@
 Conventions (stated in every report):
 
 - A step is measured from the first sample whose setpoint shows the new value (t = 0 there), on the
-  deviation from the value held before the step: ``control.step_info`` is given ``y - y0`` with the
-  reference step ``r - y0`` as the final value (not the measured final value), so a response that stops
-  short of the reference is seen as such.
+  deviation from the value held before the step: :func:`step_info` (``control.step_info``'s
+  definitions) is given ``y - y0`` with the reference step ``r - y0`` as the final value (not the
+  measured final value), so a response that stops short of the reference is seen as such.
 - Rise time: 10 % to 90 % of the reference step; settling time: the first time after which the response
   stays within 2 % of the reference step around the reference (``control.step_info`` defaults, the paper's
   T_R and T_S), the band never narrower than one sensor step (``settling_floor``: a 30 N force step's 2 %
@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -113,6 +112,33 @@ def rms_error(output: ArrayLike, reference: ArrayLike) -> float:
     return float(np.sqrt(np.mean((r - y) ** 2)))
 
 
+def step_info(
+    deviation: NDArray[np.float64],
+    time_s: NDArray[np.float64],
+    final: float,
+    band: float,
+    rise_limits: tuple[float, float],
+) -> tuple[float, float, float]:
+    """(rise time, settling time, overshoot %) of a response with final value ``final``.
+
+    The definitions of ``control.step_info`` on time response data (python-control 0.10), written out so
+    that the report does not import python-control and scipy.signal for three numbers: rise from the first
+    sample at ``rise_limits[0]`` of ``final`` to the first at ``rise_limits[1]`` (both must exist);
+    settling at the sample after the last one outside ``band`` (a fraction of ``final``), NaN when the last
+    sample is outside; overshoot ``100 (max(sign(final) y) - |final|) / |final|``, 0 when that is negative.
+    """
+    sign = np.sign(final)
+    lower = np.nonzero(sign * (deviation - rise_limits[0] * final) >= 0)[0][0]
+    upper = np.nonzero(sign * (deviation - rise_limits[1] * final) >= 0)[0][0]
+    rise = float(time_s[upper] - time_s[lower])
+    outside = np.nonzero(np.abs(deviation / final - 1) >= band)[0]
+    settled = 0 if outside.size == 0 else int(outside[-1]) + 1
+    settling = float(time_s[settled]) if settled < time_s.size else math.nan
+    beyond = float((sign * deviation).max()) - abs(final)
+    overshoot = abs(100.0 * beyond / final) if beyond > 0 else 0.0
+    return rise, settling, overshoot
+
+
 def step_metrics(
     time_s: ArrayLike,
     output: ArrayLike,
@@ -129,7 +155,7 @@ def step_metrics(
     """Rise, settling, overshoot, %e_ss and RMS error of one step from ``initial`` to ``reference``.
 
     Uses the samples with ``t_step_s <= t < t_end_s`` (to the end when ``t_end_s`` is None). The response
-    handed to ``control.step_info`` is ``y - initial`` on ``t - t_step_s`` with ``final_output =
+    handed to :func:`step_info` is ``y - initial`` on ``t - t_step_s`` with ``final_output =
     reference - initial`` (see the module docstring for the conventions). The settling band is
     ``settling_band`` of the step, widened to ``settling_floor`` (the signal's unit) where that is more.
     """
@@ -153,12 +179,9 @@ def step_metrics(
     dev = ys - initial
     band = max(settling_band, settling_floor / abs(step))
     lo, hi = rise_limits
-    # control.step_info indexes the first crossing of each rise limit and fails when there is none
+    # step_info indexes the first crossing of each rise limit and fails when there is none
     if np.any(np.sign(step) * (dev - hi * step) >= 0.0):
-        info = control.step_info(dev, ts, yfinal=step, SettlingTimeThreshold=band, RiseTimeLimits=(lo, hi))
-        rise = float(info["RiseTime"])
-        settling = float(info["SettlingTime"])
-        overshoot = float(info["Overshoot"])
+        rise, settling, overshoot = step_info(dev, ts, step, band, (lo, hi))
     else:
         rise = math.nan
         settling = math.nan

@@ -208,3 +208,26 @@ def test_the_steady_state_is_read_at_the_end_of_the_segment() -> None:
     assert m.ess_pct == pytest.approx(expected, rel=1e-6)
     short = step_metrics(t[t < 5.0], y[t < 5.0], t_step_s=1.0, initial=0.0, reference=1.0)
     assert short.ess_pct > 5 * m.ess_pct  # read at 4 s the creep is far from over
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_step_info_matches_python_control_on_noisy_responses(seed: int) -> None:
+    """The report's step_info gives python-control's numbers (rise, settling, overshoot) on recorded-like
+    responses: overshooting, short, dithering, noisy, rising and falling."""
+    from bench.report.metrics import step_info
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 3.0, 0.01)
+    final = float(rng.choice([-1.0, 1.0]) * rng.uniform(1.0, 80.0))
+    zeta = rng.uniform(0.2, 1.5)
+    wn = rng.uniform(3.0, 20.0)
+    sys = control.tf([wn**2], [1.0, 2 * zeta * wn, wn**2])
+    _, y = control.step_response(sys, t)
+    y = final * rng.uniform(0.9, 1.05) * y + rng.normal(0.0, abs(final) * rng.uniform(0.0, 0.03), t.size)
+    band, limits = rng.uniform(0.01, 0.05), (0.1, 0.9)
+    if not np.any(np.sign(final) * (y - limits[1] * final) >= 0):
+        y[-1] = final  # step_info needs both rise crossings
+    ours = step_info(y, t, final, band, limits)
+    info = control.step_info(y, t, yfinal=final, SettlingTimeThreshold=band, RiseTimeLimits=limits)
+    expected = (info["RiseTime"], info["SettlingTime"], info["Overshoot"])
+    np.testing.assert_allclose(ours, expected, rtol=0, atol=1e-12, equal_nan=True)
