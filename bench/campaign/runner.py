@@ -41,6 +41,10 @@ from protocol.constants import DEFAULT_BAUD, TICK_PERIOD_S, Mode
 EMULATOR_SPEED = "max"
 """The built-in emulator runs in lockstep, as fast as the bench grants ticks."""
 
+REQUEST_WINDOW: int = 4
+"""Requests a campaign's client keeps in flight: lockstep grants go without waiting for each reply (the
+device still runs exactly the ticks granted, so the records are those of a window of 1)."""
+
 PLANTS_DIR = RUN_PLANTS_DIR
 """Folder of the results directory holding the plant parameter files given to the emulator."""
 
@@ -130,9 +134,11 @@ async def open_column(
     port: str | None,
     baudrate: int,
     plant_file: Path | None = None,
+    window: int = REQUEST_WINDOW,
 ) -> AsyncIterator[BoardClient]:
     """A client for ``column``: the hardware at ``port`` (experiment column) or a fresh built-in emulator
-    (with ``plant_file`` as its ``--plant-params``); the board is left idle."""
+    (with ``plant_file`` as its ``--plant-params``), keeping ``window`` requests in flight; the board is
+    left idle."""
     options = SessionOptions(
         port=port if column.name in HARDWARE_COLUMNS and port else None,
         baudrate=baudrate,
@@ -140,7 +146,7 @@ async def open_column(
             plant=column.plant, boards=1, seed=spec.seed, speed=EMULATOR_SPEED, plant_params=plant_file
         ),
     )
-    async with open_session(options) as session:
+    async with open_session(options, window=window) as session:
         try:
             yield session.client
         finally:
@@ -298,9 +304,11 @@ async def run_campaign(
     ask: Ask = ask_on_terminal,
     stream: RecordStream | None = None,
     report: bool = True,
+    window: int = REQUEST_WINDOW,
 ) -> CampaignResult:
     """Run every run of ``spec`` not yet completed in ``results``, then build the report (unless
-    ``report`` is False: the figures cost a sweep task as much as a short run).
+    ``report`` is False: the figures cost a sweep task as much as a short run). The clients keep
+    ``window`` requests in flight (1: each waits for its reply; the records are the same either way).
 
     ``stream``'s views (e.g. the MQTT view) see every recorded sample and every campaign and run event,
     after the run databases have them; nothing waits for a view.
@@ -308,7 +316,7 @@ async def run_campaign(
     stream = stream if stream is not None else RecordStream()
     stream.publish(run_event("campaign_started", campaign=spec.name, detail={"file": str(spec.path)}))
     try:
-        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream, report)
+        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream, report, window)
     except BaseException as exc:
         error = str(exc) or type(exc).__name__
         stream.publish(run_event("campaign_failed", campaign=spec.name, error=error))
@@ -326,6 +334,7 @@ async def _run_campaign(
     ask: Ask,
     stream: RecordStream,
     report: bool,
+    window: int,
 ) -> CampaignResult:
     wall0 = time.monotonic()
     runs = spec.runs()
@@ -353,7 +362,7 @@ async def _run_campaign(
             if plant_file is not None:
                 where += f", plant parameters {json.dumps(dict(group[0].plant_params), sort_keys=True)}"
             progress.message(f"column '{column.name}': {where}")
-            async with open_column(spec, column, port, baudrate, plant_file) as client:
+            async with open_column(spec, column, port, baudrate, plant_file, window) as client:
                 hands = (
                     EmulatorHands(client, spec.board)
                     if await client.fixture_present()

@@ -14,6 +14,7 @@ queues that never block the reader.
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from types import TracebackType
@@ -119,7 +120,14 @@ class BoardClient:
         backoff: float = RETRY_BACKOFF,
         reply_margin_s: float = REPLY_MARGIN_S,
         telemetry_capacity: int = TELEMETRY_QUEUE_SAMPLES,
+        window: int = 1,
     ) -> None:
+        if not isinstance(window, int) or isinstance(window, bool) or window < 1:
+            raise UsageError(f"the request window must be a positive number of requests, got {window!r}")
+        self.window = window
+        """Requests kept in flight (:mod:`bench.client.requests`); lockstep grants use all of it."""
+        self._grants: collections.deque[tuple[asyncio.Task[Message], int]] = collections.deque()
+        """Lockstep grants sent and not yet settled, with their ticks (only with a window above 1)."""
         self._attempts = attempts
         self._backoff = backoff
         self._margin_s = reply_margin_s
@@ -170,6 +178,7 @@ class BoardClient:
             backoff=self._backoff,
             margin_s=self._margin_s,
             damaged_frames=self._damaged_frames,
+            window=self.window,
         )
         try:
             self._link.write(_FLUSH_RECEIVER)
@@ -225,6 +234,7 @@ class BoardClient:
         self._fixture = None
         self._lost = None
         self._granted = None
+        self._grants = collections.deque()
         self.frame_errors = 0
 
     async def reconnect(self) -> DeviceIdentity:
@@ -240,6 +250,10 @@ class BoardClient:
         """Close the link; telemetry iterators end after their queued samples. Idempotent. The boards this
         client held are no longer fed: they go safe within their watchdog time."""
         await self._feeder.stop()
+        grants, self._grants = list(self._grants), collections.deque()
+        for task, _ in grants:
+            task.cancel()
+        await asyncio.gather(*(task for task, _ in grants), return_exceptions=True)
         link, self._link = self._link, None
         if link is not None:
             await link.close()
@@ -560,7 +574,11 @@ class BoardClient:
 
     async def grant_ticks(self, n: int) -> int:
         """Lockstep: let the device run ``n`` more ticks (adds to its credit); return the device tick
-        when the grant was accepted. Grants above 65535 go in several writes."""
+        when the grant was accepted. Grants above 65535 go in several writes.
+
+        With a window above 1 the grants are sent without waiting for their replies (the tick returned is
+        then the last one known); :meth:`settle_grants` waits for them, and every later request is served
+        after them (the link keeps frames in order)."""
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise UsageError(f"grant_ticks needs a positive number of ticks, got {n!r}")
         if self._granted is None:
@@ -570,10 +588,74 @@ class BoardClient:
         async for piece in self._feeder.grants(self._granted, n, self._known_tick, self._wait_progress):
             while piece > 0:  # held boards are fed between the pieces (bench/client/feeding.py)
                 chunk = min(piece, CREDIT_CHUNK_MAX)
-                tick = await self.write_raw(BRIDGE_ADDRESS, {"CREDIT_TICKS": chunk})
+                if self.window > 1:
+                    await self._post_grant(chunk)
+                    tick = self._known_tick()
+                else:
+                    tick = await self.write_raw(BRIDGE_ADDRESS, {"CREDIT_TICKS": chunk})
                 self._granted += chunk
                 piece -= chunk
         return tick
+
+    async def _post_grant(self, ticks: int) -> None:
+        """Send one CREDIT_TICKS write without waiting for its reply (the oldest grants settled first)."""
+        while self._grants and (self._grants[0][0].done() or len(self._grants) >= self.window):
+            await self._settle_oldest()
+        pairs = convert.raw_pairs(BRIDGE_ADDRESS, {"CREDIT_TICKS": ticks})
+        writes = tuple((reg.address, raw) for reg, raw in pairs)
+        task = await self._require_channel().post(
+            lambda seq: WriteRequest(BRIDGE_ADDRESS, seq, writes), f"grant of {ticks} ticks"
+        )
+        self._grants.append((task, ticks))
+
+    async def _settle_oldest(self) -> None:
+        """Wait for the oldest grant in flight; its refusal raises, its loss settles them all."""
+        task, ticks = self._grants[0]
+        try:
+            reply = await task
+        except NoAnswer:
+            await self._settle_unanswered()
+            return
+        self._grants.popleft()
+        if isinstance(reply, ErrorReply):
+            raise _device_error(reply, f"grant of {ticks} ticks")
+        if isinstance(reply, WriteReply):
+            self._hub.note_tick(reply.tick)
+
+    async def _settle_unanswered(self) -> None:
+        """A grant went unanswered: once every grant in flight has ended, the device's TICK +
+        CREDIT_REMAINING (every tick it was ever granted) says how many of the unanswered grants' ticks
+        never arrived; those are granted again. Grants add up, so which of them was lost does not matter."""
+        grants, self._grants = list(self._grants), collections.deque()
+        results = await asyncio.gather(*(task for task, _ in grants), return_exceptions=True)
+        unanswered = 0
+        lost: NoAnswer | None = None
+        error: BaseException | None = None
+        for (_, ticks), result in zip(grants, results, strict=True):
+            if isinstance(result, NoAnswer):
+                unanswered += ticks
+                lost = lost or result
+            elif isinstance(result, ErrorReply):
+                error = error or _device_error(result, f"grant of {ticks} ticks")
+            elif isinstance(result, BaseException):
+                error = error or result
+            elif isinstance(result, WriteReply):
+                self._hub.note_tick(result.tick)
+        if error is not None:
+            raise error
+        state = await self.read_raw(BRIDGE_ADDRESS, ["TICK", "CREDIT_REMAINING"])
+        missing = (self._granted or 0) - (state["TICK"] + state["CREDIT_REMAINING"])
+        if lost is not None and not 0 <= missing <= unanswered:
+            raise lost  # more is missing than went unanswered: not a lost grant
+        while missing > 0:
+            chunk = min(missing, CREDIT_CHUNK_MAX)
+            await self.write_raw(BRIDGE_ADDRESS, {"CREDIT_TICKS": chunk})
+            missing -= chunk
+
+    async def settle_grants(self) -> None:
+        """Wait until every grant sent is answered (or settled); raise the first refusal or loss."""
+        while self._grants:
+            await self._settle_oldest()
 
     def _known_tick(self) -> int:
         return self._hub.latest_tick or 0
@@ -600,6 +682,7 @@ class BoardClient:
         """
         if not isinstance(tick, int) or tick < 0:
             raise UsageError(f"tick must be a non-negative integer, got {tick!r}")
+        await self.settle_grants()
         state = await self.read_raw(BRIDGE_ADDRESS, ["TICK", "CREDIT_REMAINING"])
         now = state["TICK"]
         self._hub.note_tick(now)

@@ -1,10 +1,15 @@
-"""Request/reply over a link: one request in flight, matched by (address, sequence), retried with the
-same sequence and the same bytes.
+"""Request/reply over a link: a window of requests in flight, each matched by (address, sequence),
+retried with the same sequence and the same bytes.
 
-Why one at a time: the board keeps, per source, only the LAST request's sequence and reply (the
-protocol's ReplyCache). A retry is recognised as a retry only while it is still the last request the
-board saw; with a second request in flight, a retry of the first would be applied again. So requests
-are serialised by a lock; telemetry, which needs no request, flows meanwhile.
+Why a retry needs care: the board keeps, per source and address, only the LAST request's sequence and
+reply (the protocol's ReplyCache). A retry is recognised as a retry only while it is still the last
+request the board saw for its address; after a later request to the same address, a retry of an earlier
+one would be applied again. So a request is retried only while no later request to its address has been
+sent; otherwise it ends unanswered (:class:`NoAnswer`) and its caller resolves it from the device's state
+(a write read back, a tick grant from TICK + CREDIT_REMAINING). The link keeps frames in order, so by then
+the device has either served it or never will. With a window of 1 (the default) every request waits for
+its reply before the next is sent, and every request can be retried; telemetry, which needs no request,
+flows meanwhile.
 
 Timeouts follow the frames' wire time and the link's measured latency (:mod:`bench.client.timing`).
 
@@ -51,10 +56,12 @@ class RequestStats:
     """Of those, the ones the device answered (applied or refused)."""
     writes_unanswered: int = 0
     """Of those, the ones no attempt got an answer to (the device may or may not have served them)."""
+    overlapped: int = 0
+    """Requests sent while an earlier one was still waiting for its reply (0 with a window of 1)."""
 
 
 class RequestChannel:
-    """Sends requests on a link and resolves them with the matching reply."""
+    """Sends requests on a link and resolves them with the matching reply; at most ``window`` in flight."""
 
     def __init__(
         self,
@@ -65,15 +72,21 @@ class RequestChannel:
         margin_s: float = REPLY_MARGIN_S,
         first_sequence: int | None = None,
         damaged_frames: Callable[[], int] = lambda: 0,
+        window: int = 1,
     ) -> None:
+        if window < 1 or window > SEQUENCE_MODULUS // 2:
+            raise ValueError(f"a request window holds 1 to {SEQUENCE_MODULUS // 2} requests, got {window!r}")
         self._link = link
         self._damaged_frames = damaged_frames
         self._attempts = attempts
         self._backoff = backoff
         self._margin_s = margin_s
-        self._lock = asyncio.Lock()
+        self.window = window
+        self._slots = asyncio.Semaphore(window)
         self._sequence = secrets.randbelow(SEQUENCE_MODULUS) if first_sequence is None else first_sequence
-        self._pending: tuple[int, int, asyncio.Future[Message]] | None = None
+        self._pending: dict[tuple[int, int], asyncio.Future[Message]] = {}
+        self._latest: dict[int, int] = {}
+        """Reply address -> sequence of the last request sent to it (the one the device caches)."""
         self._error: BaseException | None = None
         self.stats = RequestStats()
         self.rtt = RttEstimator()
@@ -83,13 +96,25 @@ class RequestChannel:
         """The sequence number the next request will use."""
         return self._sequence
 
+    @property
+    def in_flight(self) -> int:
+        """Requests sent and not yet resolved."""
+        return len(self._pending)
+
     async def request(self, build: Callable[[int], Message], what: str) -> Message:
         """Build the request with the next sequence number, send it, wait for its reply.
 
-        Every attempt sends the identical frame. Raises :class:`NoAnswer` after the last attempt, or the
-        link's error if the device goes away meanwhile.
+        Every attempt sends the identical frame. Raises :class:`NoAnswer` after the last attempt (or when a
+        later request to the same address makes a retry unsafe), or the link's error if the device goes
+        away meanwhile.
         """
-        async with self._lock:
+        return await (await self.post(build, what))
+
+    async def post(self, build: Callable[[int], Message], what: str) -> asyncio.Task[Message]:
+        """Send the request once a window slot is free and return at once: the task resolves with its reply
+        (retrying as :meth:`request` does). Requests are sent in the order they are posted."""
+        await self._slots.acquire()
+        try:
             if self._error is not None:
                 raise self._error
             seq = self._sequence
@@ -99,71 +124,97 @@ class RequestChannel:
             reply_address = GENERAL_CALL_ADDRESS if isinstance(message, SyncWrite) else message.address
             loop = asyncio.get_running_loop()
             future: asyncio.Future[Message] = loop.create_future()
-            self._pending = (reply_address, seq, future)
+            alone = not self._pending
+            if not alone:
+                self.stats.overlapped += 1
+            self._pending[(reply_address, seq)] = future
+            self._latest[reply_address] = seq
             self.stats.requests += 1
-            is_write = isinstance(message, WriteRequest | SyncWrite)
-            if is_write:
+            if isinstance(message, WriteRequest | SyncWrite):
                 self.stats.writes += 1
-            baudrate = self._link.baudrate
-            timeouts = attempt_timeouts(
-                reply_timeout_s(baudrate, len(frame), margin_s=self.rtt.margin_s(self._margin_s)),
-                self._attempts,
-                self._backoff,
-            )
-            try:
-                for attempt, timeout in enumerate(timeouts):
-                    if attempt:
-                        self.stats.retries += 1
+            sent = loop.time()
+            self._link.write(frame)
+        except BaseException:
+            self._slots.release()
+            raise
+        exchange = self._exchange(message, frame, reply_address, future, sent, alone, what)
+        return asyncio.ensure_future(exchange)
+
+    async def _exchange(
+        self,
+        message: Message,
+        frame: bytes,
+        reply_address: int,
+        future: asyncio.Future[Message],
+        sent: float,
+        alone: bool,
+        what: str,
+    ) -> Message:
+        """Wait for the reply of a request already sent once; retry while that is safe."""
+        seq = message.seq
+        loop = asyncio.get_running_loop()
+        is_write = isinstance(message, WriteRequest | SyncWrite)
+        baudrate = self._link.baudrate
+        timeouts = attempt_timeouts(
+            reply_timeout_s(baudrate, len(frame), margin_s=self.rtt.margin_s(self._margin_s)),
+            self._attempts,
+            self._backoff,
+        )
+        attempts = 0
+        try:
+            for attempt, timeout in enumerate(timeouts):
+                if attempt:
+                    if self._latest.get(reply_address) != seq:
+                        break  # the device caches a later request: a retry would be applied again
+                    self.stats.retries += 1
                     sent = loop.time()
                     self._link.write(frame)
-                    try:
-                        reply = await asyncio.wait_for(asyncio.shield(future), timeout)
-                    except TimeoutError:
-                        continue
-                    if attempt == 0:
-                        self.rtt.observe(
-                            loop.time() - sent - wire_time_s(len(frame) + self._reply_bytes, baudrate)
-                        )
-                    if is_write:
-                        self.stats.writes_answered += 1
-                    return reply
-                before = self.stats.requests - 1
-                answered = before - self.stats.no_answer
-                retried = self.stats.retries - (len(timeouts) - 1)
-                self.stats.no_answer += 1
+                attempts += 1
+                try:
+                    reply = await asyncio.wait_for(asyncio.shield(future), timeout)
+                except TimeoutError:
+                    continue
+                if attempt == 0 and alone:  # a reply queued behind others says nothing of the latency
+                    self.rtt.observe(
+                        loop.time() - sent - wire_time_s(len(frame) + self._reply_bytes, baudrate)
+                    )
                 if is_write:
-                    self.stats.writes_unanswered += 1
-                raise NoAnswer(
-                    message.address,
-                    what,
-                    len(timeouts),
-                    sum(timeouts),
-                    answered=answered,
-                    requests=before,
-                    retries=retried,
-                    damaged=self._damaged_frames(),
-                )
-            finally:
-                self._pending = None
-                if not future.done():
-                    future.cancel()
+                    self.stats.writes_answered += 1
+                return reply
+            before = self.stats.requests - 1
+            answered = before - self.stats.no_answer
+            retried = self.stats.retries - (attempts - 1)
+            self.stats.no_answer += 1
+            if is_write:
+                self.stats.writes_unanswered += 1
+            raise NoAnswer(
+                message.address,
+                what,
+                attempts,
+                sum(timeouts[:attempts]),
+                answered=answered,
+                requests=before,
+                retries=retried,
+                damaged=self._damaged_frames(),
+            )
+        finally:
+            self._pending.pop((reply_address, seq), None)
+            if not future.done():
+                future.cancel()
+            self._slots.release()
 
     def deliver(self, reply: Message) -> None:
         """A reply arrived (called from the link's reader)."""
-        pending = self._pending
-        if (
-            pending is not None
-            and pending[0] == reply.address
-            and pending[1] == reply.seq
-            and not pending[2].done()
-        ):
+        future = self._pending.get((reply.address, reply.seq))
+        if future is not None and not future.done():
             self._reply_bytes = len(encode(reply))
-            pending[2].set_result(reply)
+            future.set_result(reply)
             return
         self.stats.stale_replies += 1
 
     def fail(self, error: BaseException | None) -> None:
-        """The link ended: the request in flight and every later one fail with ``error``."""
+        """The link ended: the requests in flight and every later one fail with ``error``."""
         self._error = error if error is not None else LinkClosed(f"link to {self._link.url} is closed")
-        if self._pending is not None and not self._pending[2].done():
-            self._pending[2].set_exception(self._error)
+        for future in self._pending.values():
+            if not future.done():
+                future.set_exception(self._error)
