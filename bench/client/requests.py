@@ -137,8 +137,18 @@ class RequestChannel:
         except BaseException:
             self._slots.release()
             raise
-        exchange = self._exchange(message, frame, reply_address, future, sent, alone, what)
-        return asyncio.ensure_future(exchange)
+        task = asyncio.ensure_future(self._exchange(message, frame, reply_address, future, sent, alone, what))
+        # a done callback, not a finally: it also runs for a task cancelled before its first step
+        task.add_done_callback(lambda _: self._finish(reply_address, seq, future))
+        return task
+
+    def _finish(self, reply_address: int, seq: int, future: asyncio.Future[Message]) -> None:
+        """A request ended (answered, unanswered, failed or cancelled): free its window slot."""
+        if self._pending.get((reply_address, seq)) is future:
+            del self._pending[(reply_address, seq)]
+        if not future.done():
+            future.cancel()
+        self._slots.release()
 
     async def _exchange(
         self,
@@ -199,9 +209,6 @@ class RequestChannel:
             )
         finally:
             self._pending.pop((reply_address, seq), None)
-            if not future.done():
-                future.cancel()
-            self._slots.release()
 
     def deliver(self, reply: Message) -> None:
         """A reply arrived (called from the link's reader)."""
