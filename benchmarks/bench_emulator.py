@@ -11,7 +11,11 @@
     credit 20 ticks at a time and decoding every tick's telemetry - and in-process without I/O (the same
     frames fed to ``Bridge.receive_bytes``, telemetry taken and discarded), the baseline of the pty figure.
 
-Targets: p99 < 0.5 ms and no missed tick; >= 50x over a pty, >= 80x in-process.
+Every board is kept active: the reader's keep-alive is a KeepAlive listing the boards (a request to the
+bridge feeds no board's watchdog), and each run ends by reading every board's MODE and FAULTS.
+Lateness is taken twice per tick: when the tick starts, and when its telemetry leaves for the link.
+Goals (as the speed issue states them): lockstep in-process with 8 active boards >= 100x real time; p99
+lateness with 8 active boards below 0.5 ms, when the telemetry leaves.
 Usage: ``python benchmarks/bench_emulator.py [--quick]``. The last line is one JSON object.
 """
 
@@ -44,6 +48,8 @@ from protocol.constants import (  # noqa: E402
     Mode,
 )
 from protocol.messages import (  # noqa: E402
+    KeepAlive,
+    ReadReply,
     ReadRequest,
     StreamConfig,
     Telemetry,
@@ -59,6 +65,10 @@ SPEED_S = 10.0
 SPEED_QUICK_S = 3.0
 WARMUP_S = 1.0
 MANY_BOARDS = 8
+GOAL_LOCKSTEP_X = 100.0
+"""The issue's goal: lockstep in-process with 8 active boards at least 100x real time."""
+GOAL_P99_MS = 0.5
+"""The issue's goal: p99 lateness with 8 active boards below 0.5 ms, taken when the telemetry leaves."""
 SPEED_WATCHDOG_MS = 5000
 """The speed runs keep the watchdog armed but at 5 s (500 ticks), so credit can run well ahead of the
 host's frames (the default 500 ms would trip whenever the host falls 50 ticks behind)."""
@@ -67,7 +77,8 @@ CREDIT_CHUNK_TICKS = 50
 CREDIT_WINDOW_TICKS = 4 * CREDIT_CHUNK_TICKS
 """Keep up to this many ticks granted ahead of the telemetry seen."""
 KEEPALIVE_S = 0.1
-"""The reading client reads TICK this often in real time (feeds the boards' watchdog)."""
+"""The reading client sends a KeepAlive listing every board this often in real time: it feeds the boards'
+host watchdogs (a request to the bridge feeds none), so they stay in position control, not safe idle."""
 SETPOINT_PERIOD_TICKS = 200
 """The setpoint alternates between the two values below every 2 s of device time."""
 SETPOINTS_COUNTS = (8000, 12000)
@@ -75,9 +86,9 @@ STARTUP_TIMEOUT_S = 60.0
 
 R_MODE = by_name("MODE").address
 R_SETPOINT = by_name("POSITION_SETPOINT").address
-R_TICK = by_name("TICK", DeviceKind.BRIDGE).address
 R_CREDIT = by_name("CREDIT_TICKS", DeviceKind.BRIDGE).address
 R_WATCHDOG = by_name("WATCHDOG_MS").address
+R_FAULTS = by_name("FAULTS").address
 
 
 def board_addresses(n: int) -> tuple[int, ...]:
@@ -133,11 +144,31 @@ def reader_main(url: str, seconds: float, boards: tuple[int, ...]) -> int:
         now = time.monotonic()
         if now >= next_keepalive:
             seq = seq % 255 + 1
-            port.write(encode(ReadRequest(address=BRIDGE_ADDRESS, seq=seq, registers=[R_TICK])))
+            port.write(encode(KeepAlive(address=BRIDGE_ADDRESS, seq=seq, boards=boards)))
             next_keepalive = now + KEEPALIVE_S
+    active = boards_active(port, decoder, boards, seq)
     port.close()
-    print(json.dumps({"frames": frames, "samples": samples, "lost_frames": lost}), flush=True)
+    report = {"frames": frames, "samples": samples, "lost_frames": lost, "boards_active": active}
+    print(json.dumps(report), flush=True)
     return 0
+
+
+def boards_active(port: Any, decoder: Decoder, boards: tuple[int, ...], seq: int) -> int:
+    """Boards still in position control with no latched fault at the end (all of them, if the keep-alive
+    fed them): read MODE and FAULTS of each."""
+    active = 0
+    for board in boards:
+        seq = seq % 255 + 1
+        port.write(encode(ReadRequest(address=board, seq=seq, registers=[R_MODE, R_FAULTS])))
+        deadline = time.monotonic() + 1.0
+        reply = None
+        while reply is None and time.monotonic() < deadline:
+            for event in decoder.feed(port.read(max(1, port.in_waiting))):
+                if isinstance(event, ReadReply) and event.address == board and event.seq == seq:
+                    reply = event.as_dict()
+        if reply is not None and reply.get(R_MODE) == Mode.POSITION and reply.get(R_FAULTS) == 0:
+            active += 1
+    return active
 
 
 # ------------------------------------------------------------------------------------------ (1) lateness
@@ -160,10 +191,12 @@ async def lateness_scenario(
             raise RuntimeError(f"reader did not start: {line!r}")
         await asyncio.sleep(WARMUP_S)
         emulator.clock.lateness.reset()
+        emulator.clock.delivery_lateness.reset()
         dropped_before = emulator.endpoints[0].outbox.telemetry_dropped
         ticks_before = emulator.bridge.tick_count
         await asyncio.sleep(seconds)
         summary = emulator.clock.lateness.summary()
+        delivery = emulator.clock.delivery_lateness.summary()
         ticks = emulator.bridge.tick_count - ticks_before
         dropped = emulator.endpoints[0].outbox.telemetry_dropped - dropped_before
         report = json.loads(await asyncio.wait_for(reader.stdout.readline(), STARTUP_TIMEOUT_S))
@@ -182,15 +215,19 @@ async def lateness_scenario(
         "p99_ms": summary.p99_ms,
         "max_ms": summary.max_ms,
         "missed_ticks": summary.missed_ticks,
+        "telemetry_p50_ms": delivery.p50_ms,
+        "telemetry_p99_ms": delivery.p99_ms,
+        "telemetry_max_ms": delivery.max_ms,
         "telemetry_dropped": dropped,
         "reader": report,
     }
 
 
 # ------------------------------------------------------------------------------------- (2) speed factors
-def speed_inprocess(seconds: float) -> dict[str, Any]:
-    """Lockstep without I/O: the same host frames fed to the bridge, telemetry taken and dropped."""
-    boards = board_addresses(1)
+def speed_inprocess(seconds: float, n_boards: int = 1) -> dict[str, Any]:
+    """Lockstep without I/O: the same host frames fed to the bridge, telemetry taken and dropped; every
+    board kept active (a KeepAlive listing them all after each chunk, the setpoints every 2 s)."""
+    boards = board_addresses(n_boards)
     bridge = build_bridge_for(EmulatorConfig(addresses=boards, plant="nonlinear", seed=0, speed=None))
     for frame in setup_frames(boards, watchdog_ms=SPEED_WATCHDOG_MS):
         bridge.receive_bytes(frame)
@@ -205,16 +242,34 @@ def speed_inprocess(seconds: float) -> dict[str, Any]:
             bridge.take_outgoing()
         ticks += CREDIT_CHUNK_TICKS
         seq = seq % 255 + 1
-        keepalive = (
-            setpoint_frame(boards[0], ticks, seq)
-            if ticks % SETPOINT_PERIOD_TICKS == 0
-            else encode(ReadRequest(address=BRIDGE_ADDRESS, seq=seq, registers=[R_TICK]))
-        )
-        bridge.receive_bytes(keepalive)
+        if ticks % SETPOINT_PERIOD_TICKS == 0:
+            bridge.receive_bytes(b"".join(setpoint_frame(b, ticks, seq) for b in boards))
+        else:
+            bridge.receive_bytes(encode(KeepAlive(address=BRIDGE_ADDRESS, seq=seq, boards=boards)))
         if time.perf_counter() >= end:
             break
     elapsed = time.perf_counter() - start
-    return {"ticks": ticks, "seconds": elapsed, "speed_factor": ticks * TICK_PERIOD_S / elapsed}
+    return {
+        "boards": n_boards,
+        "ticks": ticks,
+        "seconds": elapsed,
+        "speed_factor": ticks * TICK_PERIOD_S / elapsed,
+        "boards_active": _active_inprocess(bridge, boards, seq),
+    }
+
+
+def _active_inprocess(bridge: Any, boards: tuple[int, ...], seq: int) -> int:
+    """Boards of an in-process bridge still in position control with no latched fault."""
+    active = 0
+    decoder = Decoder()
+    for board in boards:
+        seq = seq % 255 + 1
+        bridge.receive_bytes(encode(ReadRequest(address=board, seq=seq, registers=[R_MODE, R_FAULTS])))
+        for event in decoder.feed(b"".join(bridge.take_outgoing())):
+            if isinstance(event, ReadReply) and event.address == board:
+                values = event.as_dict()
+                active += values.get(R_MODE) == Mode.POSITION and values.get(R_FAULTS) == 0
+    return active
 
 
 def speed_over_pty(seconds: float) -> dict[str, Any]:
@@ -316,8 +371,11 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"  {result['boards']} board(s), {result['wait']:>24} wait: p50 {result['p50_ms']:.3f} ms, "
             f"p99 {result['p99_ms']:.3f} ms, max {result['max_ms']:.3f} ms, missed {result['missed_ticks']} "
-            f"of {result['ticks']} ticks; reader got {result['reader']['frames']} frames (with warm-up), "
-            f"lost {result['reader']['lost_frames']}, dropped {result['telemetry_dropped']}"
+            f"of {result['ticks']} ticks; when the telemetry leaves: p99 "
+            f"{result['telemetry_p99_ms']:.3f} ms, "
+            f"max {result['telemetry_max_ms']:.3f} ms; reader got {result['reader']['frames']} frames (with "
+            f"warm-up), lost {result['reader']['lost_frames']}, dropped {result['telemetry_dropped']}; "
+            f"{result['reader']['boards_active']} of {result['boards']} boards active at the end"
         )
     naive_baseline, normal_baseline, measured = scenarios[0], scenarios[1], scenarios[2:]
     p99 = max(s["p99_ms"] for s in measured)
@@ -327,12 +385,14 @@ def main(argv: list[str] | None = None) -> int:
         f"SCHED_OTHER / SCHED_FIFO {normal_baseline['p99_ms'] / reference:.1f}x"
     )
 
-    print(f"(2) lockstep speed factor, one board, nonlinear plant, position PFC-O, {speed_s:g} s each")
+    print(f"(2) lockstep speed factor, nonlinear plant, position PFC-O, {speed_s:g} s each")
     inprocess = speed_inprocess(speed_s)
-    print(
-        f"  in-process, no I/O:                 {inprocess['speed_factor']:.1f}x real time "
-        f"({inprocess['ticks']} ticks)"
-    )
+    many = speed_inprocess(speed_s, MANY_BOARDS)
+    for run in (inprocess, many):
+        print(
+            f"  in-process, no I/O, {run['boards']} board(s):  {run['speed_factor']:.1f}x real time "
+            f"({run['ticks']} ticks; {run['boards_active']} of {run['boards']} boards active at the end)"
+        )
     pty = speed_over_pty(speed_s)
     print(
         f"  end to end over a pty (subprocess): {pty['speed_factor']:.1f}x real time ({pty['ticks']} ticks, "
@@ -341,7 +401,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"  pty / in-process: {pty['speed_factor'] / inprocess['speed_factor']:.2f}")
 
+    eight = measured[-1]
+    print(
+        f"goals: lockstep in-process with {MANY_BOARDS} active boards >= {GOAL_LOCKSTEP_X:g}x real time: "
+        f"{many['speed_factor']:.1f}x (Python plant, Python firmware); p99 lateness with {MANY_BOARDS} "
+        f"active boards, when the telemetry leaves, < {GOAL_P99_MS:g} ms: {eight['telemetry_p99_ms']:.3f} ms"
+    )
     summary = {
+        "lockstep_inprocess_8_boards_x": many["speed_factor"],
+        "lockstep_inprocess_8_boards_active": many["boards_active"],
+        "p99_telemetry_lateness_8_boards_ms": eight["telemetry_p99_ms"],
+        "boards_active_8": eight["reader"]["boards_active"],
+        "goal_lockstep_8_boards_x": GOAL_LOCKSTEP_X,
+        "goal_p99_lateness_ms": GOAL_P99_MS,
+        "p99_telemetry_lateness_ms": max(s["telemetry_p99_ms"] for s in measured),
         "p50_lateness_ms": max(s["p50_ms"] for s in measured),
         "p99_lateness_ms": p99,
         "max_lateness_ms": max(s["max_ms"] for s in measured),

@@ -96,6 +96,9 @@ class DeviceClock:
         self._anchored_for: tuple[int, float] | None = None
         self._wake = asyncio.Event()
         self.lateness = LatenessRecorder()
+        self.delivery_lateness = LatenessRecorder()
+        """Real time: how long after its deadline each tick's output (its telemetry) was handed to the
+        links; what a host sees, where :attr:`lateness` is when the tick started."""
         self.ticks_run = 0
 
     def wake(self) -> None:
@@ -167,5 +170,6 @@ class DeviceClock:
         target.tick()
         self.ticks_run += 1
         self._deliver()
+        self.delivery_lateness.record(time.monotonic() - deadline, schedule.period_s)
         if not yielded:
             await asyncio.sleep(0)
