@@ -5,13 +5,19 @@ kind's figures depend only on the runs already read, so they are drawn side by s
 (where the platform can): they inherit the runs read by the parent instead of receiving a pickled copy,
 and matplotlib is already imported. Each task returns the paths and captions it wrote; an error in a
 worker is raised in the parent, as a serial report would raise it. Where fork is unavailable, or only one
-core or one task is there, the figures are drawn in this process, in the same order.
+core or one task is there, the figures are drawn in this process, in the same order. A worker ends when
+its parent does, even by SIGKILL (a campaign killed while it builds its report leaves no process behind:
+idle pool workers would otherwise wait on their task pipe for ever).
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
+import signal
+import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -23,6 +29,32 @@ FigureTask = Callable[[], list[Figure]]
 
 _TASKS: Sequence[FigureTask] = ()
 """The tasks of the pool being run: set before the workers fork, so they inherit them."""
+
+
+PARENT_POLL_S: float = 0.5
+"""Where the kernel cannot signal a worker at its parent's death, how often the worker looks."""
+
+_PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal a process receives when its parent dies (Linux)."""
+
+
+def _die_with(parent: int) -> None:
+    """Worker initializer: end this worker when ``parent`` ends."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        armed = libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):  # not Linux
+        armed = False
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+    if not armed:
+
+        def watch() -> None:
+            while os.getppid() == parent:
+                time.sleep(PARENT_POLL_S)
+            os._exit(1)
+
+        threading.Thread(target=watch, name="parent watch", daemon=True).start()
 
 
 def _run_task(index: int) -> list[Figure]:
@@ -47,7 +79,10 @@ def draw_all(tasks: Sequence[FigureTask]) -> list[list[Figure]]:
     _TASKS = tasks
     try:
         context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=context, initializer=_die_with, initargs=(os.getpid(),)
+        )
+        with pool:
             return list(pool.map(_run_task, range(len(tasks))))
     finally:
         _TASKS = ()
