@@ -173,3 +173,73 @@ def dither_round(command: float, residual: float, limit: float) -> int:
     if applied < -limit:
         return -int(limit)
     return applied
+
+
+# -- the same maps in whole counts, as the board computes them (exact integers) ------------------------------
+# The closed-loop modes apply whole-count commands, so the maps above followed by round_pwm are exact
+# rationals rounded once: computed here in integers (halves away from zero), the same bits as the C99 core's
+# (firmware/src/pn_board.c) on every target. The float forms above stay for the ideal_io verification board.
+
+
+def _round_ratio(num: int, den: int) -> int:
+    q = (2 * abs(num) + den) // (2 * den)
+    return -q if num < 0 else q
+
+
+def deadzone_map_counts(command: int, deadzone_pwm: int) -> int:
+    """round_pwm(deadzone_map(u, dz)) for a whole-count command u, exactly."""
+    if command == 0:
+        return 0
+    duty = _round_ratio(deadzone_pwm * PWM_MAX + abs(command) * (PWM_MAX - deadzone_pwm), PWM_MAX)
+    return duty if command > 0 else -duty
+
+
+def knee_map_counts(command: int, deadzone_pwm: int, knee_command: int, knee_pwm: int) -> int:
+    """round_pwm(knee_map(u, dz, u_k, p_k)) for a whole-count command u, exactly."""
+    if knee_command <= 0:
+        return deadzone_map_counts(command, deadzone_pwm)
+    if command == 0:
+        return 0
+    magnitude = abs(command)
+    if magnitude <= knee_command:
+        duty = _round_ratio(deadzone_pwm * knee_command + magnitude * (knee_pwm - deadzone_pwm), knee_command)
+    else:
+        duty = _round_ratio(
+            knee_pwm * (PWM_MAX - knee_command) + (magnitude - knee_command) * (PWM_MAX - knee_pwm),
+            PWM_MAX - knee_command,
+        )
+    return duty if command > 0 else -duty
+
+
+def unmap_numerator(duty: int, deadzone_pwm: int, knee_command: int, knee_pwm: int) -> int:
+    """The command whose (knee) map is ``duty`` (:func:`knee_unmap`; u_k = 0: :func:`deadzone_unmap`) is
+    exactly this numerator over :func:`unmap_denominator`, signed: a bumpless entry's previous command.
+    (Two functions, not a pair: the tick builds no container, tests/firmware/test_fw_allocation.py.)"""
+    magnitude = abs(duty)
+    if magnitude <= deadzone_pwm:
+        return 0
+    if knee_command <= 0:
+        num = (magnitude - deadzone_pwm) * PWM_MAX
+    elif magnitude <= knee_pwm:
+        num = (magnitude - deadzone_pwm) * knee_command
+    else:
+        num = knee_command * (PWM_MAX - knee_pwm) + (magnitude - knee_pwm) * (PWM_MAX - knee_command)
+    return -num if duty < 0 else num
+
+
+def unmap_denominator(duty: int, deadzone_pwm: int, knee_command: int, knee_pwm: int) -> int:
+    """The denominator of :func:`unmap_numerator` (positive)."""
+    magnitude = abs(duty)
+    if magnitude <= deadzone_pwm:
+        return 1
+    if knee_command <= 0:
+        return PWM_MAX - deadzone_pwm
+    if magnitude <= knee_pwm:
+        return knee_pwm - deadzone_pwm
+    return PWM_MAX - knee_pwm
+
+
+def command_limit_counts(pwm_limit: int, deadzone_pwm: int, knee_command: int = 0, knee_pwm: int = 0) -> int:
+    """The largest whole command whose (knee) map stays within ``pwm_limit``: floor of the unmapped limit."""
+    num = unmap_numerator(pwm_limit, deadzone_pwm, knee_command, knee_pwm)
+    return num // unmap_denominator(pwm_limit, deadzone_pwm, knee_command, knee_pwm)

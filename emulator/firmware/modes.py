@@ -18,9 +18,12 @@ re-armed, not replaced). Values that come from registers are read from the setti
 Closed-loop modes (position, force, compliance): the PFC-O command is clamped to the command limit, rounded
 to a whole PWM count (or, in the force loop with FORCE_PWM_DITHER, rounded with error feedback), fed to the
 controller's model (the saturated command, before the valve map, so the model never winds up), then mapped
-through the valve map and rounded again: that duty is what the valves get. Position mode's map is the valve
-characteristic inverse through the knee, and its command is 0 inside POSITION_DEADBAND; the force loop maps
-through the plain dead-zone compensation (:mod:`emulator.firmware.actuation`). Open loop and excitation send
+through the valve map and rounded again: that duty is what the valves get. All of it in the firmware's exact
+integer arithmetic (:mod:`emulator.firmware.fixed`, :mod:`emulator.firmware.pfc_fixed`), the same bits as
+the C99 core computes; only the ``ideal_io`` verification board runs the laws in floats, unrounded.
+Position mode's map is the valve characteristic inverse through the knee, and its command is 0 inside
+POSITION_DEADBAND; the force loop maps through the plain dead-zone compensation
+(:mod:`emulator.firmware.actuation`). Open loop and excitation send
 their duty raw, clamped to +-PWM_LIMIT only, so that identification sees the raw valve.
 """
 
@@ -31,19 +34,34 @@ from typing import ClassVar
 from emulator.firmware.actuation import (
     clamp,
     deadzone_map,
+    deadzone_map_counts,
     deadzone_unmap,
-    dither_round,
     in_deadband,
     knee_map,
+    knee_map_counts,
     knee_unmap,
-    round_pwm,
+    unmap_denominator,
+    unmap_numerator,
 )
 from emulator.firmware.compliance import N7_PER_N, ComplianceLaw
 from emulator.firmware.excitation import PrbsGenerator, SquareGenerator
+from emulator.firmware.fixed import q_add, q_int, q_ratio, q_round, q_sub
 from emulator.firmware.pfc import PfcController, PfcGains
+from emulator.firmware.pfc_fixed import FixedPfcController
 from emulator.firmware.settings import BoardSettings
-from protocol.constants import ExcitationKind, Mode, StatusBit
-from protocol.firmware import N7_PER_FORCE_UNIT, round_half_away
+from protocol.constants import ControlLaw, ExcitationKind, Mode, StatusBit
+from protocol.firmware import (
+    E4_PER_FORCE_UNIT,
+    N7_PER_FORCE_E4,
+    N7_PER_FORCE_UNIT,
+    force_e4,
+    round_half_away,
+)
+
+COUNT_DECIMALS = 2
+"""An encoder count is 10^-2 mm (POSITION_COUNT_MM)."""
+FORCE_E4_DECIMALS = 4
+"""The force loop measures in 10^-4 N (eq 40 exactly: protocol.firmware.force_e4)."""
 
 _S_INTEGRATOR_CLAMPED = int(StatusBit.INTEGRATOR_CLAMPED)
 
@@ -166,50 +184,93 @@ class ExcitationMode(_RawDutyMode):
 
 class _ClosedLoopMode(ControlMode):
     """What the three closed-loop modes share: a PFC-O controller on one gain bank, and the command's way
-    from the law to the model (clamp, whole counts, model update: :meth:`_apply`)."""
+    from the law to the model (clamp, whole counts, model update).
 
-    __slots__ = ("_high", "_low", "_residual", "controller")
+    The board's own path is exact integer arithmetic (:mod:`emulator.firmware.fixed`): the controller
+    :class:`FixedPfcController`, the measurement in counts (position) or 1e-4 N (force), the command in
+    Q32 until it is clamped and rounded (:meth:`_apply`), the valve maps in whole counts. The ``ideal_io``
+    verification board runs the same laws in floats (:class:`PfcController`, :meth:`_apply_ideal`), with
+    nothing rounded, so that it is the linear design exactly."""
+
+    __slots__ = ("_high", "_low", "_residual", "controller", "fixed")
+    unit_decimals: ClassVar[int]
+    """The measurement's unit as 10^-unit_decimals of the model's output unit (counts of 0.01 mm, 1e-4 N)."""
 
     def __init__(self, settings: BoardSettings) -> None:
         super().__init__(settings)
         self.controller = PfcController(self._gains(), settings.control_law)
+        self.fixed = FixedPfcController()
         self._high = self._low = False
-        self._residual = 0.0
+        self._residual = 0
 
     def _gains(self) -> PfcGains:
         raise NotImplementedError
 
+    def _bank_raw(self) -> tuple[int, ...]:
+        raise NotImplementedError
+
     def configure(self) -> None:
-        self.controller.configure(self._gains(), self._settings.control_law)
+        s = self._settings
+        if s.quantised:
+            offset_free = s.control_law is ControlLaw.OFFSET_FREE
+            self.fixed.configure(self._bank_raw(), offset_free, self.unit_decimals)
+        else:
+            self.controller.configure(self._gains(), s.control_law)
 
     def reset(self) -> None:
         super().reset()
         self.controller.clear()
+        self.fixed.clear()
         self._high = self._low = False
-        self._residual = 0.0
+        self._residual = 0
 
-    def _start(self, measured: float, u_prev: float) -> None:
+    def _start(self, measured: int, duty: int, knee_command: int, knee_pwm: int) -> None:
+        """Bumpless start at the measurement (in its integer unit) after ``duty``: the command that the
+        valve map (dead zone, and the knee u_k, p_k; u_k = 0: none) turns into it, exactly."""
+        dz = self._settings.deadzone_pwm
+        self.fixed.reset(
+            measured,
+            10**self.unit_decimals,
+            unmap_numerator(duty, dz, knee_command, knee_pwm),
+            unmap_denominator(duty, dz, knee_command, knee_pwm),
+        )
+        self._high = self._low = False
+        self._residual = 0
+
+    def _start_ideal(self, measured: float, u_prev: float) -> None:
         self.controller.reset(measured, u_prev)
         self._high = self._low = False
-        self._residual = 0.0
+        self._residual = 0
 
-    def _apply(self, command: float, measured: float, limit: float, dither: bool) -> float:
-        """The law's command clamped to +-``limit``, in whole PWM counts (with error feedback when
-        ``dither``), and fed to the model; returns the command applied. ``_high`` / ``_low`` tell whether it
-        was at the limit (the compliance anti-windup reads them at the next tick)."""
+    def _apply(self, command: int, measured: int, limit: int, dither: bool) -> int:
+        """The law's command (q) clamped to +-``limit`` whole counts and rounded (halves away from zero;
+        with ``dither`` the residual carried from the last tick is added first and the new one kept, exactly
+        in q), fed to the model; returns the whole-count command applied. ``_high`` / ``_low`` tell whether
+        it was at the limit (the compliance anti-windup reads them at the next tick)."""
+        bound = q_int(limit)
+        high = command >= bound
+        low = command <= -bound
+        self._high = high
+        self._low = low
+        self.saturated = high or low
+        clamped = bound if high else -bound if low else command
+        if dither:
+            applied = q_round(q_add(clamped, self._residual))
+            applied = limit if applied > limit else -limit if applied < -limit else applied
+            self._residual = q_add(self._residual, q_sub(clamped, q_int(applied)))
+        else:
+            applied = q_round(clamped)
+        self.fixed.update(q_int(applied), measured)
+        return applied
+
+    def _apply_ideal(self, command: float, measured: float, limit: float) -> float:
+        """The verification board's command: clamped to +-``limit``, not rounded, fed to the model."""
         high = command >= limit
         low = command <= -limit
         self._high = high
         self._low = low
         self.saturated = high or low
         command = clamp(command, limit)
-        if self._settings.quantised:
-            if dither:
-                applied = dither_round(command, self._residual, limit)
-                self._residual += command - applied
-                command = applied
-            else:
-                command = round_pwm(command)
         self.controller.update(command, measured)
         return command
 
@@ -220,26 +281,38 @@ class PositionMode(_ClosedLoopMode):
 
     __slots__ = ()
     mode = Mode.POSITION
+    unit_decimals = COUNT_DECIMALS
 
     def _gains(self) -> PfcGains:
         return self._settings.position_gains
 
+    def _bank_raw(self) -> tuple[int, ...]:
+        return self._settings.position_bank_raw
+
     def enter(self, sensors: Sensors, duty: float) -> None:
         s = self._settings
-        u_prev = knee_unmap(float(duty), float(s.deadzone_pwm), float(s.knee_command), float(s.knee_pwm))
-        self._start(sensors.position_mm, u_prev)
+        if not s.quantised:
+            u_prev = knee_unmap(float(duty), float(s.deadzone_pwm), float(s.knee_command), float(s.knee_pwm))
+            self._start_ideal(sensors.position_mm, u_prev)
+            return
+        self._start(sensors.counts, int(duty), s.knee_command, s.knee_pwm)
 
     def duty(self, sensors: Sensors) -> float:
         s = self._settings
-        position_mm = sensors.position_mm
         target = s.position_target_counts
         self.setpoint = target
-        command = self.controller.output(s.position_target_mm, position_mm)
+        if not s.quantised:
+            command = self.controller.output(s.position_target_mm, sensors.position_mm)
+            if in_deadband(target - sensors.counts, s.position_deadband_counts):
+                command = 0.0
+            command = self._apply_ideal(command, sensors.position_mm, s.position_command_limit)
+            return knee_map(command, s.deadzone_pwm, s.knee_command, s.knee_pwm)
+        measured = q_int(sensors.counts)
+        q_command = self.fixed.output(q_int(target), measured)
         if in_deadband(target - sensors.counts, s.position_deadband_counts):
-            command = 0.0
-        command = self._apply(command, position_mm, s.position_command_limit, False)
-        duty = knee_map(command, s.deadzone_pwm, s.knee_command, s.knee_pwm)
-        return round_pwm(duty) if s.quantised else duty
+            q_command = 0
+        applied = self._apply(q_command, measured, s.position_command_limit_counts, False)
+        return knee_map_counts(applied, s.deadzone_pwm, s.knee_command, s.knee_pwm)
 
 
 class _ForceLoopMode(_ClosedLoopMode):
@@ -247,19 +320,28 @@ class _ForceLoopMode(_ClosedLoopMode):
     setpoint reported is the force reference in the force registers' unit."""
 
     __slots__ = ()
+    unit_decimals = FORCE_E4_DECIMALS
 
     def enter(self, sensors: Sensors, duty: float) -> None:
         s = self._settings
-        self._start(sensors.force_n, deadzone_unmap(float(duty), float(s.deadzone_pwm)))
+        if not s.quantised:
+            self._start_ideal(sensors.force_n, deadzone_unmap(float(duty), float(s.deadzone_pwm)))
+            return
+        self._start(force_e4(sensors.adc), int(duty), 0, 0)
 
-    def _force_duty(self, reference: float, setpoint: int, force_n: float) -> float:
-        """The duty for the force ``reference`` (N), reporting ``setpoint`` (0.01 N) in telemetry."""
+    def _force_duty(self, reference_q: int, reference_n: float, setpoint: int, sensors: Sensors) -> float:
+        """The duty for the force reference (``reference_q``: q of 1e-4 N; ``reference_n`` the same in N
+        for the verification board), reporting ``setpoint`` (0.01 N) in telemetry."""
         s = self._settings
         self.setpoint = setpoint
-        command = self.controller.output(reference, force_n)
-        command = self._apply(command, force_n, s.command_limit, s.force_dither)
-        duty = deadzone_map(command, s.deadzone_pwm)
-        return round_pwm(duty) if s.quantised else duty
+        if not s.quantised:
+            command = self.controller.output(reference_n, sensors.force_n)
+            command = self._apply_ideal(command, sensors.force_n, s.command_limit)
+            return deadzone_map(command, s.deadzone_pwm)
+        measured = q_int(force_e4(sensors.adc))
+        q_command = self.fixed.output(reference_q, measured)
+        applied = self._apply(q_command, measured, s.command_limit_counts, s.force_dither)
+        return deadzone_map_counts(applied, s.deadzone_pwm)
 
 
 class ForceMode(_ForceLoopMode):
@@ -271,9 +353,13 @@ class ForceMode(_ForceLoopMode):
     def _gains(self) -> PfcGains:
         return self._settings.force_gains
 
+    def _bank_raw(self) -> tuple[int, ...]:
+        return self._settings.force_bank_raw
+
     def duty(self, sensors: Sensors) -> float:
         s = self._settings
-        return self._force_duty(s.force_setpoint_n, s.force_setpoint_raw, sensors.force_n)
+        raw = s.force_setpoint_raw
+        return self._force_duty(q_int(raw * E4_PER_FORCE_UNIT), s.force_setpoint_n, raw, sensors)
 
 
 class ComplianceMode(_ForceLoopMode):
@@ -290,6 +376,9 @@ class ComplianceMode(_ForceLoopMode):
 
     def _gains(self) -> PfcGains:
         return self._settings.compliance_gains
+
+    def _bank_raw(self) -> tuple[int, ...]:
+        return self._settings.compliance_bank_raw
 
     def configure(self) -> None:
         super().configure()
@@ -309,7 +398,8 @@ class ComplianceMode(_ForceLoopMode):
         error = self._settings.position_target_counts - sensors.counts
         reference = law.reference(error, self._high, self._low)  # exact, in 1e-7 N
         setpoint = round_half_away(reference, N7_PER_FORCE_UNIT)
-        duty = self._force_duty(reference / N7_PER_N, setpoint, sensors.force_n)
+        reference_q = q_ratio(reference, N7_PER_FORCE_E4)
+        duty = self._force_duty(reference_q, reference / N7_PER_N, setpoint, sensors)
         self.status = _S_INTEGRATOR_CLAMPED if law.held else 0
         return duty
 

@@ -29,12 +29,21 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated, Any, get_args, get_origin, get_type_hints
 
-from emulator.firmware.actuation import command_limit, knee_command_limit, round_pwm
+from emulator.firmware.actuation import command_limit, command_limit_counts, knee_command_limit
 from emulator.firmware.pfc import PfcGains
 from emulator.firmware.registers import RegisterFile
 from emulator.firmware.safety import watchdog_ticks
 from protocol.constants import POSITION_COUNT_MM, ControlLaw, DeviceKind, ExcitationKind
-from protocol.register_map import BANK_A, BANK_C, BANK_KC, BANK_KOB, BANK_N, BANK_PC, BANK_PSI, GAIN_BANKS
+from protocol.register_map import (
+    BANK_A,
+    BANK_C,
+    BANK_KC,
+    BANK_KOB,
+    BANK_N,
+    BANK_PC,
+    BANK_PSI,
+    GAIN_BANKS,
+)
 from protocol.register_model import Register
 from protocol.registers import by_name
 
@@ -51,9 +60,11 @@ class FromRegister:
 
 @dataclass(frozen=True, slots=True)
 class FromBank:
-    """Where a field of :class:`BoardSettings` comes from: one PFC-O gain bank (``GAIN_BANKS`` prefix)."""
+    """Where a field of :class:`BoardSettings` comes from: one PFC-O gain bank (``GAIN_BANKS`` prefix), as
+    decoded floats (:class:`emulator.firmware.pfc.PfcGains`) or, ``raw``, its registers' raw values."""
 
     prefix: str
+    raw: bool = False
 
 
 def raw(register: str) -> FromRegister:
@@ -79,6 +90,12 @@ def choice(register: str) -> FromRegister:
 def bank(prefix: str) -> FromBank:
     """The field holds the gain bank ``prefix`` as :class:`emulator.firmware.pfc.PfcGains`."""
     return FromBank(prefix)
+
+
+def bank_raw(prefix: str) -> FromBank:
+    """The field holds the raw values of the gain bank ``prefix``'s registers, in address order (what the
+    fixed-point controller decodes: :mod:`emulator.firmware.pfc_fixed`)."""
+    return FromBank(prefix, raw=True)
 
 
 def decode_bank(regs: RegisterFile, prefix: str) -> PfcGains:
@@ -124,6 +141,7 @@ class BoardSettings:
     control_law: Annotated[ControlLaw, choice("CONTROL_LAW")]
     pwm_open_loop: Annotated[int, raw("PWM_OPEN_LOOP")]
     position_setpoint_mm: Annotated[float, scaled("POSITION_SETPOINT")]
+    position_setpoint_counts: Annotated[int, raw("POSITION_SETPOINT")]
     force_setpoint_n: Annotated[float, scaled("FORCE_SETPOINT")]
     force_setpoint_raw: Annotated[int, raw("FORCE_SETPOINT")]
 
@@ -164,12 +182,19 @@ class BoardSettings:
     position_gains: Annotated[PfcGains, bank("POSITION")]
     force_gains: Annotated[PfcGains, bank("FORCE")]
     compliance_gains: Annotated[PfcGains, bank("COMPLIANCE")]
+    position_bank_raw: Annotated[tuple[int, ...], bank_raw("POSITION")]
+    force_bank_raw: Annotated[tuple[int, ...], bank_raw("FORCE")]
+    compliance_bank_raw: Annotated[tuple[int, ...], bank_raw("COMPLIANCE")]
 
     # -- derived -----------------------------------------------------------------------------------------
     command_limit: float
     """Largest force-loop command |u| whose dead-zone compensated duty stays within PWM_LIMIT."""
     position_command_limit: float
     """The same through the position mode's valve characteristic (the knee)."""
+    command_limit_counts: int
+    """``command_limit`` as the board computes it: the largest whole command, exactly."""
+    position_command_limit_counts: int
+    """``position_command_limit`` as the board computes it."""
     position_target_mm: float
     """POSITION_SETPOINT clamped to [SOFT_MIN, SOFT_MAX]: the position mode's reference and the compliance
     target, so neither ever asks to leave the soft stroke."""
@@ -190,8 +215,12 @@ class BoardSettings:
         """Re-read every field from ``regs`` (after each accepted write; never per tick)."""
         for name, address, reg, kind, source in _FIELDS:
             setattr(self, name, source.decode(regs.raw(address), reg, kind))
-        for name, prefix in _BANKS:
-            setattr(self, name, decode_bank(regs, prefix))
+        for name, source in _BANKS:
+            if source.raw:
+                base = GAIN_BANKS[source.prefix]
+                setattr(self, name, tuple(regs.raw(base + i) for i in range(BANK_N + 1)))
+            else:
+                setattr(self, name, decode_bank(regs, source.prefix))
         self._derive()
 
     def _derive(self) -> None:
@@ -199,23 +228,27 @@ class BoardSettings:
         self.position_command_limit = knee_command_limit(
             self.pwm_limit, self.deadzone_pwm, self.knee_command, self.knee_pwm, quantised=self.quantised
         )
-        target = self.position_setpoint_mm
-        if target < self.soft_min_mm:
-            target = self.soft_min_mm
-        elif target > self.soft_max_mm:
-            target = self.soft_max_mm
-        self.position_target_mm = target
-        self.position_target_counts = round_pwm(target / POSITION_COUNT_MM)
+        self.command_limit_counts = command_limit_counts(self.pwm_limit, self.deadzone_pwm)
+        self.position_command_limit_counts = command_limit_counts(
+            self.pwm_limit, self.deadzone_pwm, self.knee_command, self.knee_pwm
+        )
+        counts = self.position_setpoint_counts
+        if counts < self.soft_min_counts:
+            counts = self.soft_min_counts
+        elif counts > self.soft_max_counts:
+            counts = self.soft_max_counts
+        self.position_target_counts = counts
+        self.position_target_mm = counts * POSITION_COUNT_MM
         limit = self.force_limit_raw
         self.compliance_force_limit_raw = limit if limit > 0 else _FORCE_SETPOINT.maximum
         self.watchdog_ticks = watchdog_ticks(self.watchdog_ms)
 
 
 def _sources() -> tuple[
-    tuple[tuple[str, int, Register, type, FromRegister], ...], tuple[tuple[str, str], ...]
+    tuple[tuple[str, int, Register, type, FromRegister], ...], tuple[tuple[str, FromBank], ...]
 ]:
     """The decode tables of :class:`BoardSettings`, from its annotations: (field, register address,
-    register row, field type, source) of each register field, (field, bank prefix) of each bank field."""
+    register row, field type, source) of each register field, (field, source) of each bank field."""
     registers, banks = [], []
     for name, hint in get_type_hints(BoardSettings, include_extras=True).items():
         if get_origin(hint) is not Annotated:
@@ -226,7 +259,7 @@ def _sources() -> tuple[
                 reg = by_name(source.name, _KIND)
                 registers.append((name, reg.address, reg, kind, source))
             elif isinstance(source, FromBank):
-                banks.append((name, source.prefix))
+                banks.append((name, source))
     return tuple(registers), tuple(banks)
 
 
