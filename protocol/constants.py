@@ -361,7 +361,8 @@ class FaultBit(IntFlag):
 
 FAULT_DOCS: Final[dict[FaultBit, str]] = {
     FaultBit.WATCHDOG: "No valid host frame for WATCHDOG_MS while active: mode forced to idle.",
-    FaultBit.SOFT_LIMIT: "The position left [SOFT_MIN, SOFT_MAX] while active: mode forced to idle.",
+    FaultBit.SOFT_LIMIT: "The position left [SOFT_MIN, SOFT_MAX] while active (position mode: on either "
+    "side, whatever the duty; other modes: with the duty driving it further out): mode forced to idle.",
     FaultBit.FORCE_LIMIT: "|force| exceeded FORCE_LIMIT while active: mode forced to idle.",
     FaultBit.SENSOR: "A sensor reading is implausible (ADC at its rail, encoder jump).",
     FaultBit.OVERRUN: "A tick started later than one tick period after it was due.",

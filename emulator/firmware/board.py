@@ -23,7 +23,9 @@ One tick, in order:
 3. A pending mode change takes effect: the new mode is entered bumplessly on the fresh sample.
 4. The mode's duty (:mod:`emulator.firmware.modes`).
 5. Soft stroke limits: outside [SOFT_MIN, SOFT_MAX] a duty driving further outwards latches SOFT_LIMIT and
-   forces idle (a duty back towards the stroke is allowed, so the rod can be brought back).
+   forces idle (a duty back towards the stroke is allowed, so the rod can be brought back); in position
+   mode, leaving the soft stroke on either side latches it whatever the duty, once the rod has been inside
+   since the mode started (:func:`emulator.firmware.safety.soft_limit_left`).
 6. Status bits; the duty goes to the valves (``plant.step``). No dict, list or object is built on this path
    (tests/firmware/test_fw_allocation.py).
 
@@ -53,6 +55,7 @@ from emulator.firmware.safety import (
     Watchdog,
     force_limit_exceeded,
     sensor_fault,
+    soft_limit_left,
     soft_limit_violated,
 )
 from emulator.firmware.settings import BoardSettings
@@ -105,6 +108,7 @@ R_PWM_APPLIED: Final = _address("PWM_APPLIED")
 _I16_MIN, _I16_MAX = -0x8000, 0x7FFF
 _U32_MASK = 0xFFFF_FFFF
 IDLE: Final = int(Mode.IDLE)
+_POSITION: Final = int(Mode.POSITION)
 
 # status and fault bits as plain ints: IntFlag arithmetic is slow on the tick path
 _F_FORCE_LIMIT = int(FaultBit.FORCE_LIMIT)
@@ -134,6 +138,7 @@ class Board:
         "_last_counts",
         "_pending_entry",
         "_sensors",
+        "_soft_inside",
         "_stall",
         "_true_force_n",
         "_true_position_mm",
@@ -208,6 +213,7 @@ class Board:
         self.pwm_applied = 0
         self.setpoint_report = 0
         self._have_sample = False
+        self._soft_inside = False
         self._last_counts = 0
         self._true_position_mm = self._true_force_n = 0.0
         self._sensors.clear()
@@ -372,6 +378,7 @@ class Board:
                 self._trip(trip)
             elif self._pending_entry:
                 self._pending_entry = False
+                self._soft_inside = False
                 self.modes[self.mode].enter(sensors, self.duty)
         else:
             self._watchdog.tick(False)
@@ -384,12 +391,16 @@ class Board:
         if (
             at_soft_limit
             and mode != IDLE
-            and soft_limit_violated(counts, duty, s.soft_min_counts, s.soft_max_counts)
+            and (
+                (mode == _POSITION and soft_limit_left(self._soft_inside, at_soft_limit))
+                or soft_limit_violated(counts, duty, s.soft_min_counts, s.soft_max_counts)
+            )
         ):
             self._trip(_F_SOFT_LIMIT)
             mode = IDLE
             active = self.modes[IDLE]
             duty = 0
+        self._soft_inside = mode == _POSITION and (self._soft_inside or not at_soft_limit)
 
         # 6. what the tick reports: telemetry fields and STATUS
         self.duty = duty

@@ -86,6 +86,18 @@ def soft_limit_violated(
     )
 
 
+def soft_limit_left(inside_since_entry: bool, at_soft_limit: bool) -> bool:
+    """Position mode left the soft stroke: the rod is outside [SOFT_MIN, SOFT_MAX] after it has been inside
+    since the mode started, whatever the duty does now.
+
+    A position loop that overshoots past a soft limit is already pushing back when the rod gets there, so
+    :func:`soft_limit_violated` alone would never see it (an overshoot to the end stop went unnoticed). A
+    position mode entered with the rod outside may still bring it back in (a duty towards the stroke);
+    once inside, leaving again latches SOFT_LIMIT.
+    """
+    return inside_since_entry and at_soft_limit
+
+
 def sensor_fault(position_counts: int, previous_counts: int, force_count: int) -> bool:
     """Implausible sensor reading: the force ADC at a rail of its 11-bit range, or the encoder jumping by
     more than ENCODER_JUMP_COUNTS in one tick (faster than the actuator can move)."""

@@ -11,7 +11,8 @@
  *    compliance eq (41)-(42) then the force PFC-O on the COMPLIANCE bank. Closed-loop commands are
  *    clamped to the command limit, rounded (or dithered), fed to the observer/model, mapped through the
  *    dead-zone (position: knee) compensation and rounded again.
- * 5. Soft stroke limits: a duty driving further out beyond [SOFT_MIN, SOFT_MAX] latches SOFT_LIMIT.
+ * 5. Soft stroke limits: a duty driving further out beyond [SOFT_MIN, SOFT_MAX] latches SOFT_LIMIT; in
+ *    position mode leaving the soft stroke latches it whatever the duty, once the rod has been inside.
  * 6. Status bits. The duty is returned (-255..255): the caller sends it to the valves.
  *
  * Writes are atomic: every pair is checked (table: access, range, repeats, idle-only; board rules: soft
@@ -124,6 +125,7 @@ typedef struct {
     uint8_t sat_low;
     uint8_t stall_count;
     uint8_t stalled;
+    uint8_t soft_inside;      /* position mode, and the rod inside the soft stroke since its entry */
 } pn_board_t;
 
 /* A board at I2C `address` with every register at its default. */

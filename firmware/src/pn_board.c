@@ -809,6 +809,7 @@ static void enter_mode(pn_board_t *b, int32_t counts, int16_t adc)
     int64_t u_den;
     uint8_t mode = b->mode;
     b->pending_entry = 0;
+    b->soft_inside = 0;
     if (mode == POSITION) {
         unmap(b->duty, b->deadzone, b->knee_command, b->knee_pwm, &u_num, &u_den);
     } else {
@@ -939,15 +940,19 @@ int16_t fw_tick(pn_board_t *b, int32_t counts, int16_t adc)
         setpoint_report = duty;
     }
 
+    /* outward duty beyond a soft limit trips; position mode trips on leaving the soft stroke at all once
+     * the rod has been inside since the mode started (safety.py soft_limit_left) */
     at_soft_limit = (uint8_t)(counts < b->soft_min || counts > b->soft_max);
     if (mode != IDLE && at_soft_limit &&
-        ((counts < b->soft_min && duty < 0) || (counts > b->soft_max && duty > 0))) {
+        ((mode == POSITION && b->soft_inside) || (counts < b->soft_min && duty < 0) ||
+         (counts > b->soft_max && duty > 0))) {
         trip(b, PNEUMO_FAULT_SOFT_LIMIT);
         mode = IDLE;
         duty = 0;
         saturated = 0;
         setpoint_report = 0;
     }
+    b->soft_inside = (uint8_t)(mode == POSITION && (b->soft_inside || !at_soft_limit));
 
     b->duty = (int16_t)duty;
     b->setpoint_report = clamp_i16(setpoint_report);
