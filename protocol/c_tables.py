@@ -22,7 +22,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Final
 
-from protocol import firmware
+from protocol import firmware, nvstore
 from protocol.constants import (
     FORCE_ADC_OFFSET_N,
     FORCE_ADC_SLOPE_N,
@@ -43,11 +43,12 @@ KIND_TAG: Final[dict[DeviceKind, str]] = {
     DeviceKind.ACTUATOR: "ACT",
     DeviceKind.FIXTURE: "FIX",
 }
-TYPE_CODES: Final[dict[RegType, int]] = {reg_type: index for index, reg_type in enumerate(RegType)}
+TYPE_CODES: Final[dict[RegType, int]] = nvstore.TYPE_CODES
 FLAG_READABLE: Final = 0x01
 FLAG_WRITABLE: Final = 0x02
 FLAG_IDLE_ONLY: Final = 0x04
 FLAG_WIRE_SIGNED: Final = 0x08
+FLAG_PERSISTENT: Final = 0x10
 MAX_SCALE_DENOMINATOR: Final = 4_000_000_000
 """Scales are fractions whose denominator fits a u32."""
 _GENERATED_BY: Final = "python -m protocol.export c-tables"
@@ -83,6 +84,8 @@ def flags(reg: Register) -> int:
         value |= FLAG_IDLE_ONLY
     if reg.wire_signed:
         value |= FLAG_WIRE_SIGNED
+    if reg.persistent:
+        value |= FLAG_PERSISTENT
     return value
 
 
@@ -126,6 +129,23 @@ def _physics() -> list[str]:
         f"#define PN_FORCE_ADC_SLOPE_NUM {exact_decimal(FORCE_ADC_SLOPE_N, decimals)}L",
         "/* the tick period Ts = 10^-TICK_PERIOD_DECIMALS s */",
         f"#define PN_TICK_PERIOD_DECIMALS {tick}",
+        "",
+    ]
+
+
+def _nv_store() -> list[str]:
+    """The image of the non-volatile store (protocol/nvstore.py): its size, layout id and offsets."""
+    magic = nvstore.NV_MAGIC
+    return [
+        "/* the non-volatile store's image (protocol/nvstore.py): magic, layout id, saves, the persistent",
+        " * registers' values in table order at their widths (little-endian), CRC-16 of all before it */",
+        f"#define PN_NV_MAGIC0 0x{magic[0]:02X}u",
+        f"#define PN_NV_MAGIC1 0x{magic[1]:02X}u",
+        f"#define PN_NV_LAYOUT_ID 0x{nvstore.NV_LAYOUT_ID:04X}u",
+        f"#define PN_NV_HEADER_SIZE {nvstore.NV_HEADER_SIZE}u",
+        f"#define PN_NV_VALUES_SIZE {nvstore.NV_VALUES_SIZE}u",
+        f"#define PN_NV_IMAGE_SIZE {nvstore.NV_IMAGE_SIZE}u",
+        f"#define PN_NV_ERASED 0x{nvstore.NV_ERASED_BYTE:02X}u /* what erased memory reads */",
         "",
     ]
 
@@ -210,7 +230,9 @@ def render_header() -> str:
         f"#define PN_REG_WRITABLE 0x{FLAG_WRITABLE:02X}u",
         f"#define PN_REG_IDLE_ONLY 0x{FLAG_IDLE_ONLY:02X}u /* written only while MODE is idle */",
         f"#define PN_REG_WIRE_SIGNED 0x{FLAG_WIRE_SIGNED:02X}u /* two's complement on the wire (not u32) */",
+        f"#define PN_REG_PERSISTENT 0x{FLAG_PERSISTENT:02X}u /* kept in the non-volatile store */",
         "",
+        *_nv_store(),
         "/* One register. minimum, maximum and def are the 32-bit patterns of the raw values (read them",
         " * as int32_t unless the type is PN_TYPE_U32); engineering value = raw * num / den of",
         " * pn_scales[scale]. */",

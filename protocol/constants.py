@@ -13,7 +13,7 @@ from typing import Final
 # --- version ---------------------------------------------------------------------------------------------
 PROTOCOL_MAJOR: Final = 2
 """Incremented on any change a peer of the previous major cannot parse or would misinterpret."""
-PROTOCOL_MINOR: Final = 0
+PROTOCOL_MINOR: Final = 1
 """Incremented on additions an older peer can ignore (new registers, new capability bits)."""
 
 # --- link ------------------------------------------------------------------------------------------------
@@ -311,6 +311,60 @@ class Mounting(IntEnum):
     """Standing rod up: gravity pushes the rod in (-x)."""
 
 
+class NvCommand(IntEnum):
+    """Actuator NV_COMMAND register: what the board does with its non-volatile store (idle only)."""
+
+    SAVE = 1
+    RESTORE = 2
+    ERASE = 3
+
+
+NV_COMMAND_DOCS: Final[dict[NvCommand, str]] = {
+    NvCommand.SAVE: "Write every persistent register's value into the store: every reset restores them.",
+    NvCommand.RESTORE: "Load the persistent registers from the store now, as a reset does (without a valid "
+    "image nothing changes).",
+    NvCommand.ERASE: "Erase the store: the registers keep their values until the next reset, which then "
+    "leaves the firmware's defaults, until the next SAVE.",
+}
+
+
+class NvStatus(IntEnum):
+    """Actuator NV_STATUS register: what the store held at the last reset, RESTORE, SAVE or ERASE."""
+
+    BLANK = 0
+    LOADED = 1
+    REFUSED = 2
+
+
+NV_STATUS_DOCS: Final[dict[NvStatus, str]] = {
+    NvStatus.BLANK: "The store is empty (never saved, or erased): the persistent registers hold their "
+    "defaults.",
+    NvStatus.LOADED: "The persistent registers hold the store's image (loaded at the last reset or "
+    "RESTORE, or just saved).",
+    NvStatus.REFUSED: "The store held an image with a bad CRC, another register layout or a value out of "
+    "range: nothing of it was loaded, the persistent registers hold the defaults.",
+}
+
+
+class FirmwareTarget(IntEnum):
+    """FIRMWARE_TARGET register (every device kind): which implementation of the firmware answers."""
+
+    UNKNOWN = 0
+    PYTHON = 1
+    C_HOST = 2
+    AVR = 3
+    M0 = 4
+
+
+FIRMWARE_TARGET_DOCS: Final[dict[FirmwareTarget, str]] = {
+    FirmwareTarget.UNKNOWN: "Not stated.",
+    FirmwareTarget.PYTHON: "The emulator's Python firmware (emulator/firmware, emulator/bus).",
+    FirmwareTarget.C_HOST: "The C99 core (firmware/) built for the host and run in the emulator.",
+    FirmwareTarget.AVR: "The C99 core built for an AVR board (firmware/targets/avr).",
+    FirmwareTarget.M0: "The C99 core built for a Cortex-M0+ board (firmware/targets/m0).",
+}
+
+
 class TimeMode(IntEnum):
     """Bridge TIME_MODE register (how device ticks relate to wall time)."""
 
@@ -382,6 +436,7 @@ class Capability(IntFlag):
     TIME_MODES = 0x0080
     SIMULATED = 0x0100
     FIXTURE = 0x0200
+    NV_STORE = 0x0400
 
 
 CAPABILITY_DOCS: Final[dict[Capability, str]] = {
@@ -395,6 +450,7 @@ CAPABILITY_DOCS: Final[dict[Capability, str]] = {
     Capability.TIME_MODES: "Accelerated and lockstep device time (bridge, emulator).",
     Capability.SIMULATED: "An emulated device, not hardware.",
     Capability.FIXTURE: "Serves the simulation fixture registers.",
+    Capability.NV_STORE: "Keeps the persistent registers in a non-volatile store (NV_COMMAND).",
 }
 
 

@@ -13,9 +13,10 @@ from collections.abc import Callable
 from enum import IntEnum, IntFlag
 
 from protocol import constants as k
+from protocol import nvstore as nv
 from protocol.codec import encode_body
-from protocol.constants import DeviceKind
-from protocol.register_map import REGISTER_TABLES
+from protocol.constants import GAIN_BANK_SIZE, DeviceKind
+from protocol.register_map import GAIN_BANKS, REGISTER_TABLES
 from protocol.register_model import Register
 from protocol.vectors import VECTORS
 
@@ -71,6 +72,9 @@ def render_codes() -> str:
         *_enum_table("CONTROL_LAW", k.ControlLaw, k.CONTROL_LAW_DOCS),
         *_enum_table("EXC_KIND", k.ExcitationKind, k.EXCITATION_KIND_DOCS),
         *_enum_table("TIME_MODE (bridge)", k.TimeMode, k.TIME_MODE_DOCS),
+        *_enum_table("NV_COMMAND", k.NvCommand, k.NV_COMMAND_DOCS),
+        *_enum_table("NV_STATUS", k.NvStatus, k.NV_STATUS_DOCS),
+        *_enum_table("FIRMWARE_TARGET (every device kind)", k.FirmwareTarget, k.FIRMWARE_TARGET_DOCS),
         *_enum_table("STATUS bits", k.StatusBit, k.STATUS_DOCS),
         *_enum_table("FAULTS bits (latched)", k.FaultBit, k.FAULT_DOCS),
         *_enum_table("Capability bits", k.Capability, k.CAPABILITY_DOCS, 4),
@@ -101,7 +105,7 @@ def _number(value: float) -> str:
 
 
 def _register_row(reg: Register) -> list[str]:
-    access = reg.access.value + (" (idle)" if reg.idle_only else "")
+    access = reg.access.value + (" (idle)" if reg.idle_only else "") + (" nv" if reg.persistent else "")
     if reg.scale == 1:
         eng = f"{reg.minimum}..{reg.maximum}"
     else:
@@ -132,10 +136,36 @@ def render_registers() -> str:
     return "\n".join(lines).rstrip("\n")
 
 
+def render_nvstore() -> str:
+    """The non-volatile store: its image's layout and size, and the registers it keeps."""
+    values_at = nv.NV_HEADER_SIZE + nv.NV_VALUES_SIZE
+    rows = [
+        ["0", "2", f"magic `{nv.NV_MAGIC.decode()}`"],
+        ["2", "2", f"layout id 0x{nv.NV_LAYOUT_ID:04X} (u16 LE): CRC-16 of each register's (address, type)"],
+        ["4", "4", "saves (u32 LE): SAVEs taken so far, `NV_SAVES`"],
+        [str(nv.NV_HEADER_SIZE), str(nv.NV_VALUES_SIZE), "each kept register's raw value, address order, LE"],
+        [str(values_at), str(nv.NV_CRC_SIZE), "CRC-16 (the frame CRC) of every byte before it, LE"],
+    ]
+    banks = [range(base, base + GAIN_BANK_SIZE) for base in GAIN_BANKS.values()]
+    names = ", ".join(
+        f"`{r.name}`" for r in nv.PERSISTENT_REGISTERS if not any(r.address in bank for bank in banks)
+    )
+    lines = [
+        f"Image: {nv.NV_IMAGE_SIZE} bytes ({len(nv.PERSISTENT_REGISTERS)} registers kept).",
+        "",
+        *_table(["offset", "bytes", "field"], rows),
+        "",
+        f"Kept (`nv` in the access column): {names} and the three gain banks (`POSITION_*`, `FORCE_*`, "
+        "`COMPLIANCE_*`, A1 to N).",
+    ]
+    return "\n".join(lines)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "codes": render_codes,
     "vectors": render_vectors,
     "registers": render_registers,
+    "nvstore": render_nvstore,
 }
 """Generated section name -> renderer."""
 

@@ -1,7 +1,8 @@
 """The register map: THE one declarative table. Firmware, bench, docs and the C header derive from it.
 
 Every value is a fixed-point integer as the 8-bit MCU holds it; engineering value = raw * scale.
-Ranges are raw and inclusive. Addresses 0x00..0x07 hold the identity block, the same on every device kind.
+Ranges are raw and inclusive. Addresses 0x00..0x05 hold the identity block, the same on every device kind, and
+0xF0..0xF1 which firmware build answers.
 
 Gain bank defaults are the paper's models (eq 6 position, eq 7 force and compliance) and the PFC-O gains
 designed from them with the paper's parameters (docs/paper.md: companion form of eq 35,
@@ -46,8 +47,11 @@ from protocol.constants import (
     ControlLaw,
     DeviceKind,
     ExcitationKind,
+    FirmwareTarget,
     Mode,
     Mounting,
+    NvCommand,
+    NvStatus,
     RegType,
     TimeMode,
 )
@@ -96,8 +100,20 @@ def _identity(device: DeviceKind) -> list[Register]:
     ]  # fmt: skip
 
 
+def _build(device: DeviceKind) -> list[Register]:
+    """Which firmware build answers, at the top of the address space on every device kind (read-only)."""
+    return [
+        Register("FIRMWARE_TARGET", 0xF0, device, U8, 1, "enum", 0, int(max(FirmwareTarget)), RO, 0,
+                 "Which implementation of the firmware answers (see FIRMWARE_TARGET)."),
+        Register("FIRMWARE_BUILD", 0xF1, device, U32, 1, "hash", 0, U32_MAX, RO, 0,
+                 "Build hash of the running firmware: the first 32 bits of the SHA-256 of its sources "
+                 "(and, for a compiled image, compiler and flags); 0 = not stated."),
+    ]  # fmt: skip
+
+
 def _gain_bank(prefix: str, base: int, model: str, defaults: dict[str, tuple[int, ...]]) -> list[Register]:
-    """One PFC-O gain bank: model A row, C row, Kc, Pc, K_ob, psi and n (all idle-only writes)."""
+    """One PFC-O gain bank: model A row, C row, Kc, Pc, K_ob, psi and n (all idle-only writes, all
+    persistent)."""
 
     def row(
         suffix: str,
@@ -122,6 +138,7 @@ def _gain_bank(prefix: str, base: int, model: str, defaults: dict[str, tuple[int
             default,
             f"{model} {doc}",
             True,
+            persistent=True,
         )
 
     rows: list[Register] = []
@@ -268,30 +285,35 @@ ACTUATOR_REGISTERS: Final[tuple[Register, ...]] = (
     Register("MODE", 0x10, _A, U8, 1, "enum", 0, int(max(Mode)), RW, int(Mode.IDLE),
              "0 idle, 1 open-loop PWM, 2 position PFC-O, 3 force PFC-O, 4 compliance, 5 excitation."),
     Register("CONTROL_LAW", 0x11, _A, U8, 1, "enum", 0, int(max(ControlLaw)), RW, int(ControlLaw.OFFSET_FREE),
-             "0 the paper's PFC-O, 1 offset-free (independent model).", True),
+             "0 the paper's PFC-O, 1 offset-free (independent model).", True, persistent=True),
     Register("PWM_OPEN_LOOP", 0x12, _A, I16, 1, "PWM", -PWM_MAX, PWM_MAX, RW, 0,
              "PWM duty in open-loop mode (+ extends)."),
     Register("POSITION_SETPOINT", 0x13, _A, I16, _MM, "mm", 0, STROKE_COUNTS, RW, STROKE_COUNTS // 2,
              "Position setpoint (position mode) and compliance target position (eq 41)."),
     Register("FORCE_SETPOINT", 0x14, _A, I16, _N, "N", -_F, _F, RW, 0, "Force setpoint (force mode)."),
     Register("KS", 0x15, _A, U16, KS_SCALE, "N/mm", 0, 20_000, RW, 1_000,
-             "Compliance stiffness ks of eq (41)."),
+             "Compliance stiffness ks of eq (41).", persistent=True),
     Register("KI", 0x16, _A, U16, KI_SCALE, "N/(mm s)", 0, 10_000, RW, 100,
-             "Compliance integral gain kI of eq (42)."),
+             "Compliance integral gain kI of eq (42).", persistent=True),
     Register("COMPLIANCE_I_LIMIT", 0x17, _A, U16, _N, "N", 0, _F, RW, 12_000,
-             "Anti-windup bound on the compliance integrator |I| of eq (42)."),
+             "Anti-windup bound on the compliance integrator |I| of eq (42).", persistent=True),
     Register("PWM_LIMIT", 0x18, _A, U8, 1, "PWM", 0, PWM_MAX, RW, PWM_MAX,
-             "Clamp on |PWM| of every closed-loop output."),
+             "Clamp on |PWM| of every closed-loop output.", persistent=True),
     Register("PWM_DEADZONE", 0x19, _A, U8, 1, "PWM", 0, PWM_MAX - 1, RW, 0,
-             "Dead-zone compensation dz: |u| > 0 -> dz + |u| (255 - dz)/255 (closed-loop modes; 0 = off)."),
+             "Valve opening threshold dz, the smallest duty that opens a valve (pneumo-bench calibrate "
+             "measures it): closed-loop commands |u| > 0 -> dz + |u| (255 - dz)/255 (0 = off).",
+             persistent=True),
     Register("POSITION_DEADBAND", 0x1A, _A, U16, _MM, "mm", 0, POSITION_DEADBAND_MAX_COUNTS, RW, 0,
-             "Position mode: valves at rest while |setpoint - position| <= band (0 = off)."),
+             "Position mode: valves at rest while |setpoint - position| <= band (0 = off).", persistent=True),
     Register("POSITION_KNEE_COMMAND", 0x1B, _A, U8, 1, "PWM", 0, PWM_MAX - 1, RW, 0,
-             "Position mode valve characteristic: knee command u_k (0 = off, plain dead-zone map)."),
+             "Position mode valve characteristic: knee command u_k (0 = off, plain dead-zone map).",
+             persistent=True),
     Register("POSITION_KNEE_PWM", 0x1C, _A, U8, 1, "PWM", 0, PWM_MAX - 1, RW, 0,
-             "Position mode valve characteristic: duty p_k at the knee (dz < p_k < 255 when u_k > 0)."),
+             "Position mode valve characteristic: duty p_k at the knee (dz < p_k < 255 when u_k > 0).",
+             persistent=True),
     Register("FORCE_PWM_DITHER", 0x1D, _A, U8, 1, "bool", 0, 1, RW, 0,
-             "Force loop PWM dither: the command's rounding residual is added at the next tick (0 = off)."),
+             "Force loop PWM dither: the command's rounding residual is added at the next tick (0 = off).",
+             persistent=True),
     # excitation generator
     Register("EXC_KIND", 0x20, _A, U8, 1, "enum", 0, int(max(ExcitationKind)), RW, int(ExcitationKind.PRBS),
              "Excitation waveform: 0 PRBS, 1 square."),
@@ -310,11 +332,13 @@ ACTUATOR_REGISTERS: Final[tuple[Register, ...]] = (
              "Ticks at offset + amplitude per period, < SQUARE_PERIOD (0 = the longer half, symmetric)."),
     # safety
     Register("WATCHDOG_MS", 0x30, _A, U16, 1, "ms", 0, 60_000, RW, 500,
-             "Host watchdog timeout while active (0 = off); counted in device ticks."),
-    Register("SOFT_MIN", 0x31, _A, I16, _MM, "mm", 0, STROKE_COUNTS, RW, 200, "Soft stroke limit, low end."),
+             "Host watchdog timeout while active (0 = off); counted in device ticks.", persistent=True),
+    Register("SOFT_MIN", 0x31, _A, I16, _MM, "mm", 0, STROKE_COUNTS, RW, 200, "Soft stroke limit, low end.",
+             persistent=True),
     Register("SOFT_MAX", 0x32, _A, I16, _MM, "mm", 0, STROKE_COUNTS, RW, STROKE_COUNTS - 200,
-             "Soft stroke limit, high end."),
-    Register("FORCE_LIMIT", 0x33, _A, U16, _N, "N", 0, _F, RW, 14_000, "Force fault threshold on |force|."),
+             "Soft stroke limit, high end.", persistent=True),
+    Register("FORCE_LIMIT", 0x33, _A, U16, _N, "N", 0, _F, RW, 14_000, "Force fault threshold on |force|.",
+             persistent=True),
     Register("STATUS", 0x34, _A, U8, 1, "bits", 0, 0xFF, RO, 0, "Live status bits (see the STATUS table)."),
     Register("FAULTS", 0x35, _A, U8, 1, "bits", 0, 0xFF, RO, 0, "Latched fault bits (see the FAULTS table)."),
     Register("CLEAR_FAULTS", 0x36, _A, U8, 1, "bits", 0, 0xFF, WO, 0,
@@ -325,9 +349,18 @@ ACTUATOR_REGISTERS: Final[tuple[Register, ...]] = (
              "Force ADC count n_p: force = 104.9074 - 0.8437 n_p N (eq 40)."),
     Register("PWM_APPLIED", 0x3A, _A, I16, 1, "PWM", -PWM_MAX, PWM_MAX, RO, 0,
              "PWM sent to the valves last tick."),
+    # the non-volatile store of the persistent registers (protocol/nvstore.py)
+    Register("NV_COMMAND", 0x3C, _A, U8, 1, "command", 1, int(max(NvCommand)), WO, int(NvCommand.SAVE),
+             "Write 1 SAVE, 2 RESTORE or 3 ERASE (see NV_COMMAND); acts after the write's other registers "
+             "are stored.", True),
+    Register("NV_STATUS", 0x3D, _A, U8, 1, "enum", 0, int(max(NvStatus)), RO, int(NvStatus.BLANK),
+             "What the store held at the last reset, RESTORE, SAVE or ERASE (see NV_STATUS)."),
+    Register("NV_SAVES", 0x3E, _A, U32, 1, "saves", 0, U32_MAX, RO, 0,
+             "SAVEs the store has taken since it was last erased (kept in its image)."),
     *_gain_bank("POSITION", POSITION_BANK, "Position", POSITION_DEFAULTS),
     *_gain_bank("FORCE", FORCE_BANK, "Force", FORCE_DEFAULTS),
     *_gain_bank("COMPLIANCE", COMPLIANCE_BANK, "Compliance (force)", COMPLIANCE_DEFAULTS),
+    *_build(_A),
 )  # fmt: skip
 
 _B = DeviceKind.BRIDGE
@@ -361,6 +394,7 @@ BRIDGE_REGISTERS: Final[tuple[Register, ...]] = (
              "Lockstep: grant this many more ticks (adds to CREDIT_REMAINING)."),
     Register("CREDIT_REMAINING", 0x15, _B, U32, 1, "ticks", 0, U32_MAX, RO, 0,
              "Lockstep: granted ticks not yet run."),
+    *_build(_B),
 )  # fmt: skip
 
 _X = DeviceKind.FIXTURE
@@ -381,8 +415,9 @@ FIXTURE_REGISTERS: Final[tuple[Register, ...]] = (
     Register("MOUNTING", 0x17, _X, U8, 1, "enum", 0, int(max(Mounting)), RO, int(Mounting.HORIZONTAL),
              "How TARGET_BOARD's cylinder is mounted: 0 horizontal, 1 vertical rod down, 2 vertical rod up."),
     Register("RESET", 0x18, _X, U8, 1, "command", 1, 1, WO, 1,
-             "Write 1: TARGET_BOARD's plant to its construction state, its board to power-up, fixture "
-             "settings to defaults."),
+             "Write 1: TARGET_BOARD's plant to rest (its construction state), its board reset (the saved "
+             "store restored, volatile state cleared: idle, faults clear), fixture settings to defaults."),
+    *_build(_X),
 )  # fmt: skip
 
 REGISTER_TABLES: Final[dict[DeviceKind, tuple[Register, ...]]] = {

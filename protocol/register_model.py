@@ -21,6 +21,10 @@ class Register:
 
     ``idle_only`` registers are written only while MODE is idle (the board answers WRONG_MODE otherwise):
     a gain bank spans two WriteRequests, and a running controller must never see half of it.
+
+    ``persistent`` registers are the board's configuration (calibration, gains, limits): an NV_COMMAND
+    SAVE writes them into the board's non-volatile store, and every reset and power-up restores them from
+    it (``protocol.nvstore``); the others (mode, setpoints, excitation settings) return to their defaults.
     """
 
     name: str
@@ -35,6 +39,7 @@ class Register:
     default: int
     doc: str
     idle_only: bool = False
+    persistent: bool = False
 
     def __post_init__(self) -> None:
         low, high = type_limits(self.type)
@@ -53,6 +58,8 @@ class Register:
             raise ValueError(f"register {self.name}: scale must be positive, got {self.scale}")
         if not self.doc:
             raise ValueError(f"register {self.name}: missing doc")
+        if self.persistent and self.access is not Access.RW:
+            raise ValueError(f"register {self.name}: only a read-write register can be persistent")
 
     @property
     def readable(self) -> bool:

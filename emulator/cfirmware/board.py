@@ -11,25 +11,32 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Final
 
+from emulator.cfirmware.build import build_id
 from emulator.cfirmware.codec import RegVal, Sample, library
+from emulator.firmware.store import NvMemory
 from emulator.plant.base import Plant
 from protocol import i2c
 from protocol.codec import decode_body, encode_body
-from protocol.constants import MAX_WIRE_FRAME, DeviceKind, ErrorCode
+from protocol.constants import MAX_WIRE_FRAME, DeviceKind, ErrorCode, FirmwareTarget
 from protocol.firmware import BOARD_CAPABILITIES, BOARD_ID_BASE, FIRMWARE_VERSION
+from protocol.i2c import Command
 from protocol.messages import BoardSample, ErrorReply, IdentifyReply, Message, ReadReply, WriteReply
 from protocol.registers import by_name, find
 
 _ANSWER: Final = 1 + MAX_WIRE_FRAME
 """PN_I2C_ANSWER_BUFFER: the C builds a reply as a wire frame before it unframes it."""
+_WRITES: Final = frozenset({int(Command.FORWARD), int(Command.APPLY)})
+"""The transactions that may carry an NV_COMMAND."""
 
 
 class Identity(ctypes.Structure):
     _fields_ = [("board_id", ctypes.c_uint32), ("capabilities", ctypes.c_uint16),
                 ("firmware_major", ctypes.c_uint8), ("firmware_minor", ctypes.c_uint8),
-                ("firmware_patch", ctypes.c_uint8)]  # fmt: skip
+                ("firmware_patch", ctypes.c_uint8), ("target", ctypes.c_uint8),
+                ("build", ctypes.c_uint32)]  # fmt: skip
 
 
 def _declare(lib: ctypes.CDLL) -> None:
@@ -53,6 +60,10 @@ def _declare(lib: ctypes.CDLL) -> None:
         "pn_board_observe": (None, [p, i32, i16]),
         "fw_tick": (i16, [p, i32, i16]),
         "pn_board_sample": (None, [p, ctypes.POINTER(Sample)]),
+        "pn_board_nv_request": (u8, [p]),
+        "pn_host_nv_size": (ctypes.c_uint16, []),
+        "pn_host_nv_load": (None, [p, p]),
+        "pn_host_nv_service": (u8, [p, p]),
     }
     for name, (restype, argtypes) in sig.items():
         fn = getattr(lib, name)
@@ -75,7 +86,11 @@ def board_library() -> ctypes.CDLL:
 class CBoard:
     """One C actuator board at I2C ``address`` (the Python ``Board``'s constructor and interface).
 
-    ``registers`` overrides register defaults by name (raw values, range-checked), as on ``Board``.
+    ``registers`` overrides register defaults by name (raw values, range-checked), as on ``Board``;
+    ``memory`` is its non-volatile memory (:class:`emulator.firmware.store.NvMemory`, default blank): the C
+    core writes and reads the same image bytes as the Python firmware, through a host buffer
+    (``firmware/host/pn_nv_host.c``), and every SAVE or ERASE is written back to ``memory``. ``build`` is
+    ignored: the C board reports its own build (:func:`emulator.cfirmware.build.build_id`).
     """
 
     def __init__(
@@ -85,19 +100,25 @@ class CBoard:
         board_id: int | None = None,
         registers: Mapping[str, int] | None = None,
         ideal_io: bool = False,
+        memory: NvMemory | None = None,
+        build: int = 0,
     ) -> None:
         if ideal_io:
             raise ValueError("the C firmware has no ideal_io verification mode (it always quantises)")
         self._lib = lib = board_library()
         words = (lib.pn_host_board_size() + 7) // 8
         self._state = (ctypes.c_uint64 * words)()
+        self.memory = memory if memory is not None else NvMemory()
+        self._nv = (ctypes.c_uint8 * lib.pn_host_nv_size()).from_buffer_copy(bytes(self.memory.data))
         major, minor, patch = FIRMWARE_VERSION
         identity = Identity(BOARD_ID_BASE + address if board_id is None else board_id,
-                            int(BOARD_CAPABILITIES), major, minor, patch)  # fmt: skip
+                            int(BOARD_CAPABILITIES), major, minor, patch, int(FirmwareTarget.C_HOST),
+                            build_id(Path(lib._name)))  # fmt: skip
         lib.pn_board_init(self._state, address, ctypes.byref(identity))
         self._identity = identity
         self._overrides = dict(registers or {})
         self._set_defaults()
+        lib.pn_host_nv_load(self._state, self._nv)
         period = self.read_raw(by_name("SQUARE_PERIOD").address)
         high = self.read_raw(by_name("SQUARE_HIGH_TICKS").address)
         if not (period >= 2 and 0 <= high < period):
@@ -125,6 +146,12 @@ class CBoard:
         owns, as ``Board.reset`` does; call :meth:`observe` after it. Backs the fixture's RESET."""
         self._lib.pn_board_reset(self._state, ctypes.byref(self._identity))
         self._set_defaults()
+        self._lib.pn_host_nv_load(self._state, self._nv)
+
+    def _serve_store(self) -> None:
+        """Carry out an NV_COMMAND the last write left (as a target's main loop does after a frame)."""
+        if self._lib.pn_board_nv_request(self._state) and self._lib.pn_host_nv_service(self._state, self._nv):
+            self.memory.write(bytes(self._nv))
 
     # -- live state the bus reads --------------------------------------------------------------------------
     def _live(self) -> Sample:
@@ -160,6 +187,8 @@ class CBoard:
     def i2c_transfer(self, tx: bytes) -> bytes:
         """Answer one I2C transaction the bridge addressed to this board (``pn_board_i2c_transfer``)."""
         n = self._transfer(self._state, tx, len(tx), self._answer)
+        if tx and tx[0] in _WRITES:
+            self._serve_store()
         return self._answer.raw[:n]
 
     def i2c_general_call(self, data: bytes) -> bool:
@@ -188,6 +217,7 @@ class CBoard:
         """Apply a host write atomically: all pairs, or (returning the refusal) none."""
         reg = ctypes.c_uint8()
         code = self._lib.pn_board_write(self._state, self._pairs(pairs), len(pairs), ctypes.byref(reg))
+        self._serve_store()
         return None if code == 0 else (ErrorCode(code), int(reg.value))
 
     def read_raw(self, address: int) -> int:

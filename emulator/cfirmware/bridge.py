@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Final
 
 from emulator.bus.i2cbus import BusView, I2CBus
 from emulator.cfirmware.board import Identity, board_library
-from protocol.constants import BRIDGE_ADDRESS, GENERAL_CALL_ADDRESS, DeviceKind, TimeMode
+from emulator.cfirmware.build import build_id
+from protocol.constants import BRIDGE_ADDRESS, GENERAL_CALL_ADDRESS, DeviceKind, FirmwareTarget, TimeMode
 from protocol.firmware import BOARD_ID_BASE, BRIDGE_CAPABILITIES, FIRMWARE_VERSION
 from protocol.registers import by_name
 
@@ -94,7 +96,8 @@ class CBridge(BusView):
         self._uart_callback = _UART_FN(self._on_uart)
         lib.pn_host_hal_connect(self._hal, self._i2c_callback, self._uart_callback)
         major, minor, patch = FIRMWARE_VERSION
-        identity = Identity(BOARD_ID_BASE + BRIDGE_ADDRESS, int(BRIDGE_CAPABILITIES), major, minor, patch)
+        identity = Identity(BOARD_ID_BASE + BRIDGE_ADDRESS, int(BRIDGE_CAPABILITIES), major, minor, patch,
+                            int(FirmwareTarget.C_HOST), build_id(Path(lib._name)))  # fmt: skip
         self._call(lib.pn_bridge_init, ctypes.byref(identity))
         self._receive = lib.pn_bridge_receive
         self._tick = lib.pn_bridge_tick

@@ -197,3 +197,10 @@ def build_shared_library(sanitize: bool = False, compiler: str | None = None) ->
         run_compiler([cc, *flags, *includes, "-o", directory / LIBRARY_NAME, *tree.sources(), *host_sources])
 
     return cached_build("host", key, produce, LIBRARY_NAME)
+
+
+def build_id(library: Path | None = None) -> int:
+    """FIRMWARE_BUILD of a host build: the first 32 bits of its cache key, the SHA-256 of every input
+    (sources, generated tables, compiler and flags); of the current sources' build by default."""
+    path = library if library is not None else build_shared_library()
+    return int(path.parent.name[:8], 16)

@@ -32,7 +32,9 @@ One tick, in order:
 Register writes (:meth:`Board.write`) are atomic: checked whole (:mod:`emulator.firmware.rules`), then
 stored and decoded (:class:`emulator.firmware.settings.BoardSettings`). A MODE write takes effect at the
 next tick (idle at once); writing the mode already running changes nothing. CLEAR_FAULTS clears the latched
-faults of its mask.
+faults of its mask. NV_COMMAND (idle only) saves the persistent registers into the non-volatile store,
+restores them from it or erases it (:mod:`emulator.firmware.store`), after the write's other registers are
+stored; every :meth:`Board.reset` (the fixture's RESET, power-up) restores them.
 
 ``ideal_io=True`` is a verification configuration (not hardware): the board reads the plant's true position
 and force instead of the quantised sensors and sends the unrounded duty, so the loop is exactly the linear
@@ -44,7 +46,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Final
 
-from emulator.firmware import i2c_slave
+from emulator.firmware import i2c_slave, store
 from emulator.firmware.actuation import round_pwm
 from emulator.firmware.excitation import square_valid
 from emulator.firmware.modes import MODE_TYPES, ControlMode, Sensors
@@ -59,6 +61,7 @@ from emulator.firmware.safety import (
     soft_limit_violated,
 )
 from emulator.firmware.settings import BoardSettings
+from emulator.firmware.store import NvMemory
 from emulator.plant.base import Plant
 from protocol import i2c
 from protocol.constants import (
@@ -68,7 +71,9 @@ from protocol.constants import (
     DeviceKind,
     ErrorCode,
     FaultBit,
+    FirmwareTarget,
     Mode,
+    NvCommand,
     StatusBit,
 )
 from protocol.firmware import BOARD_CAPABILITIES, force_e4
@@ -95,6 +100,7 @@ def _address(name: str) -> int:
 # The registers the board handles itself: two commands of a write, and what it reports (read-only).
 R_MODE: Final = _address("MODE")
 R_CLEAR_FAULTS: Final = _address("CLEAR_FAULTS")
+R_NV_COMMAND: Final = _address("NV_COMMAND")
 R_WATCHDOG_MS: Final = _address("WATCHDOG_MS")
 R_TICK: Final = _address("TICK")
 R_LAST_LATENESS: Final = _address("LAST_TICK_LATENESS_US")
@@ -128,8 +134,10 @@ class Board:
     """One emulated actuator board at I2C ``address`` (see the module doc for the tick and the writes).
 
     ``board_id`` defaults to BOARD_ID_BASE + address; ``registers`` overrides register defaults by name (raw
-    values, range-checked), e.g. {"PWM_DEADZONE": 41}: they are this board's power-up values, which
-    :meth:`reset` returns to.
+    values, range-checked), e.g. {"PWM_DEADZONE": 41}: they are this build's defaults, which a reset
+    leaves where the store holds nothing. ``memory`` is the board's non-volatile memory (default: blank;
+    :mod:`emulator.firmware.store`): every reset restores the persistent registers saved in it.
+    ``build`` is the FIRMWARE_BUILD the board reports (the builder passes the hash of the sources).
     """
 
     __slots__ = (
@@ -148,6 +156,7 @@ class Board:
         "faults",
         "force_count",
         "force_n",
+        "memory",
         "mode",
         "modes",
         "position_counts",
@@ -167,11 +176,19 @@ class Board:
         board_id: int | None = None,
         registers: Mapping[str, int] | None = None,
         ideal_io: bool = False,
+        memory: NvMemory | None = None,
+        build: int = 0,
     ) -> None:
         self.address = address
         self._ideal = ideal_io
+        self.memory = memory if memory is not None else NvMemory()
         self.regs = RegisterFile(_KIND, registers)
-        self.regs.set_identity(BOARD_ID_BASE + address if board_id is None else board_id, BOARD_CAPABILITIES)
+        self.regs.set_identity(
+            BOARD_ID_BASE + address if board_id is None else board_id,
+            BOARD_CAPABILITIES,
+            FirmwareTarget.PYTHON,
+            build,
+        )
         self.settings = BoardSettings(self.regs, quantised=not ideal_io)
         s = self.settings
         if not square_valid(s.square_period_ticks, s.square_high_ticks):
@@ -188,9 +205,10 @@ class Board:
         self.reset()
 
     def reset(self) -> None:
-        """Return to the power-up state: registers to their defaults (and this board's overrides), faults
-        cleared, idle, controllers, generators, watchdog and stall counts at rest, no sample read yet (call
-        :meth:`observe` as at power-up). Backs the fixture's RESET.
+        """Return to the power-up state: the persistent registers restored from the non-volatile store
+        (where it holds a valid image; else this build's defaults), every other register to its default,
+        faults cleared, idle, controllers, generators, watchdog and stall counts at rest, no sample read yet
+        (call :meth:`observe` as at power-up). Backs the fixture's RESET.
 
         What the device clock owns is kept: the tick count (TICK, and the tick a WriteReply carries, run on
         with the device's time) and the tick lateness registers.
@@ -198,6 +216,7 @@ class Board:
         regs = self.regs
         last_lateness, max_lateness = regs.raw(R_LAST_LATENESS), regs.raw(R_MAX_LATENESS)
         regs.reset()
+        store.load(regs, self.memory)
         regs.set_raw(R_LAST_LATENESS, last_lateness)
         regs.set_raw(R_MAX_LATENESS, max_lateness)
         self.mode = IDLE
@@ -269,21 +288,34 @@ class Board:
         if issue is not None:
             return issue
         mode_request = None
+        nv_command = None
         stored = []
         for address, raw in pairs:
             if address == R_MODE:
                 mode_request = raw
             elif address == R_CLEAR_FAULTS:
                 self.faults &= ~raw
+            elif address == R_NV_COMMAND:
+                nv_command = raw
             else:
                 stored.append((address, raw))
         self.regs.apply(stored)
+        if nv_command is not None:  # after the write's own values: one write can set and save them
+            self._nv(nv_command)
         self._load_settings()
         if any(address == R_WATCHDOG_MS for address, _ in stored):
             self._watchdog.configure(self.regs.raw(R_WATCHDOG_MS))  # a new timeout restarts the count
         if mode_request is not None and mode_request != self.mode:
             self._request_mode(mode_request)
         return None
+
+    def _nv(self, command: int) -> None:
+        if command == NvCommand.SAVE:
+            store.save(self.regs, self.memory)
+        elif command == NvCommand.RESTORE:
+            store.load(self.regs, self.memory)
+        elif command == NvCommand.ERASE:
+            store.erase(self.regs, self.memory)
 
     def feed_watchdog(self) -> None:
         """A valid host frame reached the bus (the bridge calls this for every valid frame)."""

@@ -37,7 +37,7 @@ class RegisterFile:
         self._table: tuple[Register | None, ...] = address_table(kind)
         self._values: list[int] = [0] * ADDRESS_SPACE
         self._overrides = {by_name(name, kind).address: raw for name, raw in (overrides or {}).items()}
-        self._identity: tuple[int, int] | None = None
+        self._identity: tuple[int, int, int, int] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -50,16 +50,18 @@ class RegisterFile:
         if self._identity is not None:
             self.set_identity(*self._identity)
 
-    def set_identity(self, board_id: int, capabilities: int) -> None:
+    def set_identity(self, board_id: int, capabilities: int, target: int = 0, build: int = 0) -> None:
         """Fill the identity block every device kind shares: protocol version (major << 8 | minor),
-        firmware version (major << 16 | minor << 8 | patch), board id and capabilities bitfield (kept
-        through :meth:`reset`)."""
-        self._identity = (board_id, int(capabilities))
+        firmware version (major << 16 | minor << 8 | patch), board id and capabilities bitfield, and which
+        firmware build answers (FIRMWARE_TARGET, FIRMWARE_BUILD; kept through :meth:`reset`)."""
+        self._identity = (board_id, int(capabilities), int(target), build)
         major, minor, patch = FIRMWARE_VERSION
         self.set_raw(self._address("PROTOCOL_VERSION"), pack_version(PROTOCOL_MAJOR, PROTOCOL_MINOR))
         self.set_raw(self._address("FIRMWARE_VERSION"), (major << 16) | (minor << 8) | patch)
         self.set_raw(self._address("BOARD_ID"), board_id)
         self.set_raw(self._address("CAPABILITIES"), int(capabilities))
+        self.set_raw(self._address("FIRMWARE_TARGET"), int(target))
+        self.set_raw(self._address("FIRMWARE_BUILD"), build)
 
     def identify_reply(self, address: int, seq: int) -> IdentifyReply:
         """This device's answer to an IdentifyRequest, from its identity block."""

@@ -653,6 +653,8 @@ void pn_bridge_init(pn_bridge_t *b, pn_hal_t *hal, const pn_board_identity_t *id
                                                     identity->firmware_patch);
     reg_set_index(b, PN_BRG_I_BOARD_ID, identity->board_id);
     reg_set_index(b, PN_BRG_I_CAPABILITIES, identity->capabilities);
+    reg_set_index(b, PN_BRG_I_FIRMWARE_TARGET, identity->target);
+    reg_set_index(b, PN_BRG_I_FIRMWARE_BUILD, identity->build);
     /* the bus scan: an empty write to every actuator address, then the fixture's */
     for (address = PNEUMO_ACTUATOR_ADDRESS_MIN; address <= PNEUMO_ACTUATOR_ADDRESS_MAX; address++) {
         if (b->board_count < PN_BRIDGE_MAX_BOARDS && hal_i2c_transfer(hal, address, b->io, 0, b->io, 0) == PN_I2C_ACK) {

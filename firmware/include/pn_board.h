@@ -17,7 +17,8 @@
  *
  * Writes are atomic: every pair is checked (table: access, range, repeats, idle-only; board rules: soft
  * limits, square wave, knee, faults, PRBS seed) before anything is stored. Settings are decoded from the
- * registers on each accepted write, never per tick. */
+ * registers on each accepted write, never per tick. NV_COMMAND leaves a request for the target to carry
+ * out on its non-volatile memory (pn_nvstore.h). */
 #ifndef PN_BOARD_H
 #define PN_BOARD_H
 
@@ -72,13 +73,16 @@ typedef struct {
     int16_t low;
 } pn_square_t;
 
-/* The identity a board announces (IdentifyReply and the identity registers). */
+/* The identity a board announces (IdentifyReply and the identity registers), and which build answers
+ * (FIRMWARE_TARGET, FIRMWARE_BUILD: PNEUMO_TARGET_*, the build's hash; 0 = not stated). */
 typedef struct {
     uint32_t board_id;
     uint16_t capabilities;
     uint8_t firmware_major;
     uint8_t firmware_minor;
     uint8_t firmware_patch;
+    uint8_t target;
+    uint32_t build;
 } pn_board_identity_t;
 
 typedef struct {
@@ -126,6 +130,7 @@ typedef struct {
     uint8_t stall_count;
     uint8_t stalled;
     uint8_t soft_inside;      /* position mode, and the rod inside the soft stroke since its entry */
+    uint8_t nv_request;       /* NV_COMMAND not yet carried out by the target (pn_nvstore.h) */
 } pn_board_t;
 
 /* A board at I2C `address` with every register at its default. */
@@ -134,8 +139,11 @@ void pn_board_init(pn_board_t *b, uint8_t address, const pn_board_identity_t *id
  * and the tick lateness registers, which the device clock owns: the fixture's RESET. */
 void pn_board_reset(pn_board_t *b, const pn_board_identity_t *identity);
 /* Set a register's raw value before the board runs (a build's own defaults, e.g. PWM_DEADZONE): range
- * checked against the table (0 if refused), access ignored. */
+ * checked against the table (0 if refused), access ignored. A reset returns the registers to the table's
+ * defaults: the caller sets the build's again, then loads the non-volatile store (pn_nvstore.h). */
 uint8_t pn_board_set_default(pn_board_t *b, uint8_t reg, uint32_t raw);
+/* Decode the settings again after the core changed registers itself (a store loaded). */
+void pn_board_reload(pn_board_t *b);
 
 /* The ErrorReply code a host write of these pairs would get (0: accepted) and the register it names;
  * changes nothing. */

@@ -468,6 +468,8 @@ void pn_board_init(pn_board_t *b, uint8_t address, const pn_board_identity_t *id
                                                identity->firmware_patch);
     reg_set(b, PN_ACT_I_BOARD_ID, identity->board_id);
     reg_set(b, PN_ACT_I_CAPABILITIES, identity->capabilities);
+    reg_set(b, PN_ACT_I_FIRMWARE_TARGET, identity->target);
+    reg_set(b, PN_ACT_I_FIRMWARE_BUILD, identity->build);
     reg_set(b, PN_ACT_I_MODE, IDLE);
     b->mode = IDLE;
     b->generator = 0;
@@ -502,9 +504,14 @@ uint8_t pn_board_set_default(pn_board_t *b, uint8_t reg, uint32_t raw)
         return 0;
     }
     pn_store_set(b->storage, &entry, raw);
+    pn_board_reload(b);
+    return 1;
+}
+
+void pn_board_reload(pn_board_t *b)
+{
     decode_settings(b);
     decode_banks(b, 7u);
-    return 1;
 }
 
 /* ---- host requests ---------------------------------------------------------------------------------- */
@@ -643,6 +650,10 @@ uint8_t pn_board_write(pn_board_t *b, const pn_regval_t *pairs, uint8_t n, uint8
         }
         if (address == PN_ACT_CLEAR_FAULTS) {
             b->faults = (uint8_t)(b->faults & ~pairs[i].raw);
+            continue;
+        }
+        if (address == PN_ACT_NV_COMMAND) {
+            b->nv_request = (uint8_t)pairs[i].raw; /* carried out by the target (pn_nvstore.h) */
             continue;
         }
         reg_set(b, (uint8_t)pn_reg_find(&act_table, address), pairs[i].raw);

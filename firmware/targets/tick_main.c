@@ -43,7 +43,7 @@ static void run_ticks(uint8_t n, int32_t *counts)
 
 int main(void)
 {
-    static const pn_board_identity_t identity = {0x50450010u, 0x011Fu, 1, 0, 0};
+    static const pn_board_identity_t identity = {0x50450010u, 0x011Fu, 1, 0, 0, 0, 0};
     pn_regval_t pairs[PNEUMO_MAX_WRITE_REGISTERS];
     pn_event_t ev;
     int32_t counts = 10000;

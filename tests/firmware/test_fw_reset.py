@@ -31,6 +31,8 @@ def state(obj: object, depth: int = 0) -> object:
     """Everything a firmware object holds, recursively through its slots, as comparable values."""
     if isinstance(obj, enum.Enum | int | float | str | bool | type(None)):
         return obj
+    if isinstance(obj, bytes | bytearray):
+        return bytes(obj)
     if isinstance(obj, tuple | list):
         return tuple(state(item, depth + 1) for item in obj)
     if isinstance(obj, dict):

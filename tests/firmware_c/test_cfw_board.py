@@ -7,14 +7,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from emulator.cfirmware.board import CBoard
+from emulator.cfirmware.build import build_id
 from emulator.firmware.board import Board
+from protocol.constants import FirmwareTarget
 from protocol.messages import IdentifyRequest, ReadRequest, WriteRequest
 from protocol.register_map import ACTUATOR_REGISTERS
 from protocol.registers import by_name
 
 ADDRESS = 0x10
 WRITABLE = [r for r in ACTUATOR_REGISTERS if r.writable]
-ALL = [r.address for r in ACTUATOR_REGISTERS] + [0x0F, 0x3F, 0xFE]
+BUILD = {by_name("FIRMWARE_TARGET").address, by_name("FIRMWARE_BUILD").address}
+"""What says which firmware answers: the one place where the two boards differ, by design."""
+ALL = [r.address for r in ACTUATOR_REGISTERS if r.address not in BUILD] + [0x0F, 0x3F, 0xFE]
 
 
 @st.composite
@@ -89,12 +93,16 @@ def test_every_operation_gives_the_python_boards_result(ops: list, dead_zone: bo
 
 
 def test_register_defaults_and_identity_equal_the_python_boards() -> None:
-    python, c = Board(0x23), CBoard(0x23)
-    readable = [r.address for r in ACTUATOR_REGISTERS if r.readable]
+    python, c = Board(0x23, build=0x1234_5678), CBoard(0x23)
+    readable = [r.address for r in ACTUATOR_REGISTERS if r.readable and r.address not in BUILD]
     for start in range(0, len(readable), 11):
         request = ReadRequest(0x23, 1, readable[start : start + 11])
         assert c.handle(request) == python.handle(request)
     assert c.handle(IdentifyRequest(0x23, 9)) == python.handle(IdentifyRequest(0x23, 9))
+    # each says which firmware it is, and its build
+    target, build = by_name("FIRMWARE_TARGET").address, by_name("FIRMWARE_BUILD").address
+    assert (python.read_raw(target), python.read_raw(build)) == (FirmwareTarget.PYTHON, 0x1234_5678)
+    assert c.read_raw(target) == FirmwareTarget.C_HOST and c.read_raw(build) == build_id()
 
 
 def test_an_override_outside_the_range_is_refused() -> None:

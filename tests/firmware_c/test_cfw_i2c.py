@@ -22,6 +22,8 @@ from protocol.registers import by_name
 
 ADDRESS = 0x10
 WRITABLE = [r for r in ACTUATOR_REGISTERS if r.writable]
+READABLE = [r.address for r in ACTUATOR_REGISTERS if r.name not in ("FIRMWARE_TARGET", "FIRMWARE_BUILD")]
+"""Every register but the two that say which firmware answers (they differ by design)."""
 
 
 class _Plant:
@@ -48,9 +50,7 @@ requests = st.one_of(
     st.builds(
         lambda s, r: ReadRequest(ADDRESS, s, r),
         st.integers(0, 255),
-        st.lists(
-            st.sampled_from([r.address for r in ACTUATOR_REGISTERS] + [0x0F, 0xFE]), min_size=1, max_size=11
-        ),
+        st.lists(st.sampled_from([*READABLE, 0x0F, 0xFE]), min_size=1, max_size=11),
     ),
     st.builds(lambda s, p: WriteRequest(ADDRESS, s, p), st.integers(0, 255), pairs()),
 )
