@@ -117,6 +117,7 @@ def build_bridge_for(config: EmulatorConfig) -> Any:
         config.seed,
         plant_params=config.plant_params,
         firmware=config.firmware,
+        nv_store=config.nv_store,
     )
 
 

@@ -51,6 +51,7 @@ FLAG_KEYS = {
     "speed": "speed",
     "realtime_priority": "realtime_priority",
     "firmware": "firmware",
+    "nv_store": "nv_store",
     "pty": "endpoints.pty",
     "link": "endpoints.link",
     "tcp": "endpoints.tcp",
@@ -77,6 +78,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant-params", dest="plant_params", metavar="FILE", help="plant parameter file")
     parser.add_argument(
         "--firmware", metavar="{python,c}", help="bridge and board firmware: python (default) or c (C99)"
+    )
+    parser.add_argument(
+        "--nv-store",
+        dest="nv_store",
+        metavar="FILE",
+        help="keep the boards' non-volatile stores in FILE (read at start, written at every save; default: "
+        "in memory, each board commissioned for its plant)",
     )
     parser.add_argument("--pty", action="store_true", help="open a pty (the default when no --tcp is given)")
     parser.add_argument("--link", metavar="PATH", help="publish the pty as this stable symlink")

@@ -7,12 +7,14 @@ given explicitly overrides the file's value::
     addresses = [0x10, 0x11]        # their 7-bit I2C addresses (0x08..0x77; "0x10" strings work too)
     plant = "nonlinear"             # or "linear" (the paper's eq 6 and 7)
     plant_params = "plant.toml"     # parameter file (emulator.plant.load_params); relative paths here
-                                    # (plant_params, link) are relative to this file's folder
+                                    # (plant_params, link, nv_store) are relative to this file's folder
     seed = 0                        # sensor noise and link-fault seed
     speed = 1.0                     # device time: 1 real time, X accelerated, "max" lockstep
     realtime_priority = true        # SCHED_FIFO for the clock thread in real time (if permitted)
     firmware = "python"             # or "c": the C99 firmware (firmware/) on the bridge and every board;
                                     # default $PNEUMO_EMULATOR_FIRMWARE, else "python"
+    nv_store = "boards.nv.json"     # the boards' non-volatile stores in this file (emulator/nvfile.py);
+                                    # absent: in memory, each board commissioned for its plant
 
     [endpoints]
     pty = true                      # a pseudo-terminal (default when no TCP port is given, or a link is)
@@ -57,7 +59,8 @@ BAUD_MAX = 100_000_000
 LATENCY_MS_MAX = 10_000.0
 
 TOP_LEVEL_KEYS = (
-    "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware"
+    "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware",
+    "nv_store",
 )  # fmt: skip
 FIRMWARE_ENV = "PNEUMO_EMULATOR_FIRMWARE"
 """Environment variable giving the default firmware (so a program that starts the emulator, such as the
@@ -89,6 +92,9 @@ class EmulatorConfig:
     """Run the device clock's thread SCHED_FIFO while in real time (devicetime/priority.py)."""
     firmware: str = "python"
     """What runs on the bridge and every board: "python" (emulator/firmware) or "c" (firmware/)."""
+    nv_store: Any = None
+    """The boards' non-volatile stores in a file (an :class:`emulator.nvfile.NvStoreFile`, read and checked
+    here), or None: in memory, each board commissioned for its plant."""
     pty: bool = True
     link: Path | None = None
     tcp_port: int | None = None
@@ -146,7 +152,7 @@ def flatten_file_mapping(data: Mapping[str, Any], file_path: Path) -> Labelled:
             raise ConfigError(
                 f"{file_path}: {key}", f"unknown key (known: {', '.join((*TOP_LEVEL_KEYS, 'endpoints'))})"
             )
-    for key in ("plant_params", "endpoints.link"):
+    for key in ("plant_params", "endpoints.link", "nv_store"):
         if key in settings and isinstance(settings[key][0], str):
             value, label = settings[key]
             settings[key] = (str(file_path.parent / value), label)
@@ -185,6 +191,7 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
         speed=_speed(settings),
         realtime_priority=_bool(*settings.get("realtime_priority", (True, "realtime_priority"))),
         firmware=_firmware(settings),
+        nv_store=_nv_store(settings),
         pty=pty,
         link=link,
         tcp_port=tcp_port,
@@ -311,6 +318,18 @@ def _firmware(settings: Labelled) -> str:
     if value not in FIRMWARES:
         raise ConfigError(label, f"must be one of {', '.join(FIRMWARES)}, got {value!r}")
     return str(value)
+
+
+def _nv_store(settings: Labelled) -> Any:
+    path = _optional_path(settings, "nv_store")
+    if path is None:
+        return None
+    from emulator.nvfile import NvFileError, NvStoreFile
+
+    try:
+        return NvStoreFile(path)
+    except NvFileError as error:
+        raise ConfigError(settings["nv_store"][1], str(error)) from None
 
 
 def _speed(settings: Labelled) -> float | None:

@@ -69,6 +69,7 @@ from protocol.constants import (
     TICK_PERIOD_S,
     DeviceKind,
     ErrorCode,
+    FirmwareTarget,
     MessageType,
     TimeMode,
 )
@@ -149,6 +150,7 @@ class Bridge(BusView):
         baud: int | None = None,
         time_mode: int = TimeMode.REALTIME,
         speed_factor: float = 1.0,
+        build: int = 0,
     ) -> None:
         self.bus = bus
         transfer = bus.transfer
@@ -160,7 +162,9 @@ class Bridge(BusView):
         fixture = (FIXTURE_ADDRESS,) if transfer(FIXTURE_ADDRESS, b"") is not None else ()
         self._devices = frozenset((*self._boards, *fixture))
         self.regs = RegisterFile(_KIND)
-        self.regs.set_identity(BOARD_ID_BASE + BRIDGE_ADDRESS, BRIDGE_CAPABILITIES)
+        self.regs.set_identity(
+            BOARD_ID_BASE + BRIDGE_ADDRESS, BRIDGE_CAPABILITIES, FirmwareTarget.PYTHON, build
+        )
         self._decoder = Decoder(accept=REQUEST_TYPES)
         self._cache: ReplyCache[bytes] = ReplyCache()
         self._outgoing: list[bytes] = []

@@ -8,13 +8,18 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any, Final
 
+from emulator.builds import python_build_id
 from emulator.bus.bridge import Bridge
 from emulator.bus.fixture import FixtureDevice
 from emulator.bus.i2cbus import BoardFirmware, BoardSlot, I2CBus
+from emulator.commissioning import commissioned_registers
 from emulator.firmware.board import Board
+from emulator.firmware.store import NvMemory
+from emulator.nvfile import NvStoreFile
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
+from protocol.nvstore import PERSISTENT_REGISTERS, pack_image
 from protocol.registers import by_name
 
 log = logging.getLogger(__name__)
@@ -61,6 +66,33 @@ def plant_register_defaults(plant_params: Any) -> dict[str, int]:
     return derived
 
 
+COMMISSIONED_SAVES: int = 1
+"""NV_SAVES of a board as it leaves commissioning: its calibration was saved once."""
+
+
+def commissioned_image(
+    plant_kind: str, plant_params: Any, build_defaults: Mapping[str, int], explicit: Mapping[str, int]
+) -> bytes:
+    """The store image of a commissioned board: the persistent registers at the table's defaults, the
+    plant's limits (``build_defaults``), what a calibration saves for the plant
+    (:func:`emulator.commissioning.commissioned_registers`), and last the caller's ``explicit`` values."""
+    values = {reg.address: reg.default for reg in PERSISTENT_REGISTERS}
+    measured = commissioned_registers(plant_kind, plant_params, build_defaults)
+    for name, raw in {**build_defaults, **measured, **explicit}.items():
+        reg = by_name(name)
+        if reg.persistent:
+            values[reg.address] = raw
+    return pack_image(values, COMMISSIONED_SAVES)
+
+
+def board_memory(address: int, image: bytes | None, nv_store: NvStoreFile | None) -> NvMemory:
+    """Board ``address``'s memory: from ``nv_store`` when it names the board, else ``image`` (None: blank),
+    held by this process alone."""
+    if nv_store is not None:
+        return nv_store.memory(address, image if image is not None else NvMemory().data)
+    return NvMemory(image)
+
+
 def default_addresses(n_boards: int) -> tuple[int, ...]:
     """Consecutive addresses from DEFAULT_ACTUATOR_ADDRESS (0x10, 0x11, ...)."""
     return tuple(range(DEFAULT_ACTUATOR_ADDRESS, DEFAULT_ACTUATOR_ADDRESS + n_boards))
@@ -82,6 +114,8 @@ def build_bridge(
     fixture: bool = True,
     ideal_io: bool = False,
     firmware: str = "python",
+    commissioned: bool = True,
+    nv_store: NvStoreFile | None = None,
 ) -> Any:
     """A bridge with ``n_boards`` boards at ``addresses`` (None: 0x10, 0x11, ...), each on a new plant of
     ``plant_kind`` ("nonlinear" or "linear", ``make_plant(plant_kind, plant_params, seed)``), and the
@@ -90,9 +124,13 @@ def build_bridge(
     ``board_registers`` overrides register defaults of every board by name (raw), e.g. {"PWM_DEADZONE": 41};
     given ``plant_params``, the limits that follow from them come first (:func:`plant_register_defaults`);
     ``ideal_io`` is the boards' verification configuration (unquantised sensors and duty, see Board; the
-    Python firmware only). ``firmware`` ("python" or "c") is what the bridge and every board run; the
-    result is a :class:`emulator.bus.bridge.Bridge` or an :class:`emulator.cfirmware.bridge.CBridge`, with
-    the same interface. Refuses, naming the problem: an unknown firmware, a board count outside 1..16,
+    Python firmware only). Each board gets its own non-volatile memory (:func:`board_memory`): with
+    ``commissioned`` (the default) it holds what a calibration would have saved for its plant
+    (:mod:`emulator.commissioning`) over those defaults, else it is blank; ``nv_store`` (``--nv-store``)
+    keeps the memories in a file instead. ``firmware`` ("python" or "c") is what the bridge and every
+    board run; the result is a :class:`emulator.bus.bridge.Bridge` or an
+    :class:`emulator.cfirmware.bridge.CBridge`, with the same interface. Refuses, naming the problem: an
+    unknown firmware, a board count outside 1..16,
     addresses that do not match the count, repeat, or fall outside 0x08..0x77.
     """
     if firmware not in FIRMWARES:
@@ -120,13 +158,24 @@ def build_bridge(
         board_type, bridge_type = Board, Bridge
     plants: dict[int, Plant] = {}
     slots: dict[int, BoardSlot] = {}
+    explicit = dict(board_registers or {})
     if plant_params is not None:
-        board_registers = {**plant_register_defaults(plant_params), **(board_registers or {})}
+        board_registers = {**plant_register_defaults(plant_params), **explicit}
+    image = (
+        commissioned_image(plant_kind, plant_params, board_registers or {}, explicit)
+        if commissioned
+        else None
+    )
+    build = python_build_id()
     for index, address in enumerate(chosen):
         plants[address] = make_plant(plant_kind, plant_params, seed=plant_seed(seed, index))
-        board: BoardFirmware = board_type(address, registers=board_registers, ideal_io=ideal_io)
+        memory = board_memory(address, image, nv_store)
+        board: BoardFirmware = board_type(
+            address, registers=board_registers, ideal_io=ideal_io, memory=memory, build=build
+        )
         slots[address] = BoardSlot(board, plants[address])
     boards = {address: slot.firmware for address, slot in slots.items()}
-    bridge = bridge_type(I2CBus(slots, FixtureDevice(plants, boards=boards) if fixture else None))
+    fixture_device = FixtureDevice(plants, boards=boards, build=build) if fixture else None
+    bridge = bridge_type(I2CBus(slots, fixture_device), build=build)
     log.info("bridge and %d board(s) run the %s firmware", n_boards, "C" if firmware == "c" else "Python")
     return bridge

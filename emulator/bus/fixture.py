@@ -31,7 +31,7 @@ from emulator.plant.base import Plant
 from emulator.plant.flow import ATMOSPHERE_PA
 from protocol import i2c
 from protocol.codec import FrameError, decode_body, encode_body
-from protocol.constants import FIXTURE_ADDRESS, REQUEST_TYPES, DeviceKind, ErrorCode
+from protocol.constants import FIXTURE_ADDRESS, REQUEST_TYPES, DeviceKind, ErrorCode, FirmwareTarget
 from protocol.firmware import BOARD_ID_BASE, FIXTURE_CAPABILITIES
 from protocol.i2c import Command
 from protocol.messages import (
@@ -103,12 +103,13 @@ class FixtureDevice:
         *,
         boards: Mapping[int, ResettableBoard] | None = None,
         address: int = FIXTURE_ADDRESS,
+        build: int = 0,
     ) -> None:
         self.address = address
         self._plants = dict(plants)
         self._boards = dict(boards or {})
         self.regs = RegisterFile(_KIND)
-        self.regs.set_identity(BOARD_ID_BASE + address, FIXTURE_CAPABILITIES)
+        self.regs.set_identity(BOARD_ID_BASE + address, FIXTURE_CAPABILITIES, FirmwareTarget.PYTHON, build)
         self._per_board = {board: self._defaults() for board in self._plants}
         if self._plants and self.regs.raw(R_TARGET_BOARD) not in self._plants:
             self.regs.set_raw(R_TARGET_BOARD, min(self._plants))

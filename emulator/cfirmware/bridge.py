@@ -84,7 +84,9 @@ class CBridge(BusView):
         baud: int | None = None,
         time_mode: int = TimeMode.REALTIME,
         speed_factor: float = 1.0,
+        build: int = 0,
     ) -> None:
+        """``build`` is ignored: the C bridge reports its own build."""
         self.bus = bus
         self._lib = lib = _bridge_library()
         self._state = (ctypes.c_uint64 * ((lib.pn_host_bridge_size() + 7) // 8))()

@@ -73,6 +73,7 @@ def vertical() -> PhysicalParams:
 
 def test_a_reset_board_and_plant_replay_the_scenario_of_new_ones() -> None:
     fresh = build_bridge(1, None, "nonlinear", seed=5, plant_params=vertical())
+    (powered_up,) = exchange(fresh, ReadRequest(0x10, 2, [a("PWM_DEADZONE")]))
     exchange(fresh, StreamConfig(BRIDGE_ADDRESS, 1, 1, (0x10,)))
     first = scenario(fresh, 0x10, 10)
     assert len(first) == 300 and len({s[0] for s in first}) > 50  # the rod moved, and sagged under the mass
@@ -86,20 +87,24 @@ def test_a_reset_board_and_plant_replay_the_scenario_of_new_ones() -> None:
         ReadRequest(0x10, 21, [a("PWM_DEADZONE"), a("MODE")]),
     )
     (fixture,) = exchange(fresh, ReadRequest(FIXTURE_ADDRESS, 22, [a("PAYLOAD_G", FX), a("CLAMP", FX)]))
-    assert isinstance(regs, ReadReply) and regs.as_dict() == {a("PWM_DEADZONE"): 0, a("MODE"): Mode.IDLE}
+    # the scenario's PWM_DEADZONE 40 was never saved: the reset restores the board's saved (commissioned) one
+    saved = powered_up.as_dict()[a("PWM_DEADZONE")]  # type: ignore[union-attr]
+    assert saved != 40
+    assert isinstance(regs, ReadReply) and regs.as_dict() == {a("PWM_DEADZONE"): saved, a("MODE"): Mode.IDLE}
     assert isinstance(fixture, ReadReply) and fixture.as_dict() == {a("PAYLOAD_G", FX): 0, a("CLAMP", FX): 0}
     assert scenario(fresh, 0x10, 30) == first
 
 
 def test_reset_acts_on_the_target_board_only() -> None:
     bridge = build_bridge(2, None, "nonlinear", seed=1)
+    (powered_up,) = exchange(bridge, ReadRequest(0x11, 6, [a("PWM_DEADZONE")]))
     exchange(bridge, WriteRequest(0x11, 1, [(a("PWM_DEADZONE"), 33)]))
     exchange(bridge, WriteRequest(0x10, 2, [(a("PWM_DEADZONE"), 44)]))
     exchange(bridge, WriteRequest(FIXTURE_ADDRESS, 3, [(a("TARGET_BOARD", FX), 0x11), (a("RESET", FX), 1)]))
     (r10,) = exchange(bridge, ReadRequest(0x10, 4, [a("PWM_DEADZONE")]))
     (r11,) = exchange(bridge, ReadRequest(0x11, 5, [a("PWM_DEADZONE")]))
     assert r10.as_dict() == {a("PWM_DEADZONE"): 44}  # type: ignore[union-attr]
-    assert r11.as_dict() == {a("PWM_DEADZONE"): 0}  # type: ignore[union-attr]
+    assert r11.as_dict() == powered_up.as_dict() != {a("PWM_DEADZONE"): 33}  # type: ignore[union-attr]
 
 
 def test_reset_takes_only_the_value_one() -> None:
