@@ -33,6 +33,7 @@ BOARD_CAPABILITIES: Final = (
     | Capability.COMPLIANCE
     | Capability.EXCITATION
     | Capability.OFFSET_FREE
+    | Capability.NV_STORE
     | Capability.SIMULATED
 )
 """What an emulated actuator board announces in IdentifyReply / CAPABILITIES."""

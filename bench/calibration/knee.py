@@ -45,10 +45,12 @@ def knee_from_speed_curve(
     deadzone_pwm: int,
     speed_gain_mm_s_per_pwm: float,
     knee_command_pwm: int = DEFAULT_KNEE_COMMAND,
+    threshold_pwm: int | None = None,
 ) -> Knee:
     """p_k for u_k by the knee rule (module doc). ``curve``: (duty, speed mm/s) with duties above the dead
-    zone. CalibrationError without a single measured point; ValueError for u_k outside 1..254 or a
-    non-positive gain."""
+    zone; ``threshold_pwm``: the PWM_DEADZONE written with it (default: the dead zone), which p_k must
+    exceed (the firmware needs dz < p_k). CalibrationError without a single measured point; ValueError for
+    u_k outside 1..254 or a non-positive gain."""
     if not 0 < knee_command_pwm < PWM_MAX:
         raise ValueError(f"knee_command_pwm must be 1..{PWM_MAX - 1}, got {knee_command_pwm}")
     if not speed_gain_mm_s_per_pwm > 0.0:
@@ -59,7 +61,8 @@ def knee_from_speed_curve(
             "no duty above the dead zone gave a speed in both directions: the knee cannot be measured"
         )
     target = speed_gain_mm_s_per_pwm * knee_command_pwm
-    lowest, highest = deadzone_pwm + 1, PWM_MAX - 1
+    lowest = max(deadzone_pwm, threshold_pwm if threshold_pwm is not None else deadzone_pwm) + 1
+    highest = PWM_MAX - 1
     previous = (deadzone_pwm, 0.0)
     for duty, speed in points:
         if speed >= target:

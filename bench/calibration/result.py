@@ -22,8 +22,10 @@ calibration reads them (they are in its record) and leaves them as the user or t
 
 @dataclass(frozen=True)
 class DeadZones:
-    """Both directions' dead zones; the one used is the larger, so that every nonzero command opens the
-    valve of either direction (the firmware has one PWM_DEADZONE for both)."""
+    """Both directions' dead zones. ``used_pwm`` is the larger dead zone (the largest duty that leaves a
+    valve closed); ``threshold_pwm`` the larger opening threshold (the smallest duty that opens either
+    valve), which PWM_DEADZONE gets, so that every nonzero command opens the valve of either direction (the
+    firmware has one PWM_DEADZONE for both, and maps every command |u| > 0 to at least it)."""
 
     extend: DeadZone
     retract: DeadZone
@@ -31,6 +33,10 @@ class DeadZones:
     @property
     def used_pwm(self) -> int:
         return max(self.extend.deadzone_pwm, self.retract.deadzone_pwm)
+
+    @property
+    def threshold_pwm(self) -> int:
+        return max(self.extend.first_open_pwm, self.retract.first_open_pwm)
 
 
 @dataclass(frozen=True)
@@ -55,7 +61,7 @@ class ValveCalibration:
     def registers(self) -> dict[str, float]:
         """The compensation registers to write, by name, in engineering units (protocol/register_map.py)."""
         return {
-            "PWM_DEADZONE": self.deadzone.used_pwm,
+            "PWM_DEADZONE": self.deadzone.threshold_pwm,
             "POSITION_KNEE_COMMAND": self.knee.command_pwm,
             "POSITION_KNEE_PWM": self.knee.pwm,
         }

@@ -1,8 +1,10 @@
-"""``pneumo-bench calibrate``: measure the valves' dead zone and static speed characteristic on a board,
-derive the compensation registers, write them (unless ``--no-write``) and save the record.
+"""``pneumo-bench calibrate``: measure the valves' opening threshold and static speed characteristic on a
+board, derive the compensation registers, write them (unless ``--no-write``), save them in the board's
+non-volatile store (unless ``--no-save``) and save the record.
 
     pneumo-bench calibrate [--port URL] [--board ADDR] [--model FILE] [--duties 45,50,60,255]
-                           [--knee-command 180] [--write | --no-write] [--json] [--out FILE]
+                           [--knee-command 180] [--write | --no-write] [--save | --no-save] [--json]
+                           [--out FILE]
 
 The rod must be free (no clamp, no load) and the supply on; everything stays inside the board's soft
 limits (docs/calibration.md). The work is :mod:`bench.workflows.calibration`'s; this module turns the flags
@@ -68,6 +70,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="write the registers to the board and read them back (default: yes)",
     )
     parser.add_argument(
+        "--save",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="with --write: save them in the board's non-volatile store, so that every reset and power-up "
+        "restores them (default: yes; --no-save: they hold until the board's next reset)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         metavar="FILE",
@@ -116,6 +125,7 @@ def calibrate_options(args: argparse.Namespace) -> CalibrateOptions:
         duties=args.duties,
         knee_command_pwm=args.knee_command,
         write=args.write,
+        save=args.save,
         out=args.out,
         session=session_options(args),
     )
@@ -155,7 +165,7 @@ def result_lines(result: CalibrateResult) -> list[str]:
             f"{DIRECTION_NAMES[dz.direction]} {dz.deadzone_pwm} (first opening duty {dz.first_open_pwm})"
             for dz in (cal.deadzone.extend, cal.deadzone.retract)
         )
-        + f"; used {cal.deadzone.used_pwm}",
+        + f"; opening threshold used {cal.deadzone.threshold_pwm}",
         "speed (mm/s)   duty  extending  retracting      mean",
     ]
     for point in cal.speed.points:
@@ -188,6 +198,15 @@ def result_lines(result: CalibrateResult) -> list[str]:
     if result.written is not None:
         back = ", ".join(f"{k}={v:g}" for k, v in result.written.items())
         lines.append(f"wrote them to board 0x{cal.board:02X}, read back {back}")
+        saved = result.saved
+        if saved is None:
+            lines.append("not saved (--no-save): they hold until the board's next reset")
+        elif saved.stored:
+            lines.append(
+                f"saved in the board's non-volatile store (NV_SAVES {saved.saves}): every reset keeps them"
+            )
+        else:
+            lines.append("the board has no non-volatile store: they hold until its next reset")
     else:
         lines.append("not written (--no-write): the file's [registers] table holds them")
     lines.append(f"saved {result.path}")
@@ -199,6 +218,7 @@ def result_json(result: CalibrateResult) -> dict[str, Any]:
     body = dict(result.document)
     body["path"] = str(result.path)
     body["read_back"] = result.written
+    body["nv_saves"] = None if result.saved is None else result.saved.saves
     return body
 
 

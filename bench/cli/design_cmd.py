@@ -5,9 +5,10 @@
 
 Without --n the paper's procedure picks n (search n = 1.. for the loop closest to psi). The design is
 refused, with the reasons, when it is unstable (eq 22, 23) or its first move for the stated reference step
-exceeds the PWM limit by more than the stated factor. --apply writes the bank to an idle board and reads it
-back; --verify-step additionally runs a step on the board with the paper's default gains and with the new
-ones and puts both results in the design report.
+exceeds the PWM limit by more than the stated factor. --apply writes the bank to an idle board, reads it
+back and saves it in the board's non-volatile store; --verify-step additionally runs a step on the board
+with the gains it had before and with the new ones and puts both results in the design report; the board
+is left with the new gains and its calibration, read back by name.
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--verify-step",
         type=float,
         metavar="SIZE",
-        help="with --apply: run a step of SIZE (mm or N) with the paper's gains and the new ones",
+        help="with --apply: run a step of SIZE (mm or N) with the gains the board had and the new ones",
     )
     add_board_argument(parser)
     add_port_arguments(parser, default_speed="max")
@@ -148,6 +149,10 @@ def design_options(args: argparse.Namespace) -> DesignOptions:
     )
 
 
+def _seconds(value: float | None) -> str:
+    return "never" if value is None else f"{value:.2f} s"
+
+
 def print_result(result: DesignResult, options: DesignOptions, as_json: bool) -> None:
     if as_json:
         print(json_text(result.body), flush=True)
@@ -162,7 +167,27 @@ def print_result(result: DesignResult, options: DesignOptions, as_json: bool) ->
         f"{design.first_move.pwm:.1f} PWM for {design.first_move.step:g} {unit}"
     )
     if result.applied is not None:
-        print(f"applied to board 0x{options.board:02X} and verified by read-back")
+        body = result.body
+        stored = (
+            f"saved in its non-volatile store (NV_SAVES {body.get('nv_saves')})"
+            if body.get("saved")
+            else "not saved: the board has no non-volatile store (the gains hold until its next reset)"
+        )
+        print(f"applied to board 0x{options.board:02X}, verified by read-back, {stored}")
+        verify = body.get("verify_step")
+        if verify is not None:
+            pc = f"{result.bank.upper()}_PC"
+            for label in ("before", "after"):
+                r = verify[label]
+                print(
+                    f"verify step {verify['step']:g} {unit}, gains {label}: {pc} {r.get(pc)}, rise "
+                    f"{_seconds(r['rise_s'])}, settling {_seconds(r['settling_s'])}, overshoot "
+                    f"{r['overshoot_pct']:.1f} %, e_ss {r['ess_pct']:.3f} %"
+                )
+        print(
+            f"the board holds the design's gains and, as before, its calibration and limits "
+            f"(read back by name: {len(body.get('left_as_expected', []))} registers)"
+        )
     print(f"wrote {result.json_path} and {result.markdown_path}")
 
 

@@ -207,7 +207,7 @@ def design_markdown(body: dict[str, Any], unit: str) -> str:
         v = body["verify_step"]
         lines += [
             "",
-            f"## On the board: a {v['step']:g} {unit} step, the paper's gains beside the new ones",
+            f"## On the board: a {v['step']:g} {unit} step, the gains it had beside the new ones",
             "",
             f"Runs in `{v['db']}`; rise 10-90 %, settling 2 % of the reference step, %e_ss over the last "
             "0.5 s (bench.report.metrics conventions).",
@@ -215,7 +215,7 @@ def design_markdown(body: dict[str, Any], unit: str) -> str:
             "| gains | run | rise (s) | settling (s) | overshoot % | e_ss % |",
             "|---|---|---|---|---|---|",
         ]
-        for label in ("paper", "design"):
+        for label in ("before", "after"):
             r = v[label]
             lines.append(
                 f"| {label} | {r['run_id']} | {_s(r['rise_s'])} | {_s(r['settling_s'])} | "

@@ -74,6 +74,7 @@ from bench.errors import BenchError, DeviceError, LinkError, UsageError
 from bench.identify.errors import DataError
 from bench.records import TelemetrySample
 from bench.workflows.model_files import load_model
+from bench.workflows.nvstore import SaveResult, save_configuration
 from bench.workflows.session import SessionOptions, open_session
 from protocol.constants import (
     BRIDGE_ADDRESS,
@@ -647,6 +648,7 @@ async def calibrate_valves(
         deadzone_pwm=zones.used_pwm,
         speed_gain_mm_s_per_pwm=velocity.speed_gain_mm_s_per_pwm,
         knee_command_pwm=knee_command_pwm,
+        threshold_pwm=zones.threshold_pwm,
     )
     return ValveCalibration(
         board=board,
@@ -784,13 +786,15 @@ def default_output_path(board: int, now: datetime | None = None) -> Path:
 class CalibrateOptions:
     """Everything ``pneumo-bench calibrate`` is told: the board and session, the model file (None: eq 6),
     the duties (None: the default set above the measured dead zone), the knee command, whether to write the
-    registers, and the output file (None: ``calibration-<board>-<time>.toml`` in the working folder)."""
+    registers and save them in the board's non-volatile store (``save``, with ``write``), and the output
+    file (None: ``calibration-<board>-<time>.toml`` in the working folder)."""
 
     board: int = DEFAULT_ACTUATOR_ADDRESS
     model: Path | None = None
     duties: tuple[int, ...] | None = None
     knee_command_pwm: int = DEFAULT_KNEE_COMMAND
     write: bool = True
+    save: bool = True
     out: Path | None = None
     session: SessionOptions = field(default_factory=SessionOptions)
 
@@ -798,17 +802,19 @@ class CalibrateOptions:
 @dataclass(frozen=True)
 class CalibrateResult:
     """What :func:`run_calibration` did: the calibration, the registers read back after writing them (None
-    with ``write=False``), the file and its mapping."""
+    with ``write=False``), the save in the board's store (None when not asked), the file and its mapping."""
 
     calibration: ValveCalibration
     written: dict[str, float] | None
     path: Path
     document: dict[str, Any]
+    saved: SaveResult | None = None
 
 
 async def run_calibration(options: CalibrateOptions, progress: Progress | None = None) -> CalibrateResult:
     """The whole command: check the inputs (the model file, the output path, the duties) before connecting,
-    measure, write and read back (unless ``write`` is off), save the file."""
+    measure, write and read back (unless ``write`` is off), save the registers in the board's store (unless
+    ``save`` is off: then they hold until the board's next reset), save the file."""
     model = load_velocity_model(options.model) if options.model is not None else eq6_model()
     path = check_output_path(options.out or default_output_path(options.board))
     if options.duties is not None:
@@ -825,14 +831,17 @@ async def run_calibration(options: CalibrateOptions, progress: Progress | None =
             knee_command_pwm=options.knee_command_pwm,
             progress=progress,
         )
-        written = (
-            await apply_calibration(session.client, options.board, calibration) if options.write else None
-        )
+        written = saved = None
+        if options.write:
+            written = await apply_calibration(session.client, options.board, calibration)
+            if options.save:
+                saved = await save_configuration(session.client, options.board)
     document = calibration_document(
         calibration,
         created_utc=datetime.now(UTC).isoformat(timespec="seconds"),
         package_version=package_version(),
     )
     document["written"] = written is not None
+    document["saved"] = saved is not None and saved.stored
     save_calibration(path, document)
-    return CalibrateResult(calibration, written, path, document)
+    return CalibrateResult(calibration, written, path, document, saved)

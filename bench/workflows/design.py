@@ -9,12 +9,17 @@ With ``apply`` it opens a session and downloads the bank:
   board refuses them otherwise with WRONG_MODE): MODE is read first and a running board is refused,
   untouched. A bank spans more registers than one atomic write carries, so it goes in consecutive writes;
   the board being idle, no controller ever runs on half a bank. CONTROL_LAW (global) is written with it.
-  Then every register is read back raw and compared with what was sent.
-- **Verify step** (:func:`compare_with_paper_gains`). The bank is loaded with the protocol table's defaults
-  (the paper's models and gains, eq 6/7 with Section 7's parameters) and a step is run; then the design's
-  bank is loaded back and the same step runs again. Both records go into one run database beside the
-  design; their step metrics (rise 10-90 %, settling 2 %, overshoot, %e_ss: :mod:`bench.report.metrics`) are
-  returned side by side. The board ends with the design's gains loaded.
+  Then every register is read back raw and compared with what was sent, and the board's configuration is
+  saved in its non-volatile store (:func:`bench.workflows.nvstore.save_configuration`), so that every reset
+  (the fixture's before each run, a power cycle) keeps the design's gains.
+- **Verify step** (:func:`compare_before_and_after`). The same step runs with the bank the board had
+  before the download and with the design's, each written as the run's settings after the reset that
+  starts it; the board's calibration and limits are those it has. Both records go into one run database
+  beside the design, each with the registers it ran on; their step metrics (rise 10-90 %, settling 2 %,
+  overshoot, %e_ss: :mod:`bench.report.metrics`) are returned side by side.
+- **Left as it should be** (:func:`leave_board_with`): the saved configuration restored, then the design's
+  bank and the board's calibration and limits (:data:`KEPT_REGISTERS`, as read before the download) read
+  back by name and compared.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from bench.design.design import (
     design_pfc_o,
 )
 from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX, HorizonSearch, search_horizon
-from bench.design.registers import CONTROL_LAW_REGISTER, bank_raw_values, design_raw_values
+from bench.design.registers import bank_raw_values, design_raw_values
 from bench.design.response import DESIGN_RESPONSE_S, StepResponse, step_response
 from bench.design.statespace import companion_form
 from bench.errors import DeviceError, UsageError
@@ -50,6 +55,7 @@ from bench.report.design import DESIGN_JSON, DESIGN_MD, STEP_PNG, design_dict, d
 from bench.report.metrics import step_metrics
 from bench.store import RunStore
 from bench.workflows.model_files import load_model
+from bench.workflows.nvstore import save_configuration
 from bench.workflows.session import SessionOptions, open_session, plant_settings
 from protocol.constants import (
     DEFAULT_ACTUATOR_ADDRESS,
@@ -58,8 +64,10 @@ from protocol.constants import (
     ControlLaw,
     DeviceKind,
     Mode,
+    NvCommand,
 )
 from protocol.registers import by_name, defaults
+from protocol.values import to_engineering
 
 MODE_REGISTER = "MODE"
 
@@ -76,6 +84,11 @@ OUTPUT_BANK = {"position_mm": "position", "force_n": "force"}
 """The bank a model is designed for when none is named: from the model's output."""
 BANK_UNIT = {"position": "mm", "force": "N", "compliance": "N"}
 VERIFY_DB = "verify.db"
+KEPT_REGISTERS: tuple[str, ...] = (
+    "PWM_DEADZONE", "POSITION_KNEE_COMMAND", "POSITION_KNEE_PWM", "POSITION_DEADBAND", "FORCE_PWM_DITHER",
+    "PWM_LIMIT", "SOFT_MIN", "SOFT_MAX", "FORCE_LIMIT", "WATCHDOG_MS",
+)  # fmt: skip
+"""What a download must leave as it was (the calibration, the limits): checked by name afterwards."""
 
 
 class BoardNotIdle(UsageError):
@@ -237,6 +250,26 @@ def paper_bank_raw(bank: str, names: list[str]) -> dict[str, int]:
     return {name: table[by_name(name).address] for name in names}
 
 
+async def read_raw(client: BoardClient, address: int, names: Sequence[str]) -> dict[str, int]:
+    """Raw values of ``names``, in reads of at most MAX_READ_REGISTERS."""
+    values: dict[str, int] = {}
+    names = list(names)
+    for i in range(0, len(names), MAX_READ_REGISTERS):
+        values.update(await client.read_raw(address, names[i : i + MAX_READ_REGISTERS]))
+    return values
+
+
+def _engineering(raw: Mapping[str, int]) -> dict[str, float]:
+    return {name: to_engineering(by_name(name), value) for name, value in raw.items()}
+
+
+def _ran_with(metadata: Mapping[str, Any], board: int) -> dict[str, Any]:
+    """The registers a run's board held after its preparation (its metadata), by name."""
+    boards = metadata.get("boards", {})
+    entry = boards.get(str(board)) or boards.get(f"0x{board:02X}") or {}
+    return dict(entry.get("registers", {}))
+
+
 async def _run_step(
     client: BoardClient,
     board: int,
@@ -261,59 +294,94 @@ async def _run_step(
         kind.build(params), db_path=db_path, experiment=f"{kind.name}:{label}", registers=settings
     )
     with RunStore.open(db_path) as store:
+        metadata = store.run(outcome.run_id).metadata
         samples = store.samples(outcome.run_id, board)
     t = np.array([s.time_s for s in samples])
     y = np.array([getattr(s, OUTPUT[bank]) for s in samples])
     metrics = step_metrics(t, y, t_step_s=float(params["pre_s"]), initial=start, reference=target)
-    return {"run_id": outcome.run_id, "gains": label, **metrics.as_dict()}
+    ran = _ran_with(metadata, board)
+    pc = f"{bank.upper()}_PC"
+    return {"run_id": outcome.run_id, "gains": label, pc: ran.get(pc), **metrics.as_dict()}
 
 
-async def compare_with_paper_gains(
+async def compare_before_and_after(
     client: BoardClient,
     board: int,
-    design: Design,
+    before: Mapping[str, int],
+    after: Mapping[str, int],
     bank: str,
     size: float,
     db_path: Path | None = None,
     settings: dict[str, float] | None = None,
 ) -> dict[str, Any]:
-    """Step metrics with the paper's gains and with ``design``'s, same step, same board, same law
-    (``settings``: other registers written before each run, e.g. the linear plant's force limit off)."""
+    """The same step run with the bank the board had ``before`` the download and with the one ``after``
+    it (raw values, CONTROL_LAW included), on the board as it is otherwise (its calibration and limits);
+    ``settings``: other registers written before each run (e.g. the linear plant's force limit off). The
+    gains of each run are written as its settings, after the reset that starts every run."""
     if bank not in STEP_KIND:
         raise UsageError(f"--verify-step runs a position or force step; the {bank} bank has none")
-    ours = design_raw_values(design, bank)
-    paper = paper_bank_raw(bank, [name for name in ours if name != CONTROL_LAW_REGISTER])
-    paper[CONTROL_LAW_REGISTER] = ours[CONTROL_LAW_REGISTER]
     if db_path is None:
         db_path = Path(tempfile.mkdtemp(prefix="pneumo-verify-")) / VERIFY_DB
     results: dict[str, Any] = {"db": str(db_path), "step": size}
-    for label, raw in (("paper", paper), ("design", ours)):
-        await client.write(board, {MODE_REGISTER: int(Mode.IDLE)})  # gain banks are written only while idle
-        await write_verified(client, board, raw)
-        results[label] = await _run_step(client, board, bank, size, db_path, label, dict(settings or {}))
+    for label, raw in (("before", before), ("after", after)):
+        run_settings = {**dict(settings or {}), **_engineering(raw)}
+        results[label] = await _run_step(client, board, bank, size, db_path, label, run_settings)
     await client.write(board, {MODE_REGISTER: int(Mode.IDLE)})
     return results
+
+
+async def leave_board_with(
+    client: BoardClient, board: int, expected: Mapping[str, int], stored: bool
+) -> None:
+    """After the verify runs: the board's saved configuration restored (NV_COMMAND RESTORE; without a store,
+    ``expected`` written again), then every register of ``expected`` read back by name and compared
+    (VerifyFailed naming each one that differs)."""
+    await client.write(board, {MODE_REGISTER: int(Mode.IDLE)})
+    if stored:
+        await client.write_raw(board, {"NV_COMMAND": int(NvCommand.RESTORE)})
+    else:
+        for chunk in _chunks(expected, MAX_WRITE_REGISTERS):
+            await client.write_raw(board, chunk)
+    now = await read_raw(client, board, list(expected))
+    mismatches = {name: (want, now.get(name, -1)) for name, want in expected.items() if now.get(name) != want}
+    if mismatches:
+        raise VerifyFailed(board, mismatches)
 
 
 async def apply_and_verify(
     options: DesignOptions, design: Design, bank: str, out_dir: Path
 ) -> tuple[ApplyResult, dict[str, Any]]:
-    """Open the options' session, download the design, and run the verify step when asked; (the download,
-    design.json's keys about it)."""
+    """Open the options' session, download the design and save it in the board's store, run the verify
+    step when asked (the bank the board had before against the design's), and check that the board is left
+    with the design's gains and everything else it had; (the download, design.json's keys about it)."""
     async with open_session(options.session) as session:
         client = session.client
+        ours = design_raw_values(design, bank)
+        kept = await read_raw(client, options.board, [*KEPT_REGISTERS, *ours])
+        before = {name: kept[name] for name in ours}
         result = await apply_design(client, options.board, design, bank)
-        out: dict[str, Any] = {"applied": True, "verified": result.verified, "board": options.board}
+        saved = await save_configuration(client, options.board)
+        out: dict[str, Any] = {
+            "applied": True,
+            "verified": result.verified,
+            "board": options.board,
+            "saved": saved.stored,
+            "nv_saves": saved.saves,
+        }
         if options.verify_step is not None:
-            out["verify_step"] = await compare_with_paper_gains(
+            out["verify_step"] = await compare_before_and_after(
                 client,
                 options.board,
-                design,
+                before,
+                ours,
                 bank,
                 options.verify_step,
                 db_path=out_dir / VERIFY_DB,
                 settings=plant_settings(options.session),
             )
+        expected = {**{name: kept[name] for name in KEPT_REGISTERS}, **ours}
+        await leave_board_with(client, options.board, expected, saved.stored)
+        out["left_as_expected"] = sorted(expected)
     return result, out
 
 

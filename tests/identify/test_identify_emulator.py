@@ -89,7 +89,9 @@ def test_loop_closes_design_apply_and_step_beside_the_papers_gains(position_mode
     # the gains written are the identified design's, not the table's defaults
     table = defaults(by_name("POSITION_PC").device)
     assert body["registers_raw"]["POSITION_PC"] != table[by_name("POSITION_PC").address]
-    paper, ours = body["verify_step"]["paper"], body["verify_step"]["design"]
+    # the board had the paper's gains (the table's defaults) before the download
+    paper, ours = body["verify_step"]["before"], body["verify_step"]["after"]
+    assert paper["POSITION_PC"] == pytest.approx(23.367801) != ours["POSITION_PC"]
     # the paper's gains on eq 6: 0.43 s rise and 0.78 s settling for a step that does not saturate
     # (docs/paper.md, PFC law)
     assert paper["rise_s"] == pytest.approx(0.43, abs=0.02)
@@ -99,5 +101,5 @@ def test_loop_closes_design_apply_and_step_beside_the_papers_gains(position_mode
     assert ours["settling_s"] == pytest.approx(paper["settling_s"], rel=0.15)
     assert ours["ess_pct"] < 1.0
     report = (position_model_dir / "design.md").read_text()
-    assert "the paper's gains beside the new ones" in report
+    assert "the gains it had beside the new ones" in report
     assert np.isfinite(body["first_move"]["pwm"])
