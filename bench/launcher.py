@@ -91,6 +91,13 @@ PLANTS: Sequence[str] = _PlantKinds()
 """Plant kinds the built-in emulator offers (``--plant``), as its public API states them."""
 
 
+def firmwares() -> tuple[str, ...]:
+    """The firmwares the built-in emulator runs (``--firmware``), as its public API states them."""
+    from emulator import FIRMWARES
+
+    return tuple(FIRMWARES)
+
+
 def plant_param_error(kind: str, overrides: Mapping[str, Any]) -> None:
     """The emulator's own check of a ``--plant-params`` file's tables: raises ``ValueError`` (its ``name`` the
     dotted parameter) where the emulator would refuse them; for a caller that blames the parameter itself."""

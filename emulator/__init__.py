@@ -1,8 +1,8 @@
 """The emulated PSoC board: firmware loop, I2C bus, pneumatic plant, pty and TCP endpoints.
 
 The public surface a host program may rely on (the bench's launcher starts ``python -m emulator``): the
-command line, the plant kinds it accepts, and the check its ``--plant-params`` file goes through, so that a
-host can refuse a parameter set before it starts anything.
+command line, the plant kinds and firmwares it accepts, and the check its ``--plant-params`` file goes
+through, so that a host can refuse a parameter set before it starts anything.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from emulator.firmwares import FIRMWARES
 from emulator.plant.factory import KINDS as PLANT_KINDS
 
 
@@ -31,4 +32,4 @@ def plant_param_defaults(kind: str) -> dict[str, Any]:
     return mapping
 
 
-__all__ = ["PLANT_KINDS", "check_plant_params", "plant_param_defaults"]
+__all__ = ["FIRMWARES", "PLANT_KINDS", "check_plant_params", "plant_param_defaults"]

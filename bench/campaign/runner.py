@@ -126,14 +126,21 @@ async def open_column(
     port: str | None,
     baudrate: int,
     plant_file: Path | None = None,
+    firmware: str | None = None,
 ) -> AsyncIterator[BoardClient]:
     """A client for ``column``: the hardware at ``port`` (experiment column) or a fresh built-in emulator
-    (with ``plant_file`` as its ``--plant-params``); the board is left idle."""
+    (with ``plant_file`` as its ``--plant-params`` and ``firmware`` as its ``--firmware``); the board is
+    left idle."""
     options = SessionOptions(
         port=port if column.name in HARDWARE_COLUMNS and port else None,
         baudrate=baudrate,
         emulator=EmulatorOptions(
-            plant=column.plant, boards=1, seed=spec.seed, speed=EMULATOR_SPEED, plant_params=plant_file
+            plant=column.plant,
+            boards=1,
+            seed=spec.seed,
+            speed=EMULATOR_SPEED,
+            plant_params=plant_file,
+            firmware=firmware,
         ),
     )
     async with open_session(options) as session:
@@ -287,9 +294,11 @@ async def run_campaign(
     ask: Ask = ask_on_terminal,
     stream: RecordStream | None = None,
     report: bool = True,
+    firmware: str | None = None,
 ) -> CampaignResult:
     """Run every run of ``spec`` not yet completed in ``results``, then build the report (unless
-    ``report`` is False: the figures cost a sweep task as much as a short run).
+    ``report`` is False: the figures cost a sweep task as much as a short run). ``firmware``: what every
+    built-in emulator the campaign starts runs (``--firmware``; None: the emulator's default).
 
     ``stream``'s views (e.g. the MQTT view) see every recorded sample and every campaign and run event,
     after the run databases have them; nothing waits for a view.
@@ -297,7 +306,7 @@ async def run_campaign(
     stream = stream if stream is not None else RecordStream()
     stream.publish(run_event("campaign_started", campaign=spec.name, detail={"file": str(spec.path)}))
     try:
-        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream, report)
+        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream, report, firmware)
     except BaseException as exc:
         error = str(exc) or type(exc).__name__
         stream.publish(run_event("campaign_failed", campaign=spec.name, error=error))
@@ -315,6 +324,7 @@ async def _run_campaign(
     ask: Ask,
     stream: RecordStream,
     report: bool,
+    firmware: str | None = None,
 ) -> CampaignResult:
     wall0 = time.monotonic()
     runs = spec.runs()
@@ -341,7 +351,7 @@ async def _run_campaign(
             if plant_file is not None:
                 where += f", plant parameters {json.dumps(dict(group[0].plant_params), sort_keys=True)}"
             progress.message(f"column '{column.name}': {where}")
-            async with open_column(spec, column, port, baudrate, plant_file) as client:
+            async with open_column(spec, column, port, baudrate, plant_file, firmware) as client:
                 hands = (
                     EmulatorHands(client, spec.board)
                     if await client.fixture_present()

@@ -106,6 +106,18 @@ def _connection(parser: argparse.ArgumentParser) -> None:
         help="also serve the live dashboard from this process (default 127.0.0.1:8050; URL on stderr)",
     )
     parser.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
+    parser.add_argument(
+        "--firmware",
+        metavar="NAME",
+        help="the firmware every built-in emulator runs: python (default) or c; recorded in summary.json",
+    )
+
+
+def _check_firmware(name: str | None) -> None:
+    from bench.launcher import firmwares
+
+    if name is not None and name not in firmwares():
+        raise UsageError(f"--firmware must be one of {', '.join(firmwares())}, got {name!r}")
 
 
 def load_checked(text: str | Path, *, hardware: bool = False) -> CampaignSpec:
@@ -124,6 +136,7 @@ def _run(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir, default_out_dir
 
     try:
+        _check_firmware(args.firmware)
         spec = load_checked(args.file, hardware=args.port is not None)
         out = args.out if args.out is not None else default_out_dir(spec)
         results = ResultsDir.create(out, spec, args.port)
@@ -137,6 +150,7 @@ def _resume(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir
 
     try:
+        _check_firmware(args.firmware)
         results = ResultsDir.open(args.dir)
         port = args.port if args.port is not None else results.info().get("port")
         spec = load_checked(results.campaign_copy, hardware=port is not None)
@@ -170,6 +184,7 @@ def _report(args: argparse.Namespace) -> int:
     from bench.report.build import build_report
 
     try:
+        _check_firmware(args.firmware)
         results = ResultsDir.open(args.dir)
         spec = load_campaign(results.campaign_copy)
     except UsageError as exc:
@@ -228,7 +243,9 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
             fail(f"--dashboard {args.dashboard}: {exc}")
             return EXIT_USAGE
     try:
-        campaign = run_campaign(spec, results, port=args.port, baudrate=args.baud, stream=stream)
+        campaign = run_campaign(
+            spec, results, port=args.port, baudrate=args.baud, stream=stream, firmware=args.firmware
+        )
         if sink is None:
             result = await campaign
         else:  # a broker that refuses the credentials is a mistake to stop at, not ride out

@@ -37,6 +37,7 @@ from bench.report.tables import (
     step_table,
     sweep_table,
 )
+from protocol.constants import FirmwareTarget
 
 
 @dataclass(frozen=True)
@@ -213,6 +214,27 @@ def analyse(inputs: ReportInputs, runs: Sequence[RunData], context: ReportContex
     return Analysis(table1, table2, sweep1, sweep2, ess, context.table3, law3, said, checks, summaries)
 
 
+def firmware_summary(runs: Sequence[RunData]) -> dict[str, list[dict[str, str]]]:
+    """Which firmware build ran each column, as its boards reported it (FIRMWARE_TARGET and FIRMWARE_BUILD,
+    recorded with every run's registers): one entry per distinct build, in run order."""
+    out: dict[str, list[dict[str, str]]] = {}
+    for run in runs:
+        target = run.registers.get("FIRMWARE_TARGET")
+        build = run.registers.get("FIRMWARE_BUILD")
+        if target is None or build is None:
+            entry = {"target": "not stated", "build": ""}
+        else:
+            try:
+                name = FirmwareTarget(int(target)).name.lower()
+            except ValueError:
+                name = str(int(target))
+            entry = {"target": name, "build": f"{int(build):08x}"}
+        seen = out.setdefault(run.column, [])
+        if entry not in seen:
+            seen.append(entry)
+    return out
+
+
 def summary_json(inputs: ReportInputs, runs: Sequence[RunData], result: Analysis) -> dict[str, Any]:
     """Every metric in machine-readable form."""
     return _clean(
@@ -224,6 +246,7 @@ def summary_json(inputs: ReportInputs, runs: Sequence[RunData], result: Analysis
                 "sha256": inputs.campaign_sha256,
                 "columns": dict(inputs.columns),
             },
+            "firmware": firmware_summary(runs),
             "conventions": list(CONVENTIONS),
             "table1": _table_summary(result.table1),
             "table1_sweep": _sweep_summary(result.sweep1),

@@ -25,17 +25,20 @@ force limit is off, and it has no valve dead zone to compensate."""
 @dataclass(frozen=True)
 class EmulatorOptions:
     """The built-in emulator to start when no port is given: plant kind, actuator boards, seed, device-time
-    speed (a factor or ``"max"``, lockstep) and an optional plant parameter file (docs/plant.md)."""
+    speed (a factor or ``"max"``, lockstep), an optional plant parameter file (docs/plant.md) and the
+    firmware it runs (None: the emulator's default, python unless $PNEUMO_EMULATOR_FIRMWARE says)."""
 
     plant: str = DEFAULT_PLANT
     boards: int = 1
     seed: int = DEFAULT_SEED
     speed: str | float = DEFAULT_SPEED
     plant_params: Path | str | None = None
+    firmware: str | None = None
 
     def extra_args(self) -> tuple[str, ...]:
         """Emulator command-line arguments beyond plant, boards, seed and speed."""
-        return ("--plant-params", str(self.plant_params)) if self.plant_params else ()
+        args: tuple[str, ...] = ("--plant-params", str(self.plant_params)) if self.plant_params else ()
+        return (*args, "--firmware", self.firmware) if self.firmware else args
 
 
 @dataclass(frozen=True)

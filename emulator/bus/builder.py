@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any, Final
+from typing import Any
 
 from emulator.builds import python_build_id
 from emulator.bus.bridge import Bridge
@@ -15,6 +15,7 @@ from emulator.bus.i2cbus import BoardFirmware, BoardSlot, I2CBus
 from emulator.commissioning import commissioned_registers
 from emulator.firmware.board import Board
 from emulator.firmware.store import NvMemory
+from emulator.firmwares import FIRMWARES
 from emulator.nvfile import NvStoreFile
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
@@ -31,9 +32,6 @@ PLANT_SEED_STRIDE: int = 1 << 8
 """build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
 
 
-FIRMWARES: Final = ("python", "c")
-"""The firmware the bridge and every board run: the Python one (emulator/firmware, emulator/bus) or the C99
-one (firmware/, compiled for the host on first use)."""
 
 
 FORCE_LIMIT_HEADROOM: float = 1.15

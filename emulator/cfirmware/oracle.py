@@ -10,9 +10,11 @@ same sensor sequence are fed to both firmwares. They must put out byte-identical
 telemetry, every field) and the same duty on every tick (:func:`open_loop_replay`); the first tick that
 differs is returned, naming what differs.
 
-Closed loop: the scenario runs on each firmware with its own plant of the same seed; the duties must stay
-within 1 count tick by tick until the first divergence, which is reported (:func:`closed_loop`), and the
-step responses must agree (:func:`step_metrics`).
+Closed loop: the scenario runs on each firmware with its own plant of the same seed; the duties and the
+frames must be identical tick by tick (the two firmwares compute the same integers,
+:mod:`emulator.firmware.fixed`), and the first divergence is reported (:func:`closed_loop`).
+:func:`every_scenario` gives every mode under both laws and every valve handling, the PWM dither on and
+off, the non-volatile store and every safety trip.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from emulator.cfirmware.bridge import CBridge
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from protocol.codec import encode
-from protocol.constants import BRIDGE_ADDRESS, Mode
+from protocol.constants import BRIDGE_ADDRESS, Mode, NvCommand
 from protocol.messages import (
     IdentifyRequest,
     KeepAlive,
@@ -73,12 +75,26 @@ class Scenario:
     ticks: int
     frames: dict[int, tuple[bytes, ...]]
     boards: tuple[int, ...]
+    name: str = "scenario"
 
 
-def paper_scenario(ticks_per_phase: int = 400, law: int = 1, n_boards: int = 1) -> Scenario:
-    """The paper's experiments in one run per board: a position step up and down, a force step, compliance
-    around the setpoint, a PRBS and a square excitation, open loop, idle; telemetry every tick and a
-    KeepAlive every 20 ticks; a read of the live registers every 50."""
+VALVE_HANDLING: Final[dict[str, dict[str, int]]] = {
+    "raw": {"PWM_DEADZONE": 0, "POSITION_KNEE_COMMAND": 0, "POSITION_DEADBAND": 0},
+    "dead_zone": {"PWM_DEADZONE": 30, "POSITION_KNEE_COMMAND": 0, "POSITION_DEADBAND": 0},
+    "knee_deadband": {"POSITION_KNEE_COMMAND": 180, "POSITION_KNEE_PWM": 48, "PWM_DEADZONE": 41,
+                      "POSITION_DEADBAND": 5},
+}  # fmt: skip
+"""The valve maps a closed-loop duty goes through: none, the dead zone alone, the knee with a deadband."""
+
+
+def paper_scenario(
+    ticks_per_phase: int = 400, law: int = 1, n_boards: int = 1, valves: str = "dead_zone"
+) -> Scenario:
+    """The paper's experiments in one run per board: a position step up and down, a force step with the PWM
+    dither and one without, compliance around the setpoint (dithered), a PRBS and a square excitation, open
+    loop, idle, then the non-volatile store saved, changed, restored and erased; with the control law
+    ``law`` and the valve handling ``valves`` (:data:`VALVE_HANDLING`); telemetry every tick and a KeepAlive
+    every 20 ticks; a read of the live registers every 50."""
     boards = default_addresses(n_boards)
     frames: dict[int, list[Message]] = {}
     seq = iter(range(1, 1_000_000))
@@ -88,34 +104,87 @@ def paper_scenario(ticks_per_phase: int = 400, law: int = 1, n_boards: int = 1) 
 
     at(0, lambda s: IdentifyRequest(BRIDGE_ADDRESS, s))
     at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, boards))
+    handling = [(_reg(name), value) for name, value in VALVE_HANDLING[valves].items()]
     phases: list[list[tuple[int, int]]] = [
-        [(_reg("CONTROL_LAW"), law), (_reg("PWM_DEADZONE"), 30)],
+        [(_reg("CONTROL_LAW"), law), *handling],
         [(_reg("POSITION_SETPOINT"), 15_000), (_reg("MODE"), Mode.POSITION)],
         [(_reg("POSITION_SETPOINT"), 8_000)],
         [(_reg("FORCE_SETPOINT"), 4_000), (_reg("MODE"), Mode.FORCE), (_reg("FORCE_PWM_DITHER"), 1)],
-        [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("POSITION_SETPOINT"), 10_000), (_reg("MODE"), Mode.COMPLIANCE)],
+        [(_reg("FORCE_SETPOINT"), 2_500), (_reg("FORCE_PWM_DITHER"), 0)],
+        [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("POSITION_SETPOINT"), 10_000), (_reg("MODE"), Mode.COMPLIANCE),
+         (_reg("FORCE_PWM_DITHER"), 1)],
         [(_reg("MODE"), Mode.IDLE)],
         [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("EXC_KIND"), 0), (_reg("MODE"), Mode.EXCITATION)],
         [(_reg("MODE"), Mode.IDLE), (_reg("EXC_KIND"), 1), (_reg("SQUARE_PERIOD"), 60)],
         [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("MODE"), Mode.EXCITATION)],
         # the excitations leave the piston at the retracted end stop: open loop drives it out
         [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("PWM_OPEN_LOOP"), 60), (_reg("MODE"), Mode.OPEN_LOOP)],
-        [(_reg("MODE"), Mode.IDLE), (_reg("CLEAR_FAULTS"), 0xFF)],
-    ]
+        [(_reg("MODE"), Mode.IDLE), (_reg("CLEAR_FAULTS"), 0xFF), (_reg("NV_COMMAND"), NvCommand.SAVE)],
+        [(_reg("PWM_DEADZONE"), 12), (_reg("POSITION_KNEE_COMMAND"), 0),
+         (_reg("NV_COMMAND"), NvCommand.RESTORE)],
+        [(_reg("NV_COMMAND"), NvCommand.ERASE)],
+    ]  # fmt: skip
     for index, writes in enumerate(phases):
         tick = 1 + index * ticks_per_phase if index else 0
         for board in boards:
             at(tick, lambda s, b=board, w=writes: WriteRequest(b, s, w))
     total = 1 + len(phases) * ticks_per_phase
     live = tuple(
-        _reg(n) for n in ("STATUS", "FAULTS", "POSITION", "FORCE_ADC", "PWM_APPLIED", "MODE", "TICK")
-    )
+        _reg(n)
+        for n in ("STATUS", "FAULTS", "POSITION", "FORCE_ADC", "PWM_APPLIED", "MODE", "TICK", "PWM_DEADZONE",
+                  "NV_STATUS", "NV_SAVES", "POSITION_KNEE_COMMAND")
+    )  # fmt: skip
     for tick in range(20, total, 20):
         at(tick, lambda s: KeepAlive(BRIDGE_ADDRESS, s, boards))
     for tick in range(50, total, 50):
         for board in boards:
             at(tick, lambda s, b=board: ReadRequest(b, s, live))
-    return Scenario(total, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, boards)
+    name = f"{'offset_free' if law else 'paper'} law, valves {valves}"
+    return Scenario(total, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, boards, name)
+
+
+def safety_scenario(ticks_per_phase: int = 150, n_boards: int = 1) -> Scenario:
+    """Every trip in both firmwares: position mode leaving the soft stroke (the soft limit moved past the
+    rod), the force limit, the host watchdog (no frame for longer than WATCHDOG_MS), and the refusals of a
+    latched fault; telemetry every tick."""
+    boards = default_addresses(n_boards)
+    frames: dict[int, list[Message]] = {}
+    seq = iter(range(1, 1_000_000))
+
+    def at(tick: int, message_for: Callable[[int], Message]) -> None:
+        frames.setdefault(tick, []).append(message_for(next(seq) % 256))
+
+    at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, boards))
+    phases: list[list[tuple[int, int]]] = [
+        [(_reg("WATCHDOG_MS"), 0), (_reg("PWM_DEADZONE"), 41)],
+        [(_reg("POSITION_SETPOINT"), 10_000), (_reg("MODE"), Mode.POSITION)],
+        [(_reg("SOFT_MIN"), 12_000)],  # the rod is now below the soft stroke: SOFT_LIMIT
+        [(_reg("MODE"), Mode.POSITION)],  # refused: FAULT_ACTIVE
+        [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("SOFT_MIN"), 200), (_reg("FORCE_LIMIT"), 300),
+         (_reg("FORCE_SETPOINT"), 2_000), (_reg("MODE"), Mode.FORCE)],
+        [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("FORCE_LIMIT"), 14_000), (_reg("WATCHDOG_MS"), 200),
+         (_reg("PWM_OPEN_LOOP"), 30), (_reg("MODE"), Mode.OPEN_LOOP)],
+    ]  # fmt: skip
+    for index, writes in enumerate(phases):
+        tick = 1 + index * ticks_per_phase if index else 0
+        for board in boards:
+            at(tick, lambda s, b=board, w=writes: WriteRequest(b, s, w))
+    total = 1 + len(phases) * ticks_per_phase
+    for tick in range(20, 1 + 5 * ticks_per_phase, 20):  # no KeepAlive in the last phase: the watchdog trips
+        at(tick, lambda s: KeepAlive(BRIDGE_ADDRESS, s, boards))
+    return Scenario(total, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, boards, "safety")
+
+
+def every_scenario(ticks_per_phase: int = 300, n_boards: int = 1) -> list[Scenario]:
+    """Every mode under both laws and every valve handling (dither on and off), and every trip."""
+    return [
+        *(
+            paper_scenario(ticks_per_phase, law, n_boards, valves)
+            for law in (0, 1)
+            for valves in VALVE_HANDLING
+        ),
+        safety_scenario(ticks_per_phase // 2, n_boards),
+    ]
 
 
 class ReplayPlant:
@@ -251,15 +320,19 @@ def open_loop_replay(
 def closed_loop(
     scenario: Scenario, seed: int = 1, plant_kind: str = "nonlinear"
 ) -> tuple[Divergence | None, Run, Run]:
-    """Both firmwares in closed loop on plants of the same seed; the first tick where a duty differs by more
-    than 1 count (None: never), and both runs."""
+    """Both firmwares in closed loop on plants of the same seed; the first tick where a duty or the frames
+    out differ at all (None: never), and both runs. The firmwares compute the same integers
+    (:mod:`emulator.firmware.fixed`), so the plants see the same duties and the loops stay identical."""
     python = closed_loop_run(PYTHON, scenario, seed, plant_kind)
     c = closed_loop_run(C, scenario, seed, plant_kind)
     for tick in range(scenario.ticks):
         for address in scenario.boards:
             p, q = python.duties[address][tick], c.duties[address][tick]
-            if abs(p - q) > 1:
+            if p != q:
                 return Divergence(tick, f"board {address:#04x} duty Python {p}, C {q}"), python, c
+        if python.frames[tick] != c.frames[tick]:
+            what = f"frames out Python {python.frames[tick].hex()} C {c.frames[tick].hex()}"
+            return Divergence(tick, what), python, c
     return None, python, c
 
 

@@ -1,18 +1,25 @@
-"""The Python firmware as the oracle of the C firmware: open-loop replay and closed loop."""
+"""The Python firmware as the oracle of the C firmware: open-loop replay, and closed loop over every mode,
+both laws, every valve handling, the PWM dither on and off, the non-volatile store and every trip: the
+bytes out are identical."""
 
 from __future__ import annotations
+
+import functools
 
 import pytest
 
 from emulator.cfirmware import oracle
 from protocol.codec import Decoder
-from protocol.constants import Mode
-from protocol.messages import Telemetry
+from protocol.constants import ControlLaw, FaultBit, Mode
+from protocol.messages import Telemetry, WriteRequest
+from protocol.registers import by_name
+
+CONTROL_LAW, DITHER = by_name("CONTROL_LAW").address, by_name("FORCE_PWM_DITHER").address
 
 
 @pytest.mark.parametrize("law", [0, 1], ids=["paper", "offset_free"])
 def test_open_loop_replay_gives_identical_frames_and_duties(law: int) -> None:
-    scenario = oracle.paper_scenario(ticks_per_phase=300, law=law, n_boards=2)
+    scenario = oracle.paper_scenario(ticks_per_phase=200, law=law, n_boards=2)
     divergence, python, c = oracle.open_loop_replay(scenario, seed=4)
     assert divergence is None, str(divergence)
     for address in scenario.boards:
@@ -32,20 +39,51 @@ def test_open_loop_replay_gives_identical_frames_and_duties(law: int) -> None:
     assert b"".join(c.frames) == b"".join(python.frames)  # every byte, compliance setpoints included
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_closed_loop_duties_stay_within_one_count(seed: int) -> None:
-    scenario = oracle.paper_scenario(ticks_per_phase=300, law=1)
-    divergence, python, c = oracle.closed_loop(scenario, seed=seed)
-    if divergence is not None:
-        print(divergence)
-    assert divergence is None, str(divergence)
-    # the position step response (phase 1: 100 mm -> 150 mm) is the same
-    counts_p, counts_c = python.counts[0x10], c.counts[0x10]
-    mp = oracle.step_metrics(counts_p, 1 + 300, 1 + 600, 15_000)
-    mc = oracle.step_metrics(counts_c, 1 + 300, 1 + 600, 15_000)
-    assert mp.rise_ticks == pytest.approx(mc.rise_ticks, rel=0.02)
-    assert mp.settling_ticks == pytest.approx(mc.settling_ticks, rel=0.02)
-    assert mp.ess_percent == pytest.approx(mc.ess_percent, abs=0.02)
+SCENARIOS = oracle.every_scenario(ticks_per_phase=250)
+
+
+@functools.cache
+def closed_loop(index: int) -> tuple[oracle.Divergence | None, bytes, bytes]:
+    """Scenario ``index`` on each firmware with its own plant (seed 3): the first divergence, the frames."""
+    divergence, python, c = oracle.closed_loop(SCENARIOS[index], seed=3)
+    return divergence, b"".join(python.frames), b"".join(c.frames)
+
+
+def samples(frames: bytes) -> list:
+    return [s for e in Decoder().feed(frames) if isinstance(e, Telemetry) for s in e.samples]
+
+
+@pytest.mark.parametrize("index", range(len(SCENARIOS)), ids=[s.name for s in SCENARIOS])
+def test_every_mode_law_and_valve_handling_gives_identical_bytes_in_closed_loop(index: int) -> None:
+    # each firmware on its own plant: the same integers give the same duties, so the plants never part
+    scenario = SCENARIOS[index]
+    divergence, python, c = closed_loop(index)
+    assert divergence is None, f"{scenario.name}: {divergence}"
+    assert c == python
+    got = samples(python)
+    assert len(got) >= scenario.ticks - 5
+    if scenario.name == "safety":
+        faults = 0
+        for sample in got:
+            faults |= sample.faults
+        assert faults & FaultBit.SOFT_LIMIT and faults & FaultBit.FORCE_LIMIT and faults & FaultBit.WATCHDOG
+    else:  # every closed-loop mode ran under this law and valve handling
+        assert {Mode.POSITION, Mode.FORCE, Mode.COMPLIANCE} <= {s.mode for s in got}
+
+
+def test_the_scenarios_cover_every_mode_both_laws_every_valve_handling_and_the_dither() -> None:
+    laws, dither, modes = set(), set(), set()
+    for index, scenario in enumerate(SCENARIOS):
+        modes |= {s.mode for s in samples(closed_loop(index)[1])}
+        for frame in (f for frames in scenario.frames.values() for f in frames):
+            for event in Decoder().feed(frame):
+                if isinstance(event, WriteRequest):
+                    values = dict(event.writes)
+                    laws |= {values[CONTROL_LAW]} if CONTROL_LAW in values else set()
+                    dither |= {values[DITHER]} if DITHER in values else set()
+    assert modes == set(Mode)
+    assert laws == {int(law) for law in ControlLaw} and dither == {0, 1}
+    assert {s.name.split("valves ")[-1] for s in SCENARIOS[:-1]} == set(oracle.VALVE_HANDLING)
 
 
 def test_a_divergence_is_found_and_named() -> None:
