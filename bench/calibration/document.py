@@ -11,7 +11,8 @@ measurement behind it::
     [registers]        PWM_DEADZONE, POSITION_KNEE_COMMAND, POSITION_KNEE_PWM
     [left_unchanged]   POSITION_DEADBAND, FORCE_PWM_DITHER as the board had them (design choices)
     [registers_before] the valve-handling registers before the calibration
-    [deadzone]         used_pwm; extend / retract: deadzone_pwm, first_open_pwm, contradicting, probes
+    [deadzone]         used_pwm, threshold_pwm; extend / retract: deadzone_pwm, first_open_pwm,
+                       contradicting, probes
     [speed]            skipped_pwm; points: duty_pwm, extend_mm_s, retract_mm_s, mean_mm_s (or *_missed)
     [knee]             command_pwm, pwm, target_speed_mm_s, duty_pwm_exact, bracket_pwm, reached
     [model]            source, a, b, ts_s, integrator_pole, speed_gain_mm_s_per_pwm
@@ -100,6 +101,7 @@ def calibration_document(
         registers_before=dict(cal.registers_before),
         deadzone={
             "used_pwm": cal.deadzone.used_pwm,
+            "threshold_pwm": cal.deadzone.threshold_pwm,
             "extend": _deadzone(cal.deadzone.extend),
             "retract": _deadzone(cal.deadzone.retract),
         },

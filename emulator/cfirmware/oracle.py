@@ -334,31 +334,3 @@ def closed_loop(
             what = f"frames out Python {python.frames[tick].hex()} C {c.frames[tick].hex()}"
             return Divergence(tick, what), python, c
     return None, python, c
-
-
-@dataclass(frozen=True, slots=True)
-class StepMetrics:
-    """A step response: 10-90 % rise time and 2 % settling time (ticks), steady-state error (% of step)."""
-
-    rise_ticks: int
-    settling_ticks: int
-    ess_percent: float
-
-
-def step_metrics(y: Sequence[int], start: int, end: int, target: float) -> StepMetrics:
-    """Metrics of the response y[start:end] to a step from y[start] to ``target``."""
-    window = y[start:end]
-    initial = window[0]
-    step = target - initial
-    progress = [(v - initial) / step for v in window]
-    t10 = next(i for i, p in enumerate(progress) if p >= 0.1)
-    t90 = next(i for i, p in enumerate(progress) if p >= 0.9)
-    band = 0.02
-    settled = len(progress)
-    for i in range(len(progress) - 1, -1, -1):
-        if abs(progress[i] - 1.0) > band:
-            break
-        settled = i
-    tail = window[-max(1, len(window) // 10) :]
-    ess = abs(target - sum(tail) / len(tail)) / abs(step) * 100.0
-    return StepMetrics(t90 - t10, settled, ess)

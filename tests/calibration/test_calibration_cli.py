@@ -1,11 +1,13 @@
 """``pneumo-bench calibrate`` end to end over the real path (the built-in emulator's pty, or a port),
-against the nonlinear plant: the dead zone it measures is the plant's (read from the plant's parameters
-here only: 255 t_on / T_pwm), on the default plant and on one with another opening delay and noisy
-sensors; the registers it writes read back from the board; bad input exits 2 and changes nothing; Ctrl-C
-leaves the board idle."""
+against the nonlinear plant: the opening threshold it writes is the plant's (read from the plant's
+parameters here only: the smallest duty whose pulse outlasts the opening delay, above 255 t_on / T_pwm,
+which is not a whole count), on the default plant and on one with another opening delay and noisy sensors;
+the registers it writes read back from the board and are saved in its store (a reset keeps them); bad
+input exits 2 and changes nothing; Ctrl-C leaves the board idle."""
 
 from __future__ import annotations
 
+import math
 import signal
 import tomllib
 from pathlib import Path
@@ -14,10 +16,11 @@ import pytest
 from calibration_rig import board, calibrate, running_emulator, start_calibrate, strict_json
 
 from bench.cli import main
+from bench.sync import SyncBoardClient
 from bench.workflows.calibration import load_calibration_registers
 from emulator.plant import load_params
 from emulator.plant.physical_params import PhysicalParams
-from protocol.constants import Mode
+from protocol.constants import FIXTURE_ADDRESS, Mode
 from protocol.meta import EXIT_INTERRUPTED
 
 COMPENSATION = ("PWM_DEADZONE", "POSITION_KNEE_COMMAND", "POSITION_KNEE_PWM")
@@ -38,16 +41,23 @@ def true_deadzone(params: PhysicalParams) -> float:
     return 255.0 * params.valves.opening_delay_s / params.valves.pwm_period_s
 
 
-def _check_measurement(body: dict, true_dz: float) -> None:
+def _check_measurement(body: dict, true_dz: float, noisy: bool = False) -> None:
     zones = body["deadzone"]
     for direction in ("extend", "retract"):
-        assert abs(zones[direction]["deadzone_pwm"] - true_dz) <= 1.0, (direction, zones[direction], true_dz)
+        # the first duty seen open is the first whose pulse outlasts the opening delay (a flicker of one
+        # count with noisy sensors)
+        first = zones[direction]["first_open_pwm"]
+        assert first - math.ceil(true_dz) in ((-1, 0, 1) if noisy else (0,)), (
+            direction,
+            zones[direction],
+            true_dz,
+        )
     assert zones["used_pwm"] == max(zones["extend"]["deadzone_pwm"], zones["retract"]["deadzone_pwm"])
     registers = body["registers"]
     assert set(registers) == set(COMPENSATION)
-    assert registers["PWM_DEADZONE"] == zones["used_pwm"]
+    assert registers["PWM_DEADZONE"] == zones["threshold_pwm"] > true_dz  # every nonzero command opens
     assert registers["POSITION_KNEE_COMMAND"] == 180
-    assert zones["used_pwm"] < registers["POSITION_KNEE_PWM"] < 255  # the firmware's valid knee
+    assert registers["PWM_DEADZONE"] < registers["POSITION_KNEE_PWM"] < 255  # the firmware's valid knee
     assert body["knee"]["reached"] is True
     low, high = body["soft_limits_mm"]
     assert low < body["travel_mm"][0] and body["travel_mm"][1] < high  # never beyond a soft limit
@@ -87,20 +97,69 @@ def test_on_another_plant_the_registers_written_read_back_from_the_board(
     true_dz = true_deadzone(params)
     assert true_dz == pytest.approx(61.2)
     with running_emulator(second_plant) as port:
-        before = board(port, WATCHED, {"POSITION_DEADBAND": 0.05, "FORCE_PWM_DITHER": 1})
+        # the board's compensation off, not saved: the calibration writes and saves its own
+        off = {"PWM_DEADZONE": 0.0, "POSITION_KNEE_COMMAND": 0.0, "POSITION_KNEE_PWM": 0.0}
+        before = board(port, (*WATCHED, "NV_SAVES"), {**off, "POSITION_DEADBAND": 0.1, "FORCE_PWM_DITHER": 0})
         out = tmp_path / "cal.json"
         done = calibrate("--port", port, "--duties", "64,68,72,80,255", "--json", "--out", str(out))
         assert done.returncode == 0, done.stderr
-        after = board(port, WATCHED)
+        after = board(port, (*WATCHED, "NV_SAVES"))
+        reset = _reset_and_read(port)
     body = strict_json(done.stdout)
-    _check_measurement(body, true_dz)
-    assert body["written"] is True
+    _check_measurement(body, true_dz, noisy=True)
+    assert body["written"] is True and body["saved"] is True
     assert {k: after[k] for k in COMPENSATION} == body["registers"] == body["read_back"]
     assert before["PWM_DEADZONE"] == 0 and body["registers_before"]["PWM_DEADZONE"] == 0
+    # saved in the board's store: one more save, and a reset keeps them (the design choices too)
+    assert after["NV_SAVES"] == before["NV_SAVES"] + 1 == body["nv_saves"]
+    assert {k: reset[k] for k in COMPENSATION} == body["registers"]
     # the design choices are the user's: read, reported, left as they were
     assert {k: after[k] for k in DESIGN} == {k: before[k] for k in DESIGN} == body["left_unchanged"]
     assert after["MODE"] == int(Mode.IDLE)
     assert strict_json(out.read_text())["registers"] == body["registers"]
+
+
+def _reset_and_read(port: str) -> dict:
+    """The fixture's RESET of board 0x10 (as before every run), then the board's registers."""
+    with SyncBoardClient(port) as client:
+        client.write(FIXTURE_ADDRESS, {"RESET": 1})
+        return client.read(0x10, list(WATCHED))
+
+
+@pytest.mark.parametrize("opening_delay_s", [0.00198])
+def test_the_threshold_written_is_the_smallest_duty_that_moves_the_rod(
+    tmp_path: Path, opening_delay_s: float
+) -> None:
+    # a plant whose threshold 255 t_on / T_pwm is not a whole count (50.49 counts; the default plant's
+    # 40.8 and the second plant's 61.2 are measured above)
+    plant = tmp_path / "plant.toml"
+    plant.write_text(f'kind = "nonlinear"\n[valves]\nopening_delay_s = {opening_delay_s}\n')
+    true_dz = true_deadzone(load_params(plant))
+    assert true_dz != round(true_dz)
+    with running_emulator(plant) as port:
+        done = calibrate("--port", port, "--duties", f"{math.ceil(true_dz) + 5},255", "--json",
+                         "--out", str(tmp_path / "cal.json"))  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        dz = int(strict_json(done.stdout)["registers"]["PWM_DEADZONE"])
+        assert dz == math.ceil(true_dz)
+        # on the board: the threshold moves the rod both ways from rest, one count less does not
+        for direction in (1, -1):
+            assert _moves(port, direction * dz) and not _moves(port, direction * (dz - 1))
+
+
+def _moves(port: str, duty: int) -> bool:
+    """Whether ``duty`` held for 0.5 s from rest (the fixture's reset: vented, mid-stroke) moves the rod by
+    more than 0.1 mm in its direction."""
+    with SyncBoardClient(port) as client:
+        client.write(FIXTURE_ADDRESS, {"RESET": 1})
+        client.configure_stream(1, [0x10])
+        client.claim([0x10])
+        start = client.read(0x10, ["POSITION"])["POSITION"]
+        client.write(0x10, {"PWM_OPEN_LOOP": duty, "MODE": int(Mode.OPEN_LOOP)})
+        samples = client.collect(0x10, 50)
+        client.write(0x10, {"MODE": int(Mode.IDLE)})
+        client.release()
+    return max((s.position_mm - start) * (1 if duty > 0 else -1) for s in samples) > 0.1
 
 
 @pytest.fixture(scope="module")
@@ -162,6 +221,7 @@ def test_a_board_in_use_or_soft_limits_too_narrow_are_refused_before_anything_mo
 
 def test_ctrl_c_leaves_the_board_idle(tmp_path: Path, port: str) -> None:
     out = tmp_path / "cal.toml"
+    before = board(port, WATCHED, {"PWM_DEADZONE": 0.0, "POSITION_KNEE_COMMAND": 0.0})
     process = start_calibrate("--port", port, "--duties", "45,50,60,70,80,255", "--out", str(out))
     assert process.stderr is not None
     seen = []
@@ -174,5 +234,5 @@ def test_ctrl_c_leaves_the_board_idle(tmp_path: Path, port: str) -> None:
     assert process.wait(timeout=60) == EXIT_INTERRUPTED
     state = board(port, WATCHED)
     assert state["MODE"] == int(Mode.IDLE)
-    assert state["PWM_DEADZONE"] == 0  # interrupted before writing anything
+    assert {k: state[k] for k in COMPENSATION} == {k: before[k] for k in COMPENSATION}  # nothing written
     assert not out.exists()
