@@ -25,13 +25,14 @@ from typing import Final, Protocol
 
 from emulator.bus.bridge import Bridge
 from emulator.bus.builder import default_addresses, plant_seed
+from emulator.bus.fixture import FixtureDevice
 from emulator.bus.i2cbus import BoardSlot, I2CBus
 from emulator.cfirmware.board import CBoard
 from emulator.cfirmware.bridge import CBridge
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from protocol.codec import encode
-from protocol.constants import BRIDGE_ADDRESS, Mode, NvCommand
+from protocol.constants import BRIDGE_ADDRESS, FIXTURE_ADDRESS, DeviceKind, Mode, Mounting, NvCommand
 from protocol.messages import (
     IdentifyRequest,
     KeepAlive,
@@ -175,8 +176,39 @@ def safety_scenario(ticks_per_phase: int = 150, n_boards: int = 1) -> Scenario:
     return Scenario(total, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, boards, "safety")
 
 
+def dither_scenario(hold_ticks: int = 300, cycles: int = 3) -> Scenario:
+    """The force loop with the PWM dither held long, as the paper's force multistep runs it: the rod moved
+    to 30 mm and clamped by the fixture, then force setpoints 30, 60, 90, 45, 75, 15 N held ``hold_ticks``
+    each, ``cycles`` times over. The dither's carried residual sums the commands of the whole run, so this
+    is where two firmwares whose commands differ in their last bits part (docs/firmware.md, Arithmetic)."""
+    board = default_addresses(1)
+    frames: dict[int, list[Message]] = {}
+    seq = iter(range(1, 1_000_000))
+
+    def at(tick: int, message: Callable[[int], Message]) -> None:
+        frames.setdefault(tick, []).append(message(next(seq) % 256))
+
+    at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, board))
+    settings = [("WATCHDOG_MS", 0), ("PWM_DEADZONE", 41), ("POSITION_KNEE_COMMAND", 180),
+                ("POSITION_KNEE_PWM", 48), ("POSITION_DEADBAND", 5), ("FORCE_PWM_DITHER", 1),
+                ("POSITION_SETPOINT", 3_000), ("MODE", int(Mode.POSITION))]  # fmt: skip
+    at(0, lambda s: WriteRequest(board[0], s, [(_reg(n), v) for n, v in settings]))
+    at(300, lambda s: WriteRequest(board[0], s, [(_reg("MODE"), int(Mode.IDLE))]))
+    at(301, lambda s: WriteRequest(FIXTURE_ADDRESS, s, [(by_name("CLAMP", DeviceKind.FIXTURE).address, 1)]))
+    at(
+        302,
+        lambda s: WriteRequest(board[0], s, [(_reg("FORCE_SETPOINT"), 0), (_reg("MODE"), int(Mode.FORCE))]),
+    )
+    tick = 400
+    for level in (30, 60, 90, 45, 75, 15) * cycles:
+        at(tick, lambda s, v=level: WriteRequest(board[0], s, [(_reg("FORCE_SETPOINT"), v * 100)]))
+        tick += hold_ticks
+    return Scenario(tick, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, board, "dither held")
+
+
 def every_scenario(ticks_per_phase: int = 300, n_boards: int = 1) -> list[Scenario]:
-    """Every mode under both laws and every valve handling (dither on and off), and every trip."""
+    """Every mode under both laws and every valve handling (dither on and off), every trip, and the force
+    loop's dither held for a whole multistep."""
     return [
         *(
             paper_scenario(ticks_per_phase, law, n_boards, valves)
@@ -184,6 +216,7 @@ def every_scenario(ticks_per_phase: int = 300, n_boards: int = 1) -> list[Scenar
             for valves in VALVE_HANDLING
         ),
         safety_scenario(ticks_per_phase // 2, n_boards),
+        dither_scenario(),
     ]
 
 
@@ -210,6 +243,20 @@ class ReplayPlant:
 
     def control_mode_changed(self) -> None:
         """Nothing: the recorded sensors already hold whatever the plant did."""
+
+    mounting = Mounting.HORIZONTAL
+
+    def set_clamped(self, clamped: bool) -> None:
+        """Nothing: the recording already holds the clamped rod (the fixture's hands)."""
+
+    def set_payload_kg(self, mass_kg: float) -> None:
+        """Nothing (as :meth:`set_clamped`)."""
+
+    def set_supply_pa(self, supply_pa: float) -> None:
+        """Nothing (as :meth:`set_clamped`)."""
+
+    def reset(self) -> None:
+        """Nothing (as :meth:`set_clamped`)."""
 
 
 @dataclass(slots=True)
@@ -250,8 +297,10 @@ class _RecordingPlant:
 
 
 def _bridge(firmware: Firmware, plants: dict[int, object]) -> Bridge | CBridge:
+    """The firmware's bridge and boards on the plants, with the simulation fixture (the clamp, the mass)."""
     slots = {a: BoardSlot(firmware.board(a), plant) for a, plant in plants.items()}  # type: ignore[arg-type]
-    return firmware.bridge(I2CBus(slots))
+    boards = {a: slot.firmware for a, slot in slots.items()}
+    return firmware.bridge(I2CBus(slots, FixtureDevice(plants, boards=boards)))  # type: ignore[arg-type]
 
 
 def _drive(bridge: Bridge | CBridge, scenario: Scenario, run: Run) -> Run:

@@ -81,9 +81,11 @@ def _no_nan(value: str) -> Any:
 
 def test_the_registers_are_the_measured_ones_and_the_design_choices_are_left_alone() -> None:
     cal = _calibration()
-    assert cal.deadzone.used_pwm == 40  # the larger of 40 and 39: every nonzero command opens both valves
+    assert cal.deadzone.used_pwm == 40  # the larger dead zone of 40 and 39
+    # PWM_DEADZONE is the opening threshold, the larger first opening duty: every nonzero command opens
+    assert cal.deadzone.threshold_pwm == 41
     assert cal.registers() == {
-        "PWM_DEADZONE": 40,
+        "PWM_DEADZONE": 41,
         "POSITION_KNEE_COMMAND": 180,
         "POSITION_KNEE_PWM": cal.knee.pwm,
     }
@@ -211,10 +213,10 @@ def test_the_commands_report_names_missed_strokes_and_an_unreached_knee(tmp_path
     assert "never reached" in text and "not written (--no-write)" in text
     assert "POSITION_DEADBAND 0.05 mm, FORCE_PWM_DITHER 1" in text
     assert (
-        "dead zone: extending 40 (first opening duty 41), retracting 39 (first opening duty 40); used 40"
-        in text
+        "dead zone: extending 40 (first opening duty 41), retracting 39 (first opening duty 40); "
+        "opening threshold used 41" in text
     )
     written = CalibrateResult(cal, cal.registers(), tmp_path / "cal.toml", calibration_document(cal))
-    assert "read back PWM_DEADZONE=40" in "\n".join(result_lines(written))
+    assert "read back PWM_DEADZONE=41" in "\n".join(result_lines(written))
     body = json.loads(json.dumps(result_json(written), allow_nan=False))
     assert body["read_back"] == cal.registers() and body["path"].endswith("cal.toml")

@@ -67,6 +67,8 @@ def test_every_mode_law_and_valve_handling_gives_identical_bytes_in_closed_loop(
         for sample in got:
             faults |= sample.faults
         assert faults & FaultBit.SOFT_LIMIT and faults & FaultBit.FORCE_LIMIT and faults & FaultBit.WATCHDOG
+    elif scenario.name == "dither held":  # a whole multistep in force mode, the rod clamped
+        assert sum(s.mode == Mode.FORCE for s in got) > 5_000 and not any(s.faults for s in got)
     else:  # every closed-loop mode ran under this law and valve handling
         assert {Mode.POSITION, Mode.FORCE, Mode.COMPLIANCE} <= {s.mode for s in got}
 
@@ -83,7 +85,9 @@ def test_the_scenarios_cover_every_mode_both_laws_every_valve_handling_and_the_d
                     dither |= {values[DITHER]} if DITHER in values else set()
     assert modes == set(Mode)
     assert laws == {int(law) for law in ControlLaw} and dither == {0, 1}
-    assert {s.name.split("valves ")[-1] for s in SCENARIOS[:-1]} == set(oracle.VALVE_HANDLING)
+    assert {s.name.split("valves ")[-1] for s in SCENARIOS if "valves" in s.name} == set(
+        oracle.VALVE_HANDLING
+    )
 
 
 def test_a_divergence_is_found_and_named() -> None:
