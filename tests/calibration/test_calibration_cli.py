@@ -81,6 +81,17 @@ def test_on_the_builtin_emulator_the_dead_zone_is_the_plants(tmp_path: Path) -> 
     assert saved["registers"] == body["registers"] and saved["deadzone"] == body["deadzone"]
     assert load_calibration_registers(out) == body["registers"]
     assert "dead zone extending: duty 16 closed" in done.stderr and "8/10 speed" in done.stderr
+    _check_commissioned(body)
+
+
+def _check_commissioned(body: dict) -> None:
+    """The emulator's board came up as this calibration leaves a board: the commissioning measured the same
+    threshold on its twin of the plant, and the knee within a count (emulator/commissioning.py)."""
+    before, measured = body["registers_before"], body["registers"]
+    assert before["PWM_DEADZONE"] == measured["PWM_DEADZONE"]
+    assert before["POSITION_KNEE_COMMAND"] == measured["POSITION_KNEE_COMMAND"] == 180
+    assert abs(before["POSITION_KNEE_PWM"] - measured["POSITION_KNEE_PWM"]) <= 1
+    assert body["left_unchanged"] == {"POSITION_DEADBAND": 0.05, "FORCE_PWM_DITHER": 1}
 
 
 @pytest.fixture(scope="module")
@@ -137,11 +148,14 @@ def test_the_threshold_written_is_the_smallest_duty_that_moves_the_rod(
     true_dz = true_deadzone(load_params(plant))
     assert true_dz != round(true_dz)
     with running_emulator(plant) as port:
-        done = calibrate("--port", port, "--duties", f"{math.ceil(true_dz) + 5},255", "--json",
-                         "--out", str(tmp_path / "cal.json"))  # fmt: skip
+        closed = math.floor(true_dz)  # the commissioning's duties: calibrate's grid above the dead zone
+        duties = ",".join(str(closed + d) for d in (3, 6, 10, 15, 20, 30)) + ",255"
+        done = calibrate("--port", port, "--duties", duties, "--json", "--out", str(tmp_path / "cal.json"))
         assert done.returncode == 0, done.stderr
-        dz = int(strict_json(done.stdout)["registers"]["PWM_DEADZONE"])
+        body = strict_json(done.stdout)
+        dz = int(body["registers"]["PWM_DEADZONE"])
         assert dz == math.ceil(true_dz)
+        _check_commissioned(body)
         # on the board: the threshold moves the rod both ways from rest, one count less does not
         for direction in (1, -1):
             assert _moves(port, direction * dz) and not _moves(port, direction * (dz - 1))
