@@ -5,10 +5,12 @@ CLAMP and SUPPLY_KPA are that board's payload (grams), rod clamp and absolute su
 plant at once (effective from the plant's next step). They are remembered per board: selecting another
 TARGET_BOARD shows that board's values. MOUNTING reads how that board's cylinder is mounted (the plant's
 mounting: a mass hung on a horizontal rod deflects nothing, so the bench refuses the mass experiment there).
-Writing RESET = 1 puts that board's plant back to its construction state (noise re-seeded, so it replays the
-same input bit for bit), its board to power-up (registers to defaults, idle, faults cleared, sensors read
-again) and the fixture's settings for it to their defaults: every experiment can start from the same state
-without restarting the emulator. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
+Writing RESET = 1 is the one reset of docs/architecture.md: that board's plant back to rest, its
+construction state (noise re-seeded, so it replays the same input bit for bit); its board reset as at
+power-up, which restores the board's saved (non-volatile) configuration and clears the volatile state
+(every other register to its default, idle, faults cleared, controllers at rest, sensors read again:
+:meth:`emulator.firmware.board.Board.reset`); and the fixture's settings for it to their defaults: every
+experiment starts from the same state without restarting the emulator, on the board's own configuration. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
 endpoint, which applies them to the host link (:attr:`FixtureDevice.link_faults`).
 
 Nothing is applied at start: the registers show the defaults (no payload, rod free, 700 kPa - the default
@@ -72,7 +74,8 @@ _U32_MASK = 0xFFFF_FFFF
 
 
 class ResettableBoard(Protocol):
-    """What RESET needs of a board: back to power-up, then its sensors read from the plant."""
+    """What RESET needs of a board: reset (its saved store restored, the volatile state cleared), then its
+    sensors read from the plant."""
 
     def reset(self) -> None: ...
 

@@ -15,7 +15,10 @@ Modules, from the host request down to the valves:
   adding a register;
 - ``modes``: one object per control mode (idle, open loop, position, force, compliance, excitation), each
   with a bumpless ``enter`` and a ``duty``;
-- ``pfc``, ``compliance``, ``excitation``, ``actuation``: the laws and signals the modes use (PFC-O with
-  its observer or independent model, eq (41)-(42), PRBS and square wave, the valve maps and rounding);
-- ``safety``: watchdog, force and soft limits, sensor plausibility, stall detection.
+- ``fixed``, ``pfc_fixed``: the firmware's fixed-point arithmetic and the PFC-O in it, the same integers
+  the C99 core computes (``pfc``: the same laws in floats, for the ``ideal_io`` verification board);
+- ``compliance``, ``excitation``, ``actuation``: the laws and signals the modes use (eq (41)-(42), PRBS and
+  square wave, the valve maps and rounding);
+- ``safety``: watchdog, force and soft limits, sensor plausibility, stall detection;
+- ``store``: the non-volatile memory and its save, restore and erase (``protocol/nvstore.py``'s image).
 """

@@ -9,7 +9,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import pytest
+from helpers.processes import emulator_process
 
+from bench.sync import SyncBoardClient
 from emulator.cfirmware.board import CBoard
 from emulator.firmware.board import Board
 from protocol.constants import FaultBit, Mode
@@ -101,3 +103,24 @@ def test_open_loop_may_still_drive_back_from_beyond_a_soft_limit(firmware: str) 
     assert board.write([(a("PWM_OPEN_LOOP"), -60)]) is None
     trace = run(board, ramp(5_000, SOFT_MIN - 100))
     assert trace[-1][2] & FaultBit.SOFT_LIMIT and board.mode == Mode.IDLE
+
+
+@pytest.mark.parametrize("firmware", FIRMWARES)
+@pytest.mark.parametrize("side", ["SOFT_MIN", "SOFT_MAX"])
+def test_over_the_wire_position_mode_latches_when_the_rod_is_outside_after_being_inside(
+    firmware: str, side: str
+) -> None:
+    # an emulator as the bench starts it: the board holds 100 mm in position mode, then the soft limit is
+    # moved past the rod (the rod is now outside while the loop pushes it back in)
+    with emulator_process(("--firmware", firmware)) as info, SyncBoardClient(info["pty"]) as board:
+        board.claim([0x10])
+        board.configure_stream(1, [0x10])
+        board.write(0x10, {"POSITION_SETPOINT": 100.0, "MODE": int(Mode.POSITION)})
+        held = board.collect(0x10, 100)
+        assert all(s.faults == 0 for s in held) and abs(held[-1].position_mm - 100.0) < 2.0
+        board.write(0x10, {side: 110.0 if side == "SOFT_MIN" else 90.0})
+        after = board.collect(0x10, 5)
+        state = board.read(0x10, ["FAULTS", "MODE"])
+        board.release()
+    assert int(state["FAULTS"]) & FaultBit.SOFT_LIMIT and int(state["MODE"]) == Mode.IDLE
+    assert any(s.faults & FaultBit.SOFT_LIMIT for s in after)
