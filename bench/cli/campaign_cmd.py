@@ -184,7 +184,6 @@ def _report(args: argparse.Namespace) -> int:
     from bench.report.build import build_report
 
     try:
-        _check_firmware(args.firmware)
         results = ResultsDir.open(args.dir)
         spec = load_campaign(results.campaign_copy)
     except UsageError as exc:

@@ -124,9 +124,10 @@ def test_an_out_of_range_write_is_refused_with_its_error_and_changes_nothing(cli
 
 
 def test_position_step_in_pfc_o_reaches_the_setpoint(client: HostClient) -> None:
-    # the host downloads the valve compensation as it would for the real board (PWM_DEADZONE just under
-    # the plant's ~41-count valve dead zone, as tests/firmware does), then steps 100 mm -> 150 mm
-    client.write_ok(BOARD, PWM_DEADZONE=35, POSITION_SETPOINT=10_000, MODE=Mode.POSITION)
+    # the board's own valve compensation, as it comes up commissioned for its plant (docs/calibration.md),
+    # then a step 100 mm -> 150 mm
+    assert client.read(BOARD, "PWM_DEADZONE")["PWM_DEADZONE"] > 0
+    client.write_ok(BOARD, POSITION_SETPOINT=10_000, MODE=Mode.POSITION)
     run_ticks(client, 200)
     client.stream(1, [BOARD])
     tick = client.write_ok(BOARD, POSITION_SETPOINT=15_000).tick
@@ -139,7 +140,6 @@ def test_position_step_in_pfc_o_reaches_the_setpoint(client: HostClient) -> None
     assert next(i for i, y in enumerate(positions_mm) if y > 145.0) < 50  # 90 % of the step within 0.5 s
     assert max(abs(y - 150.0) for y in positions_mm[-100:]) < 1.0  # within 2 % over the last second
     client.write_ok(BOARD, MODE=Mode.IDLE)
-    client.write_ok(BOARD, PWM_DEADZONE=by_name("PWM_DEADZONE").default)
 
 
 def test_watchdog_trips_to_idle_and_recovers_after_clear(client: HostClient) -> None:
