@@ -32,8 +32,6 @@ PLANT_SEED_STRIDE: int = 1 << 8
 """build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
 
 
-
-
 FORCE_LIMIT_HEADROOM: float = 1.15
 """A user's cylinder: FORCE_LIMIT sits this factor above the largest force its air can make (the blocked
 force at full supply, either way), so that only a load or a fault beyond what the cylinder can push trips

@@ -10,7 +10,8 @@ construction state (noise re-seeded, so it replays the same input bit for bit); 
 power-up, which restores the board's saved (non-volatile) configuration and clears the volatile state
 (every other register to its default, idle, faults cleared, controllers at rest, sensors read again:
 :meth:`emulator.firmware.board.Board.reset`); and the fixture's settings for it to their defaults: every
-experiment starts from the same state without restarting the emulator, on the board's own configuration. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
+experiment starts from the same state without restarting the emulator, on the board's own configuration.
+LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
 endpoint, which applies them to the host link (:attr:`FixtureDevice.link_faults`).
 
 Nothing is applied at start: the registers show the defaults (no payload, rod free, 700 kPa - the default
