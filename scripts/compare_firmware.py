@@ -26,6 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from compare_summary import IGNORED_KEYS, differences
+
 SAMPLE_FIELDS: tuple[str, ...] = (
     "board",
     "position_mm",
@@ -39,7 +42,7 @@ SAMPLE_FIELDS: tuple[str, ...] = (
 )
 """The telemetry fields compared (a field a database lacks is left out of the comparison)."""
 
-SUMMARY_IGNORED_KEYS: frozenset[str] = frozenset({"db", "file", "sha256", "firmware"})
+SUMMARY_IGNORED_KEYS: frozenset[str] = IGNORED_KEYS | {"firmware"}
 """summary.json keys not compared: the firmware that ran, and what names a place."""
 
 
@@ -122,27 +125,10 @@ def compare_databases(first: Path, second: Path, label: str) -> RunComparison:
     return result
 
 
-def summary_differences(old: Any, new: Any, where: str = "") -> list[str]:
+def summary_differences(old: Any, new: Any) -> list[str]:
     """Where two summary.json documents differ (``/key[index]`` paths), ignoring
-    :data:`SUMMARY_IGNORED_KEYS` and absolute paths."""
-    if isinstance(old, dict) and isinstance(new, dict):
-        out = []
-        for key in sorted(set(old) | set(new)):
-            if key in SUMMARY_IGNORED_KEYS:
-                continue
-            if key not in old or key not in new:
-                out.append(f"{where}/{key}: only in {'the second' if key not in old else 'the first'}")
-            else:
-                out += summary_differences(old[key], new[key], f"{where}/{key}")
-        return out
-    if isinstance(old, list) and isinstance(new, list):
-        out = [f"{where}: {len(old)} items against {len(new)}"] if len(old) != len(new) else []
-        for index, (x, y) in enumerate(zip(old, new, strict=False)):
-            out += summary_differences(x, y, f"{where}[{index}]")
-        return out
-    if isinstance(old, str) and isinstance(new, str) and old.startswith("/") and new.startswith("/"):
-        return []
-    return [] if old == new else [f"{where}: {old!r} != {new!r}"]
+    :data:`SUMMARY_IGNORED_KEYS` and absolute paths (scripts/compare_summary.py's comparison)."""
+    return differences(old, new, ignored=SUMMARY_IGNORED_KEYS)
 
 
 def compare_folders(first: Path, second: Path) -> dict[str, Any]:

@@ -18,22 +18,22 @@ from typing import Any
 IGNORED_KEYS = frozenset({"db", "file", "sha256"})
 
 
-def differences(old: Any, new: Any, where: str = "") -> list[str]:
-    """Where ``old`` and ``new`` differ (``/key[index]`` paths), ignoring places."""
+def differences(old: Any, new: Any, where: str = "", ignored: frozenset[str] = IGNORED_KEYS) -> list[str]:
+    """Where ``old`` and ``new`` differ (``/key[index]`` paths), ignoring places and the ``ignored`` keys."""
     if isinstance(old, dict) and isinstance(new, dict):
         out = []
         for key in sorted(set(old) | set(new)):
-            if key in IGNORED_KEYS:
+            if key in ignored:
                 continue
             if key not in old or key not in new:
                 out.append(f"{where}/{key}: only in {'the second' if key not in old else 'the first'}")
             else:
-                out += differences(old[key], new[key], f"{where}/{key}")
+                out += differences(old[key], new[key], f"{where}/{key}", ignored)
         return out
     if isinstance(old, list) and isinstance(new, list):
         out = [f"{where}: {len(old)} items against {len(new)}"] if len(old) != len(new) else []
         for index, (a, b) in enumerate(zip(old, new, strict=False)):
-            out += differences(a, b, f"{where}[{index}]")
+            out += differences(a, b, f"{where}[{index}]", ignored)
         return out
     if isinstance(old, str) and isinstance(new, str) and old.startswith("/") and new.startswith("/"):
         return []

@@ -88,6 +88,30 @@ VALVE_HANDLING: Final[dict[str, dict[str, int]]] = {
 """The valve maps a closed-loop duty goes through: none, the dead zone alone, the knee with a deadband."""
 
 
+class _Frames:
+    """Host frames by the tick before which they are sent, each message numbered in turn."""
+
+    def __init__(self, boards: tuple[int, ...]) -> None:
+        self.boards = boards
+        self.frames: dict[int, list[Message]] = {}
+        self._seq = iter(range(1, 1_000_000))
+
+    def at(self, tick: int, message_for: Callable[[int], Message]) -> None:
+        self.frames.setdefault(tick, []).append(message_for(next(self._seq) % 256))
+
+    def phases(self, phases: list[list[tuple[int, int]]], ticks_per_phase: int) -> int:
+        """A WriteRequest to every board at the start of each phase; returns the ticks they take."""
+        for index, writes in enumerate(phases):
+            tick = 1 + index * ticks_per_phase if index else 0
+            for board in self.boards:
+                self.at(tick, lambda s, b=board, w=writes: WriteRequest(b, s, w))
+        return 1 + len(phases) * ticks_per_phase
+
+    def scenario(self, ticks: int, name: str) -> Scenario:
+        encoded = {t: tuple(encode(m) for m in ms) for t, ms in self.frames.items()}
+        return Scenario(ticks, encoded, self.boards, name)
+
+
 def paper_scenario(
     ticks_per_phase: int = 400, law: int = 1, n_boards: int = 1, valves: str = "dead_zone"
 ) -> Scenario:
@@ -97,14 +121,9 @@ def paper_scenario(
     ``law`` and the valve handling ``valves`` (:data:`VALVE_HANDLING`); telemetry every tick and a KeepAlive
     every 20 ticks; a read of the live registers every 50."""
     boards = default_addresses(n_boards)
-    frames: dict[int, list[Message]] = {}
-    seq = iter(range(1, 1_000_000))
-
-    def at(tick: int, message_for: Callable[[int], Message]) -> None:
-        frames.setdefault(tick, []).append(message_for(next(seq) % 256))
-
-    at(0, lambda s: IdentifyRequest(BRIDGE_ADDRESS, s))
-    at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, boards))
+    out = _Frames(boards)
+    out.at(0, lambda s: IdentifyRequest(BRIDGE_ADDRESS, s))
+    out.at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, boards))
     handling = [(_reg(name), value) for name, value in VALVE_HANDLING[valves].items()]
     phases: list[list[tuple[int, int]]] = [
         [(_reg("CONTROL_LAW"), law), *handling],
@@ -125,23 +144,18 @@ def paper_scenario(
          (_reg("NV_COMMAND"), NvCommand.RESTORE)],
         [(_reg("NV_COMMAND"), NvCommand.ERASE)],
     ]  # fmt: skip
-    for index, writes in enumerate(phases):
-        tick = 1 + index * ticks_per_phase if index else 0
-        for board in boards:
-            at(tick, lambda s, b=board, w=writes: WriteRequest(b, s, w))
-    total = 1 + len(phases) * ticks_per_phase
+    total = out.phases(phases, ticks_per_phase)
     live = tuple(
         _reg(n)
         for n in ("STATUS", "FAULTS", "POSITION", "FORCE_ADC", "PWM_APPLIED", "MODE", "TICK", "PWM_DEADZONE",
                   "NV_STATUS", "NV_SAVES", "POSITION_KNEE_COMMAND")
     )  # fmt: skip
     for tick in range(20, total, 20):
-        at(tick, lambda s: KeepAlive(BRIDGE_ADDRESS, s, boards))
+        out.at(tick, lambda s: KeepAlive(BRIDGE_ADDRESS, s, boards))
     for tick in range(50, total, 50):
         for board in boards:
-            at(tick, lambda s, b=board: ReadRequest(b, s, live))
-    name = f"{'offset_free' if law else 'paper'} law, valves {valves}"
-    return Scenario(total, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, boards, name)
+            out.at(tick, lambda s, b=board: ReadRequest(b, s, live))
+    return out.scenario(total, f"{'offset_free' if law else 'paper'} law, valves {valves}")
 
 
 def safety_scenario(ticks_per_phase: int = 150, n_boards: int = 1) -> Scenario:
@@ -149,13 +163,8 @@ def safety_scenario(ticks_per_phase: int = 150, n_boards: int = 1) -> Scenario:
     rod), the force limit, the host watchdog (no frame for longer than WATCHDOG_MS), and the refusals of a
     latched fault; telemetry every tick."""
     boards = default_addresses(n_boards)
-    frames: dict[int, list[Message]] = {}
-    seq = iter(range(1, 1_000_000))
-
-    def at(tick: int, message_for: Callable[[int], Message]) -> None:
-        frames.setdefault(tick, []).append(message_for(next(seq) % 256))
-
-    at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, boards))
+    out = _Frames(boards)
+    out.at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, boards))
     phases: list[list[tuple[int, int]]] = [
         [(_reg("WATCHDOG_MS"), 0), (_reg("PWM_DEADZONE"), 41)],
         [(_reg("POSITION_SETPOINT"), 10_000), (_reg("MODE"), Mode.POSITION)],
@@ -166,14 +175,10 @@ def safety_scenario(ticks_per_phase: int = 150, n_boards: int = 1) -> Scenario:
         [(_reg("CLEAR_FAULTS"), 0xFF), (_reg("FORCE_LIMIT"), 14_000), (_reg("WATCHDOG_MS"), 200),
          (_reg("PWM_OPEN_LOOP"), 30), (_reg("MODE"), Mode.OPEN_LOOP)],
     ]  # fmt: skip
-    for index, writes in enumerate(phases):
-        tick = 1 + index * ticks_per_phase if index else 0
-        for board in boards:
-            at(tick, lambda s, b=board, w=writes: WriteRequest(b, s, w))
-    total = 1 + len(phases) * ticks_per_phase
+    total = out.phases(phases, ticks_per_phase)
     for tick in range(20, 1 + 5 * ticks_per_phase, 20):  # no KeepAlive in the last phase: the watchdog trips
-        at(tick, lambda s: KeepAlive(BRIDGE_ADDRESS, s, boards))
-    return Scenario(total, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, boards, "safety")
+        out.at(tick, lambda s: KeepAlive(BRIDGE_ADDRESS, s, boards))
+    return out.scenario(total, "safety")
 
 
 def dither_scenario(hold_ticks: int = 300, cycles: int = 3) -> Scenario:
@@ -182,12 +187,8 @@ def dither_scenario(hold_ticks: int = 300, cycles: int = 3) -> Scenario:
     each, ``cycles`` times over. The dither's carried residual sums the commands of the whole run, so this
     is where two firmwares whose commands differ in their last bits part (docs/firmware.md, Arithmetic)."""
     board = default_addresses(1)
-    frames: dict[int, list[Message]] = {}
-    seq = iter(range(1, 1_000_000))
-
-    def at(tick: int, message: Callable[[int], Message]) -> None:
-        frames.setdefault(tick, []).append(message(next(seq) % 256))
-
+    out = _Frames(board)
+    at = out.at
     at(0, lambda s: StreamConfig(BRIDGE_ADDRESS, s, 1, board))
     settings = [("WATCHDOG_MS", 0), ("PWM_DEADZONE", 41), ("POSITION_KNEE_COMMAND", 180),
                 ("POSITION_KNEE_PWM", 48), ("POSITION_DEADBAND", 5), ("FORCE_PWM_DITHER", 1),
@@ -203,7 +204,7 @@ def dither_scenario(hold_ticks: int = 300, cycles: int = 3) -> Scenario:
     for level in (30, 60, 90, 45, 75, 15) * cycles:
         at(tick, lambda s, v=level: WriteRequest(board[0], s, [(_reg("FORCE_SETPOINT"), v * 100)]))
         tick += hold_ticks
-    return Scenario(tick, {t: tuple(encode(m) for m in ms) for t, ms in frames.items()}, board, "dither held")
+    return out.scenario(tick, "dither held")
 
 
 def every_scenario(ticks_per_phase: int = 300, n_boards: int = 1) -> list[Scenario]:

@@ -19,7 +19,10 @@ static uint16_t crc_byte(uint16_t crc, uint8_t byte)
 
 static uint8_t width_of(uint8_t type)
 {
-    return (type == PN_TYPE_U8 || type == PN_TYPE_I8) ? 1u : (type == PN_TYPE_U16 || type == PN_TYPE_I16) ? 2u : 4u;
+    if (type == PN_TYPE_U8 || type == PN_TYPE_I8) {
+        return 1u;
+    }
+    return (type == PN_TYPE_U16 || type == PN_TYPE_I16) ? 2u : 4u;
 }
 
 /* The table index of the first persistent register at or after `index` (PN_ACT_REG_COUNT: none). */
@@ -95,8 +98,11 @@ uint8_t pn_nv_image_byte(const pn_board_t *b, uint16_t at)
     if (at < VALUES_END) {
         return value_byte(b, (uint16_t)(at - PN_NV_HEADER_SIZE));
     }
-    for (i = 0; i < VALUES_END; i++) {
-        crc = crc_byte(crc, i < PN_NV_HEADER_SIZE ? header_byte(b, i) : value_byte(b, (uint16_t)(i - PN_NV_HEADER_SIZE)));
+    for (i = 0; i < PN_NV_HEADER_SIZE; i++) {
+        crc = crc_byte(crc, header_byte(b, i));
+    }
+    for (i = 0; i < PN_NV_VALUES_SIZE; i++) {
+        crc = crc_byte(crc, value_byte(b, i));
     }
     crc = (uint16_t)(crc ^ PNEUMO_CRC_XOROUT);
     return at == VALUES_END ? (uint8_t)(crc & 0xFFu) : (uint8_t)(crc >> 8);
