@@ -3,6 +3,8 @@ why), reads, identify, ticks on arbitrary sensor counts, watchdog feeds."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -102,7 +104,9 @@ def test_register_defaults_and_identity_equal_the_python_boards() -> None:
     # each says which firmware it is, and its build
     target, build = by_name("FIRMWARE_TARGET").address, by_name("FIRMWARE_BUILD").address
     assert (python.read_raw(target), python.read_raw(build)) == (FirmwareTarget.PYTHON, 0x1234_5678)
-    assert c.read_raw(target) == FirmwareTarget.C_HOST and c.read_raw(build) == build_id()
+    library = Path(c._lib._name)  # the build this board runs: its cache key names its sources
+    assert c.read_raw(target) == FirmwareTarget.C_HOST and c.read_raw(build) == build_id(library)
+    assert library.parent.name.startswith(f"{build_id(library):08x}")
 
 
 def test_an_override_outside_the_range_is_refused() -> None:
