@@ -91,13 +91,6 @@ PLANTS: Sequence[str] = _PlantKinds()
 """Plant kinds the built-in emulator offers (``--plant``), as its public API states them."""
 
 
-def firmwares() -> tuple[str, ...]:
-    """The firmwares the built-in emulator runs (``--firmware``), as its public API states them."""
-    from emulator import FIRMWARES
-
-    return tuple(FIRMWARES)
-
-
 def plant_param_error(kind: str, overrides: Mapping[str, Any]) -> None:
     """The emulator's own check of a ``--plant-params`` file's tables: raises ``ValueError`` (its ``name`` the
     dotted parameter) where the emulator would refuse them; for a caller that blames the parameter itself."""
@@ -122,6 +115,22 @@ def check_plant_params(plant: str, params: Mapping[str, Any], label: str) -> Non
         check_plant_mapping(plant, params, label)
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
+
+
+def use_firmware(firmware: str) -> None:
+    """Every emulator this process starts from now on (and its workers') runs ``firmware`` ("python", "c",
+    "avr": the emulator's ``--firmware``), through the emulator's environment variable, built here first
+    (the emulator's ``prepare_firmware``); UsageError naming the choices for another name, EmulatorStartError
+    when it cannot be built."""
+    from emulator import FIRMWARE_ENV, firmwares, prepare_firmware
+
+    if firmware not in firmwares():
+        raise UsageError(f"firmware must be one of {', '.join(firmwares())}, got {firmware!r}")
+    try:
+        prepare_firmware(firmware)
+    except RuntimeError as exc:  # the emulator's CompilerMissing / BuildFailed: what to install, or why
+        raise EmulatorStartError(f"the {firmware} firmware cannot be built: {exc}") from exc
+    os.environ[FIRMWARE_ENV] = firmware
 
 
 def running_emulators() -> list[dict[str, Any]]:

@@ -3,17 +3,24 @@
 A board restores its persistent registers (calibration, gain banks, control law, limits) from its store at
 every reset and power-up, so what a workflow writes and means to keep (``calibrate``, ``design --apply``)
 is saved: :func:`save_configuration` asks for a SAVE and checks that the board took it (NV_SAVES counted
-up, NV_STATUS LOADED). A board without a store (no NV_STORE capability) keeps the values until its next
-reset, and the caller says so.
+up, NV_STATUS LOADED). A board whose memory is slow to write (an EEPROM: 3.4 ms per byte, written one per
+pass of its main loop) finishes the save after its reply: the check waits for it, up to
+:data:`SAVE_WAIT_S` of device time. A board without a store (no NV_STORE capability) keeps the values until
+its next reset, and the caller says so.
 """
 
 from __future__ import annotations
 
+import asyncio
 from dataclasses import dataclass
 
 from bench.client import BoardClient
 from bench.errors import DeviceError
-from protocol.constants import Capability, NvCommand, NvStatus
+from protocol.constants import Capability, NvCommand, NvStatus, TimeMode
+
+SAVE_WAIT_S: float = 3.0
+"""Device time a save may take after the board's reply (a whole image into an EEPROM: 197 x 3.4 ms, one
+byte per 10 ms tick at worst, is 2 s)."""
 
 
 @dataclass(frozen=True)
@@ -40,8 +47,17 @@ async def save_configuration(client: BoardClient, board: int) -> SaveResult:
         return SaveResult(stored=False)
     before = (await client.read_raw(board, ["NV_SAVES"]))["NV_SAVES"]
     await client.write_raw(board, {"NV_COMMAND": int(NvCommand.SAVE)})
+    wanted = (before + 1) & 0xFFFF_FFFF
     after = await client.read_raw(board, ["NV_SAVES", "NV_STATUS"])
-    if after["NV_SAVES"] != (before + 1) & 0xFFFF_FFFF or after["NV_STATUS"] != NvStatus.LOADED:
+    for _ in range(round(SAVE_WAIT_S / client.tick_s)):
+        if after["NV_SAVES"] == wanted:
+            break
+        if client.time_mode is TimeMode.LOCKSTEP:  # the device runs only on credit
+            await client.run_until_tick(await client.device_tick() + 1)
+        else:
+            await asyncio.sleep(client.tick_s)
+        after = await client.read_raw(board, ["NV_SAVES", "NV_STATUS"])
+    if after["NV_SAVES"] != wanted or after["NV_STATUS"] != NvStatus.LOADED:
         raise SaveFailed(
             board,
             f"the store did not take the save: NV_SAVES {before} -> {after['NV_SAVES']}, NV_STATUS "

@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Final
 
 from emulator.builds import python_build_id
 from emulator.bus.bridge import Bridge
@@ -15,7 +15,6 @@ from emulator.bus.i2cbus import BoardFirmware, BoardSlot, I2CBus
 from emulator.commissioning import commissioned_registers
 from emulator.firmware.board import Board
 from emulator.firmware.store import NvMemory
-from emulator.firmwares import FIRMWARES
 from emulator.nvfile import NvStoreFile
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
@@ -31,6 +30,14 @@ MAX_BOARD_COUNT: int = 16
 PLANT_SEED_STRIDE: int = 1 << 8
 """build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
 
+
+FIRMWARES: Final = ("python", "c", "avr")
+"""The firmware the bridge and every board run: the Python one (emulator/firmware, emulator/bus), the C99
+one (firmware/, compiled for the host on first use), or the C bridge before the boards' flashable
+ATmega328P image run in simavr (firmware/targets/avr, :mod:`emulator.cfirmware.avr`)."""
+
+
+FIRMWARE_NAMES: Final = {"python": "Python", "c": "C", "avr": "ATmega328P image (in simavr)"}
 
 FORCE_LIMIT_HEADROOM: float = 1.15
 """A user's cylinder: FORCE_LIMIT sits this factor above the largest force its air can make (the blocked
@@ -125,8 +132,9 @@ def build_bridge(
     (:mod:`emulator.commissioning`) over those defaults, else it is blank; ``nv_store`` (``--nv-store``)
     keeps the memories in a file instead. ``firmware`` ("python" or "c") is what the bridge and every
     board run; the result is a :class:`emulator.bus.bridge.Bridge` or an
-    :class:`emulator.cfirmware.bridge.CBridge`, with the same interface. Refuses, naming the problem: an
-    unknown firmware, a board count outside 1..16,
+    :class:`emulator.cfirmware.bridge.CBridge`, with the same interface ("avr": the C bridge, and boards
+    that are the ATmega328P image, at 0x10..0x1F). Refuses, naming the problem: an unknown firmware, a
+    board count outside 1..16,
     addresses that do not match the count, repeat, or fall outside 0x08..0x77.
     """
     if firmware not in FIRMWARES:
@@ -150,6 +158,11 @@ def build_bridge(
 
         board_type: Any = CBoard
         bridge_type: Any = CBridge
+    elif firmware == "avr":
+        from emulator.cfirmware.avr import AvrBoard
+        from emulator.cfirmware.bridge import CBridge
+
+        board_type, bridge_type = AvrBoard, CBridge
     else:
         board_type, bridge_type = Board, Bridge
     plants: dict[int, Plant] = {}
@@ -173,5 +186,5 @@ def build_bridge(
     boards = {address: slot.firmware for address, slot in slots.items()}
     fixture_device = FixtureDevice(plants, boards=boards, build=build) if fixture else None
     bridge = bridge_type(I2CBus(slots, fixture_device), build=build)
-    log.info("bridge and %d board(s) run the %s firmware", n_boards, "C" if firmware == "c" else "Python")
+    log.info("bridge and %d board(s) run the %s firmware", n_boards, FIRMWARE_NAMES[firmware])
     return bridge

@@ -89,8 +89,8 @@ class CBoard:
     ``registers`` overrides register defaults by name (raw values, range-checked), as on ``Board``;
     ``memory`` is its non-volatile memory (:class:`emulator.firmware.store.NvMemory`, default blank): the C
     core writes and reads the same image bytes as the Python firmware, through a host buffer
-    (``firmware/host/pn_nv_host.c``), and every SAVE or ERASE is written back to ``memory``. ``build`` is
-    ignored: the C board reports its own build (:func:`emulator.cfirmware.build.build_id`).
+    (``firmware/targets/host/pn_nv_host.c``), and every SAVE or ERASE is written back to ``memory``.
+    ``build`` is ignored: the C board reports its own build (:func:`emulator.cfirmware.build.build_id`).
     """
 
     def __init__(

@@ -113,13 +113,14 @@ class _Frames:
 
 
 def paper_scenario(
-    ticks_per_phase: int = 400, law: int = 1, n_boards: int = 1, valves: str = "dead_zone"
+    ticks_per_phase: int = 400, law: int = 1, n_boards: int = 1, valves: str = "dead_zone", store: bool = True
 ) -> Scenario:
     """The paper's experiments in one run per board: a position step up and down, a force step with the PWM
     dither and one without, compliance around the setpoint (dithered), a PRBS and a square excitation, open
     loop, idle, then the non-volatile store saved, changed, restored and erased; with the control law
     ``law`` and the valve handling ``valves`` (:data:`VALVE_HANDLING`); telemetry every tick and a KeepAlive
-    every 20 ticks; a read of the live registers every 50."""
+    every 20 ticks; a read of the live registers every 50. ``store=False`` leaves the store's phases out (a
+    board whose memory is an EEPROM takes a tick per byte to save, which a host sees in NV_SAVES)."""
     boards = default_addresses(n_boards)
     out = _Frames(boards)
     out.at(0, lambda s: IdentifyRequest(BRIDGE_ADDRESS, s))
@@ -144,6 +145,8 @@ def paper_scenario(
          (_reg("NV_COMMAND"), NvCommand.RESTORE)],
         [(_reg("NV_COMMAND"), NvCommand.ERASE)],
     ]  # fmt: skip
+    if not store:
+        phases = phases[:-3]
     total = out.phases(phases, ticks_per_phase)
     live = tuple(
         _reg(n)

@@ -142,8 +142,11 @@ void pn_board_reset(pn_board_t *b, const pn_board_identity_t *identity);
  * checked against the table (0 if refused), access ignored. A reset returns the registers to the table's
  * defaults: the caller sets the build's again, then loads the non-volatile store (pn_nvstore.h). */
 uint8_t pn_board_set_default(pn_board_t *b, uint8_t reg, uint32_t raw);
-/* Decode the settings again after the core changed registers itself (a store loaded). */
+/* Decode the settings again after the core changed registers itself (a store loaded): all, or the
+ * settings and the gain banks of the mask (1 position, 2 force, 4 compliance; a bank whose law changed is
+ * decoded whatever the mask says). */
 void pn_board_reload(pn_board_t *b);
+void pn_board_reload_banks(pn_board_t *b, uint8_t banks);
 
 /* The ErrorReply code a host write of these pairs would get (0: accepted) and the register it names;
  * changes nothing. */

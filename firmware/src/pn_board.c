@@ -510,8 +510,13 @@ uint8_t pn_board_set_default(pn_board_t *b, uint8_t reg, uint32_t raw)
 
 void pn_board_reload(pn_board_t *b)
 {
+    pn_board_reload_banks(b, 7u);
+}
+
+void pn_board_reload_banks(pn_board_t *b, uint8_t banks)
+{
     decode_settings(b);
-    decode_banks(b, 7u);
+    decode_banks(b, banks);
 }
 
 /* ---- host requests ---------------------------------------------------------------------------------- */

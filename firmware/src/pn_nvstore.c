@@ -25,15 +25,11 @@ static uint8_t width_of(uint8_t type)
     return (type == PN_TYPE_U16 || type == PN_TYPE_I16) ? 2u : 4u;
 }
 
-/* The table index of the first persistent register at or after `index` (PN_ACT_REG_COUNT: none). */
+/* The table index of the first persistent register at or after `index` (PN_ACT_REG_COUNT: none); only
+ * each entry's flags byte is read from flash. */
 static uint8_t next_persistent(uint8_t index)
 {
-    pn_reg_t entry;
-    while (index < PN_ACT_REG_COUNT) {
-        pn_reg_entry(&nv_table, index, &entry);
-        if (entry.flags & PN_REG_PERSISTENT) {
-            break;
-        }
+    while (index < PN_ACT_REG_COUNT && !(pn_flash_u8(&pn_act_regs[index].flags) & PN_REG_PERSISTENT)) {
         index++;
     }
     return index;
@@ -58,54 +54,82 @@ uint8_t pn_board_nv_request(const pn_board_t *b)
     return b->nv_request;
 }
 
-/* Byte `offset` of the values part: the register it falls in, at its storage width (little-endian). */
-static uint8_t value_byte(const pn_board_t *b, uint16_t offset)
+/* The gain bank a register belongs to, as pn_board_reload_banks's mask (0: none). */
+static uint8_t bank_bit(uint8_t address)
 {
-    uint8_t index = next_persistent(0);
-    pn_reg_t entry;
-    while (index < PN_ACT_REG_COUNT) {
-        uint8_t width;
-        pn_reg_entry(&nv_table, index, &entry);
-        width = width_of(entry.type);
-        if (offset < width) {
-            return b->storage[entry.offset + offset];
+    if (address >= PN_ACT_POSITION_A1 && address <= PN_ACT_POSITION_N) {
+        return 1u;
+    }
+    if (address >= PN_ACT_FORCE_A1 && address <= PN_ACT_FORCE_N) {
+        return 2u;
+    }
+    if (address >= PN_ACT_COMPLIANCE_A1 && address <= PN_ACT_COMPLIANCE_N) {
+        return 4u;
+    }
+    return 0u;
+}
+
+/* The walk into the next persistent register at or after `index` (its entry read once). */
+static void walk_to(pn_nv_walk_t *w, uint8_t index)
+{
+    w->index = next_persistent(index);
+    w->got = 0;
+    w->value = 0;
+    if (w->index < PN_ACT_REG_COUNT) {
+        pn_reg_entry(&nv_table, w->index, &w->entry);
+    }
+}
+
+static void walk_start(pn_nv_walk_t *w)
+{
+    w->saves = 0;
+    w->at = 0;
+    w->crc = PNEUMO_CRC_INIT;
+    w->stored = 0;
+    w->erased = 1;
+    w->bad = 0;
+    w->apply = 0;
+    w->touched = 0;
+    walk_to(w, 0);
+}
+
+void pn_nv_writer_start(pn_nv_writer_t *w, const pn_board_t *b)
+{
+    walk_start(w);
+    w->saves = reg_value(b, PN_ACT_I_NV_SAVES) + 1u;
+}
+
+uint8_t pn_nv_writer_byte(pn_nv_writer_t *w, const pn_board_t *b)
+{
+    uint16_t at = w->at;
+    uint8_t byte;
+    if (at >= PN_NV_IMAGE_SIZE) {
+        return PN_NV_ERASED;
+    }
+    w->at++;
+    if (at >= VALUES_END) {
+        uint16_t crc = (uint16_t)(w->crc ^ (uint16_t)PNEUMO_CRC_XOROUT);
+        return at == VALUES_END ? (uint8_t)(crc & 0xFFu) : (uint8_t)(crc >> 8);
+    }
+    if (at == 0u) {
+        byte = PN_NV_MAGIC0;
+    } else if (at == 1u) {
+        byte = PN_NV_MAGIC1;
+    } else if (at == 2u) {
+        byte = (uint8_t)(PN_NV_LAYOUT_ID & 0xFFu);
+    } else if (at == 3u) {
+        byte = (uint8_t)(PN_NV_LAYOUT_ID >> 8);
+    } else if (at < PN_NV_HEADER_SIZE) {
+        byte = (uint8_t)(w->saves >> (8u * (at - 4u)));
+    } else {
+        byte = w->index < PN_ACT_REG_COUNT ? b->storage[w->entry.offset + w->got] : PN_NV_ERASED;
+        w->got++;
+        if (w->index < PN_ACT_REG_COUNT && w->got == width_of(w->entry.type)) {
+            walk_to(w, (uint8_t)(w->index + 1u));
         }
-        offset = (uint16_t)(offset - width);
-        index = next_persistent((uint8_t)(index + 1u));
     }
-    return PN_NV_ERASED;
-}
-
-static uint8_t header_byte(const pn_board_t *b, uint16_t at)
-{
-    uint32_t saves = reg_value(b, PN_ACT_I_NV_SAVES) + 1u;
-    switch (at) {
-    case 0: return PN_NV_MAGIC0;
-    case 1: return PN_NV_MAGIC1;
-    case 2: return (uint8_t)(PN_NV_LAYOUT_ID & 0xFFu);
-    case 3: return (uint8_t)(PN_NV_LAYOUT_ID >> 8);
-    default: return (uint8_t)(saves >> (8u * (at - 4u)));
-    }
-}
-
-uint8_t pn_nv_image_byte(const pn_board_t *b, uint16_t at)
-{
-    uint16_t crc = PNEUMO_CRC_INIT;
-    uint16_t i;
-    if (at < PN_NV_HEADER_SIZE) {
-        return header_byte(b, at);
-    }
-    if (at < VALUES_END) {
-        return value_byte(b, (uint16_t)(at - PN_NV_HEADER_SIZE));
-    }
-    for (i = 0; i < PN_NV_HEADER_SIZE; i++) {
-        crc = crc_byte(crc, header_byte(b, i));
-    }
-    for (i = 0; i < PN_NV_VALUES_SIZE; i++) {
-        crc = crc_byte(crc, value_byte(b, i));
-    }
-    crc = (uint16_t)(crc ^ PNEUMO_CRC_XOROUT);
-    return at == VALUES_END ? (uint8_t)(crc & 0xFFu) : (uint8_t)(crc >> 8);
+    w->crc = crc_byte(w->crc, byte);
+    return byte;
 }
 
 void pn_nv_saved(pn_board_t *b)
@@ -122,50 +146,51 @@ void pn_nv_erased(pn_board_t *b)
     b->nv_request = 0;
 }
 
+void pn_nv_not_written(pn_board_t *b)
+{
+    b->nv_request = 0;
+}
+
 void pn_nv_reader_start(pn_nv_reader_t *r, uint8_t apply)
 {
-    r->saves = 0;
-    r->value = 0;
-    r->at = 0;
-    r->crc = PNEUMO_CRC_INIT;
-    r->stored = 0;
-    r->index = next_persistent(0);
-    r->got = 0;
-    r->erased = 1;
-    r->bad = 0;
+    walk_start(r);
     r->apply = apply;
 }
 
 /* One byte of the register being read; a whole value is range checked, then the next register is due. */
 static void take_value(pn_nv_reader_t *r, pn_board_t *b, uint8_t byte)
 {
-    pn_reg_t entry;
     uint8_t width;
     if (r->index >= PN_ACT_REG_COUNT) {
         r->bad = 1;
         return;
     }
-    pn_reg_entry(&nv_table, r->index, &entry);
-    width = width_of(entry.type);
-    r->value |= (uint32_t)byte << (8u * r->got);
-    if (r->apply) {
-        b->storage[entry.offset + r->got] = byte;
+    width = width_of(r->entry.type);
+    r->bytes[r->got] = byte;
+    if (r->apply && b->storage[r->entry.offset + r->got] != byte) {
+        b->storage[r->entry.offset + r->got] = byte;
+        r->touched = (uint8_t)(r->touched | bank_bit(r->entry.address));
     }
     r->got++;
     if (r->got < width) {
         return;
     }
-    if (width == 1u && entry.type == PN_TYPE_I8 && (r->value & 0x80u)) {
+    r->value = (uint32_t)r->bytes[0];
+    if (width > 1u) {
+        r->value |= (uint32_t)r->bytes[1] << 8;
+    }
+    if (width > 2u) {
+        r->value |= (uint32_t)r->bytes[2] << 16 | (uint32_t)r->bytes[3] << 24;
+    }
+    if (width == 1u && r->entry.type == PN_TYPE_I8 && (r->value & 0x80u)) {
         r->value |= 0xFFFFFF00u;
-    } else if (width == 2u && entry.type == PN_TYPE_I16 && (r->value & 0x8000u)) {
+    } else if (width == 2u && r->entry.type == PN_TYPE_I16 && (r->value & 0x8000u)) {
         r->value |= 0xFFFF0000u;
     }
-    if (!pn_reg_in_range(&entry, r->value)) {
+    if (!pn_reg_in_range(&r->entry, r->value)) {
         r->bad = 1;
     }
-    r->value = 0;
-    r->got = 0;
-    r->index = next_persistent((uint8_t)(r->index + 1u));
+    walk_to(r, (uint8_t)(r->index + 1u));
 }
 
 void pn_nv_reader_byte(pn_nv_reader_t *r, pn_board_t *b, uint8_t byte)
@@ -210,11 +235,13 @@ uint8_t pn_nv_reader_status(const pn_nv_reader_t *r)
     return PNEUMO_NV_STATUS_LOADED;
 }
 
-void pn_nv_loaded(pn_board_t *b, const pn_nv_reader_t *r)
+void pn_nv_loaded(pn_board_t *b, const pn_nv_reader_t *check, const pn_nv_reader_t *applied)
 {
-    uint8_t status = pn_nv_reader_status(r);
+    uint8_t status = pn_nv_reader_status(check);
     reg_store(b, PN_ACT_I_NV_STATUS, status);
-    reg_store(b, PN_ACT_I_NV_SAVES, status == PNEUMO_NV_STATUS_LOADED ? r->saves : 0u);
-    pn_board_reload(b);
+    reg_store(b, PN_ACT_I_NV_SAVES, status == PNEUMO_NV_STATUS_LOADED ? check->saves : 0u);
+    if (applied != NULL) {
+        pn_board_reload_banks(b, applied->touched);
+    }
     b->nv_request = 0;
 }

@@ -22,23 +22,27 @@ void pn_host_nv_load(pn_board_t *b, const uint8_t *memory)
     for (at = 0; at < PN_NV_IMAGE_SIZE; at++) {
         pn_nv_reader_byte(&check, b, memory[at]);
     }
-    if (pn_nv_reader_status(&check) == PNEUMO_NV_STATUS_LOADED) {
-        pn_nv_reader_start(&apply, 1);
-        for (at = 0; at < PN_NV_IMAGE_SIZE; at++) {
-            pn_nv_reader_byte(&apply, b, memory[at]);
-        }
+    if (pn_nv_reader_status(&check) != PNEUMO_NV_STATUS_LOADED) {
+        pn_nv_loaded(b, &check, NULL);
+        return;
     }
-    pn_nv_loaded(b, &check);
+    pn_nv_reader_start(&apply, 1);
+    for (at = 0; at < PN_NV_IMAGE_SIZE; at++) {
+        pn_nv_reader_byte(&apply, b, memory[at]);
+    }
+    pn_nv_loaded(b, &check, &apply);
 }
 
 /* Carry out the board's NV_COMMAND request on `memory`; returns 1 when the memory was written. */
 uint8_t pn_host_nv_service(pn_board_t *b, uint8_t *memory)
 {
+    pn_nv_writer_t writer;
     uint16_t at;
     switch (pn_board_nv_request(b)) {
     case PNEUMO_NV_SAVE:
+        pn_nv_writer_start(&writer, b);
         for (at = 0; at < PN_NV_IMAGE_SIZE; at++) {
-            memory[at] = pn_nv_image_byte(b, at);
+            memory[at] = pn_nv_writer_byte(&writer, b);
         }
         pn_nv_saved(b);
         return 1;
