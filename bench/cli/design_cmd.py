@@ -180,7 +180,7 @@ def print_result(result: DesignResult, options: DesignOptions, as_json: bool) ->
             for label in ("before", "after"):
                 r = verify[label]
                 print(
-                    f"verify step {verify['step']:g} {unit}, gains {label}: {pc} {r.get(pc)}, rise "
+                    f"verify step {verify['step']:g} {unit}, gains {label}: {pc} {r[pc]:.6g}, rise "
                     f"{_seconds(r['rise_s'])}, settling {_seconds(r['settling_s'])}, overshoot "
                     f"{r['overshoot_pct']:.1f} %, e_ss {r['ess_pct']:.3f} %"
                 )
