@@ -1,16 +1,18 @@
-"""Run a whole campaign on each firmware and compare the summaries byte for byte.
+"""Run a whole campaign on each firmware and compare the summaries byte for byte and every sample.
 
 ``pneumo-bench campaign run NAME --firmware F --out DIR/F`` for every firmware asked (the Python firmware
 first: it is the reference), then each ``summary.json`` is compared with the Python one as bytes, after two
 substitutions that name no behaviour: the ``"firmware"`` fields (the campaign section's, what the run
 is meant to differ in, and the top level's, the target and build each column's board reported) and the
 results directory's own path (where the databases are). Anything else that
-differs is printed, value by value (``scripts/compare_summary.py``), and the script exits 1.
+differs is printed, value by value (``scripts/compare_summary.py``), and the script exits 1. The run
+databases are compared too, every run, sample and gap of the whole campaign against the Python
+firmware's (``scripts/compare_firmware.py``): the telemetry is identical, or the script exits 1.
 
 Usage: ``python3 scripts/firmware_campaign.py [--campaign paper] [--firmware python c avr] [--out DIR]``
 (the paper campaign: about 2 minutes on the Python and C firmware, 3.5 on the AVR image, on 2 cores).
-The last line is one JSON object: per firmware the wall time, runs done and failures, and whether its
-summary equals the Python one.
+The last line is one JSON object: per firmware the wall time, runs done and failures, whether its
+summary equals the Python one, and how many of the campaign's samples it holds and how many differ.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from scripts.compare_firmware import compare_folders  # noqa: E402
 from scripts.compare_summary import differences  # noqa: E402
 
 
@@ -69,6 +72,7 @@ def main() -> int:
             summary = out / firmware / "summary.json"
             text = comparable(summary)
             found = [] if text == reference else differences(json.loads(reference), json.loads(text))
+            telemetry = compare_folders(out / "python", out / firmware)
             report[firmware] = {
                 "wall_s": result["wall_s"],
                 "device_s": result.get("device_s"),
@@ -76,14 +80,23 @@ def main() -> int:
                 "failures": len(result.get("failures", [])),
                 "summary_equals_python": text == reference,
                 "differences": len(found),
+                "databases": telemetry["databases"],
+                "samples": telemetry["samples"],
+                "differing_samples": telemetry["differing_samples"],
+                "telemetry_identical": telemetry["identical"],
             }
             print(f"{firmware}: {result.get('runs_done')} runs, {len(result.get('failures', []))} failed, "
                   f"{result['wall_s']} s; summary {'equals' if text == reference else 'differs from'} "
-                  f"the Python firmware's")  # fmt: skip
+                  f"the Python firmware's; {telemetry['samples']} samples in {telemetry['databases']} run "
+                  f"databases, {telemetry['differing_samples']} differ")  # fmt: skip
             for line in found[:20]:
                 print(f"  {line}")
+            for run in telemetry["runs_differing"][:20]:
+                print(f"  {run['db']}: {run['differing']} differ, first {run['first']}; {run['problems']}")
     print(json.dumps({"campaign": args.campaign, "firmwares": report}))
-    same = all(r["summary_equals_python"] and r["failures"] == 0 for r in report.values())
+    same = all(
+        r["summary_equals_python"] and r["telemetry_identical"] and not r["failures"] for r in report.values()
+    )
     return 0 if same else 1
 
 
