@@ -14,6 +14,7 @@ from enum import IntEnum, IntFlag
 
 from protocol import constants as k
 from protocol import i2c
+from protocol.codec import FrameErrorKind
 from protocol.constants import DeviceKind
 from protocol.register_map import REGISTER_TABLES
 from protocol.version import PROTOCOL_VERSION
@@ -233,6 +234,14 @@ def _scalars() -> list[str]:
         ("MAX_KEEPALIVE_BOARDS", str(k.MAX_KEEPALIVE_BOARDS), "boards per KeepAlive"),
         ("MAX_TELEMETRY_SAMPLES", str(k.MAX_TELEMETRY_SAMPLES), "board-samples per Telemetry frame"),
         ("BOARD_SAMPLE_SIZE", str(k.BOARD_SAMPLE_SIZE), "bytes per telemetry board-sample"),
+        ("REGISTER_VALUE_SIZE", str(k.REGISTER_VALUE_SIZE), "register address + value (write, read reply)"),
+        ("SYNC_HEADER_SIZE", str(k.SYNC_HEADER_SIZE), "SyncWrite's header: its device tick"),
+        ("SYNC_ENTRY_SIZE", str(k.SYNC_ENTRY_SIZE), "SyncWrite entry: board, register, value"),
+        ("STREAM_HEADER_SIZE", str(k.STREAM_HEADER_SIZE), "StreamConfig's header before its boards"),
+        ("TELEMETRY_HEADER_SIZE", str(k.TELEMETRY_HEADER_SIZE), "Telemetry's header before its samples"),
+        ("IDENTIFY_REPLY_SIZE", str(k.IDENTIFY_REPLY_SIZE), "IdentifyReply payload"),
+        ("WRITE_REPLY_SIZE", str(k.WRITE_REPLY_SIZE), "WriteReply payload"),
+        ("ERROR_REPLY_SIZE", str(k.ERROR_REPLY_SIZE), "ErrorReply payload"),
         ("SYNC_QUEUE_DEPTH", str(k.SYNC_QUEUE_DEPTH), "scheduled SyncWrites the bridge holds"),
         (
             "HOST_HOLD_TIMEOUT_MS",
@@ -258,6 +267,30 @@ def _scalars() -> list[str]:
     return [
         "/* ---- frame, CRC, addresses --------------------------------------------------------------- */"
     ] + [_define(f"{PREFIX}_{name}", value, doc) for name, value, doc in rows]
+
+
+def _frame_error_block() -> list[str]:
+    """Why a frame was dropped (protocol.codec.FrameErrorKind), numbered from 1 in its order, and the names
+    a C decoder reports them by (the Python decoder's values)."""
+    lines = ["/* ---- frame-error kinds (protocol.codec.FrameErrorKind; 0: a frame parsed) ---- */"]
+    kinds = list(FrameErrorKind)
+    for number, kind in enumerate(kinds, start=1):
+        lines.append(_define(f"{PREFIX}_FE_{kind.name}", str(number), f'"{kind.value}"'))
+    lines.append(_define(f"{PREFIX}_FE_KIND_COUNT", str(len(kinds) + 1), "kinds, counting 0 (no error)"))
+    lines += [
+        "",
+        '/* "cobs_error", "too_short", ...; "ok" for 0, "?" for anything else. */',
+        "static inline const char *pneumo_frame_error_name(uint8_t kind)",
+        "{",
+        "    switch (kind) {",
+        '    case 0: return "ok";',
+        *(f'    case {PREFIX}_FE_{kind.name}: return "{kind.value}";' for kind in kinds),
+        '    default: return "?";',
+        "    }",
+        "}",
+        "",
+    ]
+    return lines
 
 
 def _i2c_block() -> list[str]:
@@ -323,6 +356,7 @@ def render_c_header() -> str:
         *_enum_block("STATUS bits", k.StatusBit, k.STATUS_DOCS, "STATUS"),
         *_enum_block("FAULTS bits", k.FaultBit, k.FAULT_DOCS, "FAULT"),
         *_enum_block("capability bits", k.Capability, k.CAPABILITY_DOCS, "CAP"),
+        *_frame_error_block(),
         *_i2c_block(),
         *_register_block(DeviceKind.ACTUATOR),
         *_register_block(DeviceKind.BRIDGE),

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Final
 
 from protocol import firmware, nvstore
+from protocol import register_map as rm
 from protocol.constants import (
     FORCE_ADC_OFFSET_N,
     FORCE_ADC_SLOPE_N,
@@ -150,6 +151,16 @@ def _nv_store() -> list[str]:
     ]
 
 
+def _gain_bank() -> list[str]:
+    """A gain bank's layout (protocol/register_map.py): its registers' offsets from the bank's first."""
+    rows = [("A", rm.BANK_A, "A1..A3"), ("C", rm.BANK_C, "C1..C3"), ("KC", rm.BANK_KC, "KC1..KC3"),
+            ("PC", rm.BANK_PC, "Pc"), ("KOB", rm.BANK_KOB, "KOB1..KOB3"), ("PSI", rm.BANK_PSI, "psi"),
+            ("N", rm.BANK_N, "coincidence horizon")]  # fmt: skip
+    lines = ["/* a gain bank: each register's offset from the bank's first (A1), in address order */"]
+    lines += [f"#define PN_BANK_{name} {offset}u /* {doc} */" for name, offset, doc in rows]
+    return [*lines, f"#define PN_BANK_SIZE {rm.BANK_N + 1}u /* registers used of each bank */", ""]
+
+
 def _firmware() -> list[str]:
     """What both firmwares share beyond the wire (protocol/firmware.py)."""
     major, minor, patch = firmware.FIRMWARE_VERSION
@@ -233,6 +244,7 @@ def render_header() -> str:
         f"#define PN_REG_PERSISTENT 0x{FLAG_PERSISTENT:02X}u /* kept in the non-volatile store */",
         "",
         *_nv_store(),
+        *_gain_bank(),
         "/* One register. minimum, maximum and def are the 32-bit patterns of the raw values (read them",
         " * as int32_t unless the type is PN_TYPE_U32); engineering value = raw * num / den of",
         " * pn_scales[scale]. */",

@@ -34,22 +34,22 @@ void pn_put_u32(uint8_t *dst, uint32_t value);
 
 /* ---- frame errors ----------------------------------------------------------------------------------- */
 
-/* Why a frame was dropped; the names are protocol.codec.FrameErrorKind's values (pn_frame_error_name). */
+/* Why a frame was dropped: protocol.codec.FrameErrorKind, numbered in pneumo_protocol.h (PNEUMO_FE_*). */
 enum {
     PN_FRAME_OK = 0,
-    PN_FE_COBS_ERROR = 1,        /* not valid COBS */
-    PN_FE_TOO_SHORT = 2,         /* body shorter than header + CRC */
-    PN_FE_BAD_CRC = 3,           /* CRC mismatch */
-    PN_FE_LENGTH_MISMATCH = 4,   /* CRC good, but the length byte disagrees with the body */
-    PN_FE_OVERSIZE = 5,          /* more than PNEUMO_MAX_ENCODED_FRAME bytes before a delimiter */
-    PN_FE_UNKNOWN_MESSAGE = 6,   /* intact, type unknown or not accepted */
-    PN_FE_BAD_PAYLOAD_LENGTH = 7,/* intact, payload length or item count wrong for the type */
-    PN_FE_BAD_ADDRESS = 8,       /* intact, address not valid for the type */
-    PN_FE_BAD_FIELD = 9,         /* intact, a field out of its range */
-    PN_FE_KIND_COUNT = 10
+    PN_FE_COBS_ERROR = PNEUMO_FE_COBS_ERROR,
+    PN_FE_TOO_SHORT = PNEUMO_FE_TOO_SHORT,
+    PN_FE_BAD_CRC = PNEUMO_FE_BAD_CRC,
+    PN_FE_LENGTH_MISMATCH = PNEUMO_FE_LENGTH_MISMATCH,       /* CRC good, the length byte disagrees */
+    PN_FE_OVERSIZE = PNEUMO_FE_OVERSIZE,                     /* over PNEUMO_MAX_ENCODED_FRAME bytes */
+    PN_FE_UNKNOWN_MESSAGE = PNEUMO_FE_UNKNOWN_MESSAGE,       /* intact, type unknown or not accepted */
+    PN_FE_BAD_PAYLOAD_LENGTH = PNEUMO_FE_BAD_PAYLOAD_LENGTH, /* intact, payload length or item count */
+    PN_FE_BAD_ADDRESS = PNEUMO_FE_BAD_ADDRESS,               /* intact, address not valid for the type */
+    PN_FE_BAD_FIELD = PNEUMO_FE_BAD_FIELD,                   /* intact, a field out of its range */
+    PN_FE_KIND_COUNT = PNEUMO_FE_KIND_COUNT
 };
 
-/* "cobs_error", "too_short", ...; "ok" for PN_FRAME_OK, "?" for anything else. */
+/* "cobs_error", "too_short", ...; "ok" for PN_FRAME_OK, "?" for anything else (pneumo_frame_error_name). */
 const char *pn_frame_error_name(uint8_t kind);
 
 /* ---- parsed frames ---------------------------------------------------------------------------------- */

@@ -14,19 +14,12 @@
 #define BLOCKING_FAULTS \
     (PNEUMO_FAULT_WATCHDOG | PNEUMO_FAULT_SOFT_LIMIT | PNEUMO_FAULT_FORCE_LIMIT | PNEUMO_FAULT_SENSOR)
 
-#define BANK_SIZE 15 /* A1..A3, C1..C3, KC1..KC3, PC, KOB1..KOB3, PSI, N */
-#define BANK_A 0
-#define BANK_C 3
-#define BANK_KC 6
-#define BANK_PC 9
-#define BANK_KOB 10
-
-PN_STATIC_ASSERT(PN_ACT_I_POSITION_N == PN_ACT_I_POSITION_A1 + BANK_SIZE - 1, position_bank_contiguous);
-PN_STATIC_ASSERT(PN_ACT_I_FORCE_N == PN_ACT_I_FORCE_A1 + BANK_SIZE - 1, force_bank_contiguous);
-PN_STATIC_ASSERT(PN_ACT_I_COMPLIANCE_N == PN_ACT_I_COMPLIANCE_A1 + BANK_SIZE - 1, compliance_bank_contiguous);
-PN_STATIC_ASSERT(PN_ACT_POSITION_N == PN_ACT_POSITION_A1 + BANK_SIZE - 1, position_bank_addresses);
-PN_STATIC_ASSERT(PN_ACT_FORCE_N == PN_ACT_FORCE_A1 + BANK_SIZE - 1, force_bank_addresses);
-PN_STATIC_ASSERT(PN_ACT_COMPLIANCE_N == PN_ACT_COMPLIANCE_A1 + BANK_SIZE - 1, compliance_bank_addresses);
+PN_STATIC_ASSERT(PN_ACT_I_POSITION_N == PN_ACT_I_POSITION_A1 + PN_BANK_SIZE - 1, position_bank_contiguous);
+PN_STATIC_ASSERT(PN_ACT_I_FORCE_N == PN_ACT_I_FORCE_A1 + PN_BANK_SIZE - 1, force_bank_contiguous);
+PN_STATIC_ASSERT(PN_ACT_I_COMPLIANCE_N == PN_ACT_I_COMPLIANCE_A1 + PN_BANK_SIZE - 1, compliance_bank_contiguous);
+PN_STATIC_ASSERT(PN_ACT_POSITION_N == PN_ACT_POSITION_A1 + PN_BANK_SIZE - 1, position_bank_addresses);
+PN_STATIC_ASSERT(PN_ACT_FORCE_N == PN_ACT_FORCE_A1 + PN_BANK_SIZE - 1, force_bank_addresses);
+PN_STATIC_ASSERT(PN_ACT_COMPLIANCE_N == PN_ACT_COMPLIANCE_A1 + PN_BANK_SIZE - 1, compliance_bank_addresses);
 
 /* The code below reads every bank with the POSITION bank's scales and converts with these units. */
 #define A_ONE 10000000L     /* 10^PN_ACT_DEC_POSITION_A1: a bank's A(1) in raw units */
@@ -167,14 +160,14 @@ static void pfc_configure(pn_pfc_t *c, const pn_board_t *b, uint8_t base, uint8_
     uint8_t i;
     int32_t a_sum = A_ONE;
     int64_t b_sum = 0;
-    c->pc = pn_gain_decimal(reg_int(b, (uint8_t)(base + BANK_PC)), PN_ACT_DEC_POSITION_PC + unit_decimals);
+    c->pc = pn_gain_decimal(reg_int(b, (uint8_t)(base + PN_BANK_PC)), PN_ACT_DEC_POSITION_PC + unit_decimals);
     for (i = 0; i < 3u; i++) {
-        int32_t a = reg_int(b, (uint8_t)(base + BANK_A + i));
-        int32_t bi = reg_int(b, (uint8_t)(base + BANK_C + i));
+        int32_t a = reg_int(b, (uint8_t)(base + PN_BANK_A + i));
+        int32_t bi = reg_int(b, (uint8_t)(base + PN_BANK_C + i));
         c->f[i] = pn_gain_decimal(-a, PN_ACT_DEC_POSITION_A1);
         c->b[i] = pn_gain_decimal(bi, PN_ACT_DEC_POSITION_C1 - unit_decimals);
-        c->kc[i] = pn_gain_decimal(reg_int(b, (uint8_t)(base + BANK_KC + i)), PN_ACT_DEC_POSITION_KC1);
-        c->k[i] = pn_gain_decimal(reg_int(b, (uint8_t)(base + BANK_KOB + i)), PN_ACT_DEC_POSITION_KOB1 + unit_decimals);
+        c->kc[i] = pn_gain_decimal(reg_int(b, (uint8_t)(base + PN_BANK_KC + i)), PN_ACT_DEC_POSITION_KC1);
+        c->k[i] = pn_gain_decimal(reg_int(b, (uint8_t)(base + PN_BANK_KOB + i)), PN_ACT_DEC_POSITION_KOB1 + unit_decimals);
         c->g[i] = pn_gain_difference(c->kc[i], pn_gain_product(c->pc, c->b[i]));
         a_sum += a;
         b_sum += bi;

@@ -105,31 +105,10 @@ void pn_put_u32(uint8_t *dst, uint32_t value)
 
 const char *pn_frame_error_name(uint8_t kind)
 {
-    switch (kind) {
-    case PN_FRAME_OK: return "ok";
-    case PN_FE_COBS_ERROR: return "cobs_error";
-    case PN_FE_TOO_SHORT: return "too_short";
-    case PN_FE_BAD_CRC: return "bad_crc";
-    case PN_FE_LENGTH_MISMATCH: return "length_mismatch";
-    case PN_FE_OVERSIZE: return "oversize";
-    case PN_FE_UNKNOWN_MESSAGE: return "unknown_message";
-    case PN_FE_BAD_PAYLOAD_LENGTH: return "bad_payload_length";
-    case PN_FE_BAD_ADDRESS: return "bad_address";
-    case PN_FE_BAD_FIELD: return "bad_field";
-    default: return "?";
-    }
+    return pneumo_frame_error_name(kind);
 }
 
 /* ---- parsing ---------------------------------------------------------------------------------------- */
-
-#define REGISTER_VALUE_SIZE (1 + PNEUMO_WIRE_VALUE_SIZE)
-#define SYNC_HEADER_SIZE 4
-#define SYNC_ENTRY_SIZE (2 + PNEUMO_WIRE_VALUE_SIZE)
-#define STREAM_HEADER_SIZE 2
-#define TELEMETRY_HEADER_SIZE 4
-#define IDENTIFY_REPLY_SIZE 12
-#define WRITE_REPLY_SIZE 4
-#define ERROR_REPLY_SIZE 3
 
 uint8_t pn_known_type(uint8_t type)
 {
@@ -186,7 +165,7 @@ static uint8_t parse_payload(pn_frame_t *f)
         if (!pn_is_device_address(address)) return PN_FE_BAD_ADDRESS;
         return PN_FRAME_OK;
     case PNEUMO_MSG_IDENTIFY_REPLY:
-        if (len != IDENTIFY_REPLY_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
+        if (len != PNEUMO_IDENTIFY_REPLY_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
         if (!pn_is_device_address(address)) return PN_FE_BAD_ADDRESS;
         return PN_FRAME_OK;
     case PNEUMO_MSG_READ_REQUEST:
@@ -196,7 +175,7 @@ static uint8_t parse_payload(pn_frame_t *f)
         return PN_FRAME_OK;
     case PNEUMO_MSG_READ_REPLY:
     case PNEUMO_MSG_WRITE_REQUEST:
-        k = items_after(len, 0, REGISTER_VALUE_SIZE);
+        k = items_after(len, 0, PNEUMO_REGISTER_VALUE_SIZE);
         if (k < 0) return PN_FE_BAD_PAYLOAD_LENGTH;
         if (!pn_is_device_address(address)) return PN_FE_BAD_ADDRESS;
         if (k < 1 || k > (f->type == PNEUMO_MSG_READ_REPLY ? PNEUMO_MAX_READ_REGISTERS : PNEUMO_MAX_WRITE_REGISTERS)) {
@@ -205,26 +184,26 @@ static uint8_t parse_payload(pn_frame_t *f)
         f->count = (uint8_t)k;
         return PN_FRAME_OK;
     case PNEUMO_MSG_WRITE_REPLY:
-        if (len != WRITE_REPLY_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
+        if (len != PNEUMO_WRITE_REPLY_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
         if (!reply_address_ok(address)) return PN_FE_BAD_ADDRESS;
         return PN_FRAME_OK;
     case PNEUMO_MSG_ERROR_REPLY:
-        if (len != ERROR_REPLY_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
+        if (len != PNEUMO_ERROR_REPLY_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
         if (!reply_address_ok(address)) return PN_FE_BAD_ADDRESS;
         if (f->payload[0] == 0u) return PN_FE_BAD_FIELD; /* error code 0 is never sent */
         return PN_FRAME_OK;
     case PNEUMO_MSG_SYNC_WRITE:
-        k = items_after(len, SYNC_HEADER_SIZE, SYNC_ENTRY_SIZE);
+        k = items_after(len, PNEUMO_SYNC_HEADER_SIZE, PNEUMO_SYNC_ENTRY_SIZE);
         if (k < 0) return PN_FE_BAD_PAYLOAD_LENGTH;
         if (address != PNEUMO_GENERAL_CALL_ADDRESS) return PN_FE_BAD_ADDRESS;
         if (k < 1 || k > PNEUMO_MAX_SYNC_ENTRIES) return PN_FE_BAD_PAYLOAD_LENGTH;
         f->count = (uint8_t)k;
         return PN_FRAME_OK;
     case PNEUMO_MSG_STREAM_CONFIG:
-        if (len < STREAM_HEADER_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
+        if (len < PNEUMO_STREAM_HEADER_SIZE) return PN_FE_BAD_PAYLOAD_LENGTH;
         if (address != PNEUMO_BRIDGE_ADDRESS) return PN_FE_BAD_ADDRESS;
-        if (len - STREAM_HEADER_SIZE > PNEUMO_MAX_STREAM_BOARDS) return PN_FE_BAD_PAYLOAD_LENGTH;
-        f->count = (uint8_t)(len - STREAM_HEADER_SIZE);
+        if (len - PNEUMO_STREAM_HEADER_SIZE > PNEUMO_MAX_STREAM_BOARDS) return PN_FE_BAD_PAYLOAD_LENGTH;
+        f->count = (uint8_t)(len - PNEUMO_STREAM_HEADER_SIZE);
         return PN_FRAME_OK;
     case PNEUMO_MSG_KEEPALIVE:
         if (len > PNEUMO_MAX_KEEPALIVE_BOARDS) return PN_FE_BAD_PAYLOAD_LENGTH;
@@ -232,7 +211,7 @@ static uint8_t parse_payload(pn_frame_t *f)
         f->count = len;
         return PN_FRAME_OK;
     case PNEUMO_MSG_TELEMETRY:
-        k = items_after(len, TELEMETRY_HEADER_SIZE, PNEUMO_BOARD_SAMPLE_SIZE);
+        k = items_after(len, PNEUMO_TELEMETRY_HEADER_SIZE, PNEUMO_BOARD_SAMPLE_SIZE);
         if (k < 0) return PN_FE_BAD_PAYLOAD_LENGTH;
         if (address != PNEUMO_BRIDGE_ADDRESS) return PN_FE_BAD_ADDRESS;
         if (k > PNEUMO_MAX_TELEMETRY_SAMPLES) return PN_FE_BAD_PAYLOAD_LENGTH;
@@ -299,14 +278,14 @@ uint8_t pn_frame_reg(const pn_frame_t *f, uint8_t i)
 
 void pn_frame_pair(const pn_frame_t *f, uint8_t i, pn_regval_t *out)
 {
-    const uint8_t *p = f->payload + (uint16_t)i * REGISTER_VALUE_SIZE;
+    const uint8_t *p = f->payload + (uint16_t)i * PNEUMO_REGISTER_VALUE_SIZE;
     out->reg = p[0];
     out->raw = pn_get_u32(p + 1);
 }
 
 void pn_frame_sync_entry(const pn_frame_t *f, uint8_t i, pn_sync_entry_t *out)
 {
-    const uint8_t *p = f->payload + SYNC_HEADER_SIZE + (uint16_t)i * SYNC_ENTRY_SIZE;
+    const uint8_t *p = f->payload + PNEUMO_SYNC_HEADER_SIZE + (uint16_t)i * PNEUMO_SYNC_ENTRY_SIZE;
     out->board = p[0];
     out->reg = p[1];
     out->raw = pn_get_u32(p + 2);
@@ -324,7 +303,7 @@ uint16_t pn_frame_stream_period(const pn_frame_t *f)
 
 uint8_t pn_frame_board(const pn_frame_t *f, uint8_t i)
 {
-    return f->payload[(f->type == PNEUMO_MSG_STREAM_CONFIG ? STREAM_HEADER_SIZE : 0) + i];
+    return f->payload[(f->type == PNEUMO_MSG_STREAM_CONFIG ? PNEUMO_STREAM_HEADER_SIZE : 0) + i];
 }
 
 uint32_t pn_frame_tick(const pn_frame_t *f)
@@ -340,7 +319,7 @@ static int16_t get_i16(const uint8_t *p)
 
 void pn_frame_sample(const pn_frame_t *f, uint8_t i, pn_sample_t *out)
 {
-    const uint8_t *p = f->payload + TELEMETRY_HEADER_SIZE + (uint16_t)i * PNEUMO_BOARD_SAMPLE_SIZE;
+    const uint8_t *p = f->payload + PNEUMO_TELEMETRY_HEADER_SIZE + (uint16_t)i * PNEUMO_BOARD_SAMPLE_SIZE;
     out->board = p[0];
     out->position = get_i16(p + 1);
     out->force = get_i16(p + 3);

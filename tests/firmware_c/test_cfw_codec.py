@@ -170,10 +170,11 @@ def test_c_encoder_refuses_nothing_the_protocol_allows(message: object) -> None:
     assert codec.CDecoder().feed(codec.encode(message)) == [message]  # type: ignore[arg-type]
 
 
-def test_every_python_frame_error_kind_exists_in_c() -> None:
+def test_the_c_frame_error_kinds_are_the_python_ones_in_their_order() -> None:
     lib = codec.library()
-    c_kinds = {lib.pn_frame_error_name(i).decode() for i in range(1, 10)}
-    assert {kind.value for kind in FrameErrorKind} <= c_kinds
+    kinds = list(FrameErrorKind)
+    c_kinds = [lib.pn_frame_error_name(i).decode() for i in range(len(kinds) + 2)]
+    assert c_kinds == ["ok", *(kind.value for kind in kinds), "?"]
 
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
