@@ -178,7 +178,8 @@ def dither_round(command: float, residual: float, limit: float) -> int:
 # -- the same maps in whole counts, as the board computes them (exact integers) ------------------------------
 # The closed-loop modes apply whole-count commands, so the maps above followed by round_pwm are exact
 # rationals rounded once: computed here in integers (halves away from zero), the same bits as the C99 core's
-# (firmware/src/pn_actuation.c) on every target. The float forms above stay for the ideal_io verification board.
+# (firmware/src/pn_actuation.c) on every target. The float forms above stay for the ideal_io verification
+# board.
 
 
 def _round_ratio(num: int, den: int) -> int:

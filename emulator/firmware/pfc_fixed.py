@@ -2,10 +2,10 @@
 
 The same two laws as :class:`emulator.firmware.pfc.PfcController` (the paper's PFC-O with its observer, and
 the offset-free independent model; the equations are in :mod:`emulator.firmware.pfc`), computed as the
-C99 core computes them (``firmware/src/pn_pfc.c``, ``pn_settings.c``): the three states in Q32, the gains decoded
-from the bank's raw registers to 30-bit mantissas once per accepted write, every product floored, every
-sum saturating. :class:`PfcController` stays the verification form (floats, the ``ideal_io`` board), which
-tests compare with a python-control simulation.
+C99 core computes them (``firmware/src/pn_pfc.c``, ``pn_settings.c``): the three states in Q32, the gains
+decoded from the bank's raw registers to 30-bit mantissas once per accepted write, every product floored,
+every sum saturating. :class:`PfcController` stays the verification form (floats, the ``ideal_io``
+board), which tests compare with a python-control simulation.
 
 The tick measures in encoder counts (position) and in 1e-4 N (force, eq 40 exactly), so the gains are
 decoded per count of those units (``unit_decimals``: 2 for counts of 0.01 mm, 4 for 1e-4 N): the model's
