@@ -76,7 +76,10 @@ def test_the_m0_images_fit_the_stm32g031() -> None:
 def test_the_core_never_includes_a_target() -> None:
     # the core reaches hardware only through pn_hal.h (pn_port.h names the compilers' flash tables)
     root = firmware_dir()
-    target_headers = [p.name for p in (root / "targets").rglob("*.h")] + ["avr/io.h", "avr/interrupt.h"]
+    targets = root / "targets"
+    # a target's build/ holds the generated headers a `make` wrote there, not the target's own
+    own = [p for p in targets.rglob("*.h") if "build" not in p.relative_to(targets).parts]
+    target_headers = [p.name for p in own] + ["avr/io.h", "avr/interrupt.h"]
     for folder in ("src", "include", "app"):
         for source in (root / folder).glob("*.[ch]"):
             text = source.read_text()
