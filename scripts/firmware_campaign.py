@@ -44,7 +44,7 @@ def run_campaign(campaign: str, firmware: str, out: Path) -> dict[str, Any]:
     if not lines:
         shown = " ".join(command)
         raise SystemExit(f"{shown} printed no summary (exit {result.returncode}):\n{result.stderr}")
-    return {"wall_s": round(wall_s, 1), "exit": result.returncode, **json.loads(lines[-1])}
+    return {**json.loads(lines[-1]), "wall_s": round(wall_s, 1), "exit": result.returncode}
 
 
 def comparable(summary: Path) -> str:
