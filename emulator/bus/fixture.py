@@ -5,10 +5,13 @@ CLAMP and SUPPLY_KPA are that board's payload (grams), rod clamp and absolute su
 plant at once (effective from the plant's next step). They are remembered per board: selecting another
 TARGET_BOARD shows that board's values. MOUNTING reads how that board's cylinder is mounted (the plant's
 mounting: a mass hung on a horizontal rod deflects nothing, so the bench refuses the mass experiment there).
-Writing RESET = 1 puts that board's plant back to its construction state (noise re-seeded, so it replays the
-same input bit for bit), its board to power-up (registers to defaults, idle, faults cleared, sensors read
-again) and the fixture's settings for it to their defaults: every experiment can start from the same state
-without restarting the emulator. LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
+Writing RESET = 1 is the one reset of docs/architecture.md: that board's plant back to rest, its
+construction state (noise re-seeded, so it replays the same input bit for bit); its board reset as at
+power-up, which restores the board's saved (non-volatile) configuration and clears the volatile state
+(every other register to its default, idle, faults cleared, controllers at rest, sensors read again:
+:meth:`emulator.firmware.board.Board.reset`); and the fixture's settings for it to their defaults: every
+experiment starts from the same state without restarting the emulator, on the board's own configuration.
+LINK_DROP_PPM, LINK_BER_PPM and LINK_LATENCY_US are stored for the
 endpoint, which applies them to the host link (:attr:`FixtureDevice.link_faults`).
 
 Nothing is applied at start: the registers show the defaults (no payload, rod free, 700 kPa - the default
@@ -31,7 +34,7 @@ from emulator.plant.base import Plant
 from emulator.plant.flow import ATMOSPHERE_PA
 from protocol import i2c
 from protocol.codec import FrameError, decode_body, encode_body
-from protocol.constants import FIXTURE_ADDRESS, REQUEST_TYPES, DeviceKind, ErrorCode
+from protocol.constants import FIXTURE_ADDRESS, REQUEST_TYPES, DeviceKind, ErrorCode, FirmwareTarget
 from protocol.firmware import BOARD_ID_BASE, FIXTURE_CAPABILITIES
 from protocol.i2c import Command
 from protocol.messages import (
@@ -72,7 +75,8 @@ _U32_MASK = 0xFFFF_FFFF
 
 
 class ResettableBoard(Protocol):
-    """What RESET needs of a board: back to power-up, then its sensors read from the plant."""
+    """What RESET needs of a board: reset (its saved store restored, the volatile state cleared), then its
+    sensors read from the plant."""
 
     def reset(self) -> None: ...
 
@@ -103,12 +107,13 @@ class FixtureDevice:
         *,
         boards: Mapping[int, ResettableBoard] | None = None,
         address: int = FIXTURE_ADDRESS,
+        build: int = 0,
     ) -> None:
         self.address = address
         self._plants = dict(plants)
         self._boards = dict(boards or {})
         self.regs = RegisterFile(_KIND)
-        self.regs.set_identity(BOARD_ID_BASE + address, FIXTURE_CAPABILITIES)
+        self.regs.set_identity(BOARD_ID_BASE + address, FIXTURE_CAPABILITIES, FirmwareTarget.PYTHON, build)
         self._per_board = {board: self._defaults() for board in self._plants}
         if self._plants and self.regs.raw(R_TARGET_BOARD) not in self._plants:
             self.regs.set_raw(R_TARGET_BOARD, min(self._plants))

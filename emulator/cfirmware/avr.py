@@ -34,6 +34,7 @@ from typing import Final
 
 from emulator.cfirmware import images
 from emulator.cfirmware.simavr import CYCLES_PER_US, F_CPU_HZ, Simavr, SimavrError, Status
+from emulator.firmware.store import NvMemory
 from emulator.plant.base import Plant
 from protocol import i2c
 from protocol.codec import decode_body, encode_body
@@ -41,6 +42,7 @@ from protocol.constants import MAX_SYNC_ENTRIES, TICK_PERIOD_S, DeviceKind
 from protocol.firmware import BOARD_CAPABILITIES, BOARD_ID_BASE
 from protocol.i2c import Command
 from protocol.messages import ReadReply, ReadRequest
+from protocol.nvstore import NvImageError, unpack_image
 from protocol.registers import by_name, find
 
 ADDRESS_BASE: Final = 0x10
@@ -59,6 +61,8 @@ EIMSK: Final = 0x3D
 """The external interrupt mask's data address: the image counts edges once INT0 and INT1 are on."""
 ENCODER_INTERRUPTS: Final = 0x03
 IDENTITY_BYTES: Final = 10
+NV_IMAGE_AT: Final = 0
+"""Where the store's image starts in the EEPROM (app/pn_actuator.c)."""
 EEPROM_BYTES: Final = 1024
 IMAGE_SYMBOL: Final = "pn_avr_actuator"
 _U32 = struct.Struct("<I")
@@ -102,7 +106,12 @@ class AvrBoard:
     """The actuator image at I2C ``address`` in simavr (the ``Board`` constructor and interface).
 
     ``answer_timeout_us`` and ``poll_us`` are the bus master's (protocol/i2c.py); ``registers`` overrides
-    register defaults by name (raw values), as on ``Board``.
+    register defaults by name (raw values), as on ``Board``; ``memory`` is the board's non-volatile store
+    (:class:`emulator.firmware.store.NvMemory`), programmed at the start of the EEPROM as avrdude would,
+    which the image loads at every power-up (app/pn_actuator.c); the build's defaults are applied over it
+    only where it holds no valid image. Its saves stay in the simulated EEPROM: they are not written back
+    to ``memory`` (the harness reads no EEPROM), so ``--nv-store`` keeps what the AVR board started with.
+    ``build`` is ignored: the image states its own target (FIRMWARE_BUILD 0: the image states no hash).
     """
 
     def __init__(
@@ -114,6 +123,8 @@ class AvrBoard:
         ideal_io: bool = False,
         answer_timeout_us: int = i2c.ANSWER_TIMEOUT_US,
         poll_us: int = i2c.POLL_US,
+        memory: NvMemory | None = None,
+        build: int = 0,
     ) -> None:
         if ideal_io:
             raise ValueError("the AVR firmware has no ideal_io verification mode (it always quantises)")
@@ -127,6 +138,16 @@ class AvrBoard:
         identity = BOARD_ID_BASE + address if board_id is None else board_id
         block = identity_block(identity, int(BOARD_CAPABILITIES), address)
         self._sim.program_eeprom(EEPROM_BYTES - IDENTITY_BYTES, block)
+        self._stored = False
+        """Whether the EEPROM holds a valid image, which the image loads at power-up."""
+        if memory is not None:
+            self._sim.program_eeprom(NV_IMAGE_AT, bytes(memory.data))
+            try:
+                unpack_image(bytes(memory.data))
+            except NvImageError:
+                pass
+            else:
+                self._stored = True
         self._timeout_cycles = answer_timeout_us * CYCLES_PER_US
         self._poll_cycles = poll_us * CYCLES_PER_US
         self._next_tick = 0
@@ -182,15 +203,20 @@ class AvrBoard:
         self._booted = True
 
     def _apply_defaults(self) -> None:
-        pairs = [(by_name(name, DeviceKind.ACTUATOR).address, raw) for name, raw in self._overrides.items()]
+        """The build's defaults, where the image's store did not set the register at power-up (a board
+        built with them loads its store over them: Board.reset)."""
+        regs = [by_name(name, DeviceKind.ACTUATOR) for name in self._overrides]
+        self._apply_pairs(
+            [(r.address, self._overrides[r.name]) for r in regs if not (self._stored and r.persistent)]
+        )
+
+    def _apply_pairs(self, pairs: list[tuple[int, int]]) -> None:
         for start in range(0, len(pairs), MAX_SYNC_ENTRIES):
             answer = self.i2c_transfer(
                 i2c.pack_pairs(Command.APPLY, DeviceKind.ACTUATOR, pairs[start : start + MAX_SYNC_ENTRIES])
             )
             if answer is None or answer[:1] != bytes((i2c.WRITE_RESULT_SIZE,)) or answer[1] != 0:
-                raise ValueError(
-                    f"registers: the AVR board refused its defaults {self._overrides} ({answer!r})"
-                )
+                raise ValueError(f"registers: the AVR board refused {pairs} ({answer!r})")
 
     def reset(self) -> None:
         """A power cycle of this board alone (the fixture's RESET): what the device clock owns is carried

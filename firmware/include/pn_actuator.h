@@ -6,17 +6,25 @@
  * (pn_board_i2c_transfer builds the answer in the HAL's answer buffer) or, for a general call, runs the
  * control period when it is the TICK. A request is therefore handled whole in the main loop, never while
  * another one is half received, and an answer is read by the master only once it is complete (until then
- * it reads the busy answer, length 0, and asks again). */
+ * it reads the busy answer, length 0, and asks again). The board's persistent registers are loaded from
+ * the start of the HAL's non-volatile store at start-up and on RESTORE; a SAVE or ERASE writes it one
+ * changed byte per control period (pn_nvstore.h), and NV_SAVES counts up when the last byte is written. */
 #ifndef PN_ACTUATOR_H
 #define PN_ACTUATOR_H
 
 #include "pn_board.h"
 #include "pn_hal.h"
+#include "pn_nvstore.h"
 
-/* An actuator board and the transaction its main loop handles (in the target's static RAM). */
+/* An actuator board, the transaction its main loop handles and a SAVE or ERASE of the non-volatile store in
+ * progress (in the target's static RAM). */
 typedef struct {
     pn_board_t board;
     pn_i2c_write_t write;
+    pn_nv_writer_t nv;
+    uint32_t nv_tick; /* the board's tick of the last byte written */
+    uint8_t nv_busy;  /* PNEUMO_NV_SAVE or PNEUMO_NV_ERASE in progress, else 0 */
+    uint8_t nv_valid; /* the memory holds a valid image (checked at power-up, or written since) */
 } pn_actuator_t;
 
 /* The identity block at the end of the non-volatile store: production data written once per board

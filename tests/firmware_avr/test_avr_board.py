@@ -45,7 +45,12 @@ def test_it_announces_the_emulated_board_identity(boards: tuple[AvrBoard, Board]
 
 def test_every_register_reads_as_on_the_python_board(boards: tuple[AvrBoard, Board]) -> None:
     avr, python = boards
-    readable = [r.address for r in REGISTER_TABLES[DeviceKind.ACTUATOR] if r.readable]
+    # all but the two that say which firmware answers (FIRMWARE_TARGET, FIRMWARE_BUILD): they differ by design
+    readable = [
+        r.address
+        for r in REGISTER_TABLES[DeviceKind.ACTUATOR]
+        if r.readable and r.name not in ("FIRMWARE_TARGET", "FIRMWARE_BUILD")
+    ]
     for start in range(0, len(readable), 11):
         request = ReadRequest(0x12, 3, tuple(readable[start : start + 11]))
         got, want = _forward(avr, request), _forward(python, request)
@@ -56,7 +61,9 @@ def test_every_register_reads_as_on_the_python_board(boards: tuple[AvrBoard, Boa
 
 def test_the_image_runs_the_paper_scenario_as_the_host_build_does() -> None:
     # the same C core on two targets, each on its own plant of the same seed: every frame and duty equal
-    scenario = oracle.paper_scenario(ticks_per_phase=120, law=1)
+    # without the store's phases: the image's EEPROM takes a tick per byte to save, the host build's memory
+    # none (tests/firmware/test_fw_nvstore.py holds the two stores' bytes)
+    scenario = oracle.paper_scenario(ticks_per_phase=120, law=1, store=False)
     c = oracle.closed_loop_run(oracle.C, scenario, seed=2)
     avr = oracle.closed_loop_run(AVR, scenario, seed=2)
     for tick in range(scenario.ticks):

@@ -15,7 +15,7 @@ int main(void)
 {
     static const pn_board_identity_t identity = {
         PNEUMO_BRIDGE_ADDRESS, PN_FW_BRIDGE_CAPABILITIES & ~PNEUMO_CAP_SIMULATED,
-        PN_FW_FIRMWARE_MAJOR, PN_FW_FIRMWARE_MINOR, PN_FW_FIRMWARE_PATCH};
+        PN_FW_FIRMWARE_MAJOR, PN_FW_FIRMWARE_MINOR, PN_FW_FIRMWARE_PATCH, PNEUMO_TARGET_M0, 0u};
     pn_m0_hal_init_bridge(PN_M0_BAUD);
     pn_m0_wait_periods(BOARDS_SETTLE);
     pn_bridge_init(&pn_m0_bridge, &pn_m0_hal, &identity);
