@@ -31,7 +31,12 @@ MIN_GAP_CYCLES = 400
 
 def _requests(rng: random.Random) -> list[bytes]:
     """Transactions of every kind a board handles, the heavy ones (bank writes) most."""
-    regs = [r for r in REGISTER_TABLES[DeviceKind.ACTUATOR] if r.readable]
+    # every readable register but the two that say which firmware answers (they differ by design)
+    regs = [
+        r
+        for r in REGISTER_TABLES[DeviceKind.ACTUATOR]
+        if r.readable and r.name not in ("FIRMWARE_TARGET", "FIRMWARE_BUILD")
+    ]
     bank = [
         by_name(f"COMPLIANCE_{n}") for n in ("A1", "A2", "A3", "C1", "C2", "C3", "KC1", "KC2", "KC3", "PC")
     ]

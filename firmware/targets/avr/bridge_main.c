@@ -19,7 +19,7 @@ int main(void)
 {
     static const pn_board_identity_t identity = {
         PNEUMO_BRIDGE_ADDRESS, PN_FW_BRIDGE_CAPABILITIES & ~PNEUMO_CAP_SIMULATED,
-        PN_FW_FIRMWARE_MAJOR, PN_FW_FIRMWARE_MINOR, PN_FW_FIRMWARE_PATCH};
+        PN_FW_FIRMWARE_MAJOR, PN_FW_FIRMWARE_MINOR, PN_FW_FIRMWARE_PATCH, PNEUMO_TARGET_AVR, 0u};
     pn_avr_hal_init_bridge(PN_AVR_BAUD);
     sei();
     pn_avr_wait_periods(BOARDS_SETTLE);

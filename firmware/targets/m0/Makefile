@@ -30,7 +30,7 @@ GENERATED := $(GEN)/pneumo_protocol.h $(GEN)/pneumo_tables.h $(GEN)/pneumo_table
 
 actuator_SOURCES := $(CORE) $(FIRMWARE)/app/pn_actuator.c $(HERE)/startup.c $(HERE)/hal_m0_core.c \
 	$(HERE)/hal_m0_actuator.c $(HERE)/hal_m0_i2c_slave.c $(HERE)/actuator_main.c
-actuator_DEFINES := -DPN_M0_ACTUATOR
+actuator_DEFINES := -DPN_M0_ACTUATOR -DPN_FIRMWARE_TARGET=PNEUMO_TARGET_M0
 bridge_SOURCES := $(CORE) $(FIRMWARE)/app/pn_bridge.c $(FIRMWARE)/app/pn_bridge_loop.c $(HERE)/startup.c \
 	$(HERE)/hal_m0_core.c $(HERE)/hal_m0_bridge.c $(HERE)/bridge_main.c
 bridge_DEFINES := -DPN_M0_BRIDGE -DPN_BRIDGE_MAX_BOARDS=$(BRIDGE_BOARDS)
