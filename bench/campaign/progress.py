@@ -55,8 +55,17 @@ class ConsoleProgress:
             f"{self._run_device_s:.1f} s device in {wall_s:.1f} s"
         )
 
+    def run_failed(self, key: str, error: str) -> None:
+        """A run failed for good (every attempt)."""
+        self._line(f"{key}: FAILED: {error}")
+
     def message(self, text: str) -> None:
         self._line(text)
+
+    def step(self, text: str) -> None:
+        """A step within the work in progress (a calibration probe): on a terminal's status line only."""
+        self._run_key = text
+        self._draw()
 
     def _line(self, text: str) -> None:
         if self._tty:

@@ -35,6 +35,7 @@ from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
 from bench.store import RUN_STATUS_COMPLETED, RunStore, export_run_csv
 from bench.workflows.calibration import calibrate_valves, save_calibration
+from bench.workflows.recorded import recorded_telemetry
 from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
 from protocol.constants import DEFAULT_BAUD, TICK_PERIOD_S, Mode
 
@@ -230,7 +231,7 @@ async def _one_run(
                 progress.message(f"{run.key}: attempt {attempt} failed ({exc}); trying once more")
                 continue
             failures.append((run.key, str(exc)))
-            progress.message(f"{run.key}: FAILED: {exc}")
+            progress.run_failed(run.key, str(exc))
             return None
         if outcome.status == RUN_STATUS_COMPLETED:
             _export_csv(run, results, outcome)
@@ -250,19 +251,47 @@ def _position_model(spec: CampaignSpec) -> VelocityModel:
     return velocity_model(a, b, TICK_PERIOD_S, f"campaign {spec.name} [gains.position]")
 
 
+CALIBRATION_EXPERIMENT = "valve_calibration"
+"""Experiment name of a column's valve calibration in its run database (``calibration-<column>.N.db``)."""
+
+
+def _calibration_db(results: ResultsDir, column: ColumnSpec) -> Path:
+    """A new database for the column's calibration samples, beside its document (an earlier one is kept)."""
+    n = 1
+    while (path := results.root / f"calibration-{column.name}.{n}.db").exists():
+        n += 1
+    return path
+
+
 async def _calibrate(
     spec: CampaignSpec,
     column: ColumnSpec,
     client: BoardClient,
     results: ResultsDir,
     progress: ConsoleProgress,
+    stream: RecordStream,
 ) -> dict[str, Any]:
     """Measure the column's valves (the board idle, as the fixture reset left it), save the document in the
-    results directory and return it."""
+    results directory and return it. What the board streams meanwhile is recorded in a database of its own
+    and published to the campaign's views (a live dashboard sees the calibration move the rod)."""
     progress.message(f"column '{column.name}': calibrating the valves (docs/calibration.md)")
     if await client.fixture_present():
         await client.reset_board(spec.board)
-    calibration = await calibrate_valves(client, spec.board, model=_position_model(spec))
+    async with recorded_telemetry(
+        client,
+        spec.board,
+        _calibration_db(results, column),
+        stream,
+        experiment=CALIBRATION_EXPERIMENT,
+        campaign=spec.name,
+        run_key=f"{column.name}/{CALIBRATION_EXPERIMENT}",
+    ):
+        calibration = await calibrate_valves(
+            client,
+            spec.board,
+            model=_position_model(spec),
+            progress=lambda step: progress.step(f"calibrating the valves: {step.detail}"),
+        )
     path = save_calibration(
         results.root / f"calibration-{column.name}.json", calibration_document(calibration)
     )
@@ -352,7 +381,7 @@ async def _run_campaign(
                     if run.plan().hangs_mass:
                         await check_mounting(hands, run.plan(), run.experiment.name)
                 if column.calibrate_valves and calibration is None:
-                    calibration = await _calibrate(spec, column, client, results, progress)
+                    calibration = await _calibrate(spec, column, client, results, progress, stream)
                 where = ColumnRun(column, hardware, calibration)
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
