@@ -73,6 +73,14 @@ its setpoint and compliance mode its inner force reference r_F of eq (41)-(42) (
 the PWM, or 0, as is."""
 
 
+TELEMETRY_SETPOINT_UNIT: Final[dict[int, str]] = {
+    Mode.POSITION: "mm",
+    Mode.FORCE: "N",
+    Mode.COMPLIANCE: "N",
+}
+"""The engineering unit of a telemetry setpoint per mode (beside its scale above); other modes: PWM."""
+
+
 def telemetry_setpoint(mode: int, raw: int) -> float:
     """A board-sample's setpoint in its mode's engineering unit (mm, N, or PWM as sent)."""
     scale = TELEMETRY_SETPOINT_SCALE.get(mode)

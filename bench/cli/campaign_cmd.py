@@ -103,7 +103,16 @@ def _connection(parser: argparse.ArgumentParser) -> None:
         nargs="?",
         const="127.0.0.1:8050",
         metavar="HOST:PORT",
-        help="also serve the live dashboard from this process (default 127.0.0.1:8050; URL on stderr)",
+        help="also serve the live dashboard from this process (default 127.0.0.1:8050; URL on stderr); "
+        "its page stays after the campaign, with the scorecard, until Ctrl-C",
+    )
+    parser.add_argument(
+        "--dashboard-linger",
+        type=float,
+        default=None,
+        metavar="S",
+        help="with --dashboard: keep serving the finished campaign's page this many seconds "
+        "(default: until Ctrl-C; 0: stop with the campaign)",
     )
     parser.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
 
@@ -231,14 +240,17 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
         from bench.dashboard.server import AddressError, CampaignDashboard
 
         try:
-            dashboard = await CampaignDashboard.start(args.dashboard, stream, spec.name, results.root)
+            dashboard = await CampaignDashboard.start(args.dashboard, stream, spec, results)
         except AddressError as exc:
             if sink is not None:
                 await sink.close()
             fail(f"--dashboard {args.dashboard}: {exc}")
             return EXIT_USAGE
     try:
-        campaign = run_campaign(spec, results, port=args.port, baudrate=args.baud, stream=stream)
+        progress = dashboard.progress(spec) if dashboard is not None else None
+        campaign = run_campaign(
+            spec, results, port=args.port, baudrate=args.baud, stream=stream, progress=progress
+        )
         if sink is None:
             result = await campaign
         else:  # a broker that refuses the credentials is a mistake to stop at, not ride out
@@ -249,13 +261,23 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
             except BrokerRefused as exc:
                 kept = f"the runs completed are kept ('pneumo-bench campaign resume {results.root}')"
                 fail(f"--mqtt: {exc}; {kept}")
+                if dashboard is not None:
+                    await asyncio.shield(dashboard.close())
                 return EXIT_USAGE
+    except BaseException:
+        if dashboard is not None:
+            await asyncio.shield(dashboard.close())
+        raise
     finally:
         if sink is not None:
             await asyncio.shield(sink.close())
-        if dashboard is not None:
-            await asyncio.shield(dashboard.close())
     _print_summary(result, args.json)
+    if dashboard is not None:
+        try:
+            await dashboard.finish(result)
+            await dashboard.linger(args.dashboard_linger)
+        finally:
+            await asyncio.shield(dashboard.close())
     return EXIT_DEVICE_ERROR if result.failures else EXIT_OK
 
 

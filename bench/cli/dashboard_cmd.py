@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from bench.cli.common import EXIT_OK, EXIT_USAGE, add_port_arguments, connected, fail, run
+from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, add_port_arguments, fail, run
 
 if TYPE_CHECKING:
     import asyncio
@@ -57,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--stream-boards",
         metavar="ADDR,...",
-        help="boards to stream (default: the emulator's boards, or 0x10 with --port)",
+        help="boards to stream (default: the emulator's boards, or every board that answers on --port)",
     )
     parser.add_argument(
         "--period", type=int, default=1, help="telemetry period in ticks (default %(default)s)"
@@ -69,6 +69,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--buffer-s", type=float, default=None, help="seconds kept in memory per board (default 120)"
     )
     parser.add_argument("--runs", metavar="PATH", help="results folder or run database to open in the viewer")
+    parser.add_argument(
+        "--token-file",
+        type=Path,
+        metavar="FILE",
+        help="where the session token is kept and reused at every start, mode 0600 "
+        "(default ~/.config/pneumo-hil/dashboard.token; PNEUMO_DASHBOARD_TOKEN wins over it)",
+    )
     parser.set_defaults(func=_main)
 
 
@@ -81,7 +88,7 @@ def _main(args: argparse.Namespace) -> int:
 
     try:
         address = parse_http_address(args.http or DEFAULT_HTTP)
-        token = session_token()
+        token = session_token(args.token_file)
         enabled = parse_board_list(args.enable_commands)
         stream_boards = parse_board_list(args.stream_boards) if args.stream_boards else None
         settings = parse_mqtt_url(args.mqtt) if args.mqtt else None
@@ -157,21 +164,39 @@ async def _embedded(
 ) -> int:
     import asyncio
 
+    from bench.client import BoardClient
     from bench.dashboard.app import DashboardApp
     from bench.dashboard.commands import DashboardCommands
-    from bench.dashboard.embedded import EmbeddedSource, default_boards
+    from bench.dashboard.embedded import EmbeddedSource
     from bench.dashboard.hub import DashboardHub
+    from bench.dashboard.link import BuiltinConnector, Connector, PortConnector, scan_boards
     from bench.dashboard.security import AddressError, Guard, HttpAddress
     from bench.dashboard.server import serve
     from bench.mqtt.topics import format_board
-    from protocol.constants import DEFAULT_ACTUATOR_ADDRESS
+    from bench.workflows.session import EmulatorOptions
 
     assert isinstance(address, HttpAddress)
-    async with connected(args) as (client, handle):
-        found = handle.boards if handle is not None else []
-        boards = (
-            tuple(sorted(stream_boards)) if stream_boards else default_boards(found, DEFAULT_ACTUATOR_ADDRESS)
-        )
+    connector: Connector
+    if args.port is not None:
+        connector = PortConnector(args.port, args.baud)
+    else:
+        options = EmulatorOptions(args.plant, args.boards, args.seed, args.speed, args.plant_params)
+        connector = BuiltinConnector(options, args.baud)
+    client = BoardClient()
+    source: EmbeddedSource | None = None
+    try:
+        await connector.open(client)  # the first connection must work: a wrong port is an error at once
+        if stream_boards:
+            boards = tuple(sorted(stream_boards))
+        elif isinstance(connector, BuiltinConnector) and connector.handle is not None:
+            boards = tuple(connector.handle.boards)
+        else:
+            boards = tuple(await scan_boards(client))
+        if not boards:
+            fail(
+                f"no actuator board answers on {connector.label} (pneumo-bench info --port ... scans the bus)"
+            )
+            return EXIT_DEVICE_ERROR
         hub = DashboardHub(buffer_s=buffer_s, tick_s=client.tick_s, title="pneumo-bench dashboard")
         commands = None
         if enabled:
@@ -182,34 +207,43 @@ async def _embedded(
             except ValueError as exc:
                 fail(str(exc))
                 return EXIT_USAGE
-        label = args.port or "built-in emulator"
         app = DashboardApp(hub, Guard(token, address), commands=commands, runs_path=args.runs)
         source = EmbeddedSource(
-            client, hub, boards, period_ticks=args.period, db_path=args.db, port_label=label
+            client,
+            hub,
+            boards,
+            connector=connector,
+            period_ticks=args.period,
+            db_path=args.db,
+            port_label=connector.label,
         )
         stop = asyncio.Event()
-        try:
-            with _stop_on_signals(stop):
-                async with contextlib.AsyncExitStack() as stack:
-                    try:
-                        running = await stack.enter_async_context(serve(app, address))
-                    except AddressError as exc:
-                        fail(str(exc))
-                        return EXIT_USAGE
-                    task = asyncio.create_task(source.run(stop), name="dashboard source")
-                    names = ", ".join(format_board(b) for b in boards)
-                    allowed = ", ".join(format_board(b) for b in sorted(enabled)) or "none"
-                    _announce(
-                        running.url, running.warning, f"{names} on {label}; commands enabled for: {allowed}"
-                    )
-                    waiter = asyncio.create_task(stop.wait())
-                    await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
-                    waiter.cancel()
-                    if commands is not None:
-                        await commands.close()
-                    stop.set()
-                    await task  # a link or board error propagates: exit 1
-        finally:
+        with _stop_on_signals(stop):
+            async with contextlib.AsyncExitStack() as stack:
+                try:
+                    running = await stack.enter_async_context(serve(app, address))
+                except AddressError as exc:
+                    fail(str(exc))
+                    return EXIT_USAGE
+                task = asyncio.create_task(source.run(stop), name="dashboard source")
+                names = ", ".join(format_board(b) for b in boards)
+                allowed = ", ".join(format_board(b) for b in sorted(enabled)) or "none"
+                _announce(
+                    running.url,
+                    running.warning,
+                    f"{names} on {connector.label}; commands enabled for: {allowed}",
+                )
+                waiter = asyncio.create_task(stop.wait())
+                await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
+                waiter.cancel()
+                if commands is not None:
+                    await commands.close()
+                stop.set()
+                await task  # a failure that is not the link's propagates: exit 1
+    finally:
+        await client.close()
+        await connector.close()
+        if source is not None:
             source.cleanup()
     return EXIT_OK
 

@@ -22,10 +22,11 @@ from typing import Any, Final
 
 from starlette.applications import Starlette
 from starlette.requests import HTTPConnection, Request
-from starlette.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
+from starlette.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from bench.dashboard.api import Api
 from bench.dashboard.commands import DashboardCommands
 from bench.dashboard.hub import DashboardHub
 from bench.dashboard.protocol import (
@@ -40,15 +41,15 @@ from bench.dashboard.protocol import (
     View,
     parse_message,
 )
-from bench.dashboard.runs import DEFAULT_POINTS, RunsError, list_runs, load_run
 from bench.dashboard.security import TOKEN_COOKIE, TOKEN_PARAM, Guard
-from bench.mqtt.topics import TopicError, parse_board
 
 HELLO_TIMEOUT_S: Final = 10.0
 POLICY_VIOLATION: Final = 1008
+UNSUPPORTED_DATA: Final = 1003
+"""Close code for a binary frame: the protocol is JSON text messages."""
 STATIC: Final = resources.files("bench.dashboard") / "static"
 STATIC_FILES: Final[dict[str, str]] = {
-    "dashboard.js": "text/javascript",
+    **{f"{name}.js": "text/javascript" for name in ("main", "core", "plots", "live", "campaign", "runs")},
     "dashboard.css": "text/css",
     "vendor/uPlot.iife.min.js": "text/javascript",
     "vendor/uPlot.min.css": "text/css",
@@ -74,24 +75,34 @@ class DashboardApp:
         *,
         commands: DashboardCommands | None = None,
         runs_path: str | None = None,
+        report_dir: Path | None = None,
         on_startup: Sequence[Callable[[], Awaitable[None]]] = (),
     ) -> None:
         self.hub = hub
         self.guard = guard
         self.commands = commands
         self.runs_path = runs_path
+        self.runs_root = _runs_root(runs_path)
+        """The folder the runs viewer serves (the one of ``runs_path``, else where the dashboard started):
+        nothing outside it is read, or said to exist."""
         self.connections = 0
         self.port = guard.address.port
         """The port the server really listens on (set once bound, when the address said 0)."""
+        self.report_dir = report_dir.resolve() if report_dir is not None else None
+        """A campaign's results folder whose report ``/report/`` serves (None: no report here)."""
         self._startup = list(on_startup)
         self._tasks: list[asyncio.Task[None]] = []
+        api = Api(self)
         self.app = Starlette(
             routes=[
                 Route("/", self.index),
                 Route("/favicon.ico", lambda request: Response(status_code=204)),
                 Route("/static/{name:path}", self.static),
-                Route("/api/runs", self.api_runs),
-                Route("/api/run", self.api_run),
+                Route("/api/runs", api.runs),
+                Route("/api/run", api.run),
+                Route("/api/csv", api.csv),
+                Route("/api/live", api.live),
+                Route("/report/{path:path}", api.report),
                 WebSocketRoute("/ws", self.websocket),
             ],
             lifespan=self._lifespan,
@@ -108,13 +119,13 @@ class DashboardApp:
             await asyncio.gather(*self._tasks, return_exceptions=True)
 
     # --- checks -------------------------------------------------------------------------------------------
-    def _allowed(self, conn: HTTPConnection) -> bool:
+    def allowed(self, conn: HTTPConnection) -> bool:
         origin_ok = self.guard.origin_ok(conn.headers.get("origin"), conn.headers.get("host"), self.port)
         return origin_ok and self.guard.token_ok(conn.query_params, conn.cookies)
 
     # --- HTTP ----------------------------------------------------------------------------------------------
     async def index(self, request: Request) -> Response:
-        if not self._allowed(request):
+        if not self.allowed(request):
             return HTMLResponse(REFUSED_PAGE, status_code=403)
         if TOKEN_PARAM in request.query_params:
             response: Response = RedirectResponse("/", status_code=303)
@@ -123,7 +134,7 @@ class DashboardApp:
         return HTMLResponse((STATIC / "index.html").read_text(encoding="utf-8"))
 
     async def static(self, request: Request) -> Response:
-        if not self._allowed(request):
+        if not self.allowed(request):
             return Response("forbidden", status_code=403)
         name = request.path_params["name"]
         media = STATIC_FILES.get(name)
@@ -132,35 +143,9 @@ class DashboardApp:
         with resources.as_file(STATIC / name) as path:
             return FileResponse(Path(path), media_type=media)
 
-    async def api_runs(self, request: Request) -> Response:
-        if not self._allowed(request):
-            return JSONResponse({"error": "forbidden"}, status_code=403)
-        path = request.query_params.get("path") or self.runs_path
-        if not path:
-            return JSONResponse({"path": None, "kind": None, "runs": []})
-        try:
-            return JSONResponse(await asyncio.to_thread(list_runs, path))
-        except RunsError as exc:
-            return JSONResponse({"error": str(exc)}, status_code=400)
-
-    async def api_run(self, request: Request) -> Response:
-        if not self._allowed(request):
-            return JSONResponse({"error": "forbidden"}, status_code=403)
-        q = request.query_params
-        try:
-            db = q.get("db")
-            if not db:
-                raise RunsError("db is required (a run database path)")
-            run_id = _int(q.get("run"), "run")
-            board = parse_board(q["board"]) if q.get("board") else None
-            points = _int(q.get("points", str(DEFAULT_POINTS)), "points")
-            return JSONResponse(await asyncio.to_thread(load_run, db, run_id, board, points))
-        except (RunsError, TopicError) as exc:
-            return JSONResponse({"error": str(exc)}, status_code=400)
-
     # --- websocket -----------------------------------------------------------------------------------------
     async def websocket(self, ws: WebSocket) -> None:
-        if not self._allowed(ws):
+        if not self.allowed(ws):
             await ws.close(code=POLICY_VIOLATION)  # before accept: the handshake is answered 403
             return
         await ws.accept()
@@ -191,9 +176,23 @@ class _Connection:
         async with self._send_lock:
             await self.ws.send_text(text)
 
+    async def receive_text(self) -> str:
+        """The page's next text message; a binary frame closes the connection (1003): the protocol is JSON
+        text, and nothing but WebSocketDisconnect leaves here."""
+        message = await self.ws.receive()
+        if message["type"] == "websocket.disconnect":
+            raise WebSocketDisconnect(message.get("code", 1000))
+        text = message.get("text")
+        if text is None:
+            with contextlib.suppress(Exception):
+                await self.send({"type": "error", "message": "binary frames are not part of this protocol"})
+                await self.ws.close(code=UNSUPPORTED_DATA)
+            raise WebSocketDisconnect(UNSUPPORTED_DATA)
+        return str(text)
+
     async def run(self) -> None:
         try:
-            first = await asyncio.wait_for(self.ws.receive_text(), HELLO_TIMEOUT_S)
+            first = await asyncio.wait_for(self.receive_text(), HELLO_TIMEOUT_S)
             hello = parse_message(first)
             if not isinstance(hello, Hello):
                 raise ProtocolError("the first message must be a hello")
@@ -209,7 +208,7 @@ class _Connection:
         sender = asyncio.create_task(self._frames(builder), name=f"dashboard frames {self.tab}")
         try:
             while True:
-                text = await self.ws.receive_text()
+                text = await self.receive_text()
                 try:
                     message = parse_message(text)
                 except ProtocolError as exc:
@@ -258,21 +257,11 @@ class _Connection:
                     break
                 bt = builder.bucket_ticks
                 try:
-                    rows = await asyncio.to_thread(
-                        backfill.buckets, fill.key, bt, fill.first_k * bt, fill.end_k * bt
-                    )
+                    rows = await asyncio.to_thread(backfill.buckets, fill.key, bt, list(fill.parts))
                 except Exception as exc:  # the page then shows the range as a gap; the frames go on
                     log.warning("reading %s from the run database failed: %s", fill.key, exc)
                     continue
-                await self.send(
-                    {
-                        "type": "fill",
-                        "key": fill.key,
-                        "segment": fill.segment,
-                        "bucket_ticks": bt,
-                        "buckets": rows,
-                    }
-                )
+                await self.send({"type": "fill", "key": fill.key, "bucket_ticks": bt, "buckets": rows})
             due += FRAME_S
             now = loop.time()
             if due < now:
@@ -300,8 +289,9 @@ class _Connection:
         await self.commands.renew(self.tab)
 
 
-def _int(text: str | None, name: str) -> int:
-    try:
-        return int(text or "")
-    except ValueError:
-        raise RunsError(f"{name} must be an integer, got {text!r}") from None
+def _runs_root(runs_path: str | None) -> Path:
+    """The folder the viewer serves: ``--runs``' folder (a database's own folder), else the working one."""
+    if runs_path:
+        given = Path(runs_path).expanduser().resolve()
+        return given if given.is_dir() else given.parent
+    return Path.cwd().resolve()

@@ -90,15 +90,18 @@ def _wire(out: np.ndarray) -> list[list[float]]:
 
 def bucket_sql(bucket_ticks: int) -> str:
     """The same buckets from a run database's samples table (named parameters ``run``, ``board``, ``t0``
-    and ``t1``, the end tick exclusive), one row per non-empty bucket in :data:`BUCKET_FIELDS` order, k
-    ascending. The last setpoint and mode of a bucket are read from its last sample (found by primary key)."""
+    and ``t1``, the end tick exclusive, and ``off``, the board's timeline offset: buckets are numbered on
+    timeline ticks, ``tick + off``, and ``t0``/``t1`` are timeline ticks too), one row per non-empty bucket
+    in :data:`BUCKET_FIELDS` order, k ascending. The last setpoint and mode of a bucket are read from its
+    last sample (found by primary key)."""
     b = int(bucket_ticks)
     if b < 1:
         raise ValueError(f"bucket_ticks must be >= 1, got {bucket_ticks}")
     return (
-        f"WITH b AS (SELECT tick / {b} AS k, COUNT(*) AS n, MIN(position_mm) AS p0, MAX(position_mm) AS p1, "
-        "MIN(force_n) AS f0, MAX(force_n) AS f1, MIN(pwm) AS w0, MAX(pwm) AS w1, MAX(tick) AS last "
-        "FROM samples WHERE run_id = :run AND board = :board AND tick >= :t0 AND tick < :t1 GROUP BY k) "
+        f"WITH b AS (SELECT (tick + :off) / {b} AS k, COUNT(*) AS n, MIN(position_mm) AS p0, "
+        "MAX(position_mm) AS p1, MIN(force_n) AS f0, MAX(force_n) AS f1, MIN(pwm) AS w0, MAX(pwm) AS w1, "
+        "MAX(tick) AS last FROM samples WHERE run_id = :run AND board = :board AND tick >= :t0 - :off "
+        "AND tick < :t1 - :off GROUP BY k) "
         "SELECT b.k, b.n, b.p0, b.p1, b.f0, b.f1, b.w0, b.w1, s.setpoint, s.mode FROM b JOIN samples s "
         "ON s.run_id = :run AND s.board = :board AND s.tick = b.last ORDER BY b.k"
     )

@@ -19,7 +19,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Final, Protocol
 
-from bench.dashboard.buffers import GAP_DROPPED, GAP_LINK, BoardBuffer
+from bench.dashboard.buffers import GAP_DROPPED, GAP_LINK, GAP_UNRECORDED, BoardBuffer
+from bench.dashboard.decimate import FAULTS, MODE
 from bench.mqtt.topics import format_board
 from bench.records import Gap, Record, RunEvent, TelemetrySample
 from protocol.constants import TICK_PERIOD_S
@@ -41,8 +42,11 @@ STALE_S: Final = 1.0
 class Backfill(Protocol):
     """Where a page's missed buckets older than the buffer come from: the run database of the session."""
 
-    def buckets(self, key: str, bucket_ticks: int, first_tick: int, end_tick: int) -> list[list[float]]:
-        """Buckets of ``key``'s samples with ``first_tick <= tick < end_tick`` (called in a worker thread)."""
+    def buckets(
+        self, key: str, bucket_ticks: int, parts: list[tuple[int, int, int, int]]
+    ) -> list[list[float]]:
+        """Buckets of ``key``'s samples in ``parts``: (session, timeline offset, first timeline tick, end
+        timeline tick) of each timeline segment the range crosses (called in a worker thread)."""
         ...
 
 
@@ -80,6 +84,14 @@ class DashboardHub:
         self.title = title
         self.status: dict[str, Any] = {}
         """What the source says about itself (shown in the page's header)."""
+        self.link: dict[str, Any] = {"state": "up"}
+        """The source's link to its boards: ``state`` up or down, and while down since when (``since``, Unix
+        s), why (``error``), the reconnect ``attempt`` and when the next one is due (``retry_at``)."""
+        self.session = 0
+        """The source's current recording (a run id of its run database): samples carry it into their
+        timeline segment, so a page's missed range is read from the run that holds it."""
+        self.panel: Any = None
+        """A campaign's progress (:class:`bench.dashboard.campaign.CampaignPanel`), when one runs here."""
         self._clock = clock
         self._lock = threading.Lock()
         self._boards: dict[str, BoardBuffer] = {}
@@ -126,21 +138,47 @@ class DashboardHub:
                 return
             if gap is not None:
                 self._gap(buffer, gap.first_tick, gap.last_tick, gap.link_lost, gap.dropped)
-            buffer.append(row)
+            buffer.append(row, self.session)
 
     def add_gap(self, key: str, first_tick: int, last_tick: int, link_lost: int, dropped: int = 0) -> None:
-        """A gap no sample carries (a run's window ended without its last samples)."""
+        """A gap no sample carries (a run's window ended without its last samples); device ticks."""
         with self._lock:
             buffer = self._board(key)
             if buffer is not None:
                 self._gap(buffer, first_tick, last_tick, link_lost, dropped)
 
     def add_unrecorded(self, key: str, first_tick: int, last_tick: int, lost: int) -> None:
-        """Samples this host never received (MQTT lost them): drawn as a gap and counted."""
+        """Samples this host never received (MQTT lost them), device ticks: drawn as a gap and counted."""
         with self._lock:
             buffer = self._board(key)
             if buffer is not None and lost > 0:
-                buffer.add_gap(first_tick, last_tick, lost, "unrecorded")
+                buffer.add_gap(
+                    buffer.to_timeline(first_tick), buffer.to_timeline(last_tick), lost, GAP_UNRECORDED
+                )
+
+    def link_down(self, error: str, *, attempt: int = 0, retry_at: float | None = None) -> None:
+        """The source lost its boards (the link went away, or a reconnect failed): every board's next
+        sample ends an outage, and pages say why and when the next attempt is."""
+        with self._lock:
+            if self.link.get("state") != "down":
+                self.link = {
+                    "state": "down",
+                    "since": self._clock(),
+                    "outages": self.link.get("outages", 0) + 1,
+                }
+                for buffer in self._boards.values():
+                    buffer.link_down()
+            self.link = {**self.link, "error": error, "attempt": attempt, "retry_at": retry_at}
+
+    def link_up(self, session: int = 0) -> None:
+        """The source has its boards again; ``session`` is the recording its samples now go to."""
+        with self._lock:
+            outages = self.link.get("outages", 0)
+            down = self.link.get("since") if self.link.get("state") == "down" else None
+            self.link = {"state": "up", "outages": outages, "up_since": self._clock()}
+            if down is not None:
+                self.link["last_outage_s"] = round(self._clock() - down, 3)
+            self.session = session
 
     def add_event(self, body: Mapping[str, Any]) -> None:
         with self._lock:
@@ -160,11 +198,13 @@ class DashboardHub:
             if len(self._boards) >= MAX_BOARDS:
                 self.refused_boards += 1
                 return None
-            buffer = self._boards[key] = BoardBuffer(self.capacity)
+            buffer = self._boards[key] = BoardBuffer(self.capacity, self.tick_s)
         return buffer
 
     @staticmethod
     def _gap(buffer: BoardBuffer, first: int, last: int, link_lost: int, dropped: int) -> None:
+        """A gap in device ticks of the board's current segment."""
+        first, last = buffer.to_timeline(first), buffer.to_timeline(last)
         if link_lost:
             buffer.add_gap(first, last, link_lost, GAP_LINK)
         if dropped:
@@ -184,6 +224,13 @@ class DashboardHub:
 
     def now(self) -> float:
         return self._clock()
+
+    def last_mode_and_faults(self, key: str) -> tuple[int | None, int | None]:
+        """The MODE and FAULTS of board ``key``'s newest sample (None, None before one)."""
+        with self._lock:
+            buffer = self._boards.get(key)
+            row = None if buffer is None else buffer.last_row
+            return (None, None) if row is None else (int(row[MODE]), int(row[FAULTS]))
 
     def board_keys(self) -> list[str]:
         with self._lock:

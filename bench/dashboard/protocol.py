@@ -44,8 +44,21 @@ from typing import Any, Final
 import numpy as np
 
 from bench.dashboard.buffers import GAP_UNRECORDED, BoardBuffer
-from bench.dashboard.decimate import RX, TICK, bucket_ticks_for, buckets
+from bench.dashboard.decimate import (
+    FAULTS,
+    FORCE,
+    MODE,
+    POSITION,
+    PWM,
+    RX,
+    SETPOINT,
+    STATUS,
+    TICK,
+    bucket_ticks_for,
+    buckets,
+)
 from bench.dashboard.hub import STALE_S, DashboardHub
+from bench.dashboard.meaning import welcome_tables
 from bench.mqtt.sink import mode_name
 from protocol.constants import FaultBit
 
@@ -85,7 +98,11 @@ class View:
 @dataclass(frozen=True, slots=True)
 class Cursor:
     tick: int
-    segment: int
+    """The last timeline tick the page drew of the board."""
+    device_tick: int | None = None
+    """That sample's device tick, and when the host received it (Unix s): a restarted server continues the
+    page's timeline from them (:meth:`bench.dashboard.buffers.BoardBuffer.anchor`)."""
+    rx_s: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,6 +148,8 @@ def parse_message(text: str | bytes) -> ClientMessage:
         body = json.loads(text)
     except ValueError as exc:
         raise ProtocolError(f"not JSON: {exc}") from None
+    except RecursionError:  # nested deeper than the parser goes: no message of this protocol is
+        raise ProtocolError("JSON nested too deep for a message of this protocol") from None
     if not isinstance(body, dict):
         raise ProtocolError("a message is a JSON object")
     kind = body.get("type")
@@ -183,10 +202,16 @@ def _hello(body: Mapping[str, Any]) -> Hello:
     for key, cursor in raw.items():
         if not isinstance(cursor, dict):
             raise ProtocolError(f"cursor of {key!r} must be an object")
-        tick, segment = cursor.get("tick"), cursor.get("segment")
-        if not _is_int(tick) or not _is_int(segment) or tick < 0 or segment < 0:
-            raise ProtocolError(f"cursor of {key!r} needs integer tick and segment >= 0")
-        cursors[str(key)] = Cursor(tick, segment)
+        tick, device, rx_ms = cursor.get("tick"), cursor.get("device_tick"), cursor.get("rx_ms")
+        if not _is_int(tick) or tick < 0:
+            raise ProtocolError(f"cursor of {key!r} needs an integer tick >= 0")
+        if device is not None and (not _is_int(device) or device < 0):
+            raise ProtocolError(f"cursor of {key!r}: device_tick must be an integer >= 0")
+        if rx_ms is not None and (isinstance(rx_ms, bool) or not isinstance(rx_ms, int | float)):
+            raise ProtocolError(f"cursor of {key!r}: rx_ms must be a number")
+        if rx_ms is not None and not math.isfinite(rx_ms):
+            raise ProtocolError(f"cursor of {key!r}: rx_ms must be finite")
+        cursors[str(key)] = Cursor(tick, device, None if rx_ms is None else rx_ms / 1000.0)
     acks = body.get("acks", False)
     if not isinstance(acks, bool):
         raise ProtocolError("acks must be true or false")
@@ -211,20 +236,21 @@ def _is_int(value: Any) -> bool:
 
 @dataclass(frozen=True, slots=True)
 class FillRequest:
-    """Buckets ``first_k <= k < end_k`` of board ``key`` (segment ``segment``) to read from the store."""
+    """Buckets ``first_k <= k < end_k`` of board ``key`` to read from the store: ``parts`` are the
+    (session, timeline offset, first tick, end tick) of each timeline segment the range crosses."""
 
     key: str
-    segment: int
     first_k: int
     end_k: int
+    parts: tuple[tuple[int, int, int, int], ...]
 
 
 @dataclass(slots=True)
 class _BoardCursor:
-    segment: int
     next_k: int
     raw_next: int
     gap_next: int
+    segments_sent: int = 0
 
 
 @dataclass
@@ -237,6 +263,7 @@ class FrameBuilder:
     cursors: Mapping[str, Cursor] = field(default_factory=dict)
     seq: int = 0
     event_next: int = 0
+    panel_version: int = -1
     _boards: dict[str, _BoardCursor] = field(default_factory=dict)
     bucket_ticks: int = field(init=False)
     window_ticks: int = field(init=False)
@@ -267,6 +294,8 @@ class FrameBuilder:
             "stale_s": STALE_S,
             "buffer_s": self.hub.buffer_s,
             "title": self.hub.title,
+            "time_ms": round(self.hub.now() * 1000.0, 1),
+            **welcome_tables(),
             **extra,
         }
 
@@ -280,6 +309,7 @@ class FrameBuilder:
                 if buffer.last_tick is None:
                     continue
                 boards[key] = self._board(key, buffer, now, fills)
+            link = dict(self.hub.link)
         events, self.event_next = self.hub.events_from(self.event_next)
         self.seq += 1
         message: dict[str, Any] = {
@@ -289,16 +319,20 @@ class FrameBuilder:
             "bucket_ticks": self.bucket_ticks,
             "boards": boards,
             "status": self.hub.status,
+            "link": link,
         }
         if events:
             message["events"] = events
+        panel = self.hub.panel
+        if panel is not None and panel.version != self.panel_version:
+            message["panel"], self.panel_version = panel.snapshot()
         return message, fills
 
     # --- one board ---------------------------------------------------------------------------------------
     def _board(self, key: str, buffer: BoardBuffer, now: float, fills: list[FillRequest]) -> dict[str, Any]:
-        out: dict[str, Any] = {"segment": buffer.segment}
+        out: dict[str, Any] = {}
         cursor = self._boards.get(key)
-        if cursor is None or cursor.segment != buffer.segment:
+        if cursor is None:
             cursor = self._start(key, buffer, out, fills)
             self._boards[key] = cursor
         bt = self.bucket_ticks
@@ -310,8 +344,9 @@ class FrameBuilder:
             assert first_held is not None
             if cursor.next_k * bt < first_held and self._can_fill(buffer):
                 # this connection fell further behind than the buffer holds: the store has the rest
-                fills.append(FillRequest(key, buffer.segment, cursor.next_k, first_held // bt + 1))
-                cursor.next_k = first_held // bt + 1
+                end_k = first_held // bt + 1
+                fills.append(self._fill(key, buffer, cursor.next_k, end_k))
+                cursor.next_k = end_k
             new = buckets(buffer.live, bt, cursor.next_k, current_k)
             if new:
                 out["buckets"] = new
@@ -324,37 +359,53 @@ class FrameBuilder:
         if gaps:
             out.setdefault("gaps", []).extend(g.wire() for g in gaps)
         cursor.gap_next = buffer.gap_count
+        if len(buffer.segments) != cursor.segments_sent or "reset" in out:
+            out["timeline"] = [s.wire() for s in buffer.segments]
+            cursor.segments_sent = len(buffer.segments)
         out["state"] = _state(buffer, now)
         return out
+
+    def _fill(self, key: str, buffer: BoardBuffer, first_k: int, end_k: int) -> FillRequest:
+        bt = self.bucket_ticks
+        parts = tuple(
+            (segment.session, segment.offset, lo, hi)
+            for segment, lo, hi in buffer.segments_between(first_k * bt, end_k * bt)
+        )
+        return FillRequest(key, first_k, end_k, parts)
 
     def _can_fill(self, buffer: BoardBuffer) -> bool:
         """The store can give what the buffer no longer holds: there is one, and samples did scroll out."""
         return (
             self.hub.backfill is not None
-            and buffer.segment_first_tick is not None
+            and buffer.first_recorded_tick is not None
             and buffer.first_tick is not None
-            and buffer.first_tick > buffer.segment_first_tick
+            and buffer.first_tick > buffer.first_recorded_tick
         )
 
     def _start(
         self, key: str, buffer: BoardBuffer, out: dict[str, Any], fills: list[FillRequest]
     ) -> _BoardCursor:
         """A board's first frame on this connection: fresh, or resumed from the page's cursor."""
+        cursor = self.cursors.get(key)
+        self.cursors = {k: v for k, v in self.cursors.items() if k != key}  # used once
+        same_server = self.epoch == self.hub.epoch
+        if cursor is not None and not same_server and cursor.device_tick is not None:
+            # a page of an earlier server: this one continues its timeline, if no page has this board yet
+            buffer.anchor(cursor.tick, cursor.device_tick, cursor.rx_s or math.nan)
+        buffer.anchored = True
         bt = self.bucket_ticks
         last, first_held = buffer.last_tick, buffer.first_tick
         assert last is not None and first_held is not None
         current_k = last // bt
         window_k = max(0, (last - self.window_ticks) // bt)
         period = buffer.period_ticks
-        cursor = self.cursors.get(key)
-        self.cursors = {k: v for k, v in self.cursors.items() if k != key}  # used once
         gap_next = 0
         resume: int | None = None  # the page's last tick, when it resumes
-        if cursor is not None and self.epoch == self.hub.epoch and cursor.segment == buffer.segment:
+        if cursor is not None and same_server:
             if cursor.tick <= last:
                 resume = cursor.tick
-        elif cursor is not None and self.epoch != self.hub.epoch:
-            first_recorded = buffer.segment_first_tick
+        elif cursor is not None:
+            first_recorded = buffer.first_recorded_tick
             if first_recorded is not None and cursor.tick < last:
                 resume = cursor.tick
                 if first_recorded > cursor.tick + period:
@@ -366,22 +417,22 @@ class FrameBuilder:
             raw_next = buffer.index_at_or_after_tick(current_k * bt)
         else:
             next_k = max(window_k, resume // bt)
-            if self.epoch != self.hub.epoch:
+            if not same_server:
                 next_k = max(next_k, resume // bt + 1)  # this server has nothing of the page's last bucket
             raw_next = buffer.index_at_or_after_tick(max(resume + 1, current_k * bt))
-            gap_next = next((g.index for g in buffer.gaps if g.first_tick > resume), buffer.gap_count)
+            gap_next = next((g.index for g in buffer.gaps if g.last_tick > resume), buffer.gap_count)
         if next_k * bt < first_held:
             if self._can_fill(buffer):
                 end_k = min(current_k, first_held // bt + 1)
                 if end_k > next_k:
-                    fills.append(FillRequest(key, buffer.segment, next_k, end_k))
+                    fills.append(self._fill(key, buffer, next_k, end_k))
                 next_k = max(next_k, end_k)
-            elif resume is not None and self.epoch == self.hub.epoch and first_held > resume + period:
+            elif resume is not None and same_server and first_held > resume + period:
                 lost = (first_held - resume) // period - 1
                 out.setdefault("gaps", []).append(
                     [resume + period, first_held - period, lost, GAP_UNAVAILABLE]
                 )
-        return _BoardCursor(buffer.segment, next_k, raw_next, gap_next)
+        return _BoardCursor(next_k, raw_next, gap_next)
 
 
 def _raw_wire(rows: np.ndarray) -> list[list[float]]:
@@ -395,18 +446,21 @@ def _state(buffer: BoardBuffer, now: float) -> dict[str, Any]:
     row = buffer.last_row
     assert row is not None
     age = now - buffer.last_rx_s
-    mode = int(row[6])
+    mode = int(row[MODE])
+    faults = int(row[FAULTS])
     state: dict[str, Any] = {
         "tick": int(row[TICK]),
+        "device_tick": int(row[TICK]) - buffer.timeline_offset,
+        "rx_ms": round(buffer.last_rx_s * 1000.0, 1),
         "mode": mode_name(mode),
         "mode_code": mode,
-        "position_mm": round(float(row[2]), 3),
-        "force_n": round(float(row[3]), 3),
-        "pwm": int(row[4]),
-        "setpoint": round(float(row[5]), 3),
-        "status": int(row[7]),
-        "faults": int(row[8]),
-        "fault_names": [f.name for f in FaultBit if f & int(row[8])],
+        "position_mm": round(float(row[POSITION]), 3),
+        "force_n": round(float(row[FORCE]), 3),
+        "pwm": int(row[PWM]),
+        "setpoint": round(float(row[SETPOINT]), 3),
+        "status": int(row[STATUS]),
+        "faults": faults,
+        "fault_names": [f.name for f in FaultBit if f & faults],
         "age_s": round(age, 3),
         "stale": age > STALE_S,
         "period_ticks": buffer.period_ticks,

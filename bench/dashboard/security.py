@@ -10,15 +10,20 @@ origin. The server binds to loopback unless told otherwise, and says so loudly w
 from __future__ import annotations
 
 import ipaddress
+import os
 import secrets
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Final
 from urllib.parse import urlsplit
 
 TOKEN_ENV: Final = "PNEUMO_DASHBOARD_TOKEN"
-"""Environment variable that sets the session token (a server restarted with the same token lets open tabs
-resume); by default a new random token per server."""
+"""Environment variable that sets the session token; it wins over the token file."""
+TOKEN_FILE_NAME: Final = "dashboard.token"
+"""The token a dashboard reuses at every start (in :func:`default_token_file`'s folder, mode 0600), so a tab
+left open finds a restarted server: same address, same token, its cookie still good."""
 TOKEN_COOKIE: Final = "pneumo_dashboard_token"
 TOKEN_PARAM: Final = "token"
 MIN_TOKEN_CHARS: Final = 16
@@ -93,6 +98,55 @@ def exposure_warning(address: HttpAddress) -> str | None:
 
 def new_token() -> str:
     return secrets.token_urlsafe(24)
+
+
+def default_token_file() -> Path:
+    """``$XDG_CONFIG_HOME/pneumo-hil/dashboard.token``, else ``~/.config/pneumo-hil/dashboard.token``."""
+    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    return Path(base) / "pneumo-hil" / TOKEN_FILE_NAME
+
+
+def persisted_token(path: Path) -> str:
+    """The token in ``path``, or a new one written there (the folder 0700, the file 0600, created
+    exclusively). Refuses (AddressError, a usage error) a file others may read or that holds no token."""
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        return _create_token_file(path)
+    except OSError as exc:
+        raise AddressError(f"token file {path}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise AddressError(f"token file {path} is not a regular file")
+    if info.st_mode & 0o077:
+        raise AddressError(
+            f"token file {path} may be read by others (mode {stat.S_IMODE(info.st_mode):04o}): anyone who "
+            f"reads it can watch and command the boards; chmod 600 {path}, or remove it for a new token"
+        )
+    try:
+        text = path.read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise AddressError(f"token file {path}: cannot read it ({exc})") from None
+    try:
+        return check_token(text)
+    except AddressError:
+        raise AddressError(
+            f"token file {path} holds no valid token (at least {MIN_TOKEN_CHARS} letters, digits, '-' or "
+            "'_'); remove it for a new one"
+        ) from None
+
+
+def _create_token_file(path: Path) -> str:
+    token = new_token()
+    try:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:  # another dashboard started at the same moment: use its token
+        return persisted_token(path)
+    except OSError as exc:
+        raise AddressError(f"cannot create the token file {path}: {exc.strerror or exc}") from None
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(token + "\n")
+    return token
 
 
 def check_token(token: str) -> str:

@@ -27,11 +27,11 @@ def export_run_csv(store: RunStore, run_id: int, out_dir: Path) -> list[Path]:
     with samples_path.open("w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(SAMPLE_COLUMNS)
-        writer.writerows(_csv_row(sample) for sample in store.iter_samples(run_id))
+        writer.writerows(csv_row(sample) for sample in store.iter_samples(run_id))
     with gaps_path.open("w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(GAP_COLUMNS)
-        writer.writerows(_csv_row(gap) for gap in store.gaps(run_id))
+        writer.writerows(csv_row(gap) for gap in store.gaps(run_id))
     meta = asdict(info)
     meta["interrupted"] = info.status == "started"
     meta["samples"] = store.sample_count(run_id)
@@ -40,7 +40,7 @@ def export_run_csv(store: RunStore, run_id: int, out_dir: Path) -> list[Path]:
     return [samples_path, gaps_path, meta_path]
 
 
-def _csv_row(record: tuple[object, ...]) -> list[object]:
+def csv_row(record: tuple[object, ...]) -> list[object]:
     """A stored row's values: floats in full precision (``repr``), a missing value as an empty cell."""
     return ["" if v is None else repr(v) if isinstance(v, float) else v for v in record]
 

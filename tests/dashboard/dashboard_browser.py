@@ -110,19 +110,85 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
-class DashboardProcess:
-    """``pneumo-bench dashboard`` as its own process (stopped with SIGTERM, as Ctrl-C would)."""
+class EmulatorProcess:
+    """A built-in emulator as its own process on a stable ``--link`` symlink, which a test may kill (SIGKILL,
+    as a crash or an unplugged adapter would end it) and start again on the same link."""
 
-    def __init__(self, args: list[str], token: str, port: int) -> None:
+    def __init__(self, link: Path, boards: int, seed: int = 3) -> None:
+        self.link = link
+        self.boards = boards
+        self.seed = seed
+        self.process: subprocess.Popen[str] | None = None
+        self.info: dict[str, Any] = {}
+
+    def start(self) -> EmulatorProcess:
+        from bench.launcher import emulator_argv, emulator_env
+
+        argv = emulator_argv(plant="nonlinear", boards=self.boards, seed=self.seed, speed=1.0,
+                             extra_args=("--link", str(self.link)))  # fmt: skip
+        self.process = subprocess.Popen(
+            argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=emulator_env()
+        )
+        assert self.process.stdout is not None
+        line = self.process.stdout.readline()
+        if not line:
+            raise RuntimeError(
+                f"the emulator exited with {self.process.wait()} before printing its endpoints"
+            )
+        self.info = json.loads(line)
+        return self
+
+    @property
+    def addresses(self) -> list[int]:
+        return [int(b, 0) if isinstance(b, str) else int(b) for b in self.info["boards"]]
+
+    def kill(self) -> None:
+        process, self.process = self.process, None
+        if process is not None:
+            process.kill()
+            process.wait()
+
+    def stop(self) -> None:
+        process, self.process = self.process, None
+        if process is None:
+            return
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+class DashboardProcess:
+    """``pneumo-bench dashboard`` as its own process (stopped with SIGTERM, as Ctrl-C would). Its token lives
+    in ``token_file`` (the dashboard creates it, mode 0600, and reuses it when started again); or, given
+    ``token``, in the environment."""
+
+    def __init__(self, args: list[str], token: str | None, port: int, token_file: Path | None = None) -> None:
         self.args = args
         self.token = token
         self.port = port
+        self.token_file = token_file
         self.process: subprocess.Popen[str] | None = None
         self.url = ""
 
     def start(self) -> DashboardProcess:
-        env = {**_environ(), "PNEUMO_DASHBOARD_TOKEN": self.token, "PYTHONPATH": str(REPO)}
-        argv = [sys.executable, "-m", "bench", "dashboard", "--http", f"127.0.0.1:{self.port}", *self.args]
+        env = {**_environ(), "PYTHONPATH": str(REPO)}
+        env.pop("PNEUMO_DASHBOARD_TOKEN", None)
+        if self.token is not None:
+            env["PNEUMO_DASHBOARD_TOKEN"] = self.token
+        extra = ["--token-file", str(self.token_file)] if self.token_file is not None else []
+        argv = [
+            sys.executable,
+            "-m",
+            "bench",
+            "dashboard",
+            "--http",
+            f"127.0.0.1:{self.port}",
+            *extra,
+            *self.args,
+        ]
         self.process = subprocess.Popen(
             argv, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )

@@ -1,5 +1,6 @@
 """``campaign run --dashboard``: the campaign process serves the page; the hub is one more view of the
-campaign's record stream and holds every sample its run database holds."""
+campaign's record stream and holds every sample its run database holds, the valve calibration's included;
+the campaign panel follows the plan to the scorecard."""
 
 from __future__ import annotations
 
@@ -27,13 +28,14 @@ plant = "linear"
 registers = { FORCE_LIMIT = 0 }
 [columns.experiment]
 plant = "nonlinear"
+calibrate_valves = true
 [device]
 CONTROL_LAW = "offset_free"
 WATCHDOG_MS = 500
 [[experiment]]
 name = "pstep"
 kind = "position_step"
-columns = ["simulation"]
+columns = ["simulation", "experiment"]
 start_mm = 100.0
 target_mm = 150.0
 pre_s = 0.5
@@ -48,7 +50,9 @@ async def test_a_campaign_serves_its_own_dashboard_while_it_runs(tmp_path: Path,
     spec = load_campaign(path)
     results = ResultsDir.create(tmp_path / "out", spec, None)
     stream = RecordStream()
-    dashboard = await CampaignDashboard.start("127.0.0.1:0", stream, spec.name, results.root)
+    dashboard = await CampaignDashboard.start(
+        "127.0.0.1:0", stream, spec, results, token_file=tmp_path / "token"
+    )
     url = dashboard.running.url
     assert capsys.readouterr().err.strip() == f"dashboard: {url}"
     base, query = url.split("/?")
@@ -65,34 +69,53 @@ async def test_a_campaign_serves_its_own_dashboard_while_it_runs(tmp_path: Path,
 
     watcher = asyncio.create_task(watch())
     try:
-        result = await run_campaign(spec, results, stream=stream)
+        result = await run_campaign(spec, results, stream=stream, progress=dashboard.progress(spec))
         await asyncio.wait_for(watcher, 10.0)
+        await dashboard.finish(result)
         async with httpx2.AsyncClient() as http:
             page = await http.get(url, follow_redirects=True)
             runs = await http.get(f"{base}/api/runs")  # the cookie: the results folder is open there
+            report = await http.get(f"{base}/report/report.html")
+            outside = await http.get(f"{base}/report/../c.toml")
+        panel, _ = dashboard.panel.snapshot()
     finally:
         watcher.cancel()
         await dashboard.close()
-    assert result.runs_done == 1 and not result.failures
-    assert page.status_code == 200 and "dashboard.js" in page.text
-    assert [r["label"] for r in runs.json()["runs"]] == ["simulation/pstep/r1"]
+    assert result.runs_done == 2 and not result.failures
+    assert page.status_code == 200 and "main.js" in page.text
+    labels = [r["label"] for r in runs.json()["runs"]]
+    assert labels == ["experiment/pstep/r1", "simulation/pstep/r1", "experiment/valve_calibration"]
+    assert report.status_code == 200 and "Campaign dashshort" in report.text and outside.status_code == 404
     events = [e["event"] for f in frames for e in f.get("events", [])]
     assert events[-3:] == ["experiment_started", "experiment_finished", "campaign_finished"]
     assert frames[0]["type"] == "welcome" and frames[0]["commands"] == {"enabled": []}
-    (run,) = spec.runs()
+    # the panel: both runs done with the report's line for each, the scorecard of summary.json
+    assert panel["state"] == "finished" and panel["counts"] == {"completed": 2}
+    assert [r["key"] for r in panel["runs"]] == ["simulation/pstep/r1", "experiment/pstep/r1"]
+    assert all(r["verdict"] in ("ok", "FAIL") and "rise" in r["summary"] for r in panel["runs"])
+    assert all(r["figures"]["rise_s"] > 0 for r in panel["runs"])
+    summary = json.loads(results.root.joinpath("summary.json").read_text())
+    assert panel["result"]["scorecard"]["counts"] == summary["scorecard"]
+    assert panel["result"]["files"]["html"] == "/report/report.html"
+    assert any("calibrating the valves" in e["text"] for e in panel["log"])
+    # the valve calibration's samples reached the page (stored first, in their own database)
+    (calibration_db,) = results.root.glob("calibration-experiment.*.db")
+    with RunStore.open(calibration_db) as store:
+        (info,) = store.runs()
+        assert info.status == "completed" and info.experiment == "valve_calibration"
+        calibrated = [s.tick for s in store.samples(info.run_id)]
+    assert len(calibrated) > 500
+    run = next(r for r in spec.runs() if r.column == "experiment")
     with RunStore.open(results.db_path(run)) as store:
         (info,) = store.runs()
         logged = [s.tick for s in store.samples(info.run_id)]
     with dashboard.hub.locked() as boards:
-        held = [int(t) for t in boards["0x10"].live[:, 0]]
-    assert len(logged) >= 100 and held == logged  # the view holds exactly what the store holds
+        buffer = boards["0x10"]
+        held = [int(t) - buffer.timeline_offset for t in buffer.live[:, 0]]
+    assert len(logged) >= 100 and held[-len(logged) :] == logged  # the view holds what the store holds
     board_frames = [f["boards"]["0x10"] for f in frames if f["type"] == "frame" and "0x10" in f["boards"]]
-    raw = {int(row[0]) for b in board_frames for row in b.get("raw", [])}
-    bt = frames[0]["bucket_ticks"]
-    buckets = {row[0]: row[1] for b in board_frames for row in b.get("buckets", [])}
-    # samples recorded before the page connected came as buckets, the later ones raw as well
-    before = [t for t in logged if t not in raw]
-    assert before and all(t // bt in buckets for t in before)
-    for k, n in buckets.items():
-        assert n == sum(1 for t in logged if t // bt == k)
-    assert raw <= set(logged) and max(raw) == logged[-1]
+    offset = buffer.timeline_offset
+    raw = {int(row[0]) - offset for b in board_frames for row in b.get("raw", [])}
+    assert set(logged) <= raw and max(raw) == logged[-1]  # every sample of the run reached the page
+    panels = [f["panel"] for f in frames if "panel" in f]
+    assert any(p["current"] and p["current"]["key"] == "experiment/pstep/r1" for p in panels)

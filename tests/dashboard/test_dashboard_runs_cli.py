@@ -22,7 +22,17 @@ from bench.records import Gap
 from bench.store import RunStore, SampleWriter, run_metadata
 
 
-def write_run(path: Path, key: str, ticks: range, scale: float = 1.0, gap_at: int | None = None) -> None:
+def write_run(
+    path: Path,
+    key: str,
+    ticks: range,
+    scale: float = 1.0,
+    gap_at: int | None = None,
+    board: int = 0x10,
+    step_at: int | None = None,
+) -> None:
+    """A run of ``board`` over ``ticks`` (position = scale * tick; the setpoint steps from 120 to 150 at
+    ``step_at``), with 5 samples lost at ``gap_at``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     store = RunStore.create(path)
     run_id = store.start_run("position_step", run_metadata(port="x", boards={}, extra={"run": {"key": key}}),
@@ -32,9 +42,11 @@ def write_run(path: Path, key: str, ticks: range, scale: float = 1.0, gap_at: in
     for tick in ticks:
         if gap_at is not None and gap_at <= tick < gap_at + 5:
             continue
-        s = sample(tick)._replace(position_mm=scale * tick)
+        s = sample(tick, board)._replace(position_mm=scale * tick)
+        if step_at is not None and tick >= step_at:
+            s = s._replace(setpoint=150.0)
         if gap_at is not None and tick == gap_at + 5:
-            s = s._replace(gap=Gap(0x10, gap_at, gap_at + 4, 5, 0))
+            s = s._replace(gap=Gap(board, gap_at, gap_at + 4, 5, 0))
         recorder.offer(s)
     writer.close()
     store.finish_run(run_id, "completed")
@@ -87,7 +99,7 @@ def test_the_viewer_refuses_what_is_not_a_run(results: Path, tmp_path: Path) -> 
         load_run(db, 1, 0x11)
 
 
-def test_the_runs_api_needs_the_token_and_answers_errors_as_400(results: Path) -> None:
+def test_the_runs_api_needs_the_token_and_answers_errors_as_4xx(results: Path) -> None:
     app = make_app(DashboardHub(), runs=str(results))
     with client(app) as c:
         assert c.get("/api/runs").status_code == 403
@@ -101,7 +113,7 @@ def test_the_runs_api_needs_the_token_and_answers_errors_as_400(results: Path) -
         bad = c.get("/api/run", params={"token": TOKEN, "db": run["db"], "run": "x"})
         assert bad.status_code == 400 and "run must be an integer" in bad.json()["error"]
         missing = c.get("/api/runs", params={"token": TOKEN, "path": "/no/such/place"})
-        assert missing.status_code == 400
+        assert missing.status_code == 404  # outside the viewer's folder: as if it did not exist
 
 
 def test_mqtt_batches_lost_in_flight_are_an_unrecorded_gap_and_link_losses_a_link_gap() -> None:

@@ -52,7 +52,7 @@ def test_a_frame_carries_buckets_of_the_window_raw_samples_and_the_state() -> No
         )
         frame = frames_until(ws, has_board)[-1]
         board = frame["boards"]["0x10"]
-        assert board["reset"] is True and board["segment"] == 0
+        assert board["reset"] is True and board["timeline"] == [[0, 0]]
         assert [b[0] for b in board["buckets"]] == list(range(0, 99))  # 99 is the current bucket: raw only
         assert all(b[1] == 10 for b in board["buckets"])
         assert [r[0] for r in board["raw"]] == list(range(990, 1000))
@@ -99,7 +99,8 @@ def test_resume_fills_from_the_run_database_what_scrolled_out_of_the_buffer(tmp_
     stream = RecordStream()
     stream.subscribe(hub.on_record)
     recorder = RunRecorder(writer, stream)
-    hub.backfill = StoreBackfill(path, run_id)
+    hub.backfill = StoreBackfill(path)
+    hub.link_up(session=run_id)
     for tick in range(1000):
         recorder.offer(sample(tick))
     writer.flush()  # what scrolled out of a buffer of seconds was committed long ago (every 0.2 s)
@@ -115,7 +116,7 @@ def test_resume_fills_from_the_run_database_what_scrolled_out_of_the_buffer(tmp_
             recorder.offer(sample(tick))
         writer.flush()
         with c.websocket_connect(ws_url(), headers=HEADERS) as ws:
-            ws.send_text(hello(epoch=epoch, cursors={"0x10": {"tick": 999, "segment": 0}}))
+            ws.send_text(hello(epoch=epoch, cursors={"0x10": {"tick": 999}}))
             ws.receive_json()
             resumed = frames_until(ws, lambda m: m["type"] == "fill")
             seen += resumed
@@ -132,7 +133,7 @@ def test_after_a_server_restart_the_samples_it_never_recorded_are_a_counted_gap(
     hub = DashboardHub()  # a new server: a new epoch, its first sample at tick 1200
     feed(hub, range(1200, 1500))
     with client(make_app(hub)) as c, c.websocket_connect(ws_url(), headers=HEADERS) as ws:
-        ws.send_text(hello(epoch="an-earlier-server", cursors={"0x10": {"tick": 999, "segment": 4}}))
+        ws.send_text(hello(epoch="an-earlier-server", cursors={"0x10": {"tick": 999}}))
         assert ws.receive_json()["epoch"] != "an-earlier-server"
         board = frames_until(ws, has_board)[-1]["boards"]["0x10"]
     assert "reset" not in board  # the page keeps what it drew before the restart
@@ -150,13 +151,13 @@ def test_without_a_store_a_range_older_than_the_buffer_is_a_counted_unavailable_
             frames_until(ws, has_board)
         feed(hub, range(1000, 2000))
         with c.websocket_connect(ws_url(), headers=HEADERS) as ws:
-            ws.send_text(hello(epoch=epoch, cursors={"0x10": {"tick": 999, "segment": 0}}))
+            ws.send_text(hello(epoch=epoch, cursors={"0x10": {"tick": 999}}))
             ws.receive_json()
             board = frames_until(ws, has_board)[-1]["boards"]["0x10"]
     assert board["gaps"] == [[1000, 1799, 800, "unavailable"]]
 
 
-def test_link_gaps_travel_once_and_a_new_segment_resets_the_tile() -> None:
+def test_link_gaps_travel_once_and_a_restarted_device_continues_the_tile() -> None:
     hub = DashboardHub()
     feed(hub, range(100))
     with client(make_app(hub)) as c, c.websocket_connect(ws_url(), headers=HEADERS) as ws:
@@ -167,11 +168,15 @@ def test_link_gaps_travel_once_and_a_new_segment_resets_the_tile() -> None:
         with_gap = frames_until(ws, lambda m: has_board(m) and "gaps" in m["boards"]["0x10"])[-1]
         assert with_gap["boards"]["0x10"]["gaps"] == [[100, 109, 10, "link"]]
         assert with_gap["boards"]["0x10"]["state"]["link_lost"] == 10
-        feed(hub, range(5, 20))  # the device started again
-        restarted = frames_until(ws, lambda m: has_board(m) and m["boards"]["0x10"]["segment"] == 1)[-1]
-        board = restarted["boards"]["0x10"]
-        assert board["reset"] is True and board["raw"][-1][0] == 19
-        assert "gaps" not in board
+        feed(hub, range(5, 20), rx_s=1002.0)  # the device started again, 2 s later
+        restarted = frames_until(
+            ws, lambda m: has_board(m) and len(m["boards"]["0x10"].get("timeline", [])) > 1
+        )
+        board = restarted[-1]["boards"]["0x10"]
+        assert "reset" not in board  # the page keeps what it drew
+        assert board["timeline"] == [[0, 0], [310, 305]]  # tick 5 placed 200 ticks after tick 110
+        assert board["raw"][-1][0] == 19 + 305 and board["state"]["device_tick"] == 19
+        assert board["gaps"] == [[111, 309, 199, "outage"]] and board["state"]["restarts"] == 1
 
 
 def test_a_frame_goes_out_every_50_ms_whatever_the_input_rate() -> None:
@@ -249,3 +254,51 @@ def test_the_page_needs_the_token_once_then_its_cookie() -> None:
         with c.websocket_connect("/ws", headers={**HEADERS, "cookie": cookie.split(";")[0]}) as ws:
             ws.send_text(hello())
             assert ws.receive_json()["type"] == "welcome"
+
+
+def test_a_window_across_a_device_restart_is_filled_from_both_runs_of_the_session(tmp_path) -> None:
+    path = tmp_path / "session.db"
+    store = RunStore.create(path)
+    hub = DashboardHub(buffer_s=2.0)  # 200 samples in memory: the rest comes from the store
+    hub.backfill = StoreBackfill(path)
+    expected: dict[int, int] = {}  # timeline bucket -> samples recorded in it
+    for first, rx0 in ((3000, 100.0), (0, 120.0)):  # the second run: the emulator restarted 10 s later
+        run_id = store.start_run("dashboard", run_metadata(port="x", boards={}), tick_s=0.01)
+        writer = SampleWriter(path, run_id, tick_s=0.01)
+        hub.link_up(session=run_id)
+        for i, tick in enumerate(range(first, first + 1000)):
+            writer.add(sample(tick))  # the store first, then the view, as a recorder does
+            hub.add_sample("0x10", sample(tick), rx0 + i * 0.01)
+        writer.close()
+        with hub.locked() as boards:
+            offset = boards["0x10"].timeline_offset
+        for tick in range(first, first + 1000):
+            expected[(tick + offset) // 10] = expected.get((tick + offset) // 10, 0) + 1
+        hub.link_down("DeviceDisconnected")
+    with client(make_app(hub)) as c, c.websocket_connect(ws_url(), headers=HEADERS) as ws:
+        ws.send_text(json.dumps({"type": "hello", "tab": "t", "view": {"window_s": 60, "width_px": 600}}))
+        assert ws.receive_json()["bucket_ticks"] == 10
+        seen = frames_until(ws, lambda m: m["type"] == "fill")
+        seen += frames_until(ws, has_board)
+    store.close()
+    got = buckets_of(seen)
+    timeline = next(m for m in seen if has_board(m))["boards"]["0x10"]["timeline"]
+    assert timeline[0] == [3000, 0] and timeline[1][1] > 3000  # the second run placed after the first
+    last_k = max(expected)
+    for k, n in expected.items():
+        if k < last_k:  # the newest bucket is still open: its samples travel raw
+            assert got.get(k, [k, 0])[1] == n, (k, got.get(k), n)
+
+
+def test_a_restarted_server_continues_the_timeline_of_a_page_that_saw_a_device_restart() -> None:
+    hub = DashboardHub()  # a new server, its device at tick 700 (the page had it at 500, as tick 9500)
+    feed(hub, range(700, 800), rx_s=1010.0)
+    with client(make_app(hub)) as c, c.websocket_connect(ws_url(), headers=HEADERS) as ws:
+        cursor = {"tick": 9500, "device_tick": 500, "rx_ms": 1008000.0}
+        ws.send_text(hello(epoch="an-earlier-server", cursors={"0x10": cursor}))
+        ws.receive_json()
+        board = frames_until(ws, has_board)[-1]["boards"]["0x10"]
+    assert "reset" not in board  # the page keeps what it drew
+    assert board["timeline"] == [[9700, 9000]]  # the device's tick 700 where the page has it
+    assert board["gaps"] == [[9501, 9699, 199, "unrecorded"]]
+    assert board["raw"][-1][0] == 9799 and board["state"]["device_tick"] == 799

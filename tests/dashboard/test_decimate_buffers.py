@@ -6,7 +6,7 @@ import sqlite3
 
 import numpy as np
 import pytest
-from dashboard_helpers import sample
+from dashboard_helpers import feed, sample
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -16,6 +16,10 @@ from bench.dashboard.hub import DashboardHub
 from bench.recording import RecordStream, RunRecorder
 from bench.records import Gap
 from bench.store import RunStore, SampleWriter, run_metadata
+
+
+def gaps_of(buffer: BoardBuffer) -> list[tuple[int, int, int, str]]:
+    return [(g.first_tick, g.last_tick, g.lost, g.kind) for g in buffer.gaps]
 
 
 def rows_of(ticks: list[int]) -> np.ndarray:
@@ -71,10 +75,15 @@ def test_the_run_database_gives_the_same_buckets_as_memory(tmp_path) -> None:
     writer.close()
     conn = sqlite3.connect(path)
     for bt in (1, 7, 10):
-        sql = conn.execute(bucket_sql(bt), {"run": run_id, "board": 0x10, "t0": 50, "t1": 333}).fetchall()
-        memory = buckets(rows_of(ticks), bt, -(-50 // bt), 333 // bt)
-        from_db = [b for b in sql_rows_to_buckets(sql) if b[0] * bt >= 50 and (b[0] + 1) * bt <= 333]
-        assert from_db == memory
+        for off in (0, 1234):  # a later timeline segment: ticks placed after a device restart
+            t0, t1 = 50 + off, 333 + off
+            params = {"run": run_id, "board": 0x10, "t0": t0, "t1": t1, "off": off}
+            sql = conn.execute(bucket_sql(bt), params).fetchall()
+            shifted = rows_of(ticks)
+            shifted[:, 0] += off
+            memory = buckets(shifted, bt, -(-t0 // bt), t1 // bt)
+            from_db = [b for b in sql_rows_to_buckets(sql) if b[0] * bt >= t0 and (b[0] + 1) * bt <= t1]
+            assert from_db == memory and memory
     conn.close()
     store.close()
 
@@ -105,17 +114,37 @@ def test_buffer_keeps_its_capacity_in_tick_order_and_counts_every_sample() -> No
     assert buffer.total == 200 and buffer.first_index == 150
     assert buffer.index_after_tick(350) == 176
     assert list(buffer.rows_from(198)[:, 0]) == [396, 398]
-    assert buffer.segment_first_tick == 0  # kept when the start scrolled out
+    assert buffer.first_recorded_tick == 0  # kept when the start scrolled out
 
 
-def test_a_tick_that_goes_back_starts_a_new_segment() -> None:
+def test_a_restarted_device_continues_the_timeline_after_its_silence_as_a_counted_outage() -> None:
     hub = DashboardHub(buffer_s=5.0)
-    for tick in (10, 11, 12, 5, 6):
-        hub.add_sample("0x10", sample(tick), 0.0)
+    for tick, rx in ((10, 100.0), (11, 100.01), (12, 100.02), (5, 102.02), (6, 102.03)):
+        hub.add_sample("0x10", sample(tick), rx)
     with hub.locked() as boards:
         buffer = boards["0x10"]
-        assert buffer.segment == 1 and buffer.first_tick == 5 and buffer.health.segments == 1
+        ticks = [int(t) for t in buffer.live[:, 0]]
+        # 2 s silent: the device's tick 5 is placed 200 ticks after its tick 12; nothing drawn is dropped
+        assert ticks == [10, 11, 12, 212, 213]
+        assert [s.wire() for s in buffer.segments] == [[10, 0], [212, 207]]
+        assert gaps_of(buffer) == [(13, 211, 199, "outage")]
+        assert buffer.health.restarts == 1 and buffer.health.outages == 1 and buffer.health.outage_lost == 199
         assert buffer.health.samples == 5
+
+
+def test_a_link_that_came_back_is_an_outage_of_exactly_the_ticks_it_missed() -> None:
+    hub = DashboardHub()
+    feed(hub, range(100))
+    hub.link_down("DeviceDisconnected: unplugged")
+    assert hub.link["state"] == "down" and hub.link["error"] == "DeviceDisconnected: unplugged"
+    hub.link_up(session=2)
+    feed(hub, range(350, 360))  # the device kept counting while the link was away
+    with hub.locked() as boards:
+        buffer = boards["0x10"]
+        assert gaps_of(buffer) == [(100, 349, 250, "outage")]
+        assert [s.wire() for s in buffer.segments] == [[0, 0], [350, 0]]  # same offset, the next recording
+        assert buffer.segments[-1].session == 2 and buffer.health.restarts == 0
+    assert hub.link["state"] == "up" and hub.link["outages"] == 1
 
 
 def test_the_hub_records_the_gap_a_sample_carries_and_lone_gaps() -> None:
