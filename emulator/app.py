@@ -36,6 +36,7 @@ from typing import Any, TypeVar
 from emulator.config import EmulatorConfig
 from emulator.devicetime import DeviceClock, wait_until
 from emulator.devicetime.runner import Waiter
+from emulator.devicetime.stamps import TickStamps
 from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint, is_telemetry_frame
 from emulator.endpoints.refusal import OtherHostRefusal
 from protocol.constants import HOST_HOLD_TIMEOUT_MS, FaultBit, Mode, TimeMode
@@ -155,6 +156,7 @@ class Emulator:
             realtime_priority=config.realtime_priority,
         )
         self._clock_task: asyncio.Task[None] | None = None
+        self._stamps = TickStamps(config.tick_stamps) if config.tick_stamps is not None else None
         self._stopped = asyncio.Event()
         self.info: EndpointInfo | None = None
 
@@ -205,6 +207,8 @@ class Emulator:
         log.info("valves closed (all boards idle) at device tick %d", self.bridge.tick_count)
         await self._drain(SHUTDOWN_FLUSH_S)
         self._close_endpoints()
+        if self._stamps is not None:
+            self._stamps.close()
         self._stopped.set()
 
     async def wait_stopped(self) -> None:
@@ -322,6 +326,8 @@ class Emulator:
     def _before_tick(self) -> None:
         for endpoint in self.endpoints:
             endpoint.poll_input()
+        if self._stamps is not None:  # a benchmark's side channel: when this tick's samples are taken
+            self._stamps.note(self.bridge.tick_count)
 
     def _report_lateness(self, last_s: float, max_s: float) -> None:
         self.bridge.set_tick_lateness(round(last_s * 1e6), round(max_s * 1e6))

@@ -57,6 +57,7 @@ FLAG_KEYS = {
     "host": "endpoints.host",
     "baud": "endpoints.baud",
     "latency_ms": "endpoints.latency_ms",
+    "tick_stamps": "tick_stamps",
 }
 """argparse destination -> configuration key (see emulator/config.py)."""
 
@@ -96,6 +97,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--latency-ms", dest="latency_ms", metavar="L", help="added one-way link latency in ms (default 0)"
     )
     parser.add_argument("--seed", metavar="S", help="seed of sensor noise and link faults (default 0)")
+    parser.add_argument(
+        "--tick-stamps",
+        dest="tick_stamps",
+        metavar="FILE",
+        help="benchmarks: append each tick's wall time to FILE (u32 tick, f64 Unix s, little-endian; "
+        "emulator/devicetime/stamps.py); off by default, nothing changes on the wire",
+    )
     parser.add_argument("--config", metavar="FILE", help="TOML configuration (flags override it)")
     parser.add_argument("--json", action="store_true", help="print the endpoints as one JSON line")
     parser.add_argument(

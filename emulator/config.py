@@ -57,7 +57,8 @@ BAUD_MAX = 100_000_000
 LATENCY_MS_MAX = 10_000.0
 
 TOP_LEVEL_KEYS = (
-    "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware"
+    "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware",
+    "tick_stamps",
 )  # fmt: skip
 FIRMWARE_ENV = "PNEUMO_EMULATOR_FIRMWARE"
 """Environment variable giving the default firmware (so a program that starts the emulator, such as the
@@ -95,6 +96,8 @@ class EmulatorConfig:
     tcp_host: str = TCP_DEFAULT_HOST
     baud: int | None = None
     latency_ms: float = 0.0
+    tick_stamps: Path | None = None
+    """Benchmarks: where each tick's wall time is appended (emulator/devicetime/stamps.py); None: off."""
 
     @property
     def boards(self) -> int:
@@ -176,6 +179,9 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
     latency_value, latency_label = settings.get("endpoints.latency_ms", (0.0, "endpoints.latency_ms"))
     latency_ms = _number(latency_value, latency_label, 0.0, LATENCY_MS_MAX)
     seed_value, seed_label = settings.get("seed", (0, "seed"))
+    stamps = _optional_path(settings, "tick_stamps")
+    if stamps is not None and not stamps.parent.is_dir():
+        raise ConfigError(settings["tick_stamps"][1], f"no folder {stamps.parent} to write {stamps.name} in")
     return EmulatorConfig(
         addresses=addresses,
         plant=plant,
@@ -191,6 +197,7 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
         tcp_host=host_value,
         baud=_optional_int(settings, "endpoints.baud", 1, BAUD_MAX),
         latency_ms=latency_ms,
+        tick_stamps=stamps,
     )
 
 

@@ -285,6 +285,7 @@ async def _calibrate(
         experiment=CALIBRATION_EXPERIMENT,
         campaign=spec.name,
         run_key=f"{column.name}/{CALIBRATION_EXPERIMENT}",
+        column=column.name,
     ):
         calibration = await calibrate_valves(
             client,

@@ -125,7 +125,11 @@ class BoardBuffer:
     gap_count: int = field(init=False, default=0)
     health: Health = field(init=False, default_factory=Health)
     extra: dict[str, object] = field(init=False, default_factory=dict)
-    """Facts a source adds (MQTT state, the lease holder, registers read...), sent with the board's state."""
+    """Facts a source adds (MQTT state, the lease holder, registers read...), sent with the board's state;
+    change them with :meth:`add_facts`."""
+    extra_version: int = field(init=False, default=0)
+    state_cache: tuple[object, dict[str, object]] | None = field(init=False, default=None)
+    """The page's state of the board as last built (bench.dashboard.protocol), with what it was built from."""
 
     def __post_init__(self) -> None:
         if self.capacity < 2:
@@ -142,6 +146,10 @@ class BoardBuffer:
 
     def to_timeline(self, device_tick: int) -> int:
         return int(device_tick) + self.timeline_offset
+
+    def add_facts(self, facts: dict[str, object]) -> None:
+        self.extra.update(facts)
+        self.extra_version += 1
 
     def link_down(self) -> None:
         """The source lost its link to the board: the ticks until its next sample are an outage."""

@@ -190,7 +190,7 @@ class DashboardHub:
         with self._lock:
             buffer = self._board(key)
             if buffer is not None:
-                buffer.extra.update(fields)
+                buffer.add_facts(dict(fields))
 
     def _board(self, key: str) -> BoardBuffer | None:
         buffer = self._boards.get(key)

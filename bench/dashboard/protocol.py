@@ -34,6 +34,7 @@ older than the buffer, the range is an ``unavailable`` gap, drawn and counted th
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -443,28 +444,36 @@ def _raw_wire(rows: np.ndarray) -> list[list[float]]:
 
 
 def _state(buffer: BoardBuffer, now: float) -> dict[str, Any]:
-    row = buffer.last_row
-    assert row is not None
+    """The board's state as the page shows it; built once per new sample or fact, whatever the pages."""
+    key = (buffer.total, buffer.gap_count, buffer.extra_version)
+    cached = buffer.state_cache
+    if cached is None or cached[0] != key:
+        row = buffer.last_row
+        assert row is not None
+        mode = int(row[MODE])
+        faults = int(row[FAULTS])
+        state: dict[str, Any] = {
+            "tick": int(row[TICK]),
+            "device_tick": int(row[TICK]) - buffer.timeline_offset,
+            "rx_ms": round(buffer.last_rx_s * 1000.0, 1),
+            "mode": mode_name(mode),
+            "mode_code": mode,
+            "position_mm": round(float(row[POSITION]), 3),
+            "force_n": round(float(row[FORCE]), 3),
+            "pwm": int(row[PWM]),
+            "setpoint": round(float(row[SETPOINT]), 3),
+            "status": int(row[STATUS]),
+            "faults": faults,
+            "fault_names": _fault_names(faults),
+            "period_ticks": buffer.period_ticks,
+            **buffer.health.as_dict(),
+            **buffer.extra,
+        }
+        cached = buffer.state_cache = (key, state)
     age = now - buffer.last_rx_s
-    mode = int(row[MODE])
-    faults = int(row[FAULTS])
-    state: dict[str, Any] = {
-        "tick": int(row[TICK]),
-        "device_tick": int(row[TICK]) - buffer.timeline_offset,
-        "rx_ms": round(buffer.last_rx_s * 1000.0, 1),
-        "mode": mode_name(mode),
-        "mode_code": mode,
-        "position_mm": round(float(row[POSITION]), 3),
-        "force_n": round(float(row[FORCE]), 3),
-        "pwm": int(row[PWM]),
-        "setpoint": round(float(row[SETPOINT]), 3),
-        "status": int(row[STATUS]),
-        "faults": faults,
-        "fault_names": [f.name for f in FaultBit if f & faults],
-        "age_s": round(age, 3),
-        "stale": age > STALE_S,
-        "period_ticks": buffer.period_ticks,
-        **buffer.health.as_dict(),
-    }
-    state.update(buffer.extra)
-    return state
+    return {**cached[1], "age_s": round(age, 3), "stale": age > STALE_S}
+
+
+@functools.cache
+def _fault_names(faults: int) -> list[str]:
+    return [f.name for f in FaultBit if f & faults and f.name]

@@ -40,6 +40,7 @@ async def recorded_telemetry(
     experiment: str,
     campaign: str | None = None,
     run_key: str | None = None,
+    column: str | None = None,
     extra: dict[str, Any] | None = None,
 ) -> AsyncIterator[RunRecorder]:
     """Record ``board``'s telemetry into a new database at ``db_path`` for the duration of the block (module
@@ -47,7 +48,10 @@ async def recorded_telemetry(
     meta = run_metadata(
         port=client.url or "",
         boards={board: {"identity": (await client.identify(board)).as_dict()}},
-        extra={"run": {"key": run_key, "experiment": experiment}, **(extra or {})},
+        extra={
+            "run": {"key": run_key, "experiment": experiment, "kind": experiment, "column": column},
+            **(extra or {}),
+        },
     )
     start = await client.device_tick()
     db_path.parent.mkdir(parents=True, exist_ok=True)

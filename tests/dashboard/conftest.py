@@ -18,3 +18,10 @@ from dashboard_browser import launched
 def chromium() -> Iterator[Any]:
     with launched() as browser:
         yield browser
+
+
+@pytest.fixture(autouse=True)
+def own_token_file(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The dashboard keeps its token in ~/.config (XDG_CONFIG_HOME): each test in a folder of its own, so
+    no test reads or writes the user's."""
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config")))

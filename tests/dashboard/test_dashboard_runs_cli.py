@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import stat
 from pathlib import Path
 
 import pytest
@@ -13,13 +14,22 @@ from dashboard_helpers import TOKEN, client, make_app, sample
 from bench.cli import main
 from bench.dashboard.hub import DashboardHub
 from bench.dashboard.mqtt_source import MqttSource
-from bench.dashboard.runs import RunsError, list_runs, load_run
-from bench.dashboard.security import AddressError, Guard, HttpAddress, exposure_warning, parse_http_address
+from bench.dashboard.runs import RunsError, csv_window, list_runs, load_run
+from bench.dashboard.security import (
+    AddressError,
+    Guard,
+    HttpAddress,
+    default_token_file,
+    exposure_warning,
+    parse_http_address,
+    persisted_token,
+)
+from bench.dashboard.server import session_token
 from bench.mqtt.payloads import TelemetryBatch, encode_telemetry
 from bench.mqtt.settings import parse_mqtt_url
 from bench.recording import RecordStream, RunRecorder
 from bench.records import Gap
-from bench.store import RunStore, SampleWriter, run_metadata
+from bench.store import RunStore, SampleWriter, export_run_csv, run_metadata
 
 
 def write_run(
@@ -179,3 +189,77 @@ def test_a_bad_token_in_the_environment_is_refused(monkeypatch, capsys) -> None:
     monkeypatch.setenv("PNEUMO_DASHBOARD_TOKEN", "short")
     assert main(["dashboard"]) == 2
     assert "PNEUMO_DASHBOARD_TOKEN" in capsys.readouterr().err
+
+
+def test_the_token_is_kept_in_a_file_only_its_user_reads_and_reused(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    monkeypatch.delenv("PNEUMO_DASHBOARD_TOKEN", raising=False)
+    path = tmp_path / "config" / "pneumo-hil" / "dashboard.token"
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    assert default_token_file() == path
+    token = session_token()
+    assert path.read_text().strip() == token and len(token) >= 16
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600 and stat.S_IMODE(path.parent.stat().st_mode) == 0o700
+    assert session_token() == token  # a restarted server: the same token, so an open tab's cookie works
+    monkeypatch.setenv("PNEUMO_DASHBOARD_TOKEN", "x" * 20)
+    assert session_token() == "x" * 20  # the environment wins over the file
+    monkeypatch.delenv("PNEUMO_DASHBOARD_TOKEN")
+    path.chmod(0o644)  # readable by others: refused, named, with what to do, before anything is served
+    assert main(["dashboard", "--boards", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "may be read by others (mode 0644)" in err and f"chmod 600 {path}" in err
+    path.chmod(0o600)
+    path.write_text("short\n")
+    with pytest.raises(AddressError, match="holds no valid token"):
+        persisted_token(path)
+    assert path.read_text() == "short\n"  # refused, left as it was
+
+
+def test_a_run_gives_every_recorded_field_its_setpoint_by_unit_its_step_and_a_window(tmp_path: Path) -> None:
+    db = tmp_path / "r.db"
+    write_run(db, "experiment/step/r1", range(0, 1000), step_at=400)
+    run = load_run(db, 1, 0x10, points=20_000)
+    names = [f["name"] for f in run["fields"]]
+    assert names == ["position_mm", "force_n", "pwm", "setpoint_mm", "setpoint_n", "setpoint_pwm", "mode",
+                     "status", "faults", "seq"]  # fmt: skip
+    assert {f["name"]: f["unit"] for f in run["fields"]}["setpoint_n"] == "N"
+    assert run["step_s"] == pytest.approx(4.0)  # the first setpoint change, as no plan says where
+    # sample(): position mode: its setpoint is a target in mm, nothing on the newton or PWM series
+    assert set(run["signals"]["setpoint_mm"]) == {120.0, 150.0}
+    assert set(run["signals"]["setpoint_n"]) == {None} and set(run["signals"]["setpoint_pwm"]) == {None}
+    window = load_run(db, 1, 0x10, window_s=(3.0, 5.0))
+    assert window["time_s"][0] == pytest.approx(3.0) and window["time_s"][-1] == pytest.approx(5.0)
+    assert window["shown"] == 201 and window["decimated"] is False and window["samples"] == 1000
+
+
+def test_the_csv_of_a_window_is_what_export_writes_for_it(tmp_path: Path) -> None:
+    db = tmp_path / "r.db"
+    write_run(db, "experiment/step/r1", range(0, 1000), gap_at=500)
+    text = csv_window(db, 1, 0x10, 4.0, 6.0)
+    with RunStore.open(db) as store:
+        (exported,) = [p for p in export_run_csv(store, 1, tmp_path) if p.name.endswith("run1.csv")]
+    rows = exported.read_text().splitlines()
+    t = rows[0].split(",").index("time_s")
+    wanted = [rows[0]] + [r for r in rows[1:] if 4.0 <= float(r.split(",")[t]) <= 6.0]
+    assert text.splitlines() == wanted and len(wanted) == 1 + 201 - 5  # the 5 lost samples are not rows
+
+
+def test_a_paused_tile_reads_the_live_samples_at_full_resolution(results: Path) -> None:
+    hub = DashboardHub()
+    for tick in range(300):
+        hub.add_sample("0x10", sample(tick)._replace(force_n=tick / 7), 1000.0)
+    with client(make_app(hub)) as c:
+        body = c.get("/api/live", params={"token": TOKEN, "board": "0x10", "from_tick": 100, "to_tick": 109})
+        assert body.status_code == 200
+        rows = body.json()["rows"]
+        assert [r[0] for r in rows] == list(range(100, 110)) and rows[3][3] == 103 / 7  # not rounded
+        assert (
+            c.get(
+                "/api/live", params={"token": TOKEN, "board": "0x99", "from_tick": 1, "to_tick": 2}
+            ).status_code
+            == 404
+        )
+        bad = c.get("/api/live", params={"token": TOKEN, "board": "0x10", "from_tick": 5, "to_tick": 1})
+        assert bad.status_code == 400 and "to_tick" in bad.json()["error"]
+        assert c.get("/api/live", params={"board": "0x10", "from_tick": 1, "to_tick": 2}).status_code == 403

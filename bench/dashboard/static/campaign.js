@@ -6,6 +6,16 @@ import { $, clock, duration, escapeHtml, num } from "./core.js";
 
 const FIGURES = [["rise_s", 3], ["settling_s", 3], ["overshoot_pct", 1], ["ess_pct", 2]];
 
+// A scorecard value as people read it: 4 significant digits, "never" for an infinite time.
+function figure(value) {
+  if (value === null || value === undefined || value === "") return "";
+  if (typeof value === "boolean") return value ? "true" : "false";
+  if (value === "never") return "never";
+  if (typeof value !== "number") return String(value);
+  if (!Number.isFinite(value)) return "never";
+  return Number(value.toPrecision(4)).toString();
+}
+
 export class CampaignView {
   constructor() {
     this.panel = null;
@@ -86,10 +96,10 @@ export class CampaignView {
       if (card.counts) {
         parts.push(`<h3 id="cp-score">Scorecard: ${card.counts.passed} of ${card.counts.total} figures of the paper within target</h3>`);
         const rows = (card.checks || []).map((c) => `<tr><td>${escapeHtml(c.section)}</td><td>${escapeHtml(c.name)}</td>` +
-          `<td>${escapeHtml(String(c.ours ?? ""))}</td><td>${escapeHtml(String(c.paper ?? ""))}</td><td>${escapeHtml(String(c.target ?? ""))}</td>` +
+          `<td>${escapeHtml(figure(c.ours))}</td><td>${escapeHtml(figure(c.paper))}</td><td>${escapeHtml(String(c.target ?? ""))}</td>` +
           `<td class="${c.passed ? "pass" : "miss"}">${c.passed ? "pass" : "MISS"}</td><td>${escapeHtml(c.note || "")}</td></tr>`).join("");
-        parts.push(`<table id="cp-checks"><thead><tr><th>section</th><th>figure</th><th>ours</th><th>paper</th><th>target</th>` +
-          `<th>verdict</th><th>why</th></tr></thead><tbody>${rows}</tbody></table>`);
+        parts.push(`<div id="cp-checks-box"><table id="cp-checks"><thead><tr><th>section</th><th>figure</th><th>ours</th><th>paper</th>` +
+          `<th>target</th><th>verdict</th><th>why</th></tr></thead><tbody>${rows}</tbody></table></div>`);
       }
     }
     box.innerHTML = parts.join("");

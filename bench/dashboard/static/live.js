@@ -349,14 +349,22 @@ export class Tile {
   }
 
   // --- words ----------------------------------------------------------------------------------------------
+  // Text is set only when it changed: a tile's words are 5 updates a second, its layout none.
+  setText(selector, text, html = false) {
+    const el = this.el.querySelector(selector);
+    const key = html ? "html" : "text";
+    if (el.dataset[key] === text) return;
+    el.dataset[key] = text;
+    if (html) el.innerHTML = text; else el.textContent = text;
+  }
+
   renderText() {
     const s = this.bstate;
-    this.el.querySelector(".health").innerHTML = this.healthHtml();
+    this.setText(".health", this.healthHtml(), true);
     if (!s) return;
     const m = modeInfo(s.mode_code);
     const badge = this.el.querySelector(".mode");
-    badge.textContent = m.name;
-    badge.title = m.doc;
+    if (badge.textContent !== m.name) { badge.textContent = m.name; badge.title = m.doc; }
     const regs = s.registers || {};
     const parts = [`x ${num(s.position_mm)} mm`];
     const unit = m.setpoint_unit;
@@ -370,7 +378,7 @@ export class Tile {
     }
     parts.push(`PWM ${s.pwm}`);
     if (s.mode_code !== IDLE && unit === "PWM") parts.push(`${m.setpoint_label} ${num(s.setpoint, 0)}`);
-    this.el.querySelector(".readout").textContent = parts.join(" · ");
+    this.setText(".readout", parts.join(" · "));
     const faults = faultInfo(s.faults);
     this.el.classList.toggle("fault", faults.some((f) => f.blocking));
     this.el.classList.toggle("warn", faults.length > 0 && !faults.some((f) => f.blocking));
@@ -384,7 +392,7 @@ export class Tile {
           <p>${escapeHtml(f.effect)}${late}</p><p>${escapeHtml(f.clear.replace("{board}", this.key))}</p></details>`;
       }).join("");
     }
-    this.el.querySelector(".owner").textContent = this.ownerText(s);
+    this.setText(".owner", this.ownerText(s));
   }
 
   ownerText(s) {
@@ -413,7 +421,8 @@ export class Tile {
         (retry !== null ? `; reconnect attempt ${link.attempt} in ${duration(retry)}` : `; reconnecting (attempt ${link.attempt})`)));
     } else if (s) {
       const age = (serverNow() - s.rx_ms) / 1000;
-      parts.push(age > (state.welcome?.stale_s ?? 1) ? bad(`no sample for ${duration(age)}`) : `last sample ${duration(Math.max(0, age))} ago`);
+      const staleS = state.welcome?.stale_s ?? 1;
+      parts.push(age > staleS ? bad(`no sample for ${duration(age)}`) : age > staleS / 2 ? `last sample ${duration(age)} ago` : "receiving");
     }
     if (s) {
       const lost = this.stats.lost;
