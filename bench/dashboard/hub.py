@@ -156,9 +156,12 @@ class DashboardHub:
                     buffer.to_timeline(first_tick), buffer.to_timeline(last_tick), lost, GAP_UNRECORDED
                 )
 
-    def link_down(self, error: str, *, attempt: int = 0, retry_at: float | None = None) -> None:
-        """The source lost its boards (the link went away, or a reconnect failed): every board's next
-        sample ends an outage, and pages say why and when the next attempt is."""
+    def link_down(
+        self, error: str, *, attempt: int = 0, retry_at: float | None = None, outage: bool = True
+    ) -> None:
+        """The source lost its boards (the link went away, or a reconnect failed): pages say why and when
+        the next attempt is. ``outage``: every board's next sample ends an outage (a source that counts
+        what it missed itself, as MQTT's batch numbers do, says False)."""
         with self._lock:
             if self.link.get("state") != "down":
                 self.link = {
@@ -166,8 +169,9 @@ class DashboardHub:
                     "since": self._clock(),
                     "outages": self.link.get("outages", 0) + 1,
                 }
-                for buffer in self._boards.values():
-                    buffer.link_down()
+                if outage:
+                    for buffer in self._boards.values():
+                        buffer.link_down()
             self.link = {**self.link, "error": error, "attempt": attempt, "retry_at": retry_at}
 
     def link_up(self, session: int = 0) -> None:

@@ -67,6 +67,7 @@ class MqttSource:
                     self.connects += 1
                     self.backoff.reset()
                     self.hub.status = {**self.hub.status, "connected": True, "error": None}
+                    self.hub.link_up()
                     reader = asyncio.ensure_future(self._read(client))
                     waiter = asyncio.ensure_future(stop.wait())
                     done, _ = await asyncio.wait({reader, waiter}, return_when=asyncio.FIRST_COMPLETED)
@@ -80,6 +81,11 @@ class MqttSource:
                 first = self.backoff.attempt == 0  # warn once per outage, not at every retry
                 delay = self.backoff.next_delay()
                 self.hub.status = {**self.hub.status, "connected": False, "error": f"broker: {exc}"}
+                # what the benches published meanwhile is counted from their batch numbers, not as an outage
+                retry_at = time.time() + delay
+                self.hub.link_down(
+                    f"MQTT broker: {exc}", attempt=self.backoff.attempt, retry_at=retry_at, outage=False
+                )
                 level = logging.WARNING if first else logging.DEBUG
                 log.log(level, "MQTT broker %s: %s; retrying", self.settings.redacted_url(), exc)
                 with contextlib.suppress(TimeoutError):

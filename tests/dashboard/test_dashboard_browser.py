@@ -224,6 +224,28 @@ def test_a_paused_tile_s_cursor_reads_the_samples_the_run_database_holds(page: A
     page.wait_for_function("!dashboard.tile('0x10').paused")
 
 
+def test_an_overrun_from_a_late_host_is_explained_and_says_how_late(page: Any, bench: Bench) -> None:
+    assert bench.emulator.process is not None
+    bench.emulator.process.send_signal(signal.SIGSTOP)  # the emulator's process not scheduled: ticks late
+    time.sleep(0.2)
+    bench.emulator.process.send_signal(signal.SIGCONT)
+    page.wait_for_function("dashboard.tile('0x10').state.fault_names.includes('OVERRUN')", timeout=10_000)
+    page.wait_for_function(
+        "dashboard.tile('0x10').state.registers?.MAX_TICK_LATENESS_US > 10000", timeout=10_000
+    )
+    page.wait_for_timeout(400)
+    faults = page.locator('.tile[data-key="0x10"] .faults')
+    faults.locator("summary").first.click()
+    text = faults.inner_text()
+    assert "OVERRUN (warning)" in text and "the loop kept running" in text
+    assert "not the controller" in text and "loaded machine" in text
+    late_ms = page.evaluate("dashboard.tile('0x10').state.registers.MAX_TICK_LATENESS_US") / 1000
+    assert f"started {late_ms:.1f} ms late" in text and late_ms > 10
+    assert "pneumo-bench set --port URL --board 0x10 --clear-faults" in text
+    assert page.locator('.tile[data-key="0x10"]').evaluate("el => el.classList.contains('warn')")
+    assert page.evaluate("dashboard.tile('0x10').state.mode") == "excitation"  # a warning: it runs on
+
+
 def test_a_dropped_websocket_resumes_with_no_gap_in_the_plot(page: Any) -> None:
     page.wait_for_timeout(500)
     before = tiles(page)
