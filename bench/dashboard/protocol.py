@@ -79,6 +79,12 @@ RAW_PER_FRAME: Final = 2000
 """Raw samples sent per board and frame at most (lockstep campaigns stream far faster than 100 Hz); older
 ones of the same frame are still in its buckets."""
 
+STATE_EVERY: Final = 4
+"""A board's whole state goes in every 4th frame (5 a second, as often as the page rewrites its words), and
+whenever its faults, gaps or timeline change; the frames between carry :data:`LIVE_STATE`."""
+LIVE_STATE: Final = ("tick", "device_tick", "rx_ms", "age_s", "stale", "mode_code", "samples")
+"""What every frame carries of a board's state (the page's staleness and its cursor)."""
+
 GAP_UNAVAILABLE: Final = "unavailable"
 """Samples recorded on this host but no longer held by the server (beyond its buffer, no run database)."""
 
@@ -252,6 +258,7 @@ class _BoardCursor:
     raw_next: int
     gap_next: int
     segments_sent: int = 0
+    faults: int = -1
 
 
 @dataclass
@@ -363,7 +370,13 @@ class FrameBuilder:
         if len(buffer.segments) != cursor.segments_sent or "reset" in out:
             out["timeline"] = [s.wire() for s in buffer.segments]
             cursor.segments_sent = len(buffer.segments)
-        out["state"] = _state(buffer, now)
+        state = _state(buffer, now)
+        news = "reset" in out or "gaps" in out or "timeline" in out or state["faults"] != cursor.faults
+        if news or self.seq % STATE_EVERY == 0:
+            out["state"] = state
+            cursor.faults = state["faults"]
+        else:  # the page merges it into the last whole state: the words are redrawn 5 times a second
+            out["state"] = {k: state[k] for k in LIVE_STATE}
         return out
 
     def _fill(self, key: str, buffer: BoardBuffer, first_k: int, end_k: int) -> FillRequest:

@@ -188,7 +188,7 @@ export class Tile {
         this.xd.push([b.state.tick, regs.POSITION_SETPOINT]);
         if (this.xd.length > 2000) this.xd.splice(0, 1000);
       }
-      this.bstate = b.state;
+      this.bstate = this.bstate && !b.state.mode ? { ...this.bstate, ...b.state } : b.state;
       if (this.lastTick === null || b.state.tick > this.lastTick) this.lastTick = b.state.tick;
     }
     if (!this.paused) this.dirty = true;

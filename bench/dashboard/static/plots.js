@@ -18,11 +18,19 @@ export function drawSwatch(ctx, x, y, s, width = 22) {
   ctx.restore();
 }
 
+// The legend's swatch as inline SVG: a canvas per swatch would be a composited layer of its own, and a page
+// of 16 tiles with 8 series each would commit 128 of them every frame.
 function swatch(s) {
-  const c = document.createElement("canvas");
-  c.width = 24; c.height = 10;
-  drawSwatch(c.getContext("2d"), 1, 5, s);
-  return c;
+  const ns = "http://www.w3.org/2000/svg";
+  const svg = document.createElementNS(ns, "svg");
+  svg.setAttribute("width", "24"); svg.setAttribute("height", "10");
+  const line = document.createElementNS(ns, "line");
+  line.setAttribute("x1", "1"); line.setAttribute("x2", "23"); line.setAttribute("y1", "5"); line.setAttribute("y2", "5");
+  line.setAttribute("stroke", s.stroke || "#000");
+  line.setAttribute("stroke-width", String(Math.max(1.5, s.width || 1)));
+  if (s.dash && s.dash.length) line.setAttribute("stroke-dasharray", s.dash.join(" "));
+  svg.appendChild(line);
+  return svg;
 }
 
 // A legend of the plot's series (all but x): click an entry to hide or show its series.
