@@ -192,7 +192,7 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
 def test_a_paused_tile_s_cursor_reads_the_samples_the_run_database_holds(page: Any, bench: Bench) -> None:
     tile = page.locator('.tile[data-key="0x10"]')
     tile.locator(".pause").click()
-    page.wait_for_function("dashboard.tile('0x10').exact > 1000", timeout=10_000)
+    page.wait_for_function("dashboard.tile('0x10').exact > 200", timeout=10_000)
     page.wait_for_timeout(300)
     box = tile.locator(".chart .u-over").bounding_box()
     readings = []

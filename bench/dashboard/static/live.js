@@ -19,15 +19,19 @@ const IDLE = 0;
 
 // The series of a tile, in uPlot order after x; `unit` labels the readout.
 const SERIES = [
-  { id: "position", label: "position", scale: "mm", unit: "mm", stroke: "#1f77b4", width: 1.4 },
+  { id: "position", label: "position", scale: "mm", unit: "mm", stroke: "#1f77b4", width: 1 },
   { id: "target", label: "target", scale: "mm", unit: "mm", stroke: "#1f77b4", width: 1, dash: [6, 4] },
-  { id: "x_d", label: "x_d target", scale: "mm", unit: "mm", stroke: "#17becf", width: 1.2, dash: [2, 3] },
-  { id: "force", label: "force", scale: "N", unit: "N", stroke: "#d62728", width: 1.1 },
+  { id: "x_d", label: "x_d target", scale: "mm", unit: "mm", stroke: "#17becf", width: 1, dash: [2, 3] },
+  { id: "force", label: "force", scale: "N", unit: "N", stroke: "#d62728", width: 1 },
   { id: "force_sp", label: "force setpoint", scale: "N", unit: "N", stroke: "#d62728", width: 1, dash: [6, 4] },
-  { id: "r_F", label: "r_F", scale: "N", unit: "N", stroke: "#ff7f0e", width: 1.2, dash: [4, 2] },
+  { id: "r_F", label: "r_F", scale: "N", unit: "N", stroke: "#ff7f0e", width: 1 },
   { id: "pwm", label: "PWM", scale: "pwm", unit: "", stroke: "rgba(110,110,110,0.55)", width: 1 },
-  { id: "pwm_sp", label: "PWM command", scale: "pwm", unit: "", stroke: "rgba(60,60,60,0.8)", width: 1, dash: [3, 3] },
+  { id: "pwm_sp", label: "PWM command", scale: "pwm", unit: "", stroke: "#8c564b", width: 1 },
 ];
+// Every line 1 px wide: the canvas draws those on its hairline path, and 16 tiles of 1.4 px lines cost four
+// times as much to commit every frame (measured in headless Chromium). Dashes only on step signals (a target,
+// a setpoint): a dashed line along a dense trace - r_F follows the force, an excitation's command switches
+// every few ticks - costs the canvas several times a solid one.
 const S = Object.fromEntries(SERIES.map((s, i) => [s.id, i + 1]));
 const hidden = new Set(JSON.parse(localStorage.getItem("pneumo-dashboard-hidden") || "[]"));
 
@@ -71,7 +75,10 @@ export class Tile {
     el.innerHTML = `<div class="tile-head"><span class="name"></span><span class="mode" title=""></span>
         <span class="tools"><button type="button" class="pause" title="freeze this tile (data keeps arriving)">pause</button>
         <button type="button" class="unzoom" title="back to the live window" hidden>live</button></span></div>
-      <div class="readout"></div><div class="faults"></div><div class="chart"></div>
+      <div class="readout"></div><div class="faults"></div>
+      <div class="chart-box"><div class="chart"></div><span class="axis-title y left">position (mm)</span>
+        <span class="axis-title y right1">force (N)</span><span class="axis-title y right2">PWM</span>
+        <span class="axis-title x">device time (s)</span></div>
       <div class="cursor"></div><div class="legend"></div>
       <div class="health"></div><div class="owner"></div><div class="commands" hidden></div><div class="cmd-status"></div>`;
     el.querySelector(".name").textContent = this.key;
@@ -90,11 +97,13 @@ export class Tile {
       cursor: { x: true, y: false, points: { show: false }, drag: { x: true, y: false, setScale: false } },
       scales: { x: { time: false, range: () => tile.xRange() }, mm: { auto: true }, N: { auto: true },
         pwm: { auto: false, range: [-260, 260] } },
+      // The axes' titles are HTML beside the canvas (.axis-title): text is what a canvas redraws slowest, and
+      // they never change; the canvas keeps room for them (labelSize) and draws the ticks' values.
       axes: [
-        this.axis,
-        { scale: "mm", size: 44, label: "position (mm)", labelSize: 13 },
-        { scale: "N", side: 1, size: 44, label: "force (N)", labelSize: 13, grid: { show: false } },
-        { scale: "pwm", side: 1, size: 38, label: "PWM", labelSize: 13, grid: { show: false },
+        { ...this.axis, label: "", labelSize: 16, space: 60 },
+        { scale: "mm", size: 40, label: "", labelSize: 16, space: 30 },
+        { scale: "N", side: 1, size: 40, label: "", labelSize: 16, space: 30, grid: { show: false } },
+        { scale: "pwm", side: 1, size: 34, label: "", labelSize: 16, grid: { show: false },
           values: (u, splits) => splits.map((v) => v.toFixed(0)), splits: () => [-255, 0, 255] },
       ],
       series,
