@@ -1,11 +1,12 @@
 """Live dashboard: tick-to-screen latency from the device tick, page frame rate, server CPU; 8 and 16 boards.
 
-For each board count: the built-in emulator (subprocess, unpaced pty, real time, 100 Hz telemetry, every board
-in square-wave excitation with its rod clamped, so every plot moves), the bench client and the dashboard's
-embedded source (record stream: run database first, then the hub) served by uvicorn in this process, and a
-real headless Chromium (Debian's, through Playwright, as the browser tests) showing the page with every tile
-on screen. The repeats alternate with a baseline that streams and records the same boards without a
-dashboard, in the same emulator; figures are medians over the repeats, worst cases over all of them.
+For each board count: the built-in emulator (subprocess, unpaced pty on a --link, real time, 100 Hz
+telemetry, every board in square-wave excitation with its rod clamped, so every plot moves), ``pneumo-bench
+dashboard --port LINK`` as its own process, as a user starts it, and a real headless Chromium (Debian's,
+through Playwright, as the browser tests) showing the page with every tile on screen. The repeats alternate
+with a baseline that streams and records the same boards without a dashboard (this process, the same
+client and recorder code), in the same emulator; latencies are over all the samples, fps over all the
+seconds, CPU the median over the repeats.
 
 - **Tick-to-screen, from the device tick.** The emulator runs with ``--tick-stamps`` (off by default;
   emulator/devicetime/stamps.py): right before each tick it writes the tick's index and ``time.time()`` to a
@@ -18,9 +19,9 @@ dashboard, in the same emulator; figures are medians over the repeats, worst cas
 - **Page frame rate.** The page counts each second how often each tile was redrawn (it aims at the server's
   20 frames a second whatever the telemetry rate): the mean and the worst second of the measured seconds,
   beside the browser's bare requestAnimationFrame rate on an empty page.
-- **Server CPU per board.** This process's CPU time (client, store writer, hub, uvicorn: every thread) over
-  the measured seconds, per board, in % of one core; baseline: the same boards streamed and recorded the
-  same way with no dashboard.
+- **Server CPU per board.** The dashboard process's CPU time (client, store writer, hub, uvicorn: every
+  thread) over the measured seconds, per board, in % of one core; baseline: the same boards streamed and
+  recorded the same way with no dashboard (this process's CPU time).
 
 The link is an unpaced pty. A real 115200 baud UART carries at most 7 boards at 100 Hz (telemetry frames
 of up to 4 board-samples, docs/protocol.md): the figure says so beside it.
@@ -50,14 +51,9 @@ for extra in (REPO_ROOT, REPO_ROOT / "tests" / "dashboard"):
     if str(extra) not in sys.path:
         sys.path.insert(0, str(extra))
 
-from dashboard_browser import CHROMIUM, CHROMIUM_ARGS, check_versions  # noqa: E402
+from dashboard_browser import CHROMIUM, CHROMIUM_ARGS, DashboardProcess, check_versions, free_port  # noqa: E402
 
 from bench.client import BoardClient  # noqa: E402
-from bench.dashboard.app import DashboardApp  # noqa: E402
-from bench.dashboard.embedded import EmbeddedSource  # noqa: E402
-from bench.dashboard.hub import DashboardHub  # noqa: E402
-from bench.dashboard.security import Guard, HttpAddress, new_token  # noqa: E402
-from bench.dashboard.server import serve  # noqa: E402
 from bench.launcher import start_builtin_emulator  # noqa: E402
 from bench.recording import RecordStream, RunRecorder  # noqa: E402
 from bench.store import RunStore, SampleWriter, run_metadata  # noqa: E402
@@ -68,6 +64,7 @@ from protocol.constants import (  # noqa: E402
     CRC_SIZE,
     DEFAULT_BAUD,
     HEADER_SIZE,
+    HOST_HOLD_TIMEOUT_MS,
     MAX_TELEMETRY_SAMPLES,
     TELEMETRY_HEADER_SIZE,
     TICK_PERIOD_S,
@@ -85,6 +82,8 @@ MS = 1000.0
 GOAL_P99_MS = 150.0
 GOAL_FPS = 15.0
 DRAW_TARGET_FPS = 20.0
+HOLD_CLEARS_S = HOST_HOLD_TIMEOUT_MS / 1000 + 0.5
+"""The bridge serves one host at a time: a link that spoke holds it until silent this long."""
 SPLIT = ("device_to_host", "host_to_frame", "frame_to_page", "page_to_draw")
 
 
@@ -179,22 +178,26 @@ async def page_clock_offset_ms(page: Any) -> float:
     return best[0]
 
 
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds a process (every thread of it) has used so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 async def dashboard_window(
-    client: BoardClient, boards: list[int], seconds: float, browser: Any, tmp: Path, n: int
+    link: Path, n_boards: int, seconds: float, browser: Any, tmp: Path, n: int
 ) -> dict[str, Any]:
-    """One measured window of the dashboard: the page's stamps and frame rates, this process's CPU."""
-    n_boards = len(boards)
-    hub = DashboardHub(tick_s=client.tick_s, title=f"benchmark, {n_boards} boards")
-    address = HttpAddress("127.0.0.1", 0)
-    app = DashboardApp(hub, Guard(new_token(), address))
-    source = EmbeddedSource(client, hub, tuple(boards), db_path=tmp / f"dashboard-{n_boards}-{n}.db")
-    stop = asyncio.Event()
-    async with serve(app, address) as running:
-        task = asyncio.create_task(source.run(stop))
-        rows = 4 if n_boards > 8 else 2
+    """One measured window of ``pneumo-bench dashboard --port LINK`` (its own process, as a user runs it):
+    the page's stamps and frame rates, the dashboard process's CPU."""
+    args = ["--port", str(link), "--db", str(tmp / f"dashboard-{n_boards}-{n}.db")]
+    server = DashboardProcess(args, None, free_port(), token_file=tmp / "token")
+    await asyncio.to_thread(server.start)
+    assert server.process is not None
+    try:
+        rows = math.ceil(n_boards / 4)
         context = await browser.new_context(viewport={"width": 1700, "height": 150 + 330 * rows})
         page = await context.new_page()
-        await page.goto(running.url)
+        await page.goto(server.url)
         await page.wait_for_function(f"window.dashboard && window.dashboard.keys().length === {n_boards}",
                                      timeout=60_000)  # fmt: skip
         await asyncio.sleep(WARMUP_S)
@@ -203,18 +206,18 @@ async def dashboard_window(
         await page.evaluate("window.dashboard.latency()")  # start the stamps afresh
         history0 = len(await page.evaluate("window.dashboard.fpsHistory()"))
         draws0, draw_ms0 = await page.evaluate("[window.dashboard.draws(), window.dashboard.drawMs()]")
-        cpu0, wall0 = time.process_time(), time.monotonic()
-        await asyncio.sleep(seconds)
-        cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0
+        cpu0, wall0 = process_cpu_s(server.process.pid), time.monotonic()
+        await asyncio.sleep(seconds)  # nothing asked of the page meanwhile
+        cpu, wall = process_cpu_s(server.process.pid) - cpu0, time.monotonic() - wall0
         stamps = await page.evaluate("window.dashboard.latency()")
         fps = (await page.evaluate("window.dashboard.fpsHistory()"))[history0:]
         draws1, draw_ms1 = await page.evaluate("[window.dashboard.draws(), window.dashboard.drawMs()]")
         offset1 = await page_clock_offset_ms(page)
         tiles = await page.evaluate("window.dashboard.keys().map(k => window.dashboard.tile(k).stats)")
         await context.close()
-        stop.set()
-        await task
-    source.cleanup()
+    finally:
+        await asyncio.to_thread(server.stop)
+    await asyncio.sleep(HOLD_CLEARS_S)  # the bridge's hold on the dashboard's link clears
     return {
         "keys": keys,
         "stamps": stamps,
@@ -249,22 +252,19 @@ def latencies(window: dict[str, Any], ticks: dict[int, float]) -> dict[str, list
 
 async def measure(n_boards: int, seconds: float, repeats: int, browser: Any, tmp: Path) -> dict[str, Any]:
     stamps_path = tmp / f"ticks-{n_boards}.bin"
-    async with (
-        start_builtin_emulator(
-            plant="nonlinear",
-            boards=n_boards,
-            seed=11,
-            speed=1.0,
-            extra_args=("--tick-stamps", str(stamps_path)),
-        ) as (url, handle),  # fmt: skip
-        await BoardClient.connect(url) as client,
-    ):
+    link = tmp / f"pneumo-{n_boards}"
+    extra = ("--link", str(link), "--tick-stamps", str(stamps_path))
+    async with start_builtin_emulator(plant="nonlinear", boards=n_boards, seed=11, speed=1.0,
+                                      extra_args=extra) as (url, handle):  # fmt: skip
         boards = list(handle.boards)
-        await set_in_motion(client, boards)
         windows, bases = [], []
         for n in range(repeats):  # alternate: baseline, dashboard, baseline, dashboard...
-            bases.append(await baseline(client, boards, BASELINE_SECONDS, tmp, n))
-            windows.append(await dashboard_window(client, boards, seconds, browser, tmp, n))
+            async with await BoardClient.connect(url) as client:
+                if n == 0:
+                    await set_in_motion(client, boards)
+                bases.append(await baseline(client, boards, BASELINE_SECONDS, tmp, n))
+            await asyncio.sleep(HOLD_CLEARS_S)  # the bridge's hold on this link clears
+            windows.append(await dashboard_window(link, n_boards, seconds, browser, tmp, n))
         await asyncio.sleep(1.2)  # the emulator writes its stamps once a second
         ticks = read_tick_stamps(stamps_path)
     per_window = [latencies(w, ticks) for w in windows]
@@ -275,12 +275,16 @@ async def measure(n_boards: int, seconds: float, repeats: int, browser: Any, tmp
     base_cpu = statistics.median(b["cpu_pct_per_board"] for b in bases)
     drawn = len(everything["tick_to_screen"])
     total_s = sum(w["seconds"] for w in windows)
+    # the page's own span of draws (the calls that start and end a window reach a busy page late)
+    drawn_s = sum(
+        (max(w["stamps"]["draw"]) - min(w["stamps"]["draw"])) / MS for w in windows if w["stamps"]["draw"]
+    )
     return {
         "boards": n_boards,
         "repeats": repeats,
         "seconds": round(total_s, 1),
         "samples_drawn": drawn,
-        "samples_drawn_per_s_per_board": round(drawn / total_s / n_boards, 1),
+        "samples_drawn_per_s_per_board": round(drawn / max(drawn_s, 1e-9) / n_boards, 1),
         "samples_unmatched": sum(len(w["stamps"]["tick"]) for w in windows) - drawn,
         "tick_to_screen_p50_ms": round(percentile(everything["tick_to_screen"], 50), 1),
         "tick_to_screen_p99_ms": round(percentile(everything["tick_to_screen"], 99), 1),

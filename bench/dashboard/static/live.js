@@ -9,7 +9,7 @@ import { $, clock, duration, escapeHtml, faultInfo, getJson, latency, modeInfo, 
 import { bandsHook, deviceTimeAxis, Legend, selectedRange, zoomPan } from "./plots.js";
 
 const TEXT_MS = 200;              // a tile's words are rewritten 5 times a second (layout costs more than a plot)
-const PX_PER_BUCKET = 2;
+const PX_PER_BUCKET = 3;         // a min/max pair every 3 px: every peak still shows, at a third fewer points
 const CHART_H = 180;
 const GAP_COLORS = { link: "rgba(214,39,40,0.28)", dropped: "rgba(214,39,40,0.28)",
   unrecorded: "rgba(255,127,14,0.35)", unavailable: "rgba(148,103,189,0.35)", outage: "rgba(120,120,120,0.30)" };
@@ -100,7 +100,7 @@ export class Tile {
       // The axes' titles are HTML beside the canvas (.axis-title): text is what a canvas redraws slowest, and
       // they never change; the canvas keeps room for them (labelSize) and draws the ticks' values.
       axes: [
-        { ...this.axis, label: "", labelSize: 16, space: 60 },
+        { ...this.axis, label: "", labelSize: 16, space: 70 },
         { scale: "mm", size: 40, label: "", labelSize: 16, space: 30 },
         { scale: "N", side: 1, size: 40, label: "", labelSize: 16, space: 30, grid: { show: false } },
         { scale: "pwm", side: 1, size: 34, label: "", labelSize: 16, grid: { show: false },
@@ -534,7 +534,7 @@ export class Grid {
     return tile;
   }
 
-  // one bucket per PX_PER_BUCKET pixels: a min/max pair that narrow is still every peak, at half the points
+  // one bucket per PX_PER_BUCKET pixels
   maybeResize(tile) {
     const width = Math.floor(tile.el.querySelector(".chart").clientWidth / PX_PER_BUCKET);
     if (width > 0 && Math.abs(width - state.view.width_px) / state.view.width_px > 0.1) {

@@ -79,15 +79,17 @@ export class Legend {
 // Shaded bands under the traces: getBands() -> [{from, to, color, label?}] in x units; marks() -> [{x, label}].
 export function bandsHook(getBands, getMarks) {
   return (u) => {
+    const bands = getBands(), marks = getMarks ? getMarks() : [];
+    if (!bands.length && !marks.length) return;
     const ctx = u.ctx, top = u.bbox.top, height = u.bbox.height;
     ctx.save();
-    for (const b of getBands()) {
+    for (const b of bands) {
       const a = u.valToPos(b.from, "x", true), z = u.valToPos(b.to, "x", true);
       if (z < u.bbox.left || a > u.bbox.left + u.bbox.width) continue;
       ctx.fillStyle = b.color;
       ctx.fillRect(Math.min(a, z - 2), top, Math.max(2, z - a), height);
     }
-    for (const m of getMarks ? getMarks() : []) {
+    for (const m of marks) {
       const x = u.valToPos(m.x, "x", true);
       if (x < u.bbox.left || x > u.bbox.left + u.bbox.width) continue;
       ctx.strokeStyle = "#444"; ctx.setLineDash([3, 3]); ctx.lineWidth = 1;
