@@ -5,7 +5,7 @@ cases and the Pareto front of a design trade-off. Pure: arrays in, dataclasses o
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -154,3 +154,121 @@ def worst_cases(completed: ArrayLike, sev: ArrayLike, k: int) -> NDArray[np.intp
         range(done.size), key=lambda i: (bool(done[i]), -s[i] if np.isfinite(s[i]) else -np.inf, i)
     )
     return np.asarray(order[:k], dtype=np.intp)
+
+
+CAUSE_PASSED = "passed"
+CAUSE_CALIBRATION = "valve calibration"
+CAUSE_CONTROLLER = "controller: a criterion missed"
+CAUSE_FAULT = "a fault latched"
+CAUSE_TIMEOUT = "timeout"
+CAUSE_REFUSED = "campaign refused"
+CAUSE_OTHER = "other failure"
+CAUSES: tuple[str, ...] = (
+    CAUSE_PASSED, CAUSE_CONTROLLER, CAUSE_FAULT, CAUSE_CALIBRATION, CAUSE_TIMEOUT, CAUSE_REFUSED, CAUSE_OTHER,
+)  # fmt: skip
+"""Why a task did not pass, told apart: what the design is judged by (a criterion missed by runs that
+completed) from what stopped the task before its runs could say anything (its valve calibration)."""
+CALIBRATION_ERRORS: tuple[str, ...] = ("CalibrationError", "GeometryError", "ModelError", "BoardNotIdle")
+"""The exceptions of the valve calibration (bench/calibration/errors.py, bench/workflows/calibration.py) as
+a failed task's reason names them."""
+FAULT_WORDS: tuple[str, ...] = ("FAULT_ACTIVE", ": no fault")
+
+
+def failure_cause(
+    status: str,
+    reason: str,
+    passed: bool,
+    failed_criteria: Sequence[str],
+    run_attempts: int,
+    *,
+    calibrates: bool,
+    refused_prefix: str = "campaign refused",
+) -> str:
+    """Why one task did not pass (one of :data:`CAUSES`). A task whose column calibrates its valves and that
+    failed before writing any run database failed in its calibration, whatever the exception."""
+    if status == "completed":
+        if passed:
+            return CAUSE_PASSED
+        if any(any(w in c for w in FAULT_WORDS) for c in failed_criteria):
+            return CAUSE_FAULT
+        return CAUSE_CONTROLLER
+    if status == "timeout":
+        return CAUSE_TIMEOUT
+    if reason.startswith(refused_prefix):
+        return CAUSE_REFUSED
+    if reason.split(":", 1)[0] in CALIBRATION_ERRORS or (calibrates and run_attempts == 0):
+        return CAUSE_CALIBRATION
+    if any(w in reason for w in FAULT_WORDS):
+        return CAUSE_FAULT
+    return CAUSE_OTHER
+
+
+@dataclass(frozen=True, slots=True)
+class Influence:
+    """How much one parameter moves one criterion's outcome over the sampled points.
+
+    ``spread`` is the range of the criterion's miss rate over the parameter's bins (:func:`pass_rate_by`:
+    per value, or quantile bins): 0.8 means the criterion is missed 80 % more often at one end of the
+    parameter than at the other. ``rho`` is Spearman's rank correlation of the criterion's metric with a
+    numeric parameter over the tasks where both are finite (NaN for a categorical parameter or too few
+    tasks); a sign says which way the metric goes as the parameter grows.
+    """
+
+    parameter: str
+    spread: float
+    rho: float
+    worst_bin: Bin
+    """The bin where the criterion is missed most often (its ``rate`` is the miss rate there)."""
+    best_bin: Bin
+
+
+MIN_RANK_TASKS: int = 3
+"""Fewer finite pairs than this give no rank correlation."""
+
+
+def _ranks(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Ranks 0..n-1, ties given their mean rank (Spearman's convention)."""
+    order = np.argsort(x, kind="stable")
+    ranks = np.empty(x.size)
+    ranks[order] = np.arange(x.size, dtype=float)
+    for v in np.unique(x):
+        tie = x == v
+        if np.count_nonzero(tie) > 1:
+            ranks[tie] = ranks[tie].mean()
+    return ranks
+
+
+def spearman(x: ArrayLike, y: ArrayLike) -> float:
+    """Spearman's rank correlation of ``x`` and ``y`` over the pairs where both are finite (NaN with fewer
+    than :data:`MIN_RANK_TASKS` pairs or a constant side)."""
+    a, b = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    keep = np.isfinite(a) & np.isfinite(b)
+    if np.count_nonzero(keep) < MIN_RANK_TASKS:
+        return math.nan
+    ra, rb = _ranks(a[keep]), _ranks(b[keep])
+    if np.ptp(ra) == 0 or np.ptp(rb) == 0:
+        return math.nan
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def influence(
+    parameters: Mapping[str, Sequence[Any]], missed: ArrayLike, metric: ArrayLike
+) -> list[Influence]:
+    """The parameters ranked by their influence on one criterion, over the tasks given (the completed
+    ones): by the spread of its miss rate over each parameter's bins, then by ``|rho|`` (:class:`Influence`).
+    ``missed[i]`` says task i missed the criterion, ``metric[i]`` is its metric there (NaN: no value)."""
+    miss = np.asarray(missed, dtype=bool)
+    y = np.asarray(metric, dtype=float)
+    out = []
+    for name, values in parameters.items():
+        if len(values) != miss.size:
+            raise ValueError(f"parameter {name} has {len(values)} values for {miss.size} tasks")
+        if miss.size == 0:
+            continue
+        bins = [b for b in pass_rate_by(values, miss) if b.rate.n]
+        worst = max(bins, key=lambda b: b.rate.rate)
+        best = min(bins, key=lambda b: b.rate.rate)
+        numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+        rho = spearman(np.asarray(values, dtype=float), y) if numeric else math.nan
+        out.append(Influence(name, worst.rate.rate - best.rate.rate, rho, worst, best))
+    return sorted(out, key=lambda f: (-f.spread, -abs(f.rho) if math.isfinite(f.rho) else 1.0, f.parameter))

@@ -1,5 +1,6 @@
 """PNG figures of a sweep (matplotlib, Agg backend): a metric against each varied parameter, and the Pareto
-front of a design trade-off."""
+front of a design trade-off. Axes are labelled and scaled in their engineering units (bench.sweep.units);
+legends sit outside the axes, so no point is hidden under one."""
 
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import ArrayLike
+
+from bench.sweep.units import label, scaled
 
 FIGURE_DPI: int = 100
 PANELS_PER_ROW: int = 3
@@ -44,8 +47,8 @@ def _positions(axis: Axis) -> tuple[np.ndarray, list[str] | None, float | None]:
     """x positions of the tasks, tick labels for a categorical parameter, x of the nominal value."""
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in axis.values)
     if numeric:
-        nominal = float(axis.nominal) if isinstance(axis.nominal, int | float) else None
-        return np.asarray(axis.values, dtype=float), None, nominal
+        nominal = scaled(axis.name, float(axis.nominal)) if isinstance(axis.nominal, int | float) else None
+        return np.asarray([scaled(axis.name, v) for v in axis.values], dtype=float), None, nominal
     levels = sorted({str(v) for v in axis.values})
     index = {v: i for i, v in enumerate(levels)}
     rng = np.random.default_rng(0)  # the jitter only separates points; fixed so figures do not change
@@ -69,7 +72,7 @@ def metric_scatter(
     """``metric`` of each task against each varied parameter: passed tasks blue, the others red, the base
     campaign's value as a cross, the criterion's bounds as dashed lines; a non-finite value sits on the top
     edge."""
-    values = np.asarray(y, dtype=float)
+    values = np.asarray([scaled(metric, v) for v in np.asarray(y, dtype=float)], dtype=float)
     ok = np.asarray(passed, dtype=bool)
     finite = np.isfinite(values)
     top = float(np.max(values[finite])) if finite.any() else 1.0
@@ -91,40 +94,45 @@ def metric_scatter(
         if np.any(~finite):
             ax.scatter(x[~finite], shown[~finite], s=18, marker="^", color="tab:red", label=NOT_FINITE_NOTE)
         if x_nominal is not None and nominal_y is not None and np.isfinite(nominal_y):
-            ax.scatter([x_nominal], [nominal_y], s=70, marker="x", color="black", label="nominal")
+            ax.scatter(
+                [x_nominal], [scaled(metric, nominal_y)], s=70, marker="x", color="black", label="nominal"
+            )
         for bound in limits:
             if bound is not None:
-                ax.axhline(bound, color="gray", linestyle="--", linewidth=1)
+                ax.axhline(
+                    scaled(metric, bound), color="gray", linestyle="--", linewidth=1, label="criterion"
+                )
         if labels is not None:
             ax.set_xticks(range(len(labels)), labels)
-        ax.set_xlabel(axis.name)
-        ax.set_ylabel(metric)
+        ax.set_xlabel(label(axis.name))
+        ax.set_ylabel(label(metric))
         ax.grid(True, alpha=0.3)
-        if k == 0:
-            ax.legend(fontsize="small")
     for k in range(len(axes), rows * cols):
         grid[k // cols][k % cols].set_visible(False)
-    fig.suptitle(f"{metric} against the varied parameters")
+    handles, names = grid[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncols=len(names), fontsize="small")
+    fig.suptitle(f"{label(metric)} against the varied parameters")
     return _save(fig, path)
 
 
 def pareto_figure(names: Sequence[str], objectives: ArrayLike, front: Sequence[int], path: Path) -> Path:
     """The first two objectives of every task, the non-dominated tasks joined; with a third objective it
     colours the points."""
-    y = np.asarray(objectives, dtype=float)
+    raw = np.asarray(objectives, dtype=float)
+    y = np.column_stack([[scaled(n, v) for v in raw[:, j]] for j, n in enumerate(names)]) if raw.size else raw
     keep = np.all(np.isfinite(y), axis=1)
     fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
     if y.shape[1] >= 3:
         points = ax.scatter(y[keep, 0], y[keep, 1], c=y[keep, 2], s=18, cmap="viridis")
-        fig.colorbar(points, ax=ax, label=names[2])
+        fig.colorbar(points, ax=ax, label=label(names[2]))
     else:
         ax.scatter(y[keep, 0], y[keep, 1], s=18, color="tab:blue")
     f = np.asarray(front, dtype=int)
     if f.size:
         ax.scatter(y[f, 0], y[f, 1], s=80, facecolors="none", edgecolors="tab:red", label="Pareto front")
-        ax.legend(fontsize="small")
-    ax.set_xlabel(names[0])
-    ax.set_ylabel(names[1])
+        fig.legend(loc="outside lower center", fontsize="small")
+    ax.set_xlabel(label(names[0]))
+    ax.set_ylabel(label(names[1]))
     ax.grid(True, alpha=0.3)
     ax.set_title("Design trade-off (all objectives minimised)")
     return _save(fig, path)

@@ -32,6 +32,7 @@ from bench.sweep.tasks import (
     nominal_task,
     run_task,
 )
+from bench.sweep.units import fmt
 
 FLUSH_S: float = 10.0
 """Rows are written at least this often (wall time) even when a batch is not full."""
@@ -121,8 +122,7 @@ def nominal_verdict(nominal: Mapping[str, Any]) -> str | None:
     if nominal.get("passed", True):
         return None
     missed = [
-        f"{c['metric']} = {'NaN' if c['value'] is None else format(c['value'], '.4g')} (required "
-        f"{c['bound']})"
+        f"{c['metric']} = {fmt(c['metric'], c['value'])} (required {c['bound']})"
         for c in nominal.get("criteria", [])
         if not c["holds"]
     ]

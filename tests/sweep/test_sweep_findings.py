@@ -24,6 +24,7 @@ from sweep_helpers import SHORT_CAMPAIGN, sweep_file
 from bench.campaign.registers import RegisterSettingError, bank_settings
 from bench.sweep.spec import load_sweep
 from bench.sweep.store import read_rows
+from bench.sweep.units import fmt, label
 
 PAPER = ROOT / "bench" / "campaigns" / "paper.toml"
 BUDGET = 2
@@ -75,7 +76,7 @@ def assert_report(out: Path, summary: dict[str, Any], done: Any) -> None:
         warning = next(i for i, line in enumerate(lines) if line.startswith("WARNING: the nominal point"))
         assert warning < min(i for i, line in enumerate(lines) if line.startswith("[1/"))
         for c in missed:
-            value = f"{c['metric']} = {c['value']:.4g} (required {c['bound']})"
+            value = f"{c['metric']} = {fmt(c['metric'], c['value'])} (required {c['bound']})"
             assert value in first and value in lines[warning]
 
 
@@ -125,6 +126,71 @@ def test_the_design_sweep_runs_every_task_on_a_budget(design_run: tuple) -> None
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     again = json.loads(resumed.stdout.strip().splitlines()[-1])
     assert (again["tasks"], again["skipped"], again["recorded"]) == (BUDGET, BUDGET, 0)
+
+
+EXPONENT = re.compile(r"\d[eE][+-]\d")  # how Python writes 5.064e+05 (task ids are hex: no sign)
+
+
+@pytest.mark.parametrize("name", ["robustness", "design"])
+def test_the_sweep_report_reads_in_units_and_says_why_each_task_did_not_pass(
+    name: str, request: pytest.FixtureRequest
+) -> None:
+    """The report of a built-in sweep as a user reads it: every value in its unit, no exponent and no NaN,
+    each task's outcome told apart (a refused design, a missed criterion), the worst cases beside the
+    nominal point with every broken criterion's value, and the parameters ranked per missed criterion."""
+    out, _, _, rows = request.getfixturevalue(f"{name}_run")
+    spec = load_sweep(ROOT / "bench" / "campaigns" / "sweeps" / f"{name}.toml", max_tasks=BUDGET)
+    report = (out / "report.md").read_text()
+    data = json.loads((out / "summary.json").read_text())
+    nominal = json.loads((out / "sweep.json").read_text())["nominal"]
+    body = report.split("## Runs of the sweep")[0]
+    assert not EXPONENT.search(body), EXPONENT.search(body)
+    assert "NaN" not in report
+    # every task has its outcome, and it agrees with its row
+    causes = data["cause_by_task"]
+    assert sorted(int(k) for k in causes) == [r["index"] for r in rows]
+    for r in rows:
+        cause = causes[str(r["index"])]
+        if r["passed"]:
+            assert cause == "passed"
+        elif r["status"] == "completed":
+            assert cause in ("controller: a criterion missed", "a fault latched"), (cause, r)
+        elif r["reason"].startswith("campaign refused"):
+            assert cause == "campaign refused", (cause, r)
+        else:
+            assert cause not in ("passed", "controller: a criterion missed"), (cause, r)
+        assert f"| {cause} | " in report  # the outcomes table counts it
+    assert sum(data["causes"].values()) == len(rows)
+    # the worst cases: one column per task after the nominal one, each parameter in its unit
+    table = report.split("**The worst cases beside the nominal point**\n\n")[1].split("\n\n")[0].splitlines()
+    worst = data["worst"]
+    assert table[0] == "|  | nominal | " + " | ".join(f"task {w['index']}" for w in worst) + " |"
+    for p in spec.parameters:
+        cells = [
+            fmt(p.name, v, with_unit=False)
+            for v in (nominal["params"][p.name], *(w["params"][p.name] for w in worst))
+        ]
+        assert f"| {label(p.name)} | " + " | ".join(cells) + " |" in table
+    for w in worst:  # every broken criterion with its value and its unit; else why the task did not complete
+        metrics = w["metrics"]
+        if w["status"] != "completed":
+            assert not w["broken"] and f"task {w['index']}: {w['why']}" in report and w["why"]
+            continue
+        assert [b.split(" = ")[0] for b in w["broken"]] == [
+            c.metric for c in spec.criteria if not c.holds(metrics[c.metric])
+        ]
+        for b, c in zip(
+            w["broken"], [c for c in spec.criteria if not c.holds(metrics[c.metric])], strict=True
+        ):
+            assert b.startswith(f"{c.metric} = {fmt(c.metric, metrics[c.metric])} (required ") and b in report
+    # the parameters ranked for each criterion some completed task missed (and only those)
+    completed = [r for r in rows if r["status"] == "completed"]
+    missed = {c.metric for c in spec.criteria for r in completed if not c.holds(r[f"metric.{c.metric}"])}
+    assert set(data["influence"]) == missed
+    for ranked in data["influence"].values():
+        assert {f["parameter"] for f in ranked} == {p.name for p in spec.parameters}
+        spreads = [f["spread"] for f in ranked]
+        assert spreads == sorted(spreads, reverse=True) and all(0.0 <= v <= 1.0 for v in spreads)
 
 
 def test_docs_sweeps_examples_run_with_the_sweep_extra(robustness_run: tuple) -> None:
@@ -213,7 +279,8 @@ def test_a_nominal_that_fails_its_own_criteria_says_so_first(tmp_path: Path) -> 
     nominal = json.loads((out / "sweep.json").read_text())["nominal"]
     (criterion,) = nominal["criteria"]
     assert not criterion["holds"] and criterion["value"] > 0.01
-    said = f"pstep.settling_s = {criterion['value']:.4g} (required <= 0.01)"
+    said = f"pstep.settling_s = {fmt('pstep.settling_s', criterion['value'])} (required <= 0.01)"
+    assert said.endswith(" s (required <= 0.01)")  # the value in its unit
     first = done.stdout.splitlines()[0]  # stdout: before the report's path, the warning
     assert first.startswith("WARNING: the nominal point fails the sweep's own criteria") and said in first
     report = (out / "report.md").read_text().splitlines()

@@ -190,3 +190,112 @@ def test_a_campaign_written_as_toml_reads_back_the_same() -> None:
     assert tomllib.loads(tomlfile.dumps(data, header=["a comment", ""])) == data
     with pytest.raises(ValueError):
         tomlfile.dumps({"x": math.nan})
+
+
+# --- units and the reasons a task did not pass -------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "shown"),
+    [
+        ("plant.air.supply_pa", 506400.0, "506.4 kPa"),  # a pressure in kPa, not 5.064e+05
+        ("plant.air.supply_pa", 6.5e5, "650.0 kPa"),
+        ("position_step.settling_s", math.nan, "never"),  # a step that never settled
+        ("position_step.settling_s", math.inf, "never"),
+        ("position_step.settling_s", 0.4321, "0.4321 s"),  # 4 significant digits
+        ("position_step.settling_s", 1.23456, "1.235 s"),
+        ("position_step.settling_s", 0.0000123, "0.000012 s"),  # at most 6 decimals, no exponent
+        ("position_step.ess_pct", math.nan, "n/a"),  # no value of a metric that is not a time
+        ("position_step.ess_pct", 0.25, "0.2500 %"),
+        ("plant.friction.viscous_n_s_m", 52.25, "52.25 N s/m"),
+        ("plant.mechanics.payload_kg", 3, "3 kg"),
+        ("registers.PWM_DEADZONE", 12.0, "12 PWM"),  # a register by the register table, a whole count
+        ("registers.PWM_DEADZONE", 12.5, "12.50 PWM"),
+        ("plant.cylinder.bore_mm", 16.0, "16.00 mm"),
+        ("position_step.pwm_travel_per_s", 73.77, "73.77 PWM/s"),  # not a time: _per_s before _s
+        ("force_step.fault_bits", 123456.0, "123456"),  # no unit, never 1.235e+05
+    ],
+)
+def test_a_value_is_written_in_its_engineering_unit_never_in_exponent_notation(
+    name: str, value: float, shown: str
+) -> None:
+    from bench.sweep.units import fmt
+
+    assert fmt(name, value) == shown
+    assert "e+" not in shown and "e-" not in shown
+
+
+def test_a_register_s_unit_comes_from_the_register_table() -> None:
+    from bench.sweep.units import fmt, label
+    from protocol.constants import DeviceKind
+    from protocol.registers import find_by_name
+
+    ks = find_by_name(DeviceKind.ACTUATOR, "KS")
+    assert ks is not None and ks.unit
+    assert label("registers.KS") == f"registers.KS ({ks.unit})"
+    assert (
+        fmt("registers.KS", 0.5).endswith(f" {ks.unit}")
+        and fmt("registers.KS", 0.5, with_unit=False)[0] == "0"
+    )
+
+
+def test_a_task_that_did_not_pass_is_told_apart_by_its_cause() -> None:
+    cause = analysis.failure_cause
+    assert cause("completed", "", True, [], 2, calibrates=True) == analysis.CAUSE_PASSED
+    missed = ["position_step.settling_s = 2.1 (required <= 1.5)"]
+    assert cause("completed", "", False, missed, 2, calibrates=True) == analysis.CAUSE_CONTROLLER
+    faulted = ["force_step.fault_bits: no fault (FAULT_ACTIVE SENSOR)"]
+    assert cause("completed", "", False, faulted, 2, calibrates=False) == analysis.CAUSE_FAULT
+    # the valve calibration's own exceptions, or any failure before the first run of a calibrating column
+    calibration = "CalibrationError: the rod did not move at PWM 255"
+    assert cause("failed", calibration, False, [], 0, calibrates=False) == analysis.CAUSE_CALIBRATION
+    assert cause("failed", "RuntimeError: x", False, [], 0, calibrates=True) == analysis.CAUSE_CALIBRATION
+    assert cause("failed", "RuntimeError: x", False, [], 1, calibrates=True) == analysis.CAUSE_OTHER
+    assert cause("failed", "campaign refused: gains.position: unstable", False, [], 0, calibrates=True) == (
+        analysis.CAUSE_REFUSED
+    )
+    assert cause("timeout", "timed out after 60 s", False, [], 1, calibrates=True) == analysis.CAUSE_TIMEOUT
+
+
+def test_spearman_is_the_rank_correlation_over_the_finite_pairs() -> None:
+    x = np.arange(10.0)
+    assert analysis.spearman(x, x**3) == pytest.approx(1.0)  # monotone, not linear
+    assert analysis.spearman(x, -np.exp(x)) == pytest.approx(-1.0)
+    y = np.asarray([1.0, 2.0, np.nan, 4.0, 3.0, np.nan, 7.0, 6.0, 9.0, 8.0])
+    keep = np.isfinite(y)
+    # the textbook formula without ties, over the finite pairs only
+    rx, ry = np.argsort(np.argsort(x[keep])), np.argsort(np.argsort(y[keep]))
+    n = int(keep.sum())
+    expected = 1 - 6 * float(np.sum((rx - ry) ** 2)) / (n * (n * n - 1))
+    assert analysis.spearman(x, y) == pytest.approx(expected)
+    assert math.isnan(analysis.spearman([1.0, 2.0], [3.0, 4.0]))  # too few pairs
+    assert math.isnan(analysis.spearman(x, np.ones(10)))  # a constant says nothing
+
+
+def test_the_parameters_are_ranked_by_how_far_they_move_a_criterion_s_miss_rate() -> None:
+    rng = np.random.default_rng(3)
+    supply = rng.uniform(5e5, 7e5, 60)
+    friction = rng.uniform(2.0, 4.0, 60)
+    bore = list(rng.choice([12.0, 16.0, 20.0], 60))
+    settling = 2.0 - (supply - 5e5) / 1e5 + 0.05 * rng.standard_normal(60)  # only the supply matters
+    missed = settling > 1.0
+    ranked = analysis.influence(
+        {"plant.friction.static_n": list(friction), "plant.air.supply_pa": list(supply), "bore": bore},
+        missed,
+        settling,
+    )
+    assert ranked[0].parameter == "plant.air.supply_pa"
+    top = ranked[0]
+    assert top.rho < -0.9  # settling shortens as the supply grows
+    assert top.worst_bin.high <= 5.5e5 + 1e4 and top.worst_bin.rate.rate == 1.0  # missed at a low supply
+    assert top.best_bin.low >= 6e5 and top.best_bin.rate.rate == 0.0  # never missed above 600 kPa
+    assert top.spread == 1.0 and all(f.spread < 0.6 for f in ranked[1:])
+    # the spread is the miss rate's range over the parameter's own pass-rate bins
+    for f in ranked:
+        values = {
+            "plant.friction.static_n": list(friction),
+            "plant.air.supply_pa": list(supply),
+            "bore": bore,
+        }
+        rates = [b.rate.rate for b in analysis.pass_rate_by(values[f.parameter], missed)]
+        assert f.spread == pytest.approx(max(rates) - min(rates))
