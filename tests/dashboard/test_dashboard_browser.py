@@ -187,6 +187,11 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
     assert set(plotted["raw"]) <= set(plotted["rF"])  # the samples' setpoint (r_F, N) is what is drawn
     assert plotted["xd"] and set(plotted["xd"]) == {TARGET_MM}
     assert page.evaluate("dashboard.tile('0x10').readout").count(" r_F ") == 0
+    # the legend says which of the tile's lines its mode draws
+    items = '.tile[data-key="{}"] .legend .item.unused'
+    unused = "[...document.querySelectorAll('" + items + "')].map(e => e.dataset.series)"
+    assert set(page.evaluate(unused.format(COMPLIANCE))) == {"target", "force_sp", "pwm_sp"}
+    assert set(page.evaluate(unused.format("0x10"))) == {"target", "x_d", "force_sp", "r_F"}  # excitation
 
 
 def test_a_paused_tile_s_cursor_reads_the_samples_the_run_database_holds(page: Any, bench: Bench) -> None:

@@ -373,7 +373,13 @@ export class Tile {
     if (!s) return;
     const m = modeInfo(s.mode_code);
     const badge = this.el.querySelector(".mode");
-    if (badge.textContent !== m.name) { badge.textContent = m.name; badge.title = m.doc; }
+    if (badge.textContent !== m.name) {
+      badge.textContent = m.name;
+      badge.title = m.doc;
+      const used = new Set([S.position, S.force, S.pwm, setpointSeries(s.mode_code)]);
+      if (m.setpoint_label === "r_F") used.add(S.x_d);
+      this.legend.markUsed(used, `not drawn in ${m.name} mode (click: hide or show)`);
+    }
     const regs = s.registers || {};
     const parts = [`x ${num(s.position_mm)} mm`];
     const unit = m.setpoint_unit;

@@ -70,6 +70,17 @@ export class Legend {
     this.entries.forEach((item, i) => { if (item) item.classList.toggle("off", !this.u.series[i].show); });
   }
 
+  // Mark the entries of series that carry nothing now (`used`: the series indices that do), so a tile's
+  // legend says which of its lines its board's mode draws; they stay clickable.
+  markUsed(used, why) {
+    this.entries.forEach((item, i) => {
+      if (!item) return;
+      const unused = !used.has(i);
+      item.classList.toggle("unused", unused);
+      item.title = unused ? why : (this.u.series[i].doc || "click: hide or show");
+    });
+  }
+
   items() {
     return this.u.series.map((s, i) => ({ label: s.label, stroke: s._stroke || s.stroke, dash: s.dash, width: s.width,
       show: s.show, i })).filter((s) => s.i > 0 && s.show);
