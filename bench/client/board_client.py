@@ -51,6 +51,7 @@ from protocol.constants import (
     BRIDGE_ADDRESS,
     DEFAULT_BAUD,
     FIXTURE_ADDRESS,
+    HOST_HOLD_TIMEOUT_MS,
     MAX_READ_REGISTERS,
     MAX_STREAM_BOARDS,
     MAX_SYNC_ENTRIES,
@@ -87,8 +88,13 @@ from protocol.registers import registers as table_of
 CREDIT_CHUNK_MAX: int = 0xFFFF
 """CREDIT_TICKS is u16: larger grants go in several writes."""
 
-OTHER_HOST_DETAIL = "port busy: another host is connected (the bridge answered OTHER_HOST)"
-"""What a host is told when the bridge is held by another one."""
+OTHER_HOST_DETAIL = (
+    "port busy: another host is connected (the bridge answered OTHER_HOST): a program on another link of "
+    f"this bridge - a dashboard, a campaign, a bridge - holds it until it has been silent "
+    f"{HOST_HOLD_TIMEOUT_MS / 1000:g} s. Stop it, or command the board through it: a dashboard started with "
+    "--enable-commands ADDR commands from its page (docs/dashboard.md)"
+)
+"""What a host is told when the bridge is held by another one (the wire does not say which program)."""
 
 HOST_ACCEPTS: frozenset[int] = frozenset(t for t in MessageType if t not in REQUEST_TYPES)
 """Message types a host decodes: replies and telemetry. A request coming back (an echoing port, another
