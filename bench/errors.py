@@ -47,8 +47,8 @@ class PortBusy(LinkError):
 
     def __init__(self, url: str, detail: str = "") -> None:
         self.url = url
-        reason = detail or "another program has it open"
-        super().__init__(f"serial port {url!r} is busy: {reason}")
+        self.detail = detail or "another program has it open"
+        super().__init__(f"serial port {url!r} is busy: {self.detail}")
 
 
 class BadPortUrl(LinkError, UsageError):
@@ -92,6 +92,30 @@ class DeviceError(BenchError):
         extra = f": {detail}" if detail else ""
         super().__init__(
             f"board 0x{address:02X} refused the request ({code_name}, code {code}){where}{extra}"
+        )
+
+
+class FaultActive(DeviceError):
+    """The board refused to enter an active mode because a fault is latched: names the faults and how to
+    clear them."""
+
+    def __init__(self, refused: DeviceError, faults: int) -> None:
+        from protocol.constants import FAULT_DOCS, FaultBit
+
+        self.address = refused.address
+        self.code = refused.code
+        self.code_name = refused.code_name
+        self.register = refused.register
+        self.faults = faults
+        latched = [flag for flag in FaultBit if faults & flag and flag.name]
+        named = "; ".join(f"{flag.name} ({FAULT_DOCS[flag].rstrip('.')})" for flag in latched) or (
+            f"FAULTS = 0x{faults:02X}"
+        )
+        Exception.__init__(
+            self,
+            f"{refused}: a latched fault forbids an active mode: {named}. Clear it once the cause is gone: "
+            f"pneumo-bench set --port URL --board 0x{refused.address:02X} --clear-faults "
+            "(from Python: write CLEAR_FAULTS = 255)",
         )
 
 

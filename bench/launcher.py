@@ -117,6 +117,14 @@ def check_plant_params(plant: str, params: Mapping[str, Any], label: str) -> Non
         raise UsageError(str(exc)) from None
 
 
+def runtime_dir() -> Path:
+    """The runtime folder where emulators announce themselves (and bench programs record the ports they
+    hold, :mod:`bench.client.holders`)."""
+    from emulator.cli import runtime_dir as folder
+
+    return folder()
+
+
 def running_emulators() -> list[dict[str, Any]]:
     """The emulators running on this machine as they announced themselves (their ``--json`` line), for
     ``pneumo-bench ports``; an emulator that died without saying so is left out."""

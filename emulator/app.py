@@ -1,14 +1,17 @@
 """The assembled emulator: the bridge (sans-I/O), its endpoints and the device clock on one asyncio loop.
 
-Data path: bytes from a link -> ``Bridge.receive_bytes`` -> replies out at once on the link of the host
-that holds the bridge (all links until one has spoken); every tick the clock polls the links (so frames
-that arrived are processed before the tick), runs ``Bridge.tick`` and sends the tick's telemetry. Links
-never block: a full link drops telemetry and the app reports it with ``Bridge.note_telemetry_dropped``.
+Data path: bytes from a link -> the arbiter (:mod:`emulator.endpoints.arbiter`), which hands each whole
+frame to ``Bridge.receive_bytes`` or answers it itself -> replies out at once; every tick the clock polls
+the links (so frames that arrived are processed before the tick), runs ``Bridge.tick`` and sends the tick's
+telemetry to the host that holds the bridge, and each observer's own stream to it. Links never block: a
+full link drops telemetry and the app reports it with ``Bridge.note_telemetry_dropped``.
 
-One host holds the bridge (docs/protocol.md, "Ownership"): the first link that speaks. While it has spoken
-within HOST_HOLD_TIMEOUT_MS, every request from another link is answered OTHER_HOST
-(:mod:`emulator.endpoints.refusal`) and not served; after that silence, or at once when its TCP client
-disconnects, the next link that speaks holds it.
+One host holds the bridge and any number observe (docs/protocol.md, "Ownership"): the link that commands
+first holds it while it keeps speaking (HOST_HOLD_TIMEOUT_MS) and stays connected; the others' reads are
+answered and their commands refused OTHER_HOST. Besides its pty and TCP endpoints the emulator always opens
+an observer endpoint on the loopback interface (``EndpointInfo.observe``): its clients watch (a telemetry
+stream of their own, reads) and never command, so a monitor can watch boards that a program on the pty
+holds.
 
 Entry points:
 
@@ -37,8 +40,8 @@ from emulator.config import EmulatorConfig
 from emulator.devicetime import DeviceClock, wait_until
 from emulator.devicetime.runner import Waiter
 from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint, is_telemetry_frame
-from emulator.endpoints.refusal import OtherHostRefusal
-from protocol.constants import HOST_HOLD_TIMEOUT_MS, FaultBit, Mode, TimeMode
+from emulator.endpoints.arbiter import HostArbiter, LinkOut
+from protocol.constants import FaultBit, Mode, TimeMode
 from protocol.meta import package_version
 
 SHUTDOWN_FLUSH_S: float = 0.2
@@ -46,11 +49,8 @@ SHUTDOWN_FLUSH_S: float = 0.2
 
 log = logging.getLogger(__name__)
 
-_HOLD_S = HOST_HOLD_TIMEOUT_MS / 1e3
-
-
-def _name(endpoint: object) -> str:
-    return str(getattr(endpoint, "name", "a link"))
+OBSERVER_HOST: str = "127.0.0.1"
+"""The observer endpoint listens on the loopback interface only."""
 
 
 T = TypeVar("T")
@@ -68,6 +68,8 @@ class EndpointInfo:
     plant: str
     speed: float | None
     seed: int
+    observe: str | None = None
+    """The observer endpoint's URL: programs that only watch and read connect there."""
     pid: int = field(default_factory=os.getpid)
     version: str = field(default_factory=package_version)
 
@@ -84,6 +86,7 @@ class EndpointInfo:
             "pty": self.pty,
             "link": self.link,
             "tcp": self.tcp,
+            "observe": self.observe,
             "url": self.url,
             "boards": list(self.boards),
             "plant": self.plant,
@@ -100,6 +103,8 @@ class EndpointInfo:
             lines.append(f"pty: {self.pty}" + (f" (link {self.link})" if self.link else ""))
         if self.tcp is not None:
             lines.append(f"tcp: {self.tcp}")
+        if self.observe is not None:
+            lines.append(f"observe: {self.observe} (monitor, get and programs that only watch)")
         speed = "max (lockstep)" if self.speed is None else f"{self.speed:g}x"
         boards = ", ".join(f"0x{a:02X}" for a in self.boards)
         lines.append(f"boards: {boards} ({self.plant} plant, seed {self.seed}, speed {speed})")
@@ -140,14 +145,17 @@ class Emulator:
         if config.baud is not None:
             self.bridge.set_baud(config.baud)
         self.endpoints: list[Endpoint] = []
-        self._holder: Endpoint | None = None
-        self._holder_spoke_s = 0.0
-        self._refusals: dict[int, OtherHostRefusal] = {}
+        self.arbiter = HostArbiter(
+            self.bridge,
+            _Devices(self.bridge),
+            lambda frames: [is_telemetry_frame(frame) for frame in frames],
+            now=lambda: self._now(),
+        )
         self._now: Callable[[], float] = time.monotonic
         self._faults: tuple[int, int, int] = (0, 0, 0)
         self._known_faults: dict[int, int] = {}
         self.clock = DeviceClock(
-            self.bridge,
+            _ObservedTicks(self.bridge, self.arbiter),
             before_tick=self._before_tick,
             deliver=self._deliver,
             report_lateness=self._report_lateness,
@@ -172,12 +180,14 @@ class Emulator:
                 pty.open()
                 self.endpoints.append(pty)
             if config.tcp_port is not None:
-                tcp = TcpEndpoint(
-                    lambda data: self._receive(tcp, data), options, port=config.tcp_port, host=config.tcp_host
-                )
+                tcp = TcpEndpoint(self._receive, options, port=config.tcp_port, host=config.tcp_host)
                 tcp.open()
-                tcp.on_client_gone = lambda: self._release(tcp)
+                tcp.on_client_gone = self.arbiter.link_gone
                 self.endpoints.append(tcp)
+            observe = TcpEndpoint(self._receive, options, port=0, host=OBSERVER_HOST, observers_only=True)
+            observe.open()
+            observe.on_client_gone = self.arbiter.link_gone
+            self.endpoints.append(observe)
         except (EndpointError, OSError):
             self._close_endpoints()
             raise
@@ -186,6 +196,7 @@ class Emulator:
             pty=None if pty is None else pty.path,
             link=None if pty is None else pty.link,
             tcp=None if tcp is None else tcp.url,
+            observe=observe.url,
             boards=config.addresses,
             plant=config.plant,
             speed=config.speed,
@@ -215,7 +226,6 @@ class Emulator:
         for endpoint in self.endpoints:
             endpoint.close()
         self.endpoints.clear()
-        self._holder = None
 
     async def _drain(self, timeout_s: float) -> None:
         loop = asyncio.get_running_loop()
@@ -225,8 +235,8 @@ class Emulator:
 
     @staticmethod
     def _pending_bytes(endpoint: Endpoint) -> int:
-        link = endpoint.client if isinstance(endpoint, TcpEndpoint) else endpoint
-        return 0 if link is None else link.outbox.pending_bytes
+        links = endpoint.clients if isinstance(endpoint, TcpEndpoint) else (endpoint,)
+        return sum(link.outbox.pending_bytes for link in links)
 
     async def _run_clock(self) -> None:
         try:
@@ -239,40 +249,14 @@ class Emulator:
             raise
 
     # ------------------------------------------------------------------ data path
-    def _receive(self, endpoint: Endpoint | None, data: bytes) -> None:
-        """Bytes from a host on ``endpoint``: served if it holds the bridge (or may take it), answered
-        OTHER_HOST if another host holds it; a lockstep clock is woken."""
-        now = self._now()
-        holder = self._holder
-        if holder is not None and holder is not endpoint and now - self._holder_spoke_s < _HOLD_S:
-            self._refuse(endpoint, data)
+    def _receive(self, link: LinkOut | None, data: bytes) -> None:
+        """Bytes from a host on ``link``: the arbiter serves, answers or refuses each frame; a lockstep
+        clock is woken."""
+        if link is None:
             return
-        if holder is not endpoint:
-            self._refusals.pop(id(endpoint), None)
-            if holder is not None:
-                log.info("%s now holds the bridge (%s was silent)", _name(endpoint), _name(holder))
-        self._holder, self._holder_spoke_s = endpoint, now
-        self.bridge.receive_bytes(data)
+        self.arbiter.receive(link, data)
         self._dispatch()
         self.clock.wake()
-
-    def _release(self, endpoint: Endpoint | None) -> None:
-        """The holder's link is gone (its TCP client disconnected): the bridge is free at once."""
-        if self._holder is endpoint:
-            self._holder = None
-
-    def _refuse(self, endpoint: Endpoint | None, data: bytes) -> None:
-        refusal = self._refusals.get(id(endpoint))
-        if refusal is None:
-            refusal = self._refusals[id(endpoint)] = OtherHostRefusal()
-            log.warning(
-                "%s spoke while %s holds the bridge: its requests are answered OTHER_HOST",
-                _name(endpoint),
-                _name(self._holder),
-            )
-        replies = refusal.replies(data)
-        if replies and endpoint is not None:
-            endpoint.send(replies, [False] * len(replies))
 
     def _deliver(self) -> None:
         """After ticks: log fault changes, then send what the ticks produced."""
@@ -302,14 +286,10 @@ class Emulator:
         faults = self.bridge.link_faults
         if faults != self._faults:
             self._apply_link_faults(faults)
-        frames = self.bridge.take_outgoing()
-        if not frames:
-            return
-        telemetry = [is_telemetry_frame(frame) for frame in frames]
-        targets = self.endpoints if self._holder is None else (self._holder,)
-        dropped = 0
-        for endpoint in targets:
-            dropped += endpoint.send(frames, telemetry)
+        arbiter = self.arbiter
+        before = arbiter.telemetry_dropped
+        arbiter.dispatch()
+        dropped = arbiter.telemetry_dropped - before
         if dropped:
             self.bridge.note_telemetry_dropped(dropped)
 
@@ -325,6 +305,64 @@ class Emulator:
 
     def _report_lateness(self, last_s: float, max_s: float) -> None:
         self.bridge.set_tick_lateness(round(last_s * 1e6), round(max_s * 1e6))
+
+
+class _Devices:
+    """The observers' read-only view of the bridge and its bus (both firmwares offer it)."""
+
+    def __init__(self, bridge: Any) -> None:
+        self._bridge = bridge
+        self._names: dict[int, str] = {}
+
+    @property
+    def tick_count(self) -> int:
+        return int(self._bridge.tick_count)
+
+    @property
+    def boards(self) -> tuple[int, ...]:
+        return tuple(self._bridge.board_addresses())
+
+    def bridge_register(self, address: int) -> int:
+        name = self._names.get(address)
+        if name is None:
+            from protocol.constants import DeviceKind
+            from protocol.registers import by_address
+
+            name = self._names[address] = by_address(DeviceKind.BRIDGE, address).name
+        return int(self._bridge.read_register(name))
+
+    def transfer(self, address: int, tx: bytes) -> bytes | None:
+        answer: bytes | None = self._bridge.bus.transfer(address, tx)
+        return answer
+
+
+class _ObservedTicks:
+    """The bridge as the device clock drives it, with the observers' streams sampled after each tick."""
+
+    def __init__(self, bridge: Any, arbiter: HostArbiter) -> None:
+        self._bridge = bridge
+        self._arbiter = arbiter
+
+    @property
+    def time_mode(self) -> int:
+        return int(self._bridge.time_mode)
+
+    @property
+    def speed_factor(self) -> float:
+        return float(self._bridge.speed_factor)
+
+    @property
+    def tick_count(self) -> int:
+        return int(self._bridge.tick_count)
+
+    def take_credit(self) -> bool:
+        return bool(self._bridge.take_credit())
+
+    def tick(self) -> None:
+        self._bridge.tick()
+        arbiter = self._arbiter
+        if arbiter.any_streaming:
+            arbiter.after_tick(self._bridge.tick_count - 1)
 
 
 async def run(config: EmulatorConfig, on_ready: Callable[[EndpointInfo], None]) -> int:

@@ -2,7 +2,7 @@
 
 Each command lives in its own module ``bench/cli/<name>_cmd.py`` exposing ``register(subparsers)``, which
 adds a parser and sets ``func`` to a handler ``(args) -> exit code``. The core commands (info, monitor,
-set, export, ports) come first; every other ``*_cmd`` module in this package (campaign, identify, design,
+get, set, export, ports) come first; every other ``*_cmd`` module in this package (campaign, identify, design,
 ...) is found and registered after them, in name order.
 
 Start-up is kept short: a module that states its ``NAME`` and one-line ``HELP`` is only listed (by those)
@@ -22,11 +22,11 @@ import sys
 from collections.abc import Collection, Sequence
 from types import ModuleType
 
-from bench.cli import export_cmd, info_cmd, monitor_cmd, ports_cmd, set_cmd
+from bench.cli import export_cmd, get_cmd, info_cmd, monitor_cmd, ports_cmd, set_cmd
 from bench.cli.common import EXIT_INTERRUPTED, EXIT_USAGE, PROG
 from protocol.meta import package_version
 
-CORE_COMMANDS: tuple[ModuleType, ...] = (info_cmd, monitor_cmd, set_cmd, export_cmd, ports_cmd)
+CORE_COMMANDS: tuple[ModuleType, ...] = (info_cmd, monitor_cmd, get_cmd, set_cmd, export_cmd, ports_cmd)
 COMMAND_SUFFIX = "_cmd"
 
 

@@ -128,8 +128,14 @@ async def _bridge(
     import asyncio
 
     from bench.mqtt.bridge import BridgeOptions, run_bridge
+    from bench.mqtt.topics import format_board
 
     async with connected(args) as (client, handle):
+        client.reach(  # a program refused this port is told how to reach the boards
+            mqtt=settings.redacted_url(),
+            bench_id=args.bench_id,
+            commands=[format_board(b) for b in sorted(enabled)],
+        )
         default = handle.boards if handle is not None and handle.boards else [DEFAULT_ACTUATOR_ADDRESS]
         boards = tuple(sorted(stream_boards)) if stream_boards else tuple(default)
         until_tick = None

@@ -206,19 +206,32 @@ def session_options(args: argparse.Namespace) -> SessionOptions:
 
 
 @contextlib.asynccontextmanager
-async def connected(args: argparse.Namespace) -> AsyncIterator[tuple[BoardClient, EmulatorHandle | None]]:
+async def connected(
+    args: argparse.Namespace, *, observer: bool = False
+) -> AsyncIterator[tuple[BoardClient, EmulatorHandle | None]]:
     """A client on ``--port``, or on a freshly started built-in emulator (stopped afterwards).
+
+    ``observer``: the command only watches and reads (``monitor``, ``get``, ``info``): on an emulator it
+    connects to the emulator's observer endpoint (:mod:`bench.client.observing`), so it never takes the
+    boards from the program that holds them, and its client refuses to command.
 
     The built-in emulator is started first and the client's libraries are imported while it boots (it is
     another process): the command is ready about as soon as the emulator is."""
     import asyncio
+    import dataclasses
 
     from bench.launcher import launch_emulator
 
     if args.port is not None:
         from bench.workflows.session import open_session
 
-        async with open_session(session_options(args)) as session:
+        options = session_options(args)
+        if observer:
+            from bench.client.observing import observer_target
+
+            options = dataclasses.replace(options, port=observer_target(args.port).url)
+        async with open_session(options, observer=observer) as session:
+            session.client.on_notice = note
             yield session.client, session.emulator
         return
     plant_params = getattr(args, "plant_params", None)
@@ -238,8 +251,10 @@ async def connected(args: argparse.Namespace) -> AsyncIterator[tuple[BoardClient
         starting.cancel()
         raise
     handle = await starting
+    url = str(handle.info.get("observe") or handle.url) if observer else handle.url
     try:
-        async with open_session(SessionOptions(port=handle.url, baudrate=args.baud)) as session:
+        async with open_session(SessionOptions(port=url, baudrate=args.baud), observer=observer) as session:
+            session.client.on_notice = note
             yield session.client, handle
     finally:
         await handle.stop()

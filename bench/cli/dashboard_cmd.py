@@ -199,6 +199,10 @@ async def _embedded(
                     task = asyncio.create_task(source.run(stop), name="dashboard source")
                     names = ", ".join(format_board(b) for b in boards)
                     allowed = ", ".join(format_board(b) for b in sorted(enabled)) or "none"
+                    client.reach(  # how a program refused the port reaches the boards
+                        dashboard=running.url.split("?", 1)[0],
+                        dashboard_commands=[format_board(b) for b in sorted(enabled)],
+                    )
                     _announce(
                         running.url, running.warning, f"{names} on {label}; commands enabled for: {allowed}"
                     )

@@ -1,5 +1,6 @@
 """``pneumo-bench info``: who is on the port (bridge, every actuator board on its bus, fixture) and their
-state."""
+state. It only reads: on an emulator it attaches as an observer, so it works while another program holds
+the boards (docs/protocol.md, "Ownership")."""
 
 from __future__ import annotations
 
@@ -112,7 +113,7 @@ async def _board(client: BoardClient, board: int) -> dict[str, Any]:
 async def _info(args: argparse.Namespace) -> int:
     from bench.errors import DeviceError, NoAnswer
 
-    async with connected(args) as (client, handle):
+    async with connected(args, observer=True) as (client, handle):  # it only reads: it never takes a board
         bridge = await client.identify(BRIDGE_ADDRESS)
         state = await client.read(BRIDGE_ADDRESS, BRIDGE_STATE)
         scan = not args.boards_to_show
@@ -131,7 +132,8 @@ async def _info(args: argparse.Namespace) -> int:
                 if not scan or exc.code not in ABSENT_CODES:
                     missing.append({"address": f"0x{board:02X}", "error": str(exc)})
         report = {
-            "port": client.url,
+            "port": args.port or client.url,
+            "observed_at": client.url,
             "link": client.link_kind,
             "baud": client.baudrate,
             "bridge": {

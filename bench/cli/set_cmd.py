@@ -6,6 +6,14 @@ A board in an active mode goes idle WATCHDOG_MS after the last frame for it (its
 state, and puts the board idle when it ends (Ctrl-C, or after ``--for SECONDS``). A write that leaves the
 board idle (configuration registers, ``--mode idle``) is done at once. A board that must keep running
 without a terminal is owned by a campaign, or by the MQTT bridge on a command lease (docs/mqtt.md).
+
+Entering compliance from another mode with a target, ``set`` does what the paper's experiment does: it
+enters compliance at the rod's present position (the law starts bumplessly there, with the integrator at
+the measured force, so the spring's anchor is where the rod is) and then moves the target, so the rod goes
+to the target with the programmed stiffness. It says so, with both positions. A position setpoint or
+target outside the board's soft limits (SOFT_MIN, SOFT_MAX) is refused with the range before anything is
+written. While it holds the board it streams the board's telemetry: in compliance the live line shows the
+force reference r_F of eq (41), which only telemetry carries.
 """
 
 from __future__ import annotations
@@ -13,6 +21,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import (
@@ -38,7 +47,7 @@ from protocol.constants import MAX_WRITE_REGISTERS, FaultBit, Mode
 from protocol.values import force_count_to_n
 
 if TYPE_CHECKING:
-    from bench.client import BoardClient
+    from bench.client import BoardClient, TelemetrySample
 
 NAME = "set"
 HELP = "set a board's mode, setpoints or registers, and hold it while it runs"
@@ -48,6 +57,9 @@ OWNER = "pneumo-bench set"
 
 REFRESH_S: float = 0.2
 """How often the live state is read and shown."""
+
+TELEMETRY_SAMPLES_KEPT: int = 256
+"""Telemetry samples ``set`` queues between two refreshes (it shows the newest; older ones are dropped)."""
 
 MODES: dict[str, Mode] = {
     "idle": Mode.IDLE,
@@ -174,39 +186,146 @@ def _fmt(state: dict[str, Any]) -> str:
     return "  ".join(f"{k}={v}" if isinstance(v, str) else f"{k}={v:g}" for k, v in state.items())
 
 
+@dataclass
+class HoldSummary:
+    """What ``set --json`` prints last: how the hold went and how the board was left."""
+
+    board: int
+    states: int = 0
+    held_s: float = 0.0
+    ended: str = "not held (the board was left idle)"
+    left_idle: bool | None = None
+    faults: list[str] = field(default_factory=list)
+    compliance_entry: dict[str, float] | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "board": f"0x{self.board:02X}",
+            "states": self.states,
+            "held_s": round(self.held_s, 3),
+            "ended": self.ended,
+            "left_idle": self.left_idle,
+            "faults": self.faults,
+            "compliance_entry": self.compliance_entry,
+        }
+
+
 async def _set(args: argparse.Namespace, values: dict[str, float]) -> int:
     if args.port is None:
         note("no --port: this drives a built-in emulator, which stops when 'set' ends")
-    async with connected(args) as (client, _handle):
-        await client.claim([args.board], OWNER)
-        try:
-            return await _write_and_hold(client, args, values)
-        finally:
-            await _let_go(client, args)
+    summary = HoldSummary(args.board)
+    try:
+        async with connected(args) as (client, _handle):
+            await client.claim([args.board], OWNER)
+            try:
+                return await _write_and_hold(client, args, values, summary)
+            finally:
+                summary.left_idle = await _let_go(client, args)
+    finally:
+        if args.json:
+            print_json({"summary": summary.as_dict()})
 
 
-async def _write_and_hold(client: BoardClient, args: argparse.Namespace, values: dict[str, float]) -> int:
+async def check_soft_limits(client: BoardClient, board: int, values: dict[str, float]) -> None:
+    """Refuse (UsageError, nothing written) a position setpoint or compliance target outside the board's
+    soft limits, which the board would clamp it to."""
+    if "POSITION_SETPOINT" not in values:
+        return
+    limits = await client.read(board, ["SOFT_MIN", "SOFT_MAX"])
+    low = float(values.get("SOFT_MIN", limits["SOFT_MIN"]))
+    high = float(values.get("SOFT_MAX", limits["SOFT_MAX"]))
+    target = float(values["POSITION_SETPOINT"])
+    if not low <= target <= high:
+        side = "below SOFT_MIN" if target < low else "above SOFT_MAX"
+        raise UsageError(
+            f"position setpoint {target:g} mm is {side}: the board's soft limits are [{low:.2f}, {high:.2f}] "
+            f"mm (SOFT_MIN, SOFT_MAX), it would clamp the setpoint to {min(max(target, low), high):.2f} mm; "
+            "nothing was written (change the limits with --reg SOFT_MIN=... if the rig allows)"
+        )
+
+
+async def compliance_anchor(client: BoardClient, board: int, values: dict[str, float]) -> float | None:
+    """The rod's position when ``values`` enters compliance with a target from another mode (the position
+    to enter at, as the paper's experiment does); None when they do not."""
+    if values.get("MODE") != Mode.COMPLIANCE or "POSITION_SETPOINT" not in values:
+        return None
+    state = await client.read(board, ["MODE", "POSITION"])
+    if int(state["MODE"]) == Mode.COMPLIANCE:
+        return None  # already in compliance: moving the target is all there is to do
+    return round(float(state["POSITION"]), 2)
+
+
+async def _write_and_hold(
+    client: BoardClient, args: argparse.Namespace, values: dict[str, float], summary: HoldSummary
+) -> int:
     board = args.board
     if args.clear_faults:
         await client.write(board, {"CLEAR_FAULTS": 0xFF})
+    await check_soft_limits(client, board, values)
+    anchor = await compliance_anchor(client, board, values)
     tick = await client.device_tick()
-    for batch in write_batches(values):
+    first = values if anchor is None else {**values, "POSITION_SETPOINT": anchor}
+    for batch in write_batches(first):
         tick = await client.write(board, batch)
+    if anchor is not None:
+        target = values["POSITION_SETPOINT"]
+        tick = await client.write(board, {"POSITION_SETPOINT": target})
+        summary.compliance_entry = {"anchor_mm": anchor, "target_mm": target}
+        note(
+            f"entered compliance at the rod's position {anchor:.2f} mm (the law starts there, at the "
+            f"measured force), then moved the target to {target:.2f} mm, as the paper's experiment does"
+        )
     state: dict[str, Any] = await client.read(board, read_back_names(board, values))
     running = int(state["MODE"]) != Mode.IDLE
     state["MODE"] = _mode_name(state["MODE"])
     if args.json:
-        print_json({"board": f"0x{board:02X}", "tick": tick, "written": values, "registers": state})
+        record = {"board": f"0x{board:02X}", "tick": tick, "written": values, "registers": state}
+        if summary.compliance_entry is not None:
+            record["compliance_entry"] = summary.compliance_entry
+        print_json(record)
     else:
         written = ", ".join(f"{k}={v:g}" for k, v in values.items()) or "nothing (faults cleared)"
         print(f"board 0x{board:02X} at tick {tick}: wrote {written}")
         print("  " + _fmt(state), flush=True)
     if not running:
         return EXIT_OK
-    return await _hold(client, args)
+    return await _hold(client, args, summary)
 
 
-async def _hold(client: BoardClient, args: argparse.Namespace) -> int:
+def live_state(client: BoardClient, raw: dict[str, Any], sample: TelemetrySample | None) -> dict[str, Any]:
+    """One live state from a read of LIVE and the newest telemetry sample (r_F in compliance)."""
+    mode = int(raw["MODE"])
+    reference = None
+    if mode == Mode.COMPLIANCE and sample is not None and sample.mode == Mode.COMPLIANCE:
+        reference = sample.setpoint
+    return {
+        "tick": client.latest_tick,
+        "mode": _mode_name(mode),
+        "position_mm": raw["POSITION"],
+        "force_n": round(force_count_to_n(int(raw["FORCE_ADC"])), 4),
+        "pwm": raw["PWM_APPLIED"],
+        "position_setpoint_mm": raw["POSITION_SETPOINT"],
+        "force_setpoint_n": raw["FORCE_SETPOINT"],
+        "force_reference_n": reference,
+        "faults": _faults(raw["FAULTS"]),
+    }
+
+
+def live_line(live: dict[str, Any]) -> str:
+    """The terminal's live line: in compliance the target and the force reference r_F (eq 41)."""
+    if live["mode"] == "compliance":
+        reference = live["force_reference_n"]
+        r_f = "-" if reference is None else f"{reference:.2f} N"
+        targets = f"target {live['position_setpoint_mm']:.2f} mm, r_F {r_f}"
+    else:
+        targets = f"setpoints {live['position_setpoint_mm']:.2f} mm / {live['force_setpoint_n']:.2f} N"
+    return (
+        f"{live['mode']:<10} pos {live['position_mm']:7.2f} mm  force {live['force_n']:7.2f} N  "
+        f"pwm {live['pwm']:4g}  {targets}  faults {','.join(live['faults']) or '-'}"
+    )
+
+
+async def _hold(client: BoardClient, args: argparse.Namespace, summary: HoldSummary) -> int:
     """Show the live state until the time is up, Ctrl-C, or the board stops on its own (a fault)."""
     import asyncio
 
@@ -215,59 +334,59 @@ async def _hold(client: BoardClient, args: argparse.Namespace) -> int:
     board = args.board
     until = "" if args.hold_s is None else f" for {args.hold_s:g} s"
     note(f"holding board 0x{board:02X}{until}; Ctrl-C puts it idle and ends")
+    stream = client.telemetry(board, capacity=TELEMETRY_SAMPLES_KEPT)
+    await client.configure_stream(1, [board])
     pacer = pace_lockstep(client, REFRESH_S / 2) if client.time_mode is TimeMode.LOCKSTEP else None
-    live_line = sys.stdout.isatty() and not args.json
+    live_on_tty = sys.stdout.isatty() and not args.json
     started = time.monotonic()
-    shown = 0
+    newest: TelemetrySample | None = None
+    summary.ended = "Ctrl-C"
     try:
         while args.hold_s is None or time.monotonic() - started < args.hold_s:
             await asyncio.sleep(REFRESH_S)
-            raw = await client.read(board, LIVE)
-            live = {
-                "tick": client.latest_tick,
-                "mode": _mode_name(raw["MODE"]),
-                "position_mm": raw["POSITION"],
-                "force_n": round(force_count_to_n(int(raw["FORCE_ADC"])), 4),
-                "pwm": raw["PWM_APPLIED"],
-                "position_setpoint_mm": raw["POSITION_SETPOINT"],
-                "force_setpoint_n": raw["FORCE_SETPOINT"],
-                "faults": _faults(raw["FAULTS"]),
-            }
-            shown += 1
+            while (sample := stream.get_nowait()) is not None:
+                newest = sample
+            live = live_state(client, await client.read(board, LIVE), newest)
+            summary.states += 1
+            summary.faults = live["faults"]
             if args.json:
                 print_json({"state": live})
             else:
-                line = (
-                    f"{live['mode']:<10} pos {live['position_mm']:7.2f} mm  force {live['force_n']:7.2f} N  "
-                    f"pwm {live['pwm']:4g}  setpoints {live['position_setpoint_mm']:.2f} mm / "
-                    f"{live['force_setpoint_n']:.2f} N  faults {','.join(live['faults']) or '-'}"
-                )
-                print(f"\r{line}" if live_line else line, end="" if live_line else "\n", flush=True)
-            if int(raw["MODE"]) == Mode.IDLE:
-                if live_line:
+                line = live_line(live)
+                print(f"\r{line}" if live_on_tty else line, end="" if live_on_tty else "\n", flush=True)
+            if live["mode"] == _mode_name(Mode.IDLE):
+                if live_on_tty:
                     print()
+                summary.ended = "the board went idle on its own"
                 fail(
                     f"board 0x{board:02X} went idle on its own"
                     + (f" (faults: {', '.join(live['faults'])})" if live["faults"] else "")
                 )
                 return EXIT_DEVICE_ERROR
+        summary.ended = f"--for {args.hold_s:g} s"
     finally:
+        summary.held_s = time.monotonic() - started
         await stop_task(pacer)
-        if live_line and shown:
+        stream.close()
+        if live_on_tty and summary.states:
             print()
     return EXIT_OK
 
 
-async def _let_go(client: BoardClient, args: argparse.Namespace) -> None:
-    """Put the board idle and stop holding it (also after Ctrl-C: the write is shielded from the
-    cancellation)."""
+async def _let_go(client: BoardClient, args: argparse.Namespace) -> bool:
+    """Put the board idle, stop its stream and stop holding it (also after Ctrl-C: the writes are shielded
+    from the cancellation). True when the board was put idle."""
     import asyncio
 
     async def idle() -> None:
         await client.write(args.board, {"MODE": int(Mode.IDLE)})
+        if client.stream_period_ticks:
+            await client.configure_stream(0, [])
 
+    done = False
     try:
         await asyncio.shield(asyncio.ensure_future(idle()))
+        done = True
     except asyncio.CancelledError:
         pass
     except Exception as exc:  # the link is gone: the watchdog puts the board idle instead
@@ -276,3 +395,4 @@ async def _let_go(client: BoardClient, args: argparse.Namespace) -> None:
         note(f"board 0x{args.board:02X} is idle")
     finally:
         await client.release([args.board], OWNER)
+    return done

@@ -9,6 +9,11 @@
 Everything goes through the protocol over the link, exactly as to real hardware. One reader (the link's
 callback) decodes every frame: replies resolve the request in flight, telemetry fans out to per-board
 queues that never block the reader.
+
+A client is an owner (it may command) or, with ``observer=True``, an observer: it identifies, reads and
+streams telemetry, and refuses here, before anything is sent, to write, feed a watchdog or grant device
+time (docs/protocol.md, "Ownership"). An owner records that it holds the port (:mod:`bench.client.holders`),
+so a program refused the port is told who holds it; a refusal names the holder and how to reach it.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from types import TracebackType
 from typing import Any
 
-from bench.client import convert
+from bench.client import convert, holders
 from bench.client.fanout import TelemetryHub, TelemetryStats
 from bench.client.feeding import WatchdogFeeder
 from bench.client.identity import DeviceIdentity, identity_from_reply
@@ -36,6 +41,7 @@ from bench.client.timing import (
 )
 from bench.errors import (
     DeviceError,
+    FaultActive,
     FixtureAbsent,
     IncompatibleProtocol,
     LinkClosed,
@@ -51,6 +57,7 @@ from protocol.constants import (
     BRIDGE_ADDRESS,
     DEFAULT_BAUD,
     FIXTURE_ADDRESS,
+    HOST_HOLD_TIMEOUT_MS,
     MAX_READ_REGISTERS,
     MAX_STREAM_BOARDS,
     MAX_SYNC_ENTRIES,
@@ -82,13 +89,17 @@ from protocol.messages import (
     WriteRequest,
 )
 from protocol.register_model import Register
+from protocol.registers import device_kind_for_address
 from protocol.registers import registers as table_of
 
 CREDIT_CHUNK_MAX: int = 0xFFFF
 """CREDIT_TICKS is u16: larger grants go in several writes."""
 
-OTHER_HOST_DETAIL = "port busy: another host is connected (the bridge answered OTHER_HOST)"
-"""What a host is told when the bridge is held by another one."""
+OTHER_HOST_DETAIL = "another host holds the bridge (it answered OTHER_HOST)"
+"""What a host is told when the bridge is held by another one (the holder's name follows when known)."""
+
+HOLD_CLEARS_MARGIN_S: float = 0.3
+"""After a holder that has just left, the wait for the bridge's hold to clear is this much longer."""
 
 HOST_ACCEPTS: frozenset[int] = frozenset(t for t in MessageType if t not in REQUEST_TYPES)
 """Message types a host decodes: replies and telemetry. A request coming back (an echoing port, another
@@ -108,7 +119,14 @@ class BoardClient:
         backoff: float = RETRY_BACKOFF,
         reply_margin_s: float = REPLY_MARGIN_S,
         telemetry_capacity: int = TELEMETRY_QUEUE_SAMPLES,
+        observer: bool = False,
     ) -> None:
+        self.observer = observer
+        """True for a client that only watches and reads (it never commands)."""
+        self.holder: holders.HolderHandle | None = None
+        """This owner's record of holding the port, from its first accepted command (None before, and
+        always for an observer)."""
+        self._reach: dict[str, Any] = {}
         self._attempts = attempts
         self._backoff = backoff
         self._margin_s = reply_margin_s
@@ -123,6 +141,7 @@ class BoardClient:
         self._legacy_bytes: bytearray | None = None
         self._feeder = WatchdogFeeder(self.keepalive)
         self._granted: int | None = None
+        self._commanded: set[int] = set()
         self.url: str | None = None
         self.frame_errors = 0
         self.writes_resolved_by_read_back = 0
@@ -131,6 +150,10 @@ class BoardClient:
         """Device sample time Ts in s: the time base of every tick."""
         self.time_mode: TimeMode | None = None
         """The bridge's TIME_MODE when the client connected (lockstep needs credit to advance)."""
+        self.notices: list[str] = []
+        """What the client waited for on its own (another host's hold clearing), for the caller to show."""
+        self.on_notice: Callable[[str], None] | None = None
+        """Called with each notice as it happens (the command line prints it on stderr)."""
 
     # --- lifecycle ------------------------------------------------------------------------------------
     @classmethod
@@ -151,7 +174,11 @@ class BoardClient:
         if self._link is not None and self._link.is_open:
             raise UsageError(f"client is already open on {self.url}")
         self._new_session()
-        self._link = await open_link(url, _Receiver(self), baudrate=baudrate)
+        try:
+            self._link = await open_link(url, _Receiver(self), baudrate=baudrate)
+        except PortBusy as exc:
+            refusal = holders.describe_refusal(url, HOST_HOLD_TIMEOUT_MS / 1e3, bridge=False)
+            raise PortBusy(url, f"{exc.detail}; {refusal.message}") from None
         self.url = url
         self._channel = RequestChannel(
             self._link, attempts=self._attempts, backoff=self._backoff, margin_s=self._margin_s
@@ -162,10 +189,6 @@ class BoardClient:
                 bridge = await self.identify(BRIDGE_ADDRESS)
             except NoAnswer:
                 await self._refuse_protocol_1_board()
-                raise
-            except DeviceError as exc:
-                if exc.code == ErrorCode.OTHER_HOST:
-                    raise PortBusy(url, OTHER_HOST_DETAIL) from None
                 raise
             state = await self.read_raw(BRIDGE_ADDRESS, ["TIME_MODE", "TELEMETRY_PERIOD"])
             try:
@@ -210,6 +233,7 @@ class BoardClient:
         self._fixture = None
         self._lost = None
         self._granted = None
+        self._commanded = set()
         self.frame_errors = 0
 
     async def reconnect(self) -> DeviceIdentity:
@@ -228,6 +252,8 @@ class BoardClient:
         link, self._link = self._link, None
         if link is not None:
             await link.close()
+        if self.holder is not None:
+            self.holder.release()
 
     async def __aenter__(self) -> BoardClient:
         return self
@@ -268,12 +294,65 @@ class BoardClient:
         return self._channel
 
     async def _request(self, build: Callable[[int], Message], what: str) -> Message:
-        reply = await self._require_channel().request(build, what)
+        channel = self._require_channel()
+        reply = await channel.request(build, what)
+        if isinstance(reply, ErrorReply) and reply.code == ErrorCode.OTHER_HOST:
+            reply = await self._after_other_host(build, what)
+        if self.holder is None and not self.observer and _commands(channel.last_request):
+            self.holder = holders.hold(self.url or "", self._reach)  # it holds the port from now on
         if isinstance(reply, WriteReply):
             self._hub.note_tick(reply.tick)
         if isinstance(reply, ErrorReply):
-            raise _device_error(reply, what)
+            raise await self._device_error(reply, what)
         return reply
+
+    async def _after_other_host(self, build: Callable[[int], Message], what: str) -> Message:
+        """The bridge is held by another host: if it has just let go (its record says so), wait until its
+        hold clears and ask once more; else raise PortBusy naming it and how to reach it."""
+        url = self.url or "the port"
+        hold_s = HOST_HOLD_TIMEOUT_MS / 1e3
+        refusal = holders.describe_refusal(url, hold_s, bridge=True, own=self.holder)
+        if refusal.wait_s is not None:
+            note = f"{refusal.message}: waiting {refusal.wait_s + HOLD_CLEARS_MARGIN_S:.1f} s"
+            self.notices.append(note)
+            if self.on_notice is not None:
+                self.on_notice(note)
+            await asyncio.sleep(refusal.wait_s + HOLD_CLEARS_MARGIN_S)
+            reply = await self._require_channel().request(build, what)
+            if not (isinstance(reply, ErrorReply) and reply.code == ErrorCode.OTHER_HOST):
+                return reply
+            refusal = holders.describe_refusal(url, hold_s, bridge=True, own=self.holder)
+        raise PortBusy(url, f"{OTHER_HOST_DETAIL}: {refusal.message}")
+
+    async def _device_error(self, reply: ErrorReply, what: str) -> DeviceError:
+        """The error for a refusal; FAULT_ACTIVE names the latched faults (read from the board) and how to
+        clear them."""
+        error = _device_error(reply, what)
+        if reply.code != ErrorCode.FAULT_ACTIVE:
+            return error
+        if device_kind_for_address(reply.board) is not DeviceKind.ACTUATOR:
+            return error
+        try:
+            raw = await self._read_registers(reply.board, convert.readable(reply.board, ["FAULTS"]))
+        except Exception:  # the error stands without the names
+            return error
+        return FaultActive(error, int(next(iter(raw.values()))))
+
+    def reach(self, **hints: Any) -> None:
+        """How other programs reach the boards through this one (its MQTT bench, its dashboard page...):
+        written into its holder record (:class:`bench.client.holders.HolderRecord`), so a program refused
+        the port is told."""
+        self._reach.update(hints)
+        if self.holder is not None:
+            self.holder.update(**hints)
+
+    def _require_owner(self, what: str) -> None:
+        """An observer never commands: refused here, nothing is sent."""
+        if self.observer:
+            raise UsageError(
+                f"this client observes (it only watches and reads): it does not {what}; "
+                "commands go through the program that holds the board"
+            )
 
     # --- identity -------------------------------------------------------------------------------------
     async def identify(self, address: int) -> DeviceIdentity:
@@ -358,12 +437,15 @@ class BoardClient:
         return await self._write_pairs(address, convert.raw_pairs(address, values))
 
     async def _write_pairs(self, address: int, pairs: Sequence[tuple[Register, int]]) -> int:
+        self._require_owner("write registers")
         if len(pairs) > MAX_WRITE_REGISTERS:
             raise UsageError(
                 f"an atomic write holds at most {MAX_WRITE_REGISTERS} registers, got {len(pairs)}: split it "
                 "(gain banks are idle-only, so two writes are safe while the board is idle)"
             )
         await self._ensure_contacted(address)
+        if convert.device_kind(address) is DeviceKind.ACTUATOR:
+            self._commanded.add(address)
         writes = tuple((reg.address, raw) for reg, raw in pairs)
         names = ", ".join(reg.name for reg, _ in pairs)
         try:
@@ -422,6 +504,7 @@ class BoardClient:
         return await self._sync(entries, at_tick)
 
     async def _sync(self, entries: Sequence[tuple[int, int, int]], at_tick: int) -> int:
+        self._require_owner("send synchronised writes")
         if not entries:
             raise UsageError("sync_write needs at least one register value")
         if len(entries) > MAX_SYNC_ENTRIES:
@@ -430,6 +513,7 @@ class BoardClient:
             raise UsageError(f"at_tick must be a u32 device tick, got {at_tick!r}")
         for board in {board for board, _, _ in entries}:
             await self._ensure_contacted(board)
+            self._commanded.add(board)
         reply = await self._request(
             lambda seq: SyncWrite(0, seq, at_tick, tuple(entries)), f"sync write of {len(entries)} entries"
         )
@@ -483,6 +567,8 @@ class BoardClient:
     async def keepalive(self, boards: Sequence[int]) -> int:
         """Feed the host watchdog of exactly ``boards`` (one KeepAlive frame); return the device tick."""
         addresses = tuple(boards)
+        if addresses:
+            self._require_owner("feed watchdogs")
         for board in addresses:
             if convert.device_kind(board) is not DeviceKind.ACTUATOR:
                 raise UsageError(f"only actuator boards have a host watchdog; 0x{board:02X} is not one")
@@ -504,6 +590,7 @@ class BoardClient:
         (docs/protocol.md, "Ownership"), until :meth:`release`, the end of ``lease_s`` (host seconds; claim
         again to renew; ``on_lapse`` runs when it ends) or the link's end. Refused with
         :class:`bench.client.ownership.BoardHeld` if another owner of this client holds one of them."""
+        self._require_owner("hold boards")
         wanted = tuple(boards)
         for board in wanted:
             if convert.device_kind(board) is not DeviceKind.ACTUATOR:
@@ -528,6 +615,25 @@ class BoardClient:
         """The boards this client keeps fed."""
         return self._feeder.held()
 
+    @property
+    def commanded_boards(self) -> tuple[int, ...]:
+        """The actuator boards this client has written to in this session."""
+        return tuple(sorted(self._commanded))
+
+    async def idle_commanded(self) -> list[int]:
+        """Put every board this client commanded idle (MODE idle: valves closed), e.g. when the program is
+        interrupted, before the watchdog would (which latches WATCHDOG); returns the boards put idle.
+        A board that cannot be reached is left to its watchdog."""
+        done = []
+        for board in self.commanded_boards:
+            try:
+                await self.write(board, {"MODE": 0})
+            except Exception:  # the link is gone: the watchdog puts the board idle instead
+                continue
+            done.append(board)
+        await self._feeder.stop()
+        return done
+
     # --- device time ----------------------------------------------------------------------------------
     async def device_tick(self) -> int:
         """The bridge's TICK register (ticks run so far)."""
@@ -546,6 +652,7 @@ class BoardClient:
     async def grant_ticks(self, n: int) -> int:
         """Lockstep: let the device run ``n`` more ticks (adds to its credit); return the device tick
         when the grant was accepted. Grants above 65535 go in several writes."""
+        self._require_owner("grant device time")
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise UsageError(f"grant_ticks needs a positive number of ticks, got {n!r}")
         if self._granted is None:
@@ -689,6 +796,13 @@ class _Receiver:
 
     def link_lost(self, exc: Exception | None) -> None:
         self._client._on_lost(exc)
+
+
+def _commands(request: Message | None) -> bool:
+    """True for a request that only the host holding the port may send (docs/protocol.md, "Ownership")."""
+    if isinstance(request, KeepAlive):
+        return bool(request.boards)
+    return isinstance(request, WriteRequest | SyncWrite | StreamConfig)
 
 
 def _device_error(reply: ErrorReply, what: str) -> DeviceError:

@@ -76,6 +76,8 @@ class RequestChannel:
         self.stats = RequestStats()
         self.rtt = RttEstimator()
         self._reply_bytes = 0
+        self.last_request: Message | None = None
+        """The request most recently sent (what its caller's reply answers)."""
 
     def next_sequence(self) -> int:
         """The sequence number the next request will use."""
@@ -93,6 +95,7 @@ class RequestChannel:
             seq = self._sequence
             self._sequence = (seq + 1) % SEQUENCE_MODULUS
             message = build(seq)
+            self.last_request = message
             frame = encode(message)
             reply_address = GENERAL_CALL_ADDRESS if isinstance(message, SyncWrite) else message.address
             loop = asyncio.get_running_loop()

@@ -28,6 +28,7 @@ from bench.client.ownership import Claim
 from bench.mqtt.backoff import BACKOFF_MAX_S, Backoff
 from bench.mqtt.commands import MAX_LEASE_MS, STOP, CommandService, CommandStats
 from bench.mqtt.publisher import QUEUE_MESSAGES, MqttPublisher, PublisherStats
+from bench.mqtt.reads import READ, ReadService
 from bench.mqtt.settings import MqttSettings, default_client_id
 from bench.mqtt.sink import BATCH_SAMPLES, MqttSink
 from bench.mqtt.topics import DEFAULT_BENCH_ID, QOS_CONTROL, TopicError, Topics, format_board
@@ -124,10 +125,10 @@ def build_bridge_sink(
     client: BoardClient,
     settings: MqttSettings,
     options: BridgeOptions,
-) -> tuple[MqttSink, CommandService]:
-    """The sink (publisher not started yet) and the command service, wired together: the publisher
-    subscribes to every board's command topics (restored after each reconnect) and replies through its
-    own queue."""
+) -> tuple[MqttSink, CommandService, ReadService]:
+    """The sink (publisher not started yet), the command service and the read service, wired together: the
+    publisher subscribes to every board's command topics (restored after each reconnect; a read is one of
+    them, answered whether or not commands are enabled) and replies through its own queue."""
     topics = Topics(options.bench_id)
     if settings.client_id is None:
         settings = settings.with_client_id(default_client_id(options.bench_id))
@@ -169,6 +170,14 @@ def build_bridge_sink(
         max_lease_ms=options.max_lease_ms,
     )
 
+    reads = ReadService(
+        options.bench_id,
+        client.read_raw,
+        lambda topic, payload: publisher.publish(topic, payload, qos=QOS_CONTROL),
+        topics.reply,
+        lambda: client.latest_tick,
+    )
+
     def on_command(message: aiomqtt.Message) -> None:
         try:
             board, name = topics.parse_command(str(message.topic))
@@ -176,10 +185,13 @@ def build_bridge_sink(
             log.warning("ignoring message on %s: %s", message.topic, exc)
             return
         payload = message.payload if isinstance(message.payload, bytes) else str(message.payload).encode()
-        service.handle(board, name, payload)
+        if name == READ:
+            reads.handle(board, payload)
+        else:
+            service.handle(board, name, payload)
 
     publisher.subscribe(topics.all_commands_filter, on_command)
-    return sink, service
+    return sink, service, reads
 
 
 async def run_bridge(
@@ -206,9 +218,10 @@ async def run_bridge(
         identity = await client.identify(board)
         boards_info[board] = {"identity": identity.as_dict(), "registers": await client.snapshot(board)}
 
-    sink, service = build_bridge_sink(client, settings, options)
+    sink, service, reads = build_bridge_sink(client, settings, options)
     await sink.start()
     service.start()
+    reads.start()
     try:
         for board in options.boards:
             sink.board_meta(board, boards_info[board])
@@ -229,6 +242,7 @@ async def run_bridge(
         )
         await _stream(client, recorder, run_log, options, stop, report, on_ready, sink.publisher)
     finally:
+        await reads.close()
         await service.close()
         report.commands = service.stats
         report.mqtt = await sink.close()

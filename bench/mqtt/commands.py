@@ -341,7 +341,7 @@ class CommandService:
             self._reject(
                 board,
                 name,
-                None,
+                _stop_id(payload),
                 CommandError("NO_SUCH_BOARD", f"no board {format_board(board)} on this bench"),
             )
             return

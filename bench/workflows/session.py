@@ -86,8 +86,30 @@ async def open_session(options: SessionOptions, **client_options: Any) -> AsyncI
         client = await BoardClient.connect(url, options.baudrate, **client_options)
         try:
             yield Session(client=client, emulator=handle)
+        except BaseException:
+            await idle_after_interruption(client)
+            raise
         finally:
             await client.close()
     finally:
         if handle is not None:
             await handle.stop()
+
+
+IDLE_ON_EXIT_TIMEOUT_S: float = 2.0
+"""Longest wait for the boards to be put idle when a session ends by an error or an interruption."""
+
+
+async def idle_after_interruption(client: BoardClient) -> None:
+    """A session that ends by an error or Ctrl-C puts the boards it commanded idle at once (shielded from
+    the cancellation that ended it), so they are left idle and fault-free rather than tripped later by
+    their watchdogs (docs/protocol.md, "Ownership")."""
+    import asyncio
+
+    if client.observer or not client.commanded_boards or not client.is_open:
+        return
+    task = asyncio.ensure_future(client.idle_commanded())
+    try:
+        await asyncio.wait_for(asyncio.shield(task), IDLE_ON_EXIT_TIMEOUT_S)
+    except (TimeoutError, asyncio.CancelledError, Exception):
+        task.cancel()

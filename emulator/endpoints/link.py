@@ -56,6 +56,9 @@ class Link:
     Counters: ``bytes_in``, ``bytes_out``, the outbox's ``telemetry_dropped`` and ``replies_dropped``.
     """
 
+    observer_only: bool = False
+    """True for a link that may only observe (a client of the emulator's observer endpoint)."""
+
     def __init__(self, name: str, on_bytes: BytesSink, options: LinkOptions) -> None:
         self.name = name
         self._on_bytes = on_bytes

@@ -1,12 +1,11 @@
-"""The TCP endpoint: a listener (127.0.0.1 by default) serving one client at a time, like a serial port.
+"""The TCP endpoint: a listener (127.0.0.1 by default) whose every client is a link of its own.
 
 pyserial reaches it as ``socket://127.0.0.1:PORT``. Port 0 asks the kernel for a free port (read
-:attr:`TcpEndpoint.port` after :meth:`TcpEndpoint.open`). A client may leave and come back, or another
-client may connect after it; while one is connected, a second connection is refused: accepted, its
-requests are answered OTHER_HOST (:mod:`emulator.endpoints.refusal`) until it leaves, and it is logged and
-counted in ``refused``, so two hosts never drive the same boards and the second one is told why. When no
-client is connected, outgoing frames go nowhere (as bytes on an unplugged serial line) and are not counted
-as drops.
+:attr:`TcpEndpoint.port` after :meth:`TcpEndpoint.open`). Any number of clients (up to
+:data:`TCP_MAX_CLIENTS`) may be connected at once and come and go; which of them the bridge serves is the
+arbiter's decision (:mod:`emulator.endpoints.arbiter`): the one that commands holds the bridge, the others
+observe (their reads answered, their commands refused OTHER_HOST). An endpoint opened with
+``observers_only`` (the emulator's observer endpoint) has clients that only ever observe.
 """
 
 from __future__ import annotations
@@ -14,28 +13,40 @@ from __future__ import annotations
 import asyncio
 import logging
 import socket
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkOptions
-from emulator.endpoints.refusal import OtherHostRefusal
+from emulator.endpoints.link import READ_CHUNK_BYTES, Link, LinkOptions
 
 TCP_DEFAULT_HOST: str = "127.0.0.1"
 """TCP endpoints bind to the loopback interface unless told otherwise."""
 
-TCP_LISTEN_BACKLOG: int = 4
-"""Pending connections the TCP listener queues (one client is served at a time)."""
+TCP_LISTEN_BACKLOG: int = 8
+"""Pending connections the TCP listener queues."""
+
+TCP_MAX_CLIENTS: int = 32
+"""Clients connected at once; one more is accepted and closed at once (and logged)."""
 
 log = logging.getLogger(__name__)
+
+LinkBytes = Callable[["TcpClientLink", bytes], None]
+LinkGone = Callable[["TcpClientLink"], None]
 
 
 class TcpClientLink(Link):
     """The link to one connected TCP client."""
 
     def __init__(
-        self, sock: socket.socket, endpoint: TcpEndpoint, on_bytes: BytesSink, options: LinkOptions
+        self,
+        sock: socket.socket,
+        endpoint: TcpEndpoint,
+        peer: str,
+        on_bytes: LinkBytes,
+        options: LinkOptions,
     ) -> None:
-        super().__init__("tcp", on_bytes, options)
+        prefix = "observer" if endpoint.observers_only else "tcp"
+        super().__init__(f"{prefix} client {peer}", lambda data: on_bytes(self, data), options)
+        self.observer_only = endpoint.observers_only
         self._sock = sock
         self._endpoint = endpoint
         sock.setblocking(False)
@@ -59,24 +70,33 @@ class TcpClientLink(Link):
 
 
 class TcpEndpoint:
-    """A TCP listener; :meth:`send`, :meth:`poll_input` and :meth:`set_faults` act on the current client."""
+    """A TCP listener and its connected clients (each a :class:`TcpClientLink`).
+
+    ``on_bytes(link, data)`` gets every client's bytes; ``on_client_gone(link)`` is called when one leaves.
+    """
 
     def __init__(
-        self, on_bytes: BytesSink, options: LinkOptions, *, port: int, host: str = TCP_DEFAULT_HOST
+        self,
+        on_bytes: LinkBytes,
+        options: LinkOptions,
+        *,
+        port: int,
+        host: str = TCP_DEFAULT_HOST,
+        observers_only: bool = False,
     ) -> None:
-        self.name = "tcp"
+        self.name = "observer endpoint" if observers_only else "tcp"
         self.host = host
         self.port = port
+        self.observers_only = observers_only
         self._on_bytes = on_bytes
         self._options = options
         self._listener: socket.socket | None = None
-        self._client: TcpClientLink | None = None
-        self._refused: set[TcpClientLink] = set()
+        self._clients: list[TcpClientLink] = []
         self._faults = (0, 0, 0)
         self.clients_served = 0
-        self.refused = 0
-        self.on_client_gone: Callable[[], None] | None = None
-        """Called when the served client disconnects (its host no longer holds the bridge)."""
+        self.turned_away = 0
+        """Connections closed at once because TCP_MAX_CLIENTS were connected."""
+        self.on_client_gone: LinkGone | None = None
 
     def open(self) -> None:
         """Bind and listen; raises :class:`EndpointError` naming the address if that fails."""
@@ -98,47 +118,40 @@ class TcpEndpoint:
         return f"socket://{host}:{self.port}"
 
     @property
-    def client(self) -> TcpClientLink | None:
-        """The connected client's link, if any."""
-        return self._client
+    def clients(self) -> tuple[TcpClientLink, ...]:
+        """The connected clients' links, in the order they connected."""
+        return tuple(self._clients)
 
     def close(self) -> None:
-        """Close the client and the listener."""
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        for link in self._refused:
-            link.close()
-        self._refused.clear()
+        """Close every client and the listener."""
+        for client in self._clients:
+            client.close()
+        self._clients.clear()
         if self._listener is not None:
             asyncio.get_running_loop().remove_reader(self._listener.fileno())
             self._listener.close()
             self._listener = None
 
-    def send(self, frames: Sequence[bytes], telemetry: Sequence[bool]) -> int:
-        """Send to the connected client (nowhere if none); returns telemetry frames dropped."""
-        client = self._client
-        return 0 if client is None else client.send(frames, telemetry)
-
     def poll_input(self) -> bool:
-        """Read the client's pending bytes without waiting; True if any were read."""
-        client = self._client
-        return False if client is None else client.poll_input()
+        """Read every client's pending bytes without waiting; True if any were read."""
+        read = False
+        for client in list(self._clients):
+            read = client.poll_input() or read
+        return read
 
     def set_faults(self, drop_ppm: int, ber_ppm: int, latency_us: int) -> None:
         """Link-fault settings for the current and future clients."""
         self._faults = (drop_ppm, ber_ppm, latency_us)
-        if self._client is not None:
-            self._client.set_faults(drop_ppm, ber_ppm, latency_us)
+        for client in self._clients:
+            client.set_faults(drop_ppm, ber_ppm, latency_us)
 
     def client_gone(self, client: TcpClientLink, reason: str) -> None:
-        """Called by the client link when its peer left."""
-        if client is self._client:
-            log.info("tcp: client left (%s); waiting for the next one on %s", reason, self.url)
-            self._client = None
+        """Called by a client link when its peer left."""
+        if client in self._clients:
+            self._clients.remove(client)
+            log.info("tcp: %s left (%s)", client.name, reason)
             if self.on_client_gone is not None:
-                self.on_client_gone()
-        self._refused.discard(client)
+                self.on_client_gone(client)
 
     def _accept(self) -> None:
         assert self._listener is not None
@@ -149,22 +162,14 @@ class TcpEndpoint:
         except OSError as error:
             log.warning("tcp: accept failed: %s", error)
             return
-        if self._client is not None:
-            self.refused += 1
-            log.warning("tcp: refusing %s:%s, a client is already connected", peer[0], peer[1])
-            refusal = OtherHostRefusal()
-            holder: list[TcpClientLink] = []
-
-            def answer(data: bytes) -> None:
-                replies = refusal.replies(data)
-                if replies and holder:
-                    holder[0].send(replies, [False] * len(replies))
-
-            link = TcpClientLink(sock, self, answer, self._options)
-            holder.append(link)
-            self._refused.add(link)
+        where = f"{peer[0]}:{peer[1]}"
+        if len(self._clients) >= TCP_MAX_CLIENTS:
+            self.turned_away += 1
+            log.warning("tcp: turning %s away: %d clients are connected", where, TCP_MAX_CLIENTS)
+            sock.close()
             return
-        self._client = TcpClientLink(sock, self, self._on_bytes, self._options)
-        self._client.set_faults(*self._faults)
+        client = TcpClientLink(sock, self, where, self._on_bytes, self._options)
+        client.set_faults(*self._faults)
+        self._clients.append(client)
         self.clients_served += 1
-        log.info("tcp: client %s:%s connected", peer[0], peer[1])
+        log.info("tcp: %s connected to %s", client.name, self.url)

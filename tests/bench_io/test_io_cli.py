@@ -74,7 +74,9 @@ def test_set_then_info_on_a_port(port: str) -> None:
     assert written["registers"]["MODE"] == "compliance"
     assert written["registers"]["POSITION_SETPOINT"] == pytest.approx(110.0)
     assert written["registers"]["KS"] == pytest.approx(0.5)
-    assert json.loads(out.stdout.splitlines()[-1])["state"]["mode"] == "compliance"
+    *_, last_state, summary = (json.loads(line) for line in out.stdout.splitlines())
+    assert last_state["state"]["mode"] == "compliance"
+    assert summary["summary"]["left_idle"] is True and summary["summary"]["ended"] == "--for 0.5 s"
     info = json.loads(bench("info", "--port", port, "--json").stdout)
     assert info["builtin_emulator"] is False
     assert info["boards"][0]["mode"] == "idle"  # set put it idle when it ended
@@ -83,11 +85,23 @@ def test_set_then_info_on_a_port(port: str) -> None:
 
 
 def test_monitor_streams_json_lines_with_a_summary_last(port: str) -> None:
-    out = bench("monitor", "--port", port, "--duration", "1.0", "--period", "2", "--json")
+    # a lockstep device runs while its holder grants ticks: here 'set', which paces it in real time
+    holder = subprocess.Popen(
+        [sys.executable, "-m", "bench.cli", "set", "--port", port, "--mode", "position", "--for", "4"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=ENV,
+        text=True,
+    )
+    try:
+        out = bench("monitor", "--port", port, "--duration", "1.5", "--period", "2", "--json")
+    finally:
+        _, holder_err = holder.communicate(timeout=60)
+    assert holder.returncode == 0, holder_err  # monitor, an observer, never disturbed the holder
     assert out.returncode == 0, out.stderr
     lines = [json.loads(line) for line in out.stdout.splitlines()]
     samples, summary = lines[:-1], lines[-1]["summary"]
-    assert len(samples) == summary["samples"] > 10  # lockstep device paced in real time by monitor
+    assert len(samples) == summary["samples"] > 10
     ticks = [s["tick"] for s in samples]
     assert all(b - a == 2 for a, b in itertools.pairwise(ticks))
     assert summary["link_lost"] == 0 and summary["dropped"] == 0

@@ -291,13 +291,13 @@ def test_5_the_campaigns_are_in_the_package_and_found_by_name_from_any_folder(cl
 
 
 # --- 6: a second client cost the first samples ------------------------------------------------------------
-def test_6_a_second_client_is_refused_and_the_monitor_loses_nothing(
+def test_6_a_second_client_reads_beside_the_monitor_and_the_monitor_loses_nothing(
     cli: Cli, emulator: RunningEmulator
 ) -> None:
     monitor = cli.start("bench", "monitor", "--port", emulator.port, "--period", "1", "--json")
     time.sleep(1.5)
-    second = cli.bench("info", "--port", emulator.port)
-    assert second.returncode == 1 and "busy" in second.stderr, second.stderr
+    second = cli.bench("info", "--port", emulator.port)  # both only watch: neither takes the boards
+    assert second.returncode == 0 and "board    0x10" in second.stderr + second.stdout, second.stderr
     time.sleep(0.5)
     out, err = cli.interrupt(monitor)
     assert monitor.returncode == 0, err
@@ -305,18 +305,21 @@ def test_6_a_second_client_is_refused_and_the_monitor_loses_nothing(
     assert summary["samples"] > 50 and summary["link_lost"] == 0 and summary["dropped"] == 0
 
 
-def test_6_a_second_tcp_client_is_told_the_port_is_busy(cli: Cli) -> None:
+def test_6_a_second_tcp_client_that_commands_is_told_who_holds_the_port(cli: Cli) -> None:
     emulator = start_emulator(cli, "--tcp", "0", "--seed", "1")
     try:
         url = emulator.info["tcp"]
-        monitor = cli.start("bench", "monitor", "--port", url, "--json")
-        time.sleep(1.5)
-        second = cli.bench("info", "--port", url)
-        cli.interrupt(monitor)
+        holder = cli.start("bench", "set", "--port", url, "--mode", "position", "--setpoint-mm", "100")
+        assert holder.stderr is not None
+        while "holding board" not in holder.stderr.readline():
+            assert holder.poll() is None, holder.communicate()[1]
+        second = cli.bench("set", "--port", url, "--mode", "position", "--setpoint-mm", "120", "--for", "1")
+        cli.interrupt(holder)
     finally:
         stop_emulator(cli, emulator)
     assert second.returncode == 1
-    assert "port busy: another host is connected" in second.stderr and "Broken pipe" not in second.stderr
+    assert "another host holds the bridge" in second.stderr and "Broken pipe" not in second.stderr
+    assert f"held by pneumo-bench set (pid {holder.pid}" in second.stderr, second.stderr
 
 
 # --- 7: scripting conventions ------------------------------------------------------------------------------

@@ -1,5 +1,7 @@
-"""One host in charge, one owner per board: a second host is refused with a clear message, a board whose
-owner process is killed goes safe within its watchdog time, and the other boards are untouched."""
+"""One host in charge, any number watching: a second host reads but its commands are refused naming the
+holder, observers have streams of their own and never feed a watchdog, a lone delimiter claims nothing, a
+board whose owner process is killed goes safe within its watchdog time, and the other boards are
+untouched."""
 
 from __future__ import annotations
 
@@ -10,12 +12,15 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
+from helpers.processes import emulator_process
 
 from bench.client import BoardClient
-from bench.errors import PortBusy
+from bench.errors import PortBusy, UsageError
 from emulator.app import EmulatorThread
 from emulator.config import EmulatorConfig
 from protocol.constants import HOST_HOLD_TIMEOUT_MS, TICK_PERIOD_S, FaultBit, Mode
@@ -43,24 +48,90 @@ def board_state(emu: EmulatorThread, address: int) -> tuple[int, int, int]:
     return emu.call(read)
 
 
-async def test_a_second_host_is_refused_while_the_first_holds_the_bridge(emulator: EmulatorThread) -> None:
-    info = emulator.info
-    assert info is not None and info.tcp is not None
-    async with await BoardClient.connect(info.pty) as first:
+@pytest.fixture
+def announced() -> Iterator[dict[str, Any]]:
+    """An emulator process (real time, a pty and a TCP port) that announces itself, as users start one:
+    programs then know which of its URLs are one port, and name the program that holds it."""
+    with emulator_process(("--tcp", "0"), boards=2, seed=2, speed=1.0) as info:
+        yield info
+
+
+async def test_a_second_host_reads_but_cannot_command_while_the_first_holds_the_bridge(
+    announced: dict[str, Any],
+) -> None:
+    pty, tcp = announced["pty"], announced["tcp"]
+    async with await BoardClient.connect(pty) as first:
         await first.configure_stream(1, [OWNED])
         received = first.telemetry(OWNED)
-        for url in (info.tcp, info.tcp):  # a TCP host while the pty host holds the bridge, twice
-            with pytest.raises(PortBusy, match="another host is connected"):
-                await BoardClient.connect(url, attempts=2, reply_margin_s=0.05)
+        for _ in range(2):  # a TCP host while the pty host holds the bridge, twice
+            async with await BoardClient.connect(tcp, attempts=2, reply_margin_s=0.05) as second:
+                assert (await second.identify(OWNED)).address == OWNED  # reads are served
+                assert (await second.read(OWNED, ["MODE"]))["MODE"] == Mode.IDLE
+                with pytest.raises(PortBusy, match="another host holds the bridge") as refused:
+                    await second.write(OWNED, {"PWM_OPEN_LOOP": 10})
+                assert f"pid {os.getpid()}" in str(refused.value)  # the holder is named: this process
         # a second client of the same pty is one link to the emulator: the advisory lock refuses it
         with pytest.raises(PortBusy, match="busy"):
-            await BoardClient.connect(info.pty, attempts=2, reply_margin_s=0.05)
+            await BoardClient.connect(pty, attempts=2, reply_margin_s=0.05)
         samples = [await received.get(timeout=2.0) for _ in range(50)]
-        assert all(s.gap is None for s in samples[1:])  # the refused hosts cost the holder nothing
+        assert all(s.gap is None for s in samples[1:])  # the other hosts cost the holder nothing
         assert first.telemetry_stats().samples_lost.get(OWNED, 0) == 0
-    await asyncio.sleep(HOST_HOLD_TIMEOUT_MS / 1000 + 0.2)  # the holder is gone and has been silent
-    async with await BoardClient.connect(info.tcp) as second:  # now another host may take the bridge
-        assert (await second.identify(OWNED)).address == OWNED
+        assert (await first.read(OWNED, ["PWM_OPEN_LOOP"]))["PWM_OPEN_LOOP"] == 0  # nothing written
+    # the holder has let go; its pty cannot say it left, so the bridge's hold clears 2 s after its last
+    # frame: the next host's first command waits for that (its record says the holder has gone) and works
+    async with await BoardClient.connect(tcp) as second:
+        await second.write(OWNED, {"PWM_OPEN_LOOP": 10})
+        assert second.notices and "frees it" in second.notices[0]
+        assert (await second.read(OWNED, ["PWM_OPEN_LOOP"]))["PWM_OPEN_LOOP"] == 10
+
+
+async def test_observers_watch_with_streams_of_their_own_and_never_command(emulator: EmulatorThread) -> None:
+    info = emulator.info
+    assert info is not None and info.observe is not None
+    async with await BoardClient.connect(info.pty) as owner:
+        await owner.write(OWNED, {"WATCHDOG_MS": WATCHDOG_MS, "PWM_OPEN_LOOP": 30, "MODE": int(Mode.OPEN_LOOP)})
+        await owner.claim([OWNED], "test owner")
+        watchers = [await BoardClient.connect(info.observe, observer=True) for _ in range(3)]
+        try:
+            streams = []
+            for period, watcher in zip((1, 2, 5), watchers, strict=True):
+                streams.append(watcher.telemetry(OWNED))
+                await watcher.configure_stream(period, [OWNED])
+            for period, stream in zip((1, 2, 5), streams, strict=True):
+                got = [await stream.get(timeout=2.0) for _ in range(10)]
+                assert all(b.tick - a.tick == period for a, b in zip(got, got[1:], strict=False))
+                assert all(s.mode == Mode.OPEN_LOOP for s in got)
+            with pytest.raises(UsageError, match="observes"):
+                await watchers[0].write(OWNED, {"MODE": 0})
+            assert owner.stream_period_ticks == 0  # the owner's own stream is untouched (none)
+            # an observer's reads never feed the watchdog: with the owner's feeding stopped, the board
+            # trips within its watchdog although three observers read it all the time
+            await owner.release([OWNED], "test owner")
+            deadline = time.monotonic() + 5.0
+            while (await watchers[1].read(OWNED, ["MODE"]))["MODE"] != Mode.IDLE:
+                for watcher in watchers:
+                    await watcher.read(OWNED, ["POSITION", "FAULTS"])
+                assert time.monotonic() < deadline, "observers' reads kept the board running"
+            faults = int((await watchers[2].read(OWNED, ["FAULTS"]))["FAULTS"])
+            assert faults & FaultBit.WATCHDOG
+        finally:
+            for watcher in watchers:
+                await watcher.close()
+
+
+async def test_a_lone_delimiter_or_a_read_claims_nothing(emulator: EmulatorThread) -> None:
+    info = emulator.info
+    assert info is not None and info.tcp is not None
+    reader, writer = await asyncio.open_connection("127.0.0.1", int(info.tcp.rsplit(":", 1)[1]))
+    try:
+        writer.write(b"\x00")  # what the docs recommend sending first, to flush a partial frame
+        await writer.drain()
+        async with await BoardClient.connect(info.tcp) as reading:
+            await reading.read(OWNED, ["MODE"])
+            async with await BoardClient.connect(info.pty) as commanding:  # at once, within 2 s
+                await commanding.write(OWNED, {"PWM_OPEN_LOOP": 5})
+    finally:
+        writer.close()
 
 
 OWNER = r"""

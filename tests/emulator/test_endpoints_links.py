@@ -1,5 +1,5 @@
 """The pty and TCP endpoints on their own (an echo in place of the bridge): raw mode, no EIO storm,
-symlinks, backpressure without blocking, one TCP client at a time, pacing and latency lower bounds."""
+symlinks, backpressure without blocking, a link per TCP client, pacing and latency lower bounds."""
 
 from __future__ import annotations
 
@@ -14,9 +14,7 @@ import serial
 
 from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint
 from emulator.endpoints.pty import publish_symlink
-from protocol.codec import Decoder, encode
-from protocol.constants import ErrorCode
-from protocol.messages import ErrorReply, IdentifyRequest
+from emulator.endpoints.tcp import TcpClientLink
 
 
 class Echo:
@@ -24,7 +22,7 @@ class Echo:
 
     def __init__(self) -> None:
         self.received = bytearray()
-        self.endpoint: PtyEndpoint | TcpEndpoint | None = None
+        self.endpoint: PtyEndpoint | None = None
 
     def __call__(self, data: bytes) -> None:
         self.received += data
@@ -123,10 +121,16 @@ async def test_a_host_that_stops_reading_costs_telemetry_not_time() -> None:
         pty.close()
 
 
-async def test_tcp_serves_one_client_at_a_time_and_the_next_after_it_leaves() -> None:
-    echo = Echo()
+async def test_tcp_serves_every_client_on_a_link_of_its_own_and_counts_them() -> None:
+    received: list[tuple[str, bytes]] = []
+    gone: list[str] = []
+
+    def echo(link: TcpClientLink, data: bytes) -> None:  # each client's bytes come back on its own link
+        received.append((link.name, data))
+        link.send([data], [False])
+
     tcp = TcpEndpoint(echo, LinkOptions(), port=0)
-    echo.endpoint = tcp
+    tcp.on_client_gone = lambda link: gone.append(link.name)
     tcp.open()
     try:
         assert tcp.url == f"socket://127.0.0.1:{tcp.port}"
@@ -140,21 +144,21 @@ async def test_tcp_serves_one_client_at_a_time_and_the_next_after_it_leaves() ->
                 port.close()
 
         assert await asyncio.to_thread(session, b"first") == b"first"
-        await asyncio.sleep(0.05)
-        assert await asyncio.to_thread(session, b"second") == b"second"
-        assert tcp.clients_served == 2
-
         first = await asyncio.to_thread(socket.create_connection, ("127.0.0.1", tcp.port))
-        await asyncio.sleep(0.05)
         second = await asyncio.to_thread(socket.create_connection, ("127.0.0.1", tcp.port))
-        second.settimeout(2)
-        await asyncio.to_thread(second.sendall, encode(IdentifyRequest(0x10, 7)))
-        reply = await asyncio.to_thread(second.recv, 64)  # refused: told why, not served
-        assert Decoder().feed(reply) == [ErrorReply(0x10, 7, ErrorCode.OTHER_HOST)]
-        assert bytes(echo.received) == b"firstsecond"  # nothing of the refused client reached the bridge
-        assert tcp.refused == 1
+        for sock, payload in ((first, b"one"), (second, b"two")):  # both connected at once, both served
+            sock.settimeout(2)
+            await asyncio.to_thread(sock.sendall, payload)
+            assert await asyncio.to_thread(sock.recv, 64) == payload
+        assert len(tcp.clients) == 2 and tcp.clients_served == 3
+        assert len({name for name, _ in received}) == 3  # three links, one per client
         first.close()
         second.close()
+        for _ in range(100):
+            if len(gone) == 3:
+                break
+            await asyncio.sleep(0.01)
+        assert len(gone) == 3 and tcp.clients == ()
     finally:
         tcp.close()
 
@@ -163,7 +167,7 @@ async def test_tcp_port_in_use_is_a_clear_error() -> None:
     holder = socket.create_server(("127.0.0.1", 0))
     port = holder.getsockname()[1]
     try:
-        tcp = TcpEndpoint(Echo(), LinkOptions(), port=port)
+        tcp = TcpEndpoint(lambda link, data: None, LinkOptions(), port=port)
         with pytest.raises(EndpointError, match=f"cannot listen on 127.0.0.1:{port}"):
             tcp.open()
     finally:
