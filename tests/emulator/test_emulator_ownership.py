@@ -6,6 +6,7 @@ untouched."""
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import os
 import signal
@@ -23,7 +24,7 @@ from bench.client import BoardClient
 from bench.errors import PortBusy, UsageError
 from emulator.app import EmulatorThread
 from emulator.config import EmulatorConfig
-from protocol.constants import HOST_HOLD_TIMEOUT_MS, TICK_PERIOD_S, FaultBit, Mode
+from protocol.constants import TICK_PERIOD_S, FaultBit, Mode
 
 ROOT = Path(__file__).resolve().parents[2]
 OWNED, OTHER = 0x10, 0x11
@@ -89,7 +90,9 @@ async def test_observers_watch_with_streams_of_their_own_and_never_command(emula
     info = emulator.info
     assert info is not None and info.observe is not None
     async with await BoardClient.connect(info.pty) as owner:
-        await owner.write(OWNED, {"WATCHDOG_MS": WATCHDOG_MS, "PWM_OPEN_LOOP": 30, "MODE": int(Mode.OPEN_LOOP)})
+        await owner.write(
+            OWNED, {"WATCHDOG_MS": WATCHDOG_MS, "PWM_OPEN_LOOP": 30, "MODE": int(Mode.OPEN_LOOP)}
+        )
         await owner.claim([OWNED], "test owner")
         watchers = [await BoardClient.connect(info.observe, observer=True) for _ in range(3)]
         try:
@@ -99,7 +102,7 @@ async def test_observers_watch_with_streams_of_their_own_and_never_command(emula
                 await watcher.configure_stream(period, [OWNED])
             for period, stream in zip((1, 2, 5), streams, strict=True):
                 got = [await stream.get(timeout=2.0) for _ in range(10)]
-                assert all(b.tick - a.tick == period for a, b in zip(got, got[1:], strict=False))
+                assert all(b.tick - a.tick == period for a, b in itertools.pairwise(got))
                 assert all(s.mode == Mode.OPEN_LOOP for s in got)
             with pytest.raises(UsageError, match="observes"):
                 await watchers[0].write(OWNED, {"MODE": 0})
@@ -122,7 +125,7 @@ async def test_observers_watch_with_streams_of_their_own_and_never_command(emula
 async def test_a_lone_delimiter_or_a_read_claims_nothing(emulator: EmulatorThread) -> None:
     info = emulator.info
     assert info is not None and info.tcp is not None
-    reader, writer = await asyncio.open_connection("127.0.0.1", int(info.tcp.rsplit(":", 1)[1]))
+    _reader, writer = await asyncio.open_connection("127.0.0.1", int(info.tcp.rsplit(":", 1)[1]))
     try:
         writer.write(b"\x00")  # what the docs recommend sending first, to flush a partial frame
         await writer.drain()
