@@ -79,6 +79,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument("--output", metavar="COLUMN", help="CSV column of the output (position or force)")
     src.add_argument("--ts", type=float, help="sample time of the CSV in s (e.g. 0.01)")
     src.add_argument(
+        "--where",
+        metavar="COLUMN=VALUE",
+        action="append",
+        default=[],
+        help="fit only the rows where COLUMN has VALUE (or COLUMN!=VALUE; repeatable: all must hold); each "
+        "stretch of such rows is fitted as a piece of its own. Default on the bench's own export of a run: "
+        "mode=5, the excitation's rows, pieces between gaps apart",
+    )
+    src.add_argument(
+        "--all-rows",
+        action="store_true",
+        help="fit every row of the CSV, also of the bench's own export",
+    )
+    src.add_argument(
         "--time-column",
         metavar="COLUMN",
         help="CSV time column for gap detection (default: 'tick' or 'time_s' when present)",
@@ -182,6 +196,10 @@ def identify_options(args: argparse.Namespace) -> IdentifyOptions:
     registers = register_values(args.registers)
     if registers and args.from_csv is not None:
         raise UsageError("--reg writes a board's registers; a CSV fit runs no board")
+    if (args.where or args.all_rows) and args.from_csv is None:
+        raise UsageError("--where and --all-rows choose rows of a CSV (--from-csv)")
+    if args.where and args.all_rows:
+        raise UsageError("--where keeps some rows, --all-rows every row: give one")
     return IdentifyOptions(
         model=args.model,
         from_csv=args.from_csv,
@@ -202,6 +220,8 @@ def identify_options(args: argparse.Namespace) -> IdentifyOptions:
         out=args.out,
         board=args.board,
         session=session_options(args),
+        where=tuple(args.where),
+        all_rows=args.all_rows,
     )
 
 
@@ -252,6 +272,8 @@ def print_result(result: IdentifyResult, as_json: bool) -> None:
         f"(simulation), FPE {chosen.fpe:.6g}, {'stable' if chosen.stable else 'NOT stable'}"
     )
     print(f"poles: {_fmt_poles(extra['poles'])}")
+    if result.rows is not None:
+        print(result.rows.line())
     if result.detrend_choice is not None:
         print(result.detrend_choice.line())
     for item in result.advice:

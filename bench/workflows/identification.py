@@ -50,7 +50,14 @@ from bench.identify.pipeline import DetrendChoice, Identification, identify, ide
 from bench.identify.structures import parse_structures
 from bench.report.identification import write_report
 from bench.store import RunStore, SampleRecord
-from bench.workflows.loaders import load_csv, load_run
+from bench.workflows.loaders import (
+    BENCH_EXPORT_COLUMNS,
+    RowFilter,
+    load_csv,
+    load_run,
+    read_columns,
+    read_header,
+)
 from bench.workflows.model_files import save_model
 from bench.workflows.session import SessionOptions, open_session, plant_settings
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, ErrorCode, FaultBit, Mode
@@ -299,6 +306,10 @@ class IdentifyOptions:
     out: Path | None = None
     board: int = DEFAULT_ACTUATOR_ADDRESS
     session: SessionOptions = field(default_factory=SessionOptions)
+    where: tuple[str, ...] = ()
+    """CSV row filters (``mode=5``, ``board!=17``); none: the default of :func:`csv_rows`."""
+    all_rows: bool = False
+    """CSV: fit every row, even of the bench's own export (no default filter)."""
 
     def run_registers(self) -> dict[str, float]:
         """What each run writes before it starts: the plant's settings, then the options' registers."""
@@ -390,6 +401,8 @@ class IdentifyResult:
     detrend_choice: DetrendChoice | None = None
     advice: tuple[str, ...] = ()
     """What to try when the fit is poor (empty when it is not)."""
+    rows: CsvRows | None = None
+    """For a CSV: which rows were fitted and why."""
 
     def summary(self) -> dict[str, object]:
         """The command's ``--json`` summary of the model file."""
@@ -412,6 +425,8 @@ class IdentifyResult:
             summary["detrend_fits"] = self.detrend_choice.fits
         if self.advice:
             summary["advice"] = list(self.advice)
+        if self.rows is not None:
+            summary["csv_rows"] = [str(f) for f in self.rows.where]
         if "paper_poles" in extra:
             summary["paper_equation"] = extra["paper_equation"]
             summary["paper_poles"] = extra["paper_poles"]
@@ -712,18 +727,67 @@ async def acquire(
     return Acquisition(estimation, validation, db_path, tuple(run_ids), balance)
 
 
-def load_csv_record(options: IdentifyOptions) -> IdentData:
-    """The CSV record the options name (see :func:`bench.workflows.loaders.load_csv`)."""
+@dataclass(frozen=True)
+class CsvRows:
+    """Which rows of a CSV are fitted, why, and whether its pieces are fitted apart."""
+
+    where: tuple[RowFilter, ...]
+    split_at_gaps: bool
+    reason: str = ""
+
+    def line(self) -> str:
+        if not self.where:
+            return "rows: every row of the CSV"
+        shown = " and ".join(str(f) for f in self.where)
+        pieces = ", pieces between gaps fitted apart" if self.split_at_gaps else ""
+        return f"rows: {shown}{pieces}" + (f" ({self.reason})" if self.reason else "")
+
+
+def csv_rows(options: IdentifyOptions) -> CsvRows:
+    """The rows of the options' CSV to fit: ``--where`` when given, every row with ``--all-rows``; else, on
+    the bench's own export of a run (its columns: board, tick, mode, pwm...), the rows in the excitation
+    mode, pieces fitted apart: an identification run's record also holds the holds, pilot pulses and
+    returns between its bursts, in other modes, which an ARX model of the excitation does not follow."""
+    assert options.from_csv is not None
+    if options.where:
+        try:
+            filters = tuple(RowFilter.parse(text) for text in options.where)
+        except DataError as exc:
+            raise UsageError(str(exc)) from None
+        return CsvRows(filters, options.split_at_gaps)
+    if options.all_rows:
+        return CsvRows((), options.split_at_gaps)
+    header = read_header(options.from_csv)
+    if not set(header) >= BENCH_EXPORT_COLUMNS:
+        return CsvRows((), options.split_at_gaps)
+    modes = read_columns(options.from_csv, ["mode"])["mode"]
+    excitation = float(Mode.EXCITATION)
+    if not (modes == excitation).any() or (modes == excitation).all():
+        return CsvRows((), options.split_at_gaps)
+    kept = int((modes == excitation).sum())
+    reason = (
+        f"the bench's export of a run: {kept} of {modes.size} rows are in its excitation mode "
+        f"({Mode.EXCITATION.name.lower()}), the rest holds and returns between bursts; --where or "
+        "--all-rows for others"
+    )
+    return CsvRows((RowFilter("mode", "=", excitation),), True, reason)
+
+
+def load_csv_record(options: IdentifyOptions, rows: CsvRows | None = None) -> IdentData:
+    """The CSV record the options name (see :func:`bench.workflows.loaders.load_csv`), its rows as
+    :func:`csv_rows` chooses them."""
     assert options.from_csv is not None and options.ts_s is not None
     assert options.input_column is not None and options.output_column is not None
+    rows = rows if rows is not None else csv_rows(options)
     return load_csv(
         options.from_csv,
         input_column=options.input_column,
         output_column=options.output_column,
         ts_s=options.ts_s,
         time_column=options.time_column,
-        split_at_gaps=options.split_at_gaps,
+        split_at_gaps=rows.split_at_gaps,
         time_tolerance=IDENT_TIME_TOLERANCE,
+        where=rows.where,
     )
 
 
@@ -752,6 +816,7 @@ def fit(
     out_dir: Path,
     validation: IdentData | None = None,
     balance: BalancedDuty | None = None,
+    rows: CsvRows | None = None,
 ) -> IdentifyResult:
     """Fit the options' ARX grid to ``data`` (validated on ``validation`` when it is a separate run),
     select, write ``model.json`` and the report into ``out_dir``.
@@ -793,14 +858,21 @@ def fit(
         model = dataclasses.replace(model, extra={**model.extra, **balance.model_keys()})
     if choice is not None:
         model = dataclasses.replace(model, extra={**model.extra, "detrend_fits": choice.fits})
+    if rows is not None:
+        filters = [str(f) for f in rows.where]
+        model = dataclasses.replace(model, extra={**model.extra, "csv_rows": filters})
     model_json = save_model(out_dir / MODEL_JSON, model)
     title = f"Identification of the {options.model} model" if options.model else "Identification"
     lines = balance.lines() if balance is not None else []
+    if rows is not None:
+        lines.append(f"- {rows.line()}")
     if choice is not None:
         lines.append(f"- {choice.line()}")
     lines += [f"- poor fit: {item}" for item in advice]
     report = write_report(out_dir, result, kind=options.model, title=title, excitation=lines)
-    return IdentifyResult(result, model, model_json, report, options.select, balance, choice, tuple(advice))
+    return IdentifyResult(
+        result, model, model_json, report, options.select, balance, choice, tuple(advice), rows
+    )
 
 
 def output_dir(options: IdentifyOptions) -> Path:
@@ -817,12 +889,14 @@ async def run_identification(options: IdentifyOptions, progress: Progress | None
     session), fit, write."""
     check_options(options)
     out_dir = output_dir(options)
+    rows: CsvRows | None = None
     if options.from_csv is not None:
-        data, validation, balance = load_csv_record(options), None, None
+        rows = csv_rows(options)
+        data, validation, balance = load_csv_record(options, rows), None, None
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
         async with open_session(options.session) as session:
             acquisition = await acquire(options, session.client, out_dir, progress)
         data, validation, balance = acquisition.estimation, acquisition.validation, acquisition.balance
     out_dir.mkdir(parents=True, exist_ok=True)
-    return fit(options, data, out_dir, validation, balance)
+    return fit(options, data, out_dir, validation, balance, rows)

@@ -4,6 +4,9 @@ the arrays :mod:`bench.identify` fits (:class:`bench.identify.data.IdentData`).
 CSV: a header row naming the columns; the input and output columns are chosen by name. Gaps are found from
 a ``tick`` column (device ticks, as the bench's CSV export writes) or else a ``time_s`` column, when present
 (or the column named by ``time_column``). Empty or non-numeric cells are refused with their line number.
+A row filter (:class:`RowFilter`, ``--where mode=5``) keeps only the rows whose column has a value; each
+stretch of kept rows is a segment of its own (the rows left out between two stretches are an intended cut,
+not lost samples), as a run database's samples are kept by their board mode.
 
 Run database: the samples of one board of one run (:class:`bench.store.RunStore`); the gaps are the device
 ticks missing between samples (the store's ``gaps`` table records the same ranges).
@@ -12,6 +15,10 @@ ticks missing between samples (the store's ``gaps`` table records the same range
 from __future__ import annotations
 
 import csv
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +31,43 @@ TICK_COLUMN = "tick"
 TIME_COLUMN = "time_s"
 OUTPUT_UNITS = {"position_mm": "mm", "force_n": "N"}
 """The bench's output columns and their units."""
+
+
+BENCH_EXPORT_COLUMNS: frozenset[str] = frozenset({"board", "tick", "mode", "pwm"})
+"""Columns that mark a CSV as the bench's own export of a run (``pneumo-bench export``)."""
+
+_FILTER = re.compile(r"^\s*([^=!<>\s][^=!<>]*?)\s*(!=|=)\s*(\S+)\s*$")
+
+
+@dataclass(frozen=True)
+class RowFilter:
+    """Keep the rows where ``column`` equals (``op`` "=") or differs from (``op`` "!=") ``value``."""
+
+    column: str
+    op: str
+    value: float
+
+    @classmethod
+    def parse(cls, text: str) -> RowFilter:
+        """``mode=5`` or ``mode!=0``; DataError for anything else."""
+        match = _FILTER.match(text)
+        if match is None:
+            raise DataError(f"row filter {text!r}: expected COLUMN=VALUE or COLUMN!=VALUE, e.g. mode=5")
+        column, op, value = match.groups()
+        try:
+            number = float(value)
+        except ValueError:
+            raise DataError(f"row filter {text!r}: {value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise DataError(f"row filter {text!r}: {value!r} is not a finite number")
+        return cls(column, op, number)
+
+    def keeps(self, values: np.ndarray) -> np.ndarray:
+        equal = values == self.value
+        return equal if self.op == "=" else ~equal
+
+    def __str__(self) -> str:
+        return f"{self.column}{self.op}{self.value:g}"
 
 
 CSV_ENCODING = "utf-8-sig"
@@ -46,7 +90,7 @@ def _not_text(path: Path, exc: UnicodeDecodeError) -> DataError:
     )
 
 
-def _read_header(path: Path) -> list[str]:
+def read_header(path: Path) -> list[str]:
     try:
         with _open(path) as handle:
             header = next(csv.reader(handle), None)
@@ -57,7 +101,7 @@ def _read_header(path: Path) -> list[str]:
     return [name.strip() for name in header]
 
 
-def _read_columns(path: Path, wanted: list[str]) -> dict[str, np.ndarray]:
+def read_columns(path: Path, wanted: list[str]) -> dict[str, np.ndarray]:
     try:
         return _parse_columns(path, wanted)
     except UnicodeDecodeError as exc:
@@ -99,17 +143,19 @@ def load_csv(
     time_column: str | None = None,
     split_at_gaps: bool = False,
     time_tolerance: float,
+    where: Sequence[RowFilter] = (),
 ) -> IdentData:
     """The record in ``path``: u from ``input_column``, y from ``output_column``, sampled at ``ts_s``.
 
     Gaps come from ``time_column`` (or an automatic ``tick``/``time_s`` column); see :func:`make_data`.
+    ``where``: keep only the rows every filter keeps, each stretch of them a segment.
     """
     path = Path(path)
-    header = _read_header(path)
+    header = read_header(path)
     if time_column is None:
         time_column = next((name for name in (TICK_COLUMN, TIME_COLUMN) if name in header), None)
     wanted = [input_column, output_column] + ([time_column] if time_column else [])
-    cols = _read_columns(path, list(dict.fromkeys(wanted)))
+    cols = read_columns(path, list(dict.fromkeys([*wanted, *(f.column for f in where)])))
     gaps: list[Gap] = []
     if time_column == TICK_COLUMN:
         ticks = cols[TICK_COLUMN]
@@ -120,9 +166,21 @@ def load_csv(
         gaps = gaps_from_ticks(ticks.astype(np.int64), period)
     elif time_column is not None:
         gaps = gaps_from_times(cols[time_column], ts_s, time_tolerance)
-    return make_data(
-        cols[input_column],
-        cols[output_column],
+    u, y = cols[input_column], cols[output_column]
+    bounds: list[Gap] = []
+    if where:
+        keep_mask = np.ones(u.size, dtype=bool)
+        for row_filter in where:
+            keep_mask &= row_filter.keeps(cols[row_filter.column])
+        keep = np.flatnonzero(keep_mask)
+        if keep.size == 0:
+            shown = " and ".join(str(f) for f in where)
+            raise DataError(f"CSV file {str(path)!r}: no row has {shown}")
+        gaps, bounds = _kept(keep, gaps)
+        u, y = u[keep], y[keep]
+    data = make_data(
+        u,
+        y,
         ts_s,
         gaps=gaps,
         split_at_gaps=split_at_gaps,
@@ -131,6 +189,21 @@ def load_csv(
         output_unit=OUTPUT_UNITS.get(output_column, ""),
         sources=(str(path),),
     )
+    return split_segments(data, bounds) if bounds else data
+
+
+def _kept(keep: np.ndarray, gaps: Sequence[Gap]) -> tuple[list[Gap], list[Gap]]:
+    """For the rows ``keep`` (indices, ascending): the gaps between two kept neighbours, re-indexed, and the
+    cuts where rows were left out (intended boundaries, no lost sample)."""
+    cut = np.flatnonzero(np.diff(keep) > 1)
+    bounds = [Gap(before=int(i), missing=0) for i in cut]
+    index = {int(k): j for j, k in enumerate(keep)}
+    kept_gaps = [
+        Gap(before=index[g.before], missing=g.missing)
+        for g in gaps
+        if g.before in index and g.before + 1 in index
+    ]
+    return kept_gaps, bounds
 
 
 def load_run(
