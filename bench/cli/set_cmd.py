@@ -58,6 +58,10 @@ OWNER = "pneumo-bench set"
 REFRESH_S: float = 0.2
 """How often the live state is read and shown."""
 
+MODE_SETTLE_TICKS: int = 2
+"""Ticks between entering compliance at the rod's position and moving the target: the board enters a new
+mode at its next tick, and a target moved before that would be the anchor again."""
+
 TELEMETRY_SAMPLES_KEPT: int = 256
 """Telemetry samples ``set`` queues between two refreshes (it shows the newest; older ones are dropped)."""
 
@@ -269,6 +273,8 @@ async def _write_and_hold(
         tick = await client.write(board, batch)
     if anchor is not None:
         target = values["POSITION_SETPOINT"]
+        # a mode change takes effect at the board's next tick: the target moves once compliance runs
+        await client.run_until_tick(tick + MODE_SETTLE_TICKS)
         tick = await client.write(board, {"POSITION_SETPOINT": target})
         summary.compliance_entry = {"anchor_mm": anchor, "target_mm": target}
         note(

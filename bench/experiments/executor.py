@@ -115,6 +115,29 @@ def _chunks(values: Mapping[str, float], size: int) -> list[dict[str, float]]:
     return [dict(items[i : i + size]) for i in range(0, len(items), size)]
 
 
+IDLE_NOW_TIMEOUT_S: float = 1.0
+"""Longest wait for the idle write of an interrupted or failed run."""
+
+
+async def idle_now(client: BoardClient, board: int) -> None:
+    """Put ``board`` idle at once, shielded from the cancellation that interrupts the run (bounded; a link
+    that is gone leaves it to the watchdog). In real time the run's SyncWrites go out up to
+    SCHEDULE_LEAD_TICKS ahead of their tick, so one already queued in the bridge may set an active mode
+    after the idle write: the board is put idle again once those ticks have run."""
+
+    async def idle_twice() -> None:
+        tick = await client.write(board, {reg.MODE: int(Mode.IDLE)})
+        if client.time_mode is not TimeMode.LOCKSTEP:
+            await client.run_until_tick(tick + SCHEDULE_LEAD_TICKS + 1)
+            await client.write(board, {reg.MODE: int(Mode.IDLE)})
+
+    task = asyncio.ensure_future(idle_twice())
+    try:
+        await asyncio.wait_for(asyncio.shield(task), IDLE_NOW_TIMEOUT_S)
+    except (TimeoutError, asyncio.CancelledError, Exception):
+        task.cancel()
+
+
 async def prepare_board(client: BoardClient, board: int, registers: Mapping[str, float]) -> None:
     """Idle the board, clear latched faults and write the settings (idle-only ones included)."""
     await client.write(board, {reg.MODE: int(Mode.IDLE)})
@@ -359,6 +382,8 @@ class PlanExecutor:
             error = exc
             raise
         finally:
+            if status != RUN_STATUS_COMPLETED:  # first of all: an interrupted run leaves the board idle,
+                await idle_now(self.client, self.board)  # not tripped later by its watchdog
             await self.client.release([self.board], owner)
             run.consumer.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):  # its error was raised by check()
