@@ -40,12 +40,16 @@ from bench.dashboard.protocol import (
     View,
     parse_message,
 )
-from bench.dashboard.runs import DEFAULT_POINTS, RunsError, list_runs, load_run
+from bench.dashboard.runs import DEFAULT_POINTS, RunsError, RunsNotFound, confine, list_runs, load_run
 from bench.dashboard.security import TOKEN_COOKIE, TOKEN_PARAM, Guard
 from bench.mqtt.topics import TopicError, parse_board
 
 HELLO_TIMEOUT_S: Final = 10.0
 POLICY_VIOLATION: Final = 1008
+UNSUPPORTED_DATA: Final = 1003
+"""Close code for a binary frame: the protocol is JSON text messages."""
+MAX_RUN_ID: Final = 2**31 - 1
+"""Largest run id the viewer asks a run database for (SQLite's rowid is 64-bit; runs number from 1)."""
 STATIC: Final = resources.files("bench.dashboard") / "static"
 STATIC_FILES: Final[dict[str, str]] = {
     "dashboard.js": "text/javascript",
@@ -80,6 +84,9 @@ class DashboardApp:
         self.guard = guard
         self.commands = commands
         self.runs_path = runs_path
+        self.runs_root = _runs_root(runs_path)
+        """The folder the runs viewer serves (the one of ``runs_path``, else where the dashboard started):
+        nothing outside it is read, or said to exist."""
         self.connections = 0
         self.port = guard.address.port
         """The port the server really listens on (set once bound, when the address said 0)."""
@@ -137,9 +144,11 @@ class DashboardApp:
             return JSONResponse({"error": "forbidden"}, status_code=403)
         path = request.query_params.get("path") or self.runs_path
         if not path:
-            return JSONResponse({"path": None, "kind": None, "runs": []})
+            return JSONResponse({"path": None, "kind": None, "runs": [], "unreadable": []})
         try:
-            return JSONResponse(await asyncio.to_thread(list_runs, path))
+            return JSONResponse(await asyncio.to_thread(list_runs, confine(self.runs_root, path)))
+        except RunsNotFound as exc:
+            return JSONResponse({"error": str(exc)}, status_code=404)
         except RunsError as exc:
             return JSONResponse({"error": str(exc)}, status_code=400)
 
@@ -151,10 +160,13 @@ class DashboardApp:
             db = q.get("db")
             if not db:
                 raise RunsError("db is required (a run database path)")
-            run_id = _int(q.get("run"), "run")
+            path = confine(self.runs_root, db)
+            run_id = _int(q.get("run"), "run", 1, MAX_RUN_ID)
             board = parse_board(q["board"]) if q.get("board") else None
-            points = _int(q.get("points", str(DEFAULT_POINTS)), "points")
-            return JSONResponse(await asyncio.to_thread(load_run, db, run_id, board, points))
+            points = _int(q.get("points", str(DEFAULT_POINTS)), "points", 2, MAX_RUN_ID)
+            return JSONResponse(await asyncio.to_thread(load_run, path, run_id, board, points))
+        except RunsNotFound as exc:
+            return JSONResponse({"error": str(exc)}, status_code=404)
         except (RunsError, TopicError) as exc:
             return JSONResponse({"error": str(exc)}, status_code=400)
 
@@ -191,9 +203,23 @@ class _Connection:
         async with self._send_lock:
             await self.ws.send_text(text)
 
+    async def receive_text(self) -> str:
+        """The page's next text message; a binary frame closes the connection (1003): the protocol is JSON
+        text, and nothing but WebSocketDisconnect leaves here."""
+        message = await self.ws.receive()
+        if message["type"] == "websocket.disconnect":
+            raise WebSocketDisconnect(message.get("code", 1000))
+        text = message.get("text")
+        if text is None:
+            with contextlib.suppress(Exception):
+                await self.send({"type": "error", "message": "binary frames are not part of this protocol"})
+                await self.ws.close(code=UNSUPPORTED_DATA)
+            raise WebSocketDisconnect(UNSUPPORTED_DATA)
+        return str(text)
+
     async def run(self) -> None:
         try:
-            first = await asyncio.wait_for(self.ws.receive_text(), HELLO_TIMEOUT_S)
+            first = await asyncio.wait_for(self.receive_text(), HELLO_TIMEOUT_S)
             hello = parse_message(first)
             if not isinstance(hello, Hello):
                 raise ProtocolError("the first message must be a hello")
@@ -209,7 +235,7 @@ class _Connection:
         sender = asyncio.create_task(self._frames(builder), name=f"dashboard frames {self.tab}")
         try:
             while True:
-                text = await self.ws.receive_text()
+                text = await self.receive_text()
                 try:
                     message = parse_message(text)
                 except ProtocolError as exc:
@@ -300,8 +326,19 @@ class _Connection:
         await self.commands.renew(self.tab)
 
 
-def _int(text: str | None, name: str) -> int:
+def _int(text: str | None, name: str, low: int, high: int) -> int:
     try:
-        return int(text or "")
+        value = int(text or "")
     except ValueError:
         raise RunsError(f"{name} must be an integer, got {text!r}") from None
+    if not low <= value <= high:
+        raise RunsError(f"{name} must be {low}..{high}, got {text}")
+    return value
+
+
+def _runs_root(runs_path: str | None) -> Path:
+    """The folder the viewer serves: ``--runs``' folder (a database's own folder), else the working one."""
+    if runs_path:
+        given = Path(runs_path).expanduser().resolve()
+        return given if given.is_dir() else given.parent
+    return Path.cwd().resolve()

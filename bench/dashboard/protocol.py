@@ -131,6 +131,8 @@ def parse_message(text: str | bytes) -> ClientMessage:
         body = json.loads(text)
     except ValueError as exc:
         raise ProtocolError(f"not JSON: {exc}") from None
+    except RecursionError:  # nested deeper than the parser goes: no message of this protocol is
+        raise ProtocolError("JSON nested too deep for a message of this protocol") from None
     if not isinstance(body, dict):
         raise ProtocolError("a message is a JSON object")
     kind = body.get("type")

@@ -3,6 +3,11 @@
 Read only: databases are opened with :class:`bench.store.RunStore` (schema 1 and 2), never written. A run
 longer than the plot's width is decimated min/max (:func:`bench.dashboard.decimate.minmax_series`), so a
 peak survives; gaps are returned as time ranges so the viewer draws them as gaps.
+
+The viewer serves only what lies under the folder it was started on (:func:`confine`): a path outside it is
+answered as one that does not exist, so the API tells nothing of the rest of the machine. A results folder
+whose databases include a corrupt, empty or foreign file (or one that ``campaign resume`` kept as
+``*.interrupted-N.db``) still lists its good runs; the bad files are listed apart, each with its error.
 """
 
 from __future__ import annotations
@@ -30,6 +35,22 @@ class RunsError(ValueError):
     """A path or run the viewer cannot open; the message says why."""
 
 
+class RunsNotFound(RunsError):
+    """No such file or folder under the viewer's folder (also said of a path outside it)."""
+
+
+def confine(root: Path, path: str | Path) -> Path:
+    """``path`` (relative to ``root``, or absolute) resolved, if it exists under ``root``; RunsNotFound
+    otherwise, outside ``root`` included, with the same message."""
+    text = str(path)
+    if not text or "\x00" in text:
+        raise RunsNotFound(f"{text!r}: no results folder or run database under {root}")
+    candidate = (root / Path(text).expanduser()).resolve()
+    if not candidate.is_relative_to(root) or not candidate.exists():
+        raise RunsNotFound(f"{text}: no results folder or run database under {root}")
+    return candidate
+
+
 @dataclass(frozen=True, slots=True)
 class RunEntry:
     db: Path
@@ -53,19 +74,35 @@ class RunEntry:
 
 
 def list_runs(path: str | Path) -> dict[str, Any]:
-    """The runs under ``path``: a campaign results folder (every database in its ``runs/``) or one run
-    database. Raises :class:`RunsError` for anything else."""
+    """The runs under ``path``: a campaign results folder (every database in its ``runs/``; the ones that
+    cannot be read are listed under ``unreadable`` with their error) or one run database. Raises
+    :class:`RunsError` for anything else."""
     root = Path(path).expanduser()
     if not root.exists():
-        raise RunsError(f"{root}: no such file or folder")
+        raise RunsNotFound(f"{root}: no such file or folder")
     if root.is_dir():
         if not (root / CAMPAIGN_INFO).is_file():
             raise RunsError(f"{root} is not a campaign results folder (it has no {CAMPAIGN_INFO})")
-        databases = sorted((root / RUNS_DIR).glob("*/*.db"))
-        runs = [entry for db in databases for entry in _runs_of(db, root / RUNS_DIR)]
-        return {"path": str(root.resolve()), "kind": "results", "runs": [r.as_dict() for r in runs]}
-    runs = _runs_of(root, root.parent)
-    return {"path": str(root.resolve()), "kind": "database", "runs": [r.as_dict() for r in runs]}
+        runs: list[RunEntry] = []
+        unreadable: list[dict[str, str]] = []
+        for db in sorted((root / RUNS_DIR).glob("*/*.db")):
+            try:
+                runs.extend(_runs_of(db, root / RUNS_DIR))
+            except RunsError as exc:
+                unreadable.append({"db": str(db.resolve()), "error": str(exc)})
+        return {
+            "path": str(root.resolve()),
+            "kind": "results",
+            "runs": [r.as_dict() for r in runs],
+            "unreadable": unreadable,
+        }
+    entries = _runs_of(root, root.parent)
+    return {
+        "path": str(root.resolve()),
+        "kind": "database",
+        "runs": [r.as_dict() for r in entries],
+        "unreadable": [],
+    }
 
 
 def _runs_of(db: Path, base: Path) -> list[RunEntry]:
@@ -90,7 +127,7 @@ def _runs_of(db: Path, base: Path) -> list[RunEntry]:
                     )
                 )
             return out
-    except StoreError as exc:
+    except (StoreError, OSError, ValueError) as exc:  # corrupt, empty, foreign or unreadable
         raise RunsError(f"{db}: not a run database ({exc})") from None
 
 
@@ -115,7 +152,7 @@ def load_run(
                 raise RunsError(f"run {run_id} of {path} has no samples of board {format_board(board)}")
             rows = store.samples(run_id, board)
             gaps = [g for g in store.gaps(run_id) if g.board == board]
-    except StoreError as exc:
+    except (StoreError, OSError) as exc:
         raise RunsError(f"{path}: {exc}") from None
     time_s = np.fromiter((r.time_s for r in rows), dtype=np.float64, count=len(rows))
     columns = [

@@ -21,6 +21,7 @@ import uvicorn
 
 from bench.dashboard.app import DashboardApp
 from bench.dashboard.hub import DashboardHub
+from bench.dashboard.protocol import MAX_MESSAGE_BYTES
 from bench.dashboard.security import (
     TOKEN_ENV,
     TOKEN_PARAM,
@@ -92,6 +93,7 @@ async def serve(app: DashboardApp, address: HttpAddress) -> AsyncIterator[Runnin
         lifespan="on",
         ws_ping_interval=5.0,
         ws_ping_timeout=10.0,
+        ws_max_size=MAX_MESSAGE_BYTES,  # a bigger frame closes its connection (1009), nothing else
     )
     server = _EmbeddedServer(config)
     task = asyncio.create_task(server.serve(sockets=[sock]), name="dashboard http")

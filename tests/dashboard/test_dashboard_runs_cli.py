@@ -87,7 +87,7 @@ def test_the_viewer_refuses_what_is_not_a_run(results: Path, tmp_path: Path) -> 
         load_run(db, 1, 0x11)
 
 
-def test_the_runs_api_needs_the_token_and_answers_errors_as_400(results: Path) -> None:
+def test_the_runs_api_needs_the_token_and_answers_errors_as_4xx(results: Path) -> None:
     app = make_app(DashboardHub(), runs=str(results))
     with client(app) as c:
         assert c.get("/api/runs").status_code == 403
@@ -101,7 +101,7 @@ def test_the_runs_api_needs_the_token_and_answers_errors_as_400(results: Path) -
         bad = c.get("/api/run", params={"token": TOKEN, "db": run["db"], "run": "x"})
         assert bad.status_code == 400 and "run must be an integer" in bad.json()["error"]
         missing = c.get("/api/runs", params={"token": TOKEN, "path": "/no/such/place"})
-        assert missing.status_code == 400
+        assert missing.status_code == 404  # outside the viewer's folder: as if it did not exist
 
 
 def test_mqtt_batches_lost_in_flight_are_an_unrecorded_gap_and_link_losses_a_link_gap() -> None:

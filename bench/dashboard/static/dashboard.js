@@ -483,6 +483,8 @@
         tbody.appendChild(tr);
       });
       tbody.querySelectorAll("input").forEach((input) => { input.onchange = plotRuns; });
+      const bad = body.unreadable || [];
+      if (bad.length) $("runs-error").textContent = `not readable, left out: ${bad.map((b) => b.error).join("; ")}`;
       return body;
     } catch (err) {
       $("runs-error").textContent = String(err.message || err);
