@@ -131,9 +131,10 @@ def emulator_line(info: dict[str, Any]) -> str:
     where = [u for u in (info.get("link") or info.get("pty"), info.get("tcp")) if u]
     boards = ", ".join(f"0x{b:02X}" if isinstance(b, int) else str(b) for b in info.get("boards", []))
     speed = info.get("speed")
+    observe = f", observers at {info['observe']}" if info.get("observe") else ""
     return (
         f"{'  '.join(where)}  emulator pid {info.get('pid')}: boards {boards or '?'}, "
-        f"{info.get('plant', '?')} plant, speed {speed}"
+        f"{info.get('plant', '?')} plant, speed {speed}{observe}"
     )
 
 
