@@ -185,12 +185,15 @@ def serves_its_page(watched: Watched) -> bool:
     url = page_url(watched)
     if url is None:
         return False
-    try:
-        with urllib.request.urlopen(url, timeout=5) as response:
+    import http.cookiejar
+
+    opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(http.cookiejar.CookieJar()))
+    try:  # the token URL sets the session cookie and redirects to the page, as in a browser
+        with opener.open(url, timeout=5) as response:
             body = response.read().decode()
     except OSError:
         return False
-    return response.status == 200 and "pneumo-bench dashboard" in body
+    return response.status == 200 and "<title>pneumo-bench dashboard" in body
 
 
 # --- MQTT -----------------------------------------------------------------------------------------------
@@ -257,12 +260,15 @@ def mosquitto(
     folder.mkdir(parents=True, exist_ok=True)
     port = free_port()
     lines = [f"listener {port} 127.0.0.1", "persistence false"]
+    if os.geteuid() == 0:  # as root, mosquitto drops to its own user, which may not read the test's folder
+        lines.append("user root")
     info: dict[str, object] = {"host": "127.0.0.1", "port": port}
     if users:
         passwords = folder / "passwords"
         passwords.write_text("")
         for user, password in users.items():
-            subprocess.run(["mosquitto_passwd", "-b", str(passwords), user, password], check=True)
+            tool = shutil.which("mosquitto_passwd") or "mosquitto_passwd"
+            subprocess.run([tool, "-b", str(passwords), user, password], check=True, capture_output=True)
         lines += ["allow_anonymous false", f"password_file {passwords}"]
     else:
         lines.append("allow_anonymous true")
