@@ -202,7 +202,22 @@ def hold(url: str, reach: dict[str, Any] | None = None) -> HolderHandle:
         path = None
     handle = HolderHandle(record, path)
     handle._write()
+    _remove_stale(time.time())
     return handle
+
+
+def _remove_stale(now: float) -> None:
+    """Remove the records of programs gone or released more than RELEASED_KEEP_S ago (any port)."""
+    for path in _runtime_dir().glob(f"{HOLDER_PREFIX}*.json"):
+        try:
+            if now - path.stat().st_mtime <= RELEASED_KEEP_S:
+                continue
+            data = json.loads(path.read_text())
+            pid = int(data.get("pid", 0))
+            if data.get("released") is not None or pid <= 0 or not _alive(pid):
+                path.unlink()
+        except (OSError, ValueError, TypeError):
+            continue
 
 
 def _user() -> str:
