@@ -180,8 +180,11 @@ def source_copy(target: Path) -> Path:
         return target
     for name in filter(None, listed.stdout.split("\0")):
         source = ROOT / name
-        if source.is_file():
-            destination = target / name
+        destination = target / name
+        if source.is_symlink():  # as a clone has it (emulator/cfirmware/firmware links the C sources)
+            destination.parent.mkdir(parents=True, exist_ok=True)
+            destination.symlink_to(os.readlink(source))
+        elif source.is_file():
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, destination)
     return target
