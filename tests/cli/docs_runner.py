@@ -242,8 +242,10 @@ class Subscriber:
             self._error = exc
             self._ready.set()
 
-    def seen(self, fragment: str) -> bool:
-        return any(fragment in topic or fragment.encode() in payload for topic, payload in self.messages)
+    def seen(self, *fragments: str, since: int = 0) -> bool:
+        """True when one message from the ``since``-th on holds every fragment (in its topic or payload)."""
+        fresh = self.messages[since:]
+        return any(all(f in topic or f.encode() in payload for f in fragments) for topic, payload in fresh)
 
     def close(self) -> None:
         self._stop.set()

@@ -348,8 +348,9 @@ def _ready_condition(kind: str, run: DocsRun, started: float) -> Callable[[Watch
     cwd = run.bench.cwd
     if kind == "page":
         return serves_its_page
-    if kind == "mqtt-experiment":
-        return lambda _: run.plain.seen('"event":"experiment_finished"')
+    if kind == "mqtt-experiment":  # an experiment of this campaign, published after it started
+        since = len(run.plain.messages)
+        return lambda _: run.plain.seen('"event":"experiment_finished"', '"campaign":"paper"', since=since)
     if kind in ("campaign-run", "campaign-runs"):
         wanted = 1 if kind == "campaign-run" else 3
 
@@ -371,7 +372,8 @@ def _until_stopped_ready(text: str, run: DocsRun) -> Callable[[Watched], bool] |
     if words[:2] == ["pneumo-bench", "bridge"]:
         bench_id = words[words.index("--bench-id") + 1] if "--bench-id" in words else "bench0"
         subscriber = run.secure if "mqtts://" in text else run.plain
-        return lambda _: subscriber.seen(f"pneumo/v1/{bench_id}/0x10/telemetry")
+        since = len(subscriber.messages)
+        return lambda _: subscriber.seen(f"pneumo/v1/{bench_id}/0x10/telemetry", since=since)
     if words[0] == "pneumo-emulator" and "--link" in words:
         link = words[words.index("--link") + 1]
         return lambda _: os.path.exists(link)
