@@ -260,15 +260,7 @@ def load_run(
                     f"run {info.run_id}: no sample of board 0x{board:02X} in mode {mode} after the first "
                     f"{skip_ticks} ticks of each stretch"
                 )
-        # a change of mode ends a stretch: an intended boundary, not a lost sample
-        cut = np.flatnonzero(np.diff(keep) > 1)
-        bounds = [Gap(before=int(i), missing=0) for i in cut]
-        index = {int(k): j for j, k in enumerate(keep)}
-        gaps = [
-            Gap(before=index[g.before], missing=g.missing)
-            for g in gaps
-            if g.before in index and g.before + 1 in index
-        ]
+        gaps, bounds = _kept(keep, gaps)  # a change of mode ends a stretch: intended, not a lost sample
         u, y = u[keep], y[keep]
     data = make_data(
         u,
