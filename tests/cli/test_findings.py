@@ -170,10 +170,11 @@ def test_2_set_writes_any_writable_register_by_name(cli: Cli, emulator: RunningE
     regs = ("PWM_DEADZONE=41", "POSITION_KNEE_COMMAND=180", "POSITION_KNEE_PWM=86", "POSITION_DEADBAND=0.05")
     out = cli.bench("set", "--port", emulator.port, *(x for r in regs for x in ("--reg", r)), "--json")
     assert out.returncode == 0, out.stderr
-    (written,) = json_lines(out.stdout)  # the board stays idle: written at once, nothing held
+    written, summary = json_lines(out.stdout)  # the board stays idle: written at once, nothing held
     read = written["registers"]
     assert read["PWM_DEADZONE"] == 41 and read["POSITION_KNEE_COMMAND"] == 180
     assert read["POSITION_DEADBAND"] == pytest.approx(0.05) and read["MODE"] == "idle"
+    assert summary["summary"]["states"] == 0 and summary["summary"]["left_idle"] is True
     enum = cli.bench("set", "--port", emulator.port, "--reg", "CONTROL_LAW=paper", "--json")
     assert json_lines(enum.stdout)[0]["registers"]["CONTROL_LAW"] == 0
 
