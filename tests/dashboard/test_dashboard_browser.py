@@ -56,12 +56,14 @@ def _run(coroutine: Any, errors: list[BaseException]) -> None:
 
 
 @pytest.fixture(scope="module")
-def live() -> Iterator[DashboardProcess]:
+def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DashboardProcess]:
+    runs_root = tmp_path_factory.mktemp("runs")  # the runs viewer serves only what lies under its folder
     with emulator(boards=BOARDS, speed="1") as info:
         boards = [int(b, 0) if isinstance(b, str) else int(b) for b in info["boards"]]
         set_in_motion(info["pty"], boards)
-        server = DashboardProcess(["--port", info["pty"], "--stream-boards", ",".join(map(hex, boards))],
-                                  TOKEN, free_port()).start()  # fmt: skip
+        server = DashboardProcess(["--port", info["pty"], "--stream-boards", ",".join(map(hex, boards)),
+                                   "--runs", str(runs_root)], TOKEN, free_port()).start()  # fmt: skip
+        server.runs_root = runs_root  # type: ignore[attr-defined]
         try:
             yield server
         finally:
@@ -243,7 +245,7 @@ def test_the_runs_viewer_overlays_two_runs_and_exports_a_png(
 ) -> None:
     from test_dashboard_runs_cli import write_run
 
-    root = tmp_path / "paper-1"
+    root = live.runs_root / "paper-1"  # type: ignore[attr-defined]
     root.mkdir()
     (root / "campaign.json").write_text("{}")
     runs = root / "runs"
@@ -268,7 +270,7 @@ def test_the_runs_viewer_overlays_two_runs_and_exports_a_png(
     assert image.width >= 500 and image.height >= 420
     colours = np.unique(np.asarray(image.convert("RGB")).reshape(-1, 3), axis=0)
     assert len(colours) > 10  # the plot, not a blank canvas
-    page.fill("#runs-path", str(tmp_path / "nowhere"))
+    page.fill("#runs-path", str(tmp_path / "nowhere"))  # outside the viewer's folder: as if it did not exist
     page.click("#runs-form button")
-    page.wait_for_function("document.querySelector('#runs-error').textContent.includes('no such file')")
+    page.wait_for_function("document.querySelector('#runs-error').textContent.includes('no results folder')")
     context.close()
