@@ -11,7 +11,8 @@ given explicitly overrides the file's value::
     seed = 0                        # sensor noise and link-fault seed
     speed = 1.0                     # device time: 1 real time, X accelerated, "max" lockstep
     realtime_priority = true        # SCHED_FIFO for the clock thread in real time (if permitted)
-    firmware = "python"             # or "c": the C99 firmware (firmware/) on the bridge and every board;
+    firmware = "python"             # or "c": the C99 firmware (firmware/) on the bridge and every board,
+                                    # or "avr": the C bridge and the boards' ATmega328P image in simavr;
                                     # default $PNEUMO_EMULATOR_FIRMWARE, else "python"
 
     [endpoints]
@@ -35,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from emulator import FIRMWARE_ENV  # a program that starts emulators (the bench) sets their firmware there
 from emulator.bus.builder import FIRMWARES, MAX_BOARD_COUNT
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST
 from emulator.plant.factory import KINDS as PLANT_KINDS
@@ -59,9 +61,6 @@ LATENCY_MS_MAX = 10_000.0
 TOP_LEVEL_KEYS = (
     "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware"
 )  # fmt: skip
-FIRMWARE_ENV = "PNEUMO_EMULATOR_FIRMWARE"
-"""Environment variable giving the default firmware (so a program that starts the emulator, such as the
-bench's campaign runner, can run it on the C firmware without a flag of its own)."""
 ENDPOINT_KEYS = ("pty", "link", "tcp", "host", "baud", "latency_ms")
 
 
@@ -88,7 +87,8 @@ class EmulatorConfig:
     realtime_priority: bool = True
     """Run the device clock's thread SCHED_FIFO while in real time (devicetime/priority.py)."""
     firmware: str = "python"
-    """What runs on the bridge and every board: "python" (emulator/firmware) or "c" (firmware/)."""
+    """What runs on the bridge and every board: "python" (emulator/firmware), "c" (firmware/, built for the
+    host), or "avr" (the C bridge and the boards' ATmega328P image in simavr)."""
     pty: bool = True
     link: Path | None = None
     tcp_port: int | None = None

@@ -49,6 +49,8 @@ class ReportInputs:
     """Experiment name -> kind, in file order."""
     params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     """Experiment name -> its parameters as the file states them."""
+    firmware: str = "python"
+    """What the built-in emulators ran (``campaign run --firmware``)."""
 
     def first_of_kind(self, kind: str) -> str | None:
         """The first experiment of ``kind`` in the campaign file (None if it has none)."""
@@ -158,6 +160,7 @@ def summary_json(
                 "file": inputs.campaign_file,
                 "sha256": inputs.campaign_sha256,
                 "columns": dict(inputs.columns),
+                "firmware": inputs.firmware,
             },
             "conventions": list(CONVENTIONS),
             "table1": summary.table_summary(result.table1),

@@ -21,25 +21,28 @@ the refusal: that is what a design sweep finds out).
 
 from __future__ import annotations
 
-import hashlib
+import copy
 import math
 import re
-import tomllib
+import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from bench.campaign.errors import CampaignError
-from bench.campaign.loader import load_campaign
+from bench.campaign.loader import MAX_NAME_CHARS as MAX_CAMPAIGN_NAME_CHARS
+from bench.campaign.loader import parse_campaign
 from bench.campaign.schema import CampaignSpec, RunSpec
 from bench.sweep import sampling
+from bench.sweep.catalog import metric_catalog
 from bench.sweep.errors import SweepError
 from bench.sweep.overrides import (
     Target,
     TargetError,
     check_target,
     check_task_campaign,
+    load_task_campaign,
     nominal_value,
     parse_target,
     task_campaign,
@@ -84,10 +87,21 @@ MAX_WORST = 100
 
 TIMEOUT_START_S: float = 30.0
 """Default per-task timeout: this for starting the emulators, plus the task's device time (a lockstep
-campaign runs tens of times faster than real time: a task slower than real time is stuck)."""
+campaign runs tens of times faster than real time: a task slower than real time is stuck), plus
+:data:`CALIBRATION_DEVICE_S` when the column calibrates its valves first."""
+
+CALIBRATION_DEVICE_S: float = 150.0
+"""Device time allowed for the valve calibration a column may make before its first run (the procedure ends
+on what it measures: 80-100 s on the default plant and at the robustness sweep's corners)."""
 
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 """Sweep names: lower case, digits, '_' and '-' (they become directory names)."""
+
+NOMINAL_SUFFIX = "-nominal"
+"""The nominal campaign's name is the sweep's with this; a task's with ``-t<index>`` (no longer)."""
+
+MAX_NAME_CHARS: int = MAX_CAMPAIGN_NAME_CHARS - len(NOMINAL_SUFFIX)
+"""Longest sweep name: its tasks' campaigns are named after it (bench.campaign.loader.MAX_NAME_CHARS)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +135,13 @@ class Criterion:
         if self.max is not None:
             return f"{self.metric} <= {self.max:g}"
         return f"{self.metric} >= {self.min:g}"
+
+    @property
+    def bound(self) -> str:
+        """The bound alone: ``<= 1.5``, ``>= 2``, ``within 1..2``."""
+        if self.min is not None and self.max is not None:
+            return f"within {self.min:g}..{self.max:g}"
+        return f"<= {self.max:g}" if self.max is not None else f">= {self.min:g}"
 
     def holds(self, value: float | None) -> bool:
         if value is None or not math.isfinite(value):
@@ -158,10 +179,23 @@ class SweepSpec:
     pareto: tuple[str, ...]
     design: Design
     seeds: tuple[int, ...]
-    """Each task's campaign seed (:func:`bench.sweep.sampling.task_seeds`)."""
+    """Each point's campaign seed (:func:`bench.sweep.sampling.task_seeds`)."""
+    indices: tuple[int, ...] = ()
+    """The points this sweep runs: every point of the design, or on a task budget (``max_tasks``) that many
+    spread over it (:func:`bench.sweep.sampling.budget_indices`)."""
+    max_tasks: int | None = None
+    """The task budget (None: every point)."""
+    metrics: Mapping[str, frozenset[str] | None] | None = None
+    """Run label -> the metric names its reduction gives (:mod:`bench.sweep.catalog`; None: not known)."""
 
     @property
     def tasks(self) -> int:
+        """The tasks this sweep runs (every point, or the budget's)."""
+        return len(self.indices)
+
+    @property
+    def points(self) -> int:
+        """The points of the sweep's design."""
         return len(self.design)
 
     def runs(self) -> tuple[RunSpec, ...]:
@@ -179,7 +213,7 @@ class SweepSpec:
     @property
     def default_timeout_s(self) -> float:
         """The timeout a task gets when the file states none (:data:`TIMEOUT_START_S`)."""
-        return TIMEOUT_START_S + self.task_device_s()
+        return default_timeout_s(self.campaign, self.column, self.runs())
 
     def point(self, i: int) -> tuple[tuple[Target, Any], ...]:
         """(target, value) of every parameter at point ``i``."""
@@ -200,7 +234,7 @@ class SweepSpec:
         """The base campaign cut to the sweep's column and experiments, nothing varied (its own seed)."""
         return task_campaign(
             self.campaign_data,
-            name=f"{self.name}-nominal",
+            name=f"{self.name}{NOMINAL_SUFFIX}",
             seed=self.campaign.seed,
             column=self.column,
             experiments=self.experiments,
@@ -211,6 +245,13 @@ class SweepSpec:
     def varies_design(self) -> bool:
         """True when a gain design is varied (a design sweep: the report draws the Pareto front)."""
         return any(p.target.section == "gains" for p in self.parameters)
+
+
+def default_timeout_s(campaign: CampaignSpec, column: str, runs: Sequence[RunSpec]) -> float:
+    """The timeout of a task of ``runs`` on ``column`` when the sweep file states none (see
+    :data:`TIMEOUT_START_S`)."""
+    calibration = CALIBRATION_DEVICE_S if campaign.column(column).calibrate_valves else 0.0
+    return TIMEOUT_START_S + calibration + sum(r.plan().device_s for r in runs)
 
 
 def run_label(run: RunSpec) -> str:
@@ -263,29 +304,44 @@ class _Ctx:
         return float(value)
 
 
-def load_sweep(path: Path | str, campaign_path: Path | str | None = None) -> SweepSpec:
+def load_sweep(
+    path: Path | str,
+    campaign_path: Path | str | None = None,
+    *,
+    max_tasks: int | None = None,
+    plant_files: Mapping[str, Path] | None = None,
+) -> SweepSpec:
     """Parse and validate the sweep file at ``path`` (nothing runs, nothing is written). ``campaign_path``
-    replaces the file's ``campaign`` (a sweep directory resumes from its own copy)."""
+    replaces the file's ``campaign`` and ``plant_files`` the plant parameter files it names (a sweep
+    directory resumes from its own copies); ``max_tasks``: run only that many of its points
+    (:attr:`SweepSpec.indices`)."""
     p = Path(path)
     data, sha256 = read_toml(p, SweepError)
-    return parse_sweep(data, p, sha256, campaign_path)
+    return parse_sweep(data, p, sha256, campaign_path, max_tasks=max_tasks, plant_files=plant_files)
 
 
 def _base_campaign(
-    ctx: _Ctx, head: Mapping[str, Any], override: Path | str | None
+    ctx: _Ctx,
+    head: Mapping[str, Any],
+    override: Path | str | None,
+    plant_files: Mapping[str, Path] | None,
 ) -> tuple[Path, CampaignSpec, dict[str, Any], str]:
+    """The base campaign as its loader validates it, and its table as the tasks' campaigns start from: one
+    read of the file, and a column's plant parameter file replaced by its tables (a task's campaign then
+    holds everything it runs, wherever its worker is)."""
     if "campaign" not in head:
         raise ctx.error("sweep.campaign", "required: the base campaign file, relative to this file")
     given = ctx.string(head["campaign"], "sweep.campaign")
     path = Path(override) if override is not None else (ctx.path.parent / given)
     try:
-        spec = load_campaign(path)
-        raw = path.read_bytes()  # the bytes the loader read (it reports a file it cannot read itself)
-    except (CampaignError, OSError) as exc:
+        data, sha256 = read_toml(path, CampaignError)
+        spec = parse_campaign(copy.deepcopy(data), path, sha256, plant_files=plant_files)
+    except CampaignError as exc:
         raise ctx.error("sweep.campaign", f"the base campaign is refused: {exc}") from None
-    if hashlib.sha256(raw).hexdigest() != spec.sha256:
-        raise ctx.error("sweep.campaign", f"{path} changed while it was read")
-    return path, spec, tomllib.loads(raw.decode("utf-8")), spec.sha256
+    for column in spec.columns:
+        if isinstance(data["columns"][column.name].get("plant_params"), str):
+            data["columns"][column.name]["plant_params"] = copy.deepcopy(dict(column.plant_params))
+    return path, spec, data, sha256
 
 
 def _column_and_experiments(
@@ -420,15 +476,16 @@ def _parameters(
     return tuple(out)
 
 
-def _criteria(ctx: _Ctx, data: Mapping[str, Any], runs: Sequence[RunSpec]) -> tuple[Criterion, ...]:
-    labels = sorted({run_label(r) for r in runs})
+def _criteria(
+    ctx: _Ctx, data: Mapping[str, Any], catalog: Mapping[str, frozenset[str] | None]
+) -> tuple[Criterion, ...]:
     out: list[Criterion] = []
     for i, entry in enumerate(ctx.tables(data, "criterion")):
         key = f"criterion[{i}]"
         ctx.only(entry, CRITERION_KEYS, f"{key}.")
         if "metric" not in entry:
             raise ctx.error(f"{key}.metric", "required, e.g. 'position_step.settling_s'")
-        metric = _metric_name(ctx, entry["metric"], f"{key}.metric", labels)
+        metric = _metric_name(ctx, entry["metric"], f"{key}.metric", catalog)
         lo = ctx.number(entry["min"], f"{key}.min") if "min" in entry else None
         hi = ctx.number(entry["max"], f"{key}.max") if "max" in entry else None
         if lo is None and hi is None:
@@ -439,10 +496,11 @@ def _criteria(ctx: _Ctx, data: Mapping[str, Any], runs: Sequence[RunSpec]) -> tu
     return tuple(out)
 
 
-def _metric_name(ctx: _Ctx, value: Any, key: str, labels: Sequence[str]) -> str:
-    """A metric's name: one of the task's runs, then the run's metric. The run part is checked here; the
-    metric part against the nominal run, before the sweep starts (bench.sweep.runner)."""
+def _metric_name(ctx: _Ctx, value: Any, key: str, catalog: Mapping[str, frozenset[str] | None]) -> str:
+    """A metric's name: one of the task's runs, then one of that run's metrics (:mod:`bench.sweep.catalog`;
+    the nominal run checks them again on its samples, bench.sweep.runner)."""
     name = ctx.string(value, key)
+    labels = sorted(catalog)
     run = next(
         (label for label in sorted(labels, key=len, reverse=True) if name.startswith(label + ".")), None
     )
@@ -450,18 +508,22 @@ def _metric_name(ctx: _Ctx, value: Any, key: str, labels: Sequence[str]) -> str:
         raise ctx.error(
             key, f"{name!r} names no run of the sweep: '<run>.<metric>' with <run> one of {labels}"
         )
+    known = catalog[run]
+    if known is not None and name not in known:
+        raise ctx.error(key, f"run {run} has no metric {name!r}; its metrics: {', '.join(sorted(known))}")
     return name
 
 
-def _report(ctx: _Ctx, data: Mapping[str, Any], runs: Sequence[RunSpec]) -> tuple[int, tuple[str, ...]]:
+def _report(
+    ctx: _Ctx, data: Mapping[str, Any], catalog: Mapping[str, frozenset[str] | None]
+) -> tuple[int, tuple[str, ...]]:
     table = ctx.table(data, "report")
     ctx.only(table, REPORT_KEYS, "report.")
     worst = ctx.integer(table.get("worst", DEFAULT_WORST), "report.worst", 1, MAX_WORST)
     pareto_raw = table.get("pareto", [])
     if not isinstance(pareto_raw, list) or (pareto_raw and not 2 <= len(pareto_raw) <= 3):
         raise ctx.error("report.pareto", f"must list 2 or 3 metrics to minimise, got {pareto_raw!r}")
-    labels = sorted({run_label(r) for r in runs})
-    pareto = tuple(_metric_name(ctx, m, f"report.pareto[{j}]", labels) for j, m in enumerate(pareto_raw))
+    pareto = tuple(_metric_name(ctx, m, f"report.pareto[{j}]", catalog) for j, m in enumerate(pareto_raw))
     if len(set(pareto)) != len(pareto):
         raise ctx.error("report.pareto", f"lists a metric twice: {list(pareto)}")
     return worst, pareto
@@ -491,9 +553,16 @@ def _design(
 
 
 def parse_sweep(
-    data: Mapping[str, Any], path: Path, sha256: str, campaign_path: Path | str | None = None
+    data: Mapping[str, Any],
+    path: Path,
+    sha256: str,
+    campaign_path: Path | str | None = None,
+    *,
+    max_tasks: int | None = None,
+    plant_files: Mapping[str, Path] | None = None,
 ) -> SweepSpec:
-    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``)."""
+    """Validate parsed TOML ``data`` from ``path`` (whose bytes hash to ``sha256``); ``max_tasks`` and
+    ``plant_files``: see :func:`load_sweep`."""
     ctx = _Ctx(path)
     ctx.only(data, TOP_LEVEL, "")
     head = ctx.table(data, "sweep")
@@ -501,12 +570,16 @@ def parse_sweep(
     if "name" not in head:
         raise ctx.error("sweep.name", "required")
     name = ctx.string(head["name"], "sweep.name")
+    if len(name) > MAX_NAME_CHARS:
+        raise ctx.error(
+            "sweep.name", f"is {len(name)} characters long, at most {MAX_NAME_CHARS} (it names folders)"
+        )
     if not NAME_PATTERN.match(name):
         raise ctx.error(
             "sweep.name", f"{name!r} must be lower case letters, digits, '_' or '-' (a directory)"
         )
     description = ctx.string(head.get("description", ""), "sweep.description")
-    cpath, campaign, campaign_data, campaign_sha = _base_campaign(ctx, head, campaign_path)
+    cpath, campaign, campaign_data, campaign_sha = _base_campaign(ctx, head, campaign_path, plant_files)
     column, experiments = _column_and_experiments(ctx, head, campaign)
     plant = campaign.column(column).plant
     if "sampler" not in head:
@@ -524,10 +597,11 @@ def parse_sweep(
     )
     params = _parameters(ctx, data, sampler, campaign_data, column, plant)
     runs = [r for r in campaign.runs() if r.column == column and r.experiment.name in experiments]
-    criteria = _criteria(ctx, data, runs)
-    worst, pareto = _report(ctx, data, runs)
+    catalog = metric_catalog(((r, run_label(r)) for r in runs), campaign.report.deflection_delays_s)
+    criteria = _criteria(ctx, data, catalog)
+    worst, pareto = _report(ctx, data, catalog)
     design = _design(ctx, head, sampler, params, seed)
-    timeout_s = TIMEOUT_START_S + sum(r.plan().device_s for r in runs)
+    timeout_s = default_timeout_s(campaign, column, runs)
     if "timeout_s" in head:
         timeout_s = ctx.number(head["timeout_s"], "sweep.timeout_s")
         if timeout_s <= 0:
@@ -555,9 +629,33 @@ def parse_sweep(
         pareto=pareto,
         design=design,
         seeds=sampling.task_seeds(seed, len(design)),
+        indices=sampling.budget_indices(len(design), max_tasks),
+        max_tasks=max_tasks,
+        metrics=catalog,
     )
+    _check_nominal(ctx, spec)
     _check_points(ctx, spec)
     return spec
+
+
+def _check_nominal(ctx: _Ctx, spec: SweepSpec) -> None:
+    """The nominal campaign (the base one cut to the sweep's column and experiments) through what a task's
+    worker does with its campaign (:func:`bench.sweep.overrides.load_task_campaign`) and the plant check
+    ``campaign run`` makes: ``sweep check`` refuses what ``sweep run`` would."""
+    from bench.campaigns import check_plants
+    from bench.errors import UsageError
+
+    cut = f"the base campaign on column {spec.column!r} with experiments {', '.join(spec.experiments)}"
+    with tempfile.TemporaryDirectory(prefix="sweep-check-") as tmp:
+        file = Path(tmp) / "campaign.toml"
+        try:
+            check_plants(load_task_campaign(spec.nominal_campaign(), file))
+        except CampaignError as exc:
+            where = f"{exc.key}: " if exc.key else ""
+            raise ctx.error("sweep.campaign", f"{cut} is refused: {where}{exc.reason}") from None
+        except UsageError as exc:
+            reason = str(exc).replace(f"{file}: ", "")
+            raise ctx.error("sweep.campaign", f"{cut} is refused: {reason}") from None
 
 
 def _check_points(ctx: _Ctx, spec: SweepSpec) -> None:
