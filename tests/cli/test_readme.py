@@ -59,12 +59,28 @@ INLINE_PLACEHOLDERS = frozenset({"SCHEDULER"})
 pytestmark = pytest.mark.timeout(2400)
 
 SKIPPED: dict[str, str] = {
-    "python3 -m pytest tests/firmware_c -q": "runs this suite's own C-firmware tests from a source checkout: "
-    "the suite runs them (tests/firmware_c)",
+    "make -C firmware/targets/avr flash-bridge PORT=/dev/ttyACM0": "flashes a real Arduino Uno on a serial "
+    "port (avrdude): there is none here",
+    "make -C firmware/targets/avr flash-actuator PORT=/dev/ttyACM1": "flashes a real Arduino Uno: none here",
+    "python3 -m pytest tests/firmware_c tests/firmware_avr -q": "runs this suite's own firmware tests from a "
+    "source checkout: the suite runs them (tests/firmware_c, tests/firmware_avr)",
     "python3 benchmarks/bench_firmware.py": "a benchmark from the source checkout (benchmarks/ is not "
     "installed); it measures for minutes, and benchmarks are run on their own, not by the suite",
+    "python3 scripts/firmware_campaign.py": "runs the whole paper campaign on three firmwares from the "
+    "source checkout (about 8 minutes on two cores): a measurement script, run on its own like benchmarks",
 }
 """Docs commands that are not run here, and why."""
+
+IN_CHECKOUT: frozenset[str] = frozenset(
+    {
+        "make -C firmware/targets/avr",
+        "make -C firmware/targets/avr BRIDGE_BOARDS=6",
+        "make -C firmware/targets/m0",
+        "make -C firmware/targets/host",
+    }
+)
+"""Docs commands of a source checkout's folders (the firmware's builds): run in the copy of the checkout the
+package was installed from, as the docs say."""
 
 PAPER_ONCE = (
     "the paper campaign runs to its end once, in the README's quickstart; here it runs until what this "
@@ -79,13 +95,10 @@ PARTIAL: dict[str, tuple[str, str]] = {
     "pneumo-bench campaign run paper --dashboard": ("page", PAPER_ONCE),
     "pneumo-bench campaign run paper --dashboard 127.0.0.1:0": ("page", PAPER_ONCE),
     "pneumo-bench campaign run paper --mqtt mqtt://127.0.0.1:1883": ("mqtt-experiment", PAPER_ONCE),
-    "pneumo-bench campaign run paper --port /tmp/pneumo0": (
-        "campaign-run",
-        "on a port the experiment column runs in real time (14 minutes of device time); its first experiment "
-        "on the C firmware is waited for, then Ctrl-C",
-    ),
-    "PNEUMO_EMULATOR_FIRMWARE=c pneumo-bench campaign run paper": ("campaign-runs", PAPER_ONCE),
+    "pneumo-bench campaign run paper --firmware c": ("campaign-runs", PAPER_ONCE),
+    "pneumo-bench campaign run paper --firmware avr": ("campaign-run", PAPER_ONCE),
     "pneumo-bench sweep run robustness": ("sweep-task", SWEEP_PART),
+    "pneumo-bench sweep run robustness --max-tasks 8": ("sweep-task", SWEEP_PART),
     "pneumo-bench sweep resume results/sweeps/robustness-<time>/": ("sweep-task", SWEEP_PART),
     "pneumo-bench sweep run robustness --scheduler tcp://SCHEDULER:8786": ("sweep-task", SWEEP_PART),
 }
@@ -316,7 +329,7 @@ def docs_commands() -> list[Command]:
 
 def test_the_skip_and_partial_lists_name_commands_the_docs_hold() -> None:
     texts = {c.text for c in docs_commands()}
-    for table in (SKIPPED, PARTIAL, SERVICES):
+    for table in (SKIPPED, PARTIAL, SERVICES, IN_CHECKOUT):
         stale = sorted(set(table) - texts)
         assert not stale, f"no docs command is {stale}: update the list with the docs"
 
@@ -397,6 +410,7 @@ def _substitutions(run: DocsRun, command: Command) -> None:
     )
     if command.source == "docs/firmware.md":
         bench.subs["/tmp/pneumo0"] = str(bench.root / "c-pneumo0")  # the block's own C-firmware emulator
+        bench.subs["/tmp/pneumo1"] = str(bench.root / "avr-pneumo1")  # and its AVR image's
     else:
         bench.subs["/tmp/pneumo0"] = bench.subs["URL"]
 
@@ -431,7 +445,7 @@ def _after(command: Command, text: str, watched: Watched, run: DocsRun) -> None:
         assert re.search(r"tick\s+\d+\s+t\s+", watched.stdout), watched.tail()  # samples through the broker
     if words[:2] == ["pneumo-bench", "get"] and "--mqtt" in words:
         assert re.search(r"POSITION\s+\d+\.\d{2} mm", watched.stdout), watched.tail()
-    if words[:3] == ["pneumo-bench", "sweep", "run"] and "--scheduler" not in words:
+    if words == ["pneumo-bench", "sweep", "run", "robustness"]:  # the one resume and report then name
         (folder,) = bench.cwd.glob("results/sweeps/robustness-*")
         bench.subs["results/sweeps/robustness-<time>/"] = str(folder) + "/"
     if words[:3] == ["pneumo-bench", "sweep", "report"]:
@@ -472,6 +486,12 @@ def _run_docs_command(command: Command, run: DocsRun) -> None:
         run.partial.append(command.text)
     elif runs_until_stopped(text):
         watched = bench.run_then_interrupt(text, _until_stopped_ready(text, run))
+        assert watched.process.returncode == 0, (
+            f"{text!r} exited {watched.process.returncode}:\n{watched.tail()}"
+        )
+    elif command.text in IN_CHECKOUT:
+        watched = Watched(text, bench.source, bench.env)
+        watched.finish(COMMAND_TIMEOUT_S)
         assert watched.process.returncode == 0, (
             f"{text!r} exited {watched.process.returncode}:\n{watched.tail()}"
         )
