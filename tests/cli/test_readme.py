@@ -529,8 +529,8 @@ def test_every_docs_command_runs_as_written_from_an_installed_package(
             watched.kill()
         plain.close()
         secure.close()
-    assert sorted(run.skipped) == sorted(SKIPPED)
-    assert sorted(run.partial) == sorted(PARTIAL)
+    assert set(run.skipped) == set(SKIPPED)  # every listed command met (some appear in two blocks)
+    assert set(run.partial) == set(PARTIAL)
     assert plain.seen("pneumo/v1/bench0/0x10/telemetry") and secure.seen("pneumo/v1/lab-a/0x10/telemetry")
 
 
