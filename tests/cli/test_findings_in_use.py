@@ -305,6 +305,74 @@ def test_identify_from_csv_keeps_the_excitation_rows_of_the_benchs_own_export(
     assert saved["csv_rows"] == ["mode=5"]
 
 
+OWN_CAMPAIGN = """[campaign]
+name = "own"
+
+[columns.experiment]
+plant = "nonlinear"
+{settings}
+[[experiment]]
+name = "step"
+kind = "position_step"
+start_mm = 100.0
+target_mm = 20.0
+duration_s = 4.0
+"""
+PAPER_SETTINGS = "calibrate_valves = true\nregisters = { POSITION_DEADBAND = 0.05, FORCE_PWM_DITHER = 1 }\n"
+
+
+def test_a_users_own_campaign_is_told_what_it_runs_without_and_the_paper_settings_run_better(
+    cli: Cli, tmp_path: Path
+) -> None:
+    own, working = tmp_path / "own.toml", tmp_path / "working.toml"
+    own.write_text(OWN_CAMPAIGN.replace("{settings}", ""))
+    working.write_text(OWN_CAMPAIGN.replace("{settings}", PAPER_SETTINGS))
+    checked, checked_json = (
+        cli.bench("campaign", "check", str(own)),
+        cli.bench("campaign", "check", str(own), "--json"),
+    )
+    assert checked.returncode == 0 and "valid" in checked.stdout, checked.stderr
+    for setting in (
+        "calibrate_valves is false",
+        "POSITION_DEADBAND is not set",
+        "FORCE_PWM_DITHER is not set",
+    ):
+        assert f"note: column 'experiment': {setting}" in checked.stderr
+    assert "bench/campaigns/paper.toml" in checked.stderr
+    found = json.loads(checked_json.stdout)["differences_from_working"]
+    assert {(d["setting"], d["working"]) for d in found} == {
+        ("calibrate_valves", "true"),
+        ("POSITION_DEADBAND", "0.05 mm"),
+        ("FORCE_PWM_DITHER", "1"),
+    }
+    for quiet in (str(working), "paper"):  # the paper's own columns, paper_law's choices included
+        done = cli.bench("campaign", "check", quiet)
+        assert done.returncode == 0 and "note:" not in done.stderr, done.stderr
+    runs = {}
+    for path in (own, working):
+        out = tmp_path / f"results-{path.stem}"
+        runs[path.stem] = cli.bench("campaign", "run", str(path), "--out", str(out))
+        assert runs[path.stem].returncode == 0, runs[path.stem].stderr  # its run completed
+    assert "note: column 'experiment': calibrate_valves is false" in runs["own"].stderr
+    assert "note:" not in runs["working"].stderr
+    table = {k: json.loads((tmp_path / f"results-{k}" / "summary.json").read_text())["table1"] for k in runs}
+    own_ess, working_ess = table["own"]["experiment"]["ess_pct"], table["working"]["experiment"]["ess_pct"]
+    assert own_ess > 2 * working_ess, (own_ess, working_ess)  # what the notes warn of, measured
+    said = {
+        k: _table1_settling(done.stdout, tmp_path / f"results-{k}" / "report.md") for k, done in runs.items()
+    }
+    assert all(stdout == report for stdout, report in said.values()), said  # stdout says what the report says
+    assert ("never", "never") in said.values(), said  # the own column's step never settles (n/a before)
+
+
+def _table1_settling(stdout: str, report: Path) -> tuple[str, str]:
+    """Table 1's settling of the experiment column on stdout and in report.md's Table 1."""
+    (line,) = [row for row in stdout.splitlines() if row.strip().startswith("settling s")]
+    (row,) = [row for row in report.read_text().splitlines() if row.startswith("| Settling time (T_S) |")]
+    value = row.split("|")[8].strip()  # "Ours: experiment"
+    return line.split()[-1], value if value == "never" else f"{float(value.split()[0]):.3f}"
+
+
 # --- bad input on the dashboard and the runs viewer -------------------------------------------------------
 @pytest.fixture
 def dashboard(cli: Cli) -> Iterator[tuple[subprocess.Popen[str], str]]:
