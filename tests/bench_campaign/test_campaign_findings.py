@@ -157,8 +157,8 @@ def test_a_refused_or_busy_run_leaves_no_campaign_json(tmp_path: Path) -> None:
                         bench, "campaign", "run", str(campaign), "--port", url, "--out", str(out)
                     )
                 )
-                while not run.done():
-                    await holder.read_raw(0x10, ["MODE"])
+                while not run.done():  # a command holds the bridge (a read only observes)
+                    await holder.write(0x10, {"MODE": 0})
                     await asyncio.sleep(0.2)
                 return await run
 
