@@ -28,6 +28,7 @@ import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import Cli, RunningEmulator, json_lines, start_emulator, stop_emulator
 from docs_runner import Subscriber, mosquitto
@@ -158,6 +159,45 @@ def test_monitor_and_get_watch_through_the_bridge_and_a_refusal_says_how(
     assert f"monitor --mqtt mqtt://127.0.0.1:{broker['port']} --bench-id lab-a" in refused.stderr
     (reply,) = [json.loads(p) for t, p in subscriber.messages if t == "pneumo/v1/lab-a/0x33/reply/setpoint"]
     assert reply["id"] == "x1" and reply["error"]["code"] == "NO_SUCH_BOARD"  # the id is echoed
+
+
+def test_the_mqtt_compliance_setpoint_is_r_f_in_newtons_as_docs_mqtt_md_says(
+    cli: Cli, emulator: RunningEmulator, tmp_path: Path
+) -> None:
+    """docs/mqtt.md: in compliance a sample's ``setpoint`` is eq (41)'s r_F = ks e + I in N, not the target
+    in mm. With kI 0, I holds still, so between samples of one target r_F moves by -ks times the rod's
+    move."""
+    ks = 0.5
+    written = cli.bench("set", "--port", emulator.port, "--reg", "KI=0", "--reg", f"KS={ks}")
+    assert written.returncode == 0, written.stderr
+    with mosquitto(tmp_path / "broker") as broker:
+        url = f"mqtt://127.0.0.1:{broker['port']}"
+        topic = "pneumo/v1/lab-a/0x10"
+        subscriber = Subscriber("127.0.0.1", int(str(broker["port"])), [f"{topic}/telemetry"])
+        bridge = cli.start(
+            "bench", "bridge", "--port", emulator.port, "--mqtt", url, "--bench-id", "lab-a",
+            "--enable-commands", "0x10",
+        )  # fmt: skip
+        try:
+            wait_for_line(bridge, "commands enabled for")
+            _publish(url, f"{topic}/cmd/mode", {"mode": "compliance", "lease_ms": 10000})
+            time.sleep(1.0)
+            _publish(url, f"{topic}/cmd/setpoint", {"position_mm": 60.0, "lease_ms": 10000})
+            time.sleep(4.0)
+            _publish(url, f"{topic}/cmd/stop", {})
+            time.sleep(0.5)
+        finally:
+            cli.interrupt(bridge)
+            subscriber.close()
+    samples = [s for _, p in subscriber.messages for s in json.loads(p)["samples"] if s["mode"] == 4]
+    assert len(samples) > 200, len(samples)
+    position = np.array([s["position_mm"] for s in samples])
+    setpoint = np.array([s["setpoint"] for s in samples])
+    moved = position < 99.0  # after the target's move to 60 mm: the spring pulls the rod
+    assert moved.sum() > 100 and position[moved].min() < 80, position.min()
+    slope = np.polyfit(position[moved], setpoint[moved], 1)[0]
+    assert slope == pytest.approx(-ks, rel=0.05)  # N per mm: r_F, not the 60 mm target
+    assert not np.any(np.isclose(setpoint[moved], 60.0))
 
 
 def _publish(url: str, topic: str, payload: dict[str, object]) -> None:
