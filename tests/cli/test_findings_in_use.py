@@ -25,8 +25,9 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -88,8 +89,8 @@ def test_get_reads_registers_by_name_in_their_units(cli: Cli, emulator: RunningE
 
 
 def test_monitor_get_and_info_watch_while_set_holds_the_board(cli: Cli, emulator: RunningEmulator) -> None:
-    holder = cli.start(
-        "bench", "set", "--port", emulator.port, "--mode", "position", "--setpoint-mm", "120", "--for", "12"
+    holder = cli.start(  # held until Ctrl-C: however slow a loaded machine starts the observers
+        "bench", "set", "--port", emulator.port, "--mode", "position", "--setpoint-mm", "120"
     )
     wait_for_line(holder, "holding board 0x10")
     watchers = [
@@ -98,7 +99,8 @@ def test_monitor_get_and_info_watch_while_set_holds_the_board(cli: Cli, emulator
     read = cli.bench("get", "--port", emulator.port, "MODE", "POSITION_SETPOINT", "--json")
     info = cli.bench("info", "--port", emulator.port, "--json")
     outs = [watcher.communicate(timeout=60) for watcher in watchers]
-    _, holder_err = holder.communicate(timeout=60)
+    assert holder.poll() is None, holder.communicate()[1]
+    _, holder_err = cli.interrupt(holder)
     assert holder.returncode == 0, holder_err  # watched by two monitors, a get and an info: undisturbed
     assert "went idle on its own" not in holder_err
     for watcher, (out, err) in zip(watchers, outs, strict=True):
@@ -170,31 +172,46 @@ def test_the_mqtt_compliance_setpoint_is_r_f_in_newtons_as_docs_mqtt_md_says(
     ks = 0.5
     written = cli.bench("set", "--port", emulator.port, "--reg", "KI=0", "--reg", f"KS={ks}")
     assert written.returncode == 0, written.stderr
+    topic = "pneumo/v1/lab-a/0x10"
+
+    def compliance_samples(subscriber: Subscriber) -> list[dict[str, Any]]:
+        batches = [json.loads(p) for t, p in list(subscriber.messages) if t == f"{topic}/telemetry"]
+        return [s for batch in batches for s in batch["samples"] if s["mode"] == 4]
+
+    def wait(condition: Callable[[], bool], what: str, subscriber: Subscriber) -> None:
+        deadline = time.monotonic() + 60
+        while not condition():
+            if time.monotonic() > deadline:
+                replies = [p for t, p in subscriber.messages if "/reply/" in t]
+                pytest.fail(f"no {what} within 60 s; replies: {replies}")
+            time.sleep(0.1)
+
     with mosquitto(tmp_path / "broker") as broker:
         url = f"mqtt://127.0.0.1:{broker['port']}"
-        topic = "pneumo/v1/lab-a/0x10"
-        subscriber = Subscriber("127.0.0.1", int(str(broker["port"])), [f"{topic}/telemetry"])
+        subscriber = Subscriber("127.0.0.1", int(str(broker["port"])), [f"{topic}/#"])
         bridge = cli.start(
             "bench", "bridge", "--port", emulator.port, "--mqtt", url, "--bench-id", "lab-a",
             "--enable-commands", "0x10",
         )  # fmt: skip
         try:
             wait_for_line(bridge, "commands enabled for")
-            _publish(url, f"{topic}/cmd/mode", {"mode": "compliance", "lease_ms": 10000})
-            time.sleep(1.0)
-            _publish(url, f"{topic}/cmd/setpoint", {"position_mm": 60.0, "lease_ms": 10000})
-            time.sleep(4.0)
+            deadline = time.monotonic() + 60
+            while not subscriber.seen(f"{topic}/reply/mode") and time.monotonic() < deadline:
+                # again until answered: the bridge may subscribe to commands after its banner
+                _publish(url, f"{topic}/cmd/mode", {"mode": "compliance", "lease_ms": 30000})
+                time.sleep(2.0)
+            wait(lambda: len(compliance_samples(subscriber)) > 50, "compliance samples", subscriber)
+            _publish(url, f"{topic}/cmd/setpoint", {"position_mm": 60.0, "lease_ms": 30000})
+            moving = lambda: sum(s["position_mm"] < 80 for s in compliance_samples(subscriber)) > 100  # noqa: E731
+            wait(moving, "move of the rod towards the 60 mm target", subscriber)
             _publish(url, f"{topic}/cmd/stop", {})
-            time.sleep(0.5)
         finally:
             cli.interrupt(bridge)
             subscriber.close()
-    samples = [s for _, p in subscriber.messages for s in json.loads(p)["samples"] if s["mode"] == 4]
-    assert len(samples) > 200, len(samples)
+    samples = compliance_samples(subscriber)
     position = np.array([s["position_mm"] for s in samples])
     setpoint = np.array([s["setpoint"] for s in samples])
     moved = position < 99.0  # after the target's move to 60 mm: the spring pulls the rod
-    assert moved.sum() > 100 and position[moved].min() < 80, position.min()
     slope = np.polyfit(position[moved], setpoint[moved], 1)[0]
     assert slope == pytest.approx(-ks, rel=0.05)  # N per mm: r_F, not the 60 mm target
     assert not np.any(np.isclose(setpoint[moved], 60.0))
