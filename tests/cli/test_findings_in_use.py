@@ -244,24 +244,24 @@ def test_a_lone_delimiter_claims_nothing(cli: Cli, tcp_emulator: RunningEmulator
 def test_a_switch_from_pty_to_tcp_within_2_s_waits_for_the_hold_and_says_so(
     cli: Cli, tcp_emulator: RunningEmulator
 ) -> None:
-    first = cli.bench(
-        "set", "--port", tcp_emulator.port, "--mode", "position", "--setpoint-mm", "105", "--for", "0.5"
-    )
-    started = time.monotonic()
-    second = cli.bench(
-        "set",
-        "--port",
-        tcp_emulator.info["tcp"],
-        "--mode",
-        "position",
-        "--setpoint-mm",
-        "110",
-        "--for",
-        "0.5",
-    )
-    assert first.returncode == 0 and second.returncode == 0, second.stderr
-    assert "let the bridge go" in second.stderr and "frees it 2 s after the last frame" in second.stderr
-    assert "waiting" in second.stderr and time.monotonic() - started < 10
+    seen = []
+    for _ in range(5):  # the second command must reach the port within 2 s of the first's last frame
+        first = cli.bench(
+            "set", "--port", tcp_emulator.port, "--mode", "position", "--setpoint-mm", "105", "--for", "0.5"
+        )
+        started = time.monotonic()
+        second = cli.bench(
+            "set", "--port", tcp_emulator.info["tcp"], "--mode", "position", "--setpoint-mm", "110",
+            "--for", "0.5",
+        )  # fmt: skip
+        assert first.returncode == 0 and second.returncode == 0, second.stderr
+        seen.append(second.stderr)
+        if "waiting" in second.stderr:  # it came within the hold (a loaded machine may start it later)
+            break
+    else:
+        pytest.fail(f"no attempt of 5 came within the hold:\n{seen[-1]}")
+    assert "let the bridge go" in seen[-1] and "frees it 2 s after the last frame" in seen[-1]
+    assert time.monotonic() - started < 10
 
 
 # --- traps a controls researcher hits --------------------------------------------------------------------
