@@ -41,7 +41,7 @@ HAL := $(HERE)/hal_avr_core.c
 
 actuator_SOURCES := $(CORE) $(FIRMWARE)/app/pn_actuator.c $(HAL) $(HERE)/hal_avr_actuator.c \
 	$(HERE)/hal_avr_twi_slave.c $(HERE)/actuator_main.c
-actuator_DEFINES := -DPN_AVR_ACTUATOR
+actuator_DEFINES := -DPN_AVR_ACTUATOR -DPN_FIRMWARE_TARGET=PNEUMO_TARGET_AVR
 bridge_SOURCES := $(CORE) $(FIRMWARE)/app/pn_bridge.c $(FIRMWARE)/app/pn_bridge_loop.c $(HAL) \
 	$(HERE)/hal_avr_bridge.c $(HERE)/bridge_main.c
 bridge_DEFINES := -DPN_AVR_BRIDGE -DPN_BRIDGE_MAX_BOARDS=$(BRIDGE_BOARDS)
