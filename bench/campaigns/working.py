@@ -94,8 +94,7 @@ def differences(spec: CampaignSpec) -> tuple[Difference, ...]:
             board_default = register.default * register.scale
             unset = any(name not in r.registers for r in runs)
             if unset and abs(board_default - value) > register.scale / 2:
-                firmware = _format(name, board_default)
-                runs_with = f"not set: the board's own value is used (the firmware's default: {firmware})"
+                runs_with = f"not set: the board's default {_format(name, board_default)} is used"
                 out.append(Difference(column.name, name, _format(name, value), runs_with))
     return tuple(out)
 
