@@ -170,7 +170,6 @@ def _run(args: argparse.Namespace) -> int:
     except EmulatorStartError as exc:
         fail(str(exc))
         return EXIT_DEVICE_ERROR
-    _print_advice(spec)
     try:
         return run(_execute(spec, results, args))
     finally:
@@ -213,36 +212,12 @@ def _check(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     runs = [{"key": r.key, "device_s": r.plan().device_s} for r in spec.runs()]
     if args.json:
-        from bench.campaigns.working import differences
-
-        notes = [
-            {"column": d.column, "setting": d.setting, "working": d.working, "runs_with": d.runs_with}
-            for d in differences(spec)
-        ]
-        print_json(
-            {
-                "campaign": spec.name,
-                "sha256": spec.sha256,
-                "device_s": spec.device_s(),
-                "runs": runs,
-                "differences_from_working": notes,
-            }
-        )
+        print_json({"campaign": spec.name, "sha256": spec.sha256, "device_s": spec.device_s(), "runs": runs})
     else:
         for r in runs:
             print(f"{r['key']:<55} {r['device_s']:8.2f} s")
         print(f"{spec.name}: {len(runs)} runs, {spec.device_s():.1f} s of device time, valid")
-        sys.stdout.flush()  # the notes follow the verdict on a terminal
-        _print_advice(spec)
     return EXIT_OK
-
-
-def _print_advice(spec: Any) -> None:
-    """On stderr: what the campaign's columns run without, against the working configuration."""
-    from bench.campaigns.working import advice
-
-    for line in advice(spec):
-        print(line, file=sys.stderr)
 
 
 def _report(args: argparse.Namespace) -> int:
