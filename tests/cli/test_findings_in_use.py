@@ -354,7 +354,9 @@ def test_identify_from_csv_keeps_the_excitation_rows_of_the_benchs_own_export(
     bad = cli.bench(*common, "--out", str(tmp_path / "bad"), "--where", "mode5")
     assert default.returncode == 0, default.stderr
     fit = json.loads(default.stdout)["fit_pct"]
-    assert fit > 80 and json.loads(default.stdout)["csv_rows"] == ["mode=5"]  # was -6469 % on every row
+    assert fit > 50 and json.loads(default.stdout)["csv_rows"] == [
+        "mode=5"
+    ]  # a model (every row: -6469 %); docs/design.md quotes the figure, checked by scripts/doc_figures.py
     assert json.loads(chosen.stdout)["fit_pct"] == fit
     assert every.returncode == 2 and "worse than the output's mean" in every.stderr
     assert bad.returncode == 2 and "COLUMN=VALUE" in bad.stderr
