@@ -117,6 +117,14 @@ def check_plant_params(plant: str, params: Mapping[str, Any], label: str) -> Non
         raise UsageError(str(exc)) from None
 
 
+def runtime_dir() -> Path:
+    """The runtime folder where emulators announce themselves (and bench programs record the ports they
+    hold, :mod:`bench.client.holders`)."""
+    from emulator.cli import runtime_dir as folder
+
+    return folder()
+
+
 def use_firmware(firmware: str) -> None:
     """Every emulator this process starts from now on (and its workers') runs ``firmware`` ("python", "c",
     "avr": the emulator's ``--firmware``), through the emulator's environment variable, built here first
