@@ -712,6 +712,9 @@ async def acquire(
     for plan, role in ((plans.estimation, "estimation"), (plans.validation, "validation")):
         run_id, _ = await run_checked(executor, plan, role, db_path, options, progress, burst_advice(balance))
         run_ids.append(run_id)
+    # the plans end holding the start position; the board is left idle, as it was found, so that the next
+    # step of docs/design.md (design --apply, calibrate: both refuse a board that runs a mode) can take it
+    await client.write(options.board, {reg.MODE: int(Mode.IDLE)})
     estimation, validation = (
         load_run(
             db_path,
