@@ -8,7 +8,7 @@ import socket
 from pathlib import Path
 
 import pytest
-from conftest import ROOT, Cli
+from helpers.cli import ROOT, Cli
 
 pytestmark = pytest.mark.timeout(600)
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, Cli, RunningEmulator, json_lines, start_emulator, stop_emulator
+from helpers.cli import ROOT, Cli, RunningEmulator, json_lines, start_emulator, stop_emulator
 
 sys.path.insert(0, str(ROOT / "tests" / "identify"))
 from ident_data_gen import FORCE_A, FORCE_B, POSITION_A, POSITION_B, arx_record, prbs

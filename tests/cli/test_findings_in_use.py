@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import Cli, RunningEmulator, json_lines, start_emulator, stop_emulator
 from docs_runner import Subscriber, mosquitto
+from helpers.cli import Cli, RunningEmulator, json_lines, start_emulator, stop_emulator
 from test_findings import tiny_campaign
 
 pytestmark = pytest.mark.timeout(600)

@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import Cli, start_emulator, stop_emulator
+from helpers.cli import Cli, start_emulator, stop_emulator
 
 pytestmark = pytest.mark.timeout(600)
 
