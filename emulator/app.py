@@ -36,7 +36,7 @@ from typing import Any, TypeVar
 from emulator.config import EmulatorConfig
 from emulator.devicetime import DeviceClock, wait_until
 from emulator.devicetime.runner import Waiter
-from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint, is_telemetry_frame
+from emulator.endpoints import Endpoint, EndpointError, LinkOptions, is_telemetry_frame, open_endpoint
 from emulator.endpoints.refusal import OtherHostRefusal
 from protocol.constants import HOST_HOLD_TIMEOUT_MS, FaultBit, Mode, TimeMode
 from protocol.meta import package_version
@@ -54,16 +54,18 @@ def _name(endpoint: object) -> str:
 
 
 T = TypeVar("T")
-Endpoint = PtyEndpoint | TcpEndpoint
 
 
 @dataclass(frozen=True, slots=True)
 class EndpointInfo:
-    """Where the emulator can be reached, as printed on start (``--json``: :meth:`as_json`)."""
+    """Where the emulator can be reached, as printed on start (``--json``: :meth:`as_json`).
 
-    pty: str | None
+    ``endpoints`` maps each open endpoint's scheme to the URL a host opens (the pty's slave path, the
+    TCP endpoint's ``socket://`` URL, ``rfc2217://...``); ``link`` is the pty's symlink, if any.
+    """
+
+    endpoints: dict[str, str]
     link: str | None
-    tcp: str | None
     boards: tuple[int, ...]
     plant: str
     speed: float | None
@@ -72,18 +74,28 @@ class EndpointInfo:
     version: str = field(default_factory=package_version)
 
     @property
+    def pty(self) -> str | None:
+        """The pty's slave path, if a pty is open."""
+        return self.endpoints.get("pty")
+
+    @property
+    def tcp(self) -> str | None:
+        """The TCP endpoint's ``socket://`` URL, if one listens."""
+        return self.endpoints.get("tcp")
+
+    @property
     def url(self) -> str:
-        """The URL a host should open: the symlink, else the pty, else the TCP URL."""
-        url = self.link or self.pty or self.tcp
-        assert url is not None
-        return url
+        """The URL a host should open: the symlink, else the first endpoint opened."""
+        return self.link or next(iter(self.endpoints.values()))
 
     def as_json(self) -> dict[str, Any]:
-        """The JSON object of ``--json`` (speed "max" for lockstep)."""
+        """The JSON object of ``--json``: one key per scheme (``pty``, ``tcp`` always present), speed "max"
+        for lockstep."""
         return {
             "pty": self.pty,
             "link": self.link,
             "tcp": self.tcp,
+            **self.endpoints,
             "url": self.url,
             "boards": list(self.boards),
             "plant": self.plant,
@@ -96,10 +108,9 @@ class EndpointInfo:
     def describe(self) -> str:
         """Human-readable lines for the terminal."""
         lines = []
-        if self.pty is not None:
-            lines.append(f"pty: {self.pty}" + (f" (link {self.link})" if self.link else ""))
-        if self.tcp is not None:
-            lines.append(f"tcp: {self.tcp}")
+        for scheme, url in self.endpoints.items():
+            shown = url + (f" (link {self.link})" if scheme == "pty" and self.link else "")
+            lines.append(f"{scheme}: {shown}")
         speed = "max (lockstep)" if self.speed is None else f"{self.speed:g}x"
         boards = ", ".join(f"0x{a:02X}" for a in self.boards)
         lines.append(f"boards: {boards} ({self.plant} plant, seed {self.seed}, speed {speed})")
@@ -163,35 +174,37 @@ class Emulator:
         """Open the endpoints and start device time; returns where the emulator listens."""
         config = self.config
         options = LinkOptions(seed=config.seed, baud=config.baud, latency_s=config.latency_ms / 1e3)
-        pty: PtyEndpoint | None = None
-        tcp: TcpEndpoint | None = None
+        announced: dict[str, str] = {}
+        link: str | None = None
         try:
-            if config.pty:
-                link = None if config.link is None else str(config.link)
-                pty = PtyEndpoint(lambda data: self._receive(pty, data), options, link)
-                pty.open()
-                self.endpoints.append(pty)
-            if config.tcp_port is not None:
-                tcp = TcpEndpoint(
-                    lambda data: self._receive(tcp, data), options, port=config.tcp_port, host=config.tcp_host
-                )
-                tcp.open()
-                tcp.on_client_gone = lambda: self._release(tcp)
-                self.endpoints.append(tcp)
+            for url in config.endpoint_urls:
+                endpoint = self._open(url, options)
+                announced.setdefault(endpoint.name, endpoint.device)
+                link = link or endpoint.link
         except (EndpointError, OSError):
             self._close_endpoints()
             raise
         self._clock_task = asyncio.get_running_loop().create_task(self._run_clock(), name="device-clock")
         self.info = EndpointInfo(
-            pty=None if pty is None else pty.path,
-            link=None if pty is None else pty.link,
-            tcp=None if tcp is None else tcp.url,
+            endpoints=announced,
+            link=link,
             boards=config.addresses,
             plant=config.plant,
             speed=config.speed,
             seed=config.seed,
         )
         return self.info
+
+    def _open(self, url: str, options: LinkOptions) -> Endpoint:
+        """Open the endpoint of ``url`` with its bytes, departures and bit rate wired to this emulator."""
+        holder: list[Endpoint] = []
+        endpoint = open_endpoint(url, lambda data: self._receive(holder[0], data), options)
+        holder.append(endpoint)
+        endpoint.on_client_gone = lambda: self._release(endpoint)
+        endpoint.on_baud_change = self.bridge.set_baud
+        endpoint.open()
+        self.endpoints.append(endpoint)
+        return endpoint
 
     async def stop(self) -> None:
         """Shut down safely: stop device time, close every valve (idle), flush, close the links."""
@@ -225,8 +238,7 @@ class Emulator:
 
     @staticmethod
     def _pending_bytes(endpoint: Endpoint) -> int:
-        link = endpoint.client if isinstance(endpoint, TcpEndpoint) else endpoint
-        return 0 if link is None else link.outbox.pending_bytes
+        return endpoint.pending_bytes
 
     async def _run_clock(self) -> None:
         try:

@@ -57,6 +57,7 @@ FLAG_KEYS = {
     "host": "endpoints.host",
     "baud": "endpoints.baud",
     "latency_ms": "endpoints.latency_ms",
+    "listen": "endpoints.listen",
 }
 """argparse destination -> configuration key (see emulator/config.py)."""
 
@@ -85,6 +86,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--link", metavar="PATH", help="publish the pty as this stable symlink")
     parser.add_argument("--tcp", metavar="PORT", help="listen on this TCP port (0 = any free port)")
     parser.add_argument("--host", metavar="HOST", help="TCP bind address (default 127.0.0.1)")
+    parser.add_argument(
+        "--listen",
+        action="append",
+        metavar="URL",
+        help="one more endpoint, by URL (repeatable): rfc2217://127.0.0.1:PORT (RFC 2217: serial over TCP "
+        "with baud, DTR/RTS and break), tcp://HOST:PORT, pty:// or pty:///LINK; port 0 = any free port",
+    )
     parser.add_argument(
         "--speed", metavar="X|max", help="device time: 1 real time (default), X accelerated, max lockstep"
     )
@@ -193,6 +201,18 @@ def reachable_from_outside(host: str) -> bool:
         return True  # a host name: it may well resolve to a public interface
 
 
+def listening_hosts(config: Any) -> list[tuple[str, int | None]]:
+    """(host, port) of every endpoint that listens on a network address."""
+    import urllib.parse
+
+    found = []
+    for url in config.endpoint_urls:
+        parts = urllib.parse.urlsplit(url)
+        if parts.hostname and parts.port is not None:
+            found.append((parts.hostname, parts.port))
+    return found
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if hasattr(args, "write_plant_template"):
@@ -223,10 +243,9 @@ def _run(args: argparse.Namespace) -> int:
     as_json = getattr(args, "json", False)
     if config.plant_params is not None:
         _log_derived_limits(config.plant_params)
-    if config.tcp_port is not None and reachable_from_outside(config.tcp_host):
-        print(
-            OPEN_HOST_WARNING.format(host=config.tcp_host, port=config.tcp_port or "(any)"), file=sys.stderr
-        )
+    for host, port in listening_hosts(config):
+        if reachable_from_outside(host):
+            print(OPEN_HOST_WARNING.format(host=host, port=port or "(any)"), file=sys.stderr)
     with contextlib.ExitStack() as stack:
 
         def on_ready(info: EndpointInfo) -> None:

@@ -22,6 +22,7 @@ given explicitly overrides the file's value::
     host = "127.0.0.1"              # TCP bind address
     baud = 115200                   # pace bytes at this baud rate, 8N1 (absent = unpaced)
     latency_ms = 16.0               # added one-way latency, like an FTDI adapter's latency timer
+    listen = ["rfc2217://127.0.0.1:0"]  # more endpoints, by URL (emulator/endpoints/registry.py)
 
 Every error names the key (or the flag) and the value that is wrong: :class:`ConfigError`.
 """
@@ -38,6 +39,8 @@ from typing import Any
 
 from emulator import FIRMWARE_ENV  # a program that starts emulators (the bench) sets their firmware there
 from emulator.bus.builder import FIRMWARES, MAX_BOARD_COUNT
+from emulator.endpoints.errors import EndpointError
+from emulator.endpoints.registry import split_url
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST
 from emulator.plant.factory import KINDS as PLANT_KINDS
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
@@ -61,7 +64,7 @@ LATENCY_MS_MAX = 10_000.0
 TOP_LEVEL_KEYS = (
     "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware"
 )  # fmt: skip
-ENDPOINT_KEYS = ("pty", "link", "tcp", "host", "baud", "latency_ms")
+ENDPOINT_KEYS = ("pty", "link", "tcp", "host", "baud", "latency_ms", "listen")
 
 
 class ConfigError(ValueError):
@@ -95,6 +98,19 @@ class EmulatorConfig:
     tcp_host: str = TCP_DEFAULT_HOST
     baud: int | None = None
     latency_ms: float = 0.0
+    listen: tuple[str, ...] = ()
+    """Endpoint URLs beyond the pty and TCP shorthands (``rfc2217://127.0.0.1:0`` ...)."""
+
+    @property
+    def endpoint_urls(self) -> tuple[str, ...]:
+        """Every endpoint to open, as URLs of emulator/endpoints/registry.py: the pty, TCP, then listen."""
+        urls = []
+        if self.pty:
+            urls.append("pty://" + ("" if self.link is None else str(self.link)))
+        if self.tcp_port is not None:
+            host = f"[{self.tcp_host}]" if ":" in self.tcp_host else self.tcp_host
+            urls.append(f"tcp://{host}:{self.tcp_port}")
+        return (*urls, *self.listen)
 
     @property
     def boards(self) -> int:
@@ -165,10 +181,12 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
     tcp_port = _optional_int(settings, "endpoints.tcp", 0, TCP_PORT_MAX)
     pty_setting = settings.get("endpoints.pty")
     link = _optional_path(settings, "endpoints.link")
-    pty = (tcp_port is None or link is not None) if pty_setting is None else _bool(*pty_setting)
+    listen = _listen(settings)
+    default_pty = (tcp_port is None and not listen) or link is not None
+    pty = default_pty if pty_setting is None else _bool(*pty_setting)
     if link is not None and not pty:
         raise ConfigError(settings["endpoints.link"][1], "a symlink needs the pty endpoint (--pty)")
-    if not pty and tcp_port is None:
+    if not pty and tcp_port is None and not listen:
         raise ConfigError(settings["endpoints.pty"][1], "no endpoint left: enable the pty or give a TCP port")
     host_value, host_label = settings.get("endpoints.host", (TCP_DEFAULT_HOST, "endpoints.host"))
     if not isinstance(host_value, str) or not host_value:
@@ -191,6 +209,7 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
         tcp_host=host_value,
         baud=_optional_int(settings, "endpoints.baud", 1, BAUD_MAX),
         latency_ms=latency_ms,
+        listen=listen,
     )
 
 
@@ -330,6 +349,22 @@ def _optional_int(settings: Labelled, key: str, low: int, high: int) -> int | No
     if setting is None or setting[0] is None:
         return None
     return _int(*setting, low, high)
+
+
+def _listen(settings: Labelled) -> tuple[str, ...]:
+    """``endpoints.listen``: endpoint URLs of a registered scheme (``--listen`` may be repeated)."""
+    if "endpoints.listen" not in settings:
+        return ()
+    value, label = settings["endpoints.listen"]
+    urls = [value] if isinstance(value, str) else value
+    if not isinstance(urls, list | tuple) or not all(isinstance(url, str) for url in urls):
+        raise ConfigError(label, f"must be a list of endpoint URLs, got {value!r}")
+    for url in urls:
+        try:
+            split_url(url)
+        except EndpointError as error:
+            raise ConfigError(label, str(error)) from error
+    return tuple(urls)
 
 
 def _optional_path(settings: Labelled, key: str) -> Path | None:

@@ -1,9 +1,14 @@
-"""The emulator's endpoints: the pty and the TCP listener, with byte pacing, latency and link faults.
+"""The emulator's endpoints, one module per URL scheme (pty, tcp, rfc2217), with byte pacing, latency and
+link faults.
 
-Public API: :class:`PtyEndpoint`, :class:`TcpEndpoint` (both: ``open()``, ``close()``, ``url``,
-``send(frames, telemetry) -> dropped``, ``poll_input()``, ``set_faults(drop_ppm, ber_ppm, latency_us)``),
-:class:`LinkOptions`, :class:`EndpointError`, and the pure parts: :class:`LinkFaultInjector`,
-:class:`LinePacer`, :class:`Outbox`, :func:`is_telemetry_frame`.
+Public API: :func:`open_endpoint` (any registered URL), :data:`SCHEMES`, the :class:`Endpoint` interface
+(``open()``, ``close()``, ``url``, ``pending_bytes``, ``send(frames, telemetry) -> dropped``,
+``poll_input()``, ``set_faults(drop_ppm, ber_ppm, latency_us)``), the endpoint classes
+:class:`PtyEndpoint`, :class:`TcpEndpoint`, :class:`Rfc2217Endpoint`, :class:`LinkOptions`,
+:class:`EndpointError`, and the pure parts: :class:`LinkFaultInjector`, :class:`LinePacer`,
+:class:`Outbox`, :func:`is_telemetry_frame`.
+
+A scheme is known once its module is imported below (docs/architecture.md, "Add a transport").
 """
 
 from __future__ import annotations
@@ -15,9 +20,13 @@ from emulator.endpoints.linkfaults import LinkFaultInjector
 from emulator.endpoints.outbox import Outbox
 from emulator.endpoints.pacing import LinePacer
 from emulator.endpoints.pty import PtyEndpoint
+from emulator.endpoints.registry import SCHEMES, Endpoint, open_endpoint, split_url
+from emulator.endpoints.rfc2217 import Rfc2217Endpoint
 from emulator.endpoints.tcp import TcpEndpoint
 
 __all__ = [
+    "SCHEMES",
+    "Endpoint",
     "EndpointError",
     "LinePacer",
     "Link",
@@ -25,6 +34,9 @@ __all__ = [
     "LinkOptions",
     "Outbox",
     "PtyEndpoint",
+    "Rfc2217Endpoint",
     "TcpEndpoint",
     "is_telemetry_frame",
+    "open_endpoint",
+    "split_url",
 ]

@@ -88,6 +88,16 @@ class Link:
         """The other side went away (EOF or an error): the subclass decides what that means."""
         raise NotImplementedError
 
+    def _to_wire(self, frame: bytes) -> bytes:
+        """A frame as the link's carrier sends it, after the line's faults (a subclass escapes its bytes)."""
+        return frame
+
+    def _send_raw(self, data: bytes) -> None:
+        """Queue the carrier's own bytes (no faults, no escaping), in order behind the frames queued."""
+        if self._fd is not None and data:
+            self.outbox.offer(data, False, None)
+            self._release_and_flush()
+
     # ------------------------------------------------------------------ lifecycle
     @property
     def is_open(self) -> bool:
@@ -151,6 +161,7 @@ class Link:
                 continue
             if faults.active:
                 frame = faults.apply(frame)
+            frame = self._to_wire(frame)
             due = None if immediate else pacer.delivery_time(now, len(frame), extra)
             outbox.offer(frame, is_telemetry, due)
         if outbox.replies_dropped != replies_before:

@@ -11,6 +11,7 @@ Two pty traps shape it (docs: /work/shared/notes/serial-and-pty.md):
    slave raw itself (``tty.setraw``).
 
 A pty has no baud rate; byte pacing and latency come from the :class:`~emulator.endpoints.link.Link`.
+Its URL is ``pty://`` (``pty:///tmp/pneumo0`` publishes the slave as that symlink).
 """
 
 from __future__ import annotations
@@ -18,15 +19,21 @@ from __future__ import annotations
 import logging
 import os
 import tty
+import urllib.parse
 
 from emulator.endpoints.errors import EndpointError
 from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkOptions
+from emulator.endpoints.registry import register
 
 log = logging.getLogger(__name__)
 
 
+@register("pty")
 class PtyEndpoint(Link):
     """A pty whose slave path (``path``) the host opens; optionally published as the symlink ``link``."""
+
+    on_client_gone = None  # the emulator holds the slave: the master never sees a host leave
+    on_baud_change = None  # a pty has no baud rate (attribute kept for the Endpoint interface)
 
     def __init__(self, on_bytes: BytesSink, options: LinkOptions, link_path: str | None = None) -> None:
         super().__init__("pty", on_bytes, options)
@@ -36,6 +43,14 @@ class PtyEndpoint(Link):
         self.path: str = ""
         self.link: str | None = None
         self._error_logged = False
+
+    @classmethod
+    def from_url(
+        cls, url: urllib.parse.SplitResult, on_bytes: BytesSink, options: LinkOptions
+    ) -> PtyEndpoint:
+        """``pty://`` (no symlink) or ``pty:///path/to/link``."""
+        link_path = url.netloc + url.path
+        return cls(on_bytes, options, link_path or None)
 
     def open(self) -> None:
         """Create the pty, hold the slave open (O_NOCTTY), make it raw, publish the symlink."""
@@ -75,6 +90,16 @@ class PtyEndpoint(Link):
     def url(self) -> str:
         """What a host passes to pyserial: the symlink if there is one, else the slave path."""
         return self.link or self.path
+
+    @property
+    def device(self) -> str:
+        """The slave's path (what ``--json`` announces as ``pty``)."""
+        return self.path
+
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes queued for the host and not yet taken by the kernel."""
+        return self.outbox.pending_bytes
 
     def _read_some(self) -> bytes:
         assert self._master is not None

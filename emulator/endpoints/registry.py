@@ -1,0 +1,118 @@
+"""The emulator's endpoints, keyed by URL scheme: one module per scheme, as pyserial keeps its URL handlers.
+
+An endpoint module defines a class with ``from_url(url, on_bytes, options)`` (``url`` split by
+:func:`urllib.parse.urlsplit`) and the :class:`Endpoint` methods, and decorates it with
+:func:`register` under its scheme. The emulator opens whatever URLs its configuration lists
+(``--listen rfc2217://127.0.0.1:0``; ``--pty``/``--link``/``--tcp`` are shorthands for ``pty://`` and
+``tcp://`` URLs) through :func:`open_endpoint`, and never names a concrete endpoint. The schemes known
+are those whose modules ``emulator/endpoints/__init__.py`` imports (docs/architecture.md, "Add a
+transport").
+"""
+
+from __future__ import annotations
+
+import urllib.parse
+from collections.abc import Callable, Sequence
+from typing import Protocol, TypeVar
+
+from emulator.endpoints.errors import EndpointError
+from emulator.endpoints.link import BytesSink, LinkOptions
+
+
+class Endpoint(Protocol):
+    """What the emulator's app needs of an endpoint, whatever its scheme."""
+
+    name: str
+    on_client_gone: Callable[[], None] | None
+    """Called when the host on this endpoint went away (the bridge is free at once); None: never."""
+    on_baud_change: Callable[[int], None] | None
+    """Called with the bit rate the host set, on a scheme that carries one (rfc2217)."""
+
+    def open(self) -> None:
+        """Start listening (raises :class:`EndpointError` naming the address when it cannot)."""
+
+    def close(self) -> None:
+        """Stop listening and let every client go."""
+
+    @property
+    def url(self) -> str:
+        """What a host passes to pyserial to reach this endpoint."""
+
+    @property
+    def device(self) -> str:
+        """What ``--json`` announces under the scheme's name (the pty's slave path; else :attr:`url`)."""
+
+    @property
+    def link(self) -> str | None:
+        """A stable symlink to the endpoint, if it publishes one (the pty's ``--link``)."""
+
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes queued for the host and not yet taken by the kernel."""
+
+    def send(self, frames: Sequence[bytes], telemetry: Sequence[bool]) -> int:
+        """Queue frames for the host; returns the telemetry frames dropped (a full backlog)."""
+
+    def poll_input(self) -> bool:
+        """Read the host's pending bytes without waiting; True if any were read."""
+
+    def set_faults(self, drop_ppm: int, ber_ppm: int, latency_us: int) -> None:
+        """The fixture's link-fault settings."""
+
+
+class EndpointClass(Protocol):
+    """An endpoint class as the registry holds it."""
+
+    def from_url(
+        self, url: urllib.parse.SplitResult, on_bytes: BytesSink, options: LinkOptions
+    ) -> Endpoint: ...
+
+
+SCHEMES: dict[str, EndpointClass] = {}
+"""URL scheme -> endpoint class (filled by :func:`register` as the endpoint modules are imported)."""
+
+E = TypeVar("E")
+
+
+def register(scheme: str) -> Callable[[E], E]:
+    """Class decorator: serve ``scheme://`` URLs with this endpoint class."""
+
+    def add(cls: E) -> E:
+        if scheme in SCHEMES:
+            raise ValueError(f"endpoint scheme {scheme!r} is registered twice")
+        SCHEMES[scheme] = cls  # type: ignore[assignment]
+        return cls
+
+    return add
+
+
+def split_url(url: str) -> urllib.parse.SplitResult:
+    """``url`` split, its scheme checked against the registry; :class:`EndpointError` if it is unknown."""
+    if "://" not in url:
+        raise EndpointError(f"{url!r}: not an endpoint URL (scheme://address; known: {known_schemes()})")
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme not in SCHEMES:
+        raise EndpointError(f"{url!r}: unknown endpoint scheme {parts.scheme!r} (known: {known_schemes()})")
+    return parts
+
+
+def known_schemes() -> str:
+    """The registered schemes, for messages."""
+    return ", ".join(sorted(SCHEMES))
+
+
+def open_endpoint(url: str, on_bytes: BytesSink, options: LinkOptions) -> Endpoint:
+    """Build the endpoint of ``url`` (not yet open: call its ``open()`` on the running loop)."""
+    parts = split_url(url)
+    return SCHEMES[parts.scheme].from_url(parts, on_bytes, options)
+
+
+def host_and_port(url: urllib.parse.SplitResult, default_host: str) -> tuple[str, int]:
+    """(host, port) of a listener URL such as ``tcp://127.0.0.1:5555``; port 0 = any free port."""
+    try:
+        port = url.port
+    except ValueError as error:
+        raise EndpointError(f"{url.geturl()!r}: {error}") from error
+    if port is None:
+        raise EndpointError(f"{url.geturl()!r}: give a port (0 = any free port)")
+    return url.hostname or default_host, port
