@@ -40,7 +40,7 @@ from typing import Any
 from emulator import FIRMWARE_ENV  # a program that starts emulators (the bench) sets their firmware there
 from emulator.bus.builder import FIRMWARES, MAX_BOARD_COUNT
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.registry import split_url
+from emulator.endpoints.registry import check_url
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST
 from emulator.plant.factory import KINDS as PLANT_KINDS
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
@@ -361,7 +361,7 @@ def _listen(settings: Labelled) -> tuple[str, ...]:
         raise ConfigError(label, f"must be a list of endpoint URLs, got {value!r}")
     for url in urls:
         try:
-            split_url(url)
+            check_url(url)
         except EndpointError as error:
             raise ConfigError(label, str(error)) from error
     return tuple(urls)

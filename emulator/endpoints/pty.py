@@ -52,6 +52,10 @@ class PtyEndpoint(Link):
         link_path = url.netloc + url.path
         return cls(on_bytes, options, link_path or None)
 
+    @classmethod
+    def check_url(cls, url: urllib.parse.SplitResult) -> None:
+        """Any path is a possible symlink (publishing it checks it)."""
+
     def open(self) -> None:
         """Create the pty, hold the slave open (O_NOCTTY), make it raw, publish the symlink."""
         try:

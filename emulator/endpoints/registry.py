@@ -4,13 +4,16 @@ An endpoint module defines a class with ``from_url(url, on_bytes, options)`` (``
 :func:`urllib.parse.urlsplit`) and the :class:`Endpoint` methods, and decorates it with
 :func:`register` under its scheme. The emulator opens whatever URLs its configuration lists
 (``--listen rfc2217://127.0.0.1:0``; ``--pty``/``--link``/``--tcp`` are shorthands for ``pty://`` and
-``tcp://`` URLs) through :func:`open_endpoint`, and never names a concrete endpoint. The schemes known
-are those whose modules ``emulator/endpoints/__init__.py`` imports (docs/architecture.md, "Add a
-transport").
+``tcp://`` URLs) through :func:`open_endpoint`, and never names a concrete endpoint. As pyserial finds
+``serial.urlhandler.protocol_<scheme>``, the scheme ``x://`` is served by the module
+``emulator/endpoints/x.py``, imported when a URL first names it: a new transport is that one file
+(docs/architecture.md, "Add a transport").
 """
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 import urllib.parse
 from collections.abc import Callable, Sequence
 from typing import Protocol, TypeVar
@@ -61,7 +64,10 @@ class Endpoint(Protocol):
 
 
 class EndpointClass(Protocol):
-    """An endpoint class as the registry holds it."""
+    """An endpoint class as the registry holds it: ``from_url`` builds one (on the running loop), and
+    ``check_url`` refuses a bad address before anything starts (raising :class:`EndpointError`)."""
+
+    def check_url(self, url: urllib.parse.SplitResult) -> None: ...
 
     def from_url(
         self, url: urllib.parse.SplitResult, on_bytes: BytesSink, options: LinkOptions
@@ -90,14 +96,32 @@ def split_url(url: str) -> urllib.parse.SplitResult:
     """``url`` split, its scheme checked against the registry; :class:`EndpointError` if it is unknown."""
     if "://" not in url:
         raise EndpointError(f"{url!r}: not an endpoint URL (scheme://address; known: {known_schemes()})")
-    parts = urllib.parse.urlsplit(url)
+    try:
+        parts = urllib.parse.urlsplit(url)
+    except ValueError as error:
+        raise EndpointError(f"{url!r}: {error}") from error
+    if parts.scheme not in SCHEMES and parts.scheme.isidentifier():
+        try:
+            importlib.import_module(f"{__package__}.{parts.scheme}")
+        except ModuleNotFoundError as error:
+            if error.name != f"{__package__}.{parts.scheme}":
+                raise  # the module exists and lacks something it imports: not an unknown scheme
     if parts.scheme not in SCHEMES:
         raise EndpointError(f"{url!r}: unknown endpoint scheme {parts.scheme!r} (known: {known_schemes()})")
     return parts
 
 
+def check_url(url: str) -> None:
+    """Refuse ``url`` (:class:`EndpointError`, naming it) unless a registered endpoint can serve it."""
+    parts = split_url(url)
+    SCHEMES[parts.scheme].check_url(parts)
+
+
 def known_schemes() -> str:
-    """The registered schemes, for messages."""
+    """The schemes the endpoint modules register, for messages (imports every module of the package)."""
+    package = importlib.import_module(__package__)
+    for module in pkgutil.iter_modules(package.__path__):
+        importlib.import_module(f"{__package__}.{module.name}")
     return ", ".join(sorted(SCHEMES))
 
 
@@ -111,6 +135,7 @@ def host_and_port(url: urllib.parse.SplitResult, default_host: str) -> tuple[str
     """(host, port) of a listener URL such as ``tcp://127.0.0.1:5555``; port 0 = any free port."""
     try:
         port = url.port
+        url.hostname  # noqa: B018 (parses the host: a bad IPv6 literal raises here)
     except ValueError as error:
         raise EndpointError(f"{url.geturl()!r}: {error}") from error
     if port is None:

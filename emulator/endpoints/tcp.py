@@ -97,6 +97,11 @@ class TcpEndpoint:
         host, port = host_and_port(url, TCP_DEFAULT_HOST)
         return cls(on_bytes, options, port=port, host=host)
 
+    @classmethod
+    def check_url(cls, url: urllib.parse.SplitResult) -> None:
+        """A port must be given (0 = any free port)."""
+        host_and_port(url, TCP_DEFAULT_HOST)
+
     def open(self) -> None:
         """Bind and listen; raises :class:`EndpointError` naming the address if that fails."""
         try:
