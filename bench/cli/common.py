@@ -150,7 +150,8 @@ def add_port_arguments(parser: argparse.ArgumentParser, *, default_speed: str = 
     group.add_argument(
         "--port",
         metavar="URL",
-        help="pyserial URL of the board: /dev/ttyUSB0, /dev/pts/N, socket://host:port, loop:// "
+        help="pyserial URL of the board: /dev/ttyUSB0, /dev/pts/N, socket://host:port, "
+        "rfc2217://host:port, loop:// "
         "(default: start the built-in emulator on a pty; 'pneumo-bench ports' lists the ports)",
     )
     group.add_argument("--baud", type=int, default=DEFAULT_BAUD, help="baud rate (default %(default)s)")

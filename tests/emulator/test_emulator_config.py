@@ -15,6 +15,7 @@ def settings_from(**flags: object) -> dict[str, tuple[object, str]]:
         "link": "endpoints.link",
         "pty": "endpoints.pty",
         "baud": "endpoints.baud",
+        "listen": "endpoints.listen",
     }
     return {keys.get(k, k): (v, f"--{k}") for k, v in flags.items()}
 
@@ -116,3 +117,26 @@ def test_plant_params_file_must_match_the_plant_kind(tmp_path: Path) -> None:
     assert config.plant_params == LinearParams(initial_position_mm=50.0)
     with pytest.raises(ConfigError, match="holds linear parameters but the plant is nonlinear"):
         resolve_config(settings_from(plant="nonlinear", plant_params=str(params_path)))
+
+
+def test_listen_urls_open_by_scheme_and_alone_mean_no_pty(tmp_path: Path) -> None:
+    config = resolve_config(settings_from(listen=["rfc2217://127.0.0.1:0"]))
+    assert not config.pty and config.endpoint_urls == ("rfc2217://127.0.0.1:0",)
+    path = tmp_path / "emu.toml"
+    path.write_text('[endpoints]\ntcp = 0\nlink = "p0"\nlisten = ["rfc2217://[::1]:5000"]\n')
+    config = resolve_config(load_config_file(path))
+    assert config.endpoint_urls == (f"pty://{tmp_path / 'p0'}", "tcp://127.0.0.1:0", "rfc2217://[::1]:5000")
+
+
+@pytest.mark.parametrize(
+    ("url", "message"),
+    [
+        ("serial:///dev/ttyS0", "unknown endpoint scheme 'serial' .known: pty, rfc2217, tcp"),
+        ("rfc2217://127.0.0.1", "give a port"),
+        ("tcp://127.0.0.1:http", "Port could not be cast"),
+        ("127.0.0.1:5000", "not an endpoint URL"),
+    ],
+)
+def test_a_bad_listen_url_is_refused_with_its_reason(url: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=rf"--listen: .*{message}"):
+        resolve_config(settings_from(listen=[url]))
