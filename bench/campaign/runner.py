@@ -28,6 +28,7 @@ from bench.campaign.schema import HARDWARE_COLUMNS, CampaignSpec, ColumnSpec, Ex
 from bench.client import BoardClient
 from bench.errors import DeviceError, NoAnswer
 from bench.experiments import registers as reg
+from bench.experiments.catalog import KINDS
 from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
 from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal, check_mounting
 from bench.recording import RecordStream
@@ -98,6 +99,7 @@ def report_inputs(spec: CampaignSpec, results: ResultsDir, port: str | None) -> 
         table2_sweep=spec.report.table2_sweep,
         compliance=spec.report.compliance,
         deflection_delays_s=spec.report.deflection_delays_s,
+        kinds=KINDS,
         experiments={e.name: e.kind for e in spec.experiments},
         params={e.name: _file_params(e) for e in spec.experiments},
     )

@@ -16,8 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.experiments.catalog import KINDS
-from bench.report.kinds import ReportContext
+from bench.report.kinds import KindCatalogue, ReportContext
 from bench.report.limits import StrokeReading, stroke_reading
 from bench.report.metrics import (
     SENSOR_STEP,
@@ -128,27 +127,26 @@ def _step_dict(m: StepMetrics) -> dict[str, float]:
     return {f: getattr(m, f) for f in STEP_FIELDS}
 
 
-def quantity_of(run: RunData) -> str:
+def quantity_of(run: RunData, kinds: KindCatalogue) -> str:
     """The signal the run's kind controls ("position" or "force")."""
-    return KINDS[run.kind].quantity
+    return kinds[run.kind].quantity
 
 
-def step_of_run(run: RunData) -> StepMetrics:
-    """The (single) step of a position_step / force_step run, from its recorded setpoint."""
-    quantity = quantity_of(run)
+def step_of_run(run: RunData, quantity: str) -> StepMetrics:
+    """The (single) step of a position_step / force_step run (of ``quantity``), from its setpoint."""
     floor = SENSOR_STEP[quantity]
     return multistep_metrics(run.time_s, run.signal(quantity), run.setpoint, settling_floor=floor)[0]
 
 
-def reference_step(run: RunData, step: StepMetrics) -> tuple[dict[str, float] | None, str]:
-    """The python-control simulation of ``step`` from the run's registers, or (None, why not)."""
+def reference_step(run: RunData, step: StepMetrics, quantity: str) -> tuple[dict[str, float] | None, str]:
+    """The python-control simulation of ``step`` (of ``quantity``) from the run's registers, or (None, why
+    not)."""
     regs = run.registers
     if not regs:
         return None, "no register snapshot"
     deadzone = float(regs.get("PWM_DEADZONE", 0.0))
     if deadzone != 0.0:
         return None, f"PWM_DEADZONE = {deadzone:g}: the linear reference has no dead-zone compensation"
-    quantity = quantity_of(run)
     bank = bank_from_registers(regs, quantity)
     # the simulation starts at rest where the record was just before the step: the last sample's output
     # and PWM (the loop should have settled there: the campaign's settle_s and pre_s see to that)
@@ -187,7 +185,9 @@ def reference_step(run: RunData, step: StepMetrics) -> tuple[dict[str, float] | 
     return _step_dict(m), ""
 
 
-def summarize_steps(runs: Sequence[RunData], experiment: str | None) -> dict[str, StepSummary]:
+def summarize_steps(
+    runs: Sequence[RunData], experiment: str | None, kinds: KindCatalogue
+) -> dict[str, StepSummary]:
     """Table 1 or 2: per column, the mean figures of ``experiment``'s completed runs (never, +inf, for a
     timing that some repeat never reached), where the rod went in every run, and the runs that failed."""
     out: dict[str, StepSummary] = {}
@@ -202,7 +202,7 @@ def summarize_steps(runs: Sequence[RunData], experiment: str | None) -> dict[str
             if not r.completed:
                 continue
             try:
-                steps.append(step_of_run(r))
+                steps.append(step_of_run(r, quantity_of(r, kinds)))
             except MetricError as exc:
                 failed.append(f"run {r.key}: {exc}")
                 continue
@@ -211,7 +211,7 @@ def summarize_steps(runs: Sequence[RunData], experiment: str | None) -> dict[str
         summary.strokes = [run_stroke(r) for r in mine if r.time_s.size]
         summary.failed = failed
         if column == "simulation":
-            refs = [reference_step(r, s) for r, s in zip(chosen, steps, strict=True)]
+            refs = [reference_step(r, s, quantity_of(r, kinds)) for r, s in zip(chosen, steps, strict=True)]
             good = [ref for ref, _ in refs if ref is not None]
             if good:
                 summary.reference = {
@@ -292,7 +292,7 @@ def run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
     }
     if not run.completed or run.time_s.size == 0:
         return out
-    kind = KINDS.get(run.kind)
+    kind = context.kinds.get(run.kind)
     if kind is None:
         out["error"] = f"unknown experiment kind {run.kind!r}: no report for it"
         return out
@@ -303,12 +303,12 @@ def run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
     return out
 
 
-def describe_run(run: RunData, summary: Mapping[str, Any]) -> str:
+def describe_run(run: RunData, summary: Mapping[str, Any], kinds: KindCatalogue) -> str:
     """The runs table's line for one run, by its kind's report (the error, if its summary has one)."""
     stroke = (summary.get("stroke") or {}).get("reason") or ""
     if "error" in summary:
         return "; ".join(p for p in (str(summary["error"]), stroke) if p)
-    kind = KINDS.get(run.kind)
+    kind = kinds.get(run.kind)
     said = "" if kind is None else kind.report.describe(summary)
     return "; ".join(p for p in (said, f"FAIL: {stroke}" if stroke else "") if p)
 

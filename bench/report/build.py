@@ -14,10 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.experiments.catalog import KINDS
 from bench.report import analysis, paper_data, scorecard, statements, summary, sweeps
 from bench.report.document import render_html, render_markdown
-from bench.report.kinds import ReportContext
+from bench.report.kinds import KindCatalogue, ReportContext
 from bench.report.runs import RunData, Unreadable, earlier_attempts, read_runs
 from bench.report.sections import CONVENTIONS, report_blocks
 
@@ -41,6 +40,8 @@ class ReportInputs:
     table2: str | None
     table3: str | None
     deflection_delays_s: tuple[float, ...]
+    kinds: KindCatalogue
+    """The experiment kinds (the campaign passes ``bench.experiments.catalog.KINDS``)."""
     table1_sweep: str | None = None
     table2_sweep: str | None = None
     compliance: str | None = None
@@ -115,10 +116,12 @@ def _run_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
 
 def analyse(inputs: ReportInputs, runs: Sequence[RunData], context: ReportContext) -> Analysis:
     """The tables, sweeps, levels, statements and scorecard of a campaign's runs."""
-    table1 = analysis.summarize_steps(runs, inputs.table1)
-    table2 = analysis.summarize_steps(runs, inputs.table2)
-    sweep1 = sweeps.summarize_sweep(runs, inputs.table1_sweep, paper_data.TABLE1_POSITION["experiment"])
-    sweep2 = sweeps.summarize_sweep(runs, inputs.table2_sweep, paper_data.TABLE2_FORCE["experiment"])
+    kinds = inputs.kinds
+    table1 = analysis.summarize_steps(runs, inputs.table1, kinds)
+    table2 = analysis.summarize_steps(runs, inputs.table2, kinds)
+    paper1, paper2 = paper_data.TABLE1_POSITION["experiment"], paper_data.TABLE2_FORCE["experiment"]
+    sweep1 = sweeps.summarize_sweep(runs, inputs.table1_sweep, paper1, kinds)
+    sweep2 = sweeps.summarize_sweep(runs, inputs.table2_sweep, paper2, kinds)
     summaries = {r.key: _run_summary(r, context) for r in runs}
     multisteps = {q: inputs.first_of_kind(kind) for q, kind in MULTISTEP_KINDS.items()}
     said = statements.compliance_statements(runs, inputs.compliance)
@@ -199,7 +202,7 @@ def _figures(
     for name, kind in inputs.experiments.items():
         first_of_kind.setdefault(kind, name)
     for kind_name, experiment in first_of_kind.items():
-        kind = KINDS.get(kind_name)
+        kind = inputs.kinds.get(kind_name)
         if kind is not None:
             made[experiment] = kind.report.figures(runs, experiment, out, context)
     return made
@@ -212,7 +215,9 @@ def build_report(inputs: ReportInputs, out_dir: Path) -> ReportFiles:
     runs, unreadable = read_runs(present)
     _, unreadable_aside = read_runs(aside)
     table3 = analysis.table3_rows(runs, inputs.table3, inputs.deflection_delays_s)
-    context = ReportContext(inputs.deflection_delays_s, table3, inputs.table3, _paper_steps(inputs))
+    context = ReportContext(
+        inputs.deflection_delays_s, table3, inputs.table3, _paper_steps(inputs), kinds=inputs.kinds
+    )
     result = analyse(inputs, runs, context)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)

@@ -231,7 +231,7 @@ def normalized_steps(
             if _direction(r) != d:
                 continue
             try:
-                m = step_of_run(r)
+                m = step_of_run(r, quantity)
             except MetricError:
                 continue
             after = r.time_s >= m.t_step_s

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 if TYPE_CHECKING:
     from bench.report.analysis import DeflectionRow
@@ -23,6 +23,23 @@ if TYPE_CHECKING:
 
 Figure = tuple[Path, str]
 """A written PNG and its caption."""
+
+
+class ReportedKind(Protocol):
+    """What the report needs of an experiment kind (``bench.experiments.kind.ExperimentKind`` has it)."""
+
+    @property
+    def quantity(self) -> str:
+        """The signal the kind controls: "position" or "force"."""
+
+    @property
+    def report(self) -> KindReport:
+        """How its runs are summarised, described and drawn."""
+
+
+KindCatalogue = Mapping[str, ReportedKind]
+"""Kind name -> kind. The caller hands the report its catalogue (``bench.experiments.catalog.KINDS``), so
+the report never imports the experiments: layers point down only (docs/architecture.md)."""
 
 
 @dataclass(frozen=True)
@@ -35,6 +52,8 @@ class ReportContext:
     table3_experiment: str | None = None
     paper_steps: Mapping[str, Mapping[str, Mapping[str, float]]] = field(default_factory=dict)
     """Experiment -> the paper's table its step figures are marked with (Table 1 or 2: column -> figure)."""
+    kinds: KindCatalogue = field(default_factory=dict)
+    """The experiment kinds the runs may be of (a run of a kind not here is reported as unknown)."""
 
 
 Summarize = Callable[["RunData", ReportContext], dict[str, Any]]

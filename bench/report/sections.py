@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from bench.report import paper_data
 from bench.report.document import Block, Bullets, Contents, Heading, Image, Paragraph, Table
+from bench.report.kinds import KindCatalogue
 from bench.report.limits import END_STOP_MARGIN_MM, STROKE_MM
 from bench.report.metrics import RISE_LIMITS, SENSOR_STEP, SETTLING_BAND, STEADY_WINDOW_S
 from bench.report.paper_data import TABLE3_GRAVITY_M_S2
@@ -156,7 +157,7 @@ def report_blocks(
         blocks.append(Heading(2, "Databases that could not be read"))
         blocks.append(_unreadable_table(unreadable, out_dir))
     blocks.append(Heading(2, "Runs"))
-    blocks.append(_runs_table(runs, data["runs"], out_dir, aside, unreadable))
+    blocks.append(_runs_table(runs, data["runs"], out_dir, aside, unreadable, inputs.kinds))
     return blocks
 
 
@@ -357,6 +358,7 @@ def _runs_table(
     out_dir: Path,
     aside: Sequence[Path],
     unreadable: Sequence[Unreadable],
+    kinds: KindCatalogue,
 ) -> Table:
     from bench.report.analysis import describe_run
 
@@ -371,7 +373,7 @@ def _runs_table(
                 str(r.time_s.size),
                 str(r.lost_samples),
                 stroke,
-                describe_run(r, summary),
+                describe_run(r, summary, kinds),
                 _relative(r.db_path, out_dir),
             )
         )

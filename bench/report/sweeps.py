@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bench.report.analysis import STEP_FIELDS, not_completed, run_stroke, step_of_run
+from bench.report.analysis import STEP_FIELDS, not_completed, quantity_of, run_stroke, step_of_run
+from bench.report.kinds import KindCatalogue
 from bench.report.metrics import MetricError, StepMetrics
 from bench.report.runs import RunData
 
@@ -133,7 +134,7 @@ def sweep_figure(
 
 
 def summarize_sweep(
-    runs: Sequence[RunData], experiment: str | None, paper: Mapping[str, float]
+    runs: Sequence[RunData], experiment: str | None, paper: Mapping[str, float], kinds: KindCatalogue
 ) -> dict[str, SweepSummary]:
     """Per column, the sweep ``experiment``'s steps (in file order) with the median and worst case of every
     figure; ``paper`` holds the paper's experiment values the worst cases are measured against."""
@@ -152,7 +153,7 @@ def summarize_sweep(
                 steps.append(SweepStep(label, math.nan, math.nan, None, not_completed(r), way, invalid))
                 continue
             try:
-                m = step_of_run(r)
+                m = step_of_run(r, quantity_of(r, kinds))
             except MetricError as exc:
                 steps.append(SweepStep(label, math.nan, math.nan, None, str(exc), way, invalid))
                 continue

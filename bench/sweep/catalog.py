@@ -77,12 +77,13 @@ def run_metric_names(
 ) -> frozenset[str] | None:
     """The metric names of ``run`` when a task's row calls it ``label``; None when its summary cannot be
     made of a stand-in record (the nominal run decides then)."""
+    from bench.experiments.catalog import KINDS
     from bench.report.analysis import run_summary
     from bench.report.kinds import ReportContext
     from bench.sweep import reduce
 
     record = stand_in_record(run)
-    summary = run_summary(record, ReportContext(deflection_delays_s=deflection_delays_s))
+    summary = run_summary(record, ReportContext(deflection_delays_s=deflection_delays_s, kinds=KINDS))
     if "error" in summary:
         return None
     return frozenset(reduce.run_metrics(label, summary, record.time_s, record.pwm))

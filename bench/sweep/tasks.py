@@ -338,6 +338,7 @@ def _collect(
     retryable: bool,
 ) -> TaskResult:
     """Read the run databases back; the metrics, the verdict and the trace of the task."""
+    from bench.experiments.catalog import KINDS
     from bench.report.analysis import run_summary
     from bench.report.kinds import ReportContext
     from bench.report.runs import RunData, load_runs
@@ -373,7 +374,7 @@ def _collect(
         reason = f"the board reports firmware {firmware!r}, the sweep expects {task.firmware_version!r}"
     metrics: dict[str, float] = {}
     errors: list[str] = []
-    context = ReportContext(deflection_delays_s=spec.report.deflection_delays_s)
+    context = ReportContext(deflection_delays_s=spec.report.deflection_delays_s, kinds=KINDS)
     for run in completed:
         label = labels.get(run.key, run.key)
         summary = run_summary(run, context)

@@ -22,6 +22,7 @@ from campaign_synthetic import (
 from helpers.processes import ENV, bench_argv
 
 from bench.campaign.loader import load_campaign
+from bench.experiments.catalog import KINDS
 from bench.report.build import ReportInputs, build_report
 from bench.report.paper_data import TABLE1_POSITION
 
@@ -43,6 +44,7 @@ def inputs(dbs: list[Path]) -> ReportInputs:
         table1="position_step",
         table2=None,
         table3="compliance_mass",
+        kinds=KINDS,
         deflection_delays_s=(0.5, 1.0, 2.0),
         experiments={"position_step": "position_step", "compliance_mass": "compliance_mass"},
     )

@@ -13,6 +13,7 @@ from campaign_synthetic import REGISTERS, SYNTHETIC_CAMPAIGN, compliance_run, re
 
 from bench.campaign.loader import load_campaign
 from bench.campaign.runner import report_inputs
+from bench.experiments.catalog import KINDS
 from bench.report.build import ReportInputs, analyse
 from bench.report.kinds import ReportContext
 from bench.report.limits import stroke_reading
@@ -37,7 +38,7 @@ def _checks(tmp_path: Path, **per_run: dict) -> dict:
     inputs = report_inputs(load_campaign(results.campaign_copy), results, None)
     runs, bad = read_runs(inputs.db_paths)
     assert bad == []
-    result = analyse(inputs, runs, ReportContext(inputs.deflection_delays_s))
+    result = analyse(inputs, runs, ReportContext(inputs.deflection_delays_s, kinds=KINDS))
     assert len(result.checks) == FIGURES_OF_THE_PAPER_CAMPAIGN
     return by_key(result.checks)
 
@@ -53,6 +54,7 @@ def _empty_inputs(**tables: str | None) -> ReportInputs:
         table1=tables.get("table1"),
         table2=None,
         table3=None,
+        kinds=KINDS,
         deflection_delays_s=(0.5,),
     )
 
@@ -203,7 +205,7 @@ def test_a_sweeps_median_and_worst_case_come_from_every_step(tmp_path: Path) -> 
     stretches = {20.0: 1.0, -20.0: 1.5, 50.0: 2.0, -50.0: 2.5}
     dbs = [sweep_step_run(tmp_path / f"s{k}.db", "experiment", k, stretch=v) for k, v in stretches.items()]
     dbs.append(sweep_step_run(tmp_path / "stall.db", "experiment", -80.0, stall=True))
-    (summary,) = summarize_sweep(load_runs(dbs), "position_sweep", PAPER_T1).values()
+    (summary,) = summarize_sweep(load_runs(dbs), "position_sweep", PAPER_T1, KINDS).values()
     assert [s.label for s in summary.steps] == [f"step_mm={k:g}" for k in (*stretches, -80.0)]
     rises = [s.metrics.rise_s for s in summary.steps[:4]]
     # slowing a step in time slows its rise by the same factor
@@ -346,7 +348,7 @@ def test_table_2_is_read_from_force_runs_per_direction(tmp_path: Path) -> None:
     results = results_folder(tmp_path, FORCE_CAMPAIGN, **slowed)
     inputs = report_inputs(load_campaign(results.campaign_copy), results, None)
     runs, _ = read_runs(inputs.db_paths)
-    checks = by_key(analyse(inputs, runs, ReportContext(inputs.deflection_delays_s)).checks)
+    checks = by_key(analyse(inputs, runs, ReportContext(inputs.deflection_delays_s, kinds=KINDS)).checks)
     assert checks["table2.simulation.rise_s.python_control"].passed
     assert (
         not checks["table2.simulation.rise_s.paper"].passed
