@@ -34,9 +34,9 @@ from bench.campaign.layout import ResultsDir  # noqa: E402
 from bench.campaign.loader import load_campaign  # noqa: E402
 from bench.campaign.runner import report_inputs, run_campaign  # noqa: E402
 from bench.client import BoardClient  # noqa: E402
-from bench.experiments.catalog import KINDS  # noqa: E402
 from bench.experiments.executor import LOCKSTEP_CHUNK_TICKS, LOCKSTEP_LOOKAHEAD_TICKS, PlanExecutor  # noqa: E402
 from bench.experiments.hands import EmulatorHands  # noqa: E402
+from bench.experiments.kinds import KINDS  # noqa: E402
 from bench.experiments.params import check_params  # noqa: E402
 from bench.launcher import launch_emulator  # noqa: E402
 from bench.report.build import build_report  # noqa: E402

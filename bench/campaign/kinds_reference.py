@@ -2,7 +2,7 @@
 
 ``pneumo-bench campaign kinds`` prints it (``--json`` as data, ``--markdown`` as the page
 docs/campaign-kinds.md, which a test holds equal to this output): for each kind in
-:data:`bench.experiments.catalog.KINDS`, what it does, what it controls, and each parameter with its type,
+:data:`bench.experiments.kinds.KINDS`, what it does, what it controls, and each parameter with its type,
 unit, range, default (or "required") and whether a list of values runs one experiment per value. A kind
 added under ``bench/experiments/kinds/`` appears here with no other edit.
 """
@@ -13,8 +13,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from bench.campaign.schema import EXPERIMENT_KEYS
-from bench.experiments.catalog import KINDS
 from bench.experiments.kind import ExperimentKind
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import ParamSpec
 from protocol.constants import TICK_PERIOD_S
 

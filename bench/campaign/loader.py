@@ -38,7 +38,7 @@ from bench.campaign.schema import (
     ExperimentSpec,
     ReportSpec,
 )
-from bench.experiments.catalog import KINDS
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import ParamError, check_params
 from bench.launcher import DEFAULT_SEED, PLANTS
 from bench.tomlfile import read_data, read_toml

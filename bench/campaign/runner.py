@@ -28,9 +28,9 @@ from bench.campaign.schema import HARDWARE_COLUMNS, CampaignSpec, ColumnSpec, Ex
 from bench.client import BoardClient
 from bench.errors import DeviceError, NoAnswer
 from bench.experiments import registers as reg
-from bench.experiments.catalog import KINDS
 from bench.experiments.executor import PlanExecutor, RunLabels, RunOutcome
 from bench.experiments.hands import Ask, EmulatorHands, OperatorHands, ask_on_terminal, check_mounting
+from bench.experiments.kinds import KINDS
 from bench.recording import RecordStream
 from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report

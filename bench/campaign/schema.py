@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.experiments.catalog import KINDS
 from bench.experiments.kind import ExperimentKind
+from bench.experiments.kinds import KINDS
 from bench.experiments.plan import Plan
 
 COLUMNS: tuple[str, ...] = ("simulation", "experiment", "paper_law")
@@ -93,7 +93,7 @@ class ExperimentSpec:
 
     @property
     def kind_def(self) -> ExperimentKind:
-        """The kind's definition in :data:`bench.experiments.catalog.KINDS`."""
+        """The kind's definition in :data:`bench.experiments.kinds.KINDS`."""
         return KINDS[self.kind]
 
     def variants(self) -> tuple[tuple[str, Mapping[str, Any]], ...]:

@@ -2,7 +2,7 @@
 campaign report shows its runs.
 
 A kind is one module in ``bench/experiments/kinds/`` that defines its :class:`ExperimentKind` objects and
-lists them in a module-level ``KINDS`` tuple; the catalogue (``bench.experiments.catalog``) finds it there.
+lists them in a module-level ``KINDS`` tuple; the catalogue (``bench.experiments.kinds``) finds it there.
 Adding a kind is writing that one file: its parameters (``bench.experiments.params``), its plan over device
 time (``bench.experiments.plan``), and its report (``bench.report.kinds``: a summary of each run, a line for
 the runs table, its figures).

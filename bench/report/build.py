@@ -41,7 +41,7 @@ class ReportInputs:
     table3: str | None
     deflection_delays_s: tuple[float, ...]
     kinds: KindCatalogue
-    """The experiment kinds (the campaign passes ``bench.experiments.catalog.KINDS``)."""
+    """The experiment kinds (the campaign passes ``bench.experiments.kinds.KINDS``)."""
     table1_sweep: str | None = None
     table2_sweep: str | None = None
     compliance: str | None = None

@@ -38,7 +38,7 @@ class ReportedKind(Protocol):
 
 
 KindCatalogue = Mapping[str, ReportedKind]
-"""Kind name -> kind. The caller hands the report its catalogue (``bench.experiments.catalog.KINDS``), so
+"""Kind name -> kind. The caller hands the report its catalogue (``bench.experiments.kinds.KINDS``), so
 the report never imports the experiments: layers point down only (docs/architecture.md)."""
 
 

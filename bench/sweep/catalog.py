@@ -77,7 +77,7 @@ def run_metric_names(
 ) -> frozenset[str] | None:
     """The metric names of ``run`` when a task's row calls it ``label``; None when its summary cannot be
     made of a stand-in record (the nominal run decides then)."""
-    from bench.experiments.catalog import KINDS
+    from bench.experiments.kinds import KINDS
     from bench.report.analysis import run_summary
     from bench.report.kinds import ReportContext
     from bench.sweep import reduce

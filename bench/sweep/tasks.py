@@ -338,7 +338,7 @@ def _collect(
     retryable: bool,
 ) -> TaskResult:
     """Read the run databases back; the metrics, the verdict and the trace of the task."""
-    from bench.experiments.catalog import KINDS
+    from bench.experiments.kinds import KINDS
     from bench.report.analysis import run_summary
     from bench.report.kinds import ReportContext
     from bench.report.runs import RunData, load_runs

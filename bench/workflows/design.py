@@ -41,9 +41,9 @@ from bench.design.registers import CONTROL_LAW_REGISTER, bank_raw_values, design
 from bench.design.response import DESIGN_RESPONSE_S, StepResponse, step_response
 from bench.design.statespace import companion_form
 from bench.errors import DeviceError, UsageError
-from bench.experiments.catalog import KINDS
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands, OperatorHands
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import check_params
 from bench.identify.model_file import ModelFile
 from bench.report.design import DESIGN_JSON, DESIGN_MD, STEP_PNG, design_dict, design_markdown, plot_step

@@ -30,7 +30,6 @@ from typing import Any
 from bench.client import BoardClient
 from bench.errors import DeviceError, UsageError
 from bench.experiments import registers as reg
-from bench.experiments.catalog import KINDS
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands, OperatorHands
 from bench.experiments.ident_plans import (
@@ -39,6 +38,7 @@ from bench.experiments.ident_plans import (
     pilot_square_plan,
     pressurise_ticks,
 )
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import check_params
 from bench.experiments.plan import Plan
 from bench.identify.data import IdentData

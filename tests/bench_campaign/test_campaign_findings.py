@@ -17,7 +17,7 @@ import pytest
 from helpers.processes import ENV, ROOT, bench_argv, emulator_process
 
 from bench.client import BoardClient
-from bench.experiments.catalog import KINDS
+from bench.experiments.kinds import KINDS
 from bench.store import RunStore
 
 TIMEOUT_S = 300

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from bench.experiments.catalog import KINDS
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import ParamError, check_params, seconds_to_ticks
 from bench.experiments.plan import Fixture, Plan, Record, Write
 from protocol.constants import ExcitationKind, Mode

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from bench.client import BoardClient
-from bench.experiments.catalog import KINDS
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import OperatorHands
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import check_params
 from bench.experiments.plan import Fixture
 from bench.launcher import launch_emulator

@@ -22,7 +22,7 @@ from campaign_synthetic import (
 from helpers.processes import ENV, bench_argv
 
 from bench.campaign.loader import load_campaign
-from bench.experiments.catalog import KINDS
+from bench.experiments.kinds import KINDS
 from bench.report.build import ReportInputs, build_report
 from bench.report.paper_data import TABLE1_POSITION
 

@@ -13,7 +13,7 @@ from campaign_synthetic import REGISTERS, SYNTHETIC_CAMPAIGN, compliance_run, re
 
 from bench.campaign.loader import load_campaign
 from bench.campaign.runner import report_inputs
-from bench.experiments.catalog import KINDS
+from bench.experiments.kinds import KINDS
 from bench.report.build import ReportInputs, analyse
 from bench.report.kinds import ReportContext
 from bench.report.limits import stroke_reading

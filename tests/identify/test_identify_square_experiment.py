@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from bench.experiments.catalog import KINDS
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import ParamError, check_params
 from bench.experiments.plan import Plan, Write
 from protocol.constants import Mode
