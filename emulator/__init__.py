@@ -20,8 +20,8 @@ without a flag of its own."""
 
 
 def firmwares() -> tuple[str, ...]:
-    """The firmwares ``--firmware`` accepts (emulator.bus.builder.FIRMWARES)."""
-    from emulator.bus.builder import FIRMWARES
+    """The firmwares ``--firmware`` accepts (emulator.assembly.FIRMWARES)."""
+    from emulator.assembly import FIRMWARES
 
     return tuple(FIRMWARES)
 

@@ -118,8 +118,8 @@ class EndpointInfo:
 
 
 def build_bridge_for(config: EmulatorConfig) -> Any:
-    """The bridge, boards and plants the configuration describes (emulator.bus.build_bridge)."""
-    from emulator.bus import build_bridge
+    """The bridge, boards and plants the configuration describes (emulator.assembly.build_bridge)."""
+    from emulator.assembly import build_bridge
 
     return build_bridge(
         config.boards,

@@ -268,7 +268,7 @@ def _log_derived_limits(plant_params: Any) -> None:
     """Say which board limits the parameter file sets (they differ from the protocol table's defaults)."""
     import logging
 
-    from emulator.bus.builder import plant_register_defaults
+    from emulator.assembly import plant_register_defaults
     from protocol.registers import by_name
 
     shown = []

@@ -38,7 +38,8 @@ from pathlib import Path
 from typing import Any
 
 from emulator import FIRMWARE_ENV  # a program that starts emulators (the bench) sets their firmware there
-from emulator.bus.builder import FIRMWARES, MAX_BOARD_COUNT
+from emulator.assembly import FIRMWARES
+from emulator.bus.numbering import MAX_BOARD_COUNT
 from emulator.endpoints.errors import EndpointError
 from emulator.endpoints.registry import check_url
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST

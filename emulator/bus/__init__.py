@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from emulator.bus.bridge import Bridge
-from emulator.bus.builder import FIRMWARES, build_bridge, default_addresses
 from emulator.bus.fixture import FixtureDevice
 from emulator.bus.i2cbus import BoardSlot, I2CBus
 
-__all__ = ["FIRMWARES", "BoardSlot", "Bridge", "FixtureDevice", "I2CBus", "build_bridge", "default_addresses"]
+__all__ = ["BoardSlot", "Bridge", "FixtureDevice", "I2CBus"]

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from typing import Final, Protocol
 
 from emulator.bus.bridge import Bridge
-from emulator.bus.builder import default_addresses, plant_seed
 from emulator.bus.i2cbus import BoardSlot, I2CBus
+from emulator.bus.numbering import default_addresses, plant_seed
 from emulator.cfirmware.board import CBoard
 from emulator.cfirmware.bridge import CBridge
 from emulator.firmware.board import Board

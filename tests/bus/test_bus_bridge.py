@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from emulator.bus import build_bridge
+from emulator.assembly import build_bridge
 from emulator.bus.bridge import Bridge
 from protocol.codec import Decoder, encode, encode_frame
 from protocol.constants import (

@@ -3,7 +3,7 @@ the reply cache and counted as such, so a host can prove no write was applied tw
 
 from __future__ import annotations
 
-from emulator.bus import build_bridge
+from emulator.assembly import build_bridge
 from protocol.codec import Decoder, encode
 from protocol.constants import BRIDGE_ADDRESS, DeviceKind, Mode
 from protocol.messages import ReadReply, ReadRequest, SyncEntry, SyncWrite, WriteReply, WriteRequest

@@ -7,7 +7,7 @@ import dataclasses
 
 import pytest
 
-from emulator.bus import build_bridge
+from emulator.assembly import build_bridge
 from emulator.bus.bridge import Bridge
 from emulator.plant.physical_params import MechanicsParams, PhysicalParams
 from protocol.codec import Decoder, encode

@@ -410,7 +410,7 @@ def test_7_the_readme_documents_every_command_and_the_exit_codes() -> None:
 
 # --- 8: a user's own cylinder --------------------------------------------------------------------------
 def test_8_the_limits_follow_from_the_cylinders_parameters() -> None:
-    from emulator.bus.builder import plant_register_defaults
+    from emulator.assembly import plant_register_defaults
     from emulator.config import check_plant_mapping
     from protocol.registers import by_name
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from emulator.bus import build_bridge
+from emulator.assembly import build_bridge
 from emulator.config import FIRMWARE_ENV, ConfigError, resolve_config
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -1,5 +1,8 @@
 """``build_bridge``: the bus the command line describes - N actuator boards with their plants, the fixture,
-and the bridge in front of them, with the Python or the C firmware on the bridge and every board."""
+and the bridge in front of them, with the Python or the C firmware on the bridge and every board.
+
+The assembly sits above the bus, the firmwares and the plants (it names them all), so that the C firmware's
+harness (``emulator/cfirmware/``) can plug into the bus without the bus knowing it."""
 
 from __future__ import annotations
 
@@ -11,20 +14,14 @@ from typing import Any, Final
 from emulator.bus.bridge import Bridge
 from emulator.bus.fixture import FixtureDevice
 from emulator.bus.i2cbus import BoardFirmware, BoardSlot, I2CBus
+from emulator.bus.numbering import MAX_BOARD_COUNT, default_addresses, plant_seed
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
-from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
+from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN
 from protocol.registers import by_name
 
 log = logging.getLogger(__name__)
-
-MAX_BOARD_COUNT: int = 16
-"""Most actuator boards the emulated bridge's I2C bus holds."""
-
-PLANT_SEED_STRIDE: int = 1 << 8
-"""build_bridge seeds board i's plant with seed * PLANT_SEED_STRIDE + i: distinct per board (up to 256)."""
-
 
 FIRMWARES: Final = ("python", "c", "avr")
 """The firmware the bridge and every board run: the Python one (emulator/firmware, emulator/bus), the C99
@@ -62,16 +59,6 @@ def plant_register_defaults(plant_params: Any) -> dict[str, int]:
         end = min(round(stroke_mm / soft_max.scale), soft_max.maximum)
         derived[soft_max.name] = max(end - soft_min.default, soft_min.default + 1)
     return derived
-
-
-def default_addresses(n_boards: int) -> tuple[int, ...]:
-    """Consecutive addresses from DEFAULT_ACTUATOR_ADDRESS (0x10, 0x11, ...)."""
-    return tuple(range(DEFAULT_ACTUATOR_ADDRESS, DEFAULT_ACTUATOR_ADDRESS + n_boards))
-
-
-def plant_seed(seed: int | None, index: int) -> int | None:
-    """The sensor-noise seed of the index-th board's plant: distinct per board, fixed by ``seed``."""
-    return None if seed is None else seed * PLANT_SEED_STRIDE + index
 
 
 def build_bridge(

@@ -3,7 +3,7 @@
 The workload is a realistic closed loop: every board in position PFC-O (offset-free, dead-zone compensated)
 tracking a square wave of setpoints written by SyncWrite, telemetry of every board streamed every tick and
 taken from the bridge. The speed factor is simulated seconds per wall second (ticks x Ts / elapsed).
-Run ``python -m emulator.bus.speed [--ticks N] [--boards B] [--plant nonlinear|linear]``; the endpoints'
+Run ``python -m emulator.speed [--ticks N] [--boards B] [--plant nonlinear|linear]``; the endpoints'
 benchmark (benchmarks/bench_emulator.py) can call :func:`measure_inprocess_speed` for its in-process figure.
 """
 
@@ -14,7 +14,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 
-from emulator.bus.builder import build_bridge
+from emulator.assembly import build_bridge
 from emulator.plant.factory import KINDS as PLANT_KINDS
 from protocol.codec import encode
 from protocol.constants import BRIDGE_ADDRESS, GENERAL_CALL_ADDRESS, TICK_PERIOD_S, Mode
@@ -70,7 +70,7 @@ def measure_inprocess_speed(ticks: int = 3000, boards: int = 1, plant: str = "no
 
 def main(argv: list[str] | None = None) -> int:
     """Print one JSON line with the measurement."""
-    parser = argparse.ArgumentParser(prog="python -m emulator.bus.speed", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m emulator.speed", description=__doc__)
     parser.add_argument("--ticks", type=int, default=3000)
     parser.add_argument("--boards", type=int, default=1)
     parser.add_argument("--plant", choices=PLANT_KINDS, default=PLANT_KINDS[0])
