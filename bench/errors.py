@@ -6,6 +6,8 @@ to exit code 1 and :class:`UsageError` to exit code 2.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 DIALOUT_HINT: str = "sudo usermod -aG dialout $USER, then log out and in again"
 """How a Linux user gets access to serial devices (group ``dialout``)."""
 
@@ -93,6 +95,20 @@ class DeviceError(BenchError):
         super().__init__(
             f"board 0x{address:02X} refused the request ({code_name}, code {code}){where}{extra}"
         )
+
+
+class BoardNotIdle(UsageError):
+    """The board runs a mode other than idle: someone is using it, so a command that writes its settings
+    (gains, a valve calibration) does not take it over."""
+
+
+class VerifyFailed(DeviceError):
+    """The registers read back differ from what was written."""
+
+    def __init__(self, address: int, mismatches: Mapping[str, tuple[int, int]]) -> None:
+        detail = ", ".join(f"{name} wrote {w} read {r}" for name, (w, r) in mismatches.items())
+        super().__init__(address, -1, "VERIFY_FAILED", None, f"read-back differs: {detail}")
+        self.mismatches = dict(mismatches)
 
 
 class NoAnswer(DeviceError):

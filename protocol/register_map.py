@@ -6,8 +6,9 @@ Ranges are raw and inclusive. Addresses 0x00..0x07 hold the identity block, the 
 Gain bank defaults are the paper's models (eq 6 position, eq 7 force and compliance) and the PFC-O gains
 designed from them with the paper's parameters (docs/paper.md: companion form of eq 35,
 K_ob = place(A^T, C^T, poles)^T, Kc = (C A^n - psi^n C) / S, Pc = (1 - psi^n) / S,
-S = C (I + ... + A^(n-1)) B), quantised to the bank's scales. ``tests/protocol/test_gain_defaults.py``
-recomputes them with numpy + python-control and fails if this table drifts.
+S = C (I + ... + A^(n-1)) B), quantised to the bank's scales.
+``tests/protocol/test_protocol_gain_defaults.py`` recomputes them with numpy + python-control and fails
+if this table drifts.
 """
 
 from __future__ import annotations

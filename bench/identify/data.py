@@ -19,8 +19,9 @@ from bench.identify.options import DETRENDS
 
 
 @dataclass(frozen=True)
-class Gap:
-    """Samples are missing between index ``before`` and ``before + 1`` of the record: ``missing`` of them."""
+class IndexGap:
+    """Samples are missing between index ``before`` and ``before + 1`` of the arrays: ``missing`` of them
+    (the record stream's gap, with its device ticks, is :class:`bench.records.Gap`)."""
 
     before: int
     missing: int
@@ -75,7 +76,7 @@ def check_ts(ts_s: float) -> float:
     return value
 
 
-def gaps_from_ticks(ticks: Sequence[int] | np.ndarray, period_ticks: int = 1) -> list[Gap]:
+def gaps_from_ticks(ticks: Sequence[int] | np.ndarray, period_ticks: int = 1) -> list[IndexGap]:
     """Gaps in a record sampled every ``period_ticks`` device ticks (the device tick is the time base).
 
     Raises DataError for ticks that do not increase or are off the period grid.
@@ -97,10 +98,10 @@ def gaps_from_ticks(ticks: Sequence[int] | np.ndarray, period_ticks: int = 1) ->
             f"{period_ticks} ticks"
         )
     idx = np.flatnonzero(step > period_ticks)
-    return [Gap(before=int(i), missing=int(step[i] // period_ticks - 1)) for i in idx]
+    return [IndexGap(before=int(i), missing=int(step[i] // period_ticks - 1)) for i in idx]
 
 
-def gaps_from_times(time_s: Sequence[float] | np.ndarray, ts_s: float, tolerance: float) -> list[Gap]:
+def gaps_from_times(time_s: Sequence[float] | np.ndarray, ts_s: float, tolerance: float) -> list[IndexGap]:
     """Gaps in a record with a time column: a step longer than (1 + tolerance) Ts is a gap.
 
     Raises DataError for times that do not increase or steps shorter than (1 - tolerance) Ts.
@@ -118,7 +119,7 @@ def gaps_from_times(time_s: Sequence[float] | np.ndarray, ts_s: float, tolerance
             f"less than the sample time {ts_s} s: wrong --ts, or duplicated rows"
         )
     idx = np.flatnonzero(step > (1.0 + tolerance) * ts_s)
-    return [Gap(before=int(i), missing=round(step[i] / ts_s) - 1) for i in idx]
+    return [IndexGap(before=int(i), missing=round(step[i] / ts_s) - 1) for i in idx]
 
 
 def make_data(
@@ -126,7 +127,7 @@ def make_data(
     y: Sequence[float] | np.ndarray,
     ts_s: float,
     *,
-    gaps: Sequence[Gap] = (),
+    gaps: Sequence[IndexGap] = (),
     split_at_gaps: bool = False,
     input_name: str = "pwm",
     output_name: str = "y",
@@ -274,7 +275,7 @@ def remove_operating_point(
     )
 
 
-def split_segments(data: IdentData, cuts: Sequence[Gap]) -> IdentData:
+def split_segments(data: IdentData, cuts: Sequence[IndexGap]) -> IdentData:
     """``data`` with its segments also cut after each ``cut.before`` (an index over all samples in order):
     intended boundaries such as a change of board mode, not lost samples."""
     positions = sorted({c.before + 1 for c in cuts})

@@ -70,7 +70,7 @@ from bench.calibration.speed import (
     steady_speed,
 )
 from bench.client import BoardClient, TelemetryStream, convert
-from bench.errors import BenchError, DeviceError, LinkError, UsageError
+from bench.errors import BenchError, BoardNotIdle, LinkError, UsageError, VerifyFailed
 from bench.identify.errors import DataError
 from bench.records import TelemetrySample
 from bench.workflows.model_files import load_model
@@ -144,19 +144,6 @@ class CalibrationProgress:
 
 
 Progress = Callable[[CalibrationProgress], None]
-
-
-class BoardNotIdle(UsageError):
-    """The board runs a mode other than idle: someone is using it; the calibration does not take over."""
-
-
-class VerifyFailed(DeviceError):
-    """The registers read back differ from what was written."""
-
-    def __init__(self, address: int, mismatches: Mapping[str, tuple[int, int]]) -> None:
-        detail = ", ".join(f"{name} wrote {w} read {r}" for name, (w, r) in mismatches.items())
-        super().__init__(address, -1, "VERIFY_FAILED", None, f"read-back differs: {detail}")
-        self.mismatches = dict(mismatches)
 
 
 # --- the record of one phase --------------------------------------------------------------------------

@@ -40,7 +40,7 @@ from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX, HorizonSearch, searc
 from bench.design.registers import CONTROL_LAW_REGISTER, bank_raw_values, design_raw_values
 from bench.design.response import DESIGN_RESPONSE_S, StepResponse, step_response
 from bench.design.statespace import companion_form
-from bench.errors import DeviceError, UsageError
+from bench.errors import BoardNotIdle, UsageError, VerifyFailed
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands, OperatorHands
 from bench.experiments.kinds import KINDS
@@ -76,19 +76,6 @@ OUTPUT_BANK = {"position_mm": "position", "force_n": "force"}
 """The bank a model is designed for when none is named: from the model's output."""
 BANK_UNIT = {"position": "mm", "force": "N", "compliance": "N"}
 VERIFY_DB = "verify.db"
-
-
-class BoardNotIdle(UsageError):
-    """The board runs a mode other than idle: gains are only written to an idle board."""
-
-
-class VerifyFailed(DeviceError):
-    """The registers read back differ from what was written."""
-
-    def __init__(self, address: int, mismatches: Mapping[str, tuple[int, int]]) -> None:
-        detail = ", ".join(f"{name} wrote {w} read {r}" for name, (w, r) in mismatches.items())
-        super().__init__(address, -1, "VERIFY_FAILED", None, f"read-back differs: {detail}")
-        self.mismatches = dict(mismatches)
 
 
 @dataclass(frozen=True)

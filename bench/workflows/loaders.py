@@ -16,7 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.identify.data import Gap, IdentData, gaps_from_ticks, gaps_from_times, make_data, split_segments
+from bench.identify.data import (
+    IdentData,
+    IndexGap,
+    gaps_from_ticks,
+    gaps_from_times,
+    make_data,
+    split_segments,
+)
 from bench.identify.errors import DataError
 from bench.store import RunStore
 
@@ -110,7 +117,7 @@ def load_csv(
         time_column = next((name for name in (TICK_COLUMN, TIME_COLUMN) if name in header), None)
     wanted = [input_column, output_column] + ([time_column] if time_column else [])
     cols = _read_columns(path, list(dict.fromkeys(wanted)))
-    gaps: list[Gap] = []
+    gaps: list[IndexGap] = []
     if time_column == TICK_COLUMN:
         ticks = cols[TICK_COLUMN]
         if np.any(ticks != np.round(ticks)):
@@ -172,7 +179,7 @@ def load_run(
     u = np.fromiter((s.pwm for s in samples), dtype=float, count=len(samples))
     y = np.fromiter((getattr(s, output) for s in samples), dtype=float, count=len(samples))
     gaps = gaps_from_ticks(ticks, period_ticks)
-    bounds: list[Gap] = []
+    bounds: list[IndexGap] = []
     if mode is not None:
         modes = np.fromiter((s.mode for s in samples), dtype=np.int64, count=len(samples))
         keep = np.flatnonzero(modes == mode)
@@ -189,10 +196,10 @@ def load_run(
                 )
         # a change of mode ends a stretch: an intended boundary, not a lost sample
         cut = np.flatnonzero(np.diff(keep) > 1)
-        bounds = [Gap(before=int(i), missing=0) for i in cut]
+        bounds = [IndexGap(before=int(i), missing=0) for i in cut]
         index = {int(k): j for j, k in enumerate(keep)}
         gaps = [
-            Gap(before=index[g.before], missing=g.missing)
+            IndexGap(before=index[g.before], missing=g.missing)
             for g in gaps
             if g.before in index and g.before + 1 in index
         ]

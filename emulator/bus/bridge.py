@@ -7,7 +7,7 @@ the device clock (emulator/endpoints, emulator/devicetime) own all I/O and time.
 
 The bridge reaches the devices behind it only through the I2C bus (:mod:`emulator.bus.i2cbus`), in the
 transactions of :mod:`protocol.i2c`; it scans the bus once at power-up (an empty write to every actuator
-address and the fixture's) and knows nothing else of them. The C bridge (``firmware/src/pn_bridge.c``,
+address and the fixture's) and knows nothing else of them. The C bridge (``firmware/app/pn_bridge.c``,
 :class:`emulator.cfirmware.bridge.CBridge`) is the same code.
 
 Requests are served as they are decoded, between ticks:

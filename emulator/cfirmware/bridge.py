@@ -1,4 +1,4 @@
-"""The C bridge (``firmware/src/pn_bridge.c``) behind the Python bridge's interface, on the emulated I2C bus.
+"""The C bridge (``firmware/app/pn_bridge.c``) behind the Python bridge's interface, on the emulated I2C bus.
 
 A ``CBridge`` stands wherever an :class:`emulator.bus.bridge.Bridge` stands (the app, the device clock, the
 tests): the same methods and properties. The C code runs on the host HAL

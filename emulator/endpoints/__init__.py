@@ -8,8 +8,8 @@ Public API: :func:`open_endpoint` (any registered URL), :data:`SCHEMES`, the :cl
 :class:`EndpointError`, and the pure parts: :class:`LinkFaultInjector`, :class:`LinePacer`,
 :class:`Outbox`, :func:`is_telemetry_frame`.
 
-The scheme ``x://`` is served by the module ``emulator/endpoints/x.py`` (docs/architecture.md, "Add a
-transport"); the three below are imported here for the classes they export.
+The scheme ``<scheme>://`` is served by the module ``emulator/endpoints/<scheme>.py``
+(docs/architecture.md, "Add a transport"); the three below are imported here for the classes they export.
 """
 
 from __future__ import annotations

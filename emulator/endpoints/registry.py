@@ -5,8 +5,8 @@ An endpoint module defines a class with ``from_url(url, on_bytes, options)`` (``
 :func:`register` under its scheme. The emulator opens whatever URLs its configuration lists
 (``--listen rfc2217://127.0.0.1:0``; ``--pty``/``--link``/``--tcp`` are shorthands for ``pty://`` and
 ``tcp://`` URLs) through :func:`open_endpoint`, and never names a concrete endpoint. As pyserial finds
-``serial.urlhandler.protocol_<scheme>``, the scheme ``x://`` is served by the module
-``emulator/endpoints/x.py``, imported when a URL first names it: a new transport is that one file
+``serial.urlhandler.protocol_<scheme>``, the scheme ``<scheme>://`` is served by the module
+``emulator/endpoints/<scheme>.py``, imported when a URL first names it: a new transport is that one file
 (docs/architecture.md, "Add a transport").
 """
 

@@ -7,7 +7,7 @@ import pytest
 from ident_data_gen import FORCE_A, FORCE_B, arx_record, prbs
 
 from bench.identify.data import (
-    Gap,
+    IndexGap,
     check_fittable,
     gaps_from_ticks,
     gaps_from_times,
@@ -43,7 +43,7 @@ def test_nan_is_refused_with_its_position() -> None:
 def test_gaps_refused_unless_split() -> None:
     ticks = np.r_[np.arange(100, 200), np.arange(205, 300)]
     gaps = gaps_from_ticks(ticks)
-    assert gaps == [Gap(before=99, missing=5)]
+    assert gaps == [IndexGap(before=99, missing=5)]
     u = np.sin(np.arange(ticks.size))
     with pytest.raises(
         TelemetryGapError, match="1 telemetry gap\\(s\\), 5 sample\\(s\\) lost: after sample 99"
@@ -55,7 +55,7 @@ def test_gaps_refused_unless_split() -> None:
 
 def test_gaps_from_times_and_bad_time_steps() -> None:
     t = np.r_[np.arange(0, 50) * 0.01, 0.6 + np.arange(0, 50) * 0.01]
-    assert gaps_from_times(t, 0.01, 0.5) == [Gap(before=49, missing=10)]
+    assert gaps_from_times(t, 0.01, 0.5) == [IndexGap(before=49, missing=10)]
     with pytest.raises(DataError, match=r"less than the sample time 0\.01 s: wrong --ts"):
         gaps_from_times([0.0, 0.01, 0.012], 0.01, 0.5)
     with pytest.raises(DataError, match="do not increase at sample 2"):

@@ -70,7 +70,7 @@ def test_segment_fit_equals_lstsq_on_one_segment_and_ignores_rows_across_a_gap()
     rng = np.random.default_rng(9)
     u = prbs(rng, 3000, 20.0, hold=2)
     y = arx_record(FORCE_A, FORCE_B, u, 0.01, rng)
-    from bench.identify.data import Gap
+    from bench.identify.data import IndexGap
     from bench.identify.estimate import fit_arx_segments
 
     whole = fit_arx_segments(make_data(u, y, 0.01), Structure(3, 3, 1))
@@ -80,7 +80,7 @@ def test_segment_fit_equals_lstsq_on_one_segment_and_ignores_rows_across_a_gap()
     assert whole.loss == pytest.approx(reference.loss, rel=1e-10)
     # a record with 200 samples lost in the middle: splitting gives the fit of the two pieces' rows only
     keep = np.r_[0:1400, 1600:3000]
-    split = make_data(u[keep], y[keep], 0.01, gaps=[Gap(before=1399, missing=200)], split_at_gaps=True)
+    split = make_data(u[keep], y[keep], 0.01, gaps=[IndexGap(before=1399, missing=200)], split_at_gaps=True)
     pieces = fit_arx_segments(split, Structure(3, 3, 1))
     from bench.identify.arx import arx_regressors
 
