@@ -27,7 +27,6 @@ from protocol.constants import (
     FORCE_ADC_OFFSET_N,
     FORCE_ADC_SLOPE_N,
     REG_TYPE_BITS,
-    SIGNED_REG_TYPES,
     TICK_PERIOD_S,
     Access,
     DeviceKind,
@@ -290,7 +289,3 @@ def write_tables(directory: Path) -> list[Path]:
         path.write_text(text, encoding="utf-8")
         written.append(path)
     return written
-
-
-SIGNED_TYPES: Final = frozenset(TYPE_CODES[t] for t in SIGNED_REG_TYPES)
-"""Type codes of the two's complement storage types."""

@@ -76,8 +76,6 @@ COMMAND_DOCS: Final[dict[Command, str]] = {
     Command.STOP: "General call: every board idle at once, nothing latched.",
 }
 
-GENERAL_CALL_COMMANDS: Final = frozenset({Command.TICK, Command.LATENESS, Command.STOP})
-"""Commands sent to the general-call address; every other command goes to one device."""
 
 ANSWER_HEADER_SIZE: Final = 1
 """The length byte that starts every answer."""

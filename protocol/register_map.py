@@ -242,17 +242,6 @@ COMPLIANCE_DEFAULTS: Final[dict[str, tuple[int, ...]]] = {
     **FORCE_DEFAULTS,
     "KOB": (57_637, 33_862, 127),  # poles 0.05, 0.2, 0.01
 }
-BANK_DEFAULTS: Final[dict[str, dict[str, tuple[int, ...]]]] = {
-    "POSITION": POSITION_DEFAULTS,
-    "FORCE": FORCE_DEFAULTS,
-    "COMPLIANCE": COMPLIANCE_DEFAULTS,
-}
-BANK_DESIGN: Final[dict[str, dict[str, object]]] = {
-    "POSITION": {"model": "eq6", "psi": 0.95, "n": 2, "observer_poles": (0.05, 0.04, 0.001)},
-    "FORCE": {"model": "eq7", "psi": 0.92, "n": 2, "observer_poles": (0.05, 0.23, 0.01)},
-    "COMPLIANCE": {"model": "eq7", "psi": 0.92, "n": 2, "observer_poles": (0.05, 0.2, 0.01)},
-}
-"""The paper's design parameters behind each bank's defaults (sections 7.1.1, 7.1.2, 7.2.1)."""
 
 _A = DeviceKind.ACTUATOR
 _MM = POSITION_COUNT_MM

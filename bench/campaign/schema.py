@@ -20,9 +20,6 @@ sees what the offset-free law and the compensation add (docs/paper.md, Offset)."
 HARDWARE_COLUMNS: tuple[str, ...] = ("experiment", "paper_law")
 """The columns that run on the hardware at ``--port`` when one is given (else on the built-in emulator)."""
 
-GATED_COLUMNS: tuple[str, ...] = ("simulation", "experiment")
-"""The columns whose figures the fidelity scorecard holds against the paper's."""
-
 EXPERIMENT_KEYS: Mapping[str, str] = {
     "name": "the experiment's name: lower case letters, digits, '_' or '-' (it names the run files)",
     "kind": "what it does: one of the kinds below",

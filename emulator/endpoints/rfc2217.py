@@ -64,7 +64,6 @@ class LineState:
         self._break = False
         self.xonxoff = False
         self.rtscts = False
-        self.purges = 0
         self.cts = self.dsr = self.cd = True
         self.ri = False
 
@@ -128,10 +127,10 @@ class LineState:
         self._break = bool(on)
 
     def reset_input_buffer(self) -> None:
-        self.purges += 1
+        """A purge of what the board sent: the queue holds whole frames the host resynchronises on anyway."""
 
     def reset_output_buffer(self) -> None:
-        self.purges += 1
+        """A purge of what the host sent: the bridge has taken every byte that arrived."""
 
 
 class Rfc2217ClientLink(TcpClientLink):

@@ -1,0 +1,86 @@
+"""vulture's whitelist for the dead-code check (tests/test_dead_code.py), reviewed entry by entry.
+
+The first part is code vulture cannot see used (a protocol's callback, a library that sets attributes);
+each says who uses it. The second part is what vulture reports and no one has yet reviewed: each
+entry is kept only until its file's owner removes the code or moves it to the first part with its reason.
+A new finding fails the test, so dead code does not grow.
+"""
+
+# ruff: noqa
+# fmt: off
+
+# --- used where vulture cannot see it -------------------------------------------------------------------
+
+exc_type  # unused variable (bench/client/board_client.py:251): the context-manager protocol's __exit__ arguments
+tb  # unused variable (bench/client/board_client.py:251): the context-manager protocol's __exit__ arguments
+_.should_exit  # unused attribute (bench/dashboard/server.py:107): uvicorn's Server flags, read by uvicorn
+_.force_exit  # unused attribute (bench/dashboard/server.py:111): uvicorn's Server flags, read by uvicorn
+__getattr__  # unused function (bench/experiments/registers.py:19): a module's lazy attribute hook (PEP 562), called by Python
+exc_type  # unused variable (bench/mqtt/sink.py:198): the context-manager protocol's __exit__ arguments
+tb  # unused variable (bench/mqtt/sink.py:198): the context-manager protocol's __exit__ arguments
+exc_type  # unused variable (bench/store/run_store.py:60): the context-manager protocol's __exit__ arguments
+tb  # unused variable (bench/store/run_store.py:60): the context-manager protocol's __exit__ arguments
+exc_type  # unused variable (bench/store/writer.py:107): the context-manager protocol's __exit__ arguments
+tb  # unused variable (bench/store/writer.py:107): the context-manager protocol's __exit__ arguments
+exc_type  # unused variable (bench/sync.py:99): the context-manager protocol's __exit__ arguments
+tb  # unused variable (bench/sync.py:99): the context-manager protocol's __exit__ arguments
+_.connection_lost  # unused method (bench/transport/asyncio_link.py:30): asyncio's Protocol callback, called by the event loop
+exc_info  # unused variable (emulator/app.py:430): the context-manager protocol's __exit__ arguments
+_.xonxoff  # unused attribute (emulator/endpoints/rfc2217.py:65): pyserial's rfc2217.PortManager sets or calls it on the line state
+_.rtscts  # unused attribute (emulator/endpoints/rfc2217.py:66): pyserial's rfc2217.PortManager sets or calls it on the line state
+_.reset_input_buffer  # unused method (emulator/endpoints/rfc2217.py:130): pyserial's rfc2217.PortManager sets or calls it on the line state
+_.reset_output_buffer  # unused method (emulator/endpoints/rfc2217.py:133): pyserial's rfc2217.PortManager sets or calls it on the line state
+__getattr__  # unused function (protocol/__init__.py:66): a module's lazy attribute hook (PEP 562), called by Python
+__dir__  # unused function (protocol/__init__.py:75): a module's lazy attribute hook (PEP 562), called by Python
+
+# --- reported, not yet reviewed (to be removed or explained by the file's owner) -----------------------
+DOC_PAGE  # unused variable (bench/campaign/kinds_reference.py:21)
+_.sync_write_raw  # unused method (bench/client/board_client.py:430)
+_.set_supply_kpa  # unused method (bench/client/board_client.py:649)
+_.decoder_stats  # unused property (bench/client/board_client.py:696)
+samples_received  # unused variable (bench/client/fanout.py:27)
+consumer_dropped  # unused variable (bench/client/fanout.py:29)
+tick_restarts  # unused variable (bench/client/fanout.py:30)
+_._period_s  # unused attribute (bench/client/feeding.py:63)
+_.owner_of  # unused method (bench/client/ownership.py:76)
+writes_answered  # unused variable (bench/client/requests.py:50)
+writes_unanswered  # unused variable (bench/client/requests.py:52)
+_.writes_answered  # unused attribute (bench/client/requests.py:128)
+_.writes_unanswered  # unused attribute (bench/client/requests.py:135)
+_.connections  # unused attribute (bench/dashboard/app.py:83)
+_.connections  # unused attribute (bench/dashboard/app.py:167)
+_.connections  # unused attribute (bench/dashboard/app.py:173)
+STATUS  # unused variable (bench/dashboard/decimate.py:20)
+_.refused_boards  # unused attribute (bench/dashboard/hub.py:88)
+_.refused_boards  # unused attribute (bench/dashboard/hub.py:161)
+_.capture_signals  # unused method (bench/dashboard/server.py:43)
+_.transfer_coefficients  # unused method (bench/design/statespace.py:34)
+EVENT_KEYS  # unused variable (bench/mqtt/payloads.py:28)
+_.samples_in  # unused attribute (bench/mqtt/sink.py:92)
+_.batches_out  # unused attribute (bench/mqtt/sink.py:93)
+_.samples_in  # unused attribute (bench/mqtt/sink.py:118)
+_.batches_out  # unused attribute (bench/mqtt/sink.py:205)
+_.everything_filter  # unused property (bench/mqtt/topics.py:160)
+dithers  # unused function (bench/report/figures.py:89)
+_.commits  # unused attribute (bench/store/writer.py:91)
+_.commits  # unused attribute (bench/store/writer.py:235)
+_.lost_reason  # unused property (bench/transport/link.py:43)
+_._booted  # unused attribute (emulator/cfirmware/avr.py:135)
+_._booted  # unused attribute (emulator/cfirmware/avr.py:182)
+_._booted  # unused attribute (emulator/cfirmware/avr.py:200)
+_.compliance_reference_e7  # unused property (emulator/cfirmware/board.py:154)
+device_kinds  # unused function (emulator/cfirmware/codec.py:318)
+TIMEOUT  # unused variable (emulator/cfirmware/simavr.py:47)
+_.encoder_counts  # unused property (emulator/cfirmware/simavr.py:194)
+_.handler_cycles  # unused property (emulator/cfirmware/simavr.py:260)
+AVR_MCU  # unused variable (emulator/cfirmware/targets.py:39)
+AVR_F_CPU  # unused variable (emulator/cfirmware/targets.py:40)
+PSOC4_FLASH  # unused variable (emulator/cfirmware/targets.py:52)
+PSOC4_RAM  # unused variable (emulator/cfirmware/targets.py:53)
+total_cycles  # unused variable (emulator/cfirmware/targets.py:112)
+plant_params_path  # unused variable (emulator/config.py:87)
+_.ticks_since_feed  # unused property (emulator/firmware/safety.py:63)
+StribeckFriction  # unused class (emulator/plant/friction.py:118)
+counts_to_position_mm  # unused function (emulator/plant/sensors.py:70)
+elapsed_s  # unused variable (emulator/speed.py:40)
+ticks_per_s  # unused variable (emulator/speed.py:41)
