@@ -31,4 +31,4 @@ def test_the_check_sees_dead_code(tmp_path: Path) -> None:
         [sys.executable, "-m", "vulture", "bench", "--min-confidence", "60"],
         cwd=tmp_path, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
-    assert "bench/leftover.py:1: unused function 'never_called'" in done.stdout
+    assert "leftover.py:1: unused function 'never_called'" in done.stdout
