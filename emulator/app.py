@@ -96,6 +96,7 @@ class EndpointInfo:
             "link": self.link,
             "tcp": self.tcp,
             **self.endpoints,
+            "endpoints": dict(self.endpoints),
             "url": self.url,
             "boards": list(self.boards),
             "plant": self.plant,

@@ -75,7 +75,7 @@ class PortListing:
         emulator's link."""
         urls = [p.by_id[0] if p.by_id else p.device for p in self.serial]
         for emulator in self.emulators:
-            urls += [u for u in (emulator.get("link") or emulator.get("pty"), emulator.get("tcp")) if u]
+            urls += emulator_urls(emulator)
         return urls
 
 
@@ -127,8 +127,16 @@ def list_ports() -> PortListing:
     return PortListing(tuple(serial_ports()), tuple(emulators))
 
 
+def emulator_urls(info: dict[str, Any]) -> list[str]:
+    """Where an announced emulator listens: its pty's link (else the pty), then every other endpoint by
+    scheme (``endpoints`` of its ``--json`` line; an older emulator's line names only ``pty`` and ``tcp``)."""
+    endpoints = info.get("endpoints") or {"pty": info.get("pty"), "tcp": info.get("tcp")}
+    pty = info.get("link") or endpoints.get("pty")
+    return [u for u in (pty, *(url for scheme, url in endpoints.items() if scheme != "pty")) if u]
+
+
 def emulator_line(info: dict[str, Any]) -> str:
-    where = [u for u in (info.get("link") or info.get("pty"), info.get("tcp")) if u]
+    where = emulator_urls(info)
     boards = ", ".join(f"0x{b:02X}" if isinstance(b, int) else str(b) for b in info.get("boards", []))
     speed = info.get("speed")
     return (
