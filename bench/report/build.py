@@ -19,6 +19,7 @@ from bench.report.document import render_html, render_markdown
 from bench.report.kinds import KindCatalogue, ReportContext
 from bench.report.runs import RunData, Unreadable, earlier_attempts, read_runs
 from bench.report.sections import CONVENTIONS, report_blocks
+from protocol.constants import FirmwareTarget
 
 MULTISTEP_KINDS: dict[str, str] = {"position": "position_multistep", "force": "force_multistep"}
 """The kinds of the paper's multistep figures (13; 12 and 15), whose levels the scorecard reads."""
@@ -150,6 +151,27 @@ def analyse(inputs: ReportInputs, runs: Sequence[RunData], context: ReportContex
     )
 
 
+def firmware_summary(runs: Sequence[RunData]) -> dict[str, list[dict[str, str]]]:
+    """Which firmware build ran each column, as its boards reported it (FIRMWARE_TARGET and FIRMWARE_BUILD,
+    recorded with every run's registers): one entry per distinct build, in run order."""
+    out: dict[str, list[dict[str, str]]] = {}
+    for run in runs:
+        target = run.registers.get("FIRMWARE_TARGET")
+        build = run.registers.get("FIRMWARE_BUILD")
+        if target is None or build is None:
+            entry = {"target": "not stated", "build": ""}
+        else:
+            try:
+                name = FirmwareTarget(int(target)).name.lower()
+            except ValueError:
+                name = str(int(target))
+            entry = {"target": name, "build": f"{int(build):08x}"}
+        seen = out.setdefault(run.column, [])
+        if entry not in seen:
+            seen.append(entry)
+    return out
+
+
 def summary_json(
     inputs: ReportInputs, runs: Sequence[RunData], result: Analysis, unreadable: Sequence[Unreadable] = ()
 ) -> dict[str, Any]:
@@ -165,6 +187,7 @@ def summary_json(
                 "columns": dict(inputs.columns),
                 "firmware": inputs.firmware,
             },
+            "firmware": firmware_summary(runs),
             "conventions": list(CONVENTIONS),
             "table1": summary.table_summary(result.table1),
             "table1_sweep": summary.sweep_summary(result.sweep1, "position"),

@@ -372,7 +372,7 @@ static void direct_write(input_t *in)
 
 static void reset_all(void)
 {
-    static const pn_board_identity_t identity = {0x50450010u, 0x011Fu, 1, 0, 0};
+    static const pn_board_identity_t identity = {0x50450010u, 0x011Fu, 1, 0, 0, 0, 0u};
     uint8_t i;
     memset(&hal, 0, sizeof hal);
     for (i = 0; i < BOARDS; i++) {
