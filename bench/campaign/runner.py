@@ -36,11 +36,16 @@ from bench.records import run_event
 from bench.report.build import ReportFiles, ReportInputs, build_report
 from bench.store import RUN_STATUS_COMPLETED, RunStore, export_run_csv
 from bench.workflows.calibration import calibrate_valves, save_calibration
+from bench.workflows.recorded import recorded_telemetry
 from bench.workflows.session import EmulatorOptions, SessionOptions, open_session
 from protocol.constants import DEFAULT_BAUD, TICK_PERIOD_S, Mode
 
 EMULATOR_SPEED = "max"
 """The built-in emulator runs in lockstep, as fast as the bench grants ticks."""
+
+REQUEST_WINDOW: int = 4
+"""Requests a campaign's client keeps in flight: lockstep grants go without waiting for each reply (the
+device still runs exactly the ticks granted, so the records are those of a window of 1)."""
 
 PLANTS_DIR = RUN_PLANTS_DIR
 """Folder of the results directory holding the plant parameter files given to the emulator."""
@@ -132,9 +137,11 @@ async def open_column(
     port: str | None,
     baudrate: int,
     plant_file: Path | None = None,
+    window: int = REQUEST_WINDOW,
 ) -> AsyncIterator[BoardClient]:
     """A client for ``column``: the hardware at ``port`` (experiment column) or a fresh built-in emulator
-    (with ``plant_file`` as its ``--plant-params``); the board is left idle."""
+    (with ``plant_file`` as its ``--plant-params``), keeping ``window`` requests in flight; the board is
+    left idle."""
     options = SessionOptions(
         port=port if column.name in HARDWARE_COLUMNS and port else None,
         baudrate=baudrate,
@@ -142,7 +149,7 @@ async def open_column(
             plant=column.plant, boards=1, seed=spec.seed, speed=EMULATOR_SPEED, plant_params=plant_file
         ),
     )
-    async with open_session(options) as session:
+    async with open_session(options, window=window) as session:
         try:
             yield session.client
         finally:
@@ -243,7 +250,7 @@ async def _one_run(
             failures.append((run.key, str(exc)))
             if on_link and link_failures is not None:
                 link_failures.append(run.key)
-            progress.message(f"{run.key}: FAILED: {exc}")
+            progress.run_failed(run.key, str(exc))
             return None
         if outcome.status == RUN_STATUS_COMPLETED:
             _export_csv(run, results, outcome)
@@ -263,19 +270,48 @@ def _position_model(spec: CampaignSpec) -> VelocityModel:
     return velocity_model(a, b, TICK_PERIOD_S, f"campaign {spec.name} [gains.position]")
 
 
+CALIBRATION_EXPERIMENT = "valve_calibration"
+"""Experiment name of a column's valve calibration in its run database (``calibration-<column>.N.db``)."""
+
+
+def _calibration_db(results: ResultsDir, column: ColumnSpec) -> Path:
+    """A new database for the column's calibration samples, beside its document (an earlier one is kept)."""
+    n = 1
+    while (path := results.root / f"calibration-{column.name}.{n}.db").exists():
+        n += 1
+    return path
+
+
 async def _calibrate(
     spec: CampaignSpec,
     column: ColumnSpec,
     client: BoardClient,
     results: ResultsDir,
     progress: ConsoleProgress,
+    stream: RecordStream,
 ) -> dict[str, Any]:
     """Measure the column's valves (the board idle, as the fixture reset left it), save the document in the
-    results directory and return it."""
+    results directory and return it. What the board streams meanwhile is recorded in a database of its own
+    and published to the campaign's views (a live dashboard sees the calibration move the rod)."""
     progress.message(f"column '{column.name}': calibrating the valves (docs/calibration.md)")
     if await client.fixture_present():
         await client.reset_board(spec.board)
-    calibration = await calibrate_valves(client, spec.board, model=_position_model(spec))
+    async with recorded_telemetry(
+        client,
+        spec.board,
+        _calibration_db(results, column),
+        stream,
+        experiment=CALIBRATION_EXPERIMENT,
+        campaign=spec.name,
+        run_key=f"{column.name}/{CALIBRATION_EXPERIMENT}",
+        column=column.name,
+    ):
+        calibration = await calibrate_valves(
+            client,
+            spec.board,
+            model=_position_model(spec),
+            progress=lambda step: progress.step(f"calibrating the valves: {step.detail}"),
+        )
     path = save_calibration(
         results.root / f"calibration-{column.name}.json", calibration_document(calibration)
     )
@@ -300,9 +336,11 @@ async def run_campaign(
     ask: Ask = ask_on_terminal,
     stream: RecordStream | None = None,
     report: bool = True,
+    window: int = REQUEST_WINDOW,
 ) -> CampaignResult:
     """Run every run of ``spec`` not yet completed in ``results``, then build the report (unless
-    ``report`` is False: the figures cost a sweep task as much as a short run).
+    ``report`` is False: the figures cost a sweep task as much as a short run). The clients keep
+    ``window`` requests in flight (1: each waits for its reply; the records are the same either way).
 
     ``stream``'s views (e.g. the MQTT view) see every recorded sample and every campaign and run event,
     after the run databases have them; nothing waits for a view.
@@ -310,7 +348,7 @@ async def run_campaign(
     stream = stream if stream is not None else RecordStream()
     stream.publish(run_event("campaign_started", campaign=spec.name, detail={"file": str(spec.path)}))
     try:
-        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream, report)
+        result = await _run_campaign(spec, results, port, baudrate, progress, ask, stream, report, window)
     except BaseException as exc:
         error = str(exc) or type(exc).__name__
         stream.publish(run_event("campaign_failed", campaign=spec.name, error=error))
@@ -328,6 +366,7 @@ async def _run_campaign(
     ask: Ask,
     stream: RecordStream,
     report: bool,
+    window: int,
 ) -> CampaignResult:
     wall0 = time.monotonic()
     runs = spec.runs()
@@ -355,7 +394,7 @@ async def _run_campaign(
             if plant_file is not None:
                 where += f", plant parameters {json.dumps(dict(group[0].plant_params), sort_keys=True)}"
             progress.message(f"column '{column.name}': {where}")
-            async with open_column(spec, column, port, baudrate, plant_file) as client:
+            async with open_column(spec, column, port, baudrate, plant_file, window) as client:
                 hands = (
                     EmulatorHands(client, spec.board)
                     if await client.fixture_present()
@@ -366,7 +405,7 @@ async def _run_campaign(
                     if run.plan().hangs_mass:
                         await check_mounting(hands, run.plan(), run.experiment.name)
                 if column.calibrate_valves and calibration is None:
-                    calibration = await _calibrate(spec, column, client, results, progress)
+                    calibration = await _calibrate(spec, column, client, results, progress, stream)
                 where = ColumnRun(column, hardware, calibration)
                 executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
                 for run in group:
