@@ -25,11 +25,11 @@ tb  # unused variable (bench/store/writer.py:107): the context-manager protocol'
 exc_type  # unused variable (bench/sync.py:99): the context-manager protocol's __exit__ arguments
 tb  # unused variable (bench/sync.py:99): the context-manager protocol's __exit__ arguments
 _.connection_lost  # unused method (bench/transport/asyncio_link.py:30): asyncio's Protocol callback, called by the event loop
-exc_info  # unused variable (emulator/app.py:430): the context-manager protocol's __exit__ arguments
-_.xonxoff  # unused attribute (emulator/endpoints/rfc2217.py:65): pyserial's rfc2217.PortManager sets or calls it on the line state
-_.rtscts  # unused attribute (emulator/endpoints/rfc2217.py:66): pyserial's rfc2217.PortManager sets or calls it on the line state
-_.reset_input_buffer  # unused method (emulator/endpoints/rfc2217.py:130): pyserial's rfc2217.PortManager sets or calls it on the line state
-_.reset_output_buffer  # unused method (emulator/endpoints/rfc2217.py:133): pyserial's rfc2217.PortManager sets or calls it on the line state
+exc_info  # unused variable (emulator/app.py:490): the context-manager protocol's __exit__ arguments
+_.xonxoff  # unused attribute (emulator/endpoints/rfc2217.py:69): pyserial's rfc2217.PortManager sets or calls it on the line state
+_.rtscts  # unused attribute (emulator/endpoints/rfc2217.py:70): pyserial's rfc2217.PortManager sets or calls it on the line state
+_.reset_input_buffer  # unused method (emulator/endpoints/rfc2217.py:133): pyserial's rfc2217.PortManager sets or calls it on the line state
+_.reset_output_buffer  # unused method (emulator/endpoints/rfc2217.py:136): pyserial's rfc2217.PortManager sets or calls it on the line state
 __getattr__  # unused function (protocol/__init__.py:66): a module's lazy attribute hook (PEP 562), called by Python
 __dir__  # unused function (protocol/__init__.py:75): a module's lazy attribute hook (PEP 562), called by Python
 
@@ -90,4 +90,9 @@ round_ratio  # unused function (emulator/firmware/fixed.py:111)
 gain_to_float  # unused function (emulator/firmware/fixed.py:166)
 BANK_RAW_SIZE  # unused variable (emulator/firmware/pfc_fixed.py:68)
 _.holding  # unused method (emulator/firmware/store.py:51)
+set_program  # unused function (bench/client/holders.py:40)
+_.holder_since_s  # unused attribute (emulator/endpoints/arbiter.py:98)
+_.observer_telemetry_dropped  # unused attribute (emulator/endpoints/arbiter.py:102)
+_.observers  # unused property (emulator/endpoints/arbiter.py:123)
+_.turned_away  # unused attribute (emulator/endpoints/tcp.py:104)
 default_boards  # unused function (bench/dashboard/embedded.py:317)

@@ -37,6 +37,10 @@ log = logging.getLogger(__name__)
 
 BytesSink = Callable[[bytes], None]
 
+LinkBytes = Callable[["Link", bytes], None]
+"""What an endpoint hands the emulator: the bytes and the link (the pty, one TCP client) they came on, so
+that the arbiter (:mod:`emulator.endpoints.arbiter`) decides per link."""
+
 
 @dataclass(frozen=True, slots=True)
 class LinkOptions:
@@ -55,6 +59,9 @@ class Link:
     ``on_bytes`` receives the host's bytes (after faults and delay), in order, any chunking.
     Counters: ``bytes_in``, ``bytes_out``, the outbox's ``telemetry_dropped`` and ``replies_dropped``.
     """
+
+    observer_only: bool = False
+    """True for a link that may only observe (a client of the emulator's observer endpoint)."""
 
     def __init__(self, name: str, on_bytes: BytesSink, options: LinkOptions) -> None:
         self.name = name

@@ -22,7 +22,7 @@ import tty
 import urllib.parse
 
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkOptions
+from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkBytes, LinkOptions
 from emulator.endpoints.registry import register
 
 log = logging.getLogger(__name__)
@@ -46,11 +46,12 @@ class PtyEndpoint(Link):
 
     @classmethod
     def from_url(
-        cls, url: urllib.parse.SplitResult, on_bytes: BytesSink, options: LinkOptions
+        cls, url: urllib.parse.SplitResult, on_bytes: LinkBytes, options: LinkOptions
     ) -> PtyEndpoint:
-        """``pty://`` (no symlink) or ``pty:///path/to/link``."""
+        """``pty://`` (no symlink) or ``pty:///path/to/link``; the pty is the one link its bytes come on."""
         link_path = url.netloc + url.path
-        return cls(on_bytes, options, link_path or None)
+        endpoint = cls(lambda data: on_bytes(endpoint, data), options, link_path or None)
+        return endpoint
 
     @classmethod
     def check_url(cls, url: urllib.parse.SplitResult) -> None:

@@ -4,7 +4,8 @@ An endpoint module defines a class with ``from_url(url, on_bytes, options)`` (``
 :func:`urllib.parse.urlsplit`) and the :class:`Endpoint` methods, and decorates it with
 :func:`register` under its scheme. The emulator opens whatever URLs its configuration lists
 (``--listen rfc2217://127.0.0.1:0``; ``--pty``/``--link``/``--tcp`` are shorthands for ``pty://`` and
-``tcp://`` URLs) through :func:`open_endpoint`, and never names a concrete endpoint. As pyserial finds
+``tcp://`` URLs) through :func:`open_endpoint`, and names no concrete endpoint but the observer endpoint
+it always opens (a loopback TCP listener whose clients only observe). As pyserial finds
 ``serial.urlhandler.protocol_<scheme>``, the scheme ``<scheme>://`` is served by the module
 ``emulator/endpoints/<scheme>.py``, imported when a URL first names it: a new transport is that one file
 (docs/architecture.md, "Add a transport").
@@ -15,21 +16,21 @@ from __future__ import annotations
 import importlib
 import pkgutil
 import urllib.parse
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Protocol, TypeVar
 
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.link import BytesSink, LinkOptions
+from emulator.endpoints.link import Link, LinkBytes, LinkOptions
 
 
 class Endpoint(Protocol):
     """What the emulator's app needs of an endpoint, whatever its scheme."""
 
     name: str
-    on_client_gone: Callable[[], None] | None
-    """Called when the host on this endpoint went away (the bridge is free at once); None: never."""
-    on_baud_change: Callable[[int], None] | None
-    """Called with the bit rate the host set, on a scheme that carries one (rfc2217)."""
+    on_client_gone: Callable[[Link], None] | None
+    """Called with a client's link when that host went away (the bridge is free at once if it held it)."""
+    on_baud_change: Callable[[Link, int], None] | None
+    """Called with a client's link and the bit rate it set, on a scheme that carries one (rfc2217)."""
 
     def open(self) -> None:
         """Start listening (raises :class:`EndpointError` naming the address when it cannot)."""
@@ -51,13 +52,10 @@ class Endpoint(Protocol):
 
     @property
     def pending_bytes(self) -> int:
-        """Bytes queued for the host and not yet taken by the kernel."""
-
-    def send(self, frames: Sequence[bytes], telemetry: Sequence[bool]) -> int:
-        """Queue frames for the host; returns the telemetry frames dropped (a full backlog)."""
+        """Bytes queued for the endpoint's hosts and not yet taken by the kernel."""
 
     def poll_input(self) -> bool:
-        """Read the host's pending bytes without waiting; True if any were read."""
+        """Read every host's pending bytes without waiting; True if any were read."""
 
     def set_faults(self, drop_ppm: int, ber_ppm: int, latency_us: int) -> None:
         """The fixture's link-fault settings."""
@@ -70,7 +68,7 @@ class EndpointClass(Protocol):
     def check_url(self, url: urllib.parse.SplitResult) -> None: ...
 
     def from_url(
-        self, url: urllib.parse.SplitResult, on_bytes: BytesSink, options: LinkOptions
+        self, url: urllib.parse.SplitResult, on_bytes: LinkBytes, options: LinkOptions
     ) -> Endpoint: ...
 
 
@@ -125,8 +123,10 @@ def known_schemes() -> str:
     return ", ".join(sorted(SCHEMES))
 
 
-def open_endpoint(url: str, on_bytes: BytesSink, options: LinkOptions) -> Endpoint:
-    """Build the endpoint of ``url`` (not yet open: call its ``open()`` on the running loop)."""
+def open_endpoint(url: str, on_bytes: LinkBytes, options: LinkOptions) -> Endpoint:
+    """Build the endpoint of ``url`` (not yet open: call its ``open()`` on the running loop);
+    ``on_bytes(link, data)`` gets each host's bytes with the link they came on (the endpoint itself for a
+    single-link endpoint such as the pty, one client's link for a listener)."""
     parts = split_url(url)
     return SCHEMES[parts.scheme].from_url(parts, on_bytes, options)
 

@@ -2,23 +2,27 @@
 
 RFC 2217 is what Windows COM-port redirectors and many serial tools speak, so a lab without ptys reaches
 the emulator with its own tools; pyserial opens it as ``rfc2217://127.0.0.1:PORT``. Its listen URL is
-the same (``--listen rfc2217://127.0.0.1:0``; port 0 = any free port). It is the TCP endpoint (one client
-at a time, a second one answered OTHER_HOST, :mod:`emulator.endpoints.tcp`) whose socket carries Telnet:
-pyserial's own server-side state machine (``serial.rfc2217.PortManager``) parses the host's options and
-answers them, the frames' 0xFF bytes are doubled on the way out and undoubled on the way in.
+the same (``--listen rfc2217://127.0.0.1:0``; port 0 = any free port). It is the TCP endpoint
+(:mod:`emulator.endpoints.tcp`: every client a link of its own, the one that commands holding the bridge
+and the others observing, as the arbiter decides) whose sockets carry Telnet: each client has its own
+server-side state machine of pyserial's (``serial.rfc2217.PortManager``) and its own line settings, which
+parses that host's options and answers them; the frames' 0xFF bytes are doubled on the way out and
+undoubled on the way in.
 
 What each line setting does on the emulator (docs/architecture.md, "The RFC 2217 endpoint"):
 
-- **baud**: answered with the rate set; the bridge's BAUD register shows it, and when the emulator paces
-  bytes (``--baud``) the link paces at the new rate from then on, as a UART reprogrammed by its host. An
-  unpaced emulator stays unpaced (a pty's behaviour): the rate never garbles bytes.
+- **baud**: answered with the rate set; when the emulator paces bytes (``--baud``) that client's link paces
+  at the new rate from then on, as a UART reprogrammed by its host. The bridge's BAUD register shows the
+  rate of a client that may command (it holds the bridge, or nobody does); an observer's rate is its own
+  line's only. An unpaced emulator stays unpaced (a pty's behaviour): the rate never garbles bytes.
 - **data bits, parity, stop bits**: 8N1 only (the frames are 8-bit bytes); any other value is answered
   with the current one, which pyserial's client reports as "remote rejected value".
 - **DTR, RTS**: answered, logged and kept in :attr:`LineState.dtr` / :attr:`LineState.rts`; they reach no
   board (the emulated bridge has no reset line on DTR, unlike an Arduino's auto-reset), so pyserial
   asserting DTR and RTS when it opens the port disturbs nothing.
-- **break**: a UART reads a break as one 0x00 byte with a framing error, so the bridge is handed one 0x00:
-  the frame delimiter (docs/protocol.md), which ends any partial frame; counted in :attr:`LineState.breaks`.
+- **break**: a UART reads a break as one 0x00 byte with a framing error, so the client's bytes carry one
+  0x00: the frame delimiter (docs/protocol.md), which ends that client's partial frame (a lone one claims
+  nothing); counted in :attr:`LineState.breaks`.
 - **flow control, purge**: answered and logged; the emulator's link never holds the host back and its
   queue holds whole frames, so neither changes what flows.
 - **modem lines**: CTS, DSR and CD on (the adapter is powered, the board ready), RI off.
@@ -32,7 +36,7 @@ from typing import Any
 
 from serial import rfc2217
 
-from emulator.endpoints.link import BytesSink, LinkOptions
+from emulator.endpoints.link import LinkBytes, LinkOptions
 from emulator.endpoints.pacing import LinePacer
 from emulator.endpoints.registry import register
 from emulator.endpoints.tcp import TcpClientLink, TcpEndpoint
@@ -60,7 +64,7 @@ class LineState:
         self.dtr = False
         self.rts = False
         self.breaks = 0
-        """Breaks the host sent (each handed to the bridge as one 0x00)."""
+        """Breaks the host sent (each read as one 0x00 in its bytes)."""
         self._break = False
         self.xonxoff = False
         self.rtscts = False
@@ -122,7 +126,7 @@ class LineState:
     def break_condition(self, on: bool) -> None:
         if on and not self._break:
             self.breaks += 1
-            log.info("rfc2217: break (the bridge reads one 0x00; break %d)", self.breaks)
+            log.info("rfc2217: break (read as one 0x00; break %d)", self.breaks)
             self._link.line_break()
         self._break = bool(on)
 
@@ -137,9 +141,14 @@ class Rfc2217ClientLink(TcpClientLink):
     """One connected RFC 2217 client: Telnet in and out of the socket, frames in between."""
 
     def __init__(
-        self, sock: socket.socket, endpoint: TcpEndpoint, on_bytes: BytesSink, options: LinkOptions
+        self,
+        sock: socket.socket,
+        endpoint: TcpEndpoint,
+        peer: str,
+        on_bytes: LinkBytes,
+        options: LinkOptions,
     ) -> None:
-        super().__init__(sock, endpoint, on_bytes, options)
+        super().__init__(sock, endpoint, peer, on_bytes, options)
         self._options = options
         self._endpoint_ref = endpoint
         self._data = bytearray()
@@ -163,17 +172,18 @@ class Rfc2217ClientLink(TcpClientLink):
         return frame.replace(TELNET_IAC, TELNET_IAC + TELNET_IAC)
 
     def line_break(self) -> None:
-        """The host held the line in break: the bridge reads one 0x00 (in order with the data around it)."""
+        """The host held the line in break: one 0x00 in its bytes (in order with the data around it)."""
         self._data += BREAK_BYTE
 
     def baud_changed(self, baud: int) -> None:
-        """Pace at the new rate if the link paces at all; tell the endpoint's listener."""
+        """Pace at the new rate if the link paces at all; tell the endpoint's listener (which decides whether
+        the bridge takes the rate: the app asks the arbiter whether this client may command)."""
         if self._options.baud is not None:
             self._out_pacer = LinePacer(baud, self._options.latency_s)
             self._in_pacer = LinePacer(baud, self._options.latency_s)
         callback = self._endpoint_ref.on_baud_change
-        if callback is not None and self._endpoint_ref.client is self:
-            callback(baud)
+        if callback is not None:
+            callback(self, baud)
 
 
 class _RawWriter:
@@ -188,10 +198,10 @@ class _RawWriter:
 
 @register("rfc2217")
 class Rfc2217Endpoint(TcpEndpoint):
-    """An RFC 2217 listener (see the module doc); :attr:`client` ``.line`` is the line's state."""
+    """An RFC 2217 listener (see the module doc); each of :attr:`clients` keeps its line in ``.line``."""
 
     client_link = Rfc2217ClientLink
-    name = "rfc2217"
+    scheme = "rfc2217"
 
     @property
     def url(self) -> str:

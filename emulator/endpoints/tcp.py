@@ -1,12 +1,11 @@
-"""The TCP endpoint: a listener (127.0.0.1 by default) serving one client at a time, like a serial port.
+"""The TCP endpoint: a listener (127.0.0.1 by default) whose every client is a link of its own.
 
 Its listen URL is ``tcp://HOST:PORT``; pyserial reaches it as ``socket://127.0.0.1:PORT``. Port 0 asks
-the kernel for a free port (read :attr:`TcpEndpoint.port` after :meth:`TcpEndpoint.open`). A client may
-leave and come back, or another client may connect after it; while one is connected, a second connection
-is refused: accepted, its requests are answered OTHER_HOST (:mod:`emulator.endpoints.refusal`) until it
-leaves, and it is logged and counted in ``refused``, so two hosts never drive the same boards and the
-second one is told why. When no client is connected, outgoing frames go nowhere (as bytes on an unplugged
-serial line) and are not counted as drops.
+the kernel for a free port (read :attr:`TcpEndpoint.port` after :meth:`TcpEndpoint.open`). Any number of
+clients (up to :data:`TCP_MAX_CLIENTS`) may be connected at once and come and go; which of them the bridge
+serves is the arbiter's decision (:mod:`emulator.endpoints.arbiter`): the one that commands holds the
+bridge, the others observe (their reads answered, their commands refused OTHER_HOST). An endpoint opened
+with ``observers_only`` (the emulator's observer endpoint) has clients that only ever observe.
 """
 
 from __future__ import annotations
@@ -15,29 +14,40 @@ import asyncio
 import logging
 import socket
 import urllib.parse
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.link import READ_CHUNK_BYTES, BytesSink, Link, LinkOptions
-from emulator.endpoints.refusal import OtherHostRefusal
+from emulator.endpoints.link import READ_CHUNK_BYTES, Link, LinkBytes, LinkOptions
 from emulator.endpoints.registry import host_and_port, register
 
 TCP_DEFAULT_HOST: str = "127.0.0.1"
 """TCP endpoints bind to the loopback interface unless told otherwise."""
 
-TCP_LISTEN_BACKLOG: int = 4
-"""Pending connections the TCP listener queues (one client is served at a time)."""
+TCP_LISTEN_BACKLOG: int = 8
+"""Pending connections the TCP listener queues."""
+
+TCP_MAX_CLIENTS: int = 32
+"""Clients connected at once; one more is accepted and closed at once (and logged)."""
 
 log = logging.getLogger(__name__)
+
+LinkGone = Callable[[Link], None]
 
 
 class TcpClientLink(Link):
     """The link to one connected TCP client."""
 
     def __init__(
-        self, sock: socket.socket, endpoint: TcpEndpoint, on_bytes: BytesSink, options: LinkOptions
+        self,
+        sock: socket.socket,
+        endpoint: TcpEndpoint,
+        peer: str,
+        on_bytes: LinkBytes,
+        options: LinkOptions,
     ) -> None:
-        super().__init__(endpoint.name, on_bytes, options)
+        prefix = "observer" if endpoint.observers_only else endpoint.scheme
+        super().__init__(f"{prefix} client {peer}", lambda data: on_bytes(self, data), options)
+        self.observer_only = endpoint.observers_only
         self._sock = sock
         self._endpoint = endpoint
         sock.setblocking(False)
@@ -62,36 +72,44 @@ class TcpClientLink(Link):
 
 @register("tcp")
 class TcpEndpoint:
-    """A TCP listener; :meth:`send`, :meth:`poll_input` and :meth:`set_faults` act on the current client.
+    """A TCP listener and its connected clients (each a :attr:`client_link`).
 
+    ``on_bytes(link, data)`` gets every client's bytes; ``on_client_gone(link)`` is called when one leaves.
     A subclass that speaks a protocol of its own on the socket (:mod:`emulator.endpoints.rfc2217`) gives
-    its client link class as ``client_link``, its scheme as ``name`` and its host URL in :attr:`url`.
+    its client link class as ``client_link``, its scheme as ``scheme`` and its host URL in :attr:`url`.
     """
 
     client_link: type[TcpClientLink] = TcpClientLink
-    name = "tcp"
+    scheme = "tcp"
 
     def __init__(
-        self, on_bytes: BytesSink, options: LinkOptions, *, port: int, host: str = TCP_DEFAULT_HOST
+        self,
+        on_bytes: LinkBytes,
+        options: LinkOptions,
+        *,
+        port: int,
+        host: str = TCP_DEFAULT_HOST,
+        observers_only: bool = False,
     ) -> None:
+        self.name = "observer endpoint" if observers_only else self.scheme
         self.host = host
         self.port = port
+        self.observers_only = observers_only
         self._on_bytes = on_bytes
         self._options = options
         self._listener: socket.socket | None = None
-        self._client: TcpClientLink | None = None
-        self._refused: set[TcpClientLink] = set()
+        self._clients: list[TcpClientLink] = []
         self._faults = (0, 0, 0)
         self.clients_served = 0
-        self.refused = 0
-        self.on_client_gone: Callable[[], None] | None = None
-        """Called when the served client disconnects (its host no longer holds the bridge)."""
-        self.on_baud_change: Callable[[int], None] | None = None
-        """Called with the bit rate the served client sets (only a scheme that carries it calls it)."""
+        self.turned_away = 0
+        """Connections closed at once because TCP_MAX_CLIENTS were connected."""
+        self.on_client_gone: LinkGone | None = None
+        self.on_baud_change: Callable[[Link, int], None] | None = None
+        """Called with a client's link and the bit rate it set (only a scheme that carries it calls it)."""
 
     @classmethod
     def from_url(
-        cls, url: urllib.parse.SplitResult, on_bytes: BytesSink, options: LinkOptions
+        cls, url: urllib.parse.SplitResult, on_bytes: LinkBytes, options: LinkOptions
     ) -> TcpEndpoint:
         """``tcp://HOST:PORT`` (for a subclass, its own scheme with the same address)."""
         host, port = host_and_port(url, TCP_DEFAULT_HOST)
@@ -108,7 +126,7 @@ class TcpEndpoint:
             listener = socket.create_server((self.host, self.port), backlog=TCP_LISTEN_BACKLOG)
         except OSError as error:
             raise EndpointError(
-                f"{self.name}: cannot listen on {self.host}:{self.port}: {error.strerror or error}"
+                f"{self.scheme}: cannot listen on {self.host}:{self.port}: {error.strerror or error}"
             ) from error
         listener.setblocking(False)
         self.port = listener.getsockname()[1]
@@ -134,52 +152,45 @@ class TcpEndpoint:
         return f"{host}:{self.port}"
 
     @property
-    def pending_bytes(self) -> int:
-        """Bytes queued for the connected client and not yet taken by the kernel (0 with none)."""
-        return 0 if self._client is None else self._client.outbox.pending_bytes
+    def clients(self) -> tuple[TcpClientLink, ...]:
+        """The connected clients' links, in the order they connected."""
+        return tuple(self._clients)
 
     @property
-    def client(self) -> TcpClientLink | None:
-        """The connected client's link, if any."""
-        return self._client
+    def pending_bytes(self) -> int:
+        """Bytes queued for the connected clients and not yet taken by the kernel (0 with none)."""
+        return sum(client.outbox.pending_bytes for client in self._clients)
 
     def close(self) -> None:
-        """Close the client and the listener."""
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        for link in self._refused:
-            link.close()
-        self._refused.clear()
+        """Close every client and the listener."""
+        for client in self._clients:
+            client.close()
+        self._clients.clear()
         if self._listener is not None:
             asyncio.get_running_loop().remove_reader(self._listener.fileno())
             self._listener.close()
             self._listener = None
 
-    def send(self, frames: Sequence[bytes], telemetry: Sequence[bool]) -> int:
-        """Send to the connected client (nowhere if none); returns telemetry frames dropped."""
-        client = self._client
-        return 0 if client is None else client.send(frames, telemetry)
-
     def poll_input(self) -> bool:
-        """Read the client's pending bytes without waiting; True if any were read."""
-        client = self._client
-        return False if client is None else client.poll_input()
+        """Read every client's pending bytes without waiting; True if any were read."""
+        read = False
+        for client in list(self._clients):
+            read = client.poll_input() or read
+        return read
 
     def set_faults(self, drop_ppm: int, ber_ppm: int, latency_us: int) -> None:
         """Link-fault settings for the current and future clients."""
         self._faults = (drop_ppm, ber_ppm, latency_us)
-        if self._client is not None:
-            self._client.set_faults(drop_ppm, ber_ppm, latency_us)
+        for client in self._clients:
+            client.set_faults(drop_ppm, ber_ppm, latency_us)
 
     def client_gone(self, client: TcpClientLink, reason: str) -> None:
-        """Called by the client link when its peer left."""
-        if client is self._client:
-            log.info("%s: client left (%s); waiting for the next one on %s", self.name, reason, self.url)
-            self._client = None
+        """Called by a client link when its peer left."""
+        if client in self._clients:
+            self._clients.remove(client)
+            log.info("%s: %s left (%s)", self.name, client.name, reason)
             if self.on_client_gone is not None:
-                self.on_client_gone()
-        self._refused.discard(client)
+                self.on_client_gone(client)
 
     def _accept(self) -> None:
         assert self._listener is not None
@@ -190,22 +201,14 @@ class TcpEndpoint:
         except OSError as error:
             log.warning("%s: accept failed: %s", self.name, error)
             return
-        if self._client is not None:
-            self.refused += 1
-            log.warning("%s: refusing %s:%s, a client is already connected", self.name, peer[0], peer[1])
-            refusal = OtherHostRefusal()
-            holder: list[TcpClientLink] = []
-
-            def answer(data: bytes) -> None:
-                replies = refusal.replies(data)
-                if replies and holder:
-                    holder[0].send(replies, [False] * len(replies))
-
-            link = self.client_link(sock, self, answer, self._options)
-            holder.append(link)
-            self._refused.add(link)
+        where = f"{peer[0]}:{peer[1]}"
+        if len(self._clients) >= TCP_MAX_CLIENTS:
+            self.turned_away += 1
+            log.warning("%s: turning %s away: %d clients are connected", self.name, where, TCP_MAX_CLIENTS)
+            sock.close()
             return
-        self._client = self.client_link(sock, self, self._on_bytes, self._options)
-        self._client.set_faults(*self._faults)
+        client = self.client_link(sock, self, where, self._on_bytes, self._options)
+        client.set_faults(*self._faults)
+        self._clients.append(client)
         self.clients_served += 1
-        log.info("%s: client %s:%s connected", self.name, peer[0], peer[1])
+        log.info("%s: %s connected to %s", self.name, client.name, self.url)

@@ -1,6 +1,7 @@
 """The bench's ``--port rfc2217://...`` runs a campaign on a lockstep emulator reached over RFC 2217, as a
 Windows lab reaches it through a COM-port redirector: every run completed with every sample of its window,
-no gap, and the emulator reports the campaign's ``--baud`` and pyserial's DTR as it received them."""
+no gap, and the emulator reports the campaign's ``--baud`` and pyserial's DTR as it received them; the
+RFC 2217 URL names that emulator, so a program that only watches it goes to its observer endpoint."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from helpers.processes import ENV, ROOT, bench_argv
 
 from bench.campaign.layout import ResultsDir
 from bench.campaign.loader import load_campaign
+from bench.client.holders import port_key
+from bench.client.observing import observer_target
 from bench.launcher import emulator_argv, emulator_env
 from bench.store import RunStore
 
@@ -31,8 +34,11 @@ def test_a_campaign_runs_over_rfc2217(tmp_path: Path) -> None:
         )  # fmt: skip
     try:
         assert emulator.stdout is not None
-        url = json.loads(emulator.stdout.readline())["rfc2217"]
+        info = json.loads(emulator.stdout.readline())
+        url = info["rfc2217"]
         assert url.startswith("rfc2217://127.0.0.1:")
+        assert port_key(url) == f"emulator {emulator.pid}"  # one port with the emulator's other URLs
+        assert observer_target(url).url == info["observe"]
         command = ["campaign", "run", str(KILLED_CAMPAIGN), "--port", url, "--baud", str(BAUD)]
         command += ["--out", str(out)]
         done = subprocess.run(

@@ -1,6 +1,7 @@
 """The RFC 2217 endpoint against pyserial's own RFC 2217 client: the line's settings answered and reported
 (baud in the BAUD register, DTR/RTS kept and harmless, a break ending a partial frame, 8N1 only), frames
-with 0xFF bytes intact through Telnet's escaping, and a second client answered OTHER_HOST."""
+with 0xFF bytes intact through Telnet's escaping, and a second client beside the one that holds the bridge:
+its reads served, its commands refused OTHER_HOST, its Telnet state and baud rate its own."""
 
 from __future__ import annotations
 
@@ -24,8 +25,8 @@ TICK_REGISTER = by_name("TICK", DeviceKind.BRIDGE).address
 CONFIG = EmulatorConfig(plant="linear", seed=2, speed=None, pty=False, listen=("rfc2217://127.0.0.1:0",))
 
 
-def _line(emu: EmulatorThread) -> Any:
-    return emu.call(lambda e: e.endpoints[0].client.line)
+def _line(emu: EmulatorThread, client: int = 0) -> Any:
+    return emu.call(lambda e: e.endpoints[0].clients[client].line)
 
 
 def _boards(emu: EmulatorThread) -> dict[int, tuple[int, int]]:
@@ -99,11 +100,20 @@ def test_frames_with_0xff_bytes_survive_the_telnet_escaping() -> None:
         assert host.read1(BRIDGE_ADDRESS, "CRC_ERRORS") == 0
 
 
-def test_a_second_client_is_answered_other_host() -> None:
+def test_a_second_client_observes_the_holder_with_a_line_of_its_own() -> None:
     with EmulatorThread(CONFIG) as emu, HostClient(emu.info.endpoints["rfc2217"]) as first:
-        first.identify(BRIDGE_ADDRESS)
+        first.write_ok(BOARD, WATCHDOG_MS=0)  # a command: the first client holds the bridge
+        first.port.baudrate = 57_600
         with HostClient(emu.info.endpoints["rfc2217"]) as second:
-            reply = second.request(ReadRequest(BRIDGE_ADDRESS, second.next_seq(), (TICK_REGISTER,)))
+            second.port.baudrate = 9_600  # answered on its own line; the bridge keeps the holder's rate
+            assert (_line(emu, 0).baudrate, _line(emu, 1).baudrate) == (57_600, 9_600)
+            assert _line(emu, 0) is not _line(emu, 1)
+            assert second.read1(BRIDGE_ADDRESS, "BAUD") == 57_600  # reads are served
+            reply = second.write(BOARD, PWM_OPEN_LOOP=10)
             assert isinstance(reply, ErrorReply) and reply.code == ErrorCode.OTHER_HOST
-        assert emu.call(lambda e: e.endpoints[0].refused) == 1
+            second.port.send_break(0.01)  # a break on the observer's line is its own too
+            _wait_for(lambda: _line(emu, 1).breaks == 1)
+            assert _line(emu, 0).breaks == 0
+        assert emu.call(lambda e: e.arbiter.holder is e.endpoints[0].clients[0])
+        assert first.read1(BOARD, "PWM_OPEN_LOOP") == 0  # nothing of the refused write was applied
         assert first.identify(BRIDGE_ADDRESS).address == BRIDGE_ADDRESS

@@ -41,7 +41,7 @@ TRANSPORT = textwrap.dedent(
 
         @classmethod
         def from_url(cls, url, on_bytes, options):
-            endpoint = cls("unix", on_bytes, options)
+            endpoint = cls("unix", lambda data: on_bytes(endpoint, data), options)
             endpoint.path = url.path
             return endpoint
 
