@@ -4,11 +4,13 @@ Data path: bytes from a link -> the arbiter (:mod:`emulator.endpoints.arbiter`),
 frame to ``Bridge.receive_bytes`` or answers it itself -> replies out at once; every tick the clock polls
 the links (so frames that arrived are processed before the tick), runs ``Bridge.tick`` and sends the tick's
 telemetry to the host that holds the bridge, and each observer's own stream to it. Links never block: a
-full link drops telemetry and the app reports it with ``Bridge.note_telemetry_dropped``.
+full link drops telemetry and the app reports it with ``Bridge.note_telemetry_dropped``. The endpoints are
+opened by URL (:mod:`emulator.endpoints.registry`: ``pty://``, ``tcp://``, ``rfc2217://`` ...), each
+client of a listener one more link to the arbiter.
 
 One host holds the bridge and any number observe (docs/protocol.md, "Ownership"): the link that commands
 first holds it while it keeps speaking (HOST_HOLD_TIMEOUT_MS) and stays connected; the others' reads are
-answered and their commands refused OTHER_HOST. Besides its pty and TCP endpoints the emulator always opens
+answered and their commands refused OTHER_HOST. Besides the endpoints it is given the emulator always opens
 an observer endpoint on the loopback interface (``EndpointInfo.observe``): its clients watch (a telemetry
 stream of their own, reads) and never command, so a monitor can watch boards that a program on the pty
 holds.
@@ -40,7 +42,15 @@ from emulator.config import EmulatorConfig
 from emulator.devicetime import DeviceClock, wait_until
 from emulator.devicetime.runner import Waiter
 from emulator.devicetime.stamps import TickStamps
-from emulator.endpoints import EndpointError, LinkOptions, PtyEndpoint, TcpEndpoint, is_telemetry_frame
+from emulator.endpoints import (
+    Endpoint,
+    EndpointError,
+    Link,
+    LinkOptions,
+    TcpEndpoint,
+    is_telemetry_frame,
+    open_endpoint,
+)
 from emulator.endpoints.arbiter import HostArbiter, LinkOut
 from protocol.constants import FaultBit, Mode, TimeMode
 from protocol.meta import package_version
@@ -55,16 +65,18 @@ OBSERVER_HOST: str = "127.0.0.1"
 
 
 T = TypeVar("T")
-Endpoint = PtyEndpoint | TcpEndpoint
 
 
 @dataclass(frozen=True, slots=True)
 class EndpointInfo:
-    """Where the emulator can be reached, as printed on start (``--json``: :meth:`as_json`)."""
+    """Where the emulator can be reached, as printed on start (``--json``: :meth:`as_json`).
 
-    pty: str | None
+    ``endpoints`` maps each open endpoint's scheme to the URL a host opens (the pty's slave path, the
+    TCP endpoint's ``socket://`` URL, ``rfc2217://...``); ``link`` is the pty's symlink, if any.
+    """
+
+    endpoints: dict[str, str]
     link: str | None
-    tcp: str | None
     boards: tuple[int, ...]
     plant: str
     speed: float | None
@@ -75,18 +87,29 @@ class EndpointInfo:
     version: str = field(default_factory=package_version)
 
     @property
+    def pty(self) -> str | None:
+        """The pty's slave path, if a pty is open."""
+        return self.endpoints.get("pty")
+
+    @property
+    def tcp(self) -> str | None:
+        """The TCP endpoint's ``socket://`` URL, if one listens."""
+        return self.endpoints.get("tcp")
+
+    @property
     def url(self) -> str:
-        """The URL a host should open: the symlink, else the pty, else the TCP URL."""
-        url = self.link or self.pty or self.tcp
-        assert url is not None
-        return url
+        """The URL a host should open: the symlink, else the first endpoint opened."""
+        return self.link or next(iter(self.endpoints.values()))
 
     def as_json(self) -> dict[str, Any]:
-        """The JSON object of ``--json`` (speed "max" for lockstep)."""
+        """The JSON object of ``--json``: one key per scheme (``pty``, ``tcp`` always present), the
+        ``endpoints`` map, the observer endpoint's URL, speed "max" for lockstep."""
         return {
             "pty": self.pty,
             "link": self.link,
             "tcp": self.tcp,
+            **self.endpoints,
+            "endpoints": dict(self.endpoints),
             "observe": self.observe,
             "url": self.url,
             "boards": list(self.boards),
@@ -100,10 +123,9 @@ class EndpointInfo:
     def describe(self) -> str:
         """Human-readable lines for the terminal."""
         lines = []
-        if self.pty is not None:
-            lines.append(f"pty: {self.pty}" + (f" (link {self.link})" if self.link else ""))
-        if self.tcp is not None:
-            lines.append(f"tcp: {self.tcp}")
+        for scheme, url in self.endpoints.items():
+            shown = url + (f" (link {self.link})" if scheme == "pty" and self.link else "")
+            lines.append(f"{scheme}: {shown}")
         if self.observe is not None:
             lines.append(f"observe: {self.observe} (monitor, get and programs that only watch)")
         speed = "max (lockstep)" if self.speed is None else f"{self.speed:g}x"
@@ -113,8 +135,8 @@ class EndpointInfo:
 
 
 def build_bridge_for(config: EmulatorConfig) -> Any:
-    """The bridge, boards and plants the configuration describes (emulator.bus.build_bridge)."""
-    from emulator.bus import build_bridge
+    """The bridge, boards and plants the configuration describes (emulator.assembly.build_bridge)."""
+    from emulator.assembly import build_bridge
 
     return build_bridge(
         config.boards,
@@ -174,19 +196,18 @@ class Emulator:
         """Open the endpoints and start device time; returns where the emulator listens."""
         config = self.config
         options = LinkOptions(seed=config.seed, baud=config.baud, latency_s=config.latency_ms / 1e3)
-        pty: PtyEndpoint | None = None
-        tcp: TcpEndpoint | None = None
+        announced: dict[str, str] = {}
+        link: str | None = None
         try:
-            if config.pty:
-                link = None if config.link is None else str(config.link)
-                pty = PtyEndpoint(lambda data: self._receive(pty, data), options, link)
-                pty.open()
-                self.endpoints.append(pty)
-            if config.tcp_port is not None:
-                tcp = TcpEndpoint(self._receive, options, port=config.tcp_port, host=config.tcp_host)
-                tcp.open()
-                tcp.on_client_gone = self.arbiter.link_gone
-                self.endpoints.append(tcp)
+            for url in config.endpoint_urls:
+                endpoint = open_endpoint(url, self._receive, options)
+                endpoint.on_client_gone = self.arbiter.link_gone
+                endpoint.on_baud_change = self._baud_change
+                endpoint.open()
+                self.endpoints.append(endpoint)
+                announced.setdefault(endpoint.name, endpoint.device)
+                link = link or endpoint.link
+            # the observer endpoint is no URL of the configuration: always there, loopback, observers only
             observe = TcpEndpoint(self._receive, options, port=0, host=OBSERVER_HOST, observers_only=True)
             observe.open()
             observe.on_client_gone = self.arbiter.link_gone
@@ -196,9 +217,8 @@ class Emulator:
             raise
         self._clock_task = asyncio.get_running_loop().create_task(self._run_clock(), name="device-clock")
         self.info = EndpointInfo(
-            pty=None if pty is None else pty.path,
-            link=None if pty is None else pty.link,
-            tcp=None if tcp is None else tcp.url,
+            endpoints=announced,
+            link=link,
             observe=observe.url,
             boards=config.addresses,
             plant=config.plant,
@@ -240,8 +260,7 @@ class Emulator:
 
     @staticmethod
     def _pending_bytes(endpoint: Endpoint) -> int:
-        links = endpoint.clients if isinstance(endpoint, TcpEndpoint) else (endpoint,)
-        return sum(link.outbox.pending_bytes for link in links)
+        return endpoint.pending_bytes
 
     async def _run_clock(self) -> None:
         try:
@@ -262,6 +281,14 @@ class Emulator:
         self.arbiter.receive(link, data)
         self._dispatch()
         self.clock.wake()
+
+    def _baud_change(self, link: Link, baud: int) -> None:
+        """A host set its line's bit rate (RFC 2217): the bridge's BAUD register takes it from a host that
+        may command (it holds the bridge, or nobody does); an observer's rate stays its own line's."""
+        if link.observer_only or self.arbiter.held_by_other(link):
+            log.info("%s set %d baud: its own line only (it does not hold the bridge)", link.name, baud)
+            return
+        self.bridge.set_baud(baud)
 
     def _deliver(self) -> None:
         """After ticks: log fault changes, then send what the ticks produced."""

@@ -7,8 +7,9 @@ Ranges are raw and inclusive. Addresses 0x00..0x05 hold the identity block, the 
 Gain bank defaults are the paper's models (eq 6 position, eq 7 force and compliance) and the PFC-O gains
 designed from them with the paper's parameters (docs/paper.md: companion form of eq 35,
 K_ob = place(A^T, C^T, poles)^T, Kc = (C A^n - psi^n C) / S, Pc = (1 - psi^n) / S,
-S = C (I + ... + A^(n-1)) B), quantised to the bank's scales. ``tests/protocol/test_gain_defaults.py``
-recomputes them with numpy + python-control and fails if this table drifts.
+S = C (I + ... + A^(n-1)) B), quantised to the bank's scales.
+``tests/protocol/test_protocol_gain_defaults.py`` recomputes them with numpy + python-control and fails
+if this table drifts.
 """
 
 from __future__ import annotations
@@ -258,17 +259,6 @@ COMPLIANCE_DEFAULTS: Final[dict[str, tuple[int, ...]]] = {
     **FORCE_DEFAULTS,
     "KOB": (57_637, 33_862, 127),  # poles 0.05, 0.2, 0.01
 }
-BANK_DEFAULTS: Final[dict[str, dict[str, tuple[int, ...]]]] = {
-    "POSITION": POSITION_DEFAULTS,
-    "FORCE": FORCE_DEFAULTS,
-    "COMPLIANCE": COMPLIANCE_DEFAULTS,
-}
-BANK_DESIGN: Final[dict[str, dict[str, object]]] = {
-    "POSITION": {"model": "eq6", "psi": 0.95, "n": 2, "observer_poles": (0.05, 0.04, 0.001)},
-    "FORCE": {"model": "eq7", "psi": 0.92, "n": 2, "observer_poles": (0.05, 0.23, 0.01)},
-    "COMPLIANCE": {"model": "eq7", "psi": 0.92, "n": 2, "observer_poles": (0.05, 0.2, 0.01)},
-}
-"""The paper's design parameters behind each bank's defaults (sections 7.1.1, 7.1.2, 7.2.1)."""
 
 _A = DeviceKind.ACTUATOR
 _MM = POSITION_COUNT_MM

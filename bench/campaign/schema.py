@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.experiments.catalog import KINDS
 from bench.experiments.kind import ExperimentKind
+from bench.experiments.kinds import KINDS
 from bench.experiments.plan import Plan
 
 COLUMNS: tuple[str, ...] = ("simulation", "experiment", "paper_law")
@@ -19,9 +19,6 @@ sees what the offset-free law and the compensation add (docs/paper.md, Offset)."
 
 HARDWARE_COLUMNS: tuple[str, ...] = ("experiment", "paper_law")
 """The columns that run on the hardware at ``--port`` when one is given (else on the built-in emulator)."""
-
-GATED_COLUMNS: tuple[str, ...] = ("simulation", "experiment")
-"""The columns whose figures the fidelity scorecard holds against the paper's."""
 
 EXPERIMENT_KEYS: Mapping[str, str] = {
     "name": "the experiment's name: lower case letters, digits, '_' or '-' (it names the run files)",
@@ -93,7 +90,7 @@ class ExperimentSpec:
 
     @property
     def kind_def(self) -> ExperimentKind:
-        """The kind's definition in :data:`bench.experiments.catalog.KINDS`."""
+        """The kind's definition in :data:`bench.experiments.kinds.KINDS`."""
         return KINDS[self.kind]
 
     def variants(self) -> tuple[tuple[str, Mapping[str, Any]], ...]:

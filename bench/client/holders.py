@@ -73,15 +73,17 @@ def _alive(pid: int) -> bool:
 
 
 def emulator_of(url: str) -> dict[str, Any] | None:
-    """The announcement of the running emulator ``url`` reaches (its pty, link, TCP or observer URL)."""
+    """The announcement of the running emulator ``url`` reaches (its pty, link, TCP or observer URL, or any
+    endpoint of its ``endpoints`` map, such as ``rfc2217://``)."""
     from bench.launcher import running_emulators
 
     wanted = _canonical(url)
     for info in running_emulators():
-        for key in ("pty", "link", "tcp", "observe", "url"):
-            value = info.get(key)
-            if isinstance(value, str) and _canonical(value) == wanted:
-                return info
+        endpoints = info.get("endpoints")
+        known = [info.get(key) for key in ("pty", "link", "tcp", "observe", "url")]
+        known += list(endpoints.values()) if isinstance(endpoints, dict) else []
+        if any(isinstance(value, str) and _canonical(value) == wanted for value in known):
+            return info
     return None
 
 

@@ -45,10 +45,10 @@ from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX, HorizonSearch, searc
 from bench.design.registers import bank_raw_values, design_raw_values
 from bench.design.response import DESIGN_RESPONSE_S, StepResponse, step_response
 from bench.design.statespace import companion_form
-from bench.errors import DeviceError, UsageError
-from bench.experiments.catalog import KINDS
+from bench.errors import BoardNotIdle, UsageError, VerifyFailed
 from bench.experiments.executor import PlanExecutor
 from bench.experiments.hands import EmulatorHands, OperatorHands
+from bench.experiments.kinds import KINDS
 from bench.experiments.params import check_params
 from bench.identify.model_file import ModelFile
 from bench.report.design import DESIGN_JSON, DESIGN_MD, STEP_PNG, design_dict, design_markdown, plot_step
@@ -89,19 +89,6 @@ KEPT_REGISTERS: tuple[str, ...] = (
     "PWM_LIMIT", "SOFT_MIN", "SOFT_MAX", "FORCE_LIMIT", "WATCHDOG_MS",
 )  # fmt: skip
 """What a download must leave as it was (the calibration, the limits): checked by name afterwards."""
-
-
-class BoardNotIdle(UsageError):
-    """The board runs a mode other than idle: gains are only written to an idle board."""
-
-
-class VerifyFailed(DeviceError):
-    """The registers read back differ from what was written."""
-
-    def __init__(self, address: int, mismatches: Mapping[str, tuple[int, int]]) -> None:
-        detail = ", ".join(f"{name} wrote {w} read {r}" for name, (w, r) in mismatches.items())
-        super().__init__(address, -1, "VERIFY_FAILED", None, f"read-back differs: {detail}")
-        self.mismatches = dict(mismatches)
 
 
 @dataclass(frozen=True)

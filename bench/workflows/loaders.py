@@ -23,7 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.identify.data import Gap, IdentData, gaps_from_ticks, gaps_from_times, make_data, split_segments
+from bench.identify.data import (
+    IdentData,
+    IndexGap,
+    gaps_from_ticks,
+    gaps_from_times,
+    make_data,
+    split_segments,
+)
 from bench.identify.errors import DataError
 from bench.store import RunStore
 
@@ -156,7 +163,7 @@ def load_csv(
         time_column = next((name for name in (TICK_COLUMN, TIME_COLUMN) if name in header), None)
     wanted = [input_column, output_column] + ([time_column] if time_column else [])
     cols = read_columns(path, list(dict.fromkeys([*wanted, *(f.column for f in where)])))
-    gaps: list[Gap] = []
+    gaps: list[IndexGap] = []
     if time_column == TICK_COLUMN:
         ticks = cols[TICK_COLUMN]
         if np.any(ticks != np.round(ticks)):
@@ -167,7 +174,7 @@ def load_csv(
     elif time_column is not None:
         gaps = gaps_from_times(cols[time_column], ts_s, time_tolerance)
     u, y = cols[input_column], cols[output_column]
-    bounds: list[Gap] = []
+    bounds: list[IndexGap] = []
     if where:
         keep_mask = np.ones(u.size, dtype=bool)
         for row_filter in where:
@@ -192,14 +199,14 @@ def load_csv(
     return split_segments(data, bounds) if bounds else data
 
 
-def _kept(keep: np.ndarray, gaps: Sequence[Gap]) -> tuple[list[Gap], list[Gap]]:
+def _kept(keep: np.ndarray, gaps: Sequence[IndexGap]) -> tuple[list[IndexGap], list[IndexGap]]:
     """For the rows ``keep`` (indices, ascending): the gaps between two kept neighbours, re-indexed, and the
     cuts where rows were left out (intended boundaries, no lost sample)."""
     cut = np.flatnonzero(np.diff(keep) > 1)
-    bounds = [Gap(before=int(i), missing=0) for i in cut]
+    bounds = [IndexGap(before=int(i), missing=0) for i in cut]
     index = {int(k): j for j, k in enumerate(keep)}
     kept_gaps = [
-        Gap(before=index[g.before], missing=g.missing)
+        IndexGap(before=index[g.before], missing=g.missing)
         for g in gaps
         if g.before in index and g.before + 1 in index
     ]
@@ -282,7 +289,7 @@ def record_from_arrays(
         raise ValueError(f"skip_ticks = {skip_ticks}: 0, or a positive count with a mode")
     where = source or "the record"
     gaps = gaps_from_ticks(ticks, period_ticks)
-    bounds: list[Gap] = []
+    bounds: list[IndexGap] = []
     if mode is not None:
         keep = np.flatnonzero(modes == mode)
         if keep.size == 0:

@@ -1,11 +1,11 @@
 """The TCP endpoint: a listener (127.0.0.1 by default) whose every client is a link of its own.
 
-pyserial reaches it as ``socket://127.0.0.1:PORT``. Port 0 asks the kernel for a free port (read
-:attr:`TcpEndpoint.port` after :meth:`TcpEndpoint.open`). Any number of clients (up to
-:data:`TCP_MAX_CLIENTS`) may be connected at once and come and go; which of them the bridge serves is the
-arbiter's decision (:mod:`emulator.endpoints.arbiter`): the one that commands holds the bridge, the others
-observe (their reads answered, their commands refused OTHER_HOST). An endpoint opened with
-``observers_only`` (the emulator's observer endpoint) has clients that only ever observe.
+Its listen URL is ``tcp://HOST:PORT``; pyserial reaches it as ``socket://127.0.0.1:PORT``. Port 0 asks
+the kernel for a free port (read :attr:`TcpEndpoint.port` after :meth:`TcpEndpoint.open`). Any number of
+clients (up to :data:`TCP_MAX_CLIENTS`) may be connected at once and come and go; which of them the bridge
+serves is the arbiter's decision (:mod:`emulator.endpoints.arbiter`): the one that commands holds the
+bridge, the others observe (their reads answered, their commands refused OTHER_HOST). An endpoint opened
+with ``observers_only`` (the emulator's observer endpoint) has clients that only ever observe.
 """
 
 from __future__ import annotations
@@ -13,10 +13,12 @@ from __future__ import annotations
 import asyncio
 import logging
 import socket
+import urllib.parse
 from collections.abc import Callable
 
 from emulator.endpoints.errors import EndpointError
-from emulator.endpoints.link import READ_CHUNK_BYTES, Link, LinkOptions
+from emulator.endpoints.link import READ_CHUNK_BYTES, Link, LinkBytes, LinkOptions
+from emulator.endpoints.registry import host_and_port, register
 
 TCP_DEFAULT_HOST: str = "127.0.0.1"
 """TCP endpoints bind to the loopback interface unless told otherwise."""
@@ -29,8 +31,7 @@ TCP_MAX_CLIENTS: int = 32
 
 log = logging.getLogger(__name__)
 
-LinkBytes = Callable[["TcpClientLink", bytes], None]
-LinkGone = Callable[["TcpClientLink"], None]
+LinkGone = Callable[[Link], None]
 
 
 class TcpClientLink(Link):
@@ -44,7 +45,7 @@ class TcpClientLink(Link):
         on_bytes: LinkBytes,
         options: LinkOptions,
     ) -> None:
-        prefix = "observer" if endpoint.observers_only else "tcp"
+        prefix = "observer" if endpoint.observers_only else endpoint.scheme
         super().__init__(f"{prefix} client {peer}", lambda data: on_bytes(self, data), options)
         self.observer_only = endpoint.observers_only
         self._sock = sock
@@ -69,11 +70,17 @@ class TcpClientLink(Link):
         self._endpoint.client_gone(self, reason)
 
 
+@register("tcp")
 class TcpEndpoint:
-    """A TCP listener and its connected clients (each a :class:`TcpClientLink`).
+    """A TCP listener and its connected clients (each a :attr:`client_link`).
 
     ``on_bytes(link, data)`` gets every client's bytes; ``on_client_gone(link)`` is called when one leaves.
+    A subclass that speaks a protocol of its own on the socket (:mod:`emulator.endpoints.rfc2217`) gives
+    its client link class as ``client_link``, its scheme as ``scheme`` and its host URL in :attr:`url`.
     """
+
+    client_link: type[TcpClientLink] = TcpClientLink
+    scheme = "tcp"
 
     def __init__(
         self,
@@ -84,7 +91,7 @@ class TcpEndpoint:
         host: str = TCP_DEFAULT_HOST,
         observers_only: bool = False,
     ) -> None:
-        self.name = "observer endpoint" if observers_only else "tcp"
+        self.name = "observer endpoint" if observers_only else self.scheme
         self.host = host
         self.port = port
         self.observers_only = observers_only
@@ -97,6 +104,21 @@ class TcpEndpoint:
         self.turned_away = 0
         """Connections closed at once because TCP_MAX_CLIENTS were connected."""
         self.on_client_gone: LinkGone | None = None
+        self.on_baud_change: Callable[[Link, int], None] | None = None
+        """Called with a client's link and the bit rate it set (only a scheme that carries it calls it)."""
+
+    @classmethod
+    def from_url(
+        cls, url: urllib.parse.SplitResult, on_bytes: LinkBytes, options: LinkOptions
+    ) -> TcpEndpoint:
+        """``tcp://HOST:PORT`` (for a subclass, its own scheme with the same address)."""
+        host, port = host_and_port(url, TCP_DEFAULT_HOST)
+        return cls(on_bytes, options, port=port, host=host)
+
+    @classmethod
+    def check_url(cls, url: urllib.parse.SplitResult) -> None:
+        """A port must be given (0 = any free port)."""
+        host_and_port(url, TCP_DEFAULT_HOST)
 
     def open(self) -> None:
         """Bind and listen; raises :class:`EndpointError` naming the address if that fails."""
@@ -104,7 +126,7 @@ class TcpEndpoint:
             listener = socket.create_server((self.host, self.port), backlog=TCP_LISTEN_BACKLOG)
         except OSError as error:
             raise EndpointError(
-                f"tcp: cannot listen on {self.host}:{self.port}: {error.strerror or error}"
+                f"{self.scheme}: cannot listen on {self.host}:{self.port}: {error.strerror or error}"
             ) from error
         listener.setblocking(False)
         self.port = listener.getsockname()[1]
@@ -114,13 +136,30 @@ class TcpEndpoint:
     @property
     def url(self) -> str:
         """The pyserial URL of this endpoint."""
+        return f"socket://{self.address}"
+
+    @property
+    def device(self) -> str:
+        """What ``--json`` announces under the scheme's name: the URL."""
+        return self.url
+
+    link = None  # a network endpoint publishes no symlink
+
+    @property
+    def address(self) -> str:
+        """``host:port`` as a URL writes it (an IPv6 host in brackets)."""
         host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"socket://{host}:{self.port}"
+        return f"{host}:{self.port}"
 
     @property
     def clients(self) -> tuple[TcpClientLink, ...]:
         """The connected clients' links, in the order they connected."""
         return tuple(self._clients)
+
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes queued for the connected clients and not yet taken by the kernel (0 with none)."""
+        return sum(client.outbox.pending_bytes for client in self._clients)
 
     def close(self) -> None:
         """Close every client and the listener."""
@@ -149,7 +188,7 @@ class TcpEndpoint:
         """Called by a client link when its peer left."""
         if client in self._clients:
             self._clients.remove(client)
-            log.info("tcp: %s left (%s)", client.name, reason)
+            log.info("%s: %s left (%s)", self.name, client.name, reason)
             if self.on_client_gone is not None:
                 self.on_client_gone(client)
 
@@ -160,16 +199,16 @@ class TcpEndpoint:
         except (BlockingIOError, InterruptedError):
             return
         except OSError as error:
-            log.warning("tcp: accept failed: %s", error)
+            log.warning("%s: accept failed: %s", self.name, error)
             return
         where = f"{peer[0]}:{peer[1]}"
         if len(self._clients) >= TCP_MAX_CLIENTS:
             self.turned_away += 1
-            log.warning("tcp: turning %s away: %d clients are connected", where, TCP_MAX_CLIENTS)
+            log.warning("%s: turning %s away: %d clients are connected", self.name, where, TCP_MAX_CLIENTS)
             sock.close()
             return
-        client = TcpClientLink(sock, self, where, self._on_bytes, self._options)
+        client = self.client_link(sock, self, where, self._on_bytes, self._options)
         client.set_faults(*self._faults)
         self._clients.append(client)
         self.clients_served += 1
-        log.info("tcp: %s connected to %s", client.name, self.url)
+        log.info("%s: %s connected to %s", self.name, client.name, self.url)
