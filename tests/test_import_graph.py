@@ -20,6 +20,18 @@ PACKAGES = ("protocol", "emulator", "bench")
 
 LAUNCHER_REACHES = {"emulator", "emulator.cli", "emulator.config"}
 """What ``bench/launcher.py`` may import of the emulator: its public entry points, to start it."""
+FIT_REACHES = {"emulator", "emulator.replay"}
+"""What the plant fit (``bench/fit``, its command) may import of the emulator: the public API and the replay
+API it evaluates candidate plants on (docs/architecture.md)."""
+
+
+def emulator_reaches(source: str) -> set[str]:
+    """The emulator modules a bench module may import."""
+    if source == "bench.launcher":
+        return LAUNCHER_REACHES
+    if source == "bench.cli.fit_cmd" or source.startswith("bench.fit"):
+        return FIT_REACHES
+    return set()
 
 
 @dataclass(frozen=True)
@@ -163,14 +175,13 @@ def test_no_arrow_runs_back_up(low: str, high: str) -> None:
     assert back == []
 
 
-def test_the_bench_reaches_the_emulator_only_through_the_launcher() -> None:
+def test_the_bench_reaches_the_emulator_only_through_the_launcher_and_the_fit() -> None:
     reached = {
         (a.source, a.target)
         for a in ARROWS
         if a.source.startswith("bench") and a.target.startswith("emulator")
     }
-    assert {source for source, _ in reached} <= {"bench.launcher"}, reached
-    assert {target for _, target in reached} <= LAUNCHER_REACHES, reached
+    assert [(source, target) for source, target in reached if target not in emulator_reaches(source)] == []
 
 
 def test_the_report_never_imports_the_experiments() -> None:

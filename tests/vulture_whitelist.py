@@ -33,6 +33,21 @@ _.reset_output_buffer  # unused method (emulator/endpoints/rfc2217.py:136): pyse
 __getattr__  # unused function (protocol/__init__.py:66): a module's lazy attribute hook (PEP 562), called by Python
 __dir__  # unused function (protocol/__init__.py:75): a module's lazy attribute hook (PEP 562), called by Python
 
+_.opening_delay_1_s  # unused variable (emulator/plant/physical_params.py:150): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.opening_delay_2_s  # unused variable (emulator/plant/physical_params.py:154): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.closing_delay_1_s  # unused variable (emulator/plant/physical_params.py:160): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.closing_delay_2_s  # unused variable (emulator/plant/physical_params.py:163): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.c_supply_1_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:169): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.c_exhaust_1_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:173): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.c_supply_2_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:176): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.c_exhaust_2_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:179): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.line_conductance_1_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:233): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.line_conductance_2_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:235): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.line_volume_1_cm3  # unused variable (emulator/plant/physical_params.py:237): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.line_volume_2_cm3  # unused variable (emulator/plant/physical_params.py:239): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.port_conductance_1_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:241): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+_.port_conductance_2_dm3_s_bar  # unused variable (emulator/plant/physical_params.py:243): a per-chamber field, set by name from a plant parameter file (the table in physical_params.py)
+
 # --- reported, not yet reviewed (to be removed or explained by the file's owner) -----------------------
 DOC_PAGE  # unused variable (bench/campaign/kinds_reference.py:21)
 _.sync_write_raw  # unused method (bench/client/board_client.py:430)
@@ -96,3 +111,11 @@ _.observer_telemetry_dropped  # unused attribute (emulator/endpoints/arbiter.py:
 _.observers  # unused property (emulator/endpoints/arbiter.py:123)
 _.turned_away  # unused attribute (emulator/endpoints/tcp.py:104)
 default_boards  # unused function (bench/dashboard/embedded.py:317)
+finite_or_nan  # unused function (bench/fit/sensitivity.py:127)
+_.n_states  # unused property (emulator/plant/ode.py:65)
+_._max_step  # unused attribute (emulator/plant/physical.py:224)
+_.valve_lifts  # unused property (emulator/plant/physical.py:514)
+_.opening_threshold_pwm  # unused method (emulator/plant/physical_params.py:216)
+phase_s  # unused variable (emulator/plant/valves.py:94)
+latched_s  # unused variable (emulator/plant/valves.py:95)
+_.advance  # unused method (emulator/replay.py:123)

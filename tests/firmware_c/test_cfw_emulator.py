@@ -99,10 +99,12 @@ MEASURED = {
 
 
 def _configuration(state: dict[str, Any]) -> dict[str, Any]:
-    """``info``'s answer without the port (two ptys) and the measurements (MEASURED)."""
+    """``info``'s answer without the ports (two ptys, two observer endpoints: ``info`` reads as an observer)
+    and the measurements (MEASURED)."""
     boards = [{k: v for k, v in b.items() if k not in MEASURED["boards"]} for b in state["boards"]]
     bridge = {k: v for k, v in state["bridge"].items() if k not in MEASURED["bridge"]}
-    return {**{k: v for k, v in state.items() if k != "port"}, "boards": boards, "bridge": bridge}
+    ports = ("port", "observed_at")
+    return {**{k: v for k, v in state.items() if k not in ports}, "boards": boards, "bridge": bridge}
 
 
 def test_the_firmware_comes_from_the_flag_the_file_or_the_environment(
