@@ -26,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from emulator.bus.builder import plant_register_defaults
+from emulator.assembly import plant_register_defaults
 from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
