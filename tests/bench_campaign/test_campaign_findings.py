@@ -6,6 +6,7 @@ files refused with the file, the key and the reason, and a lossy link named as s
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import re
 import subprocess
@@ -17,6 +18,7 @@ import pytest
 from helpers.processes import ENV, ROOT, bench_argv, emulator_process
 
 from bench.client import BoardClient
+from bench.errors import NoAnswer
 from bench.experiments.kinds import KINDS
 from bench.store import RunStore
 
@@ -241,7 +243,10 @@ def test_a_lossy_link_is_named_a_link_losing_frames(tmp_path: Path) -> None:
 
         async def lossy() -> None:  # one byte in ten lost, both ways (the emulator's link faults)
             async with await BoardClient.connect(url) as client:
-                await client.set_link_faults(drop_ppm=100_000)
+                # the faults apply from this write on, to its reply too: a reply lost on every retry
+                # (about one time in six at 8 attempts) still leaves the link lossy, as wanted
+                with contextlib.suppress(NoAnswer):
+                    await client.set_link_faults(drop_ppm=100_000)
 
         asyncio.run(lossy())
         done = bench("campaign", "run", str(campaign), "--port", url, "--out", str(tmp_path / "out"))

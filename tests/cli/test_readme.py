@@ -68,6 +68,14 @@ SKIPPED: dict[str, str] = {
     "installed); it measures for minutes, and benchmarks are run on their own, not by the suite",
     "python3 scripts/firmware_campaign.py": "runs the whole paper campaign on three firmwares from the "
     "source checkout (about 8 minutes on two cores): a measurement script, run on its own like benchmarks",
+    "pneumo-bench campaign run paper --firmware python --out results/paper-python": "the first of the "
+    "equivalence measurement's two whole paper campaigns (docs/firmware.md), which firmware_campaign.py "
+    "runs and compares; the suite compares the firmwares' campaigns in tests/firmware_c and "
+    "tests/firmware_avr",
+    "pneumo-bench campaign run paper --firmware c --out results/paper-c": "the second campaign of that "
+    "measurement (see the line above)",
+    "python3 scripts/compare_firmware.py results/paper-python results/paper-c": "compares the two campaigns "
+    "above with a script of the source checkout (scripts/ is not installed)",
 }
 """Docs commands that are not run here, and why."""
 
@@ -93,7 +101,7 @@ SWEEP_PART = (
 )
 PARTIAL: dict[str, tuple[str, str]] = {
     "pneumo-bench campaign run paper --dashboard": ("page", PAPER_ONCE),
-    "pneumo-bench campaign run paper --dashboard 127.0.0.1:0": ("page", PAPER_ONCE),
+    "pneumo-bench campaign run paper --dashboard 127.0.0.1:8051 --dashboard-linger 0": ("page", PAPER_ONCE),
     "pneumo-bench campaign run paper --mqtt mqtt://127.0.0.1:1883": ("mqtt-experiment", PAPER_ONCE),
     "pneumo-bench campaign run paper --firmware c": ("campaign-runs", PAPER_ONCE),
     "pneumo-bench campaign run paper --firmware avr": ("campaign-run", PAPER_ONCE),

@@ -200,10 +200,13 @@ def test_a_paused_tile_s_cursor_reads_the_samples_the_run_database_holds(page: A
     page.wait_for_function("dashboard.tile('0x10').exact > 200", timeout=10_000)
     page.wait_for_timeout(300)
     box = tile.locator(".chart .u-over").bounding_box()
-    readings = []
+    readings: list[Any] = []
     for fraction in (0.3, 0.55, 0.8):
         page.mouse.move(box["x"] + fraction * box["width"], box["y"] + box["height"] / 2)
-        page.wait_for_timeout(150)
+        before = readings[-1]["cursor"]["tick"] if readings else None  # a loaded page redraws late
+        page.wait_for_function(
+            "t => { const c = dashboard.tile('0x10').cursor; return c && c.tick !== t; }", arg=before
+        )
         readings.append(page.evaluate("dashboard.tile('0x10')"))
     conn = sqlite3.connect(f"file:{bench.db}?mode=ro", uri=True)
     try:

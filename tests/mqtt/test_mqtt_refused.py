@@ -7,13 +7,10 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import pytest
+from helpers.broker import Broker
 from helpers.processes import ENV
-
-if TYPE_CHECKING:  # the fixture's type only: a module named conftest is one of several at run time
-    from conftest import Broker
 
 
 @pytest.fixture

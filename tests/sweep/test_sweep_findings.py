@@ -91,10 +91,21 @@ def test_the_robustness_sweep_runs_every_task_on_a_budget(robustness_run: tuple)
     spec = load_sweep(ROOT / "bench" / "campaigns" / "sweeps" / "robustness.toml", max_tasks=BUDGET)
     assert summary["tasks"] == BUDGET and [r["index"] for r in rows] == list(spec.indices)
     assert summary["statuses"] == {"completed": BUDGET, "failed": 0, "timeout": 0}
-    for row in rows:  # every run of every task completed, nothing latched, nothing retried
+    latched = 0
+    for row in rows:  # every run of every task completed, nothing retried
         assert row["runs_completed"] == row["runs"] == 2 and row["attempts"] == 1, row
-        assert row["faults"] == "" and row["metric.force_step.fault_bits"] == 0.0, row
+        # no SENSOR fault (the calibration's, fixed) and none in the force loop; a position step that
+        # overshoots out of the soft stroke on a sampled plant latches SOFT_LIMIT, as the board must: a
+        # finding of that plant, counted in the report's outcomes
+        assert row["faults"] in ("", "position_step: SOFT_LIMIT"), row
+        assert row["metric.force_step.fault_bits"] == 0.0, row
+        latched += row["faults"] != ""
     assert_report(out, summary, done)
+    outcomes = (out / "report.md").read_text().split("## Outcomes", 1)[1].split("\n## ", 1)[0]
+    if latched:
+        assert re.search(rf"\| a fault latched \| {latched} \|", outcomes), outcomes
+    else:
+        assert "a fault latched" not in outcomes, outcomes
 
 
 @pytest.fixture(scope="module")
