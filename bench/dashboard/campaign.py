@@ -94,6 +94,7 @@ def plan_steps(run: RunSpec) -> list[dict[str, Any]]:
 
 def summarise_run(db: Path) -> dict[str, Any]:
     """A finished run's report line, verdict and key figures, read back from its database."""
+    from bench.experiments.kinds import KINDS
     from bench.report.analysis import describe_run, run_summary
     from bench.report.kinds import ReportContext
     from bench.report.runs import read_runs
@@ -104,8 +105,8 @@ def summarise_run(db: Path) -> dict[str, Any]:
     if not runs:
         return {"summary": "no run recorded", "verdict": "empty", "figures": {}}
     run = runs[0]
-    summary = run_summary(run, ReportContext())
-    line = describe_run(run, summary)
+    summary = run_summary(run, ReportContext(kinds=KINDS))  # the report is handed the kinds it reports
+    line = describe_run(run, summary, KINDS)
     steps = summary.get("steps") or [summary.get("position_step") or {}]
     first = steps[0] if steps else {}
     figures = {name: first.get(name) for name in FIGURES if name in first}
