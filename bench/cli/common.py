@@ -18,7 +18,7 @@ import math
 import os
 import signal
 import sys
-from collections.abc import AsyncIterator, Coroutine, Iterator, Mapping
+from collections.abc import AsyncIterator, Callable, Coroutine, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -259,6 +259,22 @@ async def connected(
             yield session.client, handle
     finally:
         await handle.stop()
+
+
+def guarded(action: Callable[[], int], resume_hint: str) -> int:
+    """Run ``action``, mapping the bench's errors to exit codes (2 usage, 1 device or cluster) and Ctrl-C
+    to 130 with ``resume_hint`` (what is kept and how to continue)."""
+    try:
+        return action()
+    except UsageError as exc:
+        fail(str(exc))
+        return EXIT_USAGE
+    except BenchError as exc:
+        fail(str(exc))
+        return EXIT_DEVICE_ERROR
+    except KeyboardInterrupt:
+        fail(f"interrupted; {resume_hint}")
+        return EXIT_INTERRUPTED
 
 
 def fail(message: str) -> None:

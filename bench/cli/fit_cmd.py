@@ -24,9 +24,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json
-from bench.errors import BenchError, UsageError
-from protocol.meta import EXIT_INTERRUPTED
+from bench.cli.common import EXIT_OK, EXIT_USAGE, guarded, print_json
+from bench.errors import UsageError
 
 NAME = "fit-plant"
 HELP = "fit the physical plant's parameters to the paper's figures or to recorded runs"
@@ -244,17 +243,7 @@ def _finish(result: Any, args: argparse.Namespace) -> int:
 
 
 def _guarded(action: Any) -> int:
-    try:
-        return action()
-    except UsageError as exc:
-        fail(str(exc))
-        return EXIT_USAGE
-    except BenchError as exc:
-        fail(str(exc))
-        return EXIT_DEVICE_ERROR
-    except KeyboardInterrupt:
-        fail("interrupted; the evaluations done are kept: 'pneumo-bench fit-plant resume DIR' continues")
-        return EXIT_INTERRUPTED
+    return guarded(action, "the evaluations done are kept: 'pneumo-bench fit-plant resume DIR' continues")
 
 
 def _paper(args: argparse.Namespace) -> int:

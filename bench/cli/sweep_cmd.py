@@ -24,9 +24,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json
-from bench.errors import BenchError, UsageError
-from protocol.meta import EXIT_INTERRUPTED
+from bench.cli.common import EXIT_OK, EXIT_USAGE, guarded, print_json
+from bench.errors import UsageError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -111,18 +110,7 @@ def _executor_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _guarded(action: Callable[[], int]) -> int:
-    """Map the bench's errors to exit codes (2 usage, 1 device or cluster), Ctrl-C to 130."""
-    try:
-        return action()
-    except UsageError as exc:
-        fail(str(exc))
-        return EXIT_USAGE
-    except BenchError as exc:
-        fail(str(exc))
-        return EXIT_DEVICE_ERROR
-    except KeyboardInterrupt:
-        fail("interrupted; the rows recorded are kept: 'pneumo-bench sweep resume DIR' continues")
-        return EXIT_INTERRUPTED
+    return guarded(action, "the rows recorded are kept: 'pneumo-bench sweep resume DIR' continues")
 
 
 def _require(args: argparse.Namespace) -> None:
