@@ -17,6 +17,8 @@ from typing import Any
 import pytest
 from helpers.processes import ENV, ROOT, bench_argv, emulator_process
 
+from bench.campaign.layout import ResultsDir
+from bench.campaign.loader import load_campaign
 from bench.client import BoardClient
 from bench.errors import NoAnswer
 from bench.experiments.kinds import KINDS
@@ -255,4 +257,9 @@ def test_a_lossy_link_is_named_a_link_losing_frames(tmp_path: Path) -> None:
     assert "the link is losing frames" in error and "is this a pneumo-hil board" not in error, error
     damaged = int(re.search(r"(\d+) frames received damaged", error).group(1))
     assert damaged > 0
-    assert not (tmp_path / "out").exists()
+    # the link may let the first requests through by chance (at one byte in ten, a request and its reply
+    # get through about one attempt in twenty-five) and fail later, after the valve calibration made the
+    # folder: then it is kept (nothing logged is lost), and nothing in it claims a completed run
+    out = tmp_path / "out"
+    if out.exists():
+        assert not any(ResultsDir(out).completed(run) for run in load_campaign(campaign).runs())

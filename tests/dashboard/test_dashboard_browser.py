@@ -194,20 +194,22 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
     assert set(page.evaluate(unused.format("0x10"))) == {"target", "x_d", "force_sp", "r_F"}  # excitation
 
 
-@pytest.mark.xfail(
-    reason="a regression of the merges into main after the dashboard branch (where it passed): the paused "
-    "tile's cursor reads one sample wherever the mouse is; to be fixed first, not hidden (closing note)",
-    strict=False,
-)
 def test_a_paused_tile_s_cursor_reads_the_samples_the_run_database_holds(page: Any, bench: Bench) -> None:
     tile = page.locator('.tile[data-key="0x10"]')
     tile.locator(".pause").click()
     page.wait_for_function("dashboard.tile('0x10').exact > 200", timeout=10_000)
     page.wait_for_timeout(300)
     box = tile.locator(".chart .u-over").bounding_box()
+    # the points under the mouse lie within the samples drawn: while the device clock is short of the
+    # window (30 s), the samples fill only its left part and the cursor right of them reads the last one
+    xs = page.evaluate(
+        """fractions => { const p = dashboard.tileObject('0x10').plot, x = p.data[0].filter(Number.isFinite);
+        return fractions.map(f => p.valToPos(x[0] + f * (x[x.length - 1] - x[0]), 'x')); }""",
+        [0.3, 0.55, 0.8],
+    )
     readings: list[Any] = []
-    for fraction in (0.3, 0.55, 0.8):
-        page.mouse.move(box["x"] + fraction * box["width"], box["y"] + box["height"] / 2)
+    for x in xs:
+        page.mouse.move(box["x"] + x, box["y"] + box["height"] / 2)
         before = readings[-1]["cursor"]["tick"] if readings else None  # a loaded page redraws late
         page.wait_for_function(
             "t => { const c = dashboard.tile('0x10').cursor; return c && c.tick !== t; }", arg=before
