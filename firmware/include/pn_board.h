@@ -17,8 +17,13 @@
  *
  * Writes are atomic: every pair is checked (table: access, range, repeats, idle-only; board rules: soft
  * limits, square wave, knee, faults, PRBS seed) before anything is stored. Settings are decoded from the
- * registers on each accepted write, never per tick. NV_COMMAND leaves a request for the target to carry
- * out on its non-volatile memory (pn_nvstore.h). */
+ * registers on each accepted write, never per tick, except the gain banks: only the bank of the mode that
+ * runs is decoded, into the one controller, by the tick that first needs it (a closed-loop mode's entry,
+ * or its first tick after the bank or CONTROL_LAW changed). A write of CONTROL_LAW thus decodes nothing
+ * (every bank again would outlast a control period on an ATmega328P: docs/firmware.md, "Target builds
+ * and budgets"), and the law takes effect at that tick as it would have anyway: the decoded gains are read
+ * by the tick alone. NV_COMMAND leaves a request for the target to carry out on its non-volatile memory
+ * (pn_nvstore.h). */
 #ifndef PN_BOARD_H
 #define PN_BOARD_H
 
@@ -86,9 +91,7 @@ typedef struct {
 } pn_board_identity_t;
 
 typedef struct {
-    pn_pfc_t pos;
-    pn_pfc_t force;
-    pn_pfc_t comp;
+    pn_pfc_t ctrl;            /* the PFC-O of the closed-loop mode that runs, on its bank */
     pn_compliance_t compliance;
     int64_t compliance_r7;    /* the last force reference of compliance mode, 10^-7 N */
     pn_q_t dither_residual;
@@ -131,6 +134,7 @@ typedef struct {
     uint8_t stalled;
     uint8_t soft_inside;      /* position mode, and the rod inside the soft stroke since its entry */
     uint8_t nv_request;       /* NV_COMMAND not yet carried out by the target (pn_nvstore.h) */
+    uint8_t ctrl_bank;        /* the bank decoded into ctrl (1 position, 2 force, 4 compliance), 0: none */
 } pn_board_t;
 
 /* A board at I2C `address` with every register at its default. */
@@ -143,8 +147,8 @@ void pn_board_reset(pn_board_t *b, const pn_board_identity_t *identity);
  * defaults: the caller sets the build's again, then loads the non-volatile store (pn_nvstore.h). */
 uint8_t pn_board_set_default(pn_board_t *b, uint8_t reg, uint32_t raw);
 /* Decode the settings again after the core changed registers itself (a store loaded): all, or the
- * settings and the gain banks of the mask (1 position, 2 force, 4 compliance; a bank whose law changed is
- * decoded whatever the mask says). */
+ * settings and the gain banks of the mask (1 position, 2 force, 4 compliance; a change of the law counts
+ * for every bank). A bank is decoded by the next tick that runs its mode. */
 void pn_board_reload(pn_board_t *b);
 void pn_board_reload_banks(pn_board_t *b, uint8_t banks);
 

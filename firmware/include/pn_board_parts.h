@@ -58,8 +58,12 @@ int16_t pn_clamp_i16(int32_t v);
 /* ---- settings.py (pn_settings.c): decoded on each accepted write, never per tick --------------------- */
 
 void pn_decode_settings(pn_board_t *b);
-/* The gain banks of the mask (1 position, 2 force, 4 compliance), and any whose law changed. */
-void pn_decode_banks(pn_board_t *b, uint8_t touched);
+/* The gain banks of the mask (1 position, 2 force, 4 compliance) were stored, or CONTROL_LAW: the decoded
+ * controller is dropped when its bank or its law changed. */
+void pn_banks_changed(pn_board_t *b, uint8_t touched);
+/* The controller of a closed-loop mode, its bank decoded first unless it already is (its states are the
+ * mode's only while the mode runs: every entry resets them). */
+pn_pfc_t *pn_mode_controller(pn_board_t *b, uint8_t mode);
 
 /* ---- modes.py (pn_modes.c) -------------------------------------------------------------------------- */
 

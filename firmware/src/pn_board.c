@@ -60,8 +60,7 @@ void pn_board_init(pn_board_t *b, uint8_t address, const pn_board_identity_t *id
     b->mode = IDLE;
     b->generator = 0;
     pn_decode_settings(b);
-    b->pos.offset_free = b->force.offset_free = b->comp.offset_free = 0xFFu; /* force a first configure */
-    pn_decode_banks(b, 7u);
+    b->ctrl_bank = 0; /* no bank decoded: the first closed-loop tick decodes its own */
 }
 
 void pn_board_reset(pn_board_t *b, const pn_board_identity_t *identity)
@@ -102,7 +101,7 @@ void pn_board_reload(pn_board_t *b)
 void pn_board_reload_banks(pn_board_t *b, uint8_t banks)
 {
     pn_decode_settings(b);
-    pn_decode_banks(b, banks);
+    pn_banks_changed(b, banks);
 }
 
 /* ---- host requests ---------------------------------------------------------------------------------- */
@@ -143,7 +142,7 @@ uint8_t pn_board_write(pn_board_t *b, const pn_regval_t *pairs, uint8_t n, uint8
     }
     pn_decode_settings(b);
     if (touched || law_written) {
-        pn_decode_banks(b, touched);
+        pn_banks_changed(b, touched);
     }
     if (watchdog_written) {
         b->wd_count = 0;

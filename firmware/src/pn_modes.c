@@ -47,11 +47,11 @@ static void enter_mode(pn_board_t *b, int32_t counts, int16_t adc)
     b->sat_high = b->sat_low = 0;
     b->dither_residual = 0;
     if (mode == POSITION) {
-        pn_pfc_reset(&b->pos, counts, 100, u_num, u_den);
+        pn_pfc_reset(pn_mode_controller(b, mode), counts, 100, u_num, u_den);
     } else if (mode == FORCE) {
-        pn_pfc_reset(&b->force, pn_force_e4(adc), FORCE_DEN, u_num, u_den);
+        pn_pfc_reset(pn_mode_controller(b, mode), pn_force_e4(adc), FORCE_DEN, u_num, u_den);
     } else if (mode == COMPLIANCE) {
-        pn_pfc_reset(&b->comp, pn_force_e4(adc), FORCE_DEN, u_num, u_den);
+        pn_pfc_reset(pn_mode_controller(b, mode), pn_force_e4(adc), FORCE_DEN, u_num, u_den);
         pn_compliance_reset(&b->compliance, target_counts(b) - counts, adc);
     } else if (mode == EXCITATION) {
         if (pn_act_raw(b, PN_ACT_I_EXC_KIND) == PNEUMO_EXC_PRBS) {
@@ -107,29 +107,27 @@ typedef struct {
 static pn_pfc_t *loop_command(pn_board_t *b, uint8_t mode, int32_t counts, int16_t adc, pn_q_t *measured,
                               int32_t *limit, pn_q_t *command, pn_tick_out_t *out)
 {
-    pn_pfc_t *ctrl;
+    pn_pfc_t *ctrl = pn_mode_controller(b, mode);
     pn_q_t reference;
     if (mode == POSITION) {
         int32_t target = target_counts(b);
         *measured = pn_q_int(counts);
         *limit = b->position_u_limit;
         out->setpoint_report = target;
-        *command = pn_pfc_output(&b->pos, pn_q_int(target), *measured);
+        *command = pn_pfc_output(ctrl, pn_q_int(target), *measured);
         if (b->deadband > 0u && target - counts <= (int32_t)b->deadband && target - counts >= -(int32_t)b->deadband) {
             *command = 0;
         }
-        return &b->pos;
+        return ctrl;
     }
     *measured = pn_q_int(pn_force_e4(adc));
     *limit = b->u_limit;
     if (mode == FORCE) {
-        ctrl = &b->force;
         reference = pn_q_int((int32_t)b->force_setpoint * (FORCE_DEN / 100));
         out->setpoint_report = b->force_setpoint;
     } else {
         int64_t r7 = pn_compliance_reference(&b->compliance, target_counts(b) - counts, b->sat_high, b->sat_low);
         int64_t mag = r7 < 0 ? -r7 : r7;
-        ctrl = &b->comp;
         reference = pn_q_ratio(r7, N7_PER_FORCE_E4);
         /* the report in 0.01 N, halves away from zero */
         out->setpoint_report = (int32_t)((mag + N7_PER_CENTINEWTON / 2) / N7_PER_CENTINEWTON);

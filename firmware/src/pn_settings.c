@@ -1,5 +1,6 @@
 /* pn_settings.c: the registers decoded at write time, never per tick (emulator/firmware/settings.py):
- * limits, compensation, compliance bounds, the watchdog and the three gain banks. */
+ * limits, compensation, compliance bounds, the watchdog; and the gain bank of the mode that runs, decoded
+ * by the tick that first needs it (pn_board.h says why). */
 #include "pn_board_parts.h"
 
 /* A bank's model maps PWM to its output in mm (position) or N (force); the tick measures in encoder
@@ -54,16 +55,30 @@ void pn_decode_settings(pn_board_t *b)
     b->wd_timeout = pn_watchdog_ticks((uint16_t)pn_act_raw(b, PN_ACT_I_WATCHDOG_MS));
 }
 
-void pn_decode_banks(pn_board_t *b, uint8_t touched)
+static uint8_t law_offset_free(const pn_board_t *b)
 {
-    uint8_t offset_free = (uint8_t)(pn_act_raw(b, PN_ACT_I_CONTROL_LAW) == PNEUMO_LAW_OFFSET_FREE);
-    if ((touched & 1u) || b->pos.offset_free != offset_free) {
-        pfc_configure(&b->pos, b, PN_ACT_I_POSITION_A1, offset_free, COUNT_DECIMALS);
+    return (uint8_t)(pn_act_raw(b, PN_ACT_I_CONTROL_LAW) == PNEUMO_LAW_OFFSET_FREE);
+}
+
+void pn_banks_changed(pn_board_t *b, uint8_t touched)
+{
+    if ((touched & b->ctrl_bank) || b->ctrl.offset_free != law_offset_free(b)) {
+        b->ctrl_bank = 0;
     }
-    if ((touched & 2u) || b->force.offset_free != offset_free) {
-        pfc_configure(&b->force, b, PN_ACT_I_FORCE_A1, offset_free, PN_FORCE_ADC_DECIMALS);
+}
+
+pn_pfc_t *pn_mode_controller(pn_board_t *b, uint8_t mode)
+{
+    uint8_t bank = mode == POSITION ? 1u : mode == FORCE ? 2u : 4u;
+    if (b->ctrl_bank != bank) {
+        uint8_t offset_free = law_offset_free(b);
+        if (bank == 1u) {
+            pfc_configure(&b->ctrl, b, PN_ACT_I_POSITION_A1, offset_free, COUNT_DECIMALS);
+        } else {
+            pfc_configure(&b->ctrl, b, bank == 2u ? PN_ACT_I_FORCE_A1 : PN_ACT_I_COMPLIANCE_A1, offset_free,
+                          PN_FORCE_ADC_DECIMALS);
+        }
+        b->ctrl_bank = bank;
     }
-    if ((touched & 4u) || b->comp.offset_free != offset_free) {
-        pfc_configure(&b->comp, b, PN_ACT_I_COMPLIANCE_A1, offset_free, PN_FORCE_ADC_DECIMALS);
-    }
+    return &b->ctrl;
 }
