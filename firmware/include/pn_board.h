@@ -49,11 +49,13 @@ typedef struct {
 
 /* Eq (41)-(42) with anti-windup (compliance.py), exactly, in integers of 10^-7 N: with the register scales
  * (ks 0.001 N/mm, kI 0.001 N/(mm s), Ts 0.01 s, 0.01 mm counts, eq (40) to 10^-4 N) every term of the law
- * is a whole number of 10^-7 N, so nothing is rounded until the force reference meets the PFC. */
+ * is a whole number of 10^-7 N, so nothing is rounded until the force reference meets the PFC. The terms
+ * are formed in 64 bits; what is kept fits 32: the bounds (at most 150 N, 1.5 x 10^9), the integrator and
+ * the reference, clamped to them (pn_board_parts.h checks it). */
 typedef struct {
-    int64_t integral; /* 10^-7 N */
-    int64_t i_limit;
-    int64_t r_limit;
+    int32_t integral; /* 10^-7 N, |integral| <= a bound the limit had */
+    int32_t i_limit;
+    int32_t r_limit;
     int32_t ks;       /* raw KS: 100 x 10^-7 N per count of error */
     int32_t ki;       /* raw KI: 10^-7 N per count of error per tick */
     uint8_t held;
@@ -93,7 +95,7 @@ typedef struct {
 typedef struct {
     pn_pfc_t ctrl;            /* the PFC-O of the closed-loop mode that runs, on its bank */
     pn_compliance_t compliance;
-    int64_t compliance_r7;    /* the last force reference of compliance mode, 10^-7 N */
+    int32_t compliance_r7;    /* the last force reference of compliance mode, 10^-7 N (|r| <= r_limit) */
     pn_q_t dither_residual;
     pn_prbs_t prbs;
     pn_square_t square;

@@ -45,6 +45,11 @@ PN_STATIC_ASSERT(PN_ACT_DEC_POSITION_SETPOINT == 2 && PN_ACT_DEC_FORCE_SETPOINT 
 #define N7_PER_KI_COUNT PN_FW_N7_PER_KI_ERROR
 #define N7_PER_FORCE_E4 PN_FW_N7_PER_FORCE_E4
 #define N7_PER_CENTINEWTON PN_FW_N7_PER_FORCE_UNIT
+/* the compliance law's bounds, its integrator and its reference are kept in 32 bits (pn_compliance_t) */
+PN_STATIC_ASSERT((int64_t)PNEUMO_ACT_COMPLIANCE_I_LIMIT_MAX * N7_PER_CENTINEWTON <= INT32_MAX &&
+                     (int64_t)PNEUMO_ACT_FORCE_LIMIT_MAX * N7_PER_CENTINEWTON <= INT32_MAX &&
+                     (int64_t)PNEUMO_ACT_FORCE_SETPOINT_MAX * N7_PER_CENTINEWTON <= INT32_MAX,
+                 compliance_bounds_fit_32_bits);
 
 /* ---- registers (pn_board.c) ------------------------------------------------------------------------- */
 

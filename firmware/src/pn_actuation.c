@@ -32,8 +32,10 @@ int32_t pn_knee_map(int32_t u, int32_t dz, int32_t uk, int32_t pk)
     return u < 0 ? -duty : duty;
 }
 
-/* The command whose map is |duty| as the fraction num / den (deadzone_unmap, knee_unmap), signed. */
-void pn_unmap(int32_t duty, int32_t dz, int32_t uk, int32_t pk, int64_t *num, int64_t *den)
+/* The command whose map is |duty| as the fraction num / den, signed. Every term is a product of two PWM
+ * counts (at most 2 x 255^2 for |duty| <= 255), so 32 bits hold it exactly and the 64-bit arithmetic (its
+ * code and its stack) stays out of the write's path. */
+static void unmap32(int32_t duty, int32_t dz, int32_t uk, int32_t pk, int32_t *num, int32_t *den)
 {
     int32_t mag = duty < 0 ? -duty : duty;
     if (mag <= dz) {
@@ -42,13 +44,13 @@ void pn_unmap(int32_t duty, int32_t dz, int32_t uk, int32_t pk, int64_t *num, in
         return;
     }
     if (uk <= 0) {
-        *num = (int64_t)(mag - dz) * PN_PWM_MAX;
+        *num = (mag - dz) * PN_PWM_MAX;
         *den = PN_PWM_MAX - dz;
     } else if (mag <= pk) {
-        *num = (int64_t)(mag - dz) * uk;
+        *num = (mag - dz) * uk;
         *den = pk - dz;
     } else {
-        *num = (int64_t)uk * (PN_PWM_MAX - pk) + (int64_t)(mag - pk) * (PN_PWM_MAX - uk);
+        *num = uk * (PN_PWM_MAX - pk) + (mag - pk) * (PN_PWM_MAX - uk);
         *den = PN_PWM_MAX - pk;
     }
     if (duty < 0) {
@@ -56,13 +58,23 @@ void pn_unmap(int32_t duty, int32_t dz, int32_t uk, int32_t pk, int64_t *num, in
     }
 }
 
+/* deadzone_unmap, knee_unmap as num / den (the bumpless entry scales them further in 64 bits). */
+void pn_unmap(int32_t duty, int32_t dz, int32_t uk, int32_t pk, int64_t *num, int64_t *den)
+{
+    int32_t n;
+    int32_t d;
+    unmap32(duty, dz, uk, pk, &n, &d);
+    *num = n;
+    *den = d;
+}
+
 /* floor of the unmapped PWM limit: the largest whole command whose duty stays within the limit. */
 int32_t pn_command_limit(int32_t pwm_limit, int32_t dz, int32_t uk, int32_t pk)
 {
-    int64_t num;
-    int64_t den;
-    pn_unmap(pwm_limit, dz, uk, pk, &num, &den);
-    return (int32_t)(num / den);
+    int32_t num;
+    int32_t den;
+    unmap32(pwm_limit, dz, uk, pk, &num, &den);
+    return num / den;
 }
 
 uint8_t pn_knee_valid(int32_t dz, int32_t uk, int32_t pk)

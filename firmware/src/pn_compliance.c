@@ -5,7 +5,7 @@
 void pn_compliance_reset(pn_compliance_t *c, int32_t error_counts, int16_t adc)
 {
     int64_t integral = (int64_t)pn_force_e4(adc) * N7_PER_FORCE_E4 - (int64_t)c->ks * error_counts * N7_PER_KS_COUNT;
-    c->integral = integral > c->i_limit ? c->i_limit : integral < -c->i_limit ? -c->i_limit : integral;
+    c->integral = (int32_t)(integral > c->i_limit ? c->i_limit : integral < -c->i_limit ? -c->i_limit : integral);
     c->held = 0;
 }
 
@@ -31,7 +31,7 @@ int64_t pn_compliance_reference(pn_compliance_t *c, int32_t error_counts, uint8_
         c->integral = -c->i_limit;
         c->held = 1;
     } else {
-        c->integral = candidate;
+        c->integral = (int32_t)candidate; /* within +-i_limit */
         c->held = 0;
     }
     reference = proportional + c->integral;

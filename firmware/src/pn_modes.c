@@ -134,7 +134,7 @@ static pn_pfc_t *loop_command(pn_board_t *b, uint8_t mode, int32_t counts, int16
         if (r7 < 0) {
             out->setpoint_report = -out->setpoint_report;
         }
-        b->compliance_r7 = r7;
+        b->compliance_r7 = (int32_t)r7; /* within +-r_limit */
     }
     *command = pn_pfc_output(ctrl, reference, *measured);
     return ctrl;

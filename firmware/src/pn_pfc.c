@@ -33,18 +33,18 @@ pn_q_t pn_pfc_output(const pn_pfc_t *c, pn_q_t r, pn_q_t y)
 
 void pn_pfc_update(pn_pfc_t *c, pn_q_t u, pn_q_t y)
 {
-    pn_q_t x1 = c->x[0];
-    pn_q_t x2 = c->x[1];
+    /* the new states from the old, the last first (each reads the one before it, not yet replaced): no
+     * copies of the old states on the stack, which the tick's deepest call path goes through */
     pn_q_t nx1 = pn_q_add(dot3(c->f, c->x), u);
     pn_q_t innovation;
     if (c->offset_free) {
+        c->x[2] = c->x[1];
+        c->x[1] = c->x[0];
         c->x[0] = nx1;
-        c->x[1] = x1;
-        c->x[2] = x2;
         return;
     }
     innovation = pn_q_sub(y, dot3(c->b, c->x));
+    c->x[2] = pn_q_add(c->x[1], pn_q_mul(c->k[2], innovation));
+    c->x[1] = pn_q_add(c->x[0], pn_q_mul(c->k[1], innovation));
     c->x[0] = pn_q_add(nx1, pn_q_mul(c->k[0], innovation));
-    c->x[1] = pn_q_add(x1, pn_q_mul(c->k[1], innovation));
-    c->x[2] = pn_q_add(x2, pn_q_mul(c->k[2], innovation));
 }

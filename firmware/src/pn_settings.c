@@ -49,9 +49,9 @@ void pn_decode_settings(pn_board_t *b)
     /* compliance: ks, kI raw; |I| and |r_F| bounds in 10^-7 N */
     b->compliance.ks = pn_act_int(b, PN_ACT_I_KS);
     b->compliance.ki = pn_act_int(b, PN_ACT_I_KI);
-    b->compliance.i_limit = (int64_t)pn_act_int(b, PN_ACT_I_COMPLIANCE_I_LIMIT) * N7_PER_CENTINEWTON;
+    b->compliance.i_limit = pn_act_int(b, PN_ACT_I_COMPLIANCE_I_LIMIT) * N7_PER_CENTINEWTON;
     force_limit = b->force_limit ? (int32_t)b->force_limit : PNEUMO_ACT_FORCE_SETPOINT_MAX;
-    b->compliance.r_limit = (int64_t)force_limit * N7_PER_CENTINEWTON;
+    b->compliance.r_limit = force_limit * N7_PER_CENTINEWTON;
     b->wd_timeout = pn_watchdog_ticks((uint16_t)pn_act_raw(b, PN_ACT_I_WATCHDOG_MS));
 }
 
