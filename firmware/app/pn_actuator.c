@@ -156,8 +156,8 @@ void pn_actuator_start(pn_actuator_t *a, pn_hal_t *hal, uint8_t address, const p
 
 void pn_actuator_service(pn_actuator_t *a, pn_hal_t *hal)
 {
-    pn_i2c_write_t *w = &a->write;
-    while (hal_i2c_slave_take(hal, w)) {
+    const pn_i2c_write_t *w;
+    while ((w = hal_i2c_slave_take(hal)) != NULL) {
         if (w->general_call) {
             if (pn_board_i2c_general_call(&a->board, w->data, w->len)) {
                 (void)pn_actuator_period(&a->board, hal);

@@ -16,11 +16,10 @@
 #include "pn_hal.h"
 #include "pn_nvstore.h"
 
-/* An actuator board, the transaction its main loop handles and a SAVE or ERASE of the non-volatile store in
- * progress (in the target's static RAM). */
+/* An actuator board and a SAVE or ERASE of the non-volatile store in progress (in the target's static RAM;
+ * the transaction the main loop handles stays in the HAL's buffer). */
 typedef struct {
     pn_board_t board;
-    pn_i2c_write_t write;
     pn_nv_writer_t nv;
     uint32_t nv_tick; /* the board's tick of the last byte written */
     uint8_t nv_busy;  /* PNEUMO_NV_SAVE or PNEUMO_NV_ERASE in progress, else 0 */

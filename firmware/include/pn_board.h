@@ -186,7 +186,8 @@ void pn_board_sample(const pn_board_t *b, pn_sample_t *out);
 #define PN_I2C_ANSWER_BUFFER (1 + PNEUMO_MAX_WIRE_FRAME)
 
 /* Answer one transaction the bridge addressed to this board: `tx` is what the master wrote (command and
- * data), `rx` (PN_I2C_ANSWER_BUFFER bytes) receives the answer [length][data]. Returns the answer's size,
+ * data), `rx` (PN_I2C_ANSWER_BUFFER bytes) receives the answer [length][data]; `rx` may be tx - 1 (one
+ * buffer for both): every byte of tx is read before the first byte of rx is written. Returns the answer's size,
  * 0 for a command without one (FEED, the bus scan's empty write). A malformed transaction, or a FORWARDed
  * body that fails its CRC, is answered with length 0 and changes nothing. */
 uint8_t pn_board_i2c_transfer(pn_board_t *b, const uint8_t *tx, uint8_t tx_len, uint8_t *rx);

@@ -70,17 +70,21 @@ uint8_t hal_i2c_transfer(pn_hal_t *hal, uint8_t address, const uint8_t *tx, uint
 /* Room an answer is built in: the length byte, and a reply built as a wire frame before it is unframed. */
 #define PN_HAL_I2C_ANSWER_BYTES (1 + PNEUMO_MAX_WIRE_FRAME)
 
-/* One complete write of the master (address, data, stop) as the slave's interrupt handler received it. */
+/* One complete write of the master (address, data, stop) as the slave's interrupt handler received it: a
+ * view of bytes the HAL keeps. */
 typedef struct {
     uint8_t len;
     uint8_t general_call; /* sent to address 0x00 */
-    uint8_t data[PNEUMO_I2C_MAX_TRANSFER];
+    const uint8_t *data;
 } pn_i2c_write_t;
 
-/* The oldest write not yet taken, in arrival order: 1 if there was one. */
-uint8_t hal_i2c_slave_take(pn_hal_t *hal, pn_i2c_write_t *write);
+/* The oldest write not yet taken, in arrival order, or NULL. An addressed write's bytes stay valid until
+ * hal_i2c_slave_answer_end, a general call's until the next take. */
+const pn_i2c_write_t *hal_i2c_slave_take(pn_hal_t *hal);
 /* The buffer the answer to the write taken last is built in (PN_HAL_I2C_ANSWER_BYTES bytes); until
- * hal_i2c_slave_answer_end, a read of the master gets the busy answer (length 0). */
+ * hal_i2c_slave_answer_end, a read of the master gets the busy answer (length 0) or is not acknowledged.
+ * It may hold the write itself, one byte on (the ATmega328P keeps one buffer for both):
+ * pn_board_i2c_transfer reads a write whole before it writes the answer. */
 uint8_t *hal_i2c_slave_answer_begin(pn_hal_t *hal);
 /* The answer is `len` bytes ([length][data]; 0: none): the master's next read gets it, unless another
  * addressed write arrived meanwhile (the answer belongs to the write it was built for). */

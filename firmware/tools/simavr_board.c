@@ -628,7 +628,9 @@ int pn_sim_read_answer(pn_sim_t *sim, uint8_t address, uint8_t *rx, uint8_t rx_c
     }
 }
 
-/* A transaction with an answer: the write (the address retried while NACKed), then its answer. */
+/* A transaction with an answer: the write (the address retried while NACKed), then its answer. A board
+ * that acknowledged the write but none of the reads was busy all along (it does not acknowledge its own
+ * address while it handles a write): a timeout, as the bridge's master sees it. */
 int pn_sim_transfer(pn_sim_t *sim, uint8_t address, const uint8_t *tx, uint8_t tx_len, uint8_t *rx,
                     uint8_t rx_cap, uint32_t poll_cycles, uint32_t timeout_cycles, uint64_t *answer_cycles)
 {
@@ -637,7 +639,8 @@ int pn_sim_transfer(pn_sim_t *sim, uint8_t address, const uint8_t *tx, uint8_t t
     if (rc != SIM_ACK) {
         return rc;
     }
-    return pn_sim_read_answer(sim, address, rx, rx_cap, poll_cycles, timeout_cycles, answer_cycles);
+    rc = pn_sim_read_answer(sim, address, rx, rx_cap, poll_cycles, timeout_cycles, answer_cycles);
+    return rc == SIM_NACK ? SIM_TIMEOUT : rc;
 }
 
 uint64_t pn_sim_handler_cycles(const pn_sim_t *sim)

@@ -100,17 +100,23 @@ def test_a_host_board_answers_in_the_time_it_is_given(board_type: type) -> None:
         assert answered
 
 
-def test_the_heaviest_write_is_answered_within_the_master_s_timeout() -> None:
-    # a write of CONTROL_LAW with bank rows decodes every bank again: the slowest answer the image gives
+def test_a_law_change_decodes_no_bank_in_the_write() -> None:
+    # a write of CONTROL_LAW with bank rows changes the state gain of every bank: the board decodes only
+    # the running mode's bank, at the tick that first needs it, so the write answers as fast as a write of
+    # bank rows alone (decoding the three banks took it to 8.4 ms), and the law holds from that tick
     board = AvrBoard(0x10)
     board.observe(make_plant("nonlinear", None, seed=1))
+    bank = tuple((by_name(n).address, board.read_raw(by_name(n).address)) for n in BANK_NAMES)
+    assert isinstance(_forward(board, WriteRequest(0x10, 3, bank)), WriteReply)
+    bank_us = board.answer_us
     names = ("CONTROL_LAW", "POSITION_A1", "POSITION_A2", "POSITION_A3", "POSITION_C1", "POSITION_C2",
              "POSITION_C3", "POSITION_KC1", "POSITION_KC2", "POSITION_KC3", "POSITION_PC")  # fmt: skip
     pairs = tuple((by_name(n).address, board.read_raw(by_name(n).address)) for n in names)
     pairs = ((pairs[0][0], 1 - pairs[0][1]), *pairs[1:])
     reply = _forward(board, WriteRequest(0x10, 4, pairs))
     assert isinstance(reply, WriteReply), reply
-    assert 4_000 < board.answer_us < i2c.ANSWER_TIMEOUT_US
+    assert board.answer_us <= bank_us * 1.1, (board.answer_us, bank_us)
+    assert board.read_raw(by_name("CONTROL_LAW").address) == pairs[0][1]
 
 
 def test_a_board_whose_ring_is_full_is_nacked_until_it_has_room() -> None:

@@ -32,10 +32,18 @@
 #define PN_HAL_AVR_H
 
 #include "pn_hal.h"
-#include "pn_ring.h"
 #include "pneumo_tables.h" /* PN_FW_US_PER_TICK, the identity */
 
 #define PN_AVR_TWI_TWBR 12u /* (16 MHz / 400 kHz - 16) / 2 */
+
+#if defined(PN_AVR_ACTUATOR)
+/* The actuator's only ring holds general calls (hal_avr_twi_slave.c): two of the longest, LATENESS. */
+#define PN_RING_BYTES 32u
+/* The bytes of a general call kept: the longest the board reads (the rest are counted, not kept). */
+#define PN_AVR_CALL_KEPT PNEUMO_I2C_LATENESS_SIZE
+#endif
+
+#include "pn_ring.h"
 
 /* One image is one role; each links only its own peripherals and keeps only their state. */
 struct pn_hal {
@@ -44,16 +52,19 @@ struct pn_hal {
     volatile uint16_t period_count; /* every period, wrapping (the microsecond clock's high part) */
 #if defined(PN_AVR_ACTUATOR)
     volatile int32_t encoder;     /* counts, moved by the INT0/INT1 handlers */
-    pn_ring_t i2c_in;             /* committed writes: [length | 0x80 for a general call][data] */
-    volatile uint8_t write_seq;   /* addressed writes committed so far (wrapping) */
-    volatile uint8_t answer_seq;  /* the write the answer belongs to */
-    volatile uint8_t answer_len;  /* bytes of answer[] a read sends ([length][data]) */
-    uint8_t taken_seq;            /* main loop: the addressed write it took last */
+    pn_ring_t calls;              /* committed general calls: [length | parity][their first bytes] */
+    volatile uint8_t slot_state;  /* the addressed write in slot[]: none, received, taken (main loop) */
+    volatile uint8_t slot_len;    /* its bytes */
+    volatile uint8_t answer_len;  /* bytes of slot[] a read sends ([length][data]; 0: the busy answer) */
+    volatile uint8_t parity;      /* flips with every addressed write received (orders the general calls) */
+    uint8_t address;              /* the board's own I2C address */
     uint8_t rx_len;               /* handler: bytes of the write being received */
     uint8_t rx_flags;             /* handler: general call, overflow */
     uint8_t tx_at;                /* handler: the next byte of the read being sent */
     uint8_t tx_len;               /* handler: bytes this read sends */
-    uint8_t answer[PN_HAL_I2C_ANSWER_BYTES];
+    uint8_t call[PN_AVR_CALL_KEPT]; /* main loop: the general call taken last */
+    pn_i2c_write_t taken;         /* main loop: the write taken last (a view of slot[] or call[]) */
+    uint8_t slot[PN_HAL_I2C_ANSWER_BYTES]; /* the addressed write at slot + 1, then its answer from slot */
 #endif
 #if defined(PN_AVR_BRIDGE)
     pn_ring_t uart_in;

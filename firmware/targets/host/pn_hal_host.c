@@ -35,7 +35,8 @@ struct pn_hal {
     uint8_t answer_len;
     uint8_t rx[HOST_UART_BYTES];
     uint8_t tx[HOST_UART_BYTES];
-    pn_i2c_write_t slave_write;
+    pn_i2c_write_t slave_write;   /* a view of slave_data */
+    uint8_t slave_data[PNEUMO_I2C_MAX_TRANSFER];
     uint8_t answer[PN_HAL_I2C_ANSWER_BYTES];
     uint8_t nv[HOST_NV_BYTES];
 };
@@ -195,8 +196,9 @@ uint8_t pn_host_hal_slave_put(pn_hal_t *hal, const uint8_t *data, uint8_t len, u
         return 0; /* NACK: the write is not taken */
     }
     for (i = 0; i < len; i++) {
-        hal->slave_write.data[i] = data[i];
+        hal->slave_data[i] = data[i];
     }
+    hal->slave_write.data = hal->slave_data;
     hal->slave_write.len = len;
     hal->slave_write.general_call = general_call;
     hal->slave_waiting = 1;
@@ -215,14 +217,13 @@ uint8_t pn_host_hal_slave_answer(const pn_hal_t *hal, uint8_t *out)
     return hal->answer_len;
 }
 
-uint8_t hal_i2c_slave_take(pn_hal_t *hal, pn_i2c_write_t *write)
+const pn_i2c_write_t *hal_i2c_slave_take(pn_hal_t *hal)
 {
     if (!hal->slave_waiting) {
-        return 0;
+        return NULL;
     }
-    *write = hal->slave_write;
     hal->slave_waiting = 0;
-    return 1;
+    return &hal->slave_write;
 }
 
 uint8_t *hal_i2c_slave_answer_begin(pn_hal_t *hal)

@@ -5,6 +5,8 @@
  * ring without room for a whole write stops the address from being acknowledged (OA1EN and GCEN off: NACK
  * and retry) until the main loop has taken a record. The peripheral stretches the clock while a flag
  * waits for the handler. */
+#include <stddef.h>
+
 #include "pn_hal_m0.h"
 #include "stm32g0.h"
 
@@ -125,18 +127,20 @@ void pn_m0_i2c_slave_start(uint8_t address)
     NVIC_ISER = 1u << IRQ_I2C1;
 }
 
-uint8_t hal_i2c_slave_take(pn_hal_t *hal, pn_i2c_write_t *write)
+const pn_i2c_write_t *hal_i2c_slave_take(pn_hal_t *hal)
 {
+    pn_i2c_write_t *write = &hal->taken;
     uint8_t header;
     uint8_t i;
     pn_irq_state_t s;
     if (!pn_ring_get(&hal->i2c_in, &header)) {
-        return 0;
+        return NULL;
     }
     write->len = (uint8_t)(header & (uint8_t)~RX_GENERAL_CALL);
     write->general_call = (uint8_t)((header & RX_GENERAL_CALL) != 0u);
+    write->data = hal->taken_data;
     for (i = 0; i < write->len; i++) {
-        (void)pn_ring_get(&hal->i2c_in, &write->data[i]);
+        (void)pn_ring_get(&hal->i2c_in, &hal->taken_data[i]);
     }
     if (!write->general_call) {
         hal->taken_seq++;
@@ -146,7 +150,7 @@ uint8_t hal_i2c_slave_take(pn_hal_t *hal, pn_i2c_write_t *write)
         listen_if_room(hal);
     }
     hal_irq_restore(s);
-    return 1;
+    return write;
 }
 
 uint8_t *hal_i2c_slave_answer_begin(pn_hal_t *hal)

@@ -44,6 +44,8 @@ struct pn_hal {
     uint8_t tx_len;
     uint8_t reading;                /* handler: the master is reading */
     uint8_t answer[PN_HAL_I2C_ANSWER_BYTES];
+    pn_i2c_write_t taken;           /* main loop: the write taken last, a view of taken_data */
+    uint8_t taken_data[PNEUMO_I2C_MAX_TRANSFER];
     uint8_t address;
 #endif
 #if defined(PN_M0_BRIDGE)
