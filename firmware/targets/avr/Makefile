@@ -30,10 +30,13 @@ AVRDUDE ?= avrdude -p m328p -c arduino -P $(PORT) -b 115200
 
 WARNINGS := -std=c99 -Wall -Wextra -Werror -pedantic
 # -mcall-prologues shares the register saves of every function (2 KB of flash for a few cycles per call);
-# the 64-bit arithmetic of the PFC states is most of what is left (docs/firmware.md, "Budgets").
-CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) $(WARNINGS) -Os -mcall-prologues -ffunction-sections \
+# -mrelax turns calls and jumps within reach into their 2-byte forms and -mstrict-X keeps X out of
+# offset addressing (together 654 B less); the 64-bit arithmetic of the PFC states is most of what is left
+# (docs/firmware.md, "Target builds and budgets"). LTO is not used: -fstack-usage gives no per-function
+# frames under it, and the worst-stack bound needs them.
+CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) $(WARNINGS) -Os -mcall-prologues -mrelax -mstrict-X -ffunction-sections \
 	-fdata-sections -fstack-usage -I$(FIRMWARE)/include -I$(GEN) -I$(HERE)
-LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections
+LDFLAGS := -mmcu=$(MCU) -mrelax -Wl,--gc-sections
 
 CORE := $(wildcard $(FIRMWARE)/src/*.c) $(GEN)/pneumo_tables.c
 GENERATED := $(GEN)/pneumo_protocol.h $(GEN)/pneumo_tables.h $(GEN)/pneumo_tables.c
