@@ -764,11 +764,19 @@ class BoardClient:
         while self._grants:
             await self._settle_oldest()
 
+    async def settle_ended_grants(self) -> None:
+        """Settle the grants whose exchange has ended, oldest first, without waiting for the others: one
+        that went unanswered is granted again. A caller that waits for the device while grants are in
+        flight calls this, or a lost grant would leave the device waiting for credit it never gets."""
+        while self._grants and self._grants[0][0].done():
+            await self._settle_oldest()
+
     def _known_tick(self) -> int:
         return self._hub.latest_tick or 0
 
     async def _wait_progress(self, tick: int) -> None:
         if not await self.wait_for_tick(tick, TICK_POLL_MAX_S):
+            await self.settle_ended_grants()  # a lost grant granted again, or the device never gets there
             await self.device_tick()
 
     async def wait_for_tick(self, tick: int, timeout_s: float) -> bool:

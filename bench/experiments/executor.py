@@ -489,6 +489,7 @@ class PlanExecutor:
                 run.check()
                 limit = run.durable_limit()
                 if limit is not None and granted >= limit:
+                    await client.settle_ended_grants()  # the samples to commit need every tick granted
                     await run.wait_commit(TICK_POLL_MAX_S)
                     continue
             ticks_run = client.latest_tick or 0
@@ -500,6 +501,9 @@ class PlanExecutor:
                     progress(min(max(ticks_run - t0, 0), total), total)
                 continue
             if not await client.wait_for_tick(granted - self._lookahead + 1, TICK_POLL_S):
+                # a grant lost on the link is granted again here: the device would otherwise stop short
+                # of what was granted and this loop wait for it forever
+                await client.settle_ended_grants()
                 await client.device_tick()  # no telemetry (lost, or not streaming): ask the device
         await client.run_until_tick(tick)
 
