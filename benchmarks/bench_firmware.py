@@ -9,9 +9,11 @@ Measures:
   and the ratios against the Python firmware;
 - the AVR image's answer times on the bus in the loop (from its own cycles at 16 MHz): the worst per
   command over the scenario, and the two heaviest writes on their own (a full gain-bank write, and a write
-  of CONTROL_LAW with bank rows, which decodes every bank again), against the master's timeout;
+  of CONTROL_LAW with bank rows, which changes every bank's state gain: the board decodes the running
+  mode's bank at its next tick, so the tick's worst includes that decoding), against the master's timeout;
 - codec throughput in-process: the C decoder against ``protocol.codec.Decoder``;
-- budgets of the ATmega328P images: the actuator (flash against the paper's chip's 16 KB, static RAM plus
+- budgets of the ATmega328P images: the actuator (flash against the paper's chip's 16 KB, with where it
+  goes read from the symbol table: libgcc's 64-bit routines, fw_tick, the register table; static RAM plus
   worst stack with its interrupts against 1 KB), the bridge at 4 boards against the ATmega328P's 32 KB /
   2 KB and the most boards it fits, the worst control tick plus a full gain-bank write in cycles against
   the 160,000 of a 10 ms period (the measurement image in simavr), and the worst tick plus the heaviest
@@ -27,9 +29,12 @@ a loaded 2-core machine with the defaults). The last line is one JSON object.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import random
+import re
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -142,6 +147,37 @@ def _decode(answer: bytes | None) -> object:
     return decode_body(i2c.answer_data(answer or i2c.NOT_ANSWERED))
 
 
+LONG_ARITHMETIC = re.compile(r"^__[a-z]+di\d(_\w+)?$|^__udivmod64$")
+"""libgcc's 64-bit routines (__muldi3, __divdi3, __udivmod64, ...), called by the Q32 arithmetic of the
+PFC states and the exact compliance terms; the inline 64-bit code is in the callers' own bytes."""
+
+
+def _nm(image: targets.TargetImage, path: Path, *options: str) -> list[list[str]]:
+    tool = "avr-nm" if image.target == "avr" else "arm-none-eabi-nm"
+    listing = subprocess.run([tool, *options, str(path)], capture_output=True, text=True, check=True)
+    return [line.split() for line in listing.stdout.splitlines()]
+
+
+def flash_by_source(image: targets.TargetImage) -> dict[str, int]:
+    """Where an image's flash goes: bytes per source file (``pn_fixed``: the Q32 arithmetic, ``pn_modes``:
+    the tick, ``pneumo_tables``: the generated register table, ...), libgcc's 64-bit routines
+    (``libgcc_64bit``) and the rest (``other``: start-up, vectors, other libgcc and avr-libc). Each text
+    symbol of the linked image spans to the next one (library routines have no size of their own); a
+    symbol belongs to the object file that defines it (the image's objects are beside its ``.elf``)."""
+    owner: dict[str, str] = {}
+    for obj in sorted(image.elf.with_suffix("").glob("*.o")):
+        for parts in _nm(image, obj, "--defined-only"):
+            if len(parts) == 3 and parts[1] not in "bB":  # code, and the tables kept in flash
+                owner[parts[2]] = obj.stem
+    text = [(int(p[0], 16), p[2]) for p in _nm(image, image.elf, "-n") if len(p) == 3 and p[1] in "tTwW"]
+    text = [(at, name) for at, name in text if at < image.flash_bytes]
+    shares: dict[str, int] = {}
+    for (at, name), (following, _) in itertools.pairwise(text):
+        kind = owner.get(name) or ("libgcc_64bit" if LONG_ARITHMETIC.match(name) else "other")
+        shares[kind] = shares.get(kind, 0) + following - at
+    return dict(sorted(shares.items(), key=lambda item: -item[1]))
+
+
 def bridge_boards_reached() -> tuple[int, targets.TargetImage]:
     """The most boards an ATmega328P bridge image keeps within 32 KB / 2 KB, and that image."""
     fits = None
@@ -191,6 +227,7 @@ def main() -> int:
         runs.append(fuzz.run_libfuzzer(args.board_fuzz_inputs, board_corpus, seed=1, harness="board"))
         runs.append(fuzz.run_standalone(args.board_fuzz_inputs, seed=1, harness="board"))
 
+    shares = flash_by_source(actuator)
     tick, frame = sim.worst[1], sim.worst[0]
     heaviest = heavy["law_and_bank_write"] * 16
     ratio_avr, ratio_c = speeds["avr"] / speeds["python"], speeds["c"] / speeds["python"]
@@ -206,6 +243,13 @@ def main() -> int:
         f"static RAM {actuator.static_ram_bytes} B + worst stack {actuator.stack.bytes} B "
         f"= {actuator.ram_bytes} B (budget {targets.AVR_BUDGET_RAM}); deepest interrupt "
         f"{' > '.join(actuator.stack.interrupt)}",
+        "ATmega328P actuator flash by source (B): "
+        + ", ".join(f"{name} {size:,}" for name, size in shares.items())
+        + (
+            ""
+            if actuator.flash_bytes <= targets.AVR_BUDGET_FLASH
+            else f"; {actuator.flash_bytes - targets.AVR_BUDGET_FLASH:,} B over the budget"
+        ),
         f"ATmega328P bridge at 4 boards: flash {bridge4.flash_bytes} B, RAM {bridge4.ram_bytes} B "
         f"(of {targets.AVR_FLASH_LIMIT} / {targets.AVR_RAM_LIMIT}); fits up to {reached} boards "
         f"({bridge_max.ram_bytes} B of RAM)",
@@ -242,6 +286,8 @@ def main() -> int:
         "avr_actuator_flash_bytes": actuator.flash_bytes,
         "avr_actuator_flash_budget": targets.AVR_BUDGET_FLASH,
         "avr_actuator_flash_within_budget": actuator.flash_bytes <= targets.AVR_BUDGET_FLASH,
+        "avr_actuator_flash_over_budget_bytes": max(actuator.flash_bytes - targets.AVR_BUDGET_FLASH, 0),
+        "avr_actuator_flash_by_source": shares,
         "avr_actuator_sram_bytes": actuator.static_ram_bytes,
         "avr_actuator_stack_bytes": actuator.stack.bytes,
         "avr_actuator_ram_bytes": actuator.ram_bytes,

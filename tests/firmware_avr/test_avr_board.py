@@ -120,8 +120,9 @@ def test_a_law_change_decodes_no_bank_in_the_write() -> None:
 
 
 def test_a_board_whose_ring_is_full_is_nacked_until_it_has_room() -> None:
-    # general calls while a gain-bank write is handled fill the receive ring; the board stops acknowledging
-    # and the master retries until the main loop has taken the write (NACK and retry), nothing is lost
+    # general calls while a gain-bank write is handled fill the general calls' ring (two of them); the board
+    # stops acknowledging and the master retries until the main loop, done with the write, has taken one
+    # (NACK and retry), nothing is lost
     board = AvrBoard(0x10)
     board.observe(make_plant("nonlinear", None, seed=1))
     sim = board._sim
@@ -129,7 +130,7 @@ def test_a_board_whose_ring_is_full_is_nacked_until_it_has_room() -> None:
     bank = tuple((by_name(n).address, board.read_raw(by_name(n).address)) for n in BANK_NAMES)
     write = i2c.forward(encode_body(WriteRequest(0x10, 5, bank)))
     assert sim.write_transaction(0x10, write, poll, timeout) is Status.ACK
-    sim.run(2_000)  # the main loop has taken the write and is decoding the bank
+    sim.run(2_000)  # the main loop has taken the write and is checking it
     waits = []
     for k in range(12):
         call = i2c.lateness_call(100 + k, 200 + k, False)
@@ -139,7 +140,7 @@ def test_a_board_whose_ring_is_full_is_nacked_until_it_has_room() -> None:
     status, answer, _ = sim.read_answer(0x10, poll, timeout)
     assert status is Status.ACK and isinstance(decode_body(i2c.answer_data(answer)), WriteReply)
     # the first calls went straight into the ring (their bytes on the bus, about 5,000 cycles each); then
-    # one waited for room, the board NACKing its address while the bank was decoded
+    # one waited for room, the board NACKing every address while it handled the write
     assert max(waits) > 10 * poll and max(waits) > 5 * min(waits)
     assert waits.index(max(waits)) > 0
     sim.run_until_sleep(10**6)

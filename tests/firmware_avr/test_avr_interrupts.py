@@ -1,8 +1,9 @@
 """Interrupts during frame handling: the flashable actuator image in simavr handles frames while its
 encoder interrupts arrive at random points (more than 10^4 of them over the test), while the master polls
-it for the answer (its TWI interrupt) and while a general call arrives in the middle of a request; nothing
-is corrupted: every answer is the host C build's answer to the same transaction, every edge is counted,
-and the general call takes effect after the request it interrupted."""
+it for the answer (NACKed until it has answered: it keeps one write in flight) and while a general call
+arrives in the middle of a request (its TWI interrupt, taken into the general calls' ring); nothing is
+corrupted: every answer is the host C build's answer to the same transaction, every edge is counted, and
+the general call takes effect after the request it interrupted."""
 
 from __future__ import annotations
 
