@@ -2,7 +2,8 @@
  *
  * The target's main() initialises its HAL, then calls pn_actuator_start once and, for ever,
  * pn_actuator_service and hal_idle. The I2C slave's interrupt handler only collects the master's writes
- * into a ring (pn_ring.h); pn_actuator_service takes them out in arrival order and answers each one
+ * (into a ring, pn_ring.h, or, on the ATmega328P, the one addressed write in flight into the buffer its
+ * answer is built in); pn_actuator_service takes them in arrival order and answers each one
  * (pn_board_i2c_transfer builds the answer in the HAL's answer buffer) or, for a general call, runs the
  * control period when it is the TICK. A request is therefore handled whole in the main loop, never while
  * another one is half received, and an answer is read by the master only once it is complete (until then
