@@ -16,7 +16,7 @@ from emulator.firmware.board import Board
 from emulator.plant import make_plant
 from protocol import i2c
 from protocol.codec import decode_body, encode_body
-from protocol.constants import DeviceKind
+from protocol.constants import DeviceKind, Mode
 from protocol.messages import IdentifyRequest, ReadReply, ReadRequest, WriteReply, WriteRequest
 from protocol.registers import REGISTER_TABLES, by_name
 from tests.firmware_avr.timing import BANK as BANK_NAMES
@@ -146,3 +146,35 @@ def test_a_board_whose_ring_is_full_is_nacked_until_it_has_room() -> None:
     sim.run_until_sleep(10**6)
     assert board.read_raw(by_name("LAST_TICK_LATENESS_US").address) == 111  # every call, in order
     assert board.read_raw(by_name("MAX_TICK_LATENESS_US").address) == 211
+
+
+@pytest.mark.parametrize("call_first", [True, False], ids=["call-then-write", "write-then-call"])
+def test_a_general_call_and_the_write_in_flight_keep_their_order(call_first: bool) -> None:
+    # while the main loop runs a control period, a LATENESS general call and a read of the register it sets
+    # arrive: the read waits in the one buffer of the write in flight, the call in the calls' ring, and the
+    # main loop takes them in the order they came (the writes' count modulo 2 orders them)
+    board = AvrBoard(0x10)
+    board.observe(make_plant("nonlinear", None, seed=1))
+    sim = board._sim
+    poll, timeout = i2c.POLL_US * CYCLES_PER_US, i2c.ANSWER_TIMEOUT_US * CYCLES_PER_US
+    lateness = by_name("LAST_TICK_LATENESS_US").address
+    before = board.read_raw(lateness)
+    mode = by_name("MODE").address
+    position = i2c.pack_pairs(i2c.Command.APPLY, DeviceKind.ACTUATOR, [(mode, Mode.POSITION)])
+    assert board.i2c_transfer(position) == bytes([2, 0, 0xFF])
+    read = i2c.forward(encode_body(ReadRequest(0x10, 7, (lateness,))))
+    call = i2c.lateness_call(before + 4321, before + 4321, False)
+    assert sim.write_transaction(0, i2c.TICK_CALL, poll, timeout) is Status.ACK  # the mode's entry period
+    for address, tx in ((0, call), (0x10, read)) if call_first else ((0x10, read), (0, call)):
+        assert sim.write_transaction(address, tx, poll, timeout) is Status.ACK
+    status, answer, queued = sim.read_answer(0x10, poll, timeout)
+    assert status is Status.ACK
+    reply = decode_body(i2c.answer_data(answer))
+    assert isinstance(reply, ReadReply)
+    assert reply.values[0].value == (before + 4321 if call_first else before)
+    sim.run_until_sleep(10**6)
+    assert board.read_raw(lateness) == before + 4321
+    # both had to wait for the period (else any order would do): the read took far longer than on its own
+    assert sim.write_transaction(0x10, read, poll, timeout) is Status.ACK
+    alone = sim.read_answer(0x10, poll, timeout)[2]
+    assert queued > alone + 20_000, (queued, alone)
