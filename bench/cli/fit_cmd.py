@@ -5,6 +5,7 @@
     pneumo-bench fit-plant runs my_rig.db other.csv --out fits/rig       # a user's recorded runs
     pneumo-bench fit-plant runs my_rig.db --vary valves.c_supply_1_dm3_s_bar,friction.static_n
     pneumo-bench fit-plant resume fits/paper                              # continue a stopped fit
+    pneumo-bench fit-plant finish fits/paper                              # end it with the best so far
     pneumo-bench fit-plant report fits/paper                              # its report written again
     pneumo-bench fit-plant ranges                                         # the parameters and ranges
 
@@ -131,6 +132,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     _executor_options(p_resume)
     p_resume.set_defaults(func=_resume)
+    p_end = sub.add_parser(
+        "finish", help="end a stopped fit in DIR with the best plant found so far (plant.toml, report)"
+    )
+    p_end.add_argument("dir", type=Path, metavar="DIR")
+    p_end.add_argument(
+        "--no-sensitivity", action="store_true", help="skip the sensitivity ranking at the end"
+    )
+    _executor_options(p_end)
+    p_end.set_defaults(func=_end)
     p_report = sub.add_parser("report", help="write a finished fit's report again from its folder DIR")
     p_report.add_argument("dir", type=Path, metavar="DIR")
     p_report.set_defaults(func=_report)
@@ -295,6 +305,29 @@ def _resume(args: argparse.Namespace) -> int:
         if args.budget is not None:
             options.settings = dataclasses.replace(options.settings, budget=args.budget)
         options.workers, options.scheduler = args.workers, args.scheduler
+        return _finish(run_fit(options, _progress, resume=True, space=space), args)
+
+    return _guarded(action)
+
+
+def _end(args: argparse.Namespace) -> int:
+    """``finish``: the search's budget becomes what the journal holds, so the search replays it and stops;
+    the best candidate is then measured with the held-out figures and ranked as at a fit's end."""
+
+    def action() -> int:
+        import dataclasses
+
+        from bench.fit.optimise import Journal
+        from bench.fit.workflow import load_state, run_fit
+
+        options, space = load_state(args.dir)
+        evaluated = len(Journal(args.dir).records)
+        if evaluated == 0:
+            raise UsageError(f"{args.dir}: no evaluation finished yet, nothing to finish with")
+        options.settings = dataclasses.replace(options.settings, budget=evaluated)
+        options.workers, options.scheduler = args.workers, args.scheduler
+        if args.no_sensitivity:
+            options.sensitivity = False
         return _finish(run_fit(options, _progress, resume=True, space=space), args)
 
     return _guarded(action)

@@ -170,8 +170,6 @@ class EvaluationMap:
             f"{len(self.journal.records)} in all; best loss {best.loss if best else math.nan:.4g}; "
             f"{elapsed / 60:.1f} min"
         )
-        if self.budget is not None and len(self.journal.records) >= self.budget and len(todo) < len(xs):
-            pass
         return losses
 
 

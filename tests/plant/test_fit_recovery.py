@@ -184,6 +184,14 @@ def test_a_fit_stopped_by_its_budget_resumes_from_its_journal(recordings: list[P
     assert first.returncode == 0, first.stderr[-3000:]
     lines = (fit / "evaluations.jsonl").read_text().splitlines()
     assert len(lines) == 6
+    # finish: the best of the journal measured and written, no new candidate evaluated
+    (fit / "plant.toml").unlink()
+    ended = _fit("finish", str(fit), "--workers", "1", "--no-sensitivity", "--json")
+    assert ended.returncode == 0, ended.stderr[-3000:]
+    assert (fit / "evaluations.jsonl").read_text().splitlines() == lines
+    best = min(json.loads(line)["loss"] for line in lines)
+    assert json.loads(ended.stdout.strip().splitlines()[-1])["best_loss"] == pytest.approx(best)
+    assert (fit / "plant.toml").is_file()
     again = _fit("resume", str(fit), "--budget", "10", "--workers", "1", "--json")
     assert again.returncode == 0, again.stderr[-3000:]
     after = (fit / "evaluations.jsonl").read_text().splitlines()
