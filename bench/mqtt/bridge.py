@@ -40,6 +40,8 @@ from protocol.constants import Mode, TimeMode
 HEARTBEAT_S: float = 0.1
 """Period of the bridge's TICK read in real time: a link that went away shows within it."""
 
+READY_WAIT_S: float = 5.0
+"""How long the bridge waits for the broker's subscriptions before it says it is ready."""
 BRIDGE_LOCKSTEP_CHUNK_TICKS: int = 10
 """Ticks the MQTT bridge grants at a time when the device runs in lockstep."""
 
@@ -321,13 +323,17 @@ async def _stream(
     try:
         await client.configure_stream(options.period_ticks, list(options.boards))
         recorder.event(run_event("experiment_started", **event_fields))
-        if on_ready is not None:
-            on_ready(report)
         pumps = {
             asyncio.create_task(_pump(stream, recorder, report, options.until_tick), name=f"pump {b:#04x}")
             for b, stream in streams.items()
         }
         clock = asyncio.create_task(_keep_time(client, options.until_tick, finished), name="bridge time")
+        tasks = [*pumps, clock]
+        if on_ready is not None:
+            # ready means a command published now is heard: the broker holds the command subscriptions
+            # (a broker not reached within the wait is subscribed to when it is); the stream runs meanwhile
+            await publisher.wait_connected(READY_WAIT_S)
+            on_ready(report)
         waiter = asyncio.create_task(stop.wait(), name="bridge stop")
         refused = asyncio.create_task(publisher.wait_refused(), name="broker refusal")
         tasks = [*pumps, clock, waiter, refused]

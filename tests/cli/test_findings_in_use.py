@@ -195,11 +195,9 @@ def test_the_mqtt_compliance_setpoint_is_r_f_in_newtons_as_docs_mqtt_md_says(
         )  # fmt: skip
         try:
             wait_for_line(bridge, "commands enabled for")
-            deadline = time.monotonic() + 60
-            while not subscriber.seen(f"{topic}/reply/mode") and time.monotonic() < deadline:
-                # again until answered: the bridge may subscribe to commands after its banner
-                _publish(url, f"{topic}/cmd/mode", {"mode": "compliance", "lease_ms": 30000})
-                time.sleep(2.0)
+            # once: the banner comes after the broker holds the bridge's command subscriptions
+            _publish(url, f"{topic}/cmd/mode", {"mode": "compliance", "lease_ms": 30000})
+            wait(lambda: subscriber.seen(f"{topic}/reply/mode"), "reply to the mode command", subscriber)
             wait(lambda: len(compliance_samples(subscriber)) > 50, "compliance samples", subscriber)
             _publish(url, f"{topic}/cmd/setpoint", {"position_mm": 60.0, "lease_ms": 30000})
             moving = lambda: sum(s["position_mm"] < 80 for s in compliance_samples(subscriber)) > 100  # noqa: E731
