@@ -26,6 +26,7 @@ import numpy as np
 from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
+from bench.errors import BenchError
 from bench.fit.space import Space
 from bench.sweep.executors import Executor
 
@@ -112,6 +113,11 @@ middle of a generation keeps what that generation evaluated) and returns them in
 
 class StopSearch(Exception):
     """The budget is spent: the search stops with what it has."""
+
+
+class EvaluationBroke(BenchError):
+    """An evaluation did not return (its function raised, its worker died): a fault of the bench or of
+    its workers, not a property of the candidate, so the fit stops instead of scoring it."""
 
 
 class EvaluationMap:
@@ -279,7 +285,13 @@ def executor_submit(
                 record = Record(x, float(result.get("loss", FAILED_LOSS)), result, result.get("wall_s", 0.0))
             else:  # the executor's failure record: the function raised or its process died
                 reason = getattr(result, "reason", repr(result))
-                record = Record(x, FAILED_LOSS, {"failures": [reason]}, 0.0)
+                # a candidate the plant refuses or whose replay fails is a dict with its failures; this is
+                # the bench itself failing (a bug, a dead worker), and scoring it would teach the search
+                # that every candidate is bad: nothing of it is kept, the fit resumes once it is fixed
+                raise EvaluationBroke(
+                    f"evaluation {task.task_id} did not return ({reason}): the fit stopped, its journal "
+                    "keeps every evaluation that did; fix the cause, then fit-plant resume DIR"
+                )
             done[task.task_id] = record
             keep(record)
         return [done[t] for t in tasks]

@@ -32,6 +32,7 @@ from bench.calibration.errors import CalibrationError
 from bench.campaign.loader import load_campaign
 from bench.campaign.schema import CampaignSpec, RunSpec, merge_tables
 from bench.campaigns import FOLDER as CAMPAIGN_FOLDER
+from bench.experiments.kinds import KINDS
 from bench.fit.figures import Figure, loss
 from bench.fit.identification import IdentificationFailed, identify_model
 from bench.fit.inprocess import calibrate_valves, first_fault, run_plan
@@ -342,7 +343,7 @@ def _single(runs: Sequence[RunData], experiment: str | None, field_name: str) ->
     for run in runs:
         if run.experiment == experiment and run.completed:
             try:
-                return float(getattr(step_of_run(run), field_name))
+                return float(getattr(step_of_run(run, "position"), field_name))
             except MetricError:
                 return math.nan
     return math.nan
@@ -351,7 +352,7 @@ def _single(runs: Sequence[RunData], experiment: str | None, field_name: str) ->
 def _sweep_figures(
     runs: Sequence[RunData], experiment: str | None, table: str, paper: Mapping[str, float], role: str
 ) -> list[Figure]:
-    summary = summarize_sweep(list(runs), experiment, paper).get(COLUMN)
+    summary = summarize_sweep(list(runs), experiment, paper, KINDS).get(COLUMN)
     out = []
     for key, label in (("rise_s", "rise"), ("settling_s", "settling")):
         fig = summary.figures[key] if summary else None

@@ -45,7 +45,8 @@ def evaluate(
     recipe: tuple[str, str], overrides: dict[str, Any], held_out: bool = False, bound: float = math.inf
 ) -> dict[str, Any]:
     """One evaluation as plain data (``loss``, ``figures``, ``failures``, ``wall_s``, ...); a parameter set
-    the plant refuses is a failed evaluation, not an exception."""
+    the plant refuses, or whose replay the board refuses, is a failed evaluation, not an exception (any
+    other exception is the bench's own fault and stops the fit: bench.fit.optimise.EvaluationBroke)."""
     from emulator import check_plant_params
 
     t0 = time.perf_counter()
@@ -56,7 +57,15 @@ def evaluate(
         from bench.fit.optimise import FAILED_LOSS
 
         return {"loss": FAILED_LOSS, "figures": [], "failures": [f"parameters refused: {exc}"], "wall_s": 0.0}
-    result = target.evaluate(overrides, held_out=held_out, bound=bound).as_dict()
+    from emulator.replay import ReplayError
+
+    try:
+        result = target.evaluate(overrides, held_out=held_out, bound=bound).as_dict()
+    except ReplayError as exc:  # the emulated board refused what the candidate's runs asked of it
+        from bench.fit.optimise import FAILED_LOSS
+
+        wall = time.perf_counter() - t0
+        return {"loss": FAILED_LOSS, "figures": [], "failures": [f"replay: {exc}"], "wall_s": wall}
     result["wall_s"] = time.perf_counter() - t0
     return result
 
