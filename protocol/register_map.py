@@ -112,128 +112,37 @@ def _build(device: DeviceKind) -> list[Register]:
     ]  # fmt: skip
 
 
+GAIN_BANK_ROWS: Final[tuple[tuple[str, int, int, RegType, float, str, int, int, str], ...]] = (
+    # (key, offset, count, type, scale, unit, raw min, raw max, doc; {i} = 1-based index in the row)
+    ("A", BANK_A, 3, I32, GAIN_A_SCALE, "1", -GAIN_A_LIMIT, GAIN_A_LIMIT,
+     "model: a{i} of A(z^-1) = 1 + a1 z^-1 + a2 z^-2 + a3 z^-3."),
+    ("C", BANK_C, 3, I32, GAIN_C_SCALE, "1/PWM", -GAIN_C_LIMIT, GAIN_C_LIMIT,
+     "model: b{i} of B(z^-1), the C row of eq (35)."),
+    ("KC", BANK_KC, 3, I32, GAIN_K_SCALE, "PWM", -GAIN_K_LIMIT, GAIN_K_LIMIT,
+     "PFC gain Kc[{i}] = (C A^n - psi^n C)/S."),
+    ("PC", BANK_PC, 1, I32, GAIN_K_SCALE, "PWM", -GAIN_K_LIMIT, GAIN_K_LIMIT, "PFC gain Pc = (1 - psi^n)/S."),
+    ("KOB", BANK_KOB, 3, I32, GAIN_KOB_SCALE, "1", -GAIN_KOB_LIMIT, GAIN_KOB_LIMIT,
+     "observer gain K_ob[{i}] of eq (20)."),
+    ("PSI", BANK_PSI, 1, U16, GAIN_PSI_SCALE, "1", 0, GAIN_PSI_MAX, "design psi of eq (15) (informational)."),
+    ("N", BANK_N, 1, U8, 1, "ticks", 1, MAX_GAIN_N, "design coincidence horizon n (informational)."),
+)  # fmt: skip
+"""The layout of one PFC-O gain bank, the same in every bank: a row of ``count`` registers named
+``KEY1..KEYcount`` (``KEY`` alone when one) from ``offset``; each bank's defaults are keyed alike."""
+
+
 def _gain_bank(prefix: str, base: int, model: str, defaults: dict[str, tuple[int, ...]]) -> list[Register]:
-    """One PFC-O gain bank: model A row, C row, Kc, Pc, K_ob, psi and n (all idle-only writes, all
-    persistent)."""
-
-    def row(
-        suffix: str,
-        offset: int,
-        rtype: RegType,
-        scale: float,
-        unit: str,
-        limits: tuple[int, int],
-        default: int,
-        doc: str,
-    ) -> Register:
-        return Register(
-            f"{prefix}_{suffix}",
-            base + offset,
-            DeviceKind.ACTUATOR,
-            rtype,
-            scale,
-            unit,
-            limits[0],
-            limits[1],
-            RW,
-            default,
-            f"{model} {doc}",
-            True,
-            persistent=True,
-        )
-
-    rows: list[Register] = []
-    for i in range(3):
-        rows.append(
-            row(
-                f"A{i + 1}",
-                BANK_A + i,
-                I32,
-                GAIN_A_SCALE,
-                "1",
-                (-GAIN_A_LIMIT, GAIN_A_LIMIT),
-                defaults["A"][i],
-                f"model: a{i + 1} of A(z^-1) = 1 + a1 z^-1 + a2 z^-2 + a3 z^-3.",
-            )
-        )
-    for i in range(3):
-        rows.append(
-            row(
-                f"C{i + 1}",
-                BANK_C + i,
-                I32,
-                GAIN_C_SCALE,
-                "1/PWM",
-                (-GAIN_C_LIMIT, GAIN_C_LIMIT),
-                defaults["C"][i],
-                f"model: b{i + 1} of B(z^-1), the C row of eq (35).",
-            )
-        )
-    for i in range(3):
-        rows.append(
-            row(
-                f"KC{i + 1}",
-                BANK_KC + i,
-                I32,
-                GAIN_K_SCALE,
-                "PWM",
-                (-GAIN_K_LIMIT, GAIN_K_LIMIT),
-                defaults["KC"][i],
-                f"PFC gain Kc[{i + 1}] = (C A^n - psi^n C)/S.",
-            )
-        )
-    rows.append(
-        row(
-            "PC",
-            BANK_PC,
-            I32,
-            GAIN_K_SCALE,
-            "PWM",
-            (-GAIN_K_LIMIT, GAIN_K_LIMIT),
-            defaults["PC"][0],
-            "PFC gain Pc = (1 - psi^n)/S.",
-        )
-    )
-    for i in range(3):
-        rows.append(
-            row(
-                f"KOB{i + 1}",
-                BANK_KOB + i,
-                I32,
-                GAIN_KOB_SCALE,
-                "1",
-                (-GAIN_KOB_LIMIT, GAIN_KOB_LIMIT),
-                defaults["KOB"][i],
-                f"observer gain K_ob[{i + 1}] of eq (20).",
-            )
-        )
-    rows.append(
-        row(
-            "PSI",
-            BANK_PSI,
-            U16,
-            GAIN_PSI_SCALE,
-            "1",
-            (0, GAIN_PSI_MAX),
-            defaults["PSI"][0],
-            "design psi of eq (15) (informational).",
-        )
-    )
-    rows.append(
-        row(
-            "N",
-            BANK_N,
-            U8,
-            1,
-            "ticks",
-            (1, MAX_GAIN_N),
-            defaults["N"][0],
-            "design coincidence horizon n (informational).",
-        )
-    )
+    """One PFC-O gain bank laid out by :data:`GAIN_BANK_ROWS` from ``base`` (all idle-only writes, all
+    persistent), its docs prefixed with the ``model`` it holds."""
+    rows = [
+        Register(f"{prefix}_{key}{i + 1 if count > 1 else ''}", base + offset + i, DeviceKind.ACTUATOR, rtype,
+                 scale, unit, low, high, RW, defaults[key][i], f"{model} {doc.format(i=i + 1)}", True,
+                 persistent=True)
+        for key, offset, count, rtype, scale, unit, low, high, doc in GAIN_BANK_ROWS
+        for i in range(count)
+    ]  # fmt: skip
     if len(rows) > GAIN_BANK_SIZE:
         raise ValueError(f"gain bank {prefix} needs {len(rows)} addresses, {GAIN_BANK_SIZE} reserved")
-    return rows  # fmt: skip
+    return rows
 
 
 # Eq (6) and eq (7) at the bank scales; gains designed as in the module docstring.
