@@ -50,19 +50,7 @@ PROGRESS_REFRESH_S: float = 0.2
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from bench.identify.options import IDENT_CRITERIA, IDENT_DETRENDS
-    from bench.workflows.identification import (
-        IDENT_DEFAULT_CSV_DETREND,
-        IDENT_DEFAULT_STRUCTURES,
-        IDENT_ESTIMATION_FRACTION,
-        IDENT_FORCE_DETREND,
-        IDENT_POSITION_DETREND,
-        IDENT_POSITION_EXCITATIONS,
-        IDENT_PRBS_PARAMS,
-        IDENT_SQUARE_BURSTS,
-        MODELS,
-        mean_burst_s,
-    )
+    from bench.workflows.identification import MODELS
 
     parser = subparsers.add_parser(NAME, help=HELP, description=__doc__.split("\n\n")[0])
     parser.add_argument(
@@ -71,6 +59,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="which model: position (rod free) or force "
         "(rod clamped); with --from-csv it only puts the paper's model beside the result",
     )
+    _add_csv_arguments(parser)
+    _add_fit_arguments(parser)
+    _add_board_run_arguments(parser)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="output folder (default: a new identify-<model>-<time> folder; "
+        "for --from-csv the folder <csv>-identify beside the CSV)",
+    )
+    add_register_argument(parser, "on a board: a register written before each run (e.g. FORCE_LIMIT=0)")
+    parser.add_argument("--json", action="store_true", help="print the model file's summary as one JSON line")
+    add_board_argument(parser)
+    add_port_arguments(parser, default_speed="max")
+    parser.set_defaults(func=_handler)
+
+
+def _add_csv_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where the data comes from when it was logged elsewhere: the CSV, its columns and which rows count."""
     src = parser.add_argument_group("data logged elsewhere")
     src.add_argument(
         "--from-csv", metavar="FILE", type=Path, help="fit this CSV instead of running the board"
@@ -97,6 +103,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="COLUMN",
         help="CSV time column for gap detection (default: 'tick' or 'time_s' when present)",
     )
+
+
+def _add_fit_arguments(parser: argparse.ArgumentParser) -> None:
+    """How the ARX models are fitted and chosen, for a board's runs and a CSV alike."""
+    from bench.identify.options import IDENT_CRITERIA, IDENT_DETRENDS
+    from bench.workflows.identification import (
+        IDENT_DEFAULT_CSV_DETREND,
+        IDENT_DEFAULT_STRUCTURES,
+        IDENT_ESTIMATION_FRACTION,
+        IDENT_FORCE_DETREND,
+        IDENT_POSITION_DETREND,
+    )
+
     fit = parser.add_argument_group("fitting")
     fit.add_argument(
         "--structures",
@@ -128,6 +147,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="fit the pieces of a record with lost samples (never across a gap)",
     )
+
+
+def _add_board_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """How the two runs (estimation, validation) are excited on a board: duration, square wave, clamp."""
+    from bench.workflows.identification import (
+        IDENT_POSITION_EXCITATIONS,
+        IDENT_PRBS_PARAMS,
+        IDENT_SQUARE_BURSTS,
+        mean_burst_s,
+    )
+
     parser.add_argument(
         "--duration-s",
         type=float,
@@ -160,17 +190,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"{float(IDENT_PRBS_PARAMS['clamp_mm']):g}: the paper campaign's; the force model's slow pole moves "
         "with the clamp, docs/plant.md)",
     )
-    parser.add_argument(
-        "--out",
-        type=Path,
-        help="output folder (default: a new identify-<model>-<time> folder; "
-        "for --from-csv the folder <csv>-identify beside the CSV)",
-    )
-    add_register_argument(parser, "on a board: a register written before each run (e.g. FORCE_LIMIT=0)")
-    parser.add_argument("--json", action="store_true", help="print the model file's summary as one JSON line")
-    add_board_argument(parser)
-    add_port_arguments(parser, default_speed="max")
-    parser.set_defaults(func=_handler)
 
 
 def _ratio(text: str) -> float:
