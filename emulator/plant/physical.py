@@ -289,6 +289,12 @@ class PhysicalPlant(PlantBase):
         drift the second half. Everything the loop needs is a local variable, and only rare events (an end
         stop, the pressure safety net, a large mass step, a line) call out of it: this loop is the plant's
         hot path.
+
+        It stays one function past 80 lines for that reason: split into its steps (each chamber's inflow,
+        its mass step, the bound on the step, the kick), called per substep, the plant step took 11 %
+        longer on the default plant and 10 % with every mechanism on (median of 11 alternating runs of
+        1000 samples of ``benchmarks/bench_plant.py``'s free input, 90 -> 100 us and 154 -> 169 us per
+        sample), against a budget of 2 %.
         """
         x, v, m1, m2, stuck = self._x, self._v, self._m1, self._m2, self._stuck
         ml1, ml2 = self._ml1, self._ml2
