@@ -150,6 +150,46 @@ def write(
     ``from_journal`` how many evaluations it found in the journal of an earlier run (a resumed fit)."""
     figures = final.get("figures") or best.result.get("figures", [])
     front = pareto_front(list(journal.records.values()))
+    lines = [
+        *_summary_lines(target, space, best, final, journal, settings, wall_s, plant_file, from_journal),
+        *_figure_sections(figures),
+        *["## Parameters", "", *_parameter_rows(space, best.x), ""],
+        *_sensitivity_section(ranking),
+        *["## Search", "", *_progress_rows(journal), ""],
+        *_pareto_section(front),
+    ]
+    md = out / REPORT_MD
+    md.write_text("\n".join(lines), encoding="utf-8")
+    data = {
+        "target": list(target),
+        "plant_file": plant_file.name,
+        "settings": asdict(settings),
+        "evaluations": len(journal.records),
+        "wall_s": wall_s,
+        "from_journal": from_journal,
+        "best": {"loss": best.loss, "index": best.index, "values": space.values(best.x), "x": best.x},
+        "final": dict(final),
+        "sensitivity": [s.as_dict() for s in ranking],
+        "pareto": [{"index": r.index, "loss": r.loss, "groups": g} for r, g in front],
+    }
+    js = out / REPORT_JSON
+    js.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+    return md, js
+
+
+def _summary_lines(
+    target: tuple[str, str],
+    space: Space,
+    best: Record,
+    final: Mapping[str, Any],
+    journal: Journal,
+    settings: SearchSettings,
+    wall_s: float,
+    plant_file: Path,
+    from_journal: int,
+) -> list[str]:
+    """The title and the search in a few bullets: plant file, search settings, wall time, best loss, and
+    the best plant's failures when it has any."""
     n = len(space.dimensions)
     evaluations = len(journal.records)
     per_eval = [r.wall_s for r in journal.records.values() if r.wall_s]
@@ -174,7 +214,13 @@ def write(
     failures = final.get("failures") or []
     if failures:
         lines.append(f"- the best plant's failures: {'; '.join(failures)}")
-    lines += ["", "## Fitted figures", "", *figure_rows(figures, "fit"), ""]
+    return lines
+
+
+def _figure_sections(figures: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The figures by role: fitted, held out (measured on the fitted plant only), reported beside them;
+    a role no figure has gets no section."""
+    lines = ["", "## Fitted figures", "", *figure_rows(figures, "fit"), ""]
     if any(f.get("role") == "held_out" for f in figures):
         lines += [
             "## Held-out figures (measured on the fitted plant, not fitted)",
@@ -184,58 +230,48 @@ def write(
         ]
     if any(f.get("role") == "report" for f in figures):
         lines += ["## Reported beside them", "", *figure_rows(figures, "report"), ""]
-    lines += ["## Parameters", "", *_parameter_rows(space, best.x), ""]
-    if ranking:
-        lines += [
-            "## Sensitivity ranking",
-            "",
-            "Around the best plant (+-10 % of each value, a Latin hypercube): `effect` is how far the loss "
-            "moves when the parameter alone crosses that box (an additive model fitted by backfitting), "
-            "`share` the part of the loss's variance it explains; `determined` when the effect reaches the "
-            "target's threshold (the paper's: 1, one figure taken to its tolerance; recorded runs: 0.01, a "
-            "trace moved by 1 % of its spread).",
-            "",
-            "| parameter | effect | share | determined |",
-            "|---|---|---|---|",
-            *[
-                f"| {s.name} | {s.effect:.3g} | {s.share:.2f} | {'yes' if s.determined else 'no'} |"
-                for s in ranking
-            ],
-            "",
-        ]
-    lines += ["## Search", "", *_progress_rows(journal), ""]
-    if front:
-        groups = sorted({k for _, g in front for k in g})
-        lines += [
-            "## Pareto front of the fitted groups",
-            "",
-            "Evaluations that no other one beats in every group at once (summed penalties per group; 1 = one "
-            "figure at its tolerance), the lowest total first.",
-            "",
-            "| evaluation | loss | " + " | ".join(groups) + " |",
-            "|---|---|" + "---|" * len(groups),
-            *[
-                f"| {r.index} | {r.loss:.3g} | "
-                + " | ".join(f"{g.get(k, math.nan):.3g}" for k in groups)
-                + " |"
-                for r, g in front[:PARETO_ROWS]
-            ],
-            "",
-        ]
-    md = out / REPORT_MD
-    md.write_text("\n".join(lines), encoding="utf-8")
-    data = {
-        "target": list(target),
-        "plant_file": plant_file.name,
-        "settings": asdict(settings),
-        "evaluations": evaluations,
-        "wall_s": wall_s,
-        "from_journal": from_journal,
-        "best": {"loss": best.loss, "index": best.index, "values": space.values(best.x), "x": best.x},
-        "final": dict(final),
-        "sensitivity": [s.as_dict() for s in ranking],
-        "pareto": [{"index": r.index, "loss": r.loss, "groups": g} for r, g in front],
-    }
-    js = out / REPORT_JSON
-    js.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
-    return md, js
+    return lines
+
+
+def _sensitivity_section(ranking: Sequence[Any]) -> list[str]:
+    """The sensitivity ranking around the best plant, with how to read it (none without a ranking)."""
+    if not ranking:
+        return []
+    return [
+        "## Sensitivity ranking",
+        "",
+        "Around the best plant (+-10 % of each value, a Latin hypercube): `effect` is how far the loss "
+        "moves when the parameter alone crosses that box (an additive model fitted by backfitting), "
+        "`share` the part of the loss's variance it explains; `determined` when the effect reaches the "
+        "target's threshold (the paper's: 1, one figure taken to its tolerance; recorded runs: 0.01, a "
+        "trace moved by 1 % of its spread).",
+        "",
+        "| parameter | effect | share | determined |",
+        "|---|---|---|---|",
+        *[
+            f"| {s.name} | {s.effect:.3g} | {s.share:.2f} | {'yes' if s.determined else 'no'} |"
+            for s in ranking
+        ],
+        "",
+    ]
+
+
+def _pareto_section(front: Sequence[tuple[Record, Mapping[str, float]]]) -> list[str]:
+    """The first :data:`PARETO_ROWS` of the Pareto front of the fitted groups (none on an empty front)."""
+    if not front:
+        return []
+    groups = sorted({k for _, g in front for k in g})
+    return [
+        "## Pareto front of the fitted groups",
+        "",
+        "Evaluations that no other one beats in every group at once (summed penalties per group; 1 = one "
+        "figure at its tolerance), the lowest total first.",
+        "",
+        "| evaluation | loss | " + " | ".join(groups) + " |",
+        "|---|---|" + "---|" * len(groups),
+        *[
+            f"| {r.index} | {r.loss:.3g} | " + " | ".join(f"{g.get(k, math.nan):.3g}" for k in groups) + " |"
+            for r, g in front[:PARETO_ROWS]
+        ],
+        "",
+    ]
