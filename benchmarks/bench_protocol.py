@@ -124,6 +124,35 @@ def main(argv: list[str] | None = None) -> int:
     frames = make_frames(args.frames)
     wire = [encode(f) for f in frames]
     stream = b"".join(wire)
+    check = Decoder().feed(stream)
+    if check != frames:
+        print("decoder disagrees with the encoder", file=sys.stderr)
+        return 1
+    rates = measure_rates(frames, stream, args.repeat)
+    sizes = measure_sizes(len(wire[0]))
+    print_table(rates, sizes, len(wire[0]))
+    result = {
+        "bytes_per_board_sample": sizes["bytes_per_sample"],
+        "boards_at_115200_100hz": sizes["boards_115k"],
+        "boards_at_1m_100hz": sizes["boards_1m"],
+        "decode_frames_per_s": round(rates["decode"]),
+        "baseline_decode_frames_per_s": round(rates["baseline_decode"]),
+        "encode_frames_per_s": round(rates["encode"]),
+        "baseline_encode_frames_per_s": round(rates["baseline_encode"]),
+        "decode_bytewise_frames_per_s": round(rates["bytewise"]),
+        "baseline_bytes_per_board_sample": sizes["baseline_bytes_per_sample"],
+        "baseline_boards_at_115200_100hz": sizes["baseline_115k"],
+        "baseline_boards_at_1m_100hz": sizes["baseline_1m"],
+        "decode_ratio_vs_baseline": rates["decode"] / rates["baseline_decode"],
+        "encode_ratio_vs_baseline": rates["encode"] / rates["baseline_encode"],
+    }
+    print(json.dumps(result))
+    return 0
+
+
+def measure_rates(frames: list[Telemetry], stream: bytes, repeat: int) -> dict[str, float]:
+    """Frames/s of the codec (encode, decode in chunks, decode byte by byte) and of the raw-struct baseline
+    on the same fields, best of ``repeat`` runs each."""
     chunks = [stream[i : i + CHUNK] for i in range(0, len(stream), CHUNK)]
     raw_records = [raw_fields(f) for f in frames]
     raw_stream = b"".join(RAW_FRAME.pack(*r) for r in raw_records)
@@ -157,58 +186,45 @@ def main(argv: list[str] | None = None) -> int:
     def baseline_decode_all() -> int:
         return sum(1 for _ in RAW_FRAME.iter_unpack(raw_stream))
 
-    check = Decoder().feed(stream)
-    if check != frames:
-        print("decoder disagrees with the encoder", file=sys.stderr)
-        return 1
+    return {
+        "encode": best_rate(encode_all, repeat),
+        "baseline_encode": best_rate(baseline_encode_all, repeat),
+        "decode": best_rate(decode_all, repeat),
+        "bytewise": best_rate(decode_bytewise, max(1, repeat // 2)),
+        "baseline_decode": best_rate(baseline_decode_all, repeat),
+    }
 
-    encode_rate = best_rate(encode_all, args.repeat)
-    baseline_encode_rate = best_rate(baseline_encode_all, args.repeat)
-    decode_rate = best_rate(decode_all, args.repeat)
-    bytewise_rate = best_rate(decode_bytewise, max(1, args.repeat // 2))
-    baseline_decode_rate = best_rate(baseline_decode_all, args.repeat)
 
-    frame_bytes = len(wire[0])
-    bytes_per_sample = frame_bytes / MAX_TELEMETRY_SAMPLES
-    baseline_bytes_per_sample = RAW_FRAME.size / MAX_TELEMETRY_SAMPLES
-    boards_115k = boards_that_fit(DEFAULT_BAUD, wire_bytes_per_tick)
-    boards_1m = boards_that_fit(FAST_BAUD, wire_bytes_per_tick)
-    baseline_115k = boards_that_fit(DEFAULT_BAUD, raw_bytes_per_tick)
-    baseline_1m = boards_that_fit(FAST_BAUD, raw_bytes_per_tick)
+def measure_sizes(frame_bytes: int) -> dict[str, float]:
+    """Bytes per board-sample and boards that fit at 100 Hz on each link, protocol and baseline."""
+    return {
+        "bytes_per_sample": frame_bytes / MAX_TELEMETRY_SAMPLES,
+        "baseline_bytes_per_sample": RAW_FRAME.size / MAX_TELEMETRY_SAMPLES,
+        "boards_115k": boards_that_fit(DEFAULT_BAUD, wire_bytes_per_tick),
+        "boards_1m": boards_that_fit(FAST_BAUD, wire_bytes_per_tick),
+        "baseline_115k": boards_that_fit(DEFAULT_BAUD, raw_bytes_per_tick),
+        "baseline_1m": boards_that_fit(FAST_BAUD, raw_bytes_per_tick),
+    }
+
+
+def print_table(rates: dict[str, float], sizes: dict[str, float], frame_bytes: int) -> None:
+    """The human part of the output: each measure beside its baseline and their ratio, and the headroom."""
     needed = FAST_BAUD / UART_BITS_PER_BYTE / frame_bytes  # frames/s a saturated 1 Mbaud link carries
-
     print(f"telemetry frame: {MAX_TELEMETRY_SAMPLES} board-samples, {frame_bytes} bytes on the wire "
           f"(raw struct: {RAW_FRAME.size} bytes)")  # fmt: skip
     print(f"{'measure':<40} {'protocol':>14} {'raw struct':>14} {'ratio':>8}")
     rows = [
-        ("encode frames/s", encode_rate, baseline_encode_rate),
-        ("decode frames/s (4096-byte chunks)", decode_rate, baseline_decode_rate),
-        ("bytes per board-sample", bytes_per_sample, baseline_bytes_per_sample),
-        ("boards at 100 Hz, 115200 baud", boards_115k, baseline_115k),
-        ("boards at 100 Hz, 1 Mbaud", boards_1m, baseline_1m),
+        ("encode frames/s", rates["encode"], rates["baseline_encode"]),
+        ("decode frames/s (4096-byte chunks)", rates["decode"], rates["baseline_decode"]),
+        ("bytes per board-sample", sizes["bytes_per_sample"], sizes["baseline_bytes_per_sample"]),
+        ("boards at 100 Hz, 115200 baud", sizes["boards_115k"], sizes["baseline_115k"]),
+        ("boards at 100 Hz, 1 Mbaud", sizes["boards_1m"], sizes["baseline_1m"]),
     ]
     for name, ours, base in rows:
         print(f"{name:<40} {ours:>14,.2f} {base:>14,.2f} {ours / base:>8.3f}")
-    print(f"decode frames/s fed one byte per call: {bytewise_rate:,.0f}")
+    print(f"decode frames/s fed one byte per call: {rates['bytewise']:,.0f}")
     print(f"a saturated 1 Mbaud link carries {needed:,.0f} telemetry frames/s: decode has "
-          f"{decode_rate / needed:.1f}x headroom")  # fmt: skip
-    result = {
-        "bytes_per_board_sample": bytes_per_sample,
-        "boards_at_115200_100hz": boards_115k,
-        "boards_at_1m_100hz": boards_1m,
-        "decode_frames_per_s": round(decode_rate),
-        "baseline_decode_frames_per_s": round(baseline_decode_rate),
-        "encode_frames_per_s": round(encode_rate),
-        "baseline_encode_frames_per_s": round(baseline_encode_rate),
-        "decode_bytewise_frames_per_s": round(bytewise_rate),
-        "baseline_bytes_per_board_sample": baseline_bytes_per_sample,
-        "baseline_boards_at_115200_100hz": baseline_115k,
-        "baseline_boards_at_1m_100hz": baseline_1m,
-        "decode_ratio_vs_baseline": decode_rate / baseline_decode_rate,
-        "encode_ratio_vs_baseline": encode_rate / baseline_encode_rate,
-    }
-    print(json.dumps(result))
-    return 0
+          f"{rates['decode'] / needed:.1f}x headroom")  # fmt: skip
 
 
 if __name__ == "__main__":
