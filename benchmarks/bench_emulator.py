@@ -354,7 +354,25 @@ def main(argv: list[str] | None = None) -> int:
     lateness_s = LATENESS_QUICK_S if args.quick else LATENESS_S
     baseline_s = BASELINE_QUICK_S if args.quick else BASELINE_S
     speed_s = SPEED_QUICK_S if args.quick else SPEED_S
+    naive_baseline, normal_baseline, measured = lateness_part(lateness_s, baseline_s)
+    inprocess, many, pty = speed_part(speed_s)
+    eight = measured[-1]
+    print(
+        f"goals: lockstep in-process with {MANY_BOARDS} active boards >= {GOAL_LOCKSTEP_X:g}x real time: "
+        f"{many['speed_factor']:.1f}x (Python plant, Python firmware); p99 lateness with {MANY_BOARDS} "
+        f"active boards, when the telemetry leaves, < {GOAL_P99_MS:g} ms: {eight['telemetry_p99_ms']:.3f} ms"
+    )
+    summary = summarise(naive_baseline, normal_baseline, measured, inprocess, many, pty)
+    summary.update({"lateness_seconds": lateness_s, "quick": args.quick})
+    print(json.dumps(summary))
+    return 0
 
+
+def lateness_part(
+    lateness_s: float, baseline_s: float
+) -> tuple[dict[str, Any], dict[str, Any], list[dict[str, Any]]]:
+    """Part (1): the two baselines (asyncio.sleep, SCHED_OTHER) and the measured scenarios (one board, many),
+    printed as they run; (naive baseline, SCHED_OTHER baseline, measured)."""
     print(
         f"(1) real-time tick lateness over a pty, telemetry every tick to a reader process, {lateness_s:g} s"
     )
@@ -378,13 +396,17 @@ def main(argv: list[str] | None = None) -> int:
             f"{result['reader']['boards_active']} of {result['boards']} boards active at the end"
         )
     naive_baseline, normal_baseline, measured = scenarios[0], scenarios[1], scenarios[2:]
-    p99 = max(s["p99_ms"] for s in measured)
     reference = measured[0]["p99_ms"]
     print(
         f"  p99 ratio, 1 board: asyncio.sleep / hybrid {naive_baseline['p99_ms'] / reference:.1f}x, "
         f"SCHED_OTHER / SCHED_FIFO {normal_baseline['p99_ms'] / reference:.1f}x"
     )
+    return naive_baseline, normal_baseline, measured
 
+
+def speed_part(speed_s: float) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """Part (2): the lockstep speed factor in-process (one board, many) and end to end over a pty, printed;
+    (in-process, in-process with many boards, over a pty)."""
     print(f"(2) lockstep speed factor, nonlinear plant, position PFC-O, {speed_s:g} s each")
     inprocess = speed_inprocess(speed_s)
     many = speed_inprocess(speed_s, MANY_BOARDS)
@@ -400,14 +422,21 @@ def main(argv: list[str] | None = None) -> int:
         f"{pty['startup_s']:.2f} s)"
     )
     print(f"  pty / in-process: {pty['speed_factor'] / inprocess['speed_factor']:.2f}")
+    return inprocess, many, pty
 
+
+def summarise(
+    naive_baseline: dict[str, Any],
+    normal_baseline: dict[str, Any],
+    measured: list[dict[str, Any]],
+    inprocess: dict[str, Any],
+    many: dict[str, Any],
+    pty: dict[str, Any],
+) -> dict[str, Any]:
+    """The last line's JSON object (without the run's settings): the goals' figures first."""
     eight = measured[-1]
-    print(
-        f"goals: lockstep in-process with {MANY_BOARDS} active boards >= {GOAL_LOCKSTEP_X:g}x real time: "
-        f"{many['speed_factor']:.1f}x (Python plant, Python firmware); p99 lateness with {MANY_BOARDS} "
-        f"active boards, when the telemetry leaves, < {GOAL_P99_MS:g} ms: {eight['telemetry_p99_ms']:.3f} ms"
-    )
-    summary = {
+    p99 = max(s["p99_ms"] for s in measured)
+    return {
         "lockstep_inprocess_8_boards_x": many["speed_factor"],
         "lockstep_inprocess_8_boards_active": many["boards_active"],
         "p99_telemetry_lateness_8_boards_ms": eight["telemetry_p99_ms"],
@@ -434,11 +463,7 @@ def main(argv: list[str] | None = None) -> int:
         "speed_factor_inprocess": inprocess["speed_factor"],
         "pty_over_inprocess": pty["speed_factor"] / inprocess["speed_factor"],
         "startup_s": pty["startup_s"],
-        "lateness_seconds": lateness_s,
-        "quick": args.quick,
     }
-    print(json.dumps(summary))
-    return 0
 
 
 if __name__ == "__main__":
