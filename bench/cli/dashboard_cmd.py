@@ -23,6 +23,14 @@ from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, add_port_ar
 if TYPE_CHECKING:
     import asyncio
 
+    from bench.client import BoardClient
+    from bench.dashboard.app import DashboardApp
+    from bench.dashboard.commands import DashboardCommands
+    from bench.dashboard.embedded import EmbeddedSource
+    from bench.dashboard.hub import DashboardHub
+    from bench.dashboard.link import Connector
+    from bench.dashboard.security import HttpAddress
+
 NAME = "dashboard"
 HELP = "serve a live web dashboard of the boards, and a viewer of recorded runs"
 
@@ -162,36 +170,19 @@ async def _embedded(
     stream_boards: frozenset[int] | None,
     buffer_s: float,
 ) -> int:
-    import asyncio
-
     from bench.client import BoardClient
     from bench.dashboard.app import DashboardApp
-    from bench.dashboard.commands import DashboardCommands
     from bench.dashboard.embedded import EmbeddedSource
     from bench.dashboard.hub import DashboardHub
-    from bench.dashboard.link import BuiltinConnector, Connector, PortConnector, scan_boards
-    from bench.dashboard.security import AddressError, Guard, HttpAddress
-    from bench.dashboard.server import serve
-    from bench.mqtt.topics import format_board
-    from bench.workflows.session import EmulatorOptions
+    from bench.dashboard.security import Guard, HttpAddress
 
     assert isinstance(address, HttpAddress)
-    connector: Connector
-    if args.port is not None:
-        connector = PortConnector(args.port, args.baud)
-    else:
-        options = EmulatorOptions(args.plant, args.boards, args.seed, args.speed, args.plant_params)
-        connector = BuiltinConnector(options, args.baud)
+    connector = _connector(args)
     client = BoardClient()
     source: EmbeddedSource | None = None
     try:
         await connector.open(client)  # the first connection must work: a wrong port is an error at once
-        if stream_boards:
-            boards = tuple(sorted(stream_boards))
-        elif isinstance(connector, BuiltinConnector) and connector.handle is not None:
-            boards = tuple(connector.handle.boards)
-        else:
-            boards = tuple(await scan_boards(client))
+        boards = await _boards_to_stream(connector, client, stream_boards)
         if not boards:
             fail(
                 f"no actuator board answers on {connector.label} (pneumo-bench info --port ... scans the bus)"
@@ -200,12 +191,8 @@ async def _embedded(
         hub = DashboardHub(buffer_s=buffer_s, tick_s=client.tick_s, title="pneumo-bench dashboard")
         commands = None
         if enabled:
-            try:
-                commands = DashboardCommands(
-                    client, enabled, boards, on_state=lambda b, facts: hub.set_extra(format_board(b), facts)
-                )
-            except ValueError as exc:
-                fail(str(exc))
+            commands = _commands(client, enabled, boards, hub)
+            if commands is None:
                 return EXIT_USAGE
         app = DashboardApp(hub, Guard(token, address), commands=commands, runs_path=args.runs)
         source = EmbeddedSource(
@@ -217,38 +204,101 @@ async def _embedded(
             db_path=args.db,
             port_label=connector.label,
         )
-        stop = asyncio.Event()
-        with _stop_on_signals(stop):
-            async with contextlib.AsyncExitStack() as stack:
-                try:
-                    running = await stack.enter_async_context(serve(app, address))
-                except AddressError as exc:
-                    fail(str(exc))
-                    return EXIT_USAGE
-                task = asyncio.create_task(source.run(stop), name="dashboard source")
-                names = ", ".join(format_board(b) for b in boards)
-                allowed = ", ".join(format_board(b) for b in sorted(enabled)) or "none"
-                client.reach(  # how a program refused the port reaches the boards
-                    dashboard=running.url.split("?", 1)[0],
-                    dashboard_commands=[format_board(b) for b in sorted(enabled)],
-                )
-                _announce(
-                    running.url,
-                    running.warning,
-                    f"{names} on {connector.label}; commands enabled for: {allowed}",
-                )
-                waiter = asyncio.create_task(stop.wait())
-                await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
-                waiter.cancel()
-                if commands is not None:
-                    await commands.close()
-                stop.set()
-                await task  # a failure that is not the link's propagates: exit 1
+        return await _serve_until_stopped(
+            app, address, source, client, connector.label, commands, boards, enabled
+        )
     finally:
         await client.close()
         await connector.close()
         if source is not None:
             source.cleanup()
+
+
+def _connector(args: argparse.Namespace) -> Connector:
+    """The link to the boards: the port given, or the built-in emulator (real time) without one."""
+    from bench.dashboard.link import BuiltinConnector, PortConnector
+    from bench.workflows.session import EmulatorOptions
+
+    if args.port is not None:
+        return PortConnector(args.port, args.baud)
+    options = EmulatorOptions(args.plant, args.boards, args.seed, args.speed, args.plant_params)
+    return BuiltinConnector(options, args.baud)
+
+
+async def _boards_to_stream(
+    connector: Connector, client: BoardClient, stream_boards: frozenset[int] | None
+) -> tuple[int, ...]:
+    """The boards shown: those named by --stream-boards, else the built-in emulator's, else those that
+    answer a scan of the bus (empty when none does)."""
+    from bench.dashboard.link import BuiltinConnector, scan_boards
+
+    if stream_boards:
+        return tuple(sorted(stream_boards))
+    if isinstance(connector, BuiltinConnector) and connector.handle is not None:
+        return tuple(connector.handle.boards)
+    return tuple(await scan_boards(client))
+
+
+def _commands(
+    client: BoardClient, enabled: frozenset[int], boards: tuple[int, ...], hub: DashboardHub
+) -> DashboardCommands | None:
+    """The page's commands for the boards named in --enable-commands, each board's facts shown on its
+    tile; None (the reason printed) when the names do not fit the boards."""
+    from bench.dashboard.commands import DashboardCommands
+    from bench.mqtt.topics import format_board
+
+    try:
+        return DashboardCommands(
+            client, enabled, boards, on_state=lambda b, facts: hub.set_extra(format_board(b), facts)
+        )
+    except ValueError as exc:
+        fail(str(exc))
+        return None
+
+
+async def _serve_until_stopped(
+    app: DashboardApp,
+    address: HttpAddress,
+    source: EmbeddedSource,
+    client: BoardClient,
+    port_label: str,
+    commands: DashboardCommands | None,
+    boards: tuple[int, ...],
+    enabled: frozenset[int],
+) -> int:
+    """Serve the page and stream the boards into it until Ctrl-C (or the source ends); the URL printed
+    once the server listens. A failure of the source that is not the link's propagates (exit 1)."""
+    import asyncio
+
+    from bench.dashboard.security import AddressError
+    from bench.dashboard.server import serve
+    from bench.mqtt.topics import format_board
+
+    stop = asyncio.Event()
+    with _stop_on_signals(stop):
+        async with contextlib.AsyncExitStack() as stack:
+            try:
+                running = await stack.enter_async_context(serve(app, address))
+            except AddressError as exc:
+                fail(str(exc))
+                return EXIT_USAGE
+            task = asyncio.create_task(source.run(stop), name="dashboard source")
+            names = ", ".join(format_board(b) for b in boards)
+            allowed = ", ".join(format_board(b) for b in sorted(enabled)) or "none"
+            client.reach(  # how a program refused the port reaches the boards
+                dashboard=running.url.split("?", 1)[0],
+                dashboard_commands=[format_board(b) for b in sorted(enabled)],
+            )
+            _announce(
+                running.url, running.warning, f"{names} on {port_label}; commands enabled for: {allowed}"
+            )
+            waiter = asyncio.create_task(stop.wait())
+            await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
+            waiter.cancel()
+            if commands is not None:
+                await commands.close()
+            stop.set()
+            await task  # a failure that is not the link's propagates: exit 1
     return EXIT_OK
 
 
