@@ -207,72 +207,23 @@ def main(argv: list[str] | None = None) -> int:
     print(
         "mechanisms switched on for the benchmark:", ", ".join(switched) or "none (the default has them all)"
     )
-    ts = params.integrator.sample_time_s
-    n = round(args.seconds / ts)
+    n = round(args.seconds / params.integrator.sample_time_s)
     u_free = free_input(params, n)
-    _, x_fixed = run_fixed(params, u_free)
-    ref = dataclasses.replace(
-        params,
-        integrator=dataclasses.replace(
-            params.integrator, max_step_s=params.integrator.max_step_s / REFERENCE_STEP_DIVISOR
-        ),
-    )
-    _, x_ref = run_fixed(ref, u_free)
-    err_fixed = float(np.max(np.abs(x_fixed - x_ref)))
-    print(
-        f"fixed step {params.integrator.max_step_s * 1e3:g} ms: max |x - x_ref| over the whole "
-        f"{args.seconds:g} s = {err_fixed:.4f} mm (reference step {ref.integrator.max_step_s * 1e6:g} us; "
-        f"rod within {x_ref.min():.1f}..{x_ref.max():.1f} mm)"
-    )
+    err_fixed, x_ref = fixed_step_error(params, u_free, args.seconds)
     plan = motions(params, u_free)
-    chosen: list[dict[str, Any]] = []
-    for method, single in CONFIGURATIONS:
-        if True:
-            found = None
-            for rtol in RTOL_LADDER:
-                wall, xs, ok = run_ivp(params, u_free, plan, method, rtol, single)
-                err = float(np.max(np.abs(xs - x_ref))) if ok else float("inf")
-                found = {
-                    "method": method,
-                    "calls": "single" if single else "per_sample",
-                    "rtol": rtol,
-                    "max_position_error_mm": err,
-                    "as_accurate": err <= err_fixed,
-                    "walls": [wall],
-                }
-                if found["as_accurate"] or wall > RUNG_WALL_LIMIT_S:
-                    break
-            assert found is not None
-            print(
-                f"  solve_ivp {method:5s} {found['calls']:10s}: rtol {found['rtol']:.0e}, error "
-                f"{found['max_position_error_mm']:.4f} mm"
-                f"{'' if found['as_accurate'] else ' (not as accurate within the wall-time limit)'}"
-            )
-            chosen.append(found)
-    clamped = dataclasses.replace(params, initial=dataclasses.replace(params.initial, clamped=True))
-    u_clamped, u_stops = clamped_input(n), stops_input(n)
-    walls: dict[str, list[float]] = {"free": [], "clamped": [], "stops": []}
+    chosen = [
+        tolerance_ladder(params, u_free, plan, method, single, x_ref, err_fixed)
+        for method, single in CONFIGURATIONS
+    ]
     accurate = [c for c in chosen if c["as_accurate"]]
-    fastest = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
-    if fastest is not None:
-        fastest["walls"] = []  # measured again below, alternately with the fixed step
-    for repeat in range(args.repeats):
-        sides = ["fixed", "ivp"] if repeat % 2 == 0 else ["ivp", "fixed"]
-        for side in sides:
-            if side == "fixed":
-                walls["free"].append(run_fixed(params, u_free)[0])
-                walls["clamped"].append(run_fixed(clamped, u_clamped)[0])
-                walls["stops"].append(run_fixed(params, u_stops)[0])
-            else:
-                for c in accurate:
-                    c["walls"].append(
-                        run_ivp(params, u_free, plan, c["method"], c["rtol"], c["calls"] == "single")[0]
-                    )
+    best = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
+    if best is not None:
+        best["walls"] = []  # measured again below, alternately with the fixed step
+    walls = alternate_runs(params, u_free, plan, accurate, n, args.repeats)
     rt = {name: args.seconds / statistics.median(w) for name, w in walls.items()}
     for c in chosen:
         c["realtime_factor"] = args.seconds / statistics.median(c["walls"])
         c["runs"] = len(c.pop("walls"))
-    best = fastest
     speedup = rt["free"] / best["realtime_factor"] if best else float("inf")
     for name, value in rt.items():
         print(f"  fixed step {name:8s} {value:8.1f} x real time (median of {args.repeats})")
@@ -302,6 +253,89 @@ def main(argv: list[str] | None = None) -> int:
         )
     )
     return 0
+
+
+def fixed_step_error(params: PhysicalParams, u: list[int], seconds: float) -> tuple[float, np.ndarray]:
+    """(largest position error in mm of the fixed step over the whole run, the reference positions): the
+    reference is the same scheme at a :data:`REFERENCE_STEP_DIVISOR` times smaller step; printed."""
+    _, x_fixed = run_fixed(params, u)
+    ref = dataclasses.replace(
+        params,
+        integrator=dataclasses.replace(
+            params.integrator, max_step_s=params.integrator.max_step_s / REFERENCE_STEP_DIVISOR
+        ),
+    )
+    _, x_ref = run_fixed(ref, u)
+    err_fixed = float(np.max(np.abs(x_fixed - x_ref)))
+    print(
+        f"fixed step {params.integrator.max_step_s * 1e3:g} ms: max |x - x_ref| over the whole "
+        f"{seconds:g} s = {err_fixed:.4f} mm (reference step {ref.integrator.max_step_s * 1e6:g} us; "
+        f"rod within {x_ref.min():.1f}..{x_ref.max():.1f} mm)"
+    )
+    return err_fixed, x_ref
+
+
+def tolerance_ladder(
+    params: PhysicalParams,
+    u: list[int],
+    plan: list[Any],
+    method: str,
+    single: bool,
+    x_ref: np.ndarray,
+    err_fixed: float,
+) -> dict[str, Any]:
+    """One solve_ivp configuration down :data:`RTOL_LADDER`: the first rung at least as accurate as the fixed
+    step over the whole run (or the last tried, when a rung passes :data:`RUNG_WALL_LIMIT_S`); printed."""
+    found = None
+    for rtol in RTOL_LADDER:
+        wall, xs, ok = run_ivp(params, u, plan, method, rtol, single)
+        err = float(np.max(np.abs(xs - x_ref))) if ok else float("inf")
+        found = {
+            "method": method,
+            "calls": "single" if single else "per_sample",
+            "rtol": rtol,
+            "max_position_error_mm": err,
+            "as_accurate": err <= err_fixed,
+            "walls": [wall],
+        }
+        if found["as_accurate"] or wall > RUNG_WALL_LIMIT_S:
+            break
+    assert found is not None
+    print(
+        f"  solve_ivp {method:5s} {found['calls']:10s}: rtol {found['rtol']:.0e}, error "
+        f"{found['max_position_error_mm']:.4f} mm"
+        f"{'' if found['as_accurate'] else ' (not as accurate within the wall-time limit)'}"
+    )
+    return found
+
+
+def alternate_runs(
+    params: PhysicalParams,
+    u_free: list[int],
+    plan: list[Any],
+    accurate: list[dict[str, Any]],
+    n: int,
+    repeats: int,
+) -> dict[str, list[float]]:
+    """The fixed step's wall times on its three inputs (free, clamped, into the stops), run alternately with
+    each accurate solve_ivp configuration (whose wall times are appended to its ``walls``), so the
+    machine's load falls on both alike."""
+    clamped = dataclasses.replace(params, initial=dataclasses.replace(params.initial, clamped=True))
+    u_clamped, u_stops = clamped_input(n), stops_input(n)
+    walls: dict[str, list[float]] = {"free": [], "clamped": [], "stops": []}
+    for repeat in range(repeats):
+        sides = ["fixed", "ivp"] if repeat % 2 == 0 else ["ivp", "fixed"]
+        for side in sides:
+            if side == "fixed":
+                walls["free"].append(run_fixed(params, u_free)[0])
+                walls["clamped"].append(run_fixed(clamped, u_clamped)[0])
+                walls["stops"].append(run_fixed(params, u_stops)[0])
+            else:
+                for c in accurate:
+                    c["walls"].append(
+                        run_ivp(params, u_free, plan, c["method"], c["rtol"], c["calls"] == "single")[0]
+                    )
+    return walls
 
 
 if __name__ == "__main__":
