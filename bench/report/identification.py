@@ -170,6 +170,55 @@ def write_report(
         out / POLE_ZERO_PNG, model, f"Pole-zero map, ARX {ident.chosen.structure}", reference, ref_label
     )
     plot_compare(out / COMPARE_PNG, ident)
+    lines = [
+        f"# {title}",
+        "",
+        *_data_lines(ident, excitation),
+        "",
+        "## Criteria per structure",
+        "",
+        "V, FPE and AIC on the estimation data (d = na + nb); fit % on the validation data by simulation "
+        "(eq 5, like MATLAB `compare`). The one-step fit is shown for comparison only: it is not the "
+        "paper's fit.",
+        "",
+        *_criteria_table(ident),
+        "",
+        *_chosen_model_lines(ident, kind, reference, ref_label),
+        "",
+        f"![pole-zero map (Figure 2)]({POLE_ZERO_PNG})",
+        "",
+        f"![validation: measured vs model]({COMPARE_PNG})",
+        "",
+    ]
+    path = out / REPORT_MD
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _data_lines(ident: Identification, excitation: Sequence[str]) -> list[str]:
+    """What was fitted: the data, its sources, the ``excitation`` lines, the operating point removed, the
+    estimation/validation split and how the structure was chosen."""
+    return [
+        f"- data: {ident.data.n_samples} samples in {len(ident.data.segments)} segment(s), "
+        f"Ts = {ident.data.ts_s} s, "
+        f"input `{ident.data.input_name}`, output `{ident.data.output_name}`",
+        f"- sources: {', '.join(ident.data.sources) or '(in memory)'}",
+        *excitation,
+        f"- operating point (`{ident.detrend}`): the model maps u - u0 to y - y0 with "
+        f"u0 = {ident.model_u_offset:.6g} PWM, y0 = {ident.y_offset:.6g}",
+        _split_line(ident),
+        f"- selected by: {ident.criterion.value} among the stable structures "
+        f"({sum(1 for r in ident.results if r.stable)} of {len(ident.results)}; an unstable one is not "
+        f"chosen) -> **{ident.chosen.structure}**",
+    ]
+
+
+def _chosen_model_lines(
+    ident: Identification, kind: str | None, reference: ArxModel | None, ref_label: str
+) -> list[str]:
+    """The chosen model's section: its polynomials, validation fit against the paper's target, gain,
+    stability verdict, and its poles and zeros beside the paper's ``reference`` model when there is one."""
+    model = ident.chosen.model
     p = poles(model)
     z = model_zeros(model)
     verdict = (
@@ -182,28 +231,6 @@ def write_report(
     )
     fit_ok = "meets" if ident.chosen.fit_pct >= IDENT_FIT_TARGET_PCT else "does NOT meet"
     lines = [
-        f"# {title}",
-        "",
-        f"- data: {ident.data.n_samples} samples in {len(ident.data.segments)} segment(s), "
-        f"Ts = {ident.data.ts_s} s, "
-        f"input `{ident.data.input_name}`, output `{ident.data.output_name}`",
-        f"- sources: {', '.join(ident.data.sources) or '(in memory)'}",
-        *excitation,
-        f"- operating point (`{ident.detrend}`): the model maps u - u0 to y - y0 with "
-        f"u0 = {ident.model_u_offset:.6g} PWM, y0 = {ident.y_offset:.6g}",
-        _split_line(ident),
-        f"- selected by: {ident.criterion.value} among the stable structures "
-        f"({sum(1 for r in ident.results if r.stable)} of {len(ident.results)}; an unstable one is not "
-        f"chosen) -> **{ident.chosen.structure}**",
-        "",
-        "## Criteria per structure",
-        "",
-        "V, FPE and AIC on the estimation data (d = na + nb); fit % on the validation data by simulation "
-        "(eq 5, like MATLAB `compare`). The one-step fit is shown for comparison only: it is not the "
-        "paper's fit.",
-        "",
-        *_criteria_table(ident),
-        "",
         "## Chosen model",
         "",
         f"- A(z^-1) = 1 + {' + '.join(f'({v:.7g}) z^-{i + 1}' for i, v in enumerate(model.a))}",
@@ -223,13 +250,4 @@ def write_report(
             f"| {', '.join(_fmt_complex(v) for v in model_zeros(reference))} |"
         )
         lines += ["", *[f"{line} (paper {ref_label})" for line in _gain_lines(reference, kind)]]
-    lines += [
-        "",
-        f"![pole-zero map (Figure 2)]({POLE_ZERO_PNG})",
-        "",
-        f"![validation: measured vs model]({COMPARE_PNG})",
-        "",
-    ]
-    path = out / REPORT_MD
-    path.write_text("\n".join(lines))
-    return path
+    return lines
