@@ -587,42 +587,18 @@ async def calibrate_valves(
     runs.
     """
     velocity = model or eq6_model()
-    if duties is not None:
-        try:
-            speed_duties(0, duties)  # range check before anything moves
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-    if not 0 < knee_command_pwm < PWM_MAX:
-        raise UsageError(f"the knee command must be 1..{PWM_MAX - 1}, got {knee_command_pwm}")
-    state = await _board_state(client, board)
-    if int(state["MODE"]) != int(Mode.IDLE):
-        raise BoardNotIdle(
-            f"board 0x{board:02X} is in {Mode(int(state['MODE'])).name.lower()} mode: the calibration takes "
-            "it over only when idle (pneumo-bench set --mode idle)"
-        )
+    _check_arguments(duties, knee_command_pwm)
+    state = await _idle_board_state(client, board)
     geometry = stroke_geometry(state["SOFT_MIN"], state["SOFT_MAX"])
     before = {k: state[k] for k in (*MEASURED_REGISTERS, *DESIGN_REGISTERS)}
-    faults = int(state["FAULTS"])
-    if faults:
-        await client.write(board, {"CLEAR_FAULTS": 0xFF})
-        if progress is not None:
-            progress(
-                CalibrationProgress("start", 0, 0, None, f"cleared latched faults: {_fault_names(faults)}")
-            )
+    await _clear_latched_faults(client, board, int(state["FAULTS"]), progress)
     await client.configure_stream(1, [board])
     telemetry = client.telemetry(board)
     owner = "valve calibration"
     drive = OpenLoopDrive(client, board, telemetry, geometry)
     try:
         await client.claim([board], owner)
-        extend = await measure_deadzone(drive, 1, progress=progress)
-        retract = await measure_deadzone(drive, -1, opens_at=extend.first_open_pwm, progress=progress)
-        zones = DeadZones(extend, retract)
-        measured, skipped = speed_duties(
-            zones.used_pwm, default_duties(zones.used_pwm) if duties is None else duties
-        )
-        moving = min(PWM_MAX, max(extend.first_open_pwm, retract.first_open_pwm) + MOVE_MARGIN_PWM)
-        curve = await measure_speed_curve(drive, measured, skipped, moving_pwm=moving, progress=progress)
+        zones, curve = await _measure(drive, duties, progress)
     finally:
         with contextlib.suppress(BenchError, OSError):
             await drive.command(None)
@@ -653,6 +629,57 @@ async def calibrate_valves(
         travel_mm=drive.travel_mm,
         registers_before=before,
     )
+
+
+def _check_arguments(duties: Sequence[int] | None, knee_command_pwm: int) -> None:
+    """Refuse duties outside 1..255 and a knee command outside 1..254 (UsageError) before anything moves."""
+    if duties is not None:
+        try:
+            speed_duties(0, duties)  # range check before anything moves
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    if not 0 < knee_command_pwm < PWM_MAX:
+        raise UsageError(f"the knee command must be 1..{PWM_MAX - 1}, got {knee_command_pwm}")
+
+
+async def _idle_board_state(client: BoardClient, board: int) -> dict[str, float | int]:
+    """The board's registers the calibration reads (:data:`BOARD_READS`), once it is known idle
+    (BoardNotIdle otherwise)."""
+    state = await _board_state(client, board)
+    if int(state["MODE"]) != int(Mode.IDLE):
+        raise BoardNotIdle(
+            f"board 0x{board:02X} is in {Mode(int(state['MODE'])).name.lower()} mode: the calibration takes "
+            "it over only when idle (pneumo-bench set --mode idle)"
+        )
+    return state
+
+
+async def _clear_latched_faults(
+    client: BoardClient, board: int, faults: int, progress: Progress | None
+) -> None:
+    """Clear the board's latched ``faults`` (they would refuse open loop) and say which in the progress."""
+    if faults:
+        await client.write(board, {"CLEAR_FAULTS": 0xFF})
+        if progress is not None:
+            progress(
+                CalibrationProgress("start", 0, 0, None, f"cleared latched faults: {_fault_names(faults)}")
+            )
+
+
+async def _measure(
+    drive: OpenLoopDrive, duties: Sequence[int] | None, progress: Progress | None
+) -> tuple[DeadZones, SpeedCurve]:
+    """Both dead zones (extend first: retract starts from its opening duty), then the speed curve at the
+    duties outside the dead zone used, the rod moved between strokes just past both opening duties."""
+    extend = await measure_deadzone(drive, 1, progress=progress)
+    retract = await measure_deadzone(drive, -1, opens_at=extend.first_open_pwm, progress=progress)
+    zones = DeadZones(extend, retract)
+    measured, skipped = speed_duties(
+        zones.used_pwm, default_duties(zones.used_pwm) if duties is None else duties
+    )
+    moving = min(PWM_MAX, max(extend.first_open_pwm, retract.first_open_pwm) + MOVE_MARGIN_PWM)
+    curve = await measure_speed_curve(drive, measured, skipped, moving_pwm=moving, progress=progress)
+    return zones, curve
 
 
 async def apply_calibration(
