@@ -567,45 +567,19 @@ def parse_sweep(
     ctx.only(data, TOP_LEVEL, "")
     head = ctx.table(data, "sweep")
     ctx.only(head, SWEEP_KEYS, "sweep.")
-    if "name" not in head:
-        raise ctx.error("sweep.name", "required")
-    name = ctx.string(head["name"], "sweep.name")
-    if len(name) > MAX_NAME_CHARS:
-        raise ctx.error(
-            "sweep.name", f"is {len(name)} characters long, at most {MAX_NAME_CHARS} (it names folders)"
-        )
-    if not NAME_PATTERN.match(name):
-        raise ctx.error(
-            "sweep.name", f"{name!r} must be lower case letters, digits, '_' or '-' (a directory)"
-        )
+    name = _name(ctx, head)
     description = ctx.string(head.get("description", ""), "sweep.description")
     cpath, campaign, campaign_data, campaign_sha = _base_campaign(ctx, head, campaign_path, plant_files)
     column, experiments = _column_and_experiments(ctx, head, campaign)
     plant = campaign.column(column).plant
-    if "sampler" not in head:
-        raise ctx.error("sweep.sampler", f"required (one of: {', '.join(SAMPLERS)})")
-    sampler = ctx.string(head["sampler"], "sweep.sampler")
-    if sampler not in SAMPLERS:
-        raise ctx.error("sweep.sampler", f"unknown sampler {sampler!r} (one of: {', '.join(SAMPLERS)})")
-    seed = ctx.integer(head.get("seed", 0), "sweep.seed", 0, 2**63 - 1)
-    retries = ctx.integer(head.get("retries", DEFAULT_RETRIES), "sweep.retries", 0, MAX_RETRIES)
-    traces = ctx.string(head.get("traces", DEFAULT_TRACES), "sweep.traces")
-    if traces not in TRACES:
-        raise ctx.error("sweep.traces", f"must be one of {', '.join(TRACES)}, got {traces!r}")
-    batch_rows = ctx.integer(
-        head.get("batch_rows", DEFAULT_BATCH_ROWS), "sweep.batch_rows", 1, MAX_BATCH_ROWS
-    )
+    sampler, seed, retries, traces, batch_rows = _settings(ctx, head)
     params = _parameters(ctx, data, sampler, campaign_data, column, plant)
     runs = [r for r in campaign.runs() if r.column == column and r.experiment.name in experiments]
     catalog = metric_catalog(((r, run_label(r)) for r in runs), campaign.report.deflection_delays_s)
     criteria = _criteria(ctx, data, catalog)
     worst, pareto = _report(ctx, data, catalog)
     design = _design(ctx, head, sampler, params, seed)
-    timeout_s = default_timeout_s(campaign, column, runs)
-    if "timeout_s" in head:
-        timeout_s = ctx.number(head["timeout_s"], "sweep.timeout_s")
-        if timeout_s <= 0:
-            raise ctx.error("sweep.timeout_s", f"must be > 0 s, got {timeout_s:g}")
+    timeout_s = _timeout_s(ctx, head, campaign, column, runs)
     spec = SweepSpec(
         path=path,
         sha256=sha256,
@@ -636,6 +610,53 @@ def parse_sweep(
     _check_nominal(ctx, spec)
     _check_points(ctx, spec)
     return spec
+
+
+def _name(ctx: _Ctx, head: Mapping[str, Any]) -> str:
+    """``sweep.name``: required, short and safe as a directory name (it names the sweep's folders)."""
+    if "name" not in head:
+        raise ctx.error("sweep.name", "required")
+    name = ctx.string(head["name"], "sweep.name")
+    if len(name) > MAX_NAME_CHARS:
+        raise ctx.error(
+            "sweep.name", f"is {len(name)} characters long, at most {MAX_NAME_CHARS} (it names folders)"
+        )
+    if not NAME_PATTERN.match(name):
+        raise ctx.error(
+            "sweep.name", f"{name!r} must be lower case letters, digits, '_' or '-' (a directory)"
+        )
+    return name
+
+
+def _settings(ctx: _Ctx, head: Mapping[str, Any]) -> tuple[str, int, int, str, int]:
+    """(sampler, seed, retries, traces, batch rows) of the ``[sweep]`` table, each checked, defaults
+    filled in."""
+    if "sampler" not in head:
+        raise ctx.error("sweep.sampler", f"required (one of: {', '.join(SAMPLERS)})")
+    sampler = ctx.string(head["sampler"], "sweep.sampler")
+    if sampler not in SAMPLERS:
+        raise ctx.error("sweep.sampler", f"unknown sampler {sampler!r} (one of: {', '.join(SAMPLERS)})")
+    seed = ctx.integer(head.get("seed", 0), "sweep.seed", 0, 2**63 - 1)
+    retries = ctx.integer(head.get("retries", DEFAULT_RETRIES), "sweep.retries", 0, MAX_RETRIES)
+    traces = ctx.string(head.get("traces", DEFAULT_TRACES), "sweep.traces")
+    if traces not in TRACES:
+        raise ctx.error("sweep.traces", f"must be one of {', '.join(TRACES)}, got {traces!r}")
+    batch_rows = ctx.integer(
+        head.get("batch_rows", DEFAULT_BATCH_ROWS), "sweep.batch_rows", 1, MAX_BATCH_ROWS
+    )
+    return sampler, seed, retries, traces, batch_rows
+
+
+def _timeout_s(
+    ctx: _Ctx, head: Mapping[str, Any], campaign: CampaignSpec, column: str, runs: Sequence[RunSpec]
+) -> float:
+    """A task's time limit: ``sweep.timeout_s`` (> 0) or the default from the runs' device time."""
+    if "timeout_s" not in head:
+        return default_timeout_s(campaign, column, runs)
+    timeout_s = ctx.number(head["timeout_s"], "sweep.timeout_s")
+    if timeout_s <= 0:
+        raise ctx.error("sweep.timeout_s", f"must be > 0 s, got {timeout_s:g}")
+    return timeout_s
 
 
 def _check_nominal(ctx: _Ctx, spec: SweepSpec) -> None:
