@@ -371,16 +371,22 @@ async def _run_campaign(
     wall0 = time.monotonic()
     runs = spec.runs()
     progress = progress or ConsoleProgress(len(runs), spec.device_s())
-    done = skipped = samples = lost = 0
-    failures: list[tuple[str, str]] = []
-    link_failures: list[str] = []
-    link: dict[str, int] = {}
-    device_s = 0.0
+    tally = CampaignResult(
+        results=results,
+        report=None,
+        runs_done=0,
+        runs_skipped=0,
+        device_s=0.0,
+        wall_s=0.0,
+        samples=0,
+        lost_samples=0,
+        failures=[],
+    )
     for column in spec.columns:
         pending: list[RunSpec] = []
         for run in (r for r in runs if r.column == column.name):
             if results.completed(run):
-                skipped += 1
+                tally.runs_skipped += 1
                 progress.skipped(run.key, run.plan().device_s)
             else:
                 pending.append(run)
@@ -389,56 +395,71 @@ async def _run_campaign(
         hardware = column.name in HARDWARE_COLUMNS and port is not None
         calibration: dict[str, Any] | None = None  # the column's valves are measured once, on its first group
         for group in _groups(pending, hardware):
-            plant_file = None if hardware else plant_params_file(results, column, group[0].plant_params)
-            where = describe_column(column, port)
-            if plant_file is not None:
-                where += f", plant parameters {json.dumps(dict(group[0].plant_params), sort_keys=True)}"
-            progress.message(f"column '{column.name}': {where}")
-            async with open_column(spec, column, port, baudrate, plant_file, window) as client:
-                hands = (
-                    EmulatorHands(client, spec.board)
-                    if await client.fixture_present()
-                    else OperatorHands(ask)
-                )
-                # a mass experiment on a horizontal cylinder is refused before anything of the group runs
-                for run in group:
-                    if run.plan().hangs_mass:
-                        await check_mounting(hands, run.plan(), run.experiment.name)
-                if column.calibrate_valves and calibration is None:
-                    calibration = await _calibrate(spec, column, client, results, progress, stream)
-                where = ColumnRun(column, hardware, calibration)
-                executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
-                for run in group:
-                    outcome = await _one_run(
-                        executor, run, where, results, progress, failures, stream, spec.name, link_failures
-                    )
-                    if outcome is None:
-                        continue
-                    done += 1
-                    samples += outcome.samples
-                    lost += outcome.lost_samples
-                    device_s += outcome.device_s
-            # counted after the column's session ended: its last write (the board idle) included
-            stats = client.request_stats
-            for f in fields(stats):
-                link[f.name] = link.get(f.name, 0) + getattr(stats, f.name)
-            link["writes_resolved_by_read_back"] = (
-                link.get("writes_resolved_by_read_back", 0) + client.writes_resolved_by_read_back
-            )
-    files = None
+            session = _GroupSession(spec, column, hardware, port, baudrate, window, ask, stream, progress)
+            calibration = await session.run(group, calibration, tally)
     if report:
         progress.message("building the report")
-        files = build_report(report_inputs(spec, results, port), results.root)
-    return CampaignResult(
-        results=results,
-        report=files,
-        runs_done=done,
-        runs_skipped=skipped,
-        device_s=device_s,
-        wall_s=time.monotonic() - wall0,
-        samples=samples,
-        lost_samples=lost,
-        failures=failures,
-        link_failures=link_failures,
-        link=link,
-    )
+        tally.report = build_report(report_inputs(spec, results, port), results.root)
+    tally.wall_s = time.monotonic() - wall0
+    return tally
+
+
+@dataclass(frozen=True)
+class _GroupSession:
+    """How one group of a column's runs is run: in one session of the column (one plant-parameter file on
+    the emulator, every run of a hardware column), the board's hands and valve calibration shared."""
+
+    spec: CampaignSpec
+    column: ColumnSpec
+    hardware: bool
+    port: str | None
+    baudrate: int
+    window: int
+    ask: Ask
+    stream: RecordStream
+    progress: ConsoleProgress
+
+    async def run(
+        self, group: list[RunSpec], calibration: dict[str, Any] | None, tally: CampaignResult
+    ) -> dict[str, Any] | None:
+        """Run ``group`` in a session of its own, counting into ``tally``; the column's calibration (measured
+        now when the column asks for one and none was measured yet)."""
+        spec, column, results, progress = self.spec, self.column, tally.results, self.progress
+        plant_file = None if self.hardware else plant_params_file(results, column, group[0].plant_params)
+        where = describe_column(column, self.port)
+        if plant_file is not None:
+            where += f", plant parameters {json.dumps(dict(group[0].plant_params), sort_keys=True)}"
+        progress.message(f"column '{column.name}': {where}")
+        async with open_column(spec, column, self.port, self.baudrate, plant_file, self.window) as client:
+            hands = (
+                EmulatorHands(client, spec.board)
+                if await client.fixture_present()
+                else OperatorHands(self.ask)
+            )
+            # a mass experiment on a horizontal cylinder is refused before anything of the group runs
+            for run in group:
+                if run.plan().hangs_mass:
+                    await check_mounting(hands, run.plan(), run.experiment.name)
+            if column.calibrate_valves and calibration is None:
+                calibration = await _calibrate(spec, column, client, results, progress, self.stream)
+            executor = PlanExecutor(client, spec.board, hands, period_ticks=spec.telemetry_period_ticks)
+            column_run = ColumnRun(column, self.hardware, calibration)
+            for run in group:
+                outcome = await _one_run(
+                    executor, run, column_run, results, progress, tally.failures, self.stream, spec.name,
+                    tally.link_failures,
+                )  # fmt: skip
+                if outcome is None:
+                    continue
+                tally.runs_done += 1
+                tally.samples += outcome.samples
+                tally.lost_samples += outcome.lost_samples
+                tally.device_s += outcome.device_s
+        # counted after the column's session ended: its last write (the board idle) included
+        stats = client.request_stats
+        for f in fields(stats):
+            tally.link[f.name] = tally.link.get(f.name, 0) + getattr(stats, f.name)
+        tally.link["writes_resolved_by_read_back"] = (
+            tally.link.get("writes_resolved_by_read_back", 0) + client.writes_resolved_by_read_back
+        )
+        return calibration
