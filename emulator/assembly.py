@@ -126,32 +126,8 @@ def build_bridge(
     """
     if firmware not in FIRMWARES:
         raise ValueError(f"firmware must be one of {', '.join(FIRMWARES)}, got {firmware!r}")
-    if not 1 <= n_boards <= MAX_BOARD_COUNT:
-        raise ValueError(f"n_boards must be 1..{MAX_BOARD_COUNT}, got {n_boards}")
-    chosen = default_addresses(n_boards) if addresses is None else tuple(addresses)
-    if len(chosen) != n_boards:
-        raise ValueError(f"{n_boards} boards but {len(chosen)} addresses: {[hex(a) for a in chosen]}")
-    if len(set(chosen)) != len(chosen):
-        raise ValueError(f"addresses repeat: {[hex(a) for a in chosen]}")
-    for address in chosen:
-        if not ACTUATOR_ADDRESS_MIN <= address <= ACTUATOR_ADDRESS_MAX:
-            raise ValueError(
-                f"address {address:#04x} outside the actuator range "
-                f"{ACTUATOR_ADDRESS_MIN:#04x}..{ACTUATOR_ADDRESS_MAX:#04x}"
-            )
-    if firmware == "c":
-        from emulator.cfirmware.board import CBoard
-        from emulator.cfirmware.bridge import CBridge
-
-        board_type: Any = CBoard
-        bridge_type: Any = CBridge
-    elif firmware == "avr":
-        from emulator.cfirmware.avr import AvrBoard
-        from emulator.cfirmware.bridge import CBridge
-
-        board_type, bridge_type = AvrBoard, CBridge
-    else:
-        board_type, bridge_type = Board, Bridge
+    chosen = _checked_addresses(n_boards, addresses)
+    board_type, bridge_type = _firmware_types(firmware)
     plants: dict[int, Plant] = {}
     slots: dict[int, BoardSlot] = {}
     explicit = dict(board_registers or {})
@@ -175,3 +151,38 @@ def build_bridge(
     bridge = bridge_type(I2CBus(slots, fixture_device), build=build)
     log.info("bridge and %d board(s) run the %s firmware", n_boards, FIRMWARE_NAMES[firmware])
     return bridge
+
+
+def _checked_addresses(n_boards: int, addresses: Sequence[int] | None) -> tuple[int, ...]:
+    """The boards' addresses (None: the defaults from 0x10), refused (ValueError, naming the problem) for a
+    board count outside 1..16, a count that does not match, a repeat or one outside the actuator range."""
+    if not 1 <= n_boards <= MAX_BOARD_COUNT:
+        raise ValueError(f"n_boards must be 1..{MAX_BOARD_COUNT}, got {n_boards}")
+    chosen = default_addresses(n_boards) if addresses is None else tuple(addresses)
+    if len(chosen) != n_boards:
+        raise ValueError(f"{n_boards} boards but {len(chosen)} addresses: {[hex(a) for a in chosen]}")
+    if len(set(chosen)) != len(chosen):
+        raise ValueError(f"addresses repeat: {[hex(a) for a in chosen]}")
+    for address in chosen:
+        if not ACTUATOR_ADDRESS_MIN <= address <= ACTUATOR_ADDRESS_MAX:
+            raise ValueError(
+                f"address {address:#04x} outside the actuator range "
+                f"{ACTUATOR_ADDRESS_MIN:#04x}..{ACTUATOR_ADDRESS_MAX:#04x}"
+            )
+    return chosen
+
+
+def _firmware_types(firmware: str) -> tuple[Any, Any]:
+    """(board type, bridge type) of ``firmware``; the C harness is imported only when asked for: the
+    Python firmware needs neither it nor a compiler."""
+    if firmware == "c":
+        from emulator.cfirmware.board import CBoard
+        from emulator.cfirmware.bridge import CBridge
+
+        return CBoard, CBridge
+    if firmware == "avr":
+        from emulator.cfirmware.avr import AvrBoard
+        from emulator.cfirmware.bridge import CBridge
+
+        return AvrBoard, CBridge
+    return Board, Bridge
