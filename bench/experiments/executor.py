@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.client import BoardClient, TelemetryStream
+from bench.client import BoardClient, DeviceIdentity, TelemetryStream
 from bench.client.timing import TICK_POLL_MAX_S, TICK_POLL_S
 from bench.errors import DeviceError
 from bench.experiments import registers as reg
@@ -50,6 +50,7 @@ from protocol.constants import (
     ErrorCode,
     FaultBit,
     Mode,
+    Mounting,
     TimeMode,
 )
 
@@ -345,12 +346,7 @@ class PlanExecutor:
         run = _RecordedRun(self, stream, labels or RunLabels(experiment=experiment))
         self._run = run
         try:
-            mounting = await check_mounting(self.hands, plan, experiment)
-            await self.hands.reset()
-            await prepare_board(self.client, self.board, registers)
-            identity = await self.client.identify(self.board)
-            snapshot = await self.client.snapshot(self.board)
-            await self.client.configure_stream(self.period_ticks, [self.board])
+            mounting, identity, snapshot = await self._prepare(plan, experiment, registers)
         except BaseException as exc:
             run.announce_failure(exc)
             raise
@@ -366,12 +362,7 @@ class PlanExecutor:
             meta = {
                 "identity": identity.as_dict(),
                 "registers": snapshot,
-                "extra": {
-                    **dict(extra_metadata or {}),
-                    "plan": plan.describe(),
-                    "mounting": None if mounting is None else mounting.name.lower(),
-                    "time_mode": "lockstep" if self.lockstep else "realtime",
-                },
+                "extra": self._extra_metadata(plan, mounting, extra_metadata),
             }
             await self._execute(plan, run, db_path, experiment, campaign_path, meta, progress)
             status = RUN_STATUS_COMPLETED
@@ -403,6 +394,32 @@ class PlanExecutor:
             device_s=plan.device_s,
             wall_s=time.monotonic() - wall0,
         )
+
+    async def _prepare(
+        self, plan: Plan, experiment: str, registers: Mapping[str, float]
+    ) -> tuple[Mounting | None, DeviceIdentity, dict[str, float | int]]:
+        """Bring the board to the run's defined state before anything is recorded: the mounting checked
+        against the plan, the fixture reset, ``registers`` written; (mounting, identity, every register
+        after preparation). The board then streams telemetry at the executor's period, to it alone."""
+        mounting = await check_mounting(self.hands, plan, experiment)
+        await self.hands.reset()
+        await prepare_board(self.client, self.board, registers)
+        identity = await self.client.identify(self.board)
+        snapshot = await self.client.snapshot(self.board)
+        await self.client.configure_stream(self.period_ticks, [self.board])
+        return mounting, identity, snapshot
+
+    def _extra_metadata(
+        self, plan: Plan, mounting: Mounting | None, extra_metadata: Mapping[str, Any] | None
+    ) -> dict[str, Any]:
+        """The run's metadata beyond identity and registers: the caller's, the plan, the mounting, the
+        time mode."""
+        return {
+            **dict(extra_metadata or {}),
+            "plan": plan.describe(),
+            "mounting": None if mounting is None else mounting.name.lower(),
+            "time_mode": "lockstep" if self.lockstep else "realtime",
+        }
 
     async def _execute(
         self,
