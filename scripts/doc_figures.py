@@ -417,7 +417,7 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "structure": structure,
     "real_parts": real_parts,
 }
-SAFE_BUILTINS = {"abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
+SAFE_BUILTINS = {"float": float, "int": int, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
 
 
 def run_bench(work: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -468,11 +468,12 @@ def paper_designs(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, A
     from protocol.constants import ControlLaw
 
     out: dict[str, Any] = {}
-    cases = (
-        ("position", 0.95, (0.05, 0.04, 0.001), 10.0, (10.0, 100.0), "mm"),
-        ("force", 0.92, (0.05, 0.23, 0.01), 20.0, (20.0,), "N"),
+    cases = (  # label, model, psi, observer poles, design step, the steps simulated, unit
+        ("position", "position", 0.95, (0.05, 0.04, 0.001), 10.0, (10.0, 80.0, 90.0, 100.0), "mm"),
+        ("force", "force", 0.92, (0.05, 0.23, 0.01), 20.0, (20.0, 30.0, 60.0, 90.0, 120.0), "N"),
+        ("force_psi2", "force", 0.92**2, (0.05, 0.23, 0.01), 20.0, (20.0,), "N"),  # psi per coincidence step
     )
-    for kind, psi, poles, design_step, steps, unit in cases:
+    for label, kind, psi, poles, design_step, steps, unit in cases:
         arx = paper_model(kind)
         model = companion_form(tuple(arx.a), tuple(arx.b))
         for law in ControlLaw:
@@ -489,7 +490,7 @@ def paper_designs(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, A
                 unit=unit,
             )
             if law is ControlLaw.PAPER:
-                out[f"{kind}_pfc_poles"] = sorted((complex(p).real for p in design.verdict.pfc), reverse=True)
+                out[f"{label}_pfc_poles"] = sorted((complex(p).real for p in design.verdict.pfc), reverse=True)
                 continue
             for step in steps:
                 response = step_response(
@@ -497,12 +498,76 @@ def paper_designs(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, A
                     pwm_limit=255.0,
                 )  # fmt: skip
                 info = control.step_info(response.y, T=response.time_s, yfinal=step)
-                out[f"{kind}_{step:g}"] = {"rise_s": info["RiseTime"], "settling_s": info["SettlingTime"]}
+                out[f"{label}_{step:g}"] = {"rise_s": info["RiseTime"], "settling_s": info["SettlingTime"]}
+    out["force_reference"] = reference_force_steps()
     return out
+
+
+def reference_force_steps() -> dict[str, dict[str, float]]:
+    """Table 2's loading steps (0 N to 30, 60, 90 and 120 N) in the report's python-control reference
+    (``bench/report/reference.py``: the default force bank of the register table, eq 40's quantisation,
+    whole PWM counts, the offset-free law), read with the report's metrics over the 17 s after the step."""
+    from bench.design.registers import decode_bank
+    from bench.report.metrics import step_metrics
+    from bench.report.reference import quantize_force_n, simulate_step
+    from protocol.constants import FORCE_ADC_SLOPE_N, TICK_PERIOD_S, ControlLaw, DeviceKind
+    from protocol.registers import REGISTER_TABLES
+
+    bank = decode_bank({r.name: r.default for r in REGISTER_TABLES[DeviceKind.ACTUATOR]}, "force")
+    out = {}
+    for step_n in (30.0, 60.0, 90.0, 120.0):
+        response = simulate_step(
+            bank, ControlLaw.OFFSET_FREE, ts_s=TICK_PERIOD_S, initial=0.0, reference=step_n, duration_s=17.0,
+            pwm_limit=255.0, quantize=quantize_force_n,
+        )  # fmt: skip
+        metrics = step_metrics(
+            response.time_s, response.output, t_step_s=0.0, initial=0.0, reference=step_n,
+            settling_floor=FORCE_ADC_SLOPE_N,
+        )  # fmt: skip
+        out[f"{step_n:g}"] = {"rise_s": float(metrics.rise_s), "settling_s": float(metrics.settling_s)}
+    return out
+
+
+def paper_models(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """What eq (6) and (7) as printed say (the registers' default models, ``bench.identify.paper``): the
+    poles, eq (6)'s velocity gain B(1)/A'(1) (per sample per count and in mm/s at PWM 255), eq (7)'s DC gain,
+    and the time constants -Ts / ln(p) of the poles the docs name."""
+    sys.path.insert(0, str(ROOT))
+    from bench.identify import dc_gain, poles, velocity_gain
+    from bench.identify.paper import paper_model
+    from bench.report.paper_data import TABLE2_FORCE
+    from protocol.constants import FORCE_ADC_SLOPE_N, PWM_MAX, TICK_PERIOD_S
+
+    position, force = paper_model("position"), paper_model("force")
+    position_poles = sorted((complex(p).real for p in poles(position)), reverse=True)
+    force_pole = max(complex(p).real for p in poles(force))
+    gain = float(velocity_gain(position))
+    return {
+        "position_poles": position_poles,
+        "velocity_gain_mm_per_sample_per_count": gain,
+        "velocity_gain_mm_s_at_255": gain * PWM_MAX / TICK_PERIOD_S,
+        "velocity_gain_mm_s_per_count": gain / TICK_PERIOD_S,
+        "velocity_lag_ms": -1000.0 * TICK_PERIOD_S / math.log(position_poles[1]),
+        "force_dc_gain_n_per_count": float(dc_gain(force)),
+        "force_slow_pole": force_pole,
+        "force_slow_pole_ms": -1000.0 * TICK_PERIOD_S / math.log(force_pole),
+        "adc_count_pct_of_90_n": 100.0 * FORCE_ADC_SLOPE_N / 90.0,  # one count of eq (40) on a 90 N step
+        "table2_simulated_ess_pct": TABLE2_FORCE["simulation"]["ess_pct"],
+    }
+
+
+def paper_data(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """The paper's published figures as the code holds them (``bench/report/paper_data.py``)."""
+    sys.path.insert(0, str(ROOT))
+    from bench.report.paper_data import paper_summary
+
+    return paper_summary()
 
 
 PYTHON_SOURCES: dict[str, Callable[[Path, Mapping[str, dict[str, Any]]], dict[str, Any]]] = {
     "paper_designs": paper_designs,
+    "paper_models": paper_models,
+    "paper_data": paper_data,
     "csv_identification": csv_identification,
 }
 
