@@ -417,7 +417,7 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "structure": structure,
     "real_parts": real_parts,
 }
-SAFE_BUILTINS = {"float": float, "int": int, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
+SAFE_BUILTINS = {"float": float, "int": int, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
 
 
 def run_bench(work: Path, *args: str) -> subprocess.CompletedProcess[str]:
