@@ -406,6 +406,14 @@ def paper_velocity_gain(kind: str = "position") -> float:
     return float(gain(paper_model(kind)))
 
 
+def speed_at(curve: list[list[float]], duty: int) -> list[float]:
+    """The [extending, retracting] speeds at ``duty`` of a speed curve given as [[duty, ext, ret], ...]."""
+    for point in curve:
+        if int(point[0]) == duty:
+            return [float(v) for v in point[1:]]
+    raise KeyError(f"no duty {duty} in the speed curve")
+
+
 def real_parts(pairs: list[list[float]]) -> list[float]:
     """Real parts of poles given as [[re, im], ...], descending."""
     return sorted((p[0] for p in pairs), reverse=True)
@@ -416,6 +424,7 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "paper_velocity_gain": paper_velocity_gain,
     "structure": structure,
     "real_parts": real_parts,
+    "speed_at": speed_at,
 }
 SAFE_BUILTINS = {"float": float, "int": int, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
 
@@ -564,10 +573,25 @@ def paper_data(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]
     return paper_summary()
 
 
+def plant_defaults(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """What the default plant's parameters say without running it: each valve's opening threshold
+    255 t_d,on / T_pwm (the duty below which it never opens), its opening delay and the carrier period."""
+    sys.path.insert(0, str(ROOT))
+    from emulator.plant.physical_params import PhysicalParams
+
+    valves = PhysicalParams().valves
+    return {
+        "threshold_pwm": [valves.opening_threshold_pwm(1), valves.opening_threshold_pwm(2)],
+        "opening_delay_ms": [1000.0 * valves.opening_delay_1_s, 1000.0 * valves.opening_delay_2_s],
+        "pwm_period_ms": 1000.0 * valves.pwm_period_s,
+    }
+
+
 PYTHON_SOURCES: dict[str, Callable[[Path, Mapping[str, dict[str, Any]]], dict[str, Any]]] = {
     "paper_designs": paper_designs,
     "paper_models": paper_models,
     "paper_data": paper_data,
+    "plant_defaults": plant_defaults,
     "csv_identification": csv_identification,
 }
 
