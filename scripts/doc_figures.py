@@ -414,6 +414,30 @@ def speed_at(curve: list[list[float]], duty: int) -> list[float]:
     raise KeyError(f"no duty {duty} in the speed curve")
 
 
+def fidelity(summary: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    """The scorecard entry ``key`` (``"table3.0.5"``) of a campaign's summary.json."""
+    for entry in summary["fidelity"]:
+        if entry["key"] == key:
+            return entry
+    raise KeyError(f"no scorecard figure {key} in the summary")
+
+
+def number_in(text: str, pattern: str) -> float:
+    """The number ``pattern``'s first group finds in ``text`` (a figure a report states in words)."""
+    match = re.search(pattern, text)
+    if match is None:
+        raise KeyError(f"{pattern!r} not in {text!r}")
+    return float(match.group(1))
+
+
+def default_preset() -> str:
+    """The name of the preset the default plant is (``emulator.plant.presets.DEFAULT``)."""
+    sys.path.insert(0, str(ROOT))
+    from emulator.plant import presets
+
+    return str(presets.DEFAULT)
+
+
 def real_parts(pairs: list[list[float]]) -> list[float]:
     """Real parts of poles given as [[re, im], ...], descending."""
     return sorted((p[0] for p in pairs), reverse=True)
@@ -425,6 +449,9 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "structure": structure,
     "real_parts": real_parts,
     "speed_at": speed_at,
+    "fidelity": fidelity,
+    "number_in": number_in,
+    "default_preset": default_preset,
 }
 SAFE_BUILTINS = {"float": float, "int": int, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
 
