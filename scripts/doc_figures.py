@@ -453,7 +453,7 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "number_in": number_in,
     "default_preset": default_preset,
 }
-SAFE_BUILTINS = {"float": float, "int": int, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
+SAFE_BUILTINS = {"float": float, "int": int, "format": format, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
 
 
 def run_bench(work: Path, *args: str) -> subprocess.CompletedProcess[str]:
