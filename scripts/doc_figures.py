@@ -389,6 +389,20 @@ def velocity_gain(model: Mapping[str, Any]) -> float:
     return float(gain(arx))
 
 
+def dc_gain(model: Mapping[str, Any]) -> float:
+    """B(1)/A(1) of a model.json (N per count for a force model)."""
+    return float(sum(model["b"]) / (1.0 + sum(model["a"])))
+
+
+def paper_dc_gain(kind: str = "force") -> float:
+    """The DC gain of the paper's eq (7)."""
+    sys.path.insert(0, str(ROOT))
+    from bench.identify.arx import dc_gain as gain
+    from bench.identify.paper import paper_model
+
+    return float(gain(paper_model(kind)))
+
+
 def structure(model: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     """The entry of ``name`` (``"3-3-1"``) in a model.json's structure table."""
     for entry in model["structures"]:
@@ -446,6 +460,8 @@ def real_parts(pairs: list[list[float]]) -> list[float]:
 HELPERS: dict[str, Callable[..., Any]] = {
     "velocity_gain": velocity_gain,
     "paper_velocity_gain": paper_velocity_gain,
+    "dc_gain": dc_gain,
+    "paper_dc_gain": paper_dc_gain,
     "structure": structure,
     "real_parts": real_parts,
     "speed_at": speed_at,
