@@ -50,6 +50,8 @@ REGISTRY = ROOT / "docs" / "figures.toml"
 MEASURED_OPEN = "<!-- measured -->"
 MEASURED_CLOSE = "<!-- /measured -->"
 NUMBER = r"[-+]?\d+(?:\.\d+)?"
+GROUPED = r"[-+]?\d{1,3}(?:,\d{3})*(?:\.\d+)?"
+"""A number written with thousands separators (a ``{name:,.0f}`` placeholder: 71,680)."""
 COMMAND_TIMEOUT_S = 1800.0
 
 EXEMPT = re.compile(
@@ -93,7 +95,7 @@ class Figure:
             elif i % 3 == 1:
                 spec = parts[i + 1] or ""
                 fields.append((part, spec))
-                regex += f"({NUMBER})" if not spec.endswith("s") else r"(\S+?)"
+                regex += r"(\S+?)" if spec.endswith("s") else f"({GROUPED})" if "," in spec else f"({NUMBER})"
         return re.compile(regex), fields
 
 
@@ -240,7 +242,7 @@ def check_figure(figure: Figure, text: str, namespace: Mapping[str, Any]) -> Out
         tolerance = figure.tolerance.get(name, _resolution(spec))
         if not isinstance(value, int | float) or not math.isfinite(value):
             misses.append(f"{name}: measured {value!r} is not a number")
-        elif not within(float(quoted[name]), float(value), tolerance):
+        elif not within(float(quoted[name].replace(",", "")), float(value), tolerance):
             shown = format(value, spec) if spec else value
             misses.append(f"{name}: quoted {quoted[name]}, measured {shown} (tolerance {tolerance})")
     return Outcome(figure, quoted, measured, misses)
