@@ -162,6 +162,7 @@ def run_source(source: Source, work: Path, done: Mapping[str, dict[str, Any]]) -
         return {"stdout": PYTHON_SOURCES[source.python](work, done)}
     out = work / source.name
     command = source.run.format(out=out, root=ROOT, work=work)  # type: ignore[union-attr]
+    started = time.monotonic()
     done = subprocess.run(
         program_argv(command),
         cwd=work,
@@ -173,7 +174,12 @@ def run_source(source: Source, work: Path, done: Mapping[str, dict[str, Any]]) -
     )
     if done.returncode != 0:
         raise RuntimeError(f"{command!r} exited {done.returncode}: {done.stderr[-2000:]}")
-    namespace: dict[str, Any] = {"text": done.stdout, "stderr": done.stderr, "stdout": None}
+    namespace: dict[str, Any] = {
+        "text": done.stdout,
+        "stderr": done.stderr,
+        "stdout": None,
+        "wall_s": time.monotonic() - started,  # the command's wall time (a figure of the machine: suite = false)
+    }
     for line in reversed(done.stdout.splitlines()):
         try:
             namespace["stdout"] = json.loads(line)
@@ -454,6 +460,12 @@ def default_preset() -> str:
     return str(presets.DEFAULT)
 
 
+def missed_duties(record: Mapping[str, Any]) -> list[int]:
+    """The duties of a calibration record (``calibrate --json``) with a stroke that missed its window."""
+    points = record["speed"]["points"]
+    return [int(p["duty_pwm"]) for p in points if p.get("extend_mm_s") is None or p.get("retract_mm_s") is None]
+
+
 def real_parts(pairs: list[list[float]]) -> list[float]:
     """Real parts of poles given as [[re, im], ...], descending."""
     return sorted((p[0] for p in pairs), reverse=True)
@@ -470,6 +482,7 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "fidelity": fidelity,
     "number_in": number_in,
     "default_preset": default_preset,
+    "missed_duties": missed_duties,
 }
 SAFE_BUILTINS = {"float": float, "int": int, "format": format, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
 
@@ -632,11 +645,35 @@ def plant_defaults(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, 
     }
 
 
+def calibrate_noisy(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """``pneumo-bench calibrate --plant-params`` on the plant docs/calibration.md describes: the default
+    plant with a 2.4 ms opening delay and noisy sensors; its record, with the plant's opening threshold."""
+    sys.path.insert(0, str(ROOT))
+    from emulator.plant import load_params
+
+    plant = work / "noisy.toml"
+    plant.write_text(
+        'kind = "nonlinear"\n[valves]\nopening_delay_s = 0.0024\n'
+        "[sensors]\nposition_noise_counts = 1\nforce_noise_n = 0.3\n",
+        encoding="utf-8",
+    )
+    calibrated = run_bench(
+        work, "calibrate", "--plant-params", str(plant), "--out", str(work / "noisy-calibration.toml"), "--json"
+    )
+    if calibrated.returncode != 0:
+        raise RuntimeError(f"calibrate failed: {calibrated.stderr[-1000:]}")
+    record = json.loads(calibrated.stdout.splitlines()[-1])
+    valves = load_params(plant).valves  # type: ignore[union-attr]
+    record["threshold_pwm"] = max(valves.opening_threshold_pwm(1), valves.opening_threshold_pwm(2))
+    return record
+
+
 PYTHON_SOURCES: dict[str, Callable[[Path, Mapping[str, dict[str, Any]]], dict[str, Any]]] = {
     "paper_designs": paper_designs,
     "paper_models": paper_models,
     "paper_data": paper_data,
     "plant_defaults": plant_defaults,
+    "calibrate_noisy": calibrate_noisy,
     "csv_identification": csv_identification,
 }
 
