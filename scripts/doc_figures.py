@@ -460,6 +460,14 @@ def default_preset() -> str:
     return str(presets.DEFAULT)
 
 
+def speed_point(record: Mapping[str, Any], duty: int) -> Mapping[str, Any]:
+    """The speed point at ``duty`` of a calibration record (``calibrate --json``)."""
+    for point in record["speed"]["points"]:
+        if int(point["duty_pwm"]) == int(duty):
+            return point
+    raise KeyError(f"no speed point at duty {duty} in the record")
+
+
 def missed_duties(record: Mapping[str, Any]) -> list[int]:
     """The duties of a calibration record (``calibrate --json``) with a stroke that missed its window."""
     points = record["speed"]["points"]
@@ -483,6 +491,7 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "number_in": number_in,
     "default_preset": default_preset,
     "missed_duties": missed_duties,
+    "speed_point": speed_point,
 }
 SAFE_BUILTINS = {"float": float, "int": int, "format": format, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
 
