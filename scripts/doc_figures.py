@@ -178,7 +178,7 @@ def run_source(source: Source, work: Path, done: Mapping[str, dict[str, Any]]) -
         "text": done.stdout,
         "stderr": done.stderr,
         "stdout": None,
-        "wall_s": time.monotonic() - started,  # the command's wall time (a figure of the machine: suite = false)
+        "wall_s": time.monotonic() - started,  # a figure of the machine: only for suite = false sources
     }
     for line in reversed(done.stdout.splitlines()):
         try:
@@ -471,7 +471,8 @@ def speed_point(record: Mapping[str, Any], duty: int) -> Mapping[str, Any]:
 def missed_duties(record: Mapping[str, Any]) -> list[int]:
     """The duties of a calibration record (``calibrate --json``) with a stroke that missed its window."""
     points = record["speed"]["points"]
-    return [int(p["duty_pwm"]) for p in points if p.get("extend_mm_s") is None or p.get("retract_mm_s") is None]
+    missed = [p for p in points if p.get("extend_mm_s") is None or p.get("retract_mm_s") is None]
+    return [int(p["duty_pwm"]) for p in missed]
 
 
 def real_parts(pairs: list[list[float]]) -> list[float]:
@@ -493,7 +494,10 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "missed_duties": missed_duties,
     "speed_point": speed_point,
 }
-SAFE_BUILTINS = {"float": float, "int": int, "format": format, "log": math.log, "abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
+SAFE_BUILTINS = {
+    **{"abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted},
+    **{"float": float, "int": int, "format": format, "log": math.log},
+}
 
 
 def run_bench(work: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -566,7 +570,8 @@ def paper_designs(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, A
                 unit=unit,
             )
             if law is ControlLaw.PAPER:
-                out[f"{label}_pfc_poles"] = sorted((complex(p).real for p in design.verdict.pfc), reverse=True)
+                pfc = design.verdict.pfc
+                out[f"{label}_pfc_poles"] = sorted((complex(p).real for p in pfc), reverse=True)
                 continue
             for step in steps:
                 response = step_response(
@@ -666,9 +671,8 @@ def calibrate_noisy(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str,
         "[sensors]\nposition_noise_counts = 1\nforce_noise_n = 0.3\n",
         encoding="utf-8",
     )
-    calibrated = run_bench(
-        work, "calibrate", "--plant-params", str(plant), "--out", str(work / "noisy-calibration.toml"), "--json"
-    )
+    out = work / "noisy-calibration.toml"
+    calibrated = run_bench(work, "calibrate", "--plant-params", str(plant), "--out", str(out), "--json")
     if calibrated.returncode != 0:
         raise RuntimeError(f"calibrate failed: {calibrated.stderr[-1000:]}")
     record = json.loads(calibrated.stdout.splitlines()[-1])

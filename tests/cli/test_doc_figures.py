@@ -1,7 +1,8 @@
 """The measured figures the docs quote follow the code: each is registered in docs/figures.toml with the
 command that measures it, and scripts/doc_figures.py reruns those commands (the suite's sources: the
-emulator's identifications, the paper's designs, the template plant's limits) and checks every figure
-within its stated tolerance. When the plant changes, ``scripts/doc_figures.py --all --update`` rewrites
+emulator's identifications, the paper's designs, the template plant's limits, the plant's calibration and
+closed loop in process, the valve calibration and the commissioned board) and checks every figure within
+its stated tolerance. When the plant changes, ``scripts/doc_figures.py --all --update`` rewrites
 them; until then this test is red, naming the doc, the text and both values."""
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ def test_every_registered_figure_is_found_once_in_its_doc() -> None:
 def test_every_number_of_a_measured_block_is_a_registered_figure() -> None:
     _, figures = doc_figures.load_registry()
     docs = doc_figures.measured_docs()
-    assert ROOT / "docs" / "design.md" in docs
+    for name in ("design", "plant", "paper", "calibration", "dashboard", "mqtt", "sweeps"):
+        assert ROOT / "docs" / f"{name}.md" in docs, name
     assert doc_figures.inventory(figures, docs) == []
 
 
