@@ -647,12 +647,17 @@ def paper_data(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]
 
 def plant_defaults(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
     """What the default plant's parameters say without running it: each valve's opening threshold
-    255 t_d,on / T_pwm (the duty below which it never opens), its opening delay and the carrier period."""
+    255 t_d,on / T_pwm (the duty below which it never opens), its opening delay and the carrier period, the
+    piston areas and the push (Ps - Pa) Ar of a pressure-centre valve at rest."""
     sys.path.insert(0, str(ROOT))
     from emulator.plant.physical_params import PhysicalParams
 
-    valves = PhysicalParams().valves
+    params = PhysicalParams()
+    valves = params.valves
     return {
+        "area_1_cm2": 1e4 * params.area_1_m2,
+        "area_2_cm2": 1e4 * params.area_2_m2,
+        "pressure_centre_push_n": (params.air.supply_pa - params.air.atmosphere_pa) * params.rod_area_m2,
         "threshold_pwm": [valves.opening_threshold_pwm(1), valves.opening_threshold_pwm(2)],
         "opening_delay_ms": [1000.0 * valves.opening_delay_1_s, 1000.0 * valves.opening_delay_2_s],
         "pwm_period_ms": 1000.0 * valves.pwm_period_s,
