@@ -2,7 +2,8 @@
  *
  * The target's main() initialises its HAL, then calls pn_actuator_start once and, for ever,
  * pn_actuator_service and hal_idle. The I2C slave's interrupt handler only collects the master's writes
- * into a ring (pn_ring.h); pn_actuator_service takes them out in arrival order and answers each one
+ * (into a ring, pn_ring.h, or, on the ATmega328P, the one addressed write in flight into the buffer its
+ * answer is built in); pn_actuator_service takes them in arrival order and answers each one
  * (pn_board_i2c_transfer builds the answer in the HAL's answer buffer) or, for a general call, runs the
  * control period when it is the TICK. A request is therefore handled whole in the main loop, never while
  * another one is half received, and an answer is read by the master only once it is complete (until then
@@ -16,11 +17,10 @@
 #include "pn_hal.h"
 #include "pn_nvstore.h"
 
-/* An actuator board, the transaction its main loop handles and a SAVE or ERASE of the non-volatile store in
- * progress (in the target's static RAM). */
+/* An actuator board and a SAVE or ERASE of the non-volatile store in progress (in the target's static RAM;
+ * the transaction the main loop handles stays in the HAL's buffer). */
 typedef struct {
     pn_board_t board;
-    pn_i2c_write_t write;
     pn_nv_writer_t nv;
     uint32_t nv_tick; /* the board's tick of the last byte written */
     uint8_t nv_busy;  /* PNEUMO_NV_SAVE or PNEUMO_NV_ERASE in progress, else 0 */

@@ -17,8 +17,13 @@
  *
  * Writes are atomic: every pair is checked (table: access, range, repeats, idle-only; board rules: soft
  * limits, square wave, knee, faults, PRBS seed) before anything is stored. Settings are decoded from the
- * registers on each accepted write, never per tick. NV_COMMAND leaves a request for the target to carry
- * out on its non-volatile memory (pn_nvstore.h). */
+ * registers on each accepted write, never per tick, except the gain banks: only the bank of the mode that
+ * runs is decoded, into the one controller, by the tick that first needs it (a closed-loop mode's entry,
+ * or its first tick after the bank or CONTROL_LAW changed). A write of CONTROL_LAW thus decodes nothing
+ * (every bank again would outlast a control period on an ATmega328P: docs/firmware.md, "Target builds
+ * and budgets"), and the law takes effect at that tick as it would have anyway: the decoded gains are read
+ * by the tick alone. NV_COMMAND leaves a request for the target to carry out on its non-volatile memory
+ * (pn_nvstore.h). */
 #ifndef PN_BOARD_H
 #define PN_BOARD_H
 
@@ -44,11 +49,13 @@ typedef struct {
 
 /* Eq (41)-(42) with anti-windup (compliance.py), exactly, in integers of 10^-7 N: with the register scales
  * (ks 0.001 N/mm, kI 0.001 N/(mm s), Ts 0.01 s, 0.01 mm counts, eq (40) to 10^-4 N) every term of the law
- * is a whole number of 10^-7 N, so nothing is rounded until the force reference meets the PFC. */
+ * is a whole number of 10^-7 N, so nothing is rounded until the force reference meets the PFC. The terms
+ * are formed in 64 bits; what is kept fits 32: the bounds (at most 150 N, 1.5 x 10^9), the integrator and
+ * the reference, clamped to them (pn_board_parts.h checks it). */
 typedef struct {
-    int64_t integral; /* 10^-7 N */
-    int64_t i_limit;
-    int64_t r_limit;
+    int32_t integral; /* 10^-7 N, |integral| <= a bound the limit had */
+    int32_t i_limit;
+    int32_t r_limit;
     int32_t ks;       /* raw KS: 100 x 10^-7 N per count of error */
     int32_t ki;       /* raw KI: 10^-7 N per count of error per tick */
     uint8_t held;
@@ -86,11 +93,9 @@ typedef struct {
 } pn_board_identity_t;
 
 typedef struct {
-    pn_pfc_t pos;
-    pn_pfc_t force;
-    pn_pfc_t comp;
+    pn_pfc_t ctrl;            /* the PFC-O of the closed-loop mode that runs, on its bank */
     pn_compliance_t compliance;
-    int64_t compliance_r7;    /* the last force reference of compliance mode, 10^-7 N */
+    int32_t compliance_r7;    /* the last force reference of compliance mode, 10^-7 N (|r| <= r_limit) */
     pn_q_t dither_residual;
     pn_prbs_t prbs;
     pn_square_t square;
@@ -131,6 +136,7 @@ typedef struct {
     uint8_t stalled;
     uint8_t soft_inside;      /* position mode, and the rod inside the soft stroke since its entry */
     uint8_t nv_request;       /* NV_COMMAND not yet carried out by the target (pn_nvstore.h) */
+    uint8_t ctrl_bank;        /* the bank decoded into ctrl (1 position, 2 force, 4 compliance), 0: none */
 } pn_board_t;
 
 /* A board at I2C `address` with every register at its default. */
@@ -143,8 +149,8 @@ void pn_board_reset(pn_board_t *b, const pn_board_identity_t *identity);
  * defaults: the caller sets the build's again, then loads the non-volatile store (pn_nvstore.h). */
 uint8_t pn_board_set_default(pn_board_t *b, uint8_t reg, uint32_t raw);
 /* Decode the settings again after the core changed registers itself (a store loaded): all, or the
- * settings and the gain banks of the mask (1 position, 2 force, 4 compliance; a bank whose law changed is
- * decoded whatever the mask says). */
+ * settings and the gain banks of the mask (1 position, 2 force, 4 compliance; a change of the law counts
+ * for every bank). A bank is decoded by the next tick that runs its mode. */
 void pn_board_reload(pn_board_t *b);
 void pn_board_reload_banks(pn_board_t *b, uint8_t banks);
 
@@ -180,7 +186,8 @@ void pn_board_sample(const pn_board_t *b, pn_sample_t *out);
 #define PN_I2C_ANSWER_BUFFER (1 + PNEUMO_MAX_WIRE_FRAME)
 
 /* Answer one transaction the bridge addressed to this board: `tx` is what the master wrote (command and
- * data), `rx` (PN_I2C_ANSWER_BUFFER bytes) receives the answer [length][data]. Returns the answer's size,
+ * data), `rx` (PN_I2C_ANSWER_BUFFER bytes) receives the answer [length][data]; `rx` may be tx - 1 (one
+ * buffer for both): every byte of tx is read before the first byte of rx is written. Returns the answer's size,
  * 0 for a command without one (FEED, the bus scan's empty write). A malformed transaction, or a FORWARDed
  * body that fails its CRC, is answered with length 0 and changes nothing. */
 uint8_t pn_board_i2c_transfer(pn_board_t *b, const uint8_t *tx, uint8_t tx_len, uint8_t *rx);

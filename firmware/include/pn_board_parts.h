@@ -45,6 +45,11 @@ PN_STATIC_ASSERT(PN_ACT_DEC_POSITION_SETPOINT == 2 && PN_ACT_DEC_FORCE_SETPOINT 
 #define N7_PER_KI_COUNT PN_FW_N7_PER_KI_ERROR
 #define N7_PER_FORCE_E4 PN_FW_N7_PER_FORCE_E4
 #define N7_PER_CENTINEWTON PN_FW_N7_PER_FORCE_UNIT
+/* the compliance law's bounds, its integrator and its reference are kept in 32 bits (pn_compliance_t) */
+PN_STATIC_ASSERT((int64_t)PNEUMO_ACT_COMPLIANCE_I_LIMIT_MAX * N7_PER_CENTINEWTON <= INT32_MAX &&
+                     (int64_t)PNEUMO_ACT_FORCE_LIMIT_MAX * N7_PER_CENTINEWTON <= INT32_MAX &&
+                     (int64_t)PNEUMO_ACT_FORCE_SETPOINT_MAX * N7_PER_CENTINEWTON <= INT32_MAX,
+                 compliance_bounds_fit_32_bits);
 
 /* ---- registers (pn_board.c) ------------------------------------------------------------------------- */
 
@@ -58,8 +63,12 @@ int16_t pn_clamp_i16(int32_t v);
 /* ---- settings.py (pn_settings.c): decoded on each accepted write, never per tick --------------------- */
 
 void pn_decode_settings(pn_board_t *b);
-/* The gain banks of the mask (1 position, 2 force, 4 compliance), and any whose law changed. */
-void pn_decode_banks(pn_board_t *b, uint8_t touched);
+/* The gain banks of the mask (1 position, 2 force, 4 compliance) were stored, or CONTROL_LAW: the decoded
+ * controller is dropped when its bank or its law changed. */
+void pn_banks_changed(pn_board_t *b, uint8_t touched);
+/* The controller of a closed-loop mode, its bank decoded first unless it already is (its states are the
+ * mode's only while the mode runs: every entry resets them). */
+pn_pfc_t *pn_mode_controller(pn_board_t *b, uint8_t mode);
 
 /* ---- modes.py (pn_modes.c) -------------------------------------------------------------------------- */
 
