@@ -434,7 +434,11 @@ class Board:
             duty = 0
         self._soft_inside = mode == _POSITION and (self._soft_inside or not at_soft_limit)
 
-        # 6. what the tick reports: telemetry fields and STATUS
+        self._report(mode, active, counts, duty, at_soft_limit)
+        return duty
+
+    def _report(self, mode: int, active: ControlMode, counts: int, duty: float, at_soft_limit: bool) -> None:
+        """Step 6 of the tick: what it reports, the telemetry fields and STATUS."""
         self.duty = duty
         # the duty is already a whole count unless ideal_io (typed float for that case)
         self.pwm_applied = round_pwm(duty) if self._ideal else duty  # type: ignore[assignment]
@@ -450,13 +454,12 @@ class Board:
             status |= _S_PWM_SATURATED
         if at_soft_limit:
             status |= _S_AT_SOFT_LIMIT
-        if self._stall.update(counts, duty, s.deadzone_pwm):
+        if self._stall.update(counts, duty, self.settings.deadzone_pwm):
             status |= _S_STALLED
         if self.faults:
             status |= _S_FAULT_ACTIVE
         self.status = status
         self.tick_count += 1
-        return duty
 
     # -- telemetry and read-back -----------------------------------------------------------------------------
     def sample(self) -> BoardSample:
