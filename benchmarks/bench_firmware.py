@@ -38,7 +38,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -190,7 +192,39 @@ def bridge_boards_reached() -> tuple[int, targets.TargetImage]:
     return fits
 
 
-def main() -> int:
+@dataclass
+class Measured:
+    """Everything the benchmark measured, for its report lines and its JSON."""
+
+    repeats: int
+    speeds: dict[str, float]
+    answers: Any
+    heavy: dict[str, int]
+    c_rate: float
+    py_rate: float
+    actuator: Any
+    bridge4: Any
+    reached: int
+    bridge_max: Any
+    sim: Any
+    codec_sim: Any
+    m0: dict[str, Any]
+    runs: list[Any]
+
+    @property
+    def tick(self) -> int:
+        return self.sim.worst[1]
+
+    @property
+    def frame(self) -> int:
+        return self.sim.worst[0]
+
+    @property
+    def heaviest(self) -> int:
+        return self.heavy["law_and_bank_write"] * 16
+
+
+def _arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20_000)
     parser.add_argument("--repeat", type=int, default=3)
@@ -199,95 +233,106 @@ def main() -> int:
     )
     parser.add_argument("--fuzz-inputs", type=int, default=300_000)
     parser.add_argument("--board-fuzz-inputs", type=int, default=50_000)
-    args = parser.parse_args()
+    return parser.parse_args()
 
+
+def _fuzz_runs(inputs: int, board_inputs: int) -> list[Any]:
+    """libFuzzer and the standalone generator on the codec, then on the board (ASan+UBSan)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        corpus = fuzz.seed_corpus(Path(tmp) / "corpus", [encode(v.message) for v in VECTORS])
+        runs = [fuzz.run_libfuzzer(inputs, corpus, seed=1)]
+        runs.append(fuzz.run_standalone(inputs, seed=1))
+        board_corpus = fuzz.seed_corpus(Path(tmp) / "board", [bytes(range(256))])
+        runs.append(fuzz.run_libfuzzer(board_inputs, board_corpus, seed=1, harness="board"))
+        runs.append(fuzz.run_standalone(board_inputs, seed=1, harness="board"))
+    return runs
+
+
+def _measure(args: argparse.Namespace) -> Measured:
     scenario = oracle.paper_scenario(ticks_per_phase=300, law=1)
     speeds = speed_factors(scenario, args.speed_repeat)
     answers = answer_times(scenario)
     heavy = heavy_writes()
-
     stream = telemetry_stream(args.frames)
     assert ccodec.CDecoder().count(stream) == (args.frames, args.frames)
     c_rate = best_rate(lambda: ccodec.CDecoder().count(stream), args.frames, args.repeat)
     py_rate = best_rate(lambda: Decoder().feed(stream), args.frames, args.repeat)
-
     actuator = targets.build_image("avr", targets.ACTUATOR)
     bridge4 = targets.build_image("avr", targets.BRIDGE, bridge_boards=4)
     reached, bridge_max = bridge_boards_reached()
-    tick_image = targets.build_image("avr", targets.TICK_PROGRAM)
-    sim = targets.run_simavr(tick_image)
+    sim = targets.run_simavr(targets.build_image("avr", targets.TICK_PROGRAM))
     codec_sim = targets.run_simavr(targets.build_image("avr"))
     m0 = {name: targets.build_image("m0", name) for name in (targets.ACTUATOR, targets.BRIDGE)}
+    runs = _fuzz_runs(args.fuzz_inputs, args.board_fuzz_inputs)
+    return Measured(
+        args.speed_repeat, speeds, answers, heavy, c_rate, py_rate, actuator, bridge4, reached,
+        bridge_max, sim, codec_sim, m0, runs,
+    )  # fmt: skip
 
-    with tempfile.TemporaryDirectory() as tmp:
-        corpus = fuzz.seed_corpus(Path(tmp) / "corpus", [encode(v.message) for v in VECTORS])
-        runs = [fuzz.run_libfuzzer(args.fuzz_inputs, corpus, seed=1)]
-        runs.append(fuzz.run_standalone(args.fuzz_inputs, seed=1))
-        board_corpus = fuzz.seed_corpus(Path(tmp) / "board", [bytes(range(256))])
-        runs.append(fuzz.run_libfuzzer(args.board_fuzz_inputs, board_corpus, seed=1, harness="board"))
-        runs.append(fuzz.run_standalone(args.board_fuzz_inputs, seed=1, harness="board"))
 
+def _lines(m: Measured) -> list[str]:
+    speeds, actuator, bridge4, heavy = m.speeds, m.actuator, m.bridge4, m.heavy
     shares = flash_by_source(actuator)
-    tick, frame = sim.worst[1], sim.worst[0]
-    heaviest = heavy["law_and_bank_write"] * 16
     ratio_avr, ratio_c = speeds["avr"] / speeds["python"], speeds["c"] / speeds["python"]
+    over = actuator.flash_bytes - targets.AVR_BUDGET_FLASH
     lines = [
-        f"in the loop, device s per wall s (median of {args.speed_repeat}, interleaved): "
+        f"in the loop, device s per wall s (median of {m.repeats}, interleaved): "
         f"AVR image {speeds['avr']:.1f}x, host C {speeds['c']:.1f}x, Python {speeds['python']:.1f}x "
         f"(AVR/Python {ratio_avr:.2f}, C/Python {ratio_c:.2f})",
-        f"AVR answer times in the loop (us, worst per command): {answers}",
+        f"AVR answer times in the loop (us, worst per command): {m.answers}",
         f"AVR answer times of the heaviest writes: gain bank {heavy['gain_bank_write']} us, CONTROL_LAW "
         f"with bank rows {heavy['law_and_bank_write']} us; the master's timeout {i2c.ANSWER_TIMEOUT_US} us",
-        f"codec decode: C {c_rate:,.0f} frames/s, Python {py_rate:,.0f} (C/Python {c_rate / py_rate:.1f})",
+        f"codec decode: C {m.c_rate:,.0f} frames/s, Python {m.py_rate:,.0f} (C/Python "
+        f"{m.c_rate / m.py_rate:.1f})",
         f"ATmega328P actuator: flash {actuator.flash_bytes} B (budget {targets.AVR_BUDGET_FLASH}), "
         f"static RAM {actuator.static_ram_bytes} B + worst stack {actuator.stack.bytes} B "
         f"= {actuator.ram_bytes} B (budget {targets.AVR_BUDGET_RAM}); deepest interrupt "
         f"{' > '.join(actuator.stack.interrupt)}",
         "ATmega328P actuator flash by source (B): "
         + ", ".join(f"{name} {size:,}" for name, size in shares.items())
-        + (
-            ""
-            if actuator.flash_bytes <= targets.AVR_BUDGET_FLASH
-            else f"; {actuator.flash_bytes - targets.AVR_BUDGET_FLASH:,} B over the budget"
-        ),
+        + ("" if over <= 0 else f"; {over:,} B over the budget"),
         f"ATmega328P bridge at 4 boards: flash {bridge4.flash_bytes} B, RAM {bridge4.ram_bytes} B "
-        f"(of {targets.AVR_FLASH_LIMIT} / {targets.AVR_RAM_LIMIT}); fits up to {reached} boards "
-        f"({bridge_max.ram_bytes} B of RAM)",
-        f"ATmega328P cycles: worst fw_tick {tick:,} + full gain-bank write {frame:,} = {tick + frame:,} "
-        f"of {PERIOD_CYCLES:,}; with the heaviest write ({heaviest:,}): {tick + heaviest:,}; "
-        f"codec alone {codec_sim.sections[0]:,}",
+        f"(of {targets.AVR_FLASH_LIMIT} / {targets.AVR_RAM_LIMIT}); fits up to {m.reached} boards "
+        f"({m.bridge_max.ram_bytes} B of RAM)",
+        f"ATmega328P cycles: worst fw_tick {m.tick:,} + full gain-bank write {m.frame:,} = "
+        f"{m.tick + m.frame:,} of {PERIOD_CYCLES:,}; with the heaviest write ({m.heaviest:,}): "
+        f"{m.tick + m.heaviest:,}; codec alone {m.codec_sim.sections[0]:,}",
     ]
-    for name, image in m0.items():
+    for name, image in m.m0.items():
         lines.append(
             f"Cortex-M0+ (STM32G031) {name}: flash {image.flash_bytes} B, static RAM "
             f"{image.static_ram_bytes} B, worst stack {image.stack.bytes} B"
         )
-    for run in runs:
+    for run in m.runs:
         lines.append(
             f"fuzz ({run.engine}, ASan+UBSan): {run.inputs:,} inputs, {run.crashes} crashes, "
             f"{run.seconds:.1f} s"
         )
-    print("\n".join(lines))
+    return lines
+
+
+def _result(m: Measured) -> dict[str, Any]:
+    speeds, actuator, bridge4, runs = m.speeds, m.actuator, m.bridge4, m.runs
     bridge4_fits = (
         bridge4.flash_bytes <= targets.AVR_FLASH_LIMIT and bridge4.ram_bytes <= targets.AVR_RAM_LIMIT
     )
-    result = {
+    return {
         "avr_speed_factor": round(speeds["avr"], 2),
         "c_speed_factor": round(speeds["c"], 2),
         "python_speed_factor": round(speeds["python"], 2),
         "avr_over_python_speed": round(speeds["avr"] / speeds["python"], 3),
         "c_over_python_speed": round(speeds["c"] / speeds["python"], 3),
-        "avr_answer_us_worst": answers,
-        "avr_answer_us_gain_bank_write": heavy["gain_bank_write"],
-        "avr_answer_us_law_and_bank_write": heavy["law_and_bank_write"],
+        "avr_answer_us_worst": m.answers,
+        "avr_answer_us_gain_bank_write": m.heavy["gain_bank_write"],
+        "avr_answer_us_law_and_bank_write": m.heavy["law_and_bank_write"],
         "answer_timeout_us": i2c.ANSWER_TIMEOUT_US,
-        "c_decode_frames_per_s": round(c_rate),
-        "python_decode_frames_per_s": round(py_rate),
+        "c_decode_frames_per_s": round(m.c_rate),
+        "python_decode_frames_per_s": round(m.py_rate),
         "avr_actuator_flash_bytes": actuator.flash_bytes,
         "avr_actuator_flash_budget": targets.AVR_BUDGET_FLASH,
         "avr_actuator_flash_within_budget": actuator.flash_bytes <= targets.AVR_BUDGET_FLASH,
         "avr_actuator_flash_over_budget_bytes": max(actuator.flash_bytes - targets.AVR_BUDGET_FLASH, 0),
-        "avr_actuator_flash_by_source": shares,
+        "avr_actuator_flash_by_source": flash_by_source(actuator),
         "avr_actuator_sram_bytes": actuator.static_ram_bytes,
         "avr_actuator_stack_bytes": actuator.stack.bytes,
         "avr_actuator_ram_bytes": actuator.ram_bytes,
@@ -296,22 +341,28 @@ def main() -> int:
         "avr_bridge_4_flash_bytes": bridge4.flash_bytes,
         "avr_bridge_4_ram_bytes": bridge4.ram_bytes,
         "avr_bridge_4_fits": bridge4_fits,
-        "avr_bridge_boards_reached": reached,
-        "avr_cycles_per_tick": tick,
-        "avr_cycles_per_frame": frame,
-        "avr_tick_plus_frame_within_period": tick + frame <= PERIOD_CYCLES,
-        "avr_cycles_heaviest_write": heaviest,
-        "avr_tick_plus_heaviest_within_period": tick + heaviest <= PERIOD_CYCLES,
-        "avr_stack_measured_bytes": sim.stack_bytes,
-        "avr_cycles_codec_frame": codec_sim.sections[0],
-        "m0_actuator_flash_bytes": m0[targets.ACTUATOR].flash_bytes,
-        "m0_actuator_ram_bytes": m0[targets.ACTUATOR].ram_bytes,
-        "m0_bridge_flash_bytes": m0[targets.BRIDGE].flash_bytes,
-        "m0_bridge_ram_bytes": m0[targets.BRIDGE].ram_bytes,
+        "avr_bridge_boards_reached": m.reached,
+        "avr_cycles_per_tick": m.tick,
+        "avr_cycles_per_frame": m.frame,
+        "avr_tick_plus_frame_within_period": m.tick + m.frame <= PERIOD_CYCLES,
+        "avr_cycles_heaviest_write": m.heaviest,
+        "avr_tick_plus_heaviest_within_period": m.tick + m.heaviest <= PERIOD_CYCLES,
+        "avr_stack_measured_bytes": m.sim.stack_bytes,
+        "avr_cycles_codec_frame": m.codec_sim.sections[0],
+        "m0_actuator_flash_bytes": m.m0[targets.ACTUATOR].flash_bytes,
+        "m0_actuator_ram_bytes": m.m0[targets.ACTUATOR].ram_bytes,
+        "m0_bridge_flash_bytes": m.m0[targets.BRIDGE].flash_bytes,
+        "m0_bridge_ram_bytes": m.m0[targets.BRIDGE].ram_bytes,
         "fuzz_inputs": sum(r.inputs for r in runs),
         "fuzz_crashes": sum(r.crashes for r in runs),
         "fuzz_board_inputs": runs[2].inputs + runs[3].inputs,
     }
+
+
+def main() -> int:
+    measured = _measure(_arguments())
+    print("\n".join(_lines(measured)))
+    result = _result(measured)
     print(json.dumps(result))
     return 0 if result["fuzz_crashes"] == 0 else 1
 
