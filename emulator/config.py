@@ -87,7 +87,6 @@ class EmulatorConfig:
     plant: str = "nonlinear"
     plant_params: Any = None
     """A loaded parameter set of the plant's kind, or None for the calibrated default."""
-    plant_params_path: Path | None = None
     seed: int = 0
     speed: float | None = DEFAULT_SPEED_FACTOR
     """Speed factor (1.0 real time, other values accelerated), or None for lockstep ("max")."""
@@ -187,7 +186,7 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
         raise ConfigError(settings[key][1], "unknown setting")
     addresses = _addresses(settings)
     plant = _plant(settings)
-    params, params_path = _plant_params(settings, plant)
+    params = _plant_params(settings, plant)
     tcp_port = _optional_int(settings, "endpoints.tcp", 0, TCP_PORT_MAX)
     pty_setting = settings.get("endpoints.pty")
     link = _optional_path(settings, "endpoints.link")
@@ -211,7 +210,6 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
         addresses=addresses,
         plant=plant,
         plant_params=params,
-        plant_params_path=params_path,
         seed=_int(seed_value, seed_label, 0, 2**63 - 1),
         speed=_speed(settings),
         realtime_priority=_bool(*settings.get("realtime_priority", (True, "realtime_priority"))),
@@ -287,10 +285,10 @@ def _plant(settings: Labelled) -> str:
     return str(value)
 
 
-def _plant_params(settings: Labelled, plant: str) -> tuple[Any, Path | None]:
+def _plant_params(settings: Labelled, plant: str) -> Any:
     setting = settings.get("plant_params")
     if setting is None:
-        return None, None
+        return None
     value, label = setting
     if not isinstance(value, str | Path):
         raise ConfigError(label, f"must be a file path, got {value!r}")
@@ -306,7 +304,7 @@ def _plant_params(settings: Labelled, plant: str) -> tuple[Any, Path | None]:
     except (InvalidParameterError, ValueError, OSError) as error:
         raise ConfigError(label, f"{path}: {error}") from error
     _check_kind(params, plant, label, str(path))
-    return params, path
+    return params
 
 
 def _check_kind(params: Any, plant: str, label: str, source: str) -> None:

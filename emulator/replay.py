@@ -120,14 +120,6 @@ class Replay:
         self.tick = tick
         return out
 
-    def advance(self, ticks: int) -> None:
-        """Run ``ticks`` ticks without keeping their samples."""
-        board, plant = self.board, self.plant
-        for _ in range(ticks):
-            board.feed_watchdog()
-            board.tick(plant)
-        self.tick += ticks
-
 
 def _raw(values: Mapping[str, float]) -> dict[str, int]:
     out: dict[str, int] = {}

@@ -18,9 +18,6 @@ from bench.experiments.kinds import KINDS
 from bench.experiments.params import ParamSpec
 from protocol.constants import TICK_PERIOD_S
 
-DOC_PAGE = "docs/campaign-kinds.md"
-"""Where the Markdown reference is kept in a checkout (regenerated with ``--markdown``)."""
-
 TYPE_TEXT: Mapping[str, str] = {
     "float": "number",
     "int": "whole number",

@@ -60,7 +60,6 @@ class WatchdogFeeder:
         self._on_lapse: dict[int, Lapsed] = {}
         self._task: asyncio.Task[None] | None = None
         self._wake = asyncio.Event()
-        self._period_s = math.inf
         self.fed_tick: int = 0
         """Lockstep: the device tick known when the last KeepAlive was sent."""
         self.sent = 0

@@ -34,20 +34,10 @@ HOLDER_PREFIX = "holder-"
 RELEASED_KEEP_S: float = 60.0
 """A released record is kept this long (then removed by the next reader)."""
 
-_program: str | None = None
-
-
-def set_program(name: str) -> None:
-    """How this process names itself in its records (the command line sets ``pneumo-bench <command>``)."""
-    global _program
-    _program = name
-
 
 def program() -> str:
     """This process's name in its records: ``pneumo-bench <command>`` for the command line, else the
     interpreter and script."""
-    if _program is not None:
-        return _program
     argv = sys.argv
     first = Path(argv[0]).as_posix() if argv and argv[0] else ""
     if first.endswith(("pneumo-bench", "bench/__main__.py", "bench/cli/__main__.py")):

@@ -73,10 +73,6 @@ class Ownership:
         """The boards some owner holds, ascending."""
         return tuple(sorted(self._claims))
 
-    def owner_of(self, board: int) -> str | None:
-        claim = self._claims.get(board)
-        return None if claim is None else claim.owner
-
     def next_expiry_s(self) -> float:
         """When the first lease ends (``inf`` if none)."""
         return min((c.expires_s for c in self._claims.values()), default=math.inf)

@@ -31,10 +31,6 @@ class StateSpace:
         """Number of states N."""
         return int(self.a.shape[0])
 
-    def transfer_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
-        """(den, num) in powers of z^-1: den = [1, a1..aN], num = [0, c1..cN]."""
-        return np.concatenate(([1.0], -self.a[0, :])), np.concatenate(([0.0], self.c[0, :]))
-
 
 def _coefficients(name: str, values: Sequence[float]) -> np.ndarray:
     arr = np.asarray(values, dtype=float).ravel()

@@ -17,7 +17,6 @@ range (for a fit's local sample, a change of its value by the box's relative hal
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -122,7 +121,3 @@ def local_box(
             point[name] = moved
         points.append(point)
     return points
-
-
-def finite_or_nan(values: Sequence[float]) -> list[float]:
-    return [v if isinstance(v, int | float) and math.isfinite(v) else math.nan for v in values]

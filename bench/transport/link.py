@@ -40,11 +40,6 @@ class Link(abc.ABC):
         """True until the link is closed or lost."""
         return not (self._closing or self._lost)
 
-    @property
-    def lost_reason(self) -> Exception | None:
-        """The error that ended the link, if the device went away."""
-        return self._lost_exc
-
     @abc.abstractmethod
     def write(self, data: bytes) -> None:
         """Queue ``data`` for the device without blocking the event loop.

@@ -153,7 +153,6 @@ class AvrBoard:
         self._next_tick = 0
         self._encoder_target = 0
         self._carried: dict[str, bytes] = {}
-        self._booted = False
         self.answer_us = 0
         """How long the image took to answer the last transaction (us, its own cycles at 16 MHz)."""
         self.worst_period_cycles = 0
@@ -200,7 +199,6 @@ class AvrBoard:
         if self._overrides:
             self._apply_defaults()
         self._next_tick = sim.cycle
-        self._booted = True
 
     def _apply_defaults(self) -> None:
         """The build's defaults, where the image's store did not set the register at power-up (a board
@@ -223,7 +221,6 @@ class AvrBoard:
         over, everything else starts again from the image's start-up; call :meth:`observe` after it."""
         self._carried = {name: self._read(name, 4) for name in _DEVICE_CLOCK_FIELDS}
         self._sim.reset()
-        self._booted = False
 
     # -- live state, as a debugger reads it ---------------------------------------------------------------
     def _read(self, field: str, size: int) -> bytes:

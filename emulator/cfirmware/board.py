@@ -178,11 +178,6 @@ class CBoard:
     def tick_count(self) -> int:
         return int(self._lib.pn_host_board_tick_count(self._state))
 
-    @property
-    def compliance_reference_e7(self) -> int:
-        """The force reference compliance mode computed last, exactly, in 10^-7 N."""
-        return int(self._lib.pn_host_board_compliance_r7(self._state))
-
     # -- the I2C bus --------------------------------------------------------------------------------------
     def i2c_transfer(self, tx: bytes) -> bytes:
         """Answer one I2C transaction the bridge addressed to this board (``pn_board_i2c_transfer``)."""

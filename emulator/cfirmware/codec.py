@@ -15,7 +15,7 @@ from typing import Final
 from emulator.cfirmware.build import build_shared_library
 from protocol import messages as m
 from protocol.codec import FrameError, FrameErrorKind
-from protocol.constants import DeviceKind, MessageType
+from protocol.constants import MessageType
 from protocol.registers import device_kind_for_address
 
 u8, u16, u32, i16 = ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32, ctypes.c_int16
@@ -313,8 +313,3 @@ def cobs_decode(encoded: bytes) -> bytes | None:
     buf = ctypes.create_string_buffer(encoded, len(encoded))
     n = library().pn_cobs_decode_in_place(buf, len(encoded))
     return None if n < 0 else buf.raw[:n]
-
-
-def device_kinds() -> tuple[DeviceKind, ...]:
-    """The kinds whose tables the C build holds."""
-    return tuple(DeviceKind)

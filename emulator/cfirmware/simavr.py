@@ -191,11 +191,6 @@ class Simavr:
     def encoder_edges_left(self) -> int:
         return int(self._lib.pn_sim_encoder_left(self.handle))
 
-    @property
-    def encoder_counts(self) -> int:
-        """The count the encoder pins have shown since the board's power-up."""
-        return int(self._lib.pn_sim_encoder_counts(self.handle))
-
     def script_encoder(self, steps: Sequence[int], gaps: Sequence[int]) -> None:
         """Edges at chosen times from now: edge k moves the count by ``steps[k]`` (+1 or -1) ``gaps[k]``
         cycles after the one before (interrupts at those points of whatever the image does then)."""
@@ -256,8 +251,3 @@ class Simavr:
         )
         raw = self._answer.raw
         return status, raw[: 1 + raw[0]] if status is Status.ACK else b"", int(self._took.value)
-
-    @property
-    def handler_cycles(self) -> int:
-        """Cycles the TWI handler has held the bus so far."""
-        return int(self._lib.pn_sim_handler_cycles(self.handle))

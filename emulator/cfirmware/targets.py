@@ -36,8 +36,6 @@ from emulator.cfirmware.build import (
     run_compiler,
 )
 
-AVR_MCU: Final = "atmega328p"
-AVR_F_CPU: Final = 16_000_000
 AVR_FLASH_LIMIT: Final = 32 * 1024
 AVR_RAM_LIMIT: Final = 2 * 1024
 """Static RAM plus worst stack must fit the ATmega328P's 2 KB of SRAM."""
@@ -49,9 +47,6 @@ AVR_BUDGET_RAM: Final = 1024
 M0_FLASH_LIMIT: Final = 62 * 1024
 M0_RAM_LIMIT: Final = 8 * 1024
 """The STM32G031K8's flash (less the non-volatile page) and SRAM."""
-PSOC4_FLASH: Final = 32 * 1024
-PSOC4_RAM: Final = 4 * 1024
-"""A PSoC 4 class part (CY8C4245: 32 KB flash, 4 KB SRAM), the paper's chip's successor."""
 UNKNOWN_LIBRARY_FRAME: Final = 16
 """Stack charged to a library routine without -fstack-usage data (libgcc arithmetic helpers push a few
 registers at most); the simavr measurement checks the bound."""

@@ -18,7 +18,6 @@ from __future__ import annotations
 from typing import Final
 
 INT64_MAX: Final = (1 << 63) - 1
-Q_ONE: Final = 1 << 32
 Q_MAX: Final = INT64_MAX
 Q_MIN: Final = -INT64_MAX
 _U64: Final = (1 << 64) - 1
@@ -98,22 +97,6 @@ def q_round(x: int) -> int:
     return -((_HALF - x) >> 32)
 
 
-def q_floor(x: int) -> int:
-    """Largest integer <= x."""
-    return x >> 32
-
-
-def q_to_float(x: int) -> float:
-    """A q as a float (for logs and tests; the firmware never converts)."""
-    return x / Q_ONE
-
-
-def round_ratio(num: int, den: int) -> int:
-    """num / den (den > 0) to the nearest integer, halves away from zero."""
-    q = (2 * abs(num) + den) // (2 * den)
-    return -q if num < 0 else q
-
-
 def _normalise(p: int, e: int, negative: bool) -> Gain:
     """The gain of magnitude p * 2^-e (p >= 0) to GAIN_BITS significant bits, with the sign given."""
     if p == 0:
@@ -161,8 +144,3 @@ def gain_difference(a: Gain, b: Gain) -> Gain:
     shift = max(a[1], b[1])
     d = a[0] * (1 << (shift - a[1])) - b[0] * (1 << (shift - b[1]))
     return _normalise(abs(d), shift, d < 0)
-
-
-def gain_to_float(gain: Gain) -> float:
-    """A gain as a float (for logs and tests)."""
-    return gain[0] / (1 << gain[1])

@@ -37,7 +37,6 @@ from protocol.register_map import (
     BANK_KC,
     BANK_KOB,
     BANK_PC,
-    GAIN_BANK_SIZE,
     GAIN_BANKS,
 )
 
@@ -65,7 +64,6 @@ A_ONE: Final = 10**DEC_A
 """A bank's A(1) = 1 + a1 + a2 + a3 in raw units of the A rows."""
 B_ONE: Final = 10**DEC_C
 """One unit of the C rows' raw values."""
-BANK_RAW_SIZE: Final = GAIN_BANK_SIZE
 
 
 class FixedPfcController:

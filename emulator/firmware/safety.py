@@ -60,11 +60,6 @@ class Watchdog:
             return True
         return False
 
-    @property
-    def ticks_since_feed(self) -> int:
-        """Ticks counted since the last frame while armed."""
-        return self._count
-
 
 def force_limit_exceeded(force_e4: int, force_limit_raw: int) -> bool:
     """|force| > FORCE_LIMIT, exactly: the force by eq (40) in 1e-4 N (:func:`protocol.firmware.force_e4`)

@@ -48,11 +48,6 @@ class NvMemory:
             self.data[: min(len(data), NV_IMAGE_SIZE)] = data[:NV_IMAGE_SIZE]
         self.written = written
 
-    @classmethod
-    def holding(cls, image: bytes, written: Callable[[bytes], None] | None = None) -> NvMemory:
-        """A memory that holds ``image`` (a commissioned board's: :func:`protocol.nvstore.pack_image`)."""
-        return cls(image, written)
-
     def write(self, image: bytes) -> None:
         """Store ``image`` (the whole memory), then tell the callback."""
         self.data[:] = image[:NV_IMAGE_SIZE].ljust(NV_IMAGE_SIZE, bytes([NV_ERASED_BYTE]))
