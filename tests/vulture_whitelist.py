@@ -56,10 +56,15 @@ writes_unanswered  # a field of RequestStats, summed by name into the campaign's
 _.writes_answered  # a field of RequestStats, summed by name into the campaign's link summary (bench/campaign/runner.py: dataclasses.fields)
 _.writes_unanswered  # a field of RequestStats, summed by name into the campaign's link summary (bench/campaign/runner.py: dataclasses.fields)
 
+_.sync_write_raw  # the public client API (bench.client.BoardClient): sync_write in raw register values, as write_raw is to write
+_.set_supply_kpa  # the public client API (bench.client.BoardClient): the fixture's SUPPLY_KPA, beside set_payload_kg and set_clamped
+_.decoder_stats  # the public client API (bench.client.BoardClient): the link decoder's counters for a program's diagnostics
+TIMEOUT  # one of the answer codes firmware/tools/simavr_board.c returns (the set mirrors the C enum)
+total_cycles  # a field of the simavr measurement record, parsed from simavr_cycles.c's output line
+elapsed_s  # a field of the emulator speed measurement's result (emulator/speed.py SpeedResult), printed whole
+ticks_per_s  # a field of the emulator speed measurement's result (emulator/speed.py SpeedResult), printed whole
+
 # --- reported, not yet reviewed (to be removed or explained by the file's owner) -----------------------
-_.sync_write_raw  # unused method (bench/client/board_client.py:430)
-_.set_supply_kpa  # unused method (bench/client/board_client.py:649)
-_.decoder_stats  # unused property (bench/client/board_client.py:696)
 _.connections  # unused attribute (bench/dashboard/app.py:83)
 _.connections  # unused attribute (bench/dashboard/app.py:167)
 _.connections  # unused attribute (bench/dashboard/app.py:173)
@@ -73,19 +78,10 @@ _.batches_out  # unused attribute (bench/mqtt/sink.py:93)
 _.samples_in  # unused attribute (bench/mqtt/sink.py:118)
 _.batches_out  # unused attribute (bench/mqtt/sink.py:205)
 _.everything_filter  # unused property (bench/mqtt/topics.py:160)
-dithers  # unused function (bench/report/figures.py:89)
 _.commits  # unused attribute (bench/store/writer.py:91)
 _.commits  # unused attribute (bench/store/writer.py:235)
-TIMEOUT  # unused variable (emulator/cfirmware/simavr.py:47)
-total_cycles  # unused variable (emulator/cfirmware/targets.py:112)
 StribeckFriction  # unused class (emulator/plant/friction.py:118)
 counts_to_position_mm  # unused function (emulator/plant/sensors.py:70)
-elapsed_s  # unused variable (emulator/speed.py:40)
-ticks_per_s  # unused variable (emulator/speed.py:41)
-_.holder_since_s  # unused attribute (emulator/endpoints/arbiter.py:98)
-_.observer_telemetry_dropped  # unused attribute (emulator/endpoints/arbiter.py:102)
-_.observers  # unused property (emulator/endpoints/arbiter.py:123)
-_.turned_away  # unused attribute (emulator/endpoints/tcp.py:104)
 default_boards  # unused function (bench/dashboard/embedded.py:317)
 _.n_states  # unused property (emulator/plant/ode.py:65)
 _._max_step  # unused attribute (emulator/plant/physical.py:224)

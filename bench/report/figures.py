@@ -121,11 +121,6 @@ def dither_mask(y: ArrayLike, window: int) -> NDArray[np.bool_]:
     return rate > DITHER_EXTREMA_FRACTION
 
 
-def dithers(y: ArrayLike) -> bool:
-    """True when ``y`` dithers anywhere (see :func:`dither_mask`)."""
-    return bool(np.any(dither_mask(y, round(DITHER_WINDOW_S / TICK_PERIOD_S))))
-
-
 def envelope(y: ArrayLike, window: int) -> tuple[NDArray[np.float64], ...]:
     """(mean, min, max) of ``y`` over a centred window of ``window`` samples (edges padded with
     themselves)."""

@@ -95,12 +95,9 @@ class HostArbiter:
         self._hold_s = hold_s
         self._links: dict[int, tuple[LinkOut, _LinkState]] = {}
         self.holder: LinkOut | None = None
-        self.holder_since_s: float | None = None
         self._spoke_s = 0.0
         self.telemetry_dropped = 0
         """Telemetry frames the holder's link could not take (the bridge's TELEMETRY_DROPPED)."""
-        self.observer_telemetry_dropped = 0
-        """Telemetry frames of observers' own streams their links could not take."""
 
     # ------------------------------------------------------------------ state
     def _state(self, link: LinkOut) -> _LinkState:
@@ -119,11 +116,6 @@ class HostArbiter:
             and holder.is_open
             and self._now() - self._spoke_s < self._hold_s
         )
-
-    @property
-    def observers(self) -> list[LinkOut]:
-        """The open links that do not hold the bridge and have spoken."""
-        return [link for link, _ in self._links.values() if link is not self.holder and link.is_open]
 
     # ------------------------------------------------------------------ input
     def receive(self, link: LinkOut, data: bytes) -> None:
@@ -180,7 +172,6 @@ class HostArbiter:
         else:
             log.info("%s holds the bridge", link.name)
         self.holder = link
-        self.holder_since_s = self._now()
         self._state(link).refusal_logged = False
 
     def _to_bridge(self, link: LinkOut, frame: bytes) -> None:
@@ -196,7 +187,6 @@ class HostArbiter:
         if self.holder is link:
             log.info("%s left: the bridge is free", link.name)
             self.holder = None
-            self.holder_since_s = None
 
     # ------------------------------------------------------------------ output
     def dispatch(self) -> None:
@@ -218,7 +208,7 @@ class HostArbiter:
             if state.session.streaming and link.is_open:
                 frames = state.session.telemetry(tick)
                 if frames:
-                    self.observer_telemetry_dropped += link.send(frames, [True] * len(frames))
+                    link.send(frames, [True] * len(frames))  # an observer's loss is its own
 
     @property
     def any_streaming(self) -> bool:

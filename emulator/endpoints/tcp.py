@@ -101,8 +101,6 @@ class TcpEndpoint:
         self._clients: list[TcpClientLink] = []
         self._faults = (0, 0, 0)
         self.clients_served = 0
-        self.turned_away = 0
-        """Connections closed at once because TCP_MAX_CLIENTS were connected."""
         self.on_client_gone: LinkGone | None = None
         self.on_baud_change: Callable[[Link, int], None] | None = None
         """Called with a client's link and the bit rate it set (only a scheme that carries it calls it)."""
@@ -203,7 +201,6 @@ class TcpEndpoint:
             return
         where = f"{peer[0]}:{peer[1]}"
         if len(self._clients) >= TCP_MAX_CLIENTS:
-            self.turned_away += 1
             log.warning("%s: turning %s away: %d clients are connected", self.name, where, TCP_MAX_CLIENTS)
             sock.close()
             return
