@@ -48,7 +48,9 @@ WireSource = Callable[[BoardSample, int, int], Any]
 @dataclass(frozen=True, slots=True)
 class RecordField:
     """One field of a record: its name (also the SQL column, CSV column and JSON key), type, unit and doc;
-    ``nullable`` fields may be missing (None); ``source`` computes a sample field from the wire."""
+    ``nullable`` fields may be missing (None); ``source`` computes a sample field from the wire; ``live``
+    says how the dashboard's live plot reduces a sample field to one bucket of pixels
+    (:data:`LIVE_REDUCTIONS`)."""
 
     name: str
     type: FieldType
@@ -56,18 +58,41 @@ class RecordField:
     doc: str
     nullable: bool = False
     source: WireSource | None = None
+    live: str = "minmax"
+
+    def describe(self) -> dict[str, str]:
+        """The field as the stream's descriptor publishes it (JSON)."""
+        return {
+            "name": self.name,
+            "type": str(self.type),
+            "unit": self.unit,
+            "doc": self.doc,
+            "live": self.live,
+        }
+
+
+LIVE_MINMAX: Final = "minmax"
+"""A bucket keeps the field's minimum and maximum (a trace: a peak narrower than a pixel still shows)."""
+LIVE_LAST: Final = "last"
+"""A bucket keeps the field's last value (a step signal: a setpoint, a mode, status bits)."""
+LIVE_NONE: Final = ""
+"""Not sent live (the board and tick, which key the row, and the frame sequence number)."""
+LIVE_REDUCTIONS: Final = (LIVE_MINMAX, LIVE_LAST, LIVE_NONE)
 
 
 INT, FLOAT, TEXT, JSON = FieldType.INT, FieldType.FLOAT, FieldType.TEXT, FieldType.JSON
 
 SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = (
-    RecordField("board", INT, "address", "I2C address of the board.", source=lambda s, tick, seq: s.board),
+    RecordField(
+        "board", INT, "address", "I2C address of the board.", source=lambda s, tick, seq: s.board, live=""
+    ),
     RecordField(
         "tick",
         INT,
         "ticks",
         "Device tick the sample was taken at, the time base (one tick per Ts = 0.01 s).",
         source=lambda s, tick, seq: tick,
+        live=LIVE_NONE,
     ),
     RecordField(
         "position_mm",
@@ -90,19 +115,45 @@ SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = (
         "mode's unit",
         "Active setpoint in the unit of the sample's mode (docs/protocol.md, telemetry).",
         source=lambda s, tick, seq: telemetry_setpoint(s.mode, s.setpoint),
+        live=LIVE_LAST,
     ),
-    RecordField("mode", INT, "enum", "MODE code.", source=lambda s, tick, seq: s.mode),
-    RecordField("status", INT, "bits", "STATUS bits (live).", source=lambda s, tick, seq: s.status),
-    RecordField("faults", INT, "bits", "FAULTS bits (latched).", source=lambda s, tick, seq: s.faults),
+    RecordField("mode", INT, "enum", "MODE code.", source=lambda s, tick, seq: s.mode, live=LIVE_LAST),
+    RecordField(
+        "status", INT, "bits", "STATUS bits (live).", source=lambda s, tick, seq: s.status, live=LIVE_LAST
+    ),
+    RecordField(
+        "faults", INT, "bits", "FAULTS bits (latched).", source=lambda s, tick, seq: s.faults, live=LIVE_LAST
+    ),
     RecordField(
         "seq",
         INT,
         "frame",
         "Sequence number of the telemetry frame that carried the sample (u8, wraps).",
         source=lambda s, tick, seq: seq,
+        live=LIVE_NONE,
     ),
 )
 """A telemetry sample: one board's state at one device tick."""
+
+TIME_FIELD: Final = RecordField(
+    "time_s",
+    FLOAT,
+    "s",
+    "Device time from the run's start, (tick - start_tick) * tick_s of the run; computed by the store.",
+    live=LIVE_NONE,
+)
+"""The one field a stored sample has beyond the stream's: its run's device time, right after its tick."""
+
+
+def _stored(fields: Sequence[RecordField]) -> tuple[RecordField, ...]:
+    names = [f.name for f in fields]
+    at = names.index("tick") + 1
+    return (*fields[:at], TIME_FIELD, *fields[at:])
+
+
+STORED_SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = _stored(SAMPLE_FIELDS)
+"""A sample as stored and read back (run database, CSV export, RunData, sweep traces, runs viewer): the
+stream's fields with :data:`TIME_FIELD` after the tick."""
 
 GAP_FIELDS: Final[tuple[RecordField, ...]] = (
     RecordField("board", INT, "address", "I2C address of the board."),
@@ -181,6 +232,26 @@ Record = TelemetrySample | Gap | RunEvent
 _SAMPLE_SOURCES: Final = tuple(f.source for f in SAMPLE_FIELDS)
 if any(source is None for source in _SAMPLE_SOURCES):
     raise ImportError("every sample field needs its wire source")
+if any(f.live not in LIVE_REDUCTIONS for f in SAMPLE_FIELDS):
+    raise ImportError(f"a sample field's live reduction must be one of {LIVE_REDUCTIONS}")
+
+DESCRIPTOR_SCHEMA: Final = "pneumo-records/1"
+"""Names the layout of :func:`descriptor` (bumped on an incompatible change)."""
+
+
+def descriptor() -> dict[str, Any]:
+    """The stream's descriptor, as bluesky's streams begin: every record's fields with their types and
+    units. The store keeps it in each run database, MQTT publishes it in each board's retained ``meta`` and
+    the dashboard sends it in its ``welcome``, so a reader builds its columns from it.
+
+    ``sample`` are the stream's sample fields; ``stored_sample`` a stored one's (``time`` after the tick)."""
+    return {
+        "schema": DESCRIPTOR_SCHEMA,
+        "sample": [f.describe() for f in SAMPLE_FIELDS],
+        "stored_sample": [f.describe() for f in STORED_SAMPLE_FIELDS],
+        "gap": [f.describe() for f in GAP_FIELDS],
+        "event": [f.describe() for f in EVENT_FIELDS],
+    }
 
 
 def sample_from_wire(board_sample: BoardSample, tick: int, seq: int) -> TelemetrySample:

@@ -33,8 +33,8 @@ from bench.calibration.model import VelocityModel, eq6_model
 from bench.calibration.result import DeadZones, ValveCalibration
 from bench.calibration.speed import default_duties, speed_duties
 from bench.experiments.plan import Fixture, Plan, Write
-from bench.records import TelemetrySample, sample_from_wire
-from bench.report.runs import RunData
+from bench.records import SAMPLE_FIELDS, TelemetrySample, sample_from_wire
+from bench.report.runs import RunData, sample_arrays
 from bench.workflows import calibration as cal
 from emulator.replay import Replay, ReplayError
 from protocol.constants import PWM_MAX, TICK_PERIOD_S, FaultBit, Mode
@@ -42,6 +42,7 @@ from protocol.constants import PWM_MAX, TICK_PERIOD_S, FaultBit, Mode
 ALL_FAULTS = 0xFF
 RUN_COMPLETED = "completed"
 RUN_FAILED = "failed"
+STREAM_NAMES = tuple(f.name for f in SAMPLE_FIELDS)
 
 
 def prepare(replay: Replay, registers: Mapping[str, float]) -> None:
@@ -125,14 +126,9 @@ def _run_data(
     params: Mapping[str, Any] | None,
 ) -> RunData:
     key, column, experiment, variant = names
-    n = len(samples)
-
-    def col(name: str, dtype: Any = float) -> np.ndarray:
-        return np.fromiter((getattr(s, name) for s in samples), dtype=dtype, count=n)
-
-    tick = col("tick", np.int64)
-    faults = col("faults", np.int64)
-    run = RunData(
+    columns = sample_arrays(samples, STREAM_NAMES, first=0)
+    columns["time_s"] = (columns["tick"] - start) * TICK_PERIOD_S
+    return RunData(
         key=key or experiment,
         column=column,
         experiment=experiment or plan.kind,
@@ -142,18 +138,11 @@ def _run_data(
         params=dict(params if params is not None else plan.params),
         status=status,
         db_path=Path(""),
-        time_s=(tick - start) * TICK_PERIOD_S,
-        position_mm=col("position_mm"),
-        force_n=col("force_n"),
-        pwm=col("pwm"),
-        setpoint=col("setpoint"),
-        mode=col("mode", np.int64),
+        samples=columns,
+        error=error,
         events=events,
         registers=dict(registers),
     )
-    run.faults = faults  # type: ignore[attr-defined]
-    run.error = error  # type: ignore[attr-defined]
-    return run
 
 
 def first_fault(run: RunData) -> str:

@@ -7,22 +7,50 @@ their times from the record start) and every register value at the start.
 
 from __future__ import annotations
 
+import math
 import sqlite3
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
 
 from bench.errors import StoreError
+from bench.records import STORED_SAMPLE_FIELDS
 from bench.store import RunStore
+
+FloatArray = NDArray[np.float64]
+
+
+SAMPLE_NAMES: Final[tuple[str, ...]] = tuple(f.name for f in STORED_SAMPLE_FIELDS)
+"""The columns of :attr:`RunData.samples`: every field of a stored sample (bench.records)."""
+
+
+def sample_arrays(
+    rows: Sequence[Sequence[Any]], names: Sequence[str] = SAMPLE_NAMES, first: int = 1
+) -> dict[str, FloatArray]:
+    """Samples as one float64 array per field: ``rows`` hold ``names`` from column ``first`` on (stored
+    samples, :class:`bench.store.SampleRecord`, after their run id; a stream's
+    :class:`~bench.records.TelemetrySample` from 0). A field a database lacks (None) is NaN."""
+    end = first + len(names)
+    cut = [row[first:end] for row in rows]
+    try:
+        table = np.array(cut, dtype=np.float64).reshape(len(rows), len(names))
+    except TypeError:  # a None: a field this database has no column for
+        table = np.array([[math.nan if v is None else v for v in row] for row in cut], dtype=np.float64)
+        table = table.reshape(len(rows), len(names))
+    return {name: table[:, at].copy() for at, name in enumerate(names)}
 
 
 @dataclass
 class RunData:
-    """One run's samples (one board) as arrays on the device-time axis (s, 0 at the record start)."""
+    """One run's samples (one board) as arrays on the device-time axis (s, 0 at the record start).
+
+    :attr:`samples` holds every field of the stored sample (:data:`bench.records.STORED_SAMPLE_FIELDS`), so a
+    field added to the record specification is here with no edit; the properties name the ones the analysis
+    uses."""
 
     key: str
     column: str
@@ -33,14 +61,8 @@ class RunData:
     params: Mapping[str, Any]
     status: str
     db_path: Path
-    time_s: NDArray[np.float64]
-    position_mm: NDArray[np.float64]
-    force_n: NDArray[np.float64]
-    pwm: NDArray[np.float64]
-    setpoint: NDArray[np.float64]
-    mode: NDArray[np.int64]
-    faults: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    """The FAULTS register with each sample (latched fault bits)."""
+    samples: Mapping[str, FloatArray]
+    """Field name -> float64 array (NaN where the database lacks the field), one value per sample."""
     error: str = ""
     """Why the run did not complete, as its database says ("" when it did)."""
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -51,6 +73,44 @@ class RunData:
     """How the cylinder was mounted, as the fixture reported it ("" when nothing reported it: hardware)."""
     calibration: Mapping[str, Any] | None = None
     """The valve calibration whose registers the run wrote (None: the column had none)."""
+
+    def column_of(self, name: str) -> FloatArray:
+        """The samples' ``name`` field; a field the run lacks is NaN (zeros for :data:`FLAG_FIELDS`)."""
+        values = self.samples.get(name)
+        if values is None:
+            n = len(self.samples.get("time_s", ()))
+            return np.zeros(n) if name in FLAG_FIELDS else np.full(n, math.nan)
+        return values
+
+    @property
+    def time_s(self) -> FloatArray:
+        return self.column_of("time_s")
+
+    @property
+    def position_mm(self) -> FloatArray:
+        return self.column_of("position_mm")
+
+    @property
+    def force_n(self) -> FloatArray:
+        return self.column_of("force_n")
+
+    @property
+    def pwm(self) -> FloatArray:
+        return self.column_of("pwm")
+
+    @property
+    def setpoint(self) -> FloatArray:
+        return self.column_of("setpoint")
+
+    @property
+    def mode(self) -> NDArray[np.int64]:
+        """The MODE code of each sample."""
+        return _codes(self.column_of("mode"))
+
+    @property
+    def faults(self) -> NDArray[np.int64]:
+        """The FAULTS register with each sample (latched fault bits; 0 where a database lacks them)."""
+        return _codes(self.column_of("faults"))
 
     @property
     def completed(self) -> bool:
@@ -64,9 +124,17 @@ class RunData:
                 return float(e["time_s"])
         return None
 
-    def signal(self, quantity: str) -> NDArray[np.float64]:
+    def signal(self, quantity: str) -> FloatArray:
         """``position_mm``, ``force_n`` or ``pwm`` by name."""
         return {"position": self.position_mm, "force": self.force_n, "pwm": self.pwm}[quantity]
+
+
+FLAG_FIELDS: Final = frozenset({"mode", "status", "faults"})
+"""Codes and bit masks: a missing value reads 0 (no mode, no bit), not NaN."""
+
+
+def _codes(values: FloatArray) -> NDArray[np.int64]:
+    return np.nan_to_num(values, nan=0.0).astype(np.int64)
 
 
 def load_run(db_path: Path | str, board: int | None = None) -> RunData:
@@ -85,17 +153,6 @@ def load_run(db_path: Path | str, board: int | None = None) -> RunData:
     registers: Mapping[str, float] = {}
     if boards:
         registers = next(iter(boards.values())).get("registers", {})
-    cols = list(
-        zip(
-            *(
-                (s.time_s, s.position_mm, s.force_n, s.pwm, s.setpoint, s.mode, s.faults or 0)
-                for s in samples
-            ),
-            strict=True,
-        )
-    )
-    if not cols:
-        cols = [(), (), (), (), (), (), ()]
     return RunData(
         key=str(run.get("key", path.stem)),
         column=str(run.get("column", "")),
@@ -106,13 +163,7 @@ def load_run(db_path: Path | str, board: int | None = None) -> RunData:
         params=dict(run.get("params", {})),
         status=info.status,
         db_path=path,
-        time_s=np.asarray(cols[0], dtype=float),
-        position_mm=np.asarray(cols[1], dtype=float),
-        force_n=np.asarray(cols[2], dtype=float),
-        pwm=np.asarray(cols[3], dtype=float),
-        setpoint=np.asarray(cols[4], dtype=float),
-        mode=np.asarray(cols[5], dtype=np.int64),
-        faults=np.asarray(cols[6], dtype=np.int64),
+        samples=sample_arrays(samples),
         error=str(meta.get("error") or ""),
         events=list(meta.get("events", [])),
         registers=registers,

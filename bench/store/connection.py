@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from pathlib import Path
 
 from bench.errors import StoreError
-from bench.store.schema import READABLE_SCHEMAS, SCHEMA_SQL, SCHEMA_VERSION
+from bench.records import descriptor
+from bench.store.schema import DESCRIPTOR_KEY, READABLE_SCHEMAS, SCHEMA_SQL, SCHEMA_VERSION
 
 CREATING_SUFFIX = ".creating"
 """Suffix of a run database while its tables are written, before it is renamed into place."""
@@ -39,10 +41,7 @@ def connect(path: str | Path, *, create: bool) -> sqlite3.Connection:
         conn.execute("PRAGMA foreign_keys=ON")
         if create and _stored_schema(conn) is None:
             conn.executescript(SCHEMA_SQL)
-            conn.execute(
-                "INSERT OR IGNORE INTO store_meta (key, value) VALUES ('schema_version', ?)",
-                (str(SCHEMA_VERSION),),
-            )
+            _write_meta(conn, "INSERT OR IGNORE")
         version = _check_schema(conn, path)
     except sqlite3.DatabaseError as exc:
         raise StoreError(f"{str(path)!r} is not a usable run database: {exc}") from exc
@@ -66,14 +65,27 @@ def _create_atomically(path: Path) -> None:
         conn = sqlite3.connect(temporary, isolation_level=None)
         try:
             conn.executescript(SCHEMA_SQL)
-            conn.execute(
-                "INSERT INTO store_meta (key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
-            )
+            _write_meta(conn, "INSERT")
         finally:
             conn.close()
         temporary.replace(path)
     except sqlite3.DatabaseError as exc:
         raise StoreError(f"cannot create the run database {str(path)!r}: {exc}") from exc
+
+
+def _write_meta(conn: sqlite3.Connection, verb: str) -> None:
+    """A new database's schema version and the stream's descriptor: the fields its tables hold."""
+    rows = [
+        ("schema_version", str(SCHEMA_VERSION)),
+        (DESCRIPTOR_KEY, json.dumps(descriptor(), sort_keys=True)),
+    ]
+    conn.executemany(f"{verb} INTO store_meta (key, value) VALUES (?, ?)", rows)
+
+
+def stored_descriptor(conn: sqlite3.Connection) -> dict[str, object] | None:
+    """The descriptor a database was created with (None for one made before databases kept it)."""
+    row = conn.execute("SELECT value FROM store_meta WHERE key = ?", (DESCRIPTOR_KEY,)).fetchone()
+    return None if row is None else json.loads(row[0])  # type: ignore[no-any-return]
 
 
 def schema_version(conn: sqlite3.Connection) -> int:

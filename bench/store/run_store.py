@@ -11,14 +11,13 @@ from types import TracebackType
 from typing import Any
 
 from bench.errors import StoreError, UsageError
-from bench.store.connection import connect, schema_version
+from bench.store.connection import connect, schema_version, stored_descriptor
 from bench.store.records import EventRecord, GapRecord, RunInfo, SampleRecord
 from bench.store.schema import (
     EVENT_COLUMNS,
     GAP_COLUMNS,
     JSON_EVENT_COLUMNS,
     LEGACY_GAP_COLUMNS,
-    LEGACY_SAMPLE_COLUMNS,
     RUN_STATUS_STARTED,
     RUN_STATUSES,
     SAMPLE_COLUMNS,
@@ -40,6 +39,7 @@ class RunStore:
     def __init__(self, path: str | Path, *, create: bool = False) -> None:
         self.path = Path(path)
         self._conn: sqlite3.Connection | None = connect(self.path, create=create)
+        self._columns: dict[str, frozenset[str]] = {}
         self.schema = schema_version(self._conn)
         """The database's schema: :data:`bench.store.schema.SCHEMA_VERSION`, or an older one read only."""
 
@@ -139,7 +139,7 @@ class RunStore:
     def iter_samples(self, run_id: int, board: int | None = None) -> Iterator[SampleRecord]:
         """The run's samples ordered by board then tick (one board only if ``board`` is given)."""
         self.run(run_id)
-        stored = SAMPLE_COLUMNS if self.schema == SCHEMA_VERSION else LEGACY_SAMPLE_COLUMNS
+        stored = self.stored_columns("samples")
         columns = ", ".join(name if name in stored else "NULL" for name in SAMPLE_COLUMNS)
         sql = f"SELECT {columns} FROM samples WHERE run_id = ?"
         params: tuple[int, ...] = (run_id,)
@@ -148,6 +148,18 @@ class RunStore:
             params = (run_id, board)
         for row in self.conn.execute(sql + " ORDER BY board, tick", params):
             yield SampleRecord(*row)
+
+    def stored_columns(self, table: str) -> frozenset[str]:
+        """The columns ``table`` of this database has: a database written before a field was added to the
+        record specification reads that field back as None."""
+        if table not in self._columns:
+            rows = self.conn.execute("SELECT name FROM pragma_table_info(?)", (table,)).fetchall()
+            self._columns[table] = frozenset(row[0] for row in rows)
+        return self._columns[table]
+
+    def descriptor(self) -> dict[str, Any] | None:
+        """The stream's descriptor the database was created with (None before databases kept one)."""
+        return stored_descriptor(self.conn)
 
     def samples(self, run_id: int, board: int | None = None) -> list[SampleRecord]:
         """:meth:`iter_samples` as a list."""

@@ -2,14 +2,15 @@
 
 Tables: ``runs`` (one row per run), ``samples``, ``gaps`` and ``events``; the last three hold every field of
 :data:`bench.records.SAMPLE_FIELDS`, :data:`~bench.records.GAP_FIELDS` and :data:`~bench.records.EVENT_FIELDS`
-(a field added there is a column here), keyed by ``run_id``. A sample also stores ``time_s``, the run's
-device time ``(tick - start_tick) * tick_s`` (``tick_s`` = Ts, stored with the run), so the device tick stays
-the time base.
+(a field added there is a column here), keyed by ``run_id``. A sample is stored as
+:data:`~bench.records.STORED_SAMPLE_FIELDS`, with ``time_s``, the run's device time ``(tick - start_tick) *
+tick_s`` (``tick_s`` = Ts, stored with the run), so the device tick stays the time base. ``store_meta`` keeps
+the stream's descriptor (:func:`bench.records.descriptor`) under :data:`DESCRIPTOR_KEY`.
 
 One database per run: the ``runs`` table normally holds one row, but nothing breaks if a caller stores
 several runs in one file. Databases of schema 1 (before faults, the stream sequence number and events were
-stored) are read, never written: :data:`LEGACY_SAMPLE_COLUMNS` and :data:`LEGACY_GAP_COLUMNS` say what they
-hold.
+stored) are read, never written: a column a database lacks reads back as None, and
+:data:`LEGACY_GAP_COLUMNS` says how a schema 1 gaps table holds its counts.
 """
 
 from __future__ import annotations
@@ -17,19 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Final
 
-from bench.records import EVENT_FIELDS, GAP_FIELDS, SAMPLE_FIELDS, SQL_TYPES, RecordField
-
-RUN_STATUS_STARTED: str = "started"
-RUN_STATUS_COMPLETED: str = "completed"
-RUN_STATUS_ABORTED: str = "aborted"
-RUN_STATUS_FAILED: str = "failed"
-RUN_STATUSES: tuple[str, ...] = (
-    RUN_STATUS_STARTED,
-    RUN_STATUS_COMPLETED,
-    RUN_STATUS_ABORTED,
-    RUN_STATUS_FAILED,
-)
-"""A run is ``started`` until it ends; one still ``started`` after its writer is gone was interrupted."""
+from bench.records import EVENT_FIELDS, GAP_FIELDS, SQL_TYPES, STORED_SAMPLE_FIELDS, TIME_FIELD, RecordField
 
 SCHEMA_VERSION: Final = 2
 """Bumped when a table changes. Schema 2 added samples.faults, samples.seq, the events table, and gaps with
@@ -44,17 +33,13 @@ RUN_STATUS_FAILED: Final = "failed"
 RUN_STATUSES: Final = (RUN_STATUS_STARTED, RUN_STATUS_COMPLETED, RUN_STATUS_ABORTED, RUN_STATUS_FAILED)
 """A run is ``started`` until it ends; one still ``started`` after its writer is gone was interrupted."""
 
-TIME_COLUMN: Final = "time_s"
+TIME_COLUMN: Final = TIME_FIELD.name
 """The derived device-time column of a sample, stored right after its tick."""
 
+DESCRIPTOR_KEY: Final = "descriptor"
+"""The ``store_meta`` key of the stream's descriptor (JSON), written when the database is created."""
 
-def _sample_columns() -> tuple[str, ...]:
-    names = [f.name for f in SAMPLE_FIELDS]
-    names.insert(names.index("tick") + 1, TIME_COLUMN)
-    return ("run_id", *names)
-
-
-SAMPLE_COLUMNS: Final[tuple[str, ...]] = _sample_columns()
+SAMPLE_COLUMNS: Final[tuple[str, ...]] = ("run_id", *(f.name for f in STORED_SAMPLE_FIELDS))
 """Column order of the samples table (and of the samples CSV export)."""
 GAP_COLUMNS: Final[tuple[str, ...]] = ("run_id", *(f.name for f in GAP_FIELDS))
 """Column order of the gaps table (and of its CSV export)."""
@@ -63,10 +48,6 @@ EVENT_COLUMNS: Final[tuple[str, ...]] = ("run_id", *(f.name for f in EVENT_FIELD
 JSON_EVENT_COLUMNS: Final[frozenset[str]] = frozenset(f.name for f in EVENT_FIELDS if f.type == "json")
 """Event columns stored as JSON text."""
 
-LEGACY_SAMPLE_COLUMNS: Final[tuple[str, ...]] = (
-    "run_id", "board", "tick", "time_s", "position_mm", "force_n", "pwm", "setpoint", "mode", "status",
-)  # fmt: skip
-"""What a schema 1 samples table holds (the other columns read back as None)."""
 LEGACY_GAP_COLUMNS: Final[tuple[str, ...]] = (
     "run_id",
     "board",
@@ -91,14 +72,10 @@ def _table(name: str, fields: Sequence[RecordField], extra: Sequence[str] = (), 
 
 
 def _samples_table() -> str:
-    lines = []
-    for f in SAMPLE_FIELDS:
-        lines.append(_column_sql(f))
-        if f.name == "tick":
-            lines.append(f"    {TIME_COLUMN:<12} REAL NOT NULL")
-    columns = ["    run_id       INTEGER NOT NULL REFERENCES runs (run_id)", *lines]
-    columns.append("    PRIMARY KEY (run_id, board, tick)")
-    return "CREATE TABLE IF NOT EXISTS samples (\n" + ",\n".join(columns) + "\n) WITHOUT ROWID"
+    return (
+        _table("samples", STORED_SAMPLE_FIELDS, tail="    PRIMARY KEY (run_id, board, tick)")
+        + " WITHOUT ROWID"
+    )
 
 
 SCHEMA_SQL: Final[str] = f"""

@@ -23,7 +23,7 @@ from types import TracebackType
 from typing import Any
 
 from bench.errors import StoreError, UsageError
-from bench.records import SAMPLE_FIELDS, Gap, RunEvent, TelemetrySample
+from bench.records import SAMPLE_FIELDS, STORED_SAMPLE_FIELDS, TIME_FIELD, Gap, RunEvent, TelemetrySample
 from bench.store.connection import connect
 from bench.store.schema import (
     EVENT_COLUMNS,
@@ -50,8 +50,8 @@ _STOP = 4
 _ROWS = (_SAMPLE, _GAP, _EVENT)
 
 _N_SAMPLE_FIELDS = len(SAMPLE_FIELDS)
-_TIME_AT = [f.name for f in SAMPLE_FIELDS].index("tick") + 1
-"""A sample row is (run_id, the sample's fields with time_s inserted after its tick)."""
+_TIME_AT = STORED_SAMPLE_FIELDS.index(TIME_FIELD)
+"""A sample row is (run_id, the sample's fields with time_s inserted where the stored sample has it)."""
 _JSON_EVENT_AT = tuple(i for i, name in enumerate(EVENT_COLUMNS[1:]) if name in JSON_EVENT_COLUMNS)
 
 CommitCallback = Callable[[int, int], None]

@@ -62,12 +62,14 @@ def stand_in_record(run: RunSpec) -> RunData:
         params=dict(run.params),
         status="completed",
         db_path=Path(f"{run.file_stem}.db"),
-        time_s=(ticks - plan.record.tick) * TICK_PERIOD_S,
-        position_mm=response,
-        force_n=response.copy(),
-        pwm=np.zeros(ticks.size),
-        setpoint=setpoint,
-        mode=np.zeros(ticks.size, dtype=np.int64),
+        samples={
+            "time_s": (ticks - plan.record.tick) * TICK_PERIOD_S,
+            "position_mm": response,
+            "force_n": response.copy(),
+            "pwm": np.zeros(ticks.size),
+            "setpoint": setpoint,
+            "mode": np.zeros(ticks.size),
+        },
         events=events,
     )
 
