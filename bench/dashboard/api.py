@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, Final
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 
-from bench.dashboard.decimate import COLUMNS
+from bench.dashboard.decimate import COLUMNS, RAW_COLUMNS
 from bench.dashboard.runs import (
     DEFAULT_POINTS,
     RunsError,
@@ -53,17 +53,7 @@ REPORT_TYPES: Final[dict[str, str]] = {
     ".svg": "image/svg+xml",
     ".csv": "text/csv",
 }
-LIVE_COLUMNS: Final = (
-    "tick",
-    "rx_ms",
-    "position_mm",
-    "force_n",
-    "pwm",
-    "setpoint",
-    "mode",
-    "status",
-    "faults",
-)
+LIVE_COLUMNS: Final = ("tick", "rx_ms", *RAW_COLUMNS[2:])
 """The columns of a live sample row (bench.dashboard.decimate's, the receive time in ms)."""
 
 

@@ -5,7 +5,8 @@ A bucket is ``bucket_ticks`` device ticks wide and aligned on absolute ticks (bu
 window scrolls: the server sends each complete bucket once, and a page that reconnects asks again only for
 the buckets it missed. Each bucket carries its sample count, so a page (and a test) can tell a complete
 bucket from one with lost samples, and the min and max of each plotted signal, so a peak narrower than a
-pixel still shows. Setpoints and the mode are step signals: a bucket keeps their last value.
+pixel still shows; step signals (setpoints, the mode, status bits) keep their last value. Which fields, and
+how each is reduced, comes from the record specification (``live`` of :data:`bench.records.SAMPLE_FIELDS`).
 
 The same buckets come from the run database for ranges older than the server's buffer
 (:func:`bucket_sql`), so a plot is identical whichever of the two filled it.
@@ -17,24 +18,46 @@ from typing import Final
 
 import numpy as np
 
-TICK, RX, POSITION, FORCE, PWM, SETPOINT, MODE, STATUS, FAULTS = range(9)
-"""Columns of a board's sample array (one float64 row per sample): device tick, host receive time (Unix s),
-then the sample's fields."""
-COLUMNS: Final = 9
+from bench.records import LIVE_LAST, LIVE_MINMAX, SAMPLE_FIELDS, FieldType
 
-BUCKET_FIELDS: Final[tuple[str, ...]] = (
-    "k",
-    "n",
-    "position_min",
-    "position_max",
-    "force_min",
-    "force_max",
-    "pwm_min",
-    "pwm_max",
-    "setpoint",
-    "mode",
+LIVE_FIELDS: Final = tuple(f for f in SAMPLE_FIELDS if f.live)
+"""The sample fields the live view carries (the record specification's ``live`` reduction says how)."""
+
+RAW_COLUMNS: Final[tuple[str, ...]] = ("tick", "rx", *(f.name for f in LIVE_FIELDS))
+"""Columns of a board's sample array (one float64 row per sample) and of a raw row on the websocket: device
+tick, host receive time (Unix s; ms on the wire), then :data:`LIVE_FIELDS`."""
+COLUMN: Final[dict[str, int]] = {name: i for i, name in enumerate(RAW_COLUMNS)}
+TICK: Final = COLUMN["tick"]
+RX: Final = COLUMN["rx"]
+MODE: Final = COLUMN["mode"]
+FAULTS: Final = COLUMN["faults"]
+COLUMNS: Final = len(RAW_COLUMNS)
+
+
+def _bucket_fields() -> tuple[str, ...]:
+    names = ["k", "n"]
+    for f in LIVE_FIELDS:
+        names += [f"{f.name}_min", f"{f.name}_max"] if f.live == LIVE_MINMAX else [f.name]
+    return tuple(names)
+
+
+BUCKET_FIELDS: Final[tuple[str, ...]] = _bucket_fields()
+"""What one bucket holds, in the order the websocket sends it (a list per bucket): its number and sample
+count, then per live field its min and max (``LIVE_MINMAX``) or its last value (``LIVE_LAST``)."""
+_MINMAX: Final = tuple(
+    (COLUMN[f.name], BUCKET_FIELDS.index(f"{f.name}_min")) for f in LIVE_FIELDS if f.live == LIVE_MINMAX
 )
-"""What one bucket holds, in the order the websocket sends it (a list per bucket)."""
+_LAST: Final = tuple(
+    (COLUMN[f.name], BUCKET_FIELDS.index(f.name)) for f in LIVE_FIELDS if f.live == LIVE_LAST
+)
+_INT_NAMES: Final = frozenset(
+    name
+    for f in LIVE_FIELDS
+    if f.type is FieldType.INT
+    for name in (f.name, f"{f.name}_min", f"{f.name}_max")
+)
+_INT_AT: Final = tuple(i for i, name in enumerate(BUCKET_FIELDS) if name in {"k", "n"} | _INT_NAMES)
+"""Bucket values that stay integers in the JSON (k, n and the integer fields)."""
 
 _DIGITS: Final = 3
 """Decimals kept on the wire: position has 0.01 mm resolution, force about 0.1 N."""
@@ -66,43 +89,51 @@ def buckets(rows: np.ndarray, bucket_ticks: int, first_k: int, end_k: int) -> li
     out = np.empty((len(starts), len(BUCKET_FIELDS)), dtype=np.float64)
     out[:, 0] = ks[starts]
     out[:, 1] = ends - starts
-    for col, at in ((POSITION, 2), (FORCE, 4), (PWM, 6)):
+    for col, at in _MINMAX:
         values = part[:, col]
         out[:, at] = np.minimum.reduceat(values, starts)
         out[:, at + 1] = np.maximum.reduceat(values, starts)
     last = ends - 1
-    out[:, 8] = part[last, SETPOINT]
-    out[:, 9] = part[last, MODE]
+    for col, at in _LAST:
+        out[:, at] = part[last, col]
     return _wire(out)
 
 
 def _wire(out: np.ndarray) -> list[list[float]]:
     rounded = np.round(out, _DIGITS)
     rows: list[list[float]] = rounded.tolist()
-    for row in rows:  # integers stay integers in the JSON (k, n, pwm, mode)
-        row[0] = int(row[0])
-        row[1] = int(row[1])
-        row[6] = int(row[6])
-        row[7] = int(row[7])
-        row[9] = int(row[9])
+    for row in rows:  # integers stay integers in the JSON
+        for at in _INT_AT:
+            row[at] = int(row[at])
     return rows
 
 
-def bucket_sql(bucket_ticks: int) -> str:
+def bucket_sql(bucket_ticks: int, stored: frozenset[str] | None = None) -> str:
     """The same buckets from a run database's samples table (named parameters ``run``, ``board``, ``t0``
     and ``t1``, the end tick exclusive, and ``off``, the board's timeline offset: buckets are numbered on
     timeline ticks, ``tick + off``, and ``t0``/``t1`` are timeline ticks too), one row per non-empty bucket
-    in :data:`BUCKET_FIELDS` order, k ascending. The last setpoint and mode of a bucket are read from its
-    last sample (found by primary key)."""
+    in :data:`BUCKET_FIELDS` order, k ascending. The last values of a bucket are read from its last sample
+    (found by primary key). ``stored``: the samples table's columns, when a field may be missing from it (a
+    database written before the field was added): it reads as 0."""
     b = int(bucket_ticks)
     if b < 1:
         raise ValueError(f"bucket_ticks must be >= 1, got {bucket_ticks}")
+
+    def column(name: str, table: str = "") -> str:
+        return f"{table}{name}" if stored is None or name in stored else "0"
+
+    aggregates, selected = [], []
+    for f in LIVE_FIELDS:
+        if f.live == LIVE_MINMAX:
+            aggregates.append(f"MIN({column(f.name)}) AS {f.name}_min, MAX({column(f.name)}) AS {f.name}_max")
+            selected += [f"b.{f.name}_min", f"b.{f.name}_max"]
+        else:
+            selected.append(column(f.name, "s."))
     return (
-        f"WITH b AS (SELECT (tick + :off) / {b} AS k, COUNT(*) AS n, MIN(position_mm) AS p0, "
-        "MAX(position_mm) AS p1, MIN(force_n) AS f0, MAX(force_n) AS f1, MIN(pwm) AS w0, MAX(pwm) AS w1, "
+        f"WITH b AS (SELECT (tick + :off) / {b} AS k, COUNT(*) AS n, {', '.join(aggregates)}, "
         "MAX(tick) AS last FROM samples WHERE run_id = :run AND board = :board AND tick >= :t0 - :off "
         "AND tick < :t1 - :off GROUP BY k) "
-        "SELECT b.k, b.n, b.p0, b.p1, b.f0, b.f1, b.w0, b.w1, s.setpoint, s.mode FROM b JOIN samples s "
+        f"SELECT b.k, b.n, {', '.join(selected)} FROM b JOIN samples s "
         "ON s.run_id = :run AND s.board = :board AND s.tick = b.last ORDER BY b.k"
     )
 

@@ -75,9 +75,13 @@ class StoreBackfill:
         conn = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, timeout=5.0)
         rows: list[tuple[float, ...]] = []
         try:
+            stored = frozenset(
+                row[0] for row in conn.execute("SELECT name FROM pragma_table_info('samples')")
+            )
+            sql = bucket_sql(bucket_ticks, stored)
             for run_id, offset, first_tick, end_tick in parts:
                 params = {"run": run_id, "board": board, "t0": first_tick, "t1": end_tick, "off": offset}
-                rows.extend(conn.execute(bucket_sql(bucket_ticks), params).fetchall())
+                rows.extend(conn.execute(sql, params).fetchall())
         finally:
             conn.close()
         return sql_rows_to_buckets(rows)

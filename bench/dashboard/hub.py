@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import math
+import operator
 import secrets
 import threading
 import time
@@ -20,10 +21,13 @@ from dataclasses import dataclass
 from typing import Any, Final, Protocol
 
 from bench.dashboard.buffers import GAP_DROPPED, GAP_LINK, GAP_UNRECORDED, BoardBuffer
-from bench.dashboard.decimate import FAULTS, MODE
+from bench.dashboard.decimate import FAULTS, LIVE_FIELDS, MODE
 from bench.mqtt.topics import format_board
-from bench.records import Gap, Record, RunEvent, TelemetrySample
+from bench.records import SAMPLE_FIELDS, Gap, Record, RunEvent, TelemetrySample
 from protocol.constants import TICK_PERIOD_S
+
+_live_values: Final = operator.itemgetter(*(SAMPLE_FIELDS.index(f) for f in LIVE_FIELDS))
+"""A sample's live fields (bench.dashboard.decimate.RAW_COLUMNS after the tick and receive time)."""
 
 DEFAULT_BUFFER_S: Final = 120.0
 """Seconds of samples kept in memory per board (older ones come from the run database, when there is one)."""
@@ -119,17 +123,7 @@ class DashboardHub:
     def add_sample(self, key: str, sample: TelemetrySample, rx_s: float) -> None:
         """One sample of board ``key``, received by this host at ``rx_s`` (Unix time); the gap it carries
         (``sample.gap``) is recorded first."""
-        row = (
-            sample.tick,
-            rx_s,
-            sample.position_mm,
-            sample.force_n,
-            sample.pwm,
-            sample.setpoint,
-            sample.mode,
-            sample.status,
-            sample.faults,
-        )
+        row = (sample.tick, rx_s, *_live_values(sample))
         gap = sample.gap
         with self._lock:
             self.records += 1

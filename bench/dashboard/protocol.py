@@ -46,14 +46,13 @@ import numpy as np
 
 from bench.dashboard.buffers import GAP_UNRECORDED, BoardBuffer
 from bench.dashboard.decimate import (
+    BUCKET_FIELDS,
+    COLUMN,
     FAULTS,
-    FORCE,
+    LIVE_FIELDS,
     MODE,
-    POSITION,
-    PWM,
+    RAW_COLUMNS,
     RX,
-    SETPOINT,
-    STATUS,
     TICK,
     bucket_ticks_for,
     buckets,
@@ -61,6 +60,7 @@ from bench.dashboard.decimate import (
 from bench.dashboard.hub import STALE_S, DashboardHub
 from bench.dashboard.meaning import welcome_tables
 from bench.mqtt.sink import mode_name
+from bench.records import FieldType, descriptor
 from protocol.constants import FaultBit
 
 FRAME_S: Final = 0.05
@@ -303,6 +303,9 @@ class FrameBuilder:
             "buffer_s": self.hub.buffer_s,
             "title": self.hub.title,
             "time_ms": round(self.hub.now() * 1000.0, 1),
+            "descriptor": descriptor(),
+            "raw_columns": RAW_COLUMNS,
+            "bucket_columns": BUCKET_FIELDS,
             **welcome_tables(),
             **extra,
         }
@@ -456,6 +459,16 @@ def _raw_wire(rows: np.ndarray) -> list[list[float]]:
     return wire.tolist()  # type: ignore[no-any-return]
 
 
+def _rounded(value: float) -> float | None:
+    return round(value, _ROUND_RAW) if math.isfinite(value) else None
+
+
+_STATE_FIELDS: Final = tuple(
+    (f.name, COLUMN[f.name], int if f.type is FieldType.INT else _rounded) for f in LIVE_FIELDS
+)
+"""A board's state holds its newest sample's live fields by name (``mode`` as its name, the code beside)."""
+
+
 def _state(buffer: BoardBuffer, now: float) -> dict[str, Any]:
     """The board's state as the page shows it; built once per new sample or fact, whatever the pages."""
     key = (buffer.total, buffer.gap_count, buffer.extra_version)
@@ -469,13 +482,9 @@ def _state(buffer: BoardBuffer, now: float) -> dict[str, Any]:
             "tick": int(row[TICK]),
             "device_tick": int(row[TICK]) - buffer.timeline_offset,
             "rx_ms": round(buffer.last_rx_s * 1000.0, 1),
+            **{name: convert(row[at]) for name, at, convert in _STATE_FIELDS},
             "mode": mode_name(mode),
             "mode_code": mode,
-            "position_mm": round(float(row[POSITION]), 3),
-            "force_n": round(float(row[FORCE]), 3),
-            "pwm": int(row[PWM]),
-            "setpoint": round(float(row[SETPOINT]), 3),
-            "status": int(row[STATUS]),
             "faults": faults,
             "fault_names": _fault_names(faults),
             "period_ticks": buffer.period_ticks,

@@ -14,10 +14,13 @@ from dataclasses import dataclass
 from typing import Any, Final
 
 from bench.mqtt.topics import format_board, parse_board
-from bench.records import EVENT_FIELDS, SAMPLE_FIELDS, FieldType, RunEvent, TelemetrySample
+from bench.records import EVENT_FIELDS, SAMPLE_FIELDS, FieldType, RunEvent, TelemetrySample, descriptor
 
 PAYLOAD_SCHEMA: str = "pneumo/v1"
 """Written into every JSON payload as ``"schema"`` so a stored message still says what it is."""
+
+DESCRIPTOR_KEY: Final = "descriptor"
+"""The key of the stream's descriptor in a board's retained metadata."""
 
 BATCH_KEY: Final = "board"
 """The sample field every sample of a batch shares: it is in the batch's envelope, not in each sample."""
@@ -92,10 +95,13 @@ def encode_event(bench: str, event: RunEvent) -> bytes:
 
 
 def encode_meta(bench: str, board: int, meta: Mapping[str, Any]) -> bytes:
-    """Retained board metadata: ``{"schema", "bench", "board", ...meta}`` (identity, firmware, registers at
-    start, package version, host - whatever the bench knows; keys of ``meta`` must not clash with the
-    envelope)."""
-    return dumps(_merge(_envelope(bench, board), meta, "meta"))
+    """Retained board metadata: ``{"schema", "bench", "board", "descriptor", ...meta}`` (identity, firmware,
+    registers at start, package version, host - whatever the bench knows; keys of ``meta`` must not clash
+    with the envelope). ``descriptor`` is the record stream's (:func:`bench.records.descriptor`): the
+    fields, units and types of the board's telemetry samples, retained before the first batch."""
+    body = _envelope(bench, board)
+    body[DESCRIPTOR_KEY] = descriptor()
+    return dumps(_merge(body, meta, "meta"))
 
 
 def encode_state(bench: str, board: int, state: Mapping[str, Any]) -> bytes:

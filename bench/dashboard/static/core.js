@@ -26,11 +26,21 @@ export const state = {
   backoff: RECONNECT_MIN_MS, view: { window_s: 30, width_px: 200 }, tickS: 0.01, bt: 1,
   commands: new Set(), nextId: 1, replies: new Map(), framesIn: 0,
   modes: {}, faults: {}, statusBits: {},
+  fields: [],               // the sample fields of the welcome's record descriptor (name, type, unit, doc)
   serverSkewMs: 0,          // local clock minus the server's, from each frame's time_ms
   downSince: null,          // when this page lost the server (local ms), null while connected
   nextTryAt: null,
   link: { state: "up" },    // the server's link to its boards
 };
+
+// Column indexes of a raw row and of a bucket by field name, as the welcome lists them (refilled on each).
+export const RAW = {};
+export const BUCKET = {};
+
+function indexColumns(target, names) {
+  for (const key of Object.keys(target)) delete target[key];
+  names.forEach((name, i) => { target[name] = i; });
+}
 
 // --- numbers ---------------------------------------------------------------------------------------------
 export function num(value, digits = 2) {
@@ -146,6 +156,9 @@ function welcome(msg) {
   state.modes = msg.modes || {};
   state.faults = msg.faults || {};
   state.statusBits = msg.status_bits || {};
+  state.fields = msg.descriptor.sample;
+  indexColumns(RAW, msg.raw_columns);
+  indexColumns(BUCKET, msg.bucket_columns);
   if (msg.time_ms) state.serverSkewMs = now() - msg.time_ms;
 }
 

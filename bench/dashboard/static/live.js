@@ -4,8 +4,8 @@
 // its latched faults with what they mean and how to clear them, who holds it, and the link's health.
 // A tile can be paused (the data keeps arriving), zoomed (drag, wheel) and panned (shift-drag); paused, it
 // reads the exact samples of its window from the server, so the cursor shows the samples themselves.
-import { $, clock, duration, escapeHtml, faultInfo, getJson, latency, modeInfo, now, num, sendCommand, serverNow,
-  state } from "./core.js";
+import { $, BUCKET, clock, duration, escapeHtml, faultInfo, getJson, latency, modeInfo, now, num, RAW, sendCommand,
+  serverNow, state } from "./core.js";
 import { bandsHook, deviceTimeAxis, Legend, selectedRange, zoomPan } from "./plots.js";
 
 const TEXT_MS = 200;              // a tile's words are rewritten 5 times a second (layout costs more than a plot)
@@ -13,8 +13,13 @@ const PX_PER_BUCKET = 3;         // a min/max pair every 3 px: every peak still 
 const CHART_H = 180;
 const GAP_COLORS = { link: "rgba(214,39,40,0.28)", dropped: "rgba(214,39,40,0.28)",
   unrecorded: "rgba(255,127,14,0.35)", unavailable: "rgba(148,103,189,0.35)", outage: "rgba(120,120,120,0.30)" };
-const B = { k: 0, n: 1, pmin: 2, pmax: 3, fmin: 4, fmax: 5, wmin: 6, wmax: 7, sp: 8, mode: 9 };
-const R = { tick: 0, rx: 1, pos: 2, force: 3, pwm: 4, sp: 5, mode: 6, status: 7, faults: 8 };
+// Where each field sits in a raw row (R) and a bucket (B), by name: filled from the server's welcome, which
+// lists both from the record specification (bench/records.py), so the page never counts columns itself.
+const R = RAW;
+const B = BUCKET;
+// Sample fields the readout words already show in their own way; any other field of the welcome's descriptor
+// is shown as "name value unit", so a field added to the specification appears on the page with no edit here.
+const SHOWN = new Set(["board", "tick", "position_mm", "force_n", "pwm", "setpoint", "mode", "status", "faults", "seq"]);
 const IDLE = 0;
 
 // The series of a tile, in uPlot order after x; `unit` labels the readout.
@@ -258,13 +263,13 @@ export class Tile {
       const t = k * bt * tickS;
       if (!row) { x.push(t); for (const c of cols) c.push(null); continue; }
       x.push(t, t + (bt * tickS) / 2);
-      cols[S.position - 1].push(row[B.pmin], row[B.pmax]);
-      cols[S.force - 1].push(row[B.fmin], row[B.fmax]);
-      cols[S.pwm - 1].push(row[B.wmin], row[B.wmax]);
+      cols[S.position - 1].push(row[B.position_mm_min], row[B.position_mm_max]);
+      cols[S.force - 1].push(row[B.force_n_min], row[B.force_n_max]);
+      cols[S.pwm - 1].push(row[B.pwm_min], row[B.pwm_max]);
       const sp = setpointSeries(row[B.mode]);
       const xd = compliant(row[B.mode]) ? this.xdAt(k * bt) : null;
       for (const id of ["target", "force_sp", "r_F", "pwm_sp"]) {
-        const v = S[id] === sp ? row[B.sp] : null;
+        const v = S[id] === sp ? row[B.setpoint] : null;
         cols[S[id] - 1].push(v, v);
       }
       cols[S.x_d - 1].push(xd, xd);
@@ -282,11 +287,11 @@ export class Tile {
 
   pushSample(x, cols, row) {
     x.push(row[R.tick] * state.tickS);
-    cols[S.position - 1].push(row[R.pos]);
-    cols[S.force - 1].push(row[R.force]);
+    cols[S.position - 1].push(row[R.position_mm]);
+    cols[S.force - 1].push(row[R.force_n]);
     cols[S.pwm - 1].push(row[R.pwm]);
     const sp = setpointSeries(row[R.mode]);
-    for (const id of ["target", "force_sp", "r_F", "pwm_sp"]) cols[S[id] - 1].push(S[id] === sp ? row[R.sp] : null);
+    for (const id of ["target", "force_sp", "r_F", "pwm_sp"]) cols[S[id] - 1].push(S[id] === sp ? row[R.setpoint] : null);
     cols[S.x_d - 1].push(modeInfo(row[R.mode]).setpoint_label === "r_F" ? this.xdAt(row[R.tick]) : null);
   }
 
@@ -393,6 +398,11 @@ export class Tile {
     }
     parts.push(`PWM ${s.pwm}`);
     if (s.mode_code !== IDLE && unit === "PWM") parts.push(`${m.setpoint_label} ${num(s.setpoint, 0)}`);
+    for (const f of state.fields) {
+      if (SHOWN.has(f.name) || !(f.name in s)) continue;
+      const value = f.type === "int" ? String(s[f.name]) : num(s[f.name], 3);
+      parts.push(`${f.name} ${value}${f.unit ? ` ${f.unit}` : ""}`);
+    }
     this.setText(".readout", parts.join(" · "));
     const faults = faultInfo(s.faults);
     this.el.classList.toggle("fault", faults.some((f) => f.blocking));
