@@ -12,8 +12,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from bench.records import STORED_SAMPLE_FIELDS
+
 if TYPE_CHECKING:
     from bench.sweep.tasks import TaskResult
+
+TRACE_FIELDS = tuple(f for f in STORED_SAMPLE_FIELDS if f.name != "board")
+"""The columns of a kept trace, per run: every field of a stored sample (the record specification,
+bench/records.py) but the board, which a run's trace has one of."""
 
 PARAM_PREFIX = "param."
 METRIC_PREFIX = "metric."

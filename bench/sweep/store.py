@@ -22,7 +22,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from bench.sweep.rows import FIELDS, METRIC_PREFIX, metric_column, param_column
+from bench.records import FieldType
+from bench.sweep.rows import FIELDS, METRIC_PREFIX, TRACE_FIELDS, metric_column, param_column
 
 ROWS_DIR = "rows"
 TRACES_DIR = "traces"
@@ -44,13 +45,9 @@ PARAM_TYPES: Mapping[str, pa.DataType] = {
     "bool": pa.bool_(),
 }
 TRACE_TYPES: Mapping[str, pa.DataType] = {
-    "time_s": pa.float64(),
-    "position_mm": pa.float64(),
-    "force_n": pa.float64(),
-    "pwm": pa.float64(),
-    "setpoint": pa.float64(),
-    "mode": pa.int64(),
+    f.name: pa.int64() if f.type is FieldType.INT else pa.float64() for f in TRACE_FIELDS
 }
+"""A kept trace's columns (:data:`bench.sweep.rows.TRACE_FIELDS`), typed by the record specification."""
 
 
 def row_schema(params: Mapping[str, str], metrics: Iterable[str]) -> pa.Schema:
@@ -157,11 +154,17 @@ class RowStore:
         columns: dict[str, Any] = {
             "run": pa.array([name for name, data in runs for _ in range(len(data["time_s"]))], pa.string())
         }
-        for c, arrow_type in TRACE_TYPES.items():
-            dtype = np.int64 if arrow_type == pa.int64() else np.float64
-            parts = [np.asarray(data[c], dtype=dtype) for _, data in runs]
-            columns[c] = pa.array(np.concatenate(parts) if parts else np.zeros(0, dtype), arrow_type)
-        schema = pa.schema([pa.field("run", pa.string()), *(pa.field(c, t) for c, t in TRACE_TYPES.items())])
+        kept = [c for c in TRACE_TYPES if all(c in data for _, data in runs)]
+        for c in kept:
+            arrow_type = TRACE_TYPES[c]
+            if arrow_type == pa.int64():  # a field an older database lacks reads as NaN: 0 in an integer
+                parts = [
+                    np.nan_to_num(np.asarray(data[c], dtype=np.float64)).astype(np.int64) for _, data in runs
+                ]
+            else:
+                parts = [np.asarray(data[c], dtype=np.float64) for _, data in runs]
+            columns[c] = pa.array(np.concatenate(parts) if parts else np.zeros(0), arrow_type)
+        schema = pa.schema([pa.field("run", pa.string()), *(pa.field(c, TRACE_TYPES[c]) for c in kept)])
         folder = self.traces_dir / f"task_id={task_id}"
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / "part-0.parquet"
@@ -193,7 +196,12 @@ def read_traces(root: Path, task_id: str | None = None) -> pa.Table:
         return pa.table({})
     # the partition key is a hex string, which hive discovery could take for a number
     partitioning = ds.partitioning(pa.schema([pa.field("task_id", pa.string())]), flavor="hive")
-    dataset = ds.dataset(folder, format="parquet", partitioning=partitioning)
+    # traces written by an earlier version may lack a field or type it otherwise (pwm was float64): the
+    # partitions' schemas are unified, a missing column reads as null
+    files = sorted(folder.glob("task_id=*/part-*.parquet"))
+    schema = pa.unify_schemas([pq.read_schema(f) for f in files], promote_options="permissive")
+    schema = schema.append(pa.field("task_id", pa.string()))
+    dataset = ds.dataset(folder, schema=schema, format="parquet", partitioning=partitioning)
     if task_id is None:
         return dataset.to_table()
     return dataset.to_table(filter=ds.field("task_id") == task_id)

@@ -35,7 +35,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from bench.sweep.rows import STATUS_COMPLETED, STATUS_FAILED, STATUS_TIMEOUT
+from bench.sweep.rows import STATUS_COMPLETED, STATUS_FAILED, STATUS_TIMEOUT, TRACE_FIELDS
 from bench.sweep.spec import Criterion, SweepSpec
 from protocol.meta import package_version
 
@@ -56,9 +56,6 @@ CANCEL_RETRY_S: float = 0.05
 
 CAMPAIGN_REFUSED = "campaign refused"
 """How the reason of a task whose campaign the loader refuses begins."""
-
-TRACE_COLUMNS: tuple[str, ...] = ("time_s", "position_mm", "force_n", "pwm", "setpoint", "mode")
-"""The samples a kept trace holds, per run (``bench.report.runs.RunData``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,7 +111,8 @@ class TaskResult:
     code_version: str = ""
     firmware_version: str = ""
     traces: Mapping[str, Mapping[str, Any]] | None = None
-    """Run name -> :data:`TRACE_COLUMNS` arrays, when the trace policy keeps this task's samples."""
+    """Run name -> :data:`bench.sweep.rows.TRACE_FIELDS` arrays, when the trace policy keeps this task's
+    samples."""
 
 
 # --- identity ----------------------------------------------------------------------------------------------
@@ -395,7 +393,7 @@ def _collect(
     )
     traces = None
     if keep and runs:  # a task that never recorded has no trace to keep
-        traces = {labels.get(r.key, r.key): {c: getattr(r, c) for c in TRACE_COLUMNS} for r in runs}
+        traces = {labels.get(r.key, r.key): {f.name: r.column_of(f.name) for f in TRACE_FIELDS} for r in runs}
     device_s = sum(r.plan().device_s for r in run_specs if r.key in {c.key for c in completed})
     return _finish(
         base,
