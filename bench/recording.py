@@ -87,7 +87,7 @@ class RecordCounts:
 
     samples: int = 0
     gaps: int = 0
-    lost: int = 0
+    lost_samples: int = 0
     last_tick: int | None = None
     first_fault: dict[str, Any] | None = None
 
@@ -154,7 +154,7 @@ class RunRecorder:
         gap = sample.gap
         if gap is not None:
             counts.gaps += 1
-            counts.lost += gap.lost
+            counts.lost_samples += gap.lost_samples
         counts.samples += 1
         counts.last_tick = sample.tick
         if sample.faults and counts.first_fault is None:
@@ -172,7 +172,7 @@ class RunRecorder:
         a record of its own."""
         self.writer.add_gap(gap)
         self.counts.gaps += 1
-        self.counts.lost += gap.lost
+        self.counts.lost_samples += gap.lost_samples
         if self.stream is not None:
             self.stream.publish(gap)
 

@@ -205,7 +205,7 @@ class TelemetrySample(
         """JSON-friendly form (the gap as a dict or None)."""
         record: dict[str, object] = self._asdict()
         gap = self.gap
-        record["gap"] = None if gap is None else {**gap._asdict(), "lost": gap.lost}
+        record["gap"] = None if gap is None else {**gap._asdict(), "lost_samples": gap.lost_samples}
         return record
 
 
@@ -215,7 +215,7 @@ class Gap(collections.namedtuple("Gap", _names(GAP_FIELDS))):
     __slots__ = ()
 
     @property
-    def lost(self) -> int:
+    def lost_samples(self) -> int:
         """Samples missing in the gap, whatever the cause."""
         return self.link_lost + self.dropped
 

@@ -46,12 +46,12 @@ class ConsoleProgress:
         self._run_fraction = done / total if total else 1.0
         self._draw()
 
-    def run_finished(self, key: str, status: str, samples: int, lost: int, wall_s: float) -> None:
+    def run_finished(self, key: str, status: str, samples: int, lost_samples: int, wall_s: float) -> None:
         self.done_runs += 1
         self.done_device_s += self._run_device_s
         self._run_fraction = 0.0
         self._line(
-            f"[{self.done_runs}/{self.total_runs}] {key}: {status}, {samples} samples, {lost} lost, "
+            f"[{self.done_runs}/{self.total_runs}] {key}: {status}, {samples} samples, {lost_samples} lost, "
             f"{self._run_device_s:.1f} s device in {wall_s:.1f} s"
         )
 

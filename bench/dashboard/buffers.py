@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import collections
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Final
 
 import numpy as np
@@ -48,16 +48,17 @@ SEGMENTS_KEPT: Final = 64
 
 @dataclass(frozen=True, slots=True)
 class GapEntry:
-    """Timeline ticks ``first_tick..last_tick`` (inclusive) hold no sample: ``lost`` samples, for ``kind``."""
+    """Timeline ticks ``first_tick..last_tick`` (inclusive) hold no sample: ``lost_samples`` samples, for
+    ``kind``."""
 
     index: int
     first_tick: int
     last_tick: int
-    lost: int
+    lost_samples: int
     kind: str
 
     def wire(self) -> list[object]:
-        return [self.first_tick, self.last_tick, self.lost, self.kind]
+        return [self.first_tick, self.last_tick, self.lost_samples, self.kind]
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,7 +228,7 @@ class BoardBuffer:
             maxlen=SEGMENTS_KEPT,
         )
         self.gaps = collections.deque(
-            (GapEntry(g.index, g.first_tick + delta, g.last_tick + delta, g.lost, g.kind) for g in self.gaps),
+            (replace(g, first_tick=g.first_tick + delta, last_tick=g.last_tick + delta) for g in self.gaps),
             maxlen=GAPS_KEPT,
         )
         self.first_recorded_tick += delta

@@ -62,7 +62,7 @@ class PanelRun:
     """pending, skipped (already completed: a resume), running, completed, failed, aborted."""
     error: str | None = None
     samples: int | None = None
-    lost: int | None = None
+    lost_samples: int | None = None
     wall_s: float | None = None
     summary: str | None = None
     """The report's line for the run (its figures), or why it has none."""
@@ -216,12 +216,12 @@ class CampaignPanel:
         if run is not None:
             self._summarise(run)
 
-    def run_finished(self, key: str, status: str, samples: int, lost: int, wall_s: float) -> None:
+    def run_finished(self, key: str, status: str, samples: int, lost_samples: int, wall_s: float) -> None:
         with self._lock:
             run = self.runs.get(key)
             if run is not None:
                 run.state = status
-                run.samples, run.lost, run.wall_s = samples, lost, round(wall_s, 2)
+                run.samples, run.lost_samples, run.wall_s = samples, lost_samples, round(wall_s, 2)
             if self.current == key:
                 self.current = None
             self.version += 1
@@ -329,9 +329,9 @@ class PanelProgress(ConsoleProgress):
         super().ticks(done, total)
         self.panel.ticks(done, total)
 
-    def run_finished(self, key: str, status: str, samples: int, lost: int, wall_s: float) -> None:
-        super().run_finished(key, status, samples, lost, wall_s)
-        self.panel.run_finished(key, status, samples, lost, wall_s)
+    def run_finished(self, key: str, status: str, samples: int, lost_samples: int, wall_s: float) -> None:
+        super().run_finished(key, status, samples, lost_samples, wall_s)
+        self.panel.run_finished(key, status, samples, lost_samples, wall_s)
 
     def run_failed(self, key: str, error: str) -> None:
         super().run_failed(key, error)

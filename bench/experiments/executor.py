@@ -268,7 +268,7 @@ class _RecordedRun:
         problems: list[BaseException] = []
         try:
             if status == RUN_STATUS_COMPLETED:
-                detail = {"status": status, "samples": counts.samples, "lost": counts.lost}
+                detail = {"status": status, "samples": counts.samples, "lost_samples": counts.lost_samples}
                 self._event("experiment_finished", detail=detail)
             else:
                 self._event("experiment_failed", error=_describe(error) if error else status,
@@ -294,7 +294,11 @@ class _RecordedRun:
                                 "start_tick": self.start_tick,
                                 "end_tick": None if self.recorder is None else self.recorder.end_tick,
                             },
-                            "counts": {"samples": counts.samples, "gaps": counts.gaps, "lost": counts.lost},
+                            "counts": {
+                                "samples": counts.samples,
+                                "gaps": counts.gaps,
+                                "lost_samples": counts.lost_samples,
+                            },
                             "first_fault": counts.first_fault,
                             "error": None if reason is None else _describe(reason),
                             "wall_s": wall_s,
@@ -398,7 +402,7 @@ class PlanExecutor:
             start_tick=run.start_tick or 0,
             samples=run.counts.samples,
             gaps=run.counts.gaps,
-            lost_samples=run.counts.lost,
+            lost_samples=run.counts.lost_samples,
             events=run.steps,
             device_s=plan.device_s,
             wall_s=time.monotonic() - wall0,

@@ -368,7 +368,7 @@ async def _pump(
         recorder.offer(sample)  # the record of truth first, then the views
         report.samples[sample.board] += 1
         if sample.gap is not None:
-            report.link_lost[sample.board] += sample.gap.lost
+            report.link_lost[sample.board] += sample.gap.lost_samples
         report.last_tick = sample.tick if report.last_tick is None else max(report.last_tick, sample.tick)
         if until_tick is not None and sample.tick >= until_tick:
             return

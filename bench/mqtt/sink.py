@@ -107,12 +107,12 @@ class MqttSink:
             self.event(record)
         elif isinstance(record, Gap):
             with self._lock:
-                self._batcher.note_lost(record.board, record.lost)
+                self._batcher.note_lost(record.board, record.lost_samples)
 
     def sample(self, sample: TelemetrySample) -> None:
         """One telemetry sample of one board (the gap before it, if any, counts as lost)."""
         gap = sample.gap
-        lost = gap.lost if gap is not None else 0
+        lost = gap.lost_samples if gap is not None else 0
         now = time.monotonic()
         with self._lock:
             self.samples_in += 1

@@ -67,7 +67,7 @@ async def test_full_queue_drops_new_samples_and_reports_one_gap() -> None:
     late = await stream.get(1.0)
     assert late.gap is not None
     assert (late.gap.first_tick, late.gap.last_tick, late.gap.dropped, late.gap.link_lost) == (3, 9, 6, 1)
-    assert late.gap.lost == 7 == late.gap.last_tick - late.gap.first_tick + 1
+    assert late.gap.lost_samples == 7 == late.gap.last_tick - late.gap.first_tick + 1
 
 
 async def test_stream_end_delivers_what_is_queued_then_raises_the_error() -> None:

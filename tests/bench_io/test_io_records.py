@@ -160,7 +160,7 @@ def test_the_store_writes_first_and_a_view_that_raises_stops_nothing(tmp_path: P
     assert [s.tick for s in samples] == [*range(100, 105), 107, 108, 109]
     assert stored_when_seen == [s.tick for s in samples]  # each was in the writer before any view saw it
     assert stream.errors == {"broken": 9, "good": 0}
-    assert recorder.counts.samples == 8 and recorder.counts.lost == 2
+    assert recorder.counts.samples == 8 and recorder.counts.lost_samples == 2
 
 
 def test_a_gap_reaching_into_the_window_is_cut_at_its_start() -> None:
@@ -182,4 +182,4 @@ def test_a_gap_reaching_into_the_window_is_cut_at_its_start() -> None:
     recorder.offer(_sample(103, Gap(0x10, 97, 102, 5, 1)))
     (sample,) = writer.samples
     assert sample.gap == Gap(0x10, 100, 102, 2, 1)  # 3 ticks inside the window: the drop counted first
-    assert recorder.counts.lost == 3
+    assert recorder.counts.lost_samples == 3

@@ -52,6 +52,6 @@ def test_samples_and_gaps_fill_the_window_whatever_sample_is_lost(
         gaps = store.gaps(run_id)
     counted = sum(g.lost_samples for g in gaps)
     assert len(samples) + counted == END - START
-    assert recorder.counts.samples + recorder.counts.lost == END - START
+    assert recorder.counts.samples + recorder.counts.lost_samples == END - START
     assert counted == (1 if START <= lost < END else 0)
     assert all(START <= t < END for t in samples)

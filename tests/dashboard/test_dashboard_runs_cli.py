@@ -141,7 +141,7 @@ def test_mqtt_batches_lost_in_flight_are_an_unrecorded_gap_and_link_losses_a_lin
     source.handle("pneumo/v1/lab-a/0x10/telemetry", b"{not json", 1.0)
     with hub.locked() as boards:
         buffer = boards["lab-a/0x10"]
-        assert [(g.first_tick, g.last_tick, g.lost, g.kind) for g in buffer.gaps] == [
+        assert [(g.first_tick, g.last_tick, g.lost_samples, g.kind) for g in buffer.gaps] == [
             (20, 49, 30, "unrecorded"),
             (60, 62, 3, "link"),
         ]

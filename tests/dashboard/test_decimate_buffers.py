@@ -19,7 +19,7 @@ from bench.store import RunStore, SampleWriter, run_metadata
 
 
 def gaps_of(buffer: BoardBuffer) -> list[tuple[int, int, int, str]]:
-    return [(g.first_tick, g.last_tick, g.lost, g.kind) for g in buffer.gaps]
+    return [(g.first_tick, g.last_tick, g.lost_samples, g.kind) for g in buffer.gaps]
 
 
 def rows_of(ticks: list[int]) -> np.ndarray:
@@ -154,7 +154,7 @@ def test_the_hub_records_the_gap_a_sample_carries_and_lone_gaps() -> None:
     hub.on_record(Gap(0x10, 6, 9, 4, 0))
     with hub.locked() as boards:
         buffer = boards["0x10"]
-        assert [(g.first_tick, g.last_tick, g.lost, g.kind) for g in buffer.gaps] == [
+        assert [(g.first_tick, g.last_tick, g.lost_samples, g.kind) for g in buffer.gaps] == [
             (2, 4, 2, "link"),
             (2, 4, 1, "dropped"),
             (6, 9, 4, "link"),
