@@ -60,15 +60,12 @@ class RecordField:
     source: WireSource | None = None
     live: str = "minmax"
 
-    def describe(self) -> dict[str, str]:
-        """The field as the stream's descriptor publishes it (JSON)."""
-        return {
-            "name": self.name,
-            "type": str(self.type),
-            "unit": self.unit,
-            "doc": self.doc,
-            "live": self.live,
-        }
+    def describe(self, live: bool = True) -> dict[str, str]:
+        """The field as the stream's descriptor publishes it (JSON); ``live`` only for a sample's fields."""
+        out = {"name": self.name, "type": str(self.type), "unit": self.unit, "doc": self.doc}
+        if live:
+            out["live"] = self.live
+        return out
 
 
 LIVE_MINMAX: Final = "minmax"
@@ -84,7 +81,12 @@ INT, FLOAT, TEXT, JSON = FieldType.INT, FieldType.FLOAT, FieldType.TEXT, FieldTy
 
 SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = (
     RecordField(
-        "board", INT, "address", "I2C address of the board.", source=lambda s, tick, seq: s.board, live=""
+        "board",
+        INT,
+        "address",
+        "I2C address of the board.",
+        source=lambda s, tick, seq: s.board,
+        live=LIVE_NONE,
     ),
     RecordField(
         "tick",
@@ -249,8 +251,8 @@ def descriptor() -> dict[str, Any]:
         "schema": DESCRIPTOR_SCHEMA,
         "sample": [f.describe() for f in SAMPLE_FIELDS],
         "stored_sample": [f.describe() for f in STORED_SAMPLE_FIELDS],
-        "gap": [f.describe() for f in GAP_FIELDS],
-        "event": [f.describe() for f in EVENT_FIELDS],
+        "gap": [f.describe(live=False) for f in GAP_FIELDS],
+        "event": [f.describe(live=False) for f in EVENT_FIELDS],
     }
 
 

@@ -20,7 +20,7 @@ PAYLOAD_SCHEMA: str = "pneumo/v1"
 """Written into every JSON payload as ``"schema"`` so a stored message still says what it is."""
 
 DESCRIPTOR_KEY: Final = "descriptor"
-"""The key of the stream's descriptor in a board's retained metadata."""
+"""The key of the record stream's descriptor in its retained payload."""
 
 BATCH_KEY: Final = "board"
 """The sample field every sample of a batch shares: it is in the batch's envelope, not in each sample."""
@@ -95,13 +95,20 @@ def encode_event(bench: str, event: RunEvent) -> bytes:
 
 
 def encode_meta(bench: str, board: int, meta: Mapping[str, Any]) -> bytes:
-    """Retained board metadata: ``{"schema", "bench", "board", "descriptor", ...meta}`` (identity, firmware,
-    registers at start, package version, host - whatever the bench knows; keys of ``meta`` must not clash
-    with the envelope). ``descriptor`` is the record stream's (:func:`bench.records.descriptor`): the
-    fields, units and types of the board's telemetry samples, retained before the first batch."""
-    body = _envelope(bench, board)
+    """Retained board metadata: ``{"schema", "bench", "board", ...meta}`` (identity, firmware, registers at
+    start, package version, host - whatever the bench knows; keys of ``meta`` must not clash with the
+    envelope)."""
+    return dumps(_merge(_envelope(bench, board), meta, "meta"))
+
+
+def encode_descriptor(bench: str) -> bytes:
+    """The record stream's descriptor, retained before the bench's first batch: ``{"schema", "bench",
+    "descriptor": {"schema": "pneumo-records/1", "sample": [{"name", "type", "unit", "doc", "live"}, ...],
+    "stored_sample", "gap", "event"}}`` (:func:`bench.records.descriptor`): the fields, units and types of
+    the telemetry samples, so a subscriber builds its columns from it."""
+    body = _envelope(bench)
     body[DESCRIPTOR_KEY] = descriptor()
-    return dumps(_merge(body, meta, "meta"))
+    return dumps(body)
 
 
 def encode_state(bench: str, board: int, state: Mapping[str, Any]) -> bytes:

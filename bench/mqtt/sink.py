@@ -20,6 +20,7 @@ from typing import Any
 from bench.mqtt.batcher import Batcher
 from bench.mqtt.payloads import (
     TelemetryBatch,
+    encode_descriptor,
     encode_event,
     encode_meta,
     encode_state,
@@ -170,7 +171,11 @@ class MqttSink:
     # -- lifecycle -----------------------------------------------------------------------------------
 
     async def start(self) -> MqttSink:
+        """Connect; the record descriptor is the first message queued, retained, so it precedes the stream."""
         await self.publisher.start()
+        self.publisher.publish(
+            self.topics.descriptor, encode_descriptor(self._bench), qos=QOS_CONTROL, retain=True
+        )
         if self._flusher is None:
             self._loop = asyncio.get_running_loop()
             self._loop_thread = threading.get_ident()

@@ -5,6 +5,7 @@ Bench level (one bench = one host with its boards)::
     pneumo/v1/<bench>/availability            "online" / "offline" (retained; "offline" is the last will)
     pneumo/v1/<bench>/stats                   publisher counters, JSON (retained)
     pneumo/v1/<bench>/events                  campaign and experiment events, JSON
+    pneumo/v1/<bench>/descriptor              the telemetry samples' fields, units and types, JSON (retained)
 
 Board level, ``<board>`` is the board's I2C address as ``0x`` and two lower-case hex digits (``0x10``)::
 
@@ -50,6 +51,7 @@ MAX_I2C_ADDRESS: int = 0x7F
 AVAILABILITY = "availability"
 STATS = "stats"
 EVENTS = "events"
+DESCRIPTOR = "descriptor"
 META = "meta"
 STATE = "state"
 TELEMETRY = "telemetry"
@@ -128,6 +130,10 @@ class Topics:
     @property
     def events(self) -> str:
         return f"{self.base}/{EVENTS}"
+
+    @property
+    def descriptor(self) -> str:
+        return f"{self.base}/{DESCRIPTOR}"
 
     def board(self, address: int) -> str:
         return f"{self.base}/{format_board(address)}"

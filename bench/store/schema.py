@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Final
 
-from bench.records import EVENT_FIELDS, GAP_FIELDS, SQL_TYPES, STORED_SAMPLE_FIELDS, TIME_FIELD, RecordField
+from bench.records import EVENT_FIELDS, GAP_FIELDS, SQL_TYPES, STORED_SAMPLE_FIELDS, RecordField
 
 SCHEMA_VERSION: Final = 2
 """Bumped when a table changes. Schema 2 added samples.faults, samples.seq, the events table, and gaps with
@@ -32,9 +32,6 @@ RUN_STATUS_ABORTED: Final = "aborted"
 RUN_STATUS_FAILED: Final = "failed"
 RUN_STATUSES: Final = (RUN_STATUS_STARTED, RUN_STATUS_COMPLETED, RUN_STATUS_ABORTED, RUN_STATUS_FAILED)
 """A run is ``started`` until it ends; one still ``started`` after its writer is gone was interrupted."""
-
-TIME_COLUMN: Final = TIME_FIELD.name
-"""The derived device-time column of a sample, stored right after its tick."""
 
 DESCRIPTOR_KEY: Final = "descriptor"
 """The ``store_meta`` key of the stream's descriptor (JSON), written when the database is created."""

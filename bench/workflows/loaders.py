@@ -32,12 +32,13 @@ from bench.identify.data import (
     split_segments,
 )
 from bench.identify.errors import DataError
+from bench.records import SAMPLE_FIELDS, TIME_FIELD
 from bench.store import RunStore
 
 TICK_COLUMN = "tick"
-TIME_COLUMN = "time_s"
-OUTPUT_UNITS = {"position_mm": "mm", "force_n": "N"}
-"""The bench's output columns and their units."""
+TIME_COLUMN = TIME_FIELD.name
+OUTPUT_UNITS = {f.name: f.unit for f in SAMPLE_FIELDS if f.name in ("position_mm", "force_n")}
+"""The bench's output columns and their units (the record specification's)."""
 
 
 BENCH_EXPORT_COLUMNS: frozenset[str] = frozenset({"board", "tick", "mode", "pwm"})

@@ -9,7 +9,7 @@ from pathlib import Path
 from bench.mqtt.commands import COMMANDS, CommandError, parse_command
 from bench.mqtt.payloads import SAMPLE_KEYS, decode_telemetry
 from bench.mqtt.topics import Topics
-from bench.records import EVENT_KINDS
+from bench.records import EVENT_KINDS, descriptor
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "mqtt.md"
 
@@ -28,6 +28,14 @@ def test_examples_are_valid_payloads() -> None:
     assert all(b["event"] in EVENT_KINDS for b in blocks if "event" in b)
 
 
+def test_the_descriptor_example_holds_entries_of_the_descriptor() -> None:
+    (example,) = [b["descriptor"] for b in json_blocks() if "descriptor" in b]
+    real = descriptor()
+    assert example["schema"] == real["schema"] and example.keys() == real.keys()
+    for key in ("sample", "stored_sample", "gap", "event"):
+        assert example[key] and all(entry in real[key] for entry in example[key]), key
+
+
 def test_documented_error_reply_is_what_the_code_answers() -> None:
     (error,) = [b for b in json_blocks() if b.get("ok") is False]
     try:
@@ -41,7 +49,7 @@ def test_documented_error_reply_is_what_the_code_answers() -> None:
 def test_every_topic_and_command_is_documented() -> None:
     text = DOC.read_text()
     t = Topics("<bench>")
-    for topic in (t.availability, t.stats, t.events):
+    for topic in (t.availability, t.stats, t.events, t.descriptor):
         assert f"`{topic}`" in text
     for suffix in ("meta", "state", "telemetry", "cmd/<command>", "reply/<command>"):
         assert f"`pneumo/v1/<bench>/<board>/{suffix}`" in text
