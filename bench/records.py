@@ -1,10 +1,13 @@
 """The record stream's one specification: a telemetry sample, a gap in the samples, a run event.
 
-Each record's fields are declared once, here. The run database's tables (``bench/store/schema.py``), the CSV
-export's headers and the MQTT JSON keys (``bench/mqtt/payloads.py``) are generated from these declarations:
-adding a field is one line in one of the tuples below, and the store keeps it, the CSV shows it and MQTT
-publishes it. A sample field also says how the host computes it from the wire board-sample
-(:class:`protocol.messages.BoardSample`, its frame's tick and sequence number).
+Each record's fields are declared once, here, with their name, type, unit and meaning; every stream begins
+with the :func:`descriptor` they make (the run database keeps it, MQTT retains it, the dashboard sends it in
+its welcome). The run database's tables (``bench/store/schema.py``), the CSV export's headers, the MQTT JSON
+keys (``bench/mqtt/payloads.py``), the dashboard's rows, buckets and page, the runs viewer, RunData and a
+sweep's traces are built from these declarations: adding a field is one entry in one of the tuples below
+(docs/architecture.md, "Add a sample field"). A sample field also says how the host computes it from the
+wire board-sample (:class:`protocol.messages.BoardSample`, its frame's tick and sequence number) and how a
+live plot reduces it to a bucket of pixels.
 
 The records are named tuples: immutable, and about four times cheaper to create than frozen dataclasses,
 which matters at thousands of samples per second in lockstep. This module is a leaf: it imports only
