@@ -15,7 +15,9 @@ Page to server:
 
 Server to page:
 
-- ``welcome`` (once): the epoch, Ts, the bucket width, the frame period, what commands are enabled.
+- ``welcome`` (once): the epoch, Ts, the bucket width, the frame period, what commands are enabled, the
+  record descriptor (:func:`bench.records.descriptor`) and the names of a raw row's and a bucket's columns
+  (``raw_columns``, ``bucket_columns``: :mod:`bench.dashboard.decimate`), by which the page reads them.
 - ``frame`` every :data:`FRAME_S`: per board its new *buckets* (min/max decimation to the page's pixel
   columns, :mod:`bench.dashboard.decimate`; only the buckets completed since the last frame), its *raw*
   samples since the last frame (the live edge, drawn at full resolution, each with the host's receive time
