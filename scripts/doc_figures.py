@@ -50,6 +50,8 @@ REGISTRY = ROOT / "docs" / "figures.toml"
 MEASURED_OPEN = "<!-- measured -->"
 MEASURED_CLOSE = "<!-- /measured -->"
 NUMBER = r"[-+]?\d+(?:\.\d+)?"
+GROUPED = r"[-+]?\d{1,3}(?:,\d{3})*(?:\.\d+)?"
+"""A number written with thousands separators (a ``{name:,.0f}`` placeholder: 71,680)."""
 COMMAND_TIMEOUT_S = 1800.0
 
 EXEMPT = re.compile(
@@ -93,7 +95,7 @@ class Figure:
             elif i % 3 == 1:
                 spec = parts[i + 1] or ""
                 fields.append((part, spec))
-                regex += f"({NUMBER})" if not spec.endswith("s") else r"(\S+?)"
+                regex += r"(\S+?)" if spec.endswith("s") else f"({GROUPED})" if "," in spec else f"({NUMBER})"
         return re.compile(regex), fields
 
 
@@ -160,6 +162,7 @@ def run_source(source: Source, work: Path, done: Mapping[str, dict[str, Any]]) -
         return {"stdout": PYTHON_SOURCES[source.python](work, done)}
     out = work / source.name
     command = source.run.format(out=out, root=ROOT, work=work)  # type: ignore[union-attr]
+    started = time.monotonic()
     done = subprocess.run(
         program_argv(command),
         cwd=work,
@@ -171,7 +174,12 @@ def run_source(source: Source, work: Path, done: Mapping[str, dict[str, Any]]) -
     )
     if done.returncode != 0:
         raise RuntimeError(f"{command!r} exited {done.returncode}: {done.stderr[-2000:]}")
-    namespace: dict[str, Any] = {"text": done.stdout, "stderr": done.stderr, "stdout": None}
+    namespace: dict[str, Any] = {
+        "text": done.stdout,
+        "stderr": done.stderr,
+        "stdout": None,
+        "wall_s": time.monotonic() - started,  # a figure of the machine: only for suite = false sources
+    }
     for line in reversed(done.stdout.splitlines()):
         try:
             namespace["stdout"] = json.loads(line)
@@ -240,7 +248,7 @@ def check_figure(figure: Figure, text: str, namespace: Mapping[str, Any]) -> Out
         tolerance = figure.tolerance.get(name, _resolution(spec))
         if not isinstance(value, int | float) or not math.isfinite(value):
             misses.append(f"{name}: measured {value!r} is not a number")
-        elif not within(float(quoted[name]), float(value), tolerance):
+        elif not within(float(quoted[name].replace(",", "")), float(value), tolerance):
             shown = format(value, spec) if spec else value
             misses.append(f"{name}: quoted {quoted[name]}, measured {shown} (tolerance {tolerance})")
     return Outcome(figure, quoted, measured, misses)
@@ -389,6 +397,20 @@ def velocity_gain(model: Mapping[str, Any]) -> float:
     return float(gain(arx))
 
 
+def dc_gain(model: Mapping[str, Any]) -> float:
+    """B(1)/A(1) of a model.json (N per count for a force model)."""
+    return float(sum(model["b"]) / (1.0 + sum(model["a"])))
+
+
+def paper_dc_gain(kind: str = "force") -> float:
+    """The DC gain of the paper's eq (7)."""
+    sys.path.insert(0, str(ROOT))
+    from bench.identify.arx import dc_gain as gain
+    from bench.identify.paper import paper_model
+
+    return float(gain(paper_model(kind)))
+
+
 def structure(model: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     """The entry of ``name`` (``"3-3-1"``) in a model.json's structure table."""
     for entry in model["structures"]:
@@ -406,6 +428,53 @@ def paper_velocity_gain(kind: str = "position") -> float:
     return float(gain(paper_model(kind)))
 
 
+def speed_at(curve: list[list[float]], duty: int) -> list[float]:
+    """The [extending, retracting] speeds at ``duty`` of a speed curve given as [[duty, ext, ret], ...]."""
+    for point in curve:
+        if int(point[0]) == duty:
+            return [float(v) for v in point[1:]]
+    raise KeyError(f"no duty {duty} in the speed curve")
+
+
+def fidelity(summary: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    """The scorecard entry ``key`` (``"table3.0.5"``) of a campaign's summary.json."""
+    for entry in summary["fidelity"]:
+        if entry["key"] == key:
+            return entry
+    raise KeyError(f"no scorecard figure {key} in the summary")
+
+
+def number_in(text: str, pattern: str) -> float:
+    """The number ``pattern``'s first group finds in ``text`` (a figure a report states in words)."""
+    match = re.search(pattern, text)
+    if match is None:
+        raise KeyError(f"{pattern!r} not in {text!r}")
+    return float(match.group(1))
+
+
+def default_preset() -> str:
+    """The name of the preset the default plant is (``emulator.plant.presets.DEFAULT``)."""
+    sys.path.insert(0, str(ROOT))
+    from emulator.plant import presets
+
+    return str(presets.DEFAULT)
+
+
+def speed_point(record: Mapping[str, Any], duty: int) -> Mapping[str, Any]:
+    """The speed point at ``duty`` of a calibration record (``calibrate --json``)."""
+    for point in record["speed"]["points"]:
+        if int(point["duty_pwm"]) == int(duty):
+            return point
+    raise KeyError(f"no speed point at duty {duty} in the record")
+
+
+def missed_duties(record: Mapping[str, Any]) -> list[int]:
+    """The duties of a calibration record (``calibrate --json``) with a stroke that missed its window."""
+    points = record["speed"]["points"]
+    missed = [p for p in points if p.get("extend_mm_s") is None or p.get("retract_mm_s") is None]
+    return [int(p["duty_pwm"]) for p in missed]
+
+
 def real_parts(pairs: list[list[float]]) -> list[float]:
     """Real parts of poles given as [[re, im], ...], descending."""
     return sorted((p[0] for p in pairs), reverse=True)
@@ -414,10 +483,21 @@ def real_parts(pairs: list[list[float]]) -> list[float]:
 HELPERS: dict[str, Callable[..., Any]] = {
     "velocity_gain": velocity_gain,
     "paper_velocity_gain": paper_velocity_gain,
+    "dc_gain": dc_gain,
+    "paper_dc_gain": paper_dc_gain,
     "structure": structure,
     "real_parts": real_parts,
+    "speed_at": speed_at,
+    "fidelity": fidelity,
+    "number_in": number_in,
+    "default_preset": default_preset,
+    "missed_duties": missed_duties,
+    "speed_point": speed_point,
 }
-SAFE_BUILTINS = {"abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted}
+SAFE_BUILTINS = {
+    **{"abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted},
+    **{"float": float, "int": int, "format": format, "log": math.log},
+}
 
 
 def run_bench(work: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -468,11 +548,12 @@ def paper_designs(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, A
     from protocol.constants import ControlLaw
 
     out: dict[str, Any] = {}
-    cases = (
-        ("position", 0.95, (0.05, 0.04, 0.001), 10.0, (10.0, 100.0), "mm"),
-        ("force", 0.92, (0.05, 0.23, 0.01), 20.0, (20.0,), "N"),
+    cases = (  # label, model, psi, observer poles, design step, the steps simulated, unit
+        ("position", "position", 0.95, (0.05, 0.04, 0.001), 10.0, (10.0, 80.0, 90.0, 100.0), "mm"),
+        ("force", "force", 0.92, (0.05, 0.23, 0.01), 20.0, (20.0, 30.0, 60.0, 90.0, 120.0), "N"),
+        ("force_psi2", "force", 0.92**2, (0.05, 0.23, 0.01), 20.0, (20.0,), "N"),  # psi per coincidence step
     )
-    for kind, psi, poles, design_step, steps, unit in cases:
+    for label, kind, psi, poles, design_step, steps, unit in cases:
         arx = paper_model(kind)
         model = companion_form(tuple(arx.a), tuple(arx.b))
         for law in ControlLaw:
@@ -489,7 +570,8 @@ def paper_designs(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, A
                 unit=unit,
             )
             if law is ControlLaw.PAPER:
-                out[f"{kind}_pfc_poles"] = sorted((complex(p).real for p in design.verdict.pfc), reverse=True)
+                pfc = design.verdict.pfc
+                out[f"{label}_pfc_poles"] = sorted((complex(p).real for p in pfc), reverse=True)
                 continue
             for step in steps:
                 response = step_response(
@@ -497,12 +579,119 @@ def paper_designs(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, A
                     pwm_limit=255.0,
                 )  # fmt: skip
                 info = control.step_info(response.y, T=response.time_s, yfinal=step)
-                out[f"{kind}_{step:g}"] = {"rise_s": info["RiseTime"], "settling_s": info["SettlingTime"]}
+                out[f"{label}_{step:g}"] = {"rise_s": info["RiseTime"], "settling_s": info["SettlingTime"]}
+    out["force_reference"] = reference_force_steps()
     return out
+
+
+def reference_force_steps() -> dict[str, dict[str, float]]:
+    """Table 2's loading steps (0 N to 30, 60, 90 and 120 N) in the report's python-control reference
+    (``bench/report/reference.py``: the default force bank of the register table, eq 40's quantisation,
+    whole PWM counts, the offset-free law), read with the report's metrics over the 17 s after the step."""
+    from bench.design.registers import decode_bank
+    from bench.report.metrics import step_metrics
+    from bench.report.reference import quantize_force_n, simulate_step
+    from protocol.constants import FORCE_ADC_SLOPE_N, TICK_PERIOD_S, ControlLaw, DeviceKind
+    from protocol.registers import REGISTER_TABLES
+
+    bank = decode_bank({r.name: r.default for r in REGISTER_TABLES[DeviceKind.ACTUATOR]}, "force")
+    out = {}
+    for step_n in (30.0, 60.0, 90.0, 120.0):
+        response = simulate_step(
+            bank, ControlLaw.OFFSET_FREE, ts_s=TICK_PERIOD_S, initial=0.0, reference=step_n, duration_s=17.0,
+            pwm_limit=255.0, quantize=quantize_force_n,
+        )  # fmt: skip
+        metrics = step_metrics(
+            response.time_s, response.output, t_step_s=0.0, initial=0.0, reference=step_n,
+            settling_floor=FORCE_ADC_SLOPE_N,
+        )  # fmt: skip
+        out[f"{step_n:g}"] = {"rise_s": float(metrics.rise_s), "settling_s": float(metrics.settling_s)}
+    return out
+
+
+def paper_models(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """What eq (6) and (7) as printed say (the registers' default models, ``bench.identify.paper``): the
+    poles, eq (6)'s velocity gain B(1)/A'(1) (per sample per count and in mm/s at PWM 255), eq (7)'s DC gain,
+    and the time constants -Ts / ln(p) of the poles the docs name."""
+    sys.path.insert(0, str(ROOT))
+    from bench.identify import dc_gain, poles, velocity_gain
+    from bench.identify.paper import paper_model
+    from bench.report.paper_data import TABLE2_FORCE
+    from protocol.constants import FORCE_ADC_SLOPE_N, PWM_MAX, TICK_PERIOD_S
+
+    position, force = paper_model("position"), paper_model("force")
+    position_poles = sorted((complex(p).real for p in poles(position)), reverse=True)
+    force_pole = max(complex(p).real for p in poles(force))
+    gain = float(velocity_gain(position))
+    return {
+        "position_poles": position_poles,
+        "velocity_gain_mm_per_sample_per_count": gain,
+        "velocity_gain_mm_s_at_255": gain * PWM_MAX / TICK_PERIOD_S,
+        "velocity_gain_mm_s_per_count": gain / TICK_PERIOD_S,
+        "velocity_lag_ms": -1000.0 * TICK_PERIOD_S / math.log(position_poles[1]),
+        "force_dc_gain_n_per_count": float(dc_gain(force)),
+        "force_slow_pole": force_pole,
+        "force_slow_pole_ms": -1000.0 * TICK_PERIOD_S / math.log(force_pole),
+        "adc_count_pct_of_90_n": 100.0 * FORCE_ADC_SLOPE_N / 90.0,  # one count of eq (40) on a 90 N step
+        "table2_simulated_ess_pct": TABLE2_FORCE["simulation"]["ess_pct"],
+    }
+
+
+def paper_data(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """The paper's published figures as the code holds them (``bench/report/paper_data.py``)."""
+    sys.path.insert(0, str(ROOT))
+    from bench.report.paper_data import paper_summary
+
+    return paper_summary()
+
+
+def plant_defaults(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """What the default plant's parameters say without running it: each valve's opening threshold
+    255 t_d,on / T_pwm (the duty below which it never opens), its opening delay and the carrier period, the
+    piston areas and the push (Ps - Pa) Ar of a pressure-centre valve at rest."""
+    sys.path.insert(0, str(ROOT))
+    from emulator.plant.physical_params import PhysicalParams
+
+    params = PhysicalParams()
+    valves = params.valves
+    return {
+        "area_1_cm2": 1e4 * params.area_1_m2,
+        "area_2_cm2": 1e4 * params.area_2_m2,
+        "pressure_centre_push_n": (params.air.supply_pa - params.air.atmosphere_pa) * params.rod_area_m2,
+        "threshold_pwm": [valves.opening_threshold_pwm(1), valves.opening_threshold_pwm(2)],
+        "opening_delay_ms": [1000.0 * valves.opening_delay_1_s, 1000.0 * valves.opening_delay_2_s],
+        "pwm_period_ms": 1000.0 * valves.pwm_period_s,
+    }
+
+
+def calibrate_noisy(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """``pneumo-bench calibrate --plant-params`` on the plant docs/calibration.md describes: the default
+    plant with a 2.4 ms opening delay and noisy sensors; its record, with the plant's opening threshold."""
+    sys.path.insert(0, str(ROOT))
+    from emulator.plant import load_params
+
+    plant = work / "noisy.toml"
+    plant.write_text(
+        'kind = "nonlinear"\n[valves]\nopening_delay_s = 0.0024\n'
+        "[sensors]\nposition_noise_counts = 1\nforce_noise_n = 0.3\n",
+        encoding="utf-8",
+    )
+    out = work / "noisy-calibration.toml"
+    calibrated = run_bench(work, "calibrate", "--plant-params", str(plant), "--out", str(out), "--json")
+    if calibrated.returncode != 0:
+        raise RuntimeError(f"calibrate failed: {calibrated.stderr[-1000:]}")
+    record = json.loads(calibrated.stdout.splitlines()[-1])
+    valves = load_params(plant).valves  # type: ignore[union-attr]
+    record["threshold_pwm"] = max(valves.opening_threshold_pwm(1), valves.opening_threshold_pwm(2))
+    return record
 
 
 PYTHON_SOURCES: dict[str, Callable[[Path, Mapping[str, dict[str, Any]]], dict[str, Any]]] = {
     "paper_designs": paper_designs,
+    "paper_models": paper_models,
+    "paper_data": paper_data,
+    "plant_defaults": plant_defaults,
+    "calibrate_noisy": calibrate_noisy,
     "csv_identification": csv_identification,
 }
 
