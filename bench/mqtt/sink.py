@@ -20,6 +20,7 @@ from typing import Any
 from bench.mqtt.batcher import Batcher
 from bench.mqtt.payloads import (
     TelemetryBatch,
+    encode_descriptor,
     encode_event,
     encode_meta,
     encode_state,
@@ -107,12 +108,12 @@ class MqttSink:
             self.event(record)
         elif isinstance(record, Gap):
             with self._lock:
-                self._batcher.note_lost(record.board, record.lost)
+                self._batcher.note_lost(record.board, record.lost_samples)
 
     def sample(self, sample: TelemetrySample) -> None:
         """One telemetry sample of one board (the gap before it, if any, counts as lost)."""
         gap = sample.gap
-        lost = gap.lost if gap is not None else 0
+        lost = gap.lost_samples if gap is not None else 0
         now = time.monotonic()
         with self._lock:
             self.samples_in += 1
@@ -170,7 +171,11 @@ class MqttSink:
     # -- lifecycle -----------------------------------------------------------------------------------
 
     async def start(self) -> MqttSink:
+        """Connect; the record descriptor is the first message queued, retained, so it precedes the stream."""
         await self.publisher.start()
+        self.publisher.publish(
+            self.topics.descriptor, encode_descriptor(self._bench), qos=QOS_CONTROL, retain=True
+        )
         if self._flusher is None:
             self._loop = asyncio.get_running_loop()
             self._loop_thread = threading.get_ident()
