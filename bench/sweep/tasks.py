@@ -325,31 +325,11 @@ def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> Task
         )
 
 
-def _collect(
-    task: TaskSpec,
-    spec: Any,
-    results: Any,
-    base: dict[str, Any],
-    t0: float,
-    status: str,
-    reason: str,
-    retryable: bool,
-) -> TaskResult:
-    """Read the run databases back; the metrics, the verdict and the trace of the task."""
-    from bench.experiments.kinds import KINDS
-    from bench.report.analysis import run_summary
-    from bench.report.kinds import ReportContext
-    from bench.report.runs import RunData, load_runs
+def _firmware_and_faults(runs: list[Any], labels: dict[str, str]) -> tuple[str, dict[str, int]]:
+    """The firmware the boards reported (the first run's) and, per run label, every fault bit any of its
+    samples showed."""
     from bench.store import RunStore
-    from bench.sweep import reduce
 
-    labels = dict(task.labels)
-    run_specs = spec.runs()
-    paths = [results.db_path(r) for r in run_specs if results.db_path(r).exists()]
-    runs: list[RunData] = load_runs(paths)
-    run_attempts = (
-        sum(1 for _ in (results.root / "runs").rglob("*.db")) if (results.root / "runs").exists() else 0
-    )
     firmware = ""
     faults: dict[str, int] = {}
     for run in runs:
@@ -361,15 +341,19 @@ def _collect(
             faults[labels.get(run.key, run.key)] = functools.reduce(
                 operator.or_, (s.faults or 0 for s in store.iter_samples(info.run_id)), 0
             )
-    completed = [r for r in runs if r.completed]
-    if status == STATUS_COMPLETED and len(completed) < len(run_specs):
-        missing = [labels.get(r.key, r.key) for r in run_specs if r.key not in {c.key for c in completed}]
-        # a run that ended without an error of the link or the board (e.g. aborted on a latched fault):
-        # the emulator would replay it
-        status, retryable, reason = STATUS_FAILED, False, f"runs not completed: {', '.join(missing)}"
-    if status == STATUS_COMPLETED and task.firmware_version and firmware != task.firmware_version:
-        status, retryable = STATUS_FAILED, False
-        reason = f"the board reports firmware {firmware!r}, the sweep expects {task.firmware_version!r}"
+    return firmware, faults
+
+
+def _metrics(
+    completed: list[Any], labels: dict[str, str], spec: Any, faults: dict[str, int]
+) -> tuple[dict[str, float], list[str]]:
+    """The task's metrics from its completed runs (the report's run summaries), and the runs they could not
+    be measured on."""
+    from bench.experiments.kinds import KINDS
+    from bench.report.analysis import run_summary
+    from bench.report.kinds import ReportContext
+    from bench.sweep import reduce
+
     metrics: dict[str, float] = {}
     errors: list[str] = []
     context = ReportContext(deflection_delays_s=spec.report.deflection_delays_s, kinds=KINDS)
@@ -379,6 +363,41 @@ def _collect(
         if "error" in summary:
             errors.append(f"{label}: {summary['error']}")
         metrics.update(reduce.run_metrics(label, summary, run.time_s, run.pwm, faults[label]))
+    return metrics, errors
+
+
+def _collect(
+    task: TaskSpec,
+    spec: Any,
+    results: Any,
+    base: dict[str, Any],
+    t0: float,
+    status: str,
+    reason: str,
+    retryable: bool,
+) -> TaskResult:
+    """Read the run databases back; the metrics, the verdict and the trace of the task."""
+    from bench.report.runs import RunData, load_runs
+    from bench.sweep import reduce
+
+    labels = dict(task.labels)
+    run_specs = spec.runs()
+    paths = [results.db_path(r) for r in run_specs if results.db_path(r).exists()]
+    runs: list[RunData] = load_runs(paths)
+    run_attempts = (
+        sum(1 for _ in (results.root / "runs").rglob("*.db")) if (results.root / "runs").exists() else 0
+    )
+    firmware, faults = _firmware_and_faults(runs, labels)
+    completed = [r for r in runs if r.completed]
+    if status == STATUS_COMPLETED and len(completed) < len(run_specs):
+        missing = [labels.get(r.key, r.key) for r in run_specs if r.key not in {c.key for c in completed}]
+        # a run that ended without an error of the link or the board (e.g. aborted on a latched fault):
+        # the emulator would replay it
+        status, retryable, reason = STATUS_FAILED, False, f"runs not completed: {', '.join(missing)}"
+    if status == STATUS_COMPLETED and task.firmware_version and firmware != task.firmware_version:
+        status, retryable = STATUS_FAILED, False
+        reason = f"the board reports firmware {firmware!r}, the sweep expects {task.firmware_version!r}"
+    metrics, errors = _metrics(completed, labels, spec, faults)
     passed: bool | None = None
     failed_criteria: tuple[str, ...] = ()
     if status == STATUS_COMPLETED:
