@@ -150,11 +150,15 @@ def _model(kind: str, ident: Identification) -> IdentifiedModel:
             tuple(model.a),
             tuple(model.b),
         )
+    try:
+        gain = dc_gain(model)
+    except ValueError:  # the identified force model integrates (a pole at z = 1): its gain is unbounded
+        gain = math.inf
     return IdentifiedModel(
         kind,
         structure,
         float(ident.chosen.fit_pct),
-        dc_gain(model),
+        gain,
         float(np.real(p[0])),
         math.nan,
         tuple(model.a),
