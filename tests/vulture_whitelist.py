@@ -64,25 +64,11 @@ total_cycles  # a field of the simavr measurement record, parsed from simavr_cyc
 elapsed_s  # a field of the emulator speed measurement's result (emulator/speed.py SpeedResult), printed whole
 ticks_per_s  # a field of the emulator speed measurement's result (emulator/speed.py SpeedResult), printed whole
 
+_.capture_signals  # uvicorn.Server's hook, overridden so the embedded server installs no signal handlers (called by uvicorn's serve)
+
 # --- reported, not yet reviewed (to be removed or explained by the file's owner) -----------------------
-_.connections  # unused attribute (bench/dashboard/app.py:83)
-_.connections  # unused attribute (bench/dashboard/app.py:167)
-_.connections  # unused attribute (bench/dashboard/app.py:173)
-STATUS  # unused variable (bench/dashboard/decimate.py:20)
-_.refused_boards  # unused attribute (bench/dashboard/hub.py:88)
-_.refused_boards  # unused attribute (bench/dashboard/hub.py:161)
-_.capture_signals  # unused method (bench/dashboard/server.py:43)
-EVENT_KEYS  # unused variable (bench/mqtt/payloads.py:28)
-_.samples_in  # unused attribute (bench/mqtt/sink.py:92)
-_.batches_out  # unused attribute (bench/mqtt/sink.py:93)
-_.samples_in  # unused attribute (bench/mqtt/sink.py:118)
-_.batches_out  # unused attribute (bench/mqtt/sink.py:205)
-_.everything_filter  # unused property (bench/mqtt/topics.py:160)
-_.commits  # unused attribute (bench/store/writer.py:91)
-_.commits  # unused attribute (bench/store/writer.py:235)
 StribeckFriction  # unused class (emulator/plant/friction.py:118)
 counts_to_position_mm  # unused function (emulator/plant/sensors.py:70)
-default_boards  # unused function (bench/dashboard/embedded.py:317)
 _.n_states  # unused property (emulator/plant/ode.py:65)
 _._max_step  # unused attribute (emulator/plant/physical.py:224)
 _.valve_lifts  # unused property (emulator/plant/physical.py:514)

@@ -85,7 +85,6 @@ class DashboardApp:
         self.runs_root = _runs_root(runs_path)
         """The folder the runs viewer serves (the one of ``runs_path``, else where the dashboard started):
         nothing outside it is read, or said to exist."""
-        self.connections = 0
         self.port = guard.address.port
         """The port the server really listens on (set once bound, when the address said 0)."""
         self.report_dir = report_dir.resolve() if report_dir is not None else None
@@ -149,13 +148,8 @@ class DashboardApp:
             await ws.close(code=POLICY_VIOLATION)  # before accept: the handshake is answered 403
             return
         await ws.accept()
-        self.connections += 1
-        try:
+        with contextlib.suppress(WebSocketDisconnect):
             await _Connection(self, ws).run()
-        except WebSocketDisconnect:
-            pass
-        finally:
-            self.connections -= 1
 
 
 class _Connection:

@@ -27,7 +27,6 @@ import shutil
 import sqlite3
 import tempfile
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -316,8 +315,3 @@ class DeviceRestarted(ConnectionError):
 
 def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-
-
-def default_boards(handle_boards: Sequence[int], fallback: int) -> tuple[int, ...]:
-    """The boards to stream: the built-in emulator's, or ``fallback`` on a port."""
-    return tuple(handle_boards) if handle_boards else (fallback,)

@@ -101,7 +101,6 @@ class DashboardHub:
         self._boards: dict[str, BoardBuffer] = {}
         self._events: collections.deque[EventEntry] = collections.deque(maxlen=EVENTS_KEPT)
         self._event_count = 0
-        self.refused_boards = 0
         self.records = 0
 
     # --- producer side (any thread, never waits on a page) -----------------------------------------------
@@ -194,7 +193,6 @@ class DashboardHub:
         buffer = self._boards.get(key)
         if buffer is None:
             if len(self._boards) >= MAX_BOARDS:
-                self.refused_boards += 1
                 return None
             buffer = self._boards[key] = BoardBuffer(self.capacity, self.tick_s)
         return buffer

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Final
 
 from bench.mqtt.topics import format_board, parse_board
-from bench.records import EVENT_FIELDS, SAMPLE_FIELDS, FieldType, RunEvent, TelemetrySample, descriptor
+from bench.records import SAMPLE_FIELDS, FieldType, RunEvent, TelemetrySample, descriptor
 
 PAYLOAD_SCHEMA: str = "pneumo/v1"
 """Written into every JSON payload as ``"schema"`` so a stored message still says what it is."""
@@ -28,8 +28,6 @@ _KEYED: Final = tuple((i, f.name) for i, f in enumerate(SAMPLE_FIELDS) if f.name
 SAMPLE_KEYS: Final[tuple[str, ...]] = tuple(name for _, name in _KEYED)
 """Keys of one telemetry sample in a batch: every field of :data:`bench.records.SAMPLE_FIELDS` but the
 board (which the batch names once)."""
-EVENT_KEYS: Final[tuple[str, ...]] = tuple(f.name for f in EVENT_FIELDS)
-"""Keys of an event payload besides the envelope: :data:`bench.records.EVENT_FIELDS`."""
 
 
 class PayloadError(ValueError):
@@ -85,8 +83,8 @@ def encode_telemetry(batch: TelemetryBatch) -> bytes:
 
 
 def encode_event(bench: str, event: RunEvent) -> bytes:
-    """``{"schema", "bench", key: value for EVENT_KEYS}``; ``time`` is host Unix time in seconds, ``boards``
-    are ``"0x10"`` strings as in the topics."""
+    """``{"schema", "bench", key: value for bench.records.EVENT_FIELDS}``; ``time`` is host Unix time in
+    seconds, ``boards`` are ``"0x10"`` strings as in the topics."""
     body = _envelope(bench)
     values = event._asdict()
     values["boards"] = [format_board(b) for b in event.boards]

@@ -90,8 +90,6 @@ class MqttSink:
         self._state_dirty: set[int] = set()
         self._state_extra: dict[int, dict[str, Any]] = {}
         self._last_sample: dict[int, TelemetrySample] = {}
-        self.samples_in = 0
-        self.batches_out = 0
 
     @property
     def bench_id(self) -> str:
@@ -116,7 +114,6 @@ class MqttSink:
         lost = gap.lost_samples if gap is not None else 0
         now = time.monotonic()
         with self._lock:
-            self.samples_in += 1
             batch = self._batcher.add(sample.board, sample, now, lost_before=lost)
             self._last_sample[sample.board] = sample
             key = (sample.mode, sample.setpoint, sample.faults)
@@ -207,7 +204,6 @@ class MqttSink:
     # -- internals -----------------------------------------------------------------------------------
 
     def _send_batch(self, batch: TelemetryBatch) -> None:
-        self.batches_out += 1
         self.publisher.publish(
             self.topics.telemetry(batch.board),
             encode_telemetry(batch),

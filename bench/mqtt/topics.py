@@ -163,10 +163,6 @@ class Topics:
     def all_telemetry_filter(self) -> str:
         return f"{self.base}/{_SINGLE_LEVEL}/{TELEMETRY}"
 
-    @property
-    def everything_filter(self) -> str:
-        return f"{self.base}/{_MULTI_LEVEL}"
-
     def parse_command(self, topic: str) -> tuple[int, str]:
         """``(board address, command name)`` of a command topic of this bench; :class:`TopicError` names
         the level that does not fit. The command name is not checked against the known commands here."""

@@ -88,7 +88,6 @@ class SampleWriter:
         self._closed = False
         self.committed_samples = 0
         self.committed_gaps = 0
-        self.commits = 0
         self.committed_tick: int | None = None
         """The last tick whose sample (or gap) is committed, None before the first commit."""
         conn = connect(self.path, create=False)
@@ -232,7 +231,6 @@ class SampleWriter:
             raise
         self.committed_samples += len(samples)
         self.committed_gaps += len(gaps)
-        self.commits += 1
         if last_tick is not None and (self.committed_tick is None or last_tick > self.committed_tick):
             self.committed_tick = last_tick
         if self._on_commit is not None:
