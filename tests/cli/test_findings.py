@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.cli import ROOT, Cli, RunningEmulator, json_lines, start_emulator, stop_emulator
+from helpers.cli import ROOT, Cli, RunningEmulator, cli_env, json_lines, start_emulator, stop_emulator
 
 sys.path.insert(0, str(ROOT / "tests" / "identify"))
 from ident_data_gen import FORCE_A, FORCE_B, POSITION_A, POSITION_B, arx_record, prbs
@@ -196,15 +196,20 @@ def test_2_an_out_of_range_register_is_refused_with_the_tables_message(cli: Cli)
 
 
 # --- 3: design crashed in its default mode --------------------------------------------------------------
-@pytest.fixture
-def position_model(cli: Cli, tmp_path: Path) -> Path:
-    record = write_csv(tmp_path / "position.csv", position_record())
+@pytest.fixture(scope="module")
+def position_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One identification for the module's design tests (each writes its design beside the model and reads
+    it back before the next command)."""
+    folder = tmp_path_factory.mktemp("position-model")
+    (folder / "runtime").mkdir()
+    cli = Cli(cli_env(folder / "runtime"), folder)
+    record = write_csv(folder / "position.csv", position_record())
     out = cli.bench(
         "identify", "--from-csv", str(record), "--input", "pwm", "--output", "position_mm", "--ts", "0.01",
-        "--out", str(tmp_path / "model"),
+        "--out", str(folder / "model"),
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
-    return tmp_path / "model" / "model.json"
+    return folder / "model" / "model.json"
 
 
 def test_3_design_searches_n_without_crashing_and_its_json_is_strict(cli: Cli, position_model: Path) -> None:

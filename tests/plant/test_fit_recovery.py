@@ -12,9 +12,7 @@ nothing would prove nothing).
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -201,84 +199,30 @@ def test_a_fit_stopped_by_its_budget_resumes_from_its_journal(recordings: list[P
     assert (fit / "evaluations.jsonl").read_text().splitlines() == after
 
 
-def _start(argv: list[str], log: Path) -> subprocess.Popen[bytes]:
-    with log.open("wb") as out:
-        return subprocess.Popen(argv, env=ENV, stdout=out, stderr=subprocess.STDOUT)
-
-
 @pytest.mark.timeout(600)
-def test_a_fit_runs_its_evaluations_on_a_dask_cluster(recordings: list[Path], tmp_path: Path) -> None:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    address = f"tcp://127.0.0.1:{port}"
-    processes = [
-        _start(
-            [
-                sys.executable,
-                "-m",
-                "dask",
-                "scheduler",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(port),
-                "--no-dashboard",
-            ],
-            tmp_path / "scheduler.log",
-        ),
-        _start(
-            [
-                sys.executable,
-                "-m",
-                "dask",
-                "worker",
-                address,
-                "--nthreads",
-                "1",
-                "--nworkers",
-                "2",
-                "--no-dashboard",
-                "--memory-limit",
-                "0",
-                "--local-directory",
-                str(tmp_path / "work"),
-            ],
-            tmp_path / "workers.log",
-        ),
-    ]
-    try:
-        from distributed import Client
-
-        with Client(address, timeout=60) as client:
-            client.wait_for_workers(2, timeout=90)
-        fit = tmp_path / "fit"
-        name = "valves.c_exhaust_2_dm3_s_bar"
-        done = _fit(
-            "runs",
-            str(recordings[0]),
-            "--out",
-            str(fit),
-            "--base",
-            BASE,
-            "--vary",
-            name,
-            "--budget",
-            "6",
-            "--scheduler",
-            address,
-            "--no-sensitivity",
-            "--json",
-        )
-        assert done.returncode == 0, done.stderr[-3000:]
-        assert "Dask cluster" in done.stderr
-        assert len((fit / "evaluations.jsonl").read_text().splitlines()) == 6
-        assert (fit / "plant.toml").is_file()
-    finally:
-        for process in reversed(processes):
-            process.terminate()
-            try:
-                process.wait(10)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+def test_a_fit_runs_its_evaluations_on_a_dask_cluster(
+    recordings: list[Path], tmp_path: Path, dask_scheduler: str
+) -> None:
+    # the session's cluster of real dask scheduler and worker processes (tests/conftest.py)
+    fit = tmp_path / "fit"
+    name = "valves.c_exhaust_2_dm3_s_bar"
+    done = _fit(
+        "runs",
+        str(recordings[0]),
+        "--out",
+        str(fit),
+        "--base",
+        BASE,
+        "--vary",
+        name,
+        "--budget",
+        "6",
+        "--scheduler",
+        dask_scheduler,
+        "--no-sensitivity",
+        "--json",
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Dask cluster" in done.stderr
+    assert len((fit / "evaluations.jsonl").read_text().splitlines()) == 6
+    assert (fit / "plant.toml").is_file()
