@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -196,20 +197,45 @@ def test_2_an_out_of_range_register_is_refused_with_the_tables_message(cli: Cli)
 
 
 # --- 3: design crashed in its default mode --------------------------------------------------------------
+CSV_RECORDS: dict[str, tuple[dict[str, np.ndarray], str]] = {
+    "position": (position_record(), "position_mm"),
+    "position-offset": (position_record(shift=50.0), "position_mm"),
+    "force": (force_record(), "force_n"),
+    "force-offset": (force_record(shift=30.0), "force_n"),
+}
+"""Records identified from CSV by name: (columns, output column)."""
+Identified = Callable[[str], tuple[subprocess.CompletedProcess[str], Path]]
+"""``identified_from_csv(name)``: the finished ``identify --from-csv`` command and its --out folder."""
+
+
 @pytest.fixture(scope="module")
-def position_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One identification for the module's design tests (each writes its design beside the model and reads
-    it back before the next command)."""
-    folder = tmp_path_factory.mktemp("position-model")
+def identified_from_csv(tmp_path_factory: pytest.TempPathFactory) -> Identified:
+    """``identify --from-csv RECORD ... --json`` of a record of CSV_RECORDS, run once per record for the
+    module (the design tests design from the position model, test 4 reads its summary): (the finished
+    command, its --out folder)."""
+    folder = tmp_path_factory.mktemp("from-csv")
     (folder / "runtime").mkdir()
     cli = Cli(cli_env(folder / "runtime"), folder)
-    record = write_csv(folder / "position.csv", position_record())
-    out = cli.bench(
-        "identify", "--from-csv", str(record), "--input", "pwm", "--output", "position_mm", "--ts", "0.01",
-        "--out", str(folder / "model"),
-    )  # fmt: skip
+    done: dict[str, tuple[subprocess.CompletedProcess[str], Path]] = {}
+
+    def identify(name: str) -> tuple[subprocess.CompletedProcess[str], Path]:
+        if name not in done:
+            record, output = CSV_RECORDS[name]
+            path = write_csv(folder / f"{name}.csv", record)
+            args = ("identify", "--from-csv", str(path), "--input", "pwm", "--output", output, "--ts", "0.01")
+            done[name] = (cli.bench(*args, "--out", str(folder / name), "--json"), folder / name)
+        return done[name]
+
+    return identify
+
+
+@pytest.fixture(scope="module")
+def position_model(identified_from_csv: Identified) -> Path:
+    """The position model of the design tests (each writes its design beside it and reads it back before the
+    next command)."""
+    out, folder = identified_from_csv("position")
     assert out.returncode == 0, out.stderr
-    return folder / "model" / "model.json"
+    return folder / "model.json"
 
 
 def test_3_design_searches_n_without_crashing_and_its_json_is_strict(cli: Cli, position_model: Path) -> None:
@@ -243,22 +269,11 @@ def test_3_design_of_a_campaign_file_or_bad_poles_says_what_is_wrong(cli: Cli, p
 
 
 # --- 4: identify --from-csv gave a negative fit, identify showed no progress -----------------------------
-@pytest.mark.parametrize(
-    ("record", "output"),
-    [
-        (position_record(), "position_mm"),
-        (position_record(shift=50.0), "position_mm"),
-        (force_record(), "force_n"),
-        (force_record(shift=30.0), "force_n"),
-    ],
-    ids=["position", "position-offset", "force", "force-offset"],
-)
+@pytest.mark.parametrize("name", list(CSV_RECORDS))
 def test_4_identify_from_csv_chooses_the_detrend_the_model_needs(
-    cli: Cli, tmp_path: Path, record: dict[str, np.ndarray], output: str
+    identified_from_csv: Identified, name: str
 ) -> None:
-    path = write_csv(tmp_path / "record.csv", record)
-    args = ("identify", "--from-csv", str(path), "--input", "pwm", "--output", output, "--ts", "0.01")
-    out = cli.bench(*args, "--out", str(tmp_path / "fit"), "--json")
+    out, _ = identified_from_csv(name)
     assert out.returncode == 0, out.stderr
     (summary,) = json_lines(out.stdout)
     assert summary["fit_pct"] > 95, summary
