@@ -37,7 +37,8 @@ from bench.cli.common import (
 )
 
 if TYPE_CHECKING:
-    from bench.workflows.identification import IdentifyOptions, IdentifyResult
+    from bench.workflows.identification import IdentifyResult
+    from bench.workflows.identify_settings import IdentifyOptions
 
 NAME = "identify"
 HELP = "identify ARX models of the board (or of a CSV record) and write model.json"
@@ -50,7 +51,7 @@ PROGRESS_REFRESH_S: float = 0.2
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from bench.workflows.identification import MODELS
+    from bench.workflows.identify_settings import MODELS
 
     parser = subparsers.add_parser(NAME, help=HELP, description=__doc__.split("\n\n")[0])
     parser.add_argument(
@@ -108,7 +109,7 @@ def _add_csv_arguments(parser: argparse.ArgumentParser) -> None:
 def _add_fit_arguments(parser: argparse.ArgumentParser) -> None:
     """How the ARX models are fitted and chosen, for a board's runs and a CSV alike."""
     from bench.identify.options import IDENT_CRITERIA, IDENT_DETRENDS
-    from bench.workflows.identification import (
+    from bench.workflows.identify_settings import (
         IDENT_DEFAULT_CSV_DETREND,
         IDENT_DEFAULT_STRUCTURES,
         IDENT_ESTIMATION_FRACTION,
@@ -151,7 +152,7 @@ def _add_fit_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _add_board_run_arguments(parser: argparse.ArgumentParser) -> None:
     """How the two runs (estimation, validation) are excited on a board: duration, square wave, clamp."""
-    from bench.workflows.identification import (
+    from bench.workflows.identify_settings import (
         IDENT_POSITION_EXCITATIONS,
         IDENT_PRBS_PARAMS,
         IDENT_SQUARE_BURSTS,
@@ -194,7 +195,7 @@ def _add_board_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _ratio(text: str) -> float:
     """argparse type: a retract ratio within IDENT_PILOT_RATIO_RANGE."""
-    from bench.workflows.identification import IDENT_PILOT_RATIO_RANGE
+    from bench.workflows.identify_settings import IDENT_PILOT_RATIO_RANGE
 
     lo, hi = IDENT_PILOT_RATIO_RANGE
     try:
@@ -210,7 +211,7 @@ def identify_options(args: argparse.Namespace) -> IdentifyOptions:
     """The workflow's options from the command's flags."""
     from bench.errors import UsageError
     from bench.identify.options import Criterion
-    from bench.workflows.identification import IdentifyOptions
+    from bench.workflows.identify_settings import IdentifyOptions
 
     registers = register_values(args.registers)
     if registers and args.from_csv is not None:
@@ -305,9 +306,12 @@ def print_result(result: IdentifyResult, as_json: bool) -> None:
 
 
 async def _main(args: argparse.Namespace) -> int:
-    from bench.workflows.identification import run_identification
+    from bench.workflows.identify_settings import check_options
 
     options = identify_options(args)
+    check_options(options)  # a bad option is refused before the numerics are imported (seconds)
+    from bench.workflows.identification import run_identification
+
     progress = ProgressPrinter()
     try:
         result = await run_identification(options, progress if options.from_csv is None else None)

@@ -8,24 +8,10 @@ files are :mod:`bench.workflows`', the report :mod:`bench.report.identification`
 
 from __future__ import annotations
 
-from bench.identify.arx import (
-    ArxModel,
-    aic_approx,
-    aic_normalized,
-    arx_regressors,
-    compare,
-    dc_gain,
-    fit_arx,
-    fit_percent,
-    fpe,
-    loss_v,
-    poles,
-    predict_one_step,
-    simulate,
-    velocity_gain,
-)
+import importlib
+from typing import Any
 
-__all__ = [
+_NAMES = (
     "ArxModel",
     "aic_approx",
     "aic_normalized",
@@ -40,4 +26,20 @@ __all__ = [
     "predict_one_step",
     "simulate",
     "velocity_gain",
-]
+)
+"""The names re-exported from :mod:`bench.identify.arx`, imported on first use: the package's light
+modules (the options the command line builds its arguments from) must not pull in scipy."""
+
+__all__ = list(_NAMES)
+
+
+def __getattr__(name: str) -> Any:  # PEP 562: a lazy re-export
+    if name not in _NAMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module("bench.identify.arx"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_NAMES})

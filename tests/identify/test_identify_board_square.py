@@ -13,7 +13,7 @@ from bench.experiments.ident_plans import balanced_half_periods, board_square_pl
 from bench.experiments.plan import Write
 from bench.identify.arx import velocity_gain
 from bench.identify.paper import paper_model
-from bench.workflows.identification import IDENT_SQUARE_BURSTS
+from bench.workflows.identify_settings import IDENT_SQUARE_BURSTS
 from bench.workflows.loaders import load_run
 from bench.workflows.model_files import load_model
 from emulator.plant.presets import PREVIOUS_DEFAULT, preset_path
