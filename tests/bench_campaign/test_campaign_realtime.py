@@ -1,6 +1,6 @@
 """The executor in real time (the hardware path): SyncWrites scheduled ahead land at their tick, and an
 operator's fixture steps (asked and waited for) shift the rest of the plan. Exercised on the built-in
-emulator in accelerated device time, where nothing waits for the bench."""
+emulator in real time, where nothing waits for the bench."""
 
 from __future__ import annotations
 
@@ -20,7 +20,10 @@ from bench.launcher import launch_emulator
 from bench.report.runs import load_run
 from protocol.constants import TimeMode
 
-SPEED = 10.0
+SPEED = 1.0
+"""Device time at wall time: the schedule's leads (0.2 s, at least 50 ms) are wall time as on a rig; at
+10x a loaded machine's 0.1 s stall was 100 ticks, and the step landed a second late (the window then
+stretches by design, which is not what this test is about)."""
 
 
 def force_step_plan():
@@ -35,17 +38,17 @@ async def test_real_time_plan_with_an_operator(tmp_path: Path) -> None:
 
     async def operator(instruction: str) -> None:
         prompts.append(instruction)
-        await asyncio.sleep(0.2)  # the operator takes a while: 0.2 s is 20 ticks at 10x
+        await asyncio.sleep(0.2)  # the operator takes a while: 0.2 s is 20 ticks at 1x
 
     handle = await launch_emulator(plant="linear", speed=SPEED)
     try:
         client = await BoardClient.connect(handle.url)
         try:
-            assert client.time_mode is TimeMode.ACCELERATED
+            assert client.time_mode is not TimeMode.LOCKSTEP
             executor = PlanExecutor(client, 0x10, OperatorHands(operator))
             plan = force_step_plan()
-            # at 10x a 500 ms watchdog is 50 ms of wall time, which a loaded machine's scheduler can
-            # miss between two keep-alives; this test is about the schedule, not the watchdog
+            # a 500 ms watchdog is tight for a loaded machine's scheduler between two keep-alives; this
+            # test is about the schedule, not the watchdog
             registers = {"FORCE_LIMIT": 0, "WATCHDOG_MS": 5000}
             outcome = await executor.run(
                 plan, db_path=tmp_path / "rt.db", experiment="force_step", registers=registers
@@ -66,7 +69,7 @@ async def test_real_time_plan_with_an_operator(tmp_path: Path) -> None:
     assert ticks == sorted(ticks)
     by_label = {e["label"]: e for e in outcome.events}
     # everything after the operator's clamp moved with it, by at least the time the operator took
-    assert by_label["clamp rod"]["tick"] - by_label["no mass, rod free"]["tick"] >= 50 + 20 * SPEED / 10
+    assert by_label["clamp rod"]["tick"] - by_label["no mass, rod free"]["tick"] >= 50 + 0.2 * SPEED / 0.01
     # the step was scheduled ahead and landed at exactly its tick, 0.5 s into the record
     assert by_label["step"]["time_s"] == pytest.approx(0.5)
     data = load_run(tmp_path / "rt.db")
