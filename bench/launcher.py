@@ -141,6 +141,22 @@ def use_firmware(firmware: str) -> None:
     os.environ[FIRMWARE_ENV] = firmware
 
 
+def use_plant_impl(impl: str) -> None:
+    """Every emulator this process starts from now on (and its workers') integrates its physical plant with
+    ``impl`` ("python" or "c": the emulator's ``--plant-impl``), through the emulator's environment variable,
+    built here first; UsageError naming the choices for another name, EmulatorStartError when the C plant
+    cannot be built."""
+    from emulator import PLANT_IMPL_ENV, plant_impls, prepare_plant_impl
+
+    if impl not in plant_impls():
+        raise UsageError(f"plant implementation must be one of {', '.join(plant_impls())}, got {impl!r}")
+    try:
+        prepare_plant_impl(impl)
+    except RuntimeError as exc:  # the emulator's CompilerMissing / BuildFailed: what to install, or why
+        raise EmulatorStartError(f"the {impl} plant cannot be built: {exc}") from exc
+    os.environ[PLANT_IMPL_ENV] = impl
+
+
 def running_emulators() -> list[dict[str, Any]]:
     """The emulators running on this machine as they announced themselves (their ``--json`` line), for
     ``pneumo-bench ports``; an emulator that died without saying so is left out."""

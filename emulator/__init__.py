@@ -21,6 +21,27 @@ program that starts emulators (the bench's campaign runner, a sweep's workers) c
 without a flag of its own."""
 
 
+PLANT_IMPL_ENV = "PNEUMO_EMULATOR_PLANT_IMPL"
+"""Environment variable giving the emulator's default plant implementation (``--plant-impl`` overrides
+it), as :data:`FIRMWARE_ENV` gives its firmware."""
+
+
+def plant_impls() -> tuple[str, ...]:
+    """The plant implementations ``--plant-impl`` accepts (emulator.cplant.PLANT_IMPLS)."""
+    from emulator.cplant import PLANT_IMPLS
+
+    return tuple(PLANT_IMPLS)
+
+
+def prepare_plant_impl(impl: str) -> None:
+    """Build what ``--plant-impl`` needs now (the C plant's library, cached per source hash), once for every
+    emulator started afterwards; raises the build's own error (``CompilerMissing``, ``BuildFailed``)."""
+    if impl == "c":
+        from emulator.cplant import prepare
+
+        prepare()
+
+
 def firmwares() -> tuple[str, ...]:
     """The firmwares ``--firmware`` accepts (emulator.assembly.FIRMWARES)."""
     from emulator.assembly import FIRMWARES
@@ -113,14 +134,17 @@ def valve_layouts() -> tuple[str, ...]:
 
 __all__ = [
     "FIRMWARE_ENV",
+    "PLANT_IMPL_ENV",
     "PLANT_KINDS",
     "check_plant_params",
     "firmwares",
+    "plant_impls",
     "plant_param_defaults",
     "plant_param_ranges",
     "plant_preset",
     "plant_preset_names",
     "prepare_firmware",
+    "prepare_plant_impl",
     "save_plant_params",
     "valve_layouts",
 ]

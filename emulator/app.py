@@ -82,6 +82,8 @@ class EndpointInfo:
     speed: float | None
     seed: int
     observe: str | None = None
+    plant_impl: str = "python"
+    """What integrates the physical plant (``--plant-impl``)."""
     """The observer endpoint's URL: programs that only watch and read connect there."""
     pid: int = field(default_factory=os.getpid)
     version: str = field(default_factory=package_version)
@@ -114,6 +116,7 @@ class EndpointInfo:
             "url": self.url,
             "boards": list(self.boards),
             "plant": self.plant,
+            "plant_impl": self.plant_impl,
             "speed": "max" if self.speed is None else self.speed,
             "seed": self.seed,
             "pid": self.pid,
@@ -130,7 +133,8 @@ class EndpointInfo:
             lines.append(f"observe: {self.observe} (monitor, get and programs that only watch)")
         speed = "max (lockstep)" if self.speed is None else f"{self.speed:g}x"
         boards = ", ".join(f"0x{a:02X}" for a in self.boards)
-        lines.append(f"boards: {boards} ({self.plant} plant, seed {self.seed}, speed {speed})")
+        plant = f"{self.plant} plant ({self.plant_impl})"
+        lines.append(f"boards: {boards} ({plant}, seed {self.seed}, speed {speed})")
         return "\n".join(lines)
 
 
@@ -146,6 +150,7 @@ def build_bridge_for(config: EmulatorConfig) -> Any:
         plant_params=config.plant_params,
         firmware=config.firmware,
         nv_store=config.nv_store,
+        plant_impl=config.plant_impl,
     )
 
 
@@ -224,6 +229,7 @@ class Emulator:
             plant=config.plant,
             speed=config.speed,
             seed=config.seed,
+            plant_impl=config.plant_impl,
         )
         return self.info
 

@@ -17,10 +17,10 @@ from emulator.bus.fixture import FixtureDevice
 from emulator.bus.i2cbus import BoardFirmware, BoardSlot, I2CBus
 from emulator.bus.numbering import MAX_BOARD_COUNT, default_addresses, plant_seed
 from emulator.commissioning import commissioned_registers
+from emulator.cplant import make_plant_impl
 from emulator.firmware.board import Board
 from emulator.firmware.store import NvMemory
 from emulator.nvfile import NvStoreFile
-from emulator.plant import make_plant
 from emulator.plant.base import Plant
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN
 from protocol.nvstore import PERSISTENT_REGISTERS, pack_image
@@ -106,6 +106,7 @@ def build_bridge(
     firmware: str = "python",
     commissioned: bool = True,
     nv_store: NvStoreFile | None = None,
+    plant_impl: str = "python",
 ) -> Any:
     """A bridge with ``n_boards`` boards at ``addresses`` (None: 0x10, 0x11, ...), each on a new plant of
     ``plant_kind`` ("nonlinear" or "linear", ``make_plant(plant_kind, plant_params, seed)``), and the
@@ -120,7 +121,8 @@ def build_bridge(
     keeps the memories in a file instead. ``firmware`` ("python" or "c") is what the bridge and every
     board run; the result is a :class:`emulator.bus.bridge.Bridge` or an
     :class:`emulator.cfirmware.bridge.CBridge`, with the same interface ("avr": the C bridge, and boards
-    that are the ATmega328P image, at 0x10..0x1F). Refuses, naming the problem: an unknown firmware, a
+    that are the ATmega328P image, at 0x10..0x1F); ``plant_impl`` ("python" or "c") integrates the physical
+    plants (:func:`emulator.cplant.make_plant_impl`). Refuses, naming the problem: an unknown firmware, a
     board count outside 1..16,
     addresses that do not match the count, repeat, or fall outside 0x08..0x77.
     """
@@ -164,7 +166,7 @@ def build_bridge(
     )
     build = python_build_id()
     for index, address in enumerate(chosen):
-        plants[address] = make_plant(plant_kind, plant_params, seed=plant_seed(seed, index))
+        plants[address] = make_plant_impl(plant_kind, plant_params, plant_seed(seed, index), plant_impl)
         memory = board_memory(address, image, nv_store)
         board: BoardFirmware = board_type(
             address, registers=board_registers, ideal_io=ideal_io, memory=memory, build=build
@@ -174,4 +176,5 @@ def build_bridge(
     fixture_device = FixtureDevice(plants, boards=boards, build=build) if fixture else None
     bridge = bridge_type(I2CBus(slots, fixture_device), build=build)
     log.info("bridge and %d board(s) run the %s firmware", n_boards, FIRMWARE_NAMES[firmware])
+    log.info("the physical plants are integrated in %s", "C" if plant_impl == "c" else "Python")
     return bridge

@@ -51,6 +51,7 @@ FLAG_KEYS = {
     "speed": "speed",
     "realtime_priority": "realtime_priority",
     "firmware": "firmware",
+    "plant_impl": "plant_impl",
     "nv_store": "nv_store",
     "pty": "endpoints.pty",
     "link": "endpoints.link",
@@ -83,6 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="{python,c,avr}",
         help="firmware: python (default), c (the C99 firmware built for this machine), or avr (the C bridge "
         "and the boards' flashable ATmega328P image in simavr)",
+    )
+    parser.add_argument(
+        "--plant-impl",
+        dest="plant_impl",
+        metavar="{python,c}",
+        help="what integrates the physical plant: python (default, the reference) or c (the same equations "
+        "compiled for this machine, several times faster)",
     )
     parser.add_argument(
         "--nv-store",
@@ -272,7 +280,7 @@ def _run(args: argparse.Namespace) -> int:
 
         try:
             return run_blocking(config, on_ready)
-        except (CompilerMissing, BuildFailed) as error:  # --firmware c: the C firmware could not be built
+        except (CompilerMissing, BuildFailed) as error:  # --firmware c, --plant-impl c: a build failed
             print(f"pneumo-emulator: error: {error}", file=sys.stderr)
             return EXIT_RUNTIME_ERROR
         except EndpointError as error:

@@ -14,6 +14,8 @@ given explicitly overrides the file's value::
     firmware = "python"             # or "c": the C99 firmware (firmware/) on the bridge and every board,
                                     # or "avr": the C bridge and the boards' ATmega328P image in simavr;
                                     # default $PNEUMO_EMULATOR_FIRMWARE, else "python"
+    plant_impl = "python"           # or "c": the physical plant integrated in C (emulator/cplant), the
+                                    # same results; default $PNEUMO_EMULATOR_PLANT_IMPL, else "python"
     nv_store = "boards.nv.json"     # the boards' non-volatile stores in this file (emulator/nvfile.py);
                                     # absent: in memory, each board commissioned for its plant
 
@@ -39,9 +41,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from emulator import FIRMWARE_ENV  # a program that starts emulators (the bench) sets their firmware there
+from emulator import FIRMWARE_ENV, PLANT_IMPL_ENV  # a program starting emulators (the bench) sets them there
 from emulator.assembly import FIRMWARES
 from emulator.bus.numbering import MAX_BOARD_COUNT
+from emulator.cplant import DEFAULT_PLANT_IMPL, PLANT_IMPLS, check_plant_impl
 from emulator.endpoints.errors import EndpointError
 from emulator.endpoints.registry import check_url
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST
@@ -66,7 +69,7 @@ LATENCY_MS_MAX = 10_000.0
 
 TOP_LEVEL_KEYS = (
     "boards", "addresses", "plant", "plant_params", "seed", "speed", "realtime_priority", "firmware",
-    "nv_store", "tick_stamps",
+    "nv_store", "tick_stamps", "plant_impl",
 )  # fmt: skip
 ENDPOINT_KEYS = ("pty", "link", "tcp", "host", "baud", "latency_ms", "listen")
 
@@ -96,6 +99,9 @@ class EmulatorConfig:
     firmware: str = "python"
     """What runs on the bridge and every board: "python" (emulator/firmware), "c" (firmware/, built for the
     host), or "avr" (the C bridge and the boards' ATmega328P image in simavr)."""
+    plant_impl: str = DEFAULT_PLANT_IMPL
+    """What integrates the physical plant: "python" (emulator/plant, the reference) or "c" (emulator/cplant,
+    built for the host); the linear plant is Python either way."""
     nv_store: Any = None
     """The boards' non-volatile stores in a file (an :class:`emulator.nvfile.NvStoreFile`, read and checked
     here), or None: in memory, each board commissioned for its plant."""
@@ -216,6 +222,7 @@ def resolve_config(settings: Labelled) -> EmulatorConfig:
         speed=_speed(settings),
         realtime_priority=_bool(*settings.get("realtime_priority", (True, "realtime_priority"))),
         firmware=_firmware(settings),
+        plant_impl=_plant_impl(settings, plant, params),
         nv_store=_nv_store(settings),
         pty=pty,
         link=link,
@@ -344,6 +351,18 @@ def _firmware(settings: Labelled) -> str:
     value, label = settings.get("firmware", (default, f"${FIRMWARE_ENV}"))
     if value not in FIRMWARES:
         raise ConfigError(label, f"must be one of {', '.join(FIRMWARES)}, got {value!r}")
+    return str(value)
+
+
+def _plant_impl(settings: Labelled, plant: str, params: Any) -> str:
+    default = os.environ.get(PLANT_IMPL_ENV) or DEFAULT_PLANT_IMPL
+    value, label = settings.get("plant_impl", (default, f"${PLANT_IMPL_ENV}"))
+    if value not in PLANT_IMPLS:
+        raise ConfigError(label, f"must be one of {', '.join(PLANT_IMPLS)}, got {value!r}")
+    try:
+        check_plant_impl(str(value), plant, params)
+    except ValueError as error:
+        raise ConfigError(label, str(error)) from None
     return str(value)
 
 

@@ -64,10 +64,12 @@ class ResultsDir:
         port: str | None,
         plant_file: Path | None = None,
         firmware: str = "python",
+        plant_impl: str = "python",
     ) -> ResultsDir:
         """Make the directory (it must not hold another campaign) and store copies of the campaign file, of
         the plant parameter files it names and of ``plant_file`` (``campaign run --plant-params``);
-        ``firmware`` is what the built-in emulators run (their ``--firmware``). An unusable folder (a file
+        ``firmware`` is what the built-in emulators run (their ``--firmware``), ``plant_impl`` what integrates
+        their physical plants (``--plant-impl``). An unusable folder (a file
         there, a name too long, no permission) is refused naming it."""
         out = cls(root)
         try:
@@ -98,6 +100,7 @@ class ResultsDir:
                 "sha256": spec.sha256,
                 "port": port,
                 "firmware": firmware,
+                "plant_impl": plant_impl,
                 "started_at": datetime.now(UTC).isoformat(timespec="seconds"),
                 "package_version": package_version(),
                 "plant_files": copies,

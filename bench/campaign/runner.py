@@ -86,6 +86,16 @@ def describe_column(column: ColumnSpec, port: str | None) -> str:
     return f"built-in emulator, {column.plant} plant ({equations})"
 
 
+def plant_impl_of(where: ColumnRun, results: ResultsDir) -> str | None:
+    """What integrated a run's plant: the campaign's ``--plant-impl`` for a physical plant, "python" for the
+    linear one (it has no other), None on hardware."""
+    if where.hardware:
+        return None
+    if where.column.plant != "nonlinear":
+        return "python"
+    return str(results.info().get("plant_impl", "python"))
+
+
 def report_inputs(spec: CampaignSpec, results: ResultsDir, port: str | None) -> ReportInputs:
     """The report's inputs for this campaign's results directory."""
     runs = spec.runs()
@@ -96,6 +106,7 @@ def report_inputs(spec: CampaignSpec, results: ResultsDir, port: str | None) -> 
         campaign_sha256=spec.sha256,
         columns={c.name: describe_column(c, port) for c in spec.columns},
         firmware=str(results.info().get("firmware", "python")),
+        plant_impl=str(results.info().get("plant_impl", "python")),
         db_paths=[results.db_path(r) for r in runs],
         table1=spec.report.table1,
         table2=spec.report.table2,
@@ -234,6 +245,7 @@ async def _one_run(
                         "attempt": attempt,
                     },
                     "plant": "hardware" if where.hardware else where.column.plant,
+                    "plant_impl": plant_impl_of(where, results),
                     "plant_params": {} if where.hardware else dict(run.plant_params),
                     "campaign_source": str(results.info().get("source", "")),
                     "valve_calibration": where.calibration,

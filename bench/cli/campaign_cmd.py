@@ -138,6 +138,13 @@ def _connection(parser: argparse.ArgumentParser) -> None:
         help="firmware of every built-in emulator: python (default), c (the C99 build for this machine) or "
         "avr (the boards' flashable ATmega328P image in simavr); recorded in summary.json",
     )
+    parser.add_argument(
+        "--plant-impl",
+        dest="plant_impl",
+        metavar="{python,c}",
+        help="what integrates every built-in emulator's physical plant: python (default, the reference) or "
+        "c (the same equations compiled for this machine); recorded in summary.json and each run",
+    )
     parser.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
 
 
@@ -165,14 +172,16 @@ def load_checked(
 # --- actions ------------------------------------------------------------------------------------------
 def _run(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir, default_out_dir
-    from bench.launcher import use_firmware
+    from bench.launcher import use_firmware, use_plant_impl
 
     try:
         spec = load_checked(args.file, hardware=args.port is not None, plant_file=args.plant_params)
         firmware = args.firmware or "python"
         use_firmware(firmware)
+        plant_impl = args.plant_impl or "python"
+        use_plant_impl(plant_impl)
         out = args.out if args.out is not None else default_out_dir(spec)
-        results = ResultsDir.create(out, spec, args.port, args.plant_params, firmware)
+        results = ResultsDir.create(out, spec, args.port, args.plant_params, firmware, plant_impl)
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE
@@ -188,7 +197,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _resume(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir
-    from bench.launcher import use_firmware
+    from bench.launcher import use_firmware, use_plant_impl
 
     try:
         results = ResultsDir.open(args.dir)
@@ -203,6 +212,10 @@ def _resume(args: argparse.Namespace) -> int:
         if args.firmware is not None and args.firmware != recorded:
             raise UsageError(f"{results.root} ran on the {recorded} firmware: resume it on the same")
         use_firmware(recorded)
+        recorded_impl = str(results.info().get("plant_impl", "python"))
+        if args.plant_impl is not None and args.plant_impl != recorded_impl:
+            raise UsageError(f"{results.root} ran on the {recorded_impl} plant: resume it on the same")
+        use_plant_impl(recorded_impl)
     except UsageError as exc:
         fail(str(exc))
         return EXIT_USAGE

@@ -54,6 +54,8 @@ class ReportInputs:
     """Experiment name -> its parameters as the file states them."""
     firmware: str = "python"
     """What the built-in emulators ran (``campaign run --firmware``)."""
+    plant_impl: str = "python"
+    """What integrated the built-in emulators' physical plants (``campaign run --plant-impl``)."""
 
     def first_of_kind(self, kind: str) -> str | None:
         """The first experiment of ``kind`` in the campaign file (None if it has none)."""
@@ -187,6 +189,7 @@ def summary_json(
                 "sha256": inputs.campaign_sha256,
                 "columns": dict(inputs.columns),
                 "firmware": inputs.firmware,
+                "plant_impl": inputs.plant_impl,
             },
             "firmware": firmware_summary(runs),
             "conventions": list(CONVENTIONS),
