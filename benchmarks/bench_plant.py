@@ -16,7 +16,14 @@ configuration's ladder: it is slower than the best by far). Then the fixed-step 
 accurate configuration are run alternately, ``--repeats`` times (so the machine's load falls on both
 alike), and the medians compared.
 
-Goal (the fidelity issue): at least 100x real time and 3x the best solve_ivp configuration.
+The C plant (``--plant-impl c``, emulator/cplant: the same equations, scheme and parameters, its
+integrator compiled) runs the same three inputs in the same alternation, its accuracy taken against the
+same reference over the whole free run.
+
+Goals: the Python plant at least 100x real time and 3x the best solve_ivp configuration (the fidelity
+issue); the C plant at least 1000x real time and 10x the best solve_ivp at matched accuracy over the whole
+run (the speed issue), the Python plant's figure beside it. ``passed`` is the C plant's goal;
+``passed_python`` the Python plant's.
 
 Usage: ``python3 benchmarks/bench_plant.py [--seconds 10] [--repeats 5]``; last line: one JSON object.
 """
@@ -39,6 +46,7 @@ from scipy.integrate import solve_ivp
 if __package__ in (None, ""):  # run as a script from a checkout: make the project importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from emulator.cplant.plant import CPhysicalPlant
 from emulator.plant.ode import PlantOde
 from emulator.plant.paths import ChamberPaths
 from emulator.plant.physical import PhysicalPlant
@@ -49,6 +57,8 @@ from protocol.constants import PWM_MAX
 
 GOAL_REALTIME = 100.0
 GOAL_SPEEDUP = 3.0
+GOAL_C_REALTIME = 1000.0
+GOAL_C_SPEEDUP = 10.0
 REFERENCE_STEP_DIVISOR = 100
 HALF_PERIOD_S = 0.3
 CENTRE_GAIN_S_PER_MM = 0.002
@@ -134,10 +144,13 @@ def stops_input(n: int) -> list[int]:
     return [PWM_MAX if k < n // 2 else -PWM_MAX for k in range(n)]
 
 
-def run_fixed(params: PhysicalParams, u: list[int]) -> tuple[float, np.ndarray]:
-    """(wall time, position in mm after each sample) of one run of the fixed-step plant."""
+def run_fixed(
+    params: PhysicalParams, u: list[int], plant_type: type[PhysicalPlant] = PhysicalPlant
+) -> tuple[float, np.ndarray]:
+    """(wall time, position in mm after each sample) of one run of the fixed-step plant (``plant_type``:
+    the Python one or the C one), from its construction (a cold valve-schedule cache) to the last sample."""
     xs = np.empty(len(u))
-    plant = PhysicalPlant(params)
+    plant = plant_type(params)
     t0 = time.perf_counter()
     for k, duty in enumerate(u):
         plant.step(duty)
@@ -219,11 +232,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     _, x_ref = run_fixed(ref, u_free)
     err_fixed = float(np.max(np.abs(x_fixed - x_ref)))
+    _, x_c = run_fixed(params, u_free, CPhysicalPlant)
+    err_c = float(np.max(np.abs(x_c - x_ref)))
+    c_vs_python_mm = float(np.max(np.abs(x_c - x_fixed)))
     print(
         f"fixed step {params.integrator.max_step_s * 1e3:g} ms: max |x - x_ref| over the whole "
         f"{args.seconds:g} s = {err_fixed:.4f} mm (reference step {ref.integrator.max_step_s * 1e6:g} us; "
         f"rod within {x_ref.min():.1f}..{x_ref.max():.1f} mm)"
     )
+    print(f"C plant: max |x - x_ref| = {err_c:.4f} mm, max |x_C - x_Python| = {c_vs_python_mm:.2e} mm")
     plan = motions(params, u_free)
     chosen: list[dict[str, Any]] = []
     for method, single in CONFIGURATIONS:
@@ -252,35 +269,49 @@ def main(argv: list[str] | None = None) -> int:
     clamped = dataclasses.replace(params, initial=dataclasses.replace(params.initial, clamped=True))
     u_clamped, u_stops = clamped_input(n), stops_input(n)
     walls: dict[str, list[float]] = {"free": [], "clamped": [], "stops": []}
+    c_walls: dict[str, list[float]] = {"free": [], "clamped": [], "stops": []}
     accurate = [c for c in chosen if c["as_accurate"]]
     fastest = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
     if fastest is not None:
         fastest["walls"] = []  # measured again below, alternately with the fixed step
     for repeat in range(args.repeats):
-        sides = ["fixed", "ivp"] if repeat % 2 == 0 else ["ivp", "fixed"]
+        sides = ["fixed", "c", "ivp"] if repeat % 2 == 0 else ["ivp", "c", "fixed"]
         for side in sides:
-            if side == "fixed":
-                walls["free"].append(run_fixed(params, u_free)[0])
-                walls["clamped"].append(run_fixed(clamped, u_clamped)[0])
-                walls["stops"].append(run_fixed(params, u_stops)[0])
+            if side in ("fixed", "c"):
+                kind, into = (PhysicalPlant, walls) if side == "fixed" else (CPhysicalPlant, c_walls)
+                into["free"].append(run_fixed(params, u_free, kind)[0])
+                into["clamped"].append(run_fixed(clamped, u_clamped, kind)[0])
+                into["stops"].append(run_fixed(params, u_stops, kind)[0])
             else:
                 for c in accurate:
                     c["walls"].append(
                         run_ivp(params, u_free, plan, c["method"], c["rtol"], c["calls"] == "single")[0]
                     )
     rt = {name: args.seconds / statistics.median(w) for name, w in walls.items()}
+    rt_c = {name: args.seconds / statistics.median(w) for name, w in c_walls.items()}
+    matched = err_c <= err_fixed  # the solve_ivp rung chosen for the Python plant's accuracy holds for C
     for c in chosen:
         c["realtime_factor"] = args.seconds / statistics.median(c["walls"])
         c["runs"] = len(c.pop("walls"))
     best = fastest
     speedup = rt["free"] / best["realtime_factor"] if best else float("inf")
+    speedup_c = rt_c["free"] / best["realtime_factor"] if best else float("inf")
+    c_goal_met = rt_c["free"] >= GOAL_C_REALTIME and speedup_c >= GOAL_C_SPEEDUP and matched
     for name, value in rt.items():
-        print(f"  fixed step {name:8s} {value:8.1f} x real time (median of {args.repeats})")
+        print(
+            f"  fixed step {name:8s} Python {value:8.1f}, C {rt_c[name]:8.1f} x real time "
+            f"(C/Python {rt_c[name] / value:.1f}x; median of {args.repeats})"
+        )
     if best:
         print(
             f"best solve_ivp as accurate: {best['method']} {best['calls']} rtol {best['rtol']:g}, "
             f"{best['realtime_factor']:.1f} x real time; the fixed step is {speedup:.2f}x faster "
             f"(goal: >= {GOAL_REALTIME:g}x real time and >= {GOAL_SPEEDUP:g}x solve_ivp)"
+        )
+        print(
+            f"the C plant: {rt_c['free']:.1f} x real time, {speedup_c:.1f}x the best solve_ivp at matched "
+            f"accuracy over the whole run (goal: >= {GOAL_C_REALTIME:g}x real time and >= "
+            f"{GOAL_C_SPEEDUP:g}x solve_ivp)"
         )
     print(
         json.dumps(
@@ -296,7 +327,17 @@ def main(argv: list[str] | None = None) -> int:
                 "mechanisms_switched_on": switched,
                 "goal_realtime_factor": GOAL_REALTIME,
                 "goal_speedup": GOAL_SPEEDUP,
-                "passed": rt["free"] >= GOAL_REALTIME and speedup >= GOAL_SPEEDUP,
+                "passed_python": rt["free"] >= GOAL_REALTIME and speedup >= GOAL_SPEEDUP,
+                "c_realtime_factor": rt_c["free"],
+                "c_realtime_factor_clamped": rt_c["clamped"],
+                "c_realtime_factor_stops": rt_c["stops"],
+                "c_speedup_vs_solve_ivp": speedup_c,
+                "c_over_python": rt_c["free"] / rt["free"],
+                "c_max_position_error_mm": err_c,
+                "c_vs_python_max_mm": c_vs_python_mm,
+                "goal_c_realtime_factor": GOAL_C_REALTIME,
+                "goal_c_speedup": GOAL_C_SPEEDUP,
+                "passed": c_goal_met,
                 "solve_ivp": chosen,
             }
         )
