@@ -133,7 +133,7 @@ class EndpointInfo:
             lines.append(f"observe: {self.observe} (monitor, get and programs that only watch)")
         speed = "max (lockstep)" if self.speed is None else f"{self.speed:g}x"
         boards = ", ".join(f"0x{a:02X}" for a in self.boards)
-        plant = f"{self.plant} plant ({self.plant_impl})"
+        plant = f"{self.plant} plant, {self.plant_impl} integrator"
         lines.append(f"boards: {boards} ({plant}, seed {self.seed}, speed {speed})")
         return "\n".join(lines)
 

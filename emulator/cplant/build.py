@@ -9,7 +9,6 @@ its own flags: the plant must give the Python plant's results to rounding, so th
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 from typing import Final
 
@@ -42,9 +41,3 @@ def build_plant_library(compiler: str | None = None) -> Path:
         run_compiler([cc, *CFLAGS, "-I", SOURCES, "-o", directory / LIBRARY_NAME, *sources, "-lm"])
 
     return cached_build("plant", key, produce, LIBRARY_NAME)
-
-
-@functools.cache
-def plant_build_id() -> str:
-    """The build's identity: the first 8 hex digits of its cache key (sources, compiler and flags)."""
-    return build_plant_library().parent.name[:8]

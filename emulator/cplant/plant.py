@@ -108,8 +108,6 @@ Plan = tuple[Any, int, Any, Any]
 class CPhysicalPlant(PhysicalPlant):
     """The physical plant, its integration in C (module docstring); the same interface and results."""
 
-    IMPL: Final = "c"
-
     _x = _state_field("x")
     _v = _state_field("v")
     _m1 = _state_field("m1")
