@@ -101,8 +101,8 @@ def _state_field(name: str, kind: type = float) -> property:
     return property(get, put)
 
 
-Plan = tuple[Any, int, Any, Any]
-"""A cached sample: the packed substeps, their count, the PWM generator's and armatures' state after."""
+Plan = tuple[Any, int, int]
+"""A cached sample: the packed substeps, their count, and the number of the valves' state after it."""
 
 
 class CPhysicalPlant(PhysicalPlant):
@@ -130,7 +130,14 @@ class CPhysicalPlant(PhysicalPlant):
         self._lib = plant_library()
         self._c_state = CState()
         self._c_params: CParams | None = None
-        self._plans: dict[tuple[Any, ...], Plan] = {}
+        self._plans: dict[tuple[int, int], Plan] = {}
+        self._valve_states: list[tuple[Any, Any]] = []
+        """The valves' states (PWM generator, armatures) met so far, by number: a sample's plan is cached
+        by (duty, number), two small integers, not by the nested state tuples that would be hashed on
+        every step."""
+        self._valve_numbers: dict[tuple[Any, Any], int] = {}
+        self._valve_state: int | None = None
+        """The number of the valves' state now (None: look it up, after a reset)."""
         super().__init__(p, seed)
 
     def _fill_params(self) -> CParams:
@@ -151,23 +158,45 @@ class CPhysicalPlant(PhysicalPlant):
         if self._c_params is None:  # the first reset runs inside PhysicalPlant.__init__, after its set-up
             self._c_params = self._fill_params()
         super()._reset_state()
+        self._valve_state = None
         self._lib.pn_plant_outputs(ctypes.byref(self._c_params), ctypes.byref(self._c_state))
 
+    def _number(self, state: tuple[Any, Any]) -> int:
+        """The number of a valves' state (a new one for a state not met before)."""
+        number = self._valve_numbers.get(state)
+        if number is None:
+            if len(self._valve_states) >= _SCHEDULE_CACHE_LIMIT:  # bounded, as the Python plant's cache
+                self._valve_states.clear()
+                self._valve_numbers.clear()
+                self._plans.clear()
+                self._valve_state = None
+            number = self._valve_numbers[state] = len(self._valve_states)
+            self._valve_states.append(state)
+        return number
+
     def _plan(self, u: int) -> Plan:
-        """The packed substeps of one sample at duty ``u`` (cached as the Python plant caches them)."""
-        key = (u, self._pwm, self._armatures)
-        plan = self._plans.get(key)
+        """The packed substeps of one sample at duty ``u`` from the valves' state now (cached as the Python
+        plant caches its schedules)."""
+        current = self._valve_state
+        if current is None:
+            current = self._valve_state = self._number((self._pwm, self._armatures))
+        plan = self._plans.get((u, current))
         if plan is None:
             steps, pwm, armatures = schedule(u, self._pwm, self._armatures, self._valves)
             packed = (ctypes.c_double * (6 * len(steps)))(*(float(x) for step in steps for x in step))
+            after = self._number((pwm, armatures))
+            if self._valve_state is None:  # the numbering started over: this state is new as well
+                current = self._valve_state = self._number((self._pwm, self._armatures))
             if len(self._plans) >= _SCHEDULE_CACHE_LIMIT:
                 self._plans.clear()
-            plan = self._plans[key] = (packed, len(steps), pwm, armatures)
+            plan = self._plans[(u, current)] = (packed, len(steps), after)
         return plan
 
     def step(self, pwm: int) -> None:
         """Hold ``pwm`` (clipped to -255..255) for one sample Ts and integrate the plant over it, in C."""
-        packed, count, self._pwm, self._armatures = self._plan(clip_pwm(pwm))
+        packed, count, after = self._plan(clip_pwm(pwm))
+        self._valve_state = after
+        self._pwm, self._armatures = self._valve_states[after]
         self._lib.pn_plant_integrate(self._c_params_ref, self._c_state_ref, packed, count)
         self._time_s += self.ts_s
         self._sensors.sample(self._c_state.position_mm, self._c_state.force_n)
