@@ -72,7 +72,8 @@ def plant_library() -> ctypes.CDLL:
     lib.pn_plant_sizes.restype = ctypes.c_uint32
     lib.pn_plant_sizes.argtypes = []
     lib.pn_plant_integrate.restype = None
-    lib.pn_plant_integrate.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int32]
+    # no argtypes: every call passes byref() structs, a ctypes array and an int, which ctypes hands over
+    # as they are; converting them through declared argtypes costs a quarter of the call
     lib.pn_plant_outputs.restype = None
     lib.pn_plant_outputs.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     if lib.pn_plant_abi() != ABI:
