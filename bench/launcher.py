@@ -349,7 +349,22 @@ async def launch_emulator(
         ) from None
     handle.info = info
     handle._drainers.append(asyncio.create_task(_drain_lines(process.stdout, None)))
+    wanted = chosen_plant_impl()
+    if info.get("plant_impl", "python") != wanted:  # what campaign.json and the runs record must be true
+        await handle.stop()
+        raise EmulatorStartError(
+            f"the built-in emulator integrates its plant in {info.get('plant_impl', 'python')!r}, "
+            f"not the {wanted!r} this bench asked for ({' '.join(argv)})"
+        )
     return handle
+
+
+def chosen_plant_impl() -> str:
+    """The plant implementation the emulators this process starts run (:func:`use_plant_impl`; "python"
+    when nothing chose one)."""
+    from emulator import PLANT_IMPL_ENV
+
+    return os.environ.get(PLANT_IMPL_ENV) or "python"
 
 
 @contextlib.asynccontextmanager

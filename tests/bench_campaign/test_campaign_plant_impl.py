@@ -12,6 +12,8 @@ import pytest
 from helpers.processes import ENV, ROOT, bench_argv
 
 from bench.campaign.compare import compare_results
+from bench.errors import EmulatorStartError
+from bench.launcher import launch_emulator
 from bench.store import RunStore
 
 CAMPAIGN = """
@@ -91,3 +93,19 @@ def test_resume_keeps_the_plant_implementation(both: dict[str, Path]) -> None:
     done = subprocess.run(argv, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
     assert "ran on the c plant: resume it on the same" in done.stderr
+
+
+async def test_an_emulator_on_another_plant_impl_is_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """What makes the recorded implementation true: the launcher checks the one each emulator reports."""
+    from emulator import PLANT_IMPL_ENV
+
+    monkeypatch.setenv(PLANT_IMPL_ENV, "c")
+    handle = await launch_emulator(speed="max")
+    try:
+        assert handle.info["plant_impl"] == "c"
+    finally:
+        await handle.stop()
+    with pytest.raises(EmulatorStartError, match="integrates its plant in 'python', not the 'c'"):
+        await launch_emulator(speed="max", extra_args=["--plant-impl", "python"])
