@@ -1,10 +1,13 @@
 """The record stream's one specification: a telemetry sample, a gap in the samples, a run event.
 
-Each record's fields are declared once, here. The run database's tables (``bench/store/schema.py``), the CSV
-export's headers and the MQTT JSON keys (``bench/mqtt/payloads.py``) are generated from these declarations:
-adding a field is one line in one of the tuples below, and the store keeps it, the CSV shows it and MQTT
-publishes it. A sample field also says how the host computes it from the wire board-sample
-(:class:`protocol.messages.BoardSample`, its frame's tick and sequence number).
+Each record's fields are declared once, here, with their name, type, unit and meaning; every stream begins
+with the :func:`descriptor` they make (the run database keeps it, MQTT retains it, the dashboard sends it in
+its welcome). The run database's tables (``bench/store/schema.py``), the CSV export's headers, the MQTT JSON
+keys (``bench/mqtt/payloads.py``), the dashboard's rows, buckets and page, the runs viewer, RunData and a
+sweep's traces are built from these declarations: adding a field is one entry in one of the tuples below
+(docs/architecture.md, "Add a sample field"). A sample field also says how the host computes it from the
+wire board-sample (:class:`protocol.messages.BoardSample`, its frame's tick and sequence number) and how a
+live plot reduces it to a bucket of pixels.
 
 The records are named tuples: immutable, and about four times cheaper to create than frozen dataclasses,
 which matters at thousands of samples per second in lockstep. This module is a leaf: it imports only
@@ -48,7 +51,9 @@ WireSource = Callable[[BoardSample, int, int], Any]
 @dataclass(frozen=True, slots=True)
 class RecordField:
     """One field of a record: its name (also the SQL column, CSV column and JSON key), type, unit and doc;
-    ``nullable`` fields may be missing (None); ``source`` computes a sample field from the wire."""
+    ``nullable`` fields may be missing (None); ``source`` computes a sample field from the wire; ``live``
+    says how the dashboard's live plot reduces a sample field to one bucket of pixels
+    (:data:`LIVE_REDUCTIONS`)."""
 
     name: str
     type: FieldType
@@ -56,18 +61,43 @@ class RecordField:
     doc: str
     nullable: bool = False
     source: WireSource | None = None
+    live: str = "minmax"
+
+    def describe(self, live: bool = True) -> dict[str, str]:
+        """The field as the stream's descriptor publishes it (JSON); ``live`` only for a sample's fields."""
+        out = {"name": self.name, "type": str(self.type), "unit": self.unit, "doc": self.doc}
+        if live:
+            out["live"] = self.live
+        return out
+
+
+LIVE_MINMAX: Final = "minmax"
+"""A bucket keeps the field's minimum and maximum (a trace: a peak narrower than a pixel still shows)."""
+LIVE_LAST: Final = "last"
+"""A bucket keeps the field's last value (a step signal: a setpoint, a mode, status bits)."""
+LIVE_NONE: Final = ""
+"""Not sent live (the board and tick, which key the row, and the frame sequence number)."""
+LIVE_REDUCTIONS: Final = (LIVE_MINMAX, LIVE_LAST, LIVE_NONE)
 
 
 INT, FLOAT, TEXT, JSON = FieldType.INT, FieldType.FLOAT, FieldType.TEXT, FieldType.JSON
 
 SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = (
-    RecordField("board", INT, "address", "I2C address of the board.", source=lambda s, tick, seq: s.board),
+    RecordField(
+        "board",
+        INT,
+        "address",
+        "I2C address of the board.",
+        source=lambda s, tick, seq: s.board,
+        live=LIVE_NONE,
+    ),
     RecordField(
         "tick",
         INT,
         "ticks",
         "Device tick the sample was taken at, the time base (one tick per Ts = 0.01 s).",
         source=lambda s, tick, seq: tick,
+        live=LIVE_NONE,
     ),
     RecordField(
         "position_mm",
@@ -90,19 +120,45 @@ SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = (
         "mode's unit",
         "Active setpoint in the unit of the sample's mode (docs/protocol.md, telemetry).",
         source=lambda s, tick, seq: telemetry_setpoint(s.mode, s.setpoint),
+        live=LIVE_LAST,
     ),
-    RecordField("mode", INT, "enum", "MODE code.", source=lambda s, tick, seq: s.mode),
-    RecordField("status", INT, "bits", "STATUS bits (live).", source=lambda s, tick, seq: s.status),
-    RecordField("faults", INT, "bits", "FAULTS bits (latched).", source=lambda s, tick, seq: s.faults),
+    RecordField("mode", INT, "enum", "MODE code.", source=lambda s, tick, seq: s.mode, live=LIVE_LAST),
+    RecordField(
+        "status", INT, "bits", "STATUS bits (live).", source=lambda s, tick, seq: s.status, live=LIVE_LAST
+    ),
+    RecordField(
+        "faults", INT, "bits", "FAULTS bits (latched).", source=lambda s, tick, seq: s.faults, live=LIVE_LAST
+    ),
     RecordField(
         "seq",
         INT,
         "frame",
         "Sequence number of the telemetry frame that carried the sample (u8, wraps).",
         source=lambda s, tick, seq: seq,
+        live=LIVE_NONE,
     ),
 )
 """A telemetry sample: one board's state at one device tick."""
+
+TIME_FIELD: Final = RecordField(
+    "time_s",
+    FLOAT,
+    "s",
+    "Device time from the run's start, (tick - start_tick) * tick_s of the run; computed by the store.",
+    live=LIVE_NONE,
+)
+"""The one field a stored sample has beyond the stream's: its run's device time, right after its tick."""
+
+
+def _stored(fields: Sequence[RecordField]) -> tuple[RecordField, ...]:
+    names = [f.name for f in fields]
+    at = names.index("tick") + 1
+    return (*fields[:at], TIME_FIELD, *fields[at:])
+
+
+STORED_SAMPLE_FIELDS: Final[tuple[RecordField, ...]] = _stored(SAMPLE_FIELDS)
+"""A sample as stored and read back (run database, CSV export, RunData, sweep traces, runs viewer): the
+stream's fields with :data:`TIME_FIELD` after the tick."""
 
 GAP_FIELDS: Final[tuple[RecordField, ...]] = (
     RecordField("board", INT, "address", "I2C address of the board."),
@@ -154,7 +210,7 @@ class TelemetrySample(
         """JSON-friendly form (the gap as a dict or None)."""
         record: dict[str, object] = self._asdict()
         gap = self.gap
-        record["gap"] = None if gap is None else {**gap._asdict(), "lost": gap.lost}
+        record["gap"] = None if gap is None else {**gap._asdict(), "lost_samples": gap.lost_samples}
         return record
 
 
@@ -164,7 +220,7 @@ class Gap(collections.namedtuple("Gap", _names(GAP_FIELDS))):
     __slots__ = ()
 
     @property
-    def lost(self) -> int:
+    def lost_samples(self) -> int:
         """Samples missing in the gap, whatever the cause."""
         return self.link_lost + self.dropped
 
@@ -181,6 +237,26 @@ Record = TelemetrySample | Gap | RunEvent
 _SAMPLE_SOURCES: Final = tuple(f.source for f in SAMPLE_FIELDS)
 if any(source is None for source in _SAMPLE_SOURCES):
     raise ImportError("every sample field needs its wire source")
+if any(f.live not in LIVE_REDUCTIONS for f in SAMPLE_FIELDS):
+    raise ImportError(f"a sample field's live reduction must be one of {LIVE_REDUCTIONS}")
+
+DESCRIPTOR_SCHEMA: Final = "pneumo-records/1"
+"""Names the layout of :func:`descriptor` (bumped on an incompatible change)."""
+
+
+def descriptor() -> dict[str, Any]:
+    """The stream's descriptor, as bluesky's streams begin: every record's fields with their types and
+    units. The store keeps it in each run database, MQTT publishes it in each board's retained ``meta`` and
+    the dashboard sends it in its ``welcome``, so a reader builds its columns from it.
+
+    ``sample`` are the stream's sample fields; ``stored_sample`` a stored one's (``time`` after the tick)."""
+    return {
+        "schema": DESCRIPTOR_SCHEMA,
+        "sample": [f.describe() for f in SAMPLE_FIELDS],
+        "stored_sample": [f.describe() for f in STORED_SAMPLE_FIELDS],
+        "gap": [f.describe(live=False) for f in GAP_FIELDS],
+        "event": [f.describe(live=False) for f in EVENT_FIELDS],
+    }
 
 
 def sample_from_wire(board_sample: BoardSample, tick: int, seq: int) -> TelemetrySample:
