@@ -77,28 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--addresses", metavar="A,B,...", help="their I2C addresses, e.g. 0x10,0x11 (default from 0x10)"
     )
-    parser.add_argument("--plant", metavar="{nonlinear,linear}", help="plant model (default nonlinear)")
-    parser.add_argument("--plant-params", dest="plant_params", metavar="FILE", help="plant parameter file")
-    parser.add_argument(
-        "--firmware",
-        metavar="{python,c,avr}",
-        help="firmware: python (default), c (the C99 firmware built for this machine), or avr (the C bridge "
-        "and the boards' flashable ATmega328P image in simavr)",
-    )
-    parser.add_argument(
-        "--plant-impl",
-        dest="plant_impl",
-        metavar="{python,c}",
-        help="what integrates the physical plant: python (default, the reference) or c (the same equations "
-        "compiled for this machine, several times faster)",
-    )
-    parser.add_argument(
-        "--nv-store",
-        dest="nv_store",
-        metavar="FILE",
-        help="keep the boards' non-volatile stores in FILE (read at start, written at every save; default: "
-        "in memory, each board commissioned for its plant)",
-    )
+    _what_runs(parser)
     parser.add_argument("--pty", action="store_true", help="open a pty (the default when no --tcp is given)")
     parser.add_argument("--link", metavar="PATH", help="publish the pty as this stable symlink")
     parser.add_argument("--tcp", metavar="PORT", help="listen on this TCP port (0 = any free port)")
@@ -148,6 +127,33 @@ def build_parser() -> argparse.ArgumentParser:
         help="stderr log level (default INFO)",
     )
     return parser
+
+
+def _what_runs(parser: argparse.ArgumentParser) -> None:
+    """The options that choose what runs behind the endpoints: the plant and its implementation, the
+    firmware, the boards' stores."""
+    parser.add_argument("--plant", metavar="{nonlinear,linear}", help="plant model (default nonlinear)")
+    parser.add_argument("--plant-params", dest="plant_params", metavar="FILE", help="plant parameter file")
+    parser.add_argument(
+        "--firmware",
+        metavar="{python,c,avr}",
+        help="firmware: python (default), c (the C99 firmware built for this machine), or avr (the C bridge "
+        "and the boards' flashable ATmega328P image in simavr)",
+    )
+    parser.add_argument(
+        "--plant-impl",
+        dest="plant_impl",
+        metavar="{python,c}",
+        help="what integrates the physical plant: python (default, the reference) or c (the same equations "
+        "compiled for this machine, 10-20x faster per plant step)",
+    )
+    parser.add_argument(
+        "--nv-store",
+        dest="nv_store",
+        metavar="FILE",
+        help="keep the boards' non-volatile stores in FILE (read at start, written at every save; default: "
+        "in memory, each board commissioned for its plant)",
+    )
 
 
 def command_line_settings(args: argparse.Namespace) -> dict[str, tuple[Any, str]]:
