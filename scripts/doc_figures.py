@@ -686,6 +686,59 @@ def calibrate_noisy(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str,
     return record
 
 
+def firmware_images(work: Path, done: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+    """The target images' sizes and cycles (docs/firmware.md, "Target builds and budgets"): each built
+    through its target's Makefile with ``emulator.cfirmware.targets.build_image`` (cached by its inputs):
+    flash, static RAM, the worst stack bound, the actuator's flash by source file; the most boards an
+    ATmega328P bridge keeps within 32 KB / 2 KB; the measurement images in simavr (worst cycles per
+    section, stack touched). All as ``benchmarks/bench_firmware.py`` measures them, whose accounting
+    this borrows; deterministic for a toolchain, so checked exactly."""
+    sys.path.insert(0, str(ROOT))
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_firmware import flash_by_source
+
+    from emulator.cfirmware import targets
+    from emulator.cfirmware.simavr import F_CPU_HZ
+    from protocol import register_map
+    from protocol.c_tables import REG_TYPE_BITS, _sorted, storage_layout
+    from protocol.constants import TICK_PERIOD_S, DeviceKind
+
+    def sizes(image: Any) -> dict[str, int]:
+        return {"flash": image.flash_bytes, "sram": image.static_ram_bytes, "stack": image.stack.bytes,
+                "ram": image.ram_bytes}  # fmt: skip
+
+    out: dict[str, Any] = {
+        "avr_actuator": sizes(targets.build_image("avr", targets.ACTUATOR)),
+        "avr_bridge_4": sizes(targets.build_image("avr", targets.BRIDGE, bridge_boards=4)),
+        "m0_actuator": sizes(targets.build_image("m0", targets.ACTUATOR)),
+        "m0_bridge": sizes(targets.build_image("m0", targets.BRIDGE)),
+        "avr_flash_budget": targets.AVR_BUDGET_FLASH,
+        "avr_ram_budget": targets.AVR_BUDGET_RAM,
+        "avr_flash_by_source": flash_by_source(targets.build_image("avr", targets.ACTUATOR)),
+        "avr_flash_limit": targets.AVR_FLASH_LIMIT,
+        "avr_ram_limit": targets.AVR_RAM_LIMIT,
+        "bridge_boards": 4,  # the condition of avr_bridge_4: the Makefile's default BRIDGE_BOARDS
+        "f_cpu_hz": F_CPU_HZ,
+        "period_cycles": round(TICK_PERIOD_S * F_CPU_HZ),
+    }
+    table = _sorted(DeviceKind.ACTUATOR)
+    banks = [(base, base + register_map.GAIN_BANK_SIZE) for base in register_map.GAIN_BANKS.values()]
+    out["actuator_storage_bytes"] = storage_layout(table)[1]
+    out["actuator_bank_bytes"] = sum(
+        REG_TYPE_BITS[r.type] // 8 for r in table if any(lo <= r.address < hi for lo, hi in banks)
+    )
+    tick = targets.run_simavr(targets.build_image("avr", targets.TICK_PROGRAM))
+    codec = targets.run_simavr(targets.build_image("avr"))
+    out["avr_cycles"] = {"frame": tick.worst[0], "tick": tick.worst[1], "codec": codec.sections[0]}
+    out["avr_stack_measured"] = tick.stack_bytes
+    for boards in range(4, 17):
+        image = targets.build_image("avr", targets.BRIDGE, bridge_boards=boards)
+        if image.flash_bytes > targets.AVR_FLASH_LIMIT or image.ram_bytes > targets.AVR_RAM_LIMIT:
+            break
+        out["avr_bridge_boards_reached"], out["avr_bridge_max"] = boards, sizes(image)
+    return out
+
+
 PYTHON_SOURCES: dict[str, Callable[[Path, Mapping[str, dict[str, Any]]], dict[str, Any]]] = {
     "paper_designs": paper_designs,
     "paper_models": paper_models,
@@ -693,6 +746,7 @@ PYTHON_SOURCES: dict[str, Callable[[Path, Mapping[str, dict[str, Any]]], dict[st
     "plant_defaults": plant_defaults,
     "calibrate_noisy": calibrate_noisy,
     "csv_identification": csv_identification,
+    "firmware_images": firmware_images,
 }
 
 
