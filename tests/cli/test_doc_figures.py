@@ -33,7 +33,7 @@ def test_every_registered_figure_is_found_once_in_its_doc() -> None:
 def test_every_number_of_a_measured_block_is_a_registered_figure() -> None:
     _, figures = doc_figures.load_registry()
     docs = doc_figures.measured_docs()
-    for name in ("design", "plant", "paper", "calibration", "dashboard", "mqtt", "sweeps"):
+    for name in ("design", "plant", "paper", "calibration", "dashboard", "mqtt", "sweeps", "firmware"):
         assert ROOT / "docs" / f"{name}.md" in docs, name
     assert doc_figures.inventory(figures, docs) == []
 
