@@ -1,9 +1,8 @@
 """vulture's whitelist for the dead-code check (tests/test_dead_code.py), reviewed entry by entry.
 
-The first part is code vulture cannot see used (a protocol's callback, a library that sets attributes);
-each says who uses it. The second part is what vulture reports and no one has yet reviewed: each
-entry is kept only until its file's owner removes the code or moves it to the first part with its reason.
-A new finding fails the test, so dead code does not grow.
+Every entry is code vulture cannot see used (a protocol's callback, a library that sets attributes, a
+field read by name or by position, the public client API) and says who uses it. A new finding fails the
+test: remove the code, or add it here with its reason, so dead code does not grow.
 """
 
 # ruff: noqa
@@ -66,12 +65,8 @@ ticks_per_s  # a field of the emulator speed measurement's result (emulator/spee
 
 _.capture_signals  # uvicorn.Server's hook, overridden so the embedded server installs no signal handlers (called by uvicorn's serve)
 
-# --- reported, not yet reviewed (to be removed or explained by the file's owner) -----------------------
-StribeckFriction  # unused class (emulator/plant/friction.py:118)
-counts_to_position_mm  # unused function (emulator/plant/sensors.py:70)
-_.n_states  # unused property (emulator/plant/ode.py:65)
-_._max_step  # unused attribute (emulator/plant/physical.py:224)
-_.valve_lifts  # unused property (emulator/plant/physical.py:514)
-_.opening_threshold_pwm  # unused method (emulator/plant/physical_params.py:216)
-phase_s  # unused variable (emulator/plant/valves.py:94)
-latched_s  # unused variable (emulator/plant/valves.py:95)
+StribeckFriction  # a friction model chosen by name in a plant file (friction.model = "stribeck"), found through @register
+_.valve_lifts  # the plant's state, read by name where the two plant implementations are compared (tests/plant/test_cplant_equivalence.py)
+_.opening_threshold_pwm  # read by scripts/doc_figures.py for docs/plant.md's opening thresholds
+phase_s  # a field of the PWM generator's state (a NamedTuple built and unpacked by position in emulator/plant/valves.py)
+latched_s  # a field of the PWM generator's state (a NamedTuple built and unpacked by position in emulator/plant/valves.py)

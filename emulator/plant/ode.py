@@ -62,11 +62,6 @@ class PlantOde:
         self.weights = (0.0, 1.0, 0.0, 1.0)
         """The path weights used when no sample's motion is set (supply 1, exhaust 1, supply 2, exhaust 2)."""
 
-    @property
-    def n_states(self) -> int:
-        """4, plus one per supply line with a volume."""
-        return 4 + (self.line1 is not None) + (self.line2 is not None)
-
     def set_sample(self, motions: list[list[Piece]], t_start: float) -> None:
         """The armatures' motion over the sample that starts at ``t_start`` (s)."""
         self.motions = motions

@@ -221,7 +221,6 @@ class PhysicalPlant(PlantBase):
         self._moving_mass = p.mechanics.moving_mass_kg
         mounting = MOUNTING_NAMES[p.mechanics.mounting]
         self._gravity = p.mechanics.gravity_m_s2 * gravity_direction(mounting)
-        self._max_step = p.integrator.max_step_s
         self._cache: dict[
             tuple[int, Pwm, tuple[Armature, ...]], tuple[Substeps, Pwm, tuple[Armature, ...]]
         ] = {}

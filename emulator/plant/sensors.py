@@ -67,11 +67,6 @@ def position_mm_to_counts(position_mm: float) -> int:
     return math.floor(position_mm * _COUNTS_PER_MM + 0.5)
 
 
-def counts_to_position_mm(counts: int) -> float:
-    """Rod position in mm of an encoder reading in counts (0.01 mm each)."""
-    return counts * POSITION_COUNT_MM
-
-
 def lag_coefficient(lag_s: float, ts_s: float) -> float:
     """Per-sample gain alpha of a first-order lag of time constant ``lag_s`` sampled every ``ts_s``:
     y(k+1) = y(k) + alpha (x(k+1) - y(k)), alpha = 1 - exp(-Ts / tau) (1 for no lag)."""
