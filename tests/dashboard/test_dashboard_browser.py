@@ -168,7 +168,10 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
     page.wait_for_function(
         f"dashboard.tile('{COMPLIANCE}').state.registers?.KS !== undefined", timeout=10_000
     )
-    page.wait_for_timeout(500)
+    rf_points = f"""(() => {{ const u = dashboard.tileObject('{COMPLIANCE}').plot;
+        const i = u.series.findIndex(s => s.id === 'r_F');
+        return u.data[i].filter(v => v !== null && v !== undefined).length; }})()"""
+    page.wait_for_function(f"{rf_points} > 50", timeout=10_000)  # half a second of samples drawn
     tile = page.evaluate(f"dashboard.tile('{COMPLIANCE}')")
     assert tile["state"]["mode"] == "compliance"
     readout = tile["readout"]
@@ -178,13 +181,14 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
         f"""(() => {{ const u = dashboard.tileObject('{COMPLIANCE}').plot;
         const i = name => u.series.findIndex(s => s.id === name);
         const values = name => u.data[i(name)].filter(v => v !== null && v !== undefined);
+        const sp = dashboard.columns().raw.setpoint;
         return {{ rF: values('r_F'), rFScale: u.series[i('r_F')].scale, target: values('target'),
                   xd: values('x_d'), xdScale: u.series[i('x_d')].scale,
-                  raw: dashboard.tileObject('{COMPLIANCE}').tail.map(r => r[5]) }}; }})()"""
+                  raw: dashboard.tileObject('{COMPLIANCE}').tail.map(r => r[sp]) }}; }})()"""
     )
     assert plotted["rFScale"] == "N" and plotted["xdScale"] == "mm"  # r_F on the newton axis, x_d on mm
     assert len(plotted["rF"]) > 50 and not plotted["target"]  # nothing on the position target's series
-    assert set(plotted["raw"]) <= set(plotted["rF"])  # the samples' setpoint (r_F, N) is what is drawn
+    assert plotted["raw"] and set(plotted["raw"]) <= set(plotted["rF"])  # the samples' r_F (N) is drawn
     assert plotted["xd"] and set(plotted["xd"]) == {TARGET_MM}
     assert page.evaluate("dashboard.tile('0x10').readout").count(" r_F ") == 0
     # the legend says which of the tile's lines its mode draws

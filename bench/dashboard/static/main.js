@@ -1,6 +1,6 @@
 // The dashboard page: the websocket's messages to the live tiles, the campaign panel and the runs viewer;
 // what tests and benchmarks read is window.dashboard.
-import { $, connect, dropSocket, latency, sendCommand, sendView, state, tab } from "./core.js";
+import { $, BUCKET, connect, dropSocket, latency, RAW, sendCommand, sendView, state, tab } from "./core.js";
 import { CampaignView } from "./campaign.js";
 import { Grid } from "./live.js";
 import { RunsView } from "./runs.js";
@@ -105,6 +105,7 @@ window.dashboard = {
   keys: () => [...grid.tiles.keys()],
   tile: (key) => grid.tiles.get(key)?.summary() ?? null,
   tileObject: (key) => grid.tiles.get(key) ?? null,
+  columns: () => ({ raw: { ...RAW }, bucket: { ...BUCKET } }),  // the rows' columns by name (the welcome's)
   coverage: (key, from, to) => grid.tiles.get(key)?.coverage(from, to) ?? null,
   command: (key, name, args) => (grid.tiles.get(key) ? grid.tiles.get(key).command(name, args) : sendCommand(key, name, args)),
   connection: () => ({ connected: state.connected, epoch: state.epoch, reconnects: state.reconnects,
