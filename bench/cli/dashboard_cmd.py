@@ -16,7 +16,7 @@ import contextlib
 import signal
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, add_port_arguments, fail, run
 
@@ -138,6 +138,19 @@ def _main(args: argparse.Namespace) -> int:
     if settings is not None:
         return run(_mqtt(args, address, token, settings, buffer_s))
     return run(_embedded(args, address, token, enabled, stream_boards, buffer_s))
+
+
+async def _listen(stack: contextlib.AsyncExitStack, app: Any, address: object) -> Any:
+    """The server listening at ``address`` for the rest of ``stack``, or None (said on stderr) when the
+    address cannot be used."""
+    from bench.dashboard.security import AddressError
+    from bench.dashboard.server import serve
+
+    try:
+        return await stack.enter_async_context(serve(app, address))
+    except AddressError as exc:
+        fail(str(exc))
+        return None
 
 
 @contextlib.contextmanager
@@ -270,17 +283,13 @@ async def _serve_until_stopped(
     once the server listens. A failure of the source that is not the link's propagates (exit 1)."""
     import asyncio
 
-    from bench.dashboard.security import AddressError
-    from bench.dashboard.server import serve
     from bench.mqtt.topics import format_board
 
     stop = asyncio.Event()
     with _stop_on_signals(stop):
         async with contextlib.AsyncExitStack() as stack:
-            try:
-                running = await stack.enter_async_context(serve(app, address))
-            except AddressError as exc:
-                fail(str(exc))
+            running = await _listen(stack, app, address)
+            if running is None:
                 return EXIT_USAGE
             task = asyncio.create_task(source.run(stop), name="dashboard source")
             names = ", ".join(format_board(b) for b in boards)
@@ -310,8 +319,7 @@ async def _mqtt(
     from bench.dashboard.app import DashboardApp
     from bench.dashboard.hub import DashboardHub
     from bench.dashboard.mqtt_source import MqttSource
-    from bench.dashboard.security import AddressError, Guard, HttpAddress
-    from bench.dashboard.server import serve
+    from bench.dashboard.security import Guard, HttpAddress
     from bench.mqtt.settings import MqttSettings
 
     assert isinstance(address, HttpAddress) and isinstance(settings, MqttSettings)
@@ -321,10 +329,8 @@ async def _mqtt(
     stop = asyncio.Event()
     with _stop_on_signals(stop):
         async with contextlib.AsyncExitStack() as stack:
-            try:
-                running = await stack.enter_async_context(serve(app, address))
-            except AddressError as exc:
-                fail(str(exc))
+            running = await _listen(stack, app, address)
+            if running is None:
                 return EXIT_USAGE
             _announce(running.url, running.warning, f"every bench on {settings.redacted_url()}")
             await source.run(stop)
