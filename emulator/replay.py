@@ -23,12 +23,14 @@ to script an experiment in a test::
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import Any
 
+from emulator import PLANT_IMPL_ENV
 from emulator.assembly import plant_register_defaults
+from emulator.cplant import DEFAULT_PLANT_IMPL, make_plant_impl
 from emulator.firmware.board import Board
-from emulator.plant import make_plant
 from emulator.plant.base import Plant
 from emulator.plant.params import params_from_mapping
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DeviceKind
@@ -52,6 +54,9 @@ class Replay:
 
     ``registers`` overrides the board's power-up values by name in engineering units (as a campaign's
     ``[device]`` table does); they are what :meth:`reset` returns to. ``seed`` seeds the plant's sensor noise.
+    ``plant_impl`` chooses what integrates the physical plant (emulator.cplant.PLANT_IMPLS; None: what
+    ``$PNEUMO_EMULATOR_PLANT_IMPL`` says, as for the emulator, else the Python reference); the two give the
+    same samples bit for bit (benchmarks/bench_plant_impls.py), the C one several times faster.
     The host holds the board throughout: its watchdog is fed every tick, as a bench that owns the board
     feeds it (docs/protocol.md, "Ownership").
     """
@@ -64,12 +69,14 @@ class Replay:
         address: int = DEFAULT_ACTUATOR_ADDRESS,
         seed: int | None = 0,
         registers: Mapping[str, float] | None = None,
+        plant_impl: str | None = None,
     ) -> None:
         if isinstance(params, Mapping):
             params = params_from_mapping({**params, "kind": kind})
         self.params = params
         """The plant's parameter set (None: the default)."""
-        self.plant: Plant = make_plant(kind, params, seed=seed)
+        impl = plant_impl or os.environ.get(PLANT_IMPL_ENV) or DEFAULT_PLANT_IMPL
+        self.plant: Plant = make_plant_impl(kind, params, seed=seed, impl=impl)
         raw = dict(plant_register_defaults(params)) if params is not None else {}
         raw.update(_raw(registers or {}))
         self.board = Board(address, registers=raw)

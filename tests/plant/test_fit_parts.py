@@ -38,6 +38,24 @@ def test_a_replay_runs_the_board_on_its_plant_tick_by_tick() -> None:
         Replay({"cylinder": {"bore_mm": -1.0}})
 
 
+def test_a_replay_on_the_c_plant_gives_the_python_plants_samples_bit_for_bit() -> None:
+    """The fit evaluates candidates on either implementation (``$PNEUMO_EMULATOR_PLANT_IMPL``): a
+    candidate's figures must not depend on which; one with the supply mechanisms and valve armatures on."""
+    params = {
+        "initial": {"position_mm": 60.0},
+        "valves": {"opening_time_1_s": 0.004, "closing_time_2_s": 0.003},
+        "supply": {"line_conductance_1_dm3_s_bar": 2.0, "line_volume_1_cm3": 40.0},
+    }
+    runs = {}
+    for impl in ("python", "c"):
+        replay = Replay(params, plant_impl=impl)
+        replay.write({"POSITION_SETPOINT": 140.0, "MODE": int(Mode.POSITION)})
+        runs[impl] = replay.run(200)
+        assert type(replay.plant).__name__ == ("CPhysicalPlant" if impl == "c" else "PhysicalPlant")
+    assert runs["c"] == runs["python"]
+    assert runs["c"][-1][1].position_counts != runs["c"][0][1].position_counts  # the rod moved
+
+
 def test_the_space_maps_the_unit_cube_onto_the_physical_ranges() -> None:
     dims = physical_dimensions()
     names = {d.name for d in dims}
