@@ -109,7 +109,24 @@ def _executor_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scheduler", metavar="URL", help="run the evaluations on the Dask cluster at URL instead"
     )
+    parser.add_argument(
+        "--plant-impl",
+        dest="plant_impl",
+        default="python",
+        metavar="{python,c}",
+        help="what integrates the candidates' physical plant in the local pool: python (default, the "
+        "reference) or c (the same samples bit for bit, about 2.7x faster evaluations); a Dask cluster's "
+        "workers read their own $PNEUMO_EMULATOR_PLANT_IMPL",
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+
+
+def _use_plant_impl(args: argparse.Namespace) -> None:
+    """The evaluations' plant implementation, set (and the C plant built) before the pool starts, whose
+    workers inherit it through the emulator's environment variable (emulator/replay.py)."""
+    from bench.launcher import use_plant_impl
+
+    use_plant_impl(args.plant_impl)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -258,6 +275,7 @@ def _guarded(action: Any) -> int:
 
 def _paper(args: argparse.Namespace) -> int:
     def action() -> int:
+        _use_plant_impl(args)
         from bench.fit.workflow import run_fit
 
         campaign = ""
@@ -280,6 +298,7 @@ def _paper(args: argparse.Namespace) -> int:
 
 def _runs(args: argparse.Namespace) -> int:
     def action() -> int:
+        _use_plant_impl(args)
         from bench.fit.recorded import RecordedTarget, RecordingError
         from bench.fit.workflow import run_fit
 
@@ -297,6 +316,7 @@ def _runs(args: argparse.Namespace) -> int:
 
 def _resume(args: argparse.Namespace) -> int:
     def action() -> int:
+        _use_plant_impl(args)
         import dataclasses
 
         from bench.fit.workflow import load_state, run_fit
@@ -315,6 +335,7 @@ def _end(args: argparse.Namespace) -> int:
     the best candidate is then measured with the held-out figures and ranked as at a fit's end."""
 
     def action() -> int:
+        _use_plant_impl(args)
         import dataclasses
 
         from bench.fit.optimise import Journal

@@ -143,6 +143,7 @@ def test_a_resumed_search_asks_for_the_same_candidates_and_evaluates_only_the_ne
         (["paper", "--range", "friction.static_n=0.1:5"], "within its physical range"),
         (["paper", "--layouts", "3/3"], "no arrangement 3/3"),
         (["resume", "nowhere"], "holds no fit"),
+        (["paper", "--plant-impl", "fortran"], "plant implementation must be one of python, c"),
     ],
 )
 def test_bad_input_is_refused_with_exit_2_and_nothing_written(

@@ -144,6 +144,8 @@ def test_the_recorded_runs_target_recovers_the_parameters_the_data_determine(
         "3",
         "--workers",
         "2",
+        "--plant-impl",
+        "c",  # the evaluations on the C plant; the replay above checked the Python one
         "--json",
     )
     assert done.returncode == 0, done.stderr[-3000:]
