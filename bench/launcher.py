@@ -1,6 +1,7 @@
 """Start the built-in emulator as a subprocess on a pty, for runs without hardware.
 
-This is the one place where the bench touches the emulator: through its command line, where
+This is where the bench starts and reaches a running emulator (the plant fit, bench/fit, is the other
+place: it runs the emulator's replay API in process, docs/architecture.md): through its command line, where
 ``python -m emulator --pty --json ...`` prints one JSON line with its endpoints as soon as they are
 ready and the bench connects to the pty it names exactly as to a real board, and through the emulator's
 public entry points for what must be known before anything starts (its plant kinds, the check of a plant

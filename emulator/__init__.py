@@ -1,4 +1,5 @@
-"""The emulated PSoC board: firmware loop, I2C bus, pneumatic plant, pty and TCP endpoints.
+"""The emulated PSoC board: firmware loop, I2C bus, pneumatic plant, pty, TCP and RFC 2217
+endpoints.
 
 The public surface a host program may rely on (the bench's launcher starts ``python -m emulator``): the
 command line, the plant kinds and firmwares it accepts (and the environment variable that chooses the
