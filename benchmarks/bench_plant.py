@@ -233,7 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     best = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
     if best is not None:
         best["walls"] = []  # measured again below, alternately with the fixed step
-    walls, c_walls = alternate_runs(params, u_free, plan, accurate, n, args.repeats)
+    # only the best is run again: the others' one ladder run says enough that they are slower, and
+    # alternating all of them tripled the benchmark's time (past 35 minutes)
+    walls, c_walls = alternate_runs(params, u_free, plan, [best] if best else [], n, args.repeats)
     rt = {name: args.seconds / statistics.median(w) for name, w in walls.items()}
     rt_c = {name: args.seconds / statistics.median(w) for name, w in c_walls.items()}
     for c in chosen:
@@ -365,8 +367,8 @@ def alternate_runs(
     repeats: int,
 ) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """The Python and the C fixed step's wall times on their three inputs (free, clamped, into the stops),
-    run alternately with each accurate solve_ivp configuration (whose wall times are appended to its
-    ``walls``), so the machine's load falls on all alike."""
+    run alternately with the solve_ivp configurations ``accurate`` (the best one: its wall times are
+    appended to its ``walls``), so the machine's load falls on all alike."""
     clamped = dataclasses.replace(params, initial=dataclasses.replace(params.initial, clamped=True))
     u_clamped, u_stops = clamped_input(n), stops_input(n)
     walls: dict[str, list[float]] = {"free": [], "clamped": [], "stops": []}
