@@ -260,6 +260,15 @@ def _resolution(spec: str) -> float:
     return 0.5 * 10 ** -(int(match.group(1)) if match else 0)
 
 
+def _formatted(value: Any, spec: str, quoted: str) -> str:
+    """``value`` as the doc shows it; a value the spec cannot show (a source that measured an error text
+    where a number belongs) leaves the quoted text as it is: the check reports it as a miss."""
+    try:
+        return format(value, spec)
+    except (TypeError, ValueError):
+        return quoted
+
+
 def update_figure(figure: Figure, text: str, measured: Mapping[str, Any]) -> str:
     pattern, fields = figure.pattern()
 
@@ -268,7 +277,7 @@ def update_figure(figure: Figure, text: str, measured: Mapping[str, Any]) -> str
         for index, (name, spec) in enumerate(fields, start=1):
             out.append(text[last : match.start(index)])
             value = measured.get(name)
-            out.append(match.group(index) if value is None else format(value, spec))
+            out.append(match.group(index) if value is None else _formatted(value, spec, match.group(index)))
             last = match.end(index)
         out.append(text[last : match.end()])
         return "".join(out)

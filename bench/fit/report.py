@@ -42,8 +42,10 @@ def group_penalties(figures: Sequence[Mapping[str, Any]], role: str = "fit") -> 
 
 
 def pareto_front(records: Sequence[Record]) -> list[tuple[Record, dict[str, float]]]:
-    """The evaluations no other evaluation beats in every fitted group at once, by total loss."""
-    rows = [(r, group_penalties(r.result.get("figures", []))) for r in records]
+    """The evaluations no other evaluation beats in every fitted group at once, by total loss. An
+    evaluation stopped early (``partial``: its later groups never measured) is left out: its missing
+    groups are unknown, not lost."""
+    rows = [(r, group_penalties(r.result.get("figures", []))) for r in records if not r.result.get("partial")]
     rows = [(r, g) for r, g in rows if g and math.isfinite(r.loss)]
     groups = sorted({k for _, g in rows for k in g})
     vectors = [[g.get(k, math.inf) for k in groups] for _, g in rows]

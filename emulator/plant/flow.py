@@ -97,6 +97,8 @@ def flow_between(p_a: float, p_b: float, o: Orifice) -> tuple[float, float, floa
             dphi = -s * o.inv_1mb / phi
             return o.k * p_a * phi, o.k * (phi - r * dphi), o.k * dphi
         return o.g_lam * (p_a - p_b), o.g_lam, -o.g_lam
+    if not p_b > p_a:  # a NaN: neither way round is upstream, and swapping them would recurse for ever
+        raise ValueError(f"flow between pressures {p_a!r} and {p_b!r} Pa: not a number")
     q, d_b, d_a = flow_between(p_b, p_a, o)
     return -q, -d_a, -d_b
 

@@ -68,9 +68,12 @@ class PlantOde:
         self.t_sample = t_start
 
     def pressures(self, x: float, m1: float, m2: float) -> tuple[float, float]:
-        """Chamber pressures (Pa) at position ``x`` (m) and masses ``m1``, ``m2`` (kg)."""
+        """Chamber pressures (Pa) at position ``x`` (m) and masses ``m1``, ``m2`` (kg). A trial step of an
+        explicit solver can take a nearly empty chamber's mass below zero; its pressure is then 0, not the
+        NaN of a negative base to a fractional power (which no flow law can order)."""
         v1 = self.v01 + self.a1 * x
         v2 = self.v02 + self.a2 * (self.stroke - x)
+        m1, m2 = max(m1, 0.0), max(m2, 0.0)
         return self.pa * (m1 / (self.rho_a * v1)) ** self.n, self.pa * (m2 / (self.rho_a * v2)) ** self.n
 
     def rhs(self, t: float, y: list[float]) -> list[float]:
@@ -94,7 +97,7 @@ class PlantOde:
                 if ws:
                     q = ws * port_flow(self.ps, pc, sup)[0]
             else:
-                pl = self.pa * y[k] / (self.rho_a * vline)
+                pl = self.pa * max(y[k], 0.0) / (self.rho_a * vline)
                 k += 1
                 if ws:
                     q = ws * flow_between(pl, pc, sup)[0]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from bench.campaign.runner import RUN_ATTEMPTS, ColumnRun, _one_run, run_campaig
 from bench.errors import NoAnswer
 from bench.recording import RecordStream
 from bench.store import RunStore
+from emulator.plant.physical_params import PhysicalParams
 
 CALIBRATED = """
 [campaign]
@@ -47,8 +49,11 @@ def test_a_calibrated_column_writes_what_it_measured_into_its_runs(tmp_path: Pat
     assert result.failures == []
     document = json.loads((results.root / "calibration-experiment.json").read_text())
     measured = document["registers"]
-    # the default plant's valves open after 255 t_on / T = 40.8 counts of a PWM period
-    assert measured["PWM_DEADZONE"] in (40, 41)
+    # the default plant's slower valve opens after 255 t_on / T counts of a PWM period (52.8 for the
+    # fitted plant): the calibration finds that, within a count, from the force reading alone
+    valves = PhysicalParams().valves
+    opens_after = 255 * max(valves.opening_delay_1_s, valves.opening_delay_2_s) / valves.pwm_period_s
+    assert math.floor(opens_after) <= measured["PWM_DEADZONE"] <= math.ceil(opens_after)
     (run,) = spec.runs()
     with RunStore.open(results.db_path(run)) as store:
         meta = store.runs()[0].metadata

@@ -30,24 +30,30 @@ WATCHED = ("MODE", "POSITION", *COMPENSATION, *DESIGN, "SOFT_MIN", "SOFT_MAX")
 SECOND_PLANT = """kind = "nonlinear"
 [valves]
 opening_delay_s = 0.0024
+pwm_period_s = 0.01
 [sensors]
 position_noise_counts = 1.0
 force_noise_n = 0.3
 """
 
 
-def true_deadzone(params: PhysicalParams) -> float:
-    """The plant's dead zone in PWM counts: a pulse shorter than the opening delay never opens the valve."""
-    return 255.0 * params.valves.opening_delay_s / params.valves.pwm_period_s
+def true_deadzones(params: PhysicalParams) -> dict[str, float]:
+    """The plant's dead zone in PWM counts per direction: a pulse shorter than a valve's opening delay never
+    opens it (+PWM pulses chamber 1's valve, extending; -PWM chamber 2's, retracting)."""
+    v = params.valves
+    return {
+        "extend": 255.0 * v.opening_delay_1_s / v.pwm_period_s,
+        "retract": 255.0 * v.opening_delay_2_s / v.pwm_period_s,
+    }
 
 
-def _check_measurement(body: dict, true_dz: float, noisy: bool = False) -> None:
+def _check_measurement(body: dict, true_dz: dict[str, float], noisy: bool = False) -> None:
     zones = body["deadzone"]
     for direction in ("extend", "retract"):
         # the first duty seen open is the first whose pulse outlasts the opening delay (a flicker of one
         # count with noisy sensors)
         first = zones[direction]["first_open_pwm"]
-        assert first - math.ceil(true_dz) in ((-1, 0, 1) if noisy else (0,)), (
+        assert first - math.ceil(true_dz[direction]) in ((-1, 0, 1) if noisy else (0,)), (
             direction,
             zones[direction],
             true_dz,
@@ -55,7 +61,8 @@ def _check_measurement(body: dict, true_dz: float, noisy: bool = False) -> None:
     assert zones["used_pwm"] == max(zones["extend"]["deadzone_pwm"], zones["retract"]["deadzone_pwm"])
     registers = body["registers"]
     assert set(registers) == set(COMPENSATION)
-    assert registers["PWM_DEADZONE"] == zones["threshold_pwm"] > true_dz  # every nonzero command opens
+    # every nonzero command opens both valves
+    assert registers["PWM_DEADZONE"] == zones["threshold_pwm"] > max(true_dz.values())
     assert registers["POSITION_KNEE_COMMAND"] == 180
     assert registers["PWM_DEADZONE"] < registers["POSITION_KNEE_PWM"] < 255  # the firmware's valid knee
     assert body["knee"]["reached"] is True
@@ -67,16 +74,19 @@ def _check_measurement(body: dict, true_dz: float, noisy: bool = False) -> None:
 
 def test_on_the_builtin_emulator_the_dead_zone_is_the_plants(tmp_path: Path) -> None:
     out = tmp_path / "cal.toml"
-    done = calibrate("--duties", "43,46,50,60,255", "--no-write", "--json", "--out", str(out))
+    done = calibrate("--duties", "56,60,70,90,255", "--no-write", "--json", "--out", str(out))
     assert done.returncode == 0, done.stderr
     body = strict_json(done.stdout)
-    true_dz = true_deadzone(PhysicalParams())
-    assert true_dz == pytest.approx(40.8)
+    true_dz = true_deadzones(PhysicalParams())
+    assert true_dz == pytest.approx({"extend": 52.8, "retract": 44.9}, abs=0.05)  # the fitted plant's valves
     _check_measurement(body, true_dz)
     assert body["written"] is False and body["read_back"] is None
-    assert [p["duty_pwm"] for p in body["speed"]["points"]] == [43, 46, 50, 60, 255]
-    # the meter-out plant: nearly saturated speed soon above the dead zone, the knee just above it
-    assert body["knee"]["bracket_pwm"][1] <= 60
+    assert [p["duty_pwm"] for p in body["speed"]["points"]] == [56, 60, 70, 90, 255]
+    # the meter-out plant: more than half the full-PWM speed a few counts above the dead zone (eq 6 is
+    # linear in the duty: 56 / 255 of it), the knee within 40 counts of it
+    points = {p["duty_pwm"]: p for p in body["speed"]["points"]}
+    assert points[56]["extend_mm_s"] > 0.45 * points[255]["extend_mm_s"]
+    assert body["knee"]["bracket_pwm"][1] <= body["registers"]["PWM_DEADZONE"] + 40
     saved = tomllib.loads(out.read_text())
     assert saved["registers"] == body["registers"] and saved["deadzone"] == body["deadzone"]
     assert load_calibration_registers(out) == body["registers"]
@@ -105,8 +115,8 @@ def test_on_another_plant_the_registers_written_read_back_from_the_board(
     tmp_path: Path, second_plant: Path
 ) -> None:
     params = load_params(second_plant)
-    true_dz = true_deadzone(params)
-    assert true_dz == pytest.approx(61.2)
+    true_dz = true_deadzones(params)
+    assert true_dz == pytest.approx({"extend": 61.2, "retract": 61.2})
     with running_emulator(second_plant) as port:
         # the board's compensation off, not saved: the calibration writes and saves its own
         off = {"PWM_DEADZONE": 0.0, "POSITION_KNEE_COMMAND": 0.0, "POSITION_KNEE_PWM": 0.0}
@@ -141,11 +151,13 @@ def _reset_and_read(port: str) -> dict:
 def test_the_threshold_written_is_the_smallest_duty_that_moves_the_rod(
     tmp_path: Path, opening_delay_s: float
 ) -> None:
-    # a plant whose threshold 255 t_on / T_pwm is not a whole count (50.49 counts; the default plant's
-    # 40.8 and the second plant's 61.2 are measured above)
+    # a plant whose threshold 255 t_on / T_pwm is not a whole count (50.49 counts, both valves; the default
+    # plant's 52.8 / 44.9 and the second plant's 61.2 are measured above)
     plant = tmp_path / "plant.toml"
-    plant.write_text(f'kind = "nonlinear"\n[valves]\nopening_delay_s = {opening_delay_s}\n')
-    true_dz = true_deadzone(load_params(plant))
+    plant.write_text(
+        f'kind = "nonlinear"\n[valves]\nopening_delay_s = {opening_delay_s}\npwm_period_s = 0.01\n'
+    )
+    true_dz = true_deadzones(load_params(plant))["extend"]
     assert true_dz != round(true_dz)
     with running_emulator(plant) as port:
         closed = math.floor(true_dz)  # the commissioning's duties: calibrate's grid above the dead zone

@@ -14,6 +14,7 @@ import pytest
 
 from bench.fit.figures import MISSING_PENALTY, Figure, loss
 from bench.fit.optimise import Journal, Record, SearchSettings, candidate_key, search
+from bench.fit.report import pareto_front
 from bench.fit.sensitivity import local_box, rank
 from bench.fit.space import Dimension, Space, physical_dimensions
 from emulator import plant_param_ranges, valve_layouts
@@ -199,3 +200,16 @@ def test_stopping_a_losing_candidate_early_changes_nothing_in_the_search(tmp_pat
     assert best_staged is not None and best_full is not None
     assert best_staged.x == best_full.x and best_staged.loss == best_full.loss
     assert stopped[0] > len(asked["full"]) // 4  # and the early stops did happen
+
+
+def test_the_fits_pareto_front_leaves_out_an_evaluation_stopped_early() -> None:
+    def rec(index: int, loss: float, groups: dict[str, float], partial: bool = False) -> Record:
+        figures = [{"name": f"{g} figure", "penalty": p, "role": "fit"} for g, p in groups.items()]
+        return Record([0.0], loss, {"figures": figures, "partial": partial}, index=index)
+
+    whole = rec(1, 10.0, {"Table 1": 6.0, "eq 7": 4.0})
+    other = rec(2, 12.0, {"Table 1": 9.0, "eq 7": 3.0})
+    dominated = rec(3, 20.0, {"Table 1": 10.0, "eq 7": 10.0})
+    stopped = rec(4, 5.0, {"Table 1": 5.0}, partial=True)  # eq 7 never measured: unknown, not lost
+    front = [r.index for r, _ in pareto_front([whole, other, dominated, stopped])]
+    assert front == [1, 2]

@@ -14,6 +14,7 @@ import pytest
 from emulator.plant.flow import series_conductance
 from emulator.plant.physical import PhysicalPlant
 from emulator.plant.physical_params import PhysicalParams
+from emulator.plant.presets import load_preset
 from emulator.plant.valves import (
     LAYOUTS,
     PWM_START,
@@ -29,8 +30,13 @@ PS = 700_000.0
 PERIOD = 0.01
 
 
+BASE = load_preset("ideal_valves_and_supply")
+"""The plant before its valve and supply mechanisms (docs/plant.md, "Presets"): each test here switches on
+only what it tests, whatever the default plant (the paper fit's, every mechanism on) holds."""
+
+
 def params(**sections: dict) -> PhysicalParams:
-    base = PhysicalParams()
+    base = BASE
     return R(base, **{name: R(getattr(base, name), **fields) for name, fields in sections.items()})
 
 

@@ -19,6 +19,7 @@ from emulator.plant import Plant, SensorParams, make_plant
 from emulator.plant.flow import R_AIR_J_KG_K
 from emulator.plant.physical import PhysicalPlant
 from emulator.plant.physical_params import PhysicalParams
+from emulator.plant.presets import load_preset
 
 R = dataclasses.replace
 PA = 101_325.0
@@ -26,9 +27,14 @@ PS = 700_000.0
 G = 9.81
 
 
+BASE = load_preset("ideal_valves_and_supply")
+"""The plant before its valve and supply mechanisms (docs/plant.md, "Presets"): each test here switches on
+only what it tests, whatever the default plant (the paper fit's, every mechanism on) holds."""
+
+
 def params(**sections: dict) -> PhysicalParams:
-    """The default parameters with some fields of some sections replaced: params(valves={...})."""
-    base = PhysicalParams()
+    """BASE with some fields of some sections replaced: params(valves={...})."""
+    base = BASE
     return R(base, **{name: R(getattr(base, name), **fields) for name, fields in sections.items()})
 
 
@@ -387,8 +393,10 @@ def test_meter_out_speed_is_the_choked_exhaust_flow_over_the_piston_area() -> No
     assert _speed_through_mid_stroke(p, -255) == pytest.approx(q_m3_s / p.area_1_m2 * 1e3, rel=0.05)
 
 
-def test_the_default_plant_moves_at_the_speed_its_air_flow_allows_not_its_friction() -> None:
-    p = PhysicalParams()
+def test_the_plant_before_the_mechanisms_moves_at_the_speed_its_air_flow_allows_not_its_friction() -> None:
+    # (the fitted default's viscous friction takes 21 % of the maximum force at full speed: docs/plant.md,
+    # "Parameters", the table's friction row, red)
+    p = BASE
     half = R(p, friction=R(p.friction, viscous_n_s_m=0.5 * p.friction.viscous_n_s_m))
     friction = PhysicalPlant(p).friction
     for duty in (255, -255):
@@ -404,7 +412,7 @@ def test_a_stroke_out_of_vented_chambers_lunges_and_the_next_one_does_not() -> N
     # at rest the 3/2 valves vent both chambers: the first full stroke runs against no back-pressure (the
     # speed then only friction limits) until the piston has compressed the exhausting chamber; once both
     # chambers are pressurised, a stroke runs at the speed the exhaust allows from its start
-    p = PhysicalParams()
+    p = BASE
     plant = PhysicalPlant(R(p, initial=R(p.initial, position_mm=60.0)))
     steady = _speed_through_mid_stroke(p, 255)
     first = run(plant, [255] * 40)

@@ -63,6 +63,11 @@ double pn_flow_between(double p_a, double p_b, const pn_orifice *o, double *d_da
         *d_db = -o->g_lam;
         return o->g_lam * (p_a - p_b);
     }
+    if (!(p_b > p_a)) { /* a NaN: neither way round is upstream, and swapping would recurse for ever */
+        *d_da = NAN;
+        *d_db = NAN;
+        return NAN;
+    }
     {
         double d_b2, d_a2;
         double q = pn_flow_between(p_b, p_a, o, &d_b2, &d_a2);
