@@ -233,8 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     best = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
     if best is not None:
         best["walls"] = []  # measured again below, alternately with the fixed step
-    # only the best is run again: the others' one ladder run says enough that they are slower, and
-    # alternating all of them tripled the benchmark's time (past 35 minutes)
+    # only the best again: the others' ladder run shows them slower (alternating all took 36 min)
     walls, c_walls = alternate_runs(params, u_free, plan, [best] if best else [], n, args.repeats)
     rt = {name: args.seconds / statistics.median(w) for name, w in walls.items()}
     rt_c = {name: args.seconds / statistics.median(w) for name, w in c_walls.items()}

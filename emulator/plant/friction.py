@@ -53,13 +53,13 @@ class FrictionParams:
 
     model: str = "stribeck"
     """Which model of :data:`FRICTION_MODELS` the plant runs."""
-    static_n: float = 4.295510512160117
+    static_n: float = 2.5
     """Fs, breakaway force of the seals (low-friction seals of a 16 mm bore: a few newtons)."""
-    coulomb_n: float = 4.295510512160117
+    coulomb_n: float = 1.8
     """Fc, kinetic (Coulomb) friction."""
-    stribeck_velocity_mm_s: float = 3.494486483269196
+    stribeck_velocity_mm_s: float = 10.0
     """vs, Stribeck velocity: how fast the friction falls from Fs to Fc once the rod slides."""
-    viscous_n_s_m: float = 146.71135287186488
+    viscous_n_s_m: float = 90.0
     """c, viscous coefficient (seals, guide and the encoder slider); at most 150 N s/m (docs/plant.md). At
     the full-PWM speed it takes about 14 N of the 120 N: the speed comes from the exhaust flow."""
 

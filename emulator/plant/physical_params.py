@@ -52,7 +52,7 @@ MIN_PWM_PERIOD_S: float = 0.0005
 MAX_PWM_PERIOD_S: float = 0.1
 """The PWM carrier periods accepted: 10 kHz down to 10 Hz."""
 
-FORCE_SENSOR_LAG_S = 0.00965512905220493
+FORCE_SENSOR_LAG_S = 0.005
 """The force sensor path's lag: a pressure transducer responds in about 1 ms, the delta-sigma ADC's
 decimation filter adds a few ms (docs/plant.md: at most 10 ms). Eq 7's slow pole is the chamber's own."""
 
@@ -82,10 +82,10 @@ class CylinderParams:
     """Rod diameter; A2 = A1 - Ar is the rod-side piston area."""
     stroke_mm: float = 200.0
     """Stroke (paper, section 2); end stops at 0 and at the stroke."""
-    dead_volume_1_cm3: float = 1.5525320725596818
+    dead_volume_1_cm3: float = 1.2
     """Cap-side dead volume at x = 0: end-cap cushion space, port and the speed controller on it (range
     0.5-3 cm^3, docs/plant.md)."""
-    dead_volume_2_cm3: float = 1.2598070407337572
+    dead_volume_2_cm3: float = 0.8
     """Rod-side dead volume at full stroke: the rod-end port and the valve mounted on it."""
 
     def __post_init__(self) -> None:
@@ -104,13 +104,13 @@ class CylinderParams:
 class AirParams:
     """Supply, atmosphere and the thermodynamics of the chambers."""
 
-    supply_pa: float = 708744.5414647877
+    supply_pa: float = 700_000.0
     """Absolute supply pressure: 6 bar gauge shop air."""
     atmosphere_pa: float = ATMOSPHERE_PA
     """Absolute ambient / exhaust pressure."""
     temperature_k: float = T_REF_K
     """Air temperature of the supply and of the flows (the flow equations use it for sqrt(T0/T))."""
-    polytropic_exponent: float = 1.052791215025561
+    polytropic_exponent: float = 1.0
     """n of the chamber gas law P = Pa (rho / rho_a)^n. 1 (isothermal, the default) keeps the gas law,
     the ISO 6358 flows (taken at ``temperature_k``) and the mass balance consistent; Richer & Hurmuzlu
     (2000) use 1.2 (the flows then still use ``temperature_k``, a simplification)."""
@@ -145,41 +145,41 @@ class ValveParams:
     """See VALVE_LAYOUTS; +PWM pulses solenoid 1 (chamber 1 to supply), -PWM solenoid 2 (chamber 2)."""
     mode: str = "switched"
     """See VALVE_MODES."""
-    pwm_period_s: float = 0.01006958329948886
+    pwm_period_s: float = 0.01
     """The PWM carrier period; the duty is latched at each period's start (it need not divide Ts)."""
-    opening_delay_1_s: float = 0.0020844106239787455
+    opening_delay_1_s: float = 0.0016
     """Chamber 1's valve: from the command's rise until the armature starts to open (the coil current
     reaching the pull-in force); a pulse of at most this never opens the valve: the opening threshold is
     255 t_d,on / T_pwm counts."""
-    opening_delay_2_s: float = 0.0017712439464684674
+    opening_delay_2_s: float = 0.0016
     """Chamber 2's valve, as ``opening_delay_1_s``."""
-    opening_time_1_s: float = 0.0036216143509026004
+    opening_time_1_s: float = 0.0
     """Chamber 1's valve: the armature's travel from closed to open (0: at once)."""
-    opening_time_2_s: float = 0.004722788858176352
+    opening_time_2_s: float = 0.0
     """Chamber 2's valve, as ``opening_time_1_s``."""
-    closing_delay_1_s: float = 0.0018407372522349235
+    closing_delay_1_s: float = 0.001
     """Chamber 1's valve: from the command's fall until the armature starts to close (the current decaying
     to the drop-out force)."""
-    closing_delay_2_s: float = 0.002811732068525571
+    closing_delay_2_s: float = 0.001
     """Chamber 2's valve, as ``closing_delay_1_s``."""
-    closing_time_1_s: float = 0.004338074448704323
+    closing_time_1_s: float = 0.0
     """Chamber 1's valve: the armature's travel from open to closed (0: at once)."""
-    closing_time_2_s: float = 0.004836775588320845
+    closing_time_2_s: float = 0.0
     """Chamber 2's valve, as ``closing_time_1_s``."""
-    c_supply_1_dm3_s_bar: float = 0.24840816688147582
+    c_supply_1_dm3_s_bar: float = 0.077
     """Sonic conductance C of chamber 1's supply path: the valve and the free-flow (check-valve) path of
     the miniature speed controller on the cap port, in series. With the exhaust it sets eq 7's force gain
     (1.6 N per count near PWM 65: the chamber fills about 2.7 times as fast as it exhausts)."""
-    c_exhaust_1_dm3_s_bar: float = 0.048556254734141074
+    c_exhaust_1_dm3_s_bar: float = 0.0285
     """Sonic conductance C of chamber 1's exhaust path: the speed controller's metering needle (meter-out),
     set so the rod retracts at about 140-150 mm/s (the choked exhaust's volume flow over A1)."""
-    c_supply_2_dm3_s_bar: float = 0.4811208665591162
+    c_supply_2_dm3_s_bar: float = 0.35
     """Sonic conductance C of chamber 2's supply path: a fast 3/2 valve of the 100 l/min class on the
     rod-end port. Fills the rod chamber fast enough to catch a hanging mass (Table 3)."""
-    c_exhaust_2_dm3_s_bar: float = 0.09140545985722612
+    c_exhaust_2_dm3_s_bar: float = 0.0265
     """Sonic conductance C of chamber 2's exhaust path: the meter-out needle that sets the extension speed
     (about 155 mm/s: the choked exhaust's volume flow over A2)."""
-    critical_ratio: float = 0.39258080633841275
+    critical_ratio: float = 0.44
     """b of ISO 6358: flow is choked for Pd/Pu <= b."""
     laminar_ratio: float = 0.995
     """b_lam: above this pressure ratio the flow is linear (laminar) in the pressure difference."""
@@ -230,19 +230,19 @@ class SupplyParams:
     flow pass the port restriction (a fitting or a narrow port), beside the chamber's dead volume.
     """
 
-    line_conductance_1_dm3_s_bar: float = 0.040582201775681476
+    line_conductance_1_dm3_s_bar: float = 0.0
     """Sonic conductance of the regulator and chamber 1's supply line (0: no restriction)."""
-    line_conductance_2_dm3_s_bar: float = 0.1699434874196726
+    line_conductance_2_dm3_s_bar: float = 0.0
     """Chamber 2's, as ``line_conductance_1_dm3_s_bar``."""
-    line_volume_1_cm3: float = 17.18101992498206
+    line_volume_1_cm3: float = 0.0
     """Volume of chamber 1's supply line between its restriction and the valve (0: none, no state)."""
-    line_volume_2_cm3: float = 27.33482413941776
+    line_volume_2_cm3: float = 0.0
     """Chamber 2's, as ``line_volume_1_cm3``."""
-    port_conductance_1_dm3_s_bar: float = 0.03308888559463091
+    port_conductance_1_dm3_s_bar: float = 0.0
     """Sonic conductance of the restriction between valve and chamber 1 (0: none)."""
-    port_conductance_2_dm3_s_bar: float = 0.029593142275141898
+    port_conductance_2_dm3_s_bar: float = 0.0
     """Chamber 2's, as ``port_conductance_1_dm3_s_bar``."""
-    critical_ratio: float = 0.4555419445989156
+    critical_ratio: float = 0.45
     """b of the line and port restrictions (ISO 6358; tubes and fittings: 0.4-0.5)."""
 
     def __post_init__(self) -> None:
@@ -271,9 +271,9 @@ class SupplyParams:
 class LeakageParams:
     """Laminar leakage conductances (mass flow = c * pressure difference)."""
 
-    piston_kg_s_pa: float = 2.1820860302768636e-12
+    piston_kg_s_pa: float = 2e-12
     """Across the piston seal, chamber 1 <-> chamber 2 (about 50 mL/min at 5 bar)."""
-    rod_seal_kg_s_pa: float = 6.116456527248271e-13
+    rod_seal_kg_s_pa: float = 0.5e-12
     """Past the rod seal, chamber 2 <-> atmosphere."""
 
     def __post_init__(self) -> None:
@@ -285,7 +285,7 @@ class LeakageParams:
 class MechanicsParams:
     """Moving mass, payload and mounting (gravity along the rod axis when vertical)."""
 
-    moving_mass_kg: float = 0.12984715549538287
+    moving_mass_kg: float = 0.21
     """Piston, rod (6 mm x 250 mm steel: 55 g), rod-end fittings and the encoder slider."""
     payload_kg: float = 0.0
     """Initial payload on the rod (the paper hangs 3 kg for Table 3); changeable at run time."""

@@ -49,8 +49,8 @@ def test_a_calibrated_column_writes_what_it_measured_into_its_runs(tmp_path: Pat
     assert result.failures == []
     document = json.loads((results.root / "calibration-experiment.json").read_text())
     measured = document["registers"]
-    # the default plant's slower valve opens after 255 t_on / T counts of a PWM period (52.8 for the
-    # fitted plant): the calibration finds that, within a count, from the force reading alone
+    # the default plant's slower valve opens after 255 t_on / T counts of a PWM period (40.8 for the
+    # default plant): the calibration finds that, within a count, from the force reading alone
     valves = PhysicalParams().valves
     opens_after = 255 * max(valves.opening_delay_1_s, valves.opening_delay_2_s) / valves.pwm_period_s
     assert math.floor(opens_after) <= measured["PWM_DEADZONE"] <= math.ceil(opens_after)

@@ -74,18 +74,20 @@ def _check_measurement(body: dict, true_dz: dict[str, float], noisy: bool = Fals
 
 def test_on_the_builtin_emulator_the_dead_zone_is_the_plants(tmp_path: Path) -> None:
     out = tmp_path / "cal.toml"
-    done = calibrate("--duties", "56,60,70,90,255", "--no-write", "--json", "--out", str(out))
+    true_dz = true_deadzones(PhysicalParams())
+    assert true_dz == pytest.approx({"extend": 40.8, "retract": 40.8})
+    # the commissioning's grid above the dead zone (emulator/commissioning.py), so the knees compare
+    duties = [math.floor(max(true_dz.values())) + d for d in (3, 6, 10, 20)] + [255]
+    done = calibrate("--duties", ",".join(map(str, duties)), "--no-write", "--json", "--out", str(out))
     assert done.returncode == 0, done.stderr
     body = strict_json(done.stdout)
-    true_dz = true_deadzones(PhysicalParams())
-    assert true_dz == pytest.approx({"extend": 52.8, "retract": 44.9}, abs=0.05)  # the fitted plant's valves
     _check_measurement(body, true_dz)
     assert body["written"] is False and body["read_back"] is None
-    assert [p["duty_pwm"] for p in body["speed"]["points"]] == [56, 60, 70, 90, 255]
-    # the meter-out plant: more than half the full-PWM speed a few counts above the dead zone (eq 6 is
-    # linear in the duty: 56 / 255 of it), the knee within 40 counts of it
+    assert [p["duty_pwm"] for p in body["speed"]["points"]] == duties
+    # the meter-out plant: nearly half the full-PWM speed or more a few counts above the dead zone (eq 6 is
+    # linear in the duty: a fifth of it there), the knee within 40 counts of it
     points = {p["duty_pwm"]: p for p in body["speed"]["points"]}
-    assert points[56]["extend_mm_s"] > 0.45 * points[255]["extend_mm_s"]
+    assert points[duties[0]]["extend_mm_s"] > 0.45 * points[255]["extend_mm_s"]
     assert body["knee"]["bracket_pwm"][1] <= body["registers"]["PWM_DEADZONE"] + 40
     saved = tomllib.loads(out.read_text())
     assert saved["registers"] == body["registers"] and saved["deadzone"] == body["deadzone"]
@@ -152,7 +154,7 @@ def test_the_threshold_written_is_the_smallest_duty_that_moves_the_rod(
     tmp_path: Path, opening_delay_s: float
 ) -> None:
     # a plant whose threshold 255 t_on / T_pwm is not a whole count (50.49 counts, both valves; the default
-    # plant's 52.8 / 44.9 and the second plant's 61.2 are measured above)
+    # plant's 40.8 and the second plant's 61.2 are measured above)
     plant = tmp_path / "plant.toml"
     plant.write_text(
         f'kind = "nonlinear"\n[valves]\nopening_delay_s = {opening_delay_s}\npwm_period_s = 0.01\n'

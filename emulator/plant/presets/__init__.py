@@ -13,7 +13,7 @@ from typing import Any
 
 from emulator.plant.params import load_params
 
-DEFAULT = "paper_fit"
+DEFAULT = "ideal_valves_and_supply"
 """The preset the default plant's values are (``PhysicalParams()``; tests/plant/test_plant_docs.py holds the
 two equal). ``scripts/plant_defaults.py FILE`` makes a fit's plant file the default: it writes the values
 into the parameter dataclasses, the file to the ``paper_fit`` preset and this name to ``paper_fit``."""
