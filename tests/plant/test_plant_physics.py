@@ -394,8 +394,7 @@ def test_meter_out_speed_is_the_choked_exhaust_flow_over_the_piston_area() -> No
 
 
 def test_the_plant_before_the_mechanisms_moves_at_the_speed_its_air_flow_allows_not_its_friction() -> None:
-    # (the fitted default's viscous friction takes 21 % of the maximum force at full speed: docs/plant.md,
-    # "Parameters", the table's friction row, red)
+    # (the paper_fit preset's viscous friction, 147 N s/m, takes 21 % of the maximum force at full speed)
     p = BASE
     half = R(p, friction=R(p.friction, viscous_n_s_m=0.5 * p.friction.viscous_n_s_m))
     friction = PhysicalPlant(p).friction
