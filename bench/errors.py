@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from protocol.constants import FAULT_DOCS, FaultBit
+
 DIALOUT_HINT: str = "sudo usermod -aG dialout $USER, then log out and in again"
 """How a Linux user gets access to serial devices (group ``dialout``)."""
 
@@ -116,8 +118,6 @@ class FaultActive(DeviceError):
     clear them."""
 
     def __init__(self, refused: DeviceError, faults: int) -> None:
-        from protocol.constants import FAULT_DOCS, FaultBit
-
         self.address = refused.address
         self.code = refused.code
         self.code_name = refused.code_name

@@ -11,9 +11,13 @@ one plant, writes in, samples out) and the documented physical ranges of the pla
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from emulator.plant.factory import KINDS as PLANT_KINDS
+from emulator.plant.params import params_from_mapping, params_to_mapping
+from emulator.plant.params_io import dumps_toml, write_mapping
+from emulator.plant.physical_params import VALVE_LAYOUTS
 
 FIRMWARE_ENV = "PNEUMO_EMULATOR_FIRMWARE"
 """Environment variable giving the emulator's default firmware (``--firmware`` overrides it), so that a
@@ -68,14 +72,12 @@ def check_plant_params(kind: str, overrides: Mapping[str, Any]) -> None:
     """Validate plant parameter overrides (a ``--plant-params`` file's tables, without ``kind``) exactly as
     the emulator will when it starts; raises ``ValueError`` (``InvalidParameterError``, its ``name`` the
     dotted parameter) when it would refuse them."""
-    from emulator.plant.params import params_from_mapping
 
     params_from_mapping({**overrides, "kind": kind})
 
 
 def plant_param_defaults(kind: str) -> dict[str, Any]:
     """The default parameter set of plant ``kind`` as the tables of a ``--plant-params`` file."""
-    from emulator.plant.params import params_from_mapping, params_to_mapping
 
     mapping = params_to_mapping(params_from_mapping({"kind": kind}))
     mapping.pop("kind")
@@ -85,10 +87,6 @@ def plant_param_defaults(kind: str) -> dict[str, Any]:
 def save_plant_params(path: str, kind: str, overrides: Mapping[str, Any], header: str = "") -> None:
     """Write the complete parameter set ``overrides`` gives (the defaults for what it does not state) as a
     ``--plant-params`` file (TOML or JSON by the suffix), ``header`` as its leading comment (TOML)."""
-    from pathlib import Path
-
-    from emulator.plant.params import params_from_mapping, params_to_mapping
-    from emulator.plant.params_io import dumps_toml, write_mapping
 
     mapping = params_to_mapping(params_from_mapping({**overrides, "kind": kind}))
     target = Path(path)
@@ -102,7 +100,6 @@ def save_plant_params(path: str, kind: str, overrides: Mapping[str, Any], header
 def plant_preset(name: str) -> dict[str, Any]:
     """The tables of the shipped plant preset ``name`` (emulator/plant/presets, without ``kind``); KeyError
     naming the presets there are when there is none."""
-    from emulator.plant.params import params_to_mapping
     from emulator.plant.presets import load_preset
 
     mapping = params_to_mapping(load_preset(name))
@@ -127,7 +124,6 @@ def plant_param_ranges() -> tuple[Any, ...]:
 
 def valve_layouts() -> tuple[str, ...]:
     """The valve arrangements at rest the physical plant offers (``valves.layout``, without aliases)."""
-    from emulator.plant.physical_params import VALVE_LAYOUTS
 
     return tuple(name for name in VALVE_LAYOUTS if name != "5/3")
 

@@ -38,6 +38,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from emulator.assembly import build_bridge
 from emulator.config import EmulatorConfig
 from emulator.devicetime import DeviceClock, wait_until
 from emulator.devicetime.runner import Waiter
@@ -52,8 +53,9 @@ from emulator.endpoints import (
     open_endpoint,
 )
 from emulator.endpoints.arbiter import HostArbiter, LinkOut
-from protocol.constants import FaultBit, Mode, TimeMode
+from protocol.constants import DeviceKind, FaultBit, Mode, TimeMode
 from protocol.meta import package_version
+from protocol.registers import by_address
 
 SHUTDOWN_FLUSH_S: float = 0.2
 """On shutdown, how long the emulator waits for the links to take the last frames (safe-state replies)."""
@@ -140,7 +142,6 @@ class EndpointInfo:
 
 def build_bridge_for(config: EmulatorConfig) -> Any:
     """The bridge, boards and plants the configuration describes (emulator.assembly.build_bridge)."""
-    from emulator.assembly import build_bridge
 
     return build_bridge(
         config.boards,
@@ -365,9 +366,6 @@ class _Devices:
     def bridge_register(self, address: int) -> int:
         name = self._names.get(address)
         if name is None:
-            from protocol.constants import DeviceKind
-            from protocol.registers import by_address
-
             name = self._names[address] = by_address(DeviceKind.BRIDGE, address).name
         return int(self._bridge.read_register(name))
 

@@ -20,10 +20,12 @@ import json
 import os
 import sys
 import tempfile
+import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from emulator.plant import save_params
 from protocol.meta import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, package_version
 
 EXIT_RUNTIME_ERROR = EXIT_DEVICE_ERROR
@@ -233,7 +235,6 @@ def reachable_from_outside(host: str) -> bool:
 
 def listening_hosts(config: Any) -> list[tuple[str, int | None]]:
     """(host, port) of every endpoint that listens on a network address."""
-    import urllib.parse
 
     found = []
     for url in config.endpoint_urls:
@@ -311,7 +312,6 @@ def _log_derived_limits(plant_params: Any) -> None:
 
 def _write_template(args: argparse.Namespace) -> int:
     from emulator.config import ConfigError, default_plant_params
-    from emulator.plant import save_params
 
     target = Path(args.write_plant_template)
     try:

@@ -48,7 +48,10 @@ from emulator.cplant import DEFAULT_PLANT_IMPL, PLANT_IMPLS, check_plant_impl
 from emulator.endpoints.errors import EndpointError
 from emulator.endpoints.registry import check_url
 from emulator.endpoints.tcp import TCP_DEFAULT_HOST
+from emulator.nvfile import NvFileError, NvStoreFile
+from emulator.plant import InvalidParameterError, load_params
 from emulator.plant.factory import KINDS as PLANT_KINDS
+from emulator.plant.params import params_from_mapping
 from protocol.constants import ACTUATOR_ADDRESS_MAX, ACTUATOR_ADDRESS_MIN, DEFAULT_ACTUATOR_ADDRESS
 
 DEFAULT_SPEED_FACTOR: float = 1.0
@@ -300,7 +303,6 @@ def _plant_params(settings: Labelled, plant: str) -> Any:
     if not isinstance(value, str | Path):
         raise ConfigError(label, f"must be a file path, got {value!r}")
     path = Path(value)
-    from emulator.plant import InvalidParameterError, load_params
 
     try:
         params = load_params(path)
@@ -324,8 +326,6 @@ def check_plant_mapping(plant: str, overrides: Mapping[str, Any], label: str) ->
     """The parameter set a plant of kind ``plant`` gets from ``overrides`` (sections of a parameter file,
     without ``kind``), validated exactly as a ``--plant-params`` file: ConfigError naming ``label`` and the
     parameter. What the bench checks a campaign's ``plant_params`` with before anything moves."""
-    from emulator.plant import InvalidParameterError
-    from emulator.plant.params import params_from_mapping
 
     if plant not in PLANT_KINDS:
         raise ConfigError(label, f"plant must be one of {', '.join(PLANT_KINDS)}, got {plant!r}")
@@ -368,7 +368,6 @@ def _nv_store(settings: Labelled) -> Any:
     path = _optional_path(settings, "nv_store")
     if path is None:
         return None
-    from emulator.nvfile import NvFileError, NvStoreFile
 
     try:
         return NvStoreFile(path)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 EXIT_OK: int = 0
 EXIT_DEVICE_ERROR: int = 1
 EXIT_USAGE: int = 2
@@ -19,8 +22,6 @@ def _version_from_dist_info_name() -> str | None:
     """The version in the name of the first ``<name>-<version>.dist-info`` folder on ``sys.path`` (the order
     importlib.metadata searches), or None (also for an egg-info, whose name may lack the version): a listing
     of each folder, without importlib.metadata's imports."""
-    import os
-    import sys
 
     name = DISTRIBUTION.replace("-", "_")
     for folder in sys.path:

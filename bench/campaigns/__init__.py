@@ -11,11 +11,13 @@ Each built-in campaign is a ``<name>.toml`` file of this package, installed with
 from __future__ import annotations
 
 import json
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bench.errors import UsageError
+from bench.launcher import check_plant_params
 
 if TYPE_CHECKING:
     from bench.campaign.schema import CampaignSpec
@@ -59,7 +61,6 @@ def resolve_campaign(text: str | Path) -> Path:
 
 def description(path: Path) -> str:
     """The ``[campaign] description`` of a campaign file ('' when it has none or cannot be read)."""
-    import tomllib
 
     try:
         with path.open("rb") as fh:
@@ -73,7 +74,6 @@ def check_plants(spec: CampaignSpec, *, hardware: bool = False) -> int:
     """Refuse (UsageError naming the file, the run and the parameter) a campaign whose ``plant_params`` the
     emulator would refuse, before anything moves; with ``hardware`` the experiment column runs on a board and
     its plant parameters are not used. Returns how many distinct parameter sets were checked."""
-    from bench.launcher import check_plant_params
 
     seen: set[tuple[str, str]] = set()
     for run in spec.runs():

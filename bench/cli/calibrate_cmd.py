@@ -28,6 +28,7 @@ from bench.cli.common import (
     session_options,
 )
 from protocol.constants import PWM_MAX
+from protocol.registers import by_name
 
 if TYPE_CHECKING:
     from bench.calibration.speed import StrokeMissed, StrokeSpeed
@@ -138,8 +139,6 @@ def show_progress(step: CalibrationProgress) -> None:
 
 
 def _unit(name: str) -> str:
-    from protocol.registers import by_name
-
     unit = by_name(name).unit
     return f" {unit}" if unit in ("mm", "N", "PWM") else ""
 

@@ -19,6 +19,7 @@ nothing else on stdout).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json, run
 from bench.errors import EmulatorStartError, UsageError
+from bench.launcher import use_firmware, use_plant_impl
 from protocol.constants import DEFAULT_BAUD
 
 if TYPE_CHECKING:
@@ -172,7 +174,6 @@ def load_checked(
 # --- actions ------------------------------------------------------------------------------------------
 def _run(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir, default_out_dir
-    from bench.launcher import use_firmware, use_plant_impl
 
     try:
         spec = load_checked(args.file, hardware=args.port is not None, plant_file=args.plant_params)
@@ -197,7 +198,6 @@ def _run(args: argparse.Namespace) -> int:
 
 def _resume(args: argparse.Namespace) -> int:
     from bench.campaign.layout import ResultsDir
-    from bench.launcher import use_firmware, use_plant_impl
 
     try:
         results = ResultsDir.open(args.dir)
@@ -366,7 +366,6 @@ async def _execute(spec: Any, results: ResultsDir, args: argparse.Namespace) -> 
 
 def _print_verdict(files: Any, as_json: bool) -> None:
     """The report's tables and scorecard as text (bench.report.console), on stderr beside --json."""
-    import json
 
     from bench.report.console import summary_lines
 

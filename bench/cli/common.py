@@ -13,17 +13,20 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import math
 import os
 import signal
 import sys
+import time
 from collections.abc import AsyncIterator, Callable, Coroutine, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import protocol.constants as constants
 from bench.errors import BenchError, UsageError
-from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, PLANTS
+from bench.launcher import DEFAULT_PLANT, DEFAULT_SEED, PLANTS, launch_emulator
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS, DEFAULT_BAUD
 from protocol.meta import EXIT_DEVICE_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
@@ -108,7 +111,6 @@ ENUM_REGISTERS: Mapping[str, str] = {
 def register_values(pairs: list[tuple[str, str]]) -> dict[str, float]:
     """``--reg`` pairs as engineering values by register name (UsageError for a value that is not a number
     or a member name); the register table checks names and ranges when they are written."""
-    import protocol.constants as constants
 
     values: dict[str, float] = {}
     for name, text in pairs:
@@ -219,9 +221,6 @@ async def connected(
     The built-in emulator is started first and the client's libraries are imported while it boots (it is
     another process): the command is ready about as soon as the emulator is."""
     import asyncio
-    import dataclasses
-
-    from bench.launcher import launch_emulator
 
     if args.port is not None:
         from bench.workflows.session import open_session
@@ -426,7 +425,6 @@ def pace_lockstep(client: BoardClient, refresh_s: float) -> asyncio.Task[None]:
     """A task granting ticks at the wall-clock rate, so that a lockstep device runs in real time while a
     command watches it (cancel it to stop)."""
     import asyncio
-    import time
 
     async def pace() -> None:
         started = time.monotonic()

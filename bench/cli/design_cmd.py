@@ -26,6 +26,8 @@ from bench.cli.common import (
     session_options,
 )
 from bench.errors import UsageError
+from protocol.constants import ControlLaw
+from protocol.registers import by_name
 
 if TYPE_CHECKING:
     from bench.workflows.design import DesignOptions, DesignResult
@@ -54,8 +56,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from bench.design.horizon import DESIGN_HORIZON_SEARCH_MAX
     from bench.design.laws import law_name
     from bench.design.registers import BANK_NAMES
-    from protocol.constants import ControlLaw
-    from protocol.registers import by_name
 
     parser = subparsers.add_parser(NAME, help=HELP, description=__doc__.split("\n\n")[0])
     parser.add_argument("model", type=Path, help="model.json written by 'pneumo-bench identify'")

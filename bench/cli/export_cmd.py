@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from bench.cli.common import EXIT_OK, EXIT_USAGE, fail, print_json
+from bench.errors import StoreError
 
 NAME = "export"
 HELP = "export a run database to CSV"
@@ -31,7 +32,6 @@ def _main(args: argparse.Namespace) -> int:
     if not args.csv:
         fail("choose an export format: --csv")
         return EXIT_USAGE
-    from bench.errors import StoreError
     from bench.store import export_database_csv
 
     try:

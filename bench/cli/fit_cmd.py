@@ -20,6 +20,7 @@ continues where it stopped).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -297,8 +298,6 @@ def _runs(args: argparse.Namespace) -> int:
 
 def _resume(args: argparse.Namespace) -> int:
     def action() -> int:
-        import dataclasses
-
         from bench.fit.workflow import load_state, run_fit
 
         options, space = load_state(args.dir)
@@ -315,8 +314,6 @@ def _end(args: argparse.Namespace) -> int:
     the best candidate is then measured with the held-out figures and ranked as at a fit's end."""
 
     def action() -> int:
-        import dataclasses
-
         from bench.fit.optimise import Journal
         from bench.fit.workflow import load_state, run_fit
 

@@ -29,7 +29,9 @@ from bench.cli.common import (
     print_json,
     run,
 )
+from bench.errors import UsageError
 from protocol.constants import DEFAULT_ACTUATOR_ADDRESS
+from protocol.registers import registers as table_of
 
 if TYPE_CHECKING:
     from protocol.register_model import Register
@@ -74,8 +76,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def wanted_registers(board: int, names: list[str], every: bool) -> list[Register]:
     """The registers to read, resolved against the table before anything is opened (UsageError)."""
     from bench.client import convert
-    from bench.errors import UsageError
-    from protocol.registers import registers as table_of
 
     if every and names:
         raise UsageError("give register names or --all, not both")
@@ -103,8 +103,6 @@ def _close_names(names: list[str], known: list[str]) -> str:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from bench.errors import UsageError
-
     try:
         regs = wanted_registers(args.board, args.registers, args.all)
         if args.mqtt is not None and args.port is not None:

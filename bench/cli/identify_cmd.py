@@ -35,6 +35,7 @@ from bench.cli.common import (
     run,
     session_options,
 )
+from bench.errors import UsageError
 
 if TYPE_CHECKING:
     from bench.workflows.identification import IdentifyResult
@@ -209,7 +210,6 @@ def _ratio(text: str) -> float:
 
 def identify_options(args: argparse.Namespace) -> IdentifyOptions:
     """The workflow's options from the command's flags."""
-    from bench.errors import UsageError
     from bench.identify.options import Criterion
     from bench.workflows.identify_settings import IdentifyOptions
 

@@ -16,6 +16,7 @@ from bench.cli.common import (
     print_json,
     run,
 )
+from bench.errors import DeviceError, NoAnswer
 from protocol.constants import (
     ACTUATOR_ADDRESS_MAX,
     ACTUATOR_ADDRESS_MIN,
@@ -111,8 +112,6 @@ async def _board(client: BoardClient, board: int) -> dict[str, Any]:
 
 
 async def _info(args: argparse.Namespace) -> int:
-    from bench.errors import DeviceError, NoAnswer
-
     async with connected(args, observer=True) as (client, handle):  # it only reads: it never takes a board
         bridge = await client.identify(BRIDGE_ADDRESS)
         state = await client.read(BRIDGE_ADDRESS, BRIDGE_STATE)

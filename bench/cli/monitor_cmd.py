@@ -35,7 +35,8 @@ from bench.cli.common import (
     print_json,
     run,
 )
-from protocol.constants import FaultBit, Mode, StatusBit, TimeMode
+from protocol.constants import TICK_PERIOD_S, FaultBit, Mode, StatusBit, TimeMode
+from protocol.values import force_count_to_n
 
 if TYPE_CHECKING:
     from bench.client import BoardClient, TelemetrySample, TelemetryStream
@@ -220,7 +221,6 @@ async def polled_sample(client: BoardClient, board: int) -> TelemetrySample:
     setpoint in the unit of the mode, as telemetry has it (in compliance the target in mm: r_F is only in
     telemetry)."""
     from bench.records import TelemetrySample as Sample
-    from protocol.values import force_count_to_n
 
     raw = await client.read(board, POLLED_REGISTERS)
     mode = int(raw["MODE"])
@@ -249,7 +249,6 @@ async def watch_through_mqtt(args: argparse.Namespace) -> int:
     from bench.mqtt.observe import MqttObserveError, telemetry_batches
     from bench.mqtt.settings import MqttUrlError, parse_mqtt_url
     from bench.mqtt.topics import TopicError, Topics
-    from protocol.constants import TICK_PERIOD_S
 
     try:
         settings = parse_mqtt_url(args.mqtt)

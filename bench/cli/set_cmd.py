@@ -43,7 +43,7 @@ from bench.cli.common import (
     stop_task,
 )
 from bench.errors import UsageError
-from protocol.constants import MAX_WRITE_REGISTERS, FaultBit, Mode
+from protocol.constants import MAX_WRITE_REGISTERS, FaultBit, Mode, TimeMode
 from protocol.values import force_count_to_n
 
 if TYPE_CHECKING:
@@ -334,8 +334,6 @@ def live_line(live: dict[str, Any]) -> str:
 async def _hold(client: BoardClient, args: argparse.Namespace, summary: HoldSummary) -> int:
     """Show the live state until the time is up, Ctrl-C, or the board stops on its own (a fault)."""
     import asyncio
-
-    from protocol.constants import TimeMode
 
     board = args.board
     until = "" if args.hold_s is None else f" for {args.hold_s:g} s"

@@ -30,6 +30,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bench.launcher import running_emulators, runtime_dir
+
 HOLDER_PREFIX = "holder-"
 RELEASED_KEEP_S: float = 60.0
 """A released record is kept this long (then removed by the next reader)."""
@@ -47,8 +49,6 @@ def program() -> str:
 
 
 def _runtime_dir() -> Path:
-    from bench.launcher import runtime_dir
-
     return runtime_dir()
 
 
@@ -65,7 +65,6 @@ def _alive(pid: int) -> bool:
 def emulator_of(url: str) -> dict[str, Any] | None:
     """The announcement of the running emulator ``url`` reaches (its pty, link, TCP or observer URL, or any
     endpoint of its ``endpoints`` map, such as ``rfc2217://``)."""
-    from bench.launcher import running_emulators
 
     wanted = _canonical(url)
     for info in running_emulators():

@@ -31,8 +31,10 @@ from typing import Any, Final
 
 from bench.campaign.progress import ConsoleProgress
 from bench.campaign.schema import CampaignSpec, RunSpec
+from bench.experiments.kinds import KINDS
 from bench.experiments.plan import Fixture, Write
 from bench.records import Record, RunEvent
+from bench.report.kinds import ReportContext
 from protocol.constants import TICK_PERIOD_S
 
 LOG_KEPT: Final = 200
@@ -94,9 +96,7 @@ def plan_steps(run: RunSpec) -> list[dict[str, Any]]:
 
 def summarise_run(db: Path) -> dict[str, Any]:
     """A finished run's report line, verdict and key figures, read back from its database."""
-    from bench.experiments.kinds import KINDS
     from bench.report.analysis import describe_run, run_summary
-    from bench.report.kinds import ReportContext
     from bench.report.runs import read_runs
 
     runs, bad = read_runs([db])

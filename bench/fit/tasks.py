@@ -13,6 +13,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from emulator import check_plant_params
+
 _TARGETS: dict[tuple[str, str], Any] = {}
 
 
@@ -47,7 +49,6 @@ def evaluate(
     """One evaluation as plain data (``loss``, ``figures``, ``failures``, ``wall_s``, ...); a parameter set
     the plant refuses, or whose replay the board refuses, is a failed evaluation, not an exception (any
     other exception is the bench's own fault and stops the fit: bench.fit.optimise.EvaluationBroke)."""
-    from emulator import check_plant_params
 
     t0 = time.perf_counter()
     target = make_target(recipe)

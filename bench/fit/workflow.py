@@ -37,10 +37,11 @@ from bench.fit.optimise import (
     search,
     settings_digest,
 )
-from bench.fit.sensitivity import local_box, rank
+from bench.fit.sensitivity import Sensitivity, local_box, rank
 from bench.fit.space import Dimension, Space, physical_dimensions
 from bench.fit.tasks import SENSITIVITY_THRESHOLDS, evaluate_task
 from bench.sweep.executors import DaskCluster, Executor, LocalPool
+from emulator import plant_param_defaults, save_plant_params
 
 PLANT_FILE = "plant.toml"
 SENSITIVITY_BOX = 0.1
@@ -142,7 +143,6 @@ def run_fit(
     options: FitOptions, progress: Progress = print, *, resume: bool = False, space: Space | None = None
 ) -> FitResult:
     """Search, measure the best candidate (with the held-out figures), rank, write (module docstring)."""
-    from emulator import plant_param_defaults, save_plant_params
 
     t0 = time.perf_counter()
     out = options.out
@@ -251,7 +251,6 @@ def rebuild_report(out: Path) -> tuple[Path, Path]:
     """Write a finished fit's report again from its folder (its journal, state and the measurements the
     report holds: the best plant's held-out evaluation and the sensitivity ranking), e.g. after the report
     itself changed."""
-    from bench.fit.sensitivity import Sensitivity
 
     options, space = load_state(out)
     state = json.loads((out / STATE).read_text(encoding="utf-8"))

@@ -15,6 +15,8 @@ import secrets
 from collections.abc import AsyncIterator, Sequence
 from typing import TYPE_CHECKING, Any
 
+import aiomqtt
+
 from bench.mqtt.payloads import PayloadError, TelemetryBatch, decode_telemetry, loads_object
 from bench.mqtt.reads import READ
 from bench.mqtt.topics import Topics
@@ -34,8 +36,6 @@ class MqttObserveError(Exception):
 
 
 def _client(settings: MqttSettings) -> Any:
-    import aiomqtt
-
     kwargs = settings.client_kwargs()
     kwargs["identifier"] = f"{OBSERVER_CLIENT_PREFIX}-{os.getpid()}-{secrets.token_hex(3)}"
     return aiomqtt.Client(**kwargs, timeout=5.0)
@@ -47,7 +47,6 @@ async def read_through_bridge(
     """Ask the bridge of ``bench_id`` to read ``names`` of ``board``; its answer (``values``, ``raw``,
     ``units``, ``tick``). :class:`MqttObserveError` when the broker cannot be reached, no bridge answers
     in ``timeout_s`` or the bridge refuses the read."""
-    import aiomqtt
 
     topics = Topics(bench_id)
     ident = secrets.token_hex(6)
@@ -89,7 +88,6 @@ async def telemetry_batches(
     """``async with telemetry_batches(...) as batches: async for batch in batches``: the board's telemetry
     batches as the bench publishes them (undecodable messages skipped). :class:`MqttObserveError` when the
     broker cannot be reached."""
-    import aiomqtt
 
     topic = Topics(bench_id).telemetry(board)
 

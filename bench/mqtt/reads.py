@@ -20,8 +20,10 @@ import asyncio
 import logging
 from collections.abc import Awaitable, Callable, Mapping
 
+from bench.errors import UsageError
 from bench.mqtt.payloads import PayloadError, _envelope, dumps, loads_object
 from bench.mqtt.topics import format_board
+from protocol.constants import ErrorCode
 
 READ = "read"
 """The command level of a read (``.../<board>/cmd/read``)."""
@@ -160,13 +162,8 @@ def _read_error(exc: Exception) -> ReadError:
     if isinstance(code, str):
         return ReadError(code, str(exc), getattr(exc, "register", None))
     number = getattr(exc, "code", None)
-    if isinstance(number, int):
-        from protocol.constants import ErrorCode
-
-        if number in ErrorCode._value2member_map_:
-            return ReadError(ErrorCode(number).name, str(exc), getattr(exc, "register", None))
-    from bench.errors import UsageError
-
+    if isinstance(number, int) and number in ErrorCode._value2member_map_:
+        return ReadError(ErrorCode(number).name, str(exc), getattr(exc, "register", None))
     if isinstance(exc, UsageError):
         name = getattr(exc, "register", None)
         return ReadError("UNKNOWN_REGISTER", str(exc), name if isinstance(name, str) else None)

@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import SplitResult, parse_qsl, unquote, urlsplit
 
+import aiomqtt
+
 SCHEME_PLAIN: str = "mqtt"
 SCHEME_TLS: str = "mqtts"
 DEFAULT_PORT_PLAIN: int = 1883
@@ -79,7 +81,6 @@ class MqttSettings:
 
     def client_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for ``aiomqtt.Client`` (hostname, port, credentials, identifier, TLS)."""
-        import aiomqtt  # imported here: URL parsing and validation must not need the client library
 
         kwargs: dict[str, Any] = {
             "hostname": self.host,

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
+from bench.report.paper_data import TABLE3_GRAVITY_M_S2
+
 if TYPE_CHECKING:
     from bench.report.analysis import DeflectionRow
     from bench.report.runs import RunData
@@ -227,7 +229,6 @@ def compliance_report() -> KindReport:
 
 def _deflection_summary(run: RunData, context: ReportContext) -> dict[str, Any]:
     from bench.report.analysis import deflection_of_run
-    from bench.report.paper_data import TABLE3_GRAVITY_M_S2
 
     mass_kg, ks = float(run.params["mass_kg"]), float(run.params["ks_n_per_mm"])
     return {

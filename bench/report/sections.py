@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bench.report import paper_data
+from bench.report.analysis import describe_run
 from bench.report.document import Block, Bullets, Contents, Heading, Image, Paragraph, Table
 from bench.report.kinds import KindCatalogue
 from bench.report.limits import END_STOP_MARGIN_MM, STROKE_MM
@@ -360,8 +361,6 @@ def _runs_table(
     unreadable: Sequence[Unreadable],
     kinds: KindCatalogue,
 ) -> Table:
-    from bench.report.analysis import describe_run
-
     rows = []
     for r in runs:
         summary = summaries.get(r.key, {})

@@ -17,7 +17,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from bench.campaign.schema import RunSpec
+from bench.experiments.kinds import KINDS
 from bench.experiments.plan import Write
+from bench.report.kinds import ReportContext
+from bench.sweep import reduce
 from protocol.constants import TICK_PERIOD_S
 
 if TYPE_CHECKING:
@@ -79,10 +82,7 @@ def run_metric_names(
 ) -> frozenset[str] | None:
     """The metric names of ``run`` when a task's row calls it ``label``; None when its summary cannot be
     made of a stand-in record (the nominal run decides then)."""
-    from bench.experiments.kinds import KINDS
     from bench.report.analysis import run_summary
-    from bench.report.kinds import ReportContext
-    from bench.sweep import reduce
 
     record = stand_in_record(run)
     summary = run_summary(record, ReportContext(deflection_delays_s=deflection_delays_s, kinds=KINDS))

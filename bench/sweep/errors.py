@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 from bench.errors import BenchError, UsageError
 from bench.tomlfile import FileKeyError
 
@@ -32,7 +34,6 @@ class NominalRunFailed(BenchError):
 
 def require(module: str) -> None:
     """Import ``module`` (a dependency of the ``sweep`` extra) or raise :class:`MissingExtra`."""
-    import importlib
 
     try:
         importlib.import_module(module)

@@ -11,6 +11,7 @@ which exits when the last process holding its pipe does.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import importlib
 import os
 import signal
@@ -33,8 +34,6 @@ def die_with_parent(parent_pid: int) -> None:
     already has (the request covers only a death after it). Elsewhere than on Linux only the check is
     made."""
     if sys.platform.startswith("linux"):
-        import ctypes
-
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
     if os.getppid() != parent_pid:  # reparented: the driver died before the request was made

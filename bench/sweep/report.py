@@ -17,6 +17,7 @@ Every value is written in its engineering unit (:mod:`bench.sweep.units`): a pre
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -590,7 +591,6 @@ def _sessions(rows: _Rows) -> list[Block]:
 
 def _as_data(value: Any) -> Any:
     """Dataclasses of :mod:`bench.sweep.analysis` as plain mappings."""
-    import dataclasses
 
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _as_data(getattr(value, f.name)) for f in dataclasses.fields(value)}

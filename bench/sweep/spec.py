@@ -34,6 +34,8 @@ from bench.campaign.errors import CampaignError
 from bench.campaign.loader import MAX_NAME_CHARS as MAX_CAMPAIGN_NAME_CHARS
 from bench.campaign.loader import parse_campaign
 from bench.campaign.schema import CampaignSpec, RunSpec
+from bench.campaigns import check_plants
+from bench.errors import UsageError
 from bench.sweep import sampling
 from bench.sweep.catalog import metric_catalog
 from bench.sweep.errors import SweepError
@@ -663,8 +665,6 @@ def _check_nominal(ctx: _Ctx, spec: SweepSpec) -> None:
     """The nominal campaign (the base one cut to the sweep's column and experiments) through what a task's
     worker does with its campaign (:func:`bench.sweep.overrides.load_task_campaign`) and the plant check
     ``campaign run`` makes: ``sweep check`` refuses what ``sweep run`` would."""
-    from bench.campaigns import check_plants
-    from bench.errors import UsageError
 
     cut = f"the base campaign on column {spec.column!r} with experiments {', '.join(spec.experiments)}"
     with tempfile.TemporaryDirectory(prefix="sweep-check-") as tmp:

@@ -19,6 +19,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -148,7 +149,6 @@ class RowStore:
 
     def write_trace(self, task_id: str, traces: Mapping[str, Mapping[str, Any]]) -> Path:
         """The samples of one task (run name -> columns) as its partition of ``traces/``."""
-        import numpy as np
 
         runs = list(traces.items())
         columns: dict[str, Any] = {

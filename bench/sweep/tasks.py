@@ -26,6 +26,7 @@ import io
 import json
 import operator
 import os
+import shutil
 import socket
 import tempfile
 import time
@@ -35,8 +36,18 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from bench.campaign.errors import CampaignError
+from bench.campaign.layout import ResultsDir
+from bench.campaign.progress import ConsoleProgress
+from bench.errors import EmulatorStartError, LinkError, NoAnswer, UsageError
+from bench.experiments.kinds import KINDS
+from bench.report.kinds import ReportContext
+from bench.report.runs import RunData, load_runs
+from bench.store import RunStore
+from bench.sweep import reduce
+from bench.sweep.overrides import load_task_campaign
 from bench.sweep.rows import STATUS_COMPLETED, STATUS_FAILED, STATUS_TIMEOUT, TRACE_FIELDS
-from bench.sweep.spec import Criterion, SweepSpec
+from bench.sweep.spec import Criterion, SweepSpec, run_label
 from protocol.meta import package_version
 
 TASK_ID_CHARS = 20
@@ -158,8 +169,6 @@ def task_id(
 
 
 def _labels(spec: SweepSpec) -> tuple[tuple[str, str], ...]:
-    from bench.sweep.spec import run_label
-
     return tuple((r.key, run_label(r)) for r in spec.runs())
 
 
@@ -216,7 +225,6 @@ def transient(exc: BaseException) -> bool:
     seed and point, since the emulator runs in lockstep and replays a run bit for bit: a board's refusal or
     latched fault, a calibration that measures nothing usable, a campaign the loader refuses, a bug. Such a
     failure would come again, so it is not retried."""
-    from bench.errors import EmulatorStartError, LinkError, NoAnswer
 
     return isinstance(exc, LinkError | NoAnswer | EmulatorStartError | OSError | TimeoutError)
 
@@ -252,8 +260,6 @@ def run_task(task: TaskSpec, attempt: int = 1) -> TaskResult:
         reason = f"{type(exc).__name__}: {exc}".replace(tmp, TASK_DIR_LABEL)
         return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=transient(exc))
     finally:
-        import shutil
-
         shutil.rmtree(tmp, ignore_errors=True)
 
 
@@ -282,12 +288,7 @@ async def _within(coro: Any, timeout_s: float) -> Any:
 
 
 def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> TaskResult:
-    from bench.campaign.errors import CampaignError
-    from bench.campaign.layout import ResultsDir
-    from bench.campaign.progress import ConsoleProgress
     from bench.campaign.runner import run_campaign
-    from bench.errors import UsageError
-    from bench.sweep.overrides import load_task_campaign
 
     try:
         spec = load_task_campaign(task.campaign, tmp / "campaign.toml")
@@ -328,7 +329,6 @@ def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> Task
 def _firmware_and_faults(runs: list[Any], labels: dict[str, str]) -> tuple[str, dict[str, int]]:
     """The firmware the boards reported (the first run's) and, per run label, every fault bit any of its
     samples showed."""
-    from bench.store import RunStore
 
     firmware = ""
     faults: dict[str, int] = {}
@@ -349,10 +349,7 @@ def _metrics(
 ) -> tuple[dict[str, float], list[str]]:
     """The task's metrics from its completed runs (the report's run summaries), and the runs they could not
     be measured on."""
-    from bench.experiments.kinds import KINDS
     from bench.report.analysis import run_summary
-    from bench.report.kinds import ReportContext
-    from bench.sweep import reduce
 
     metrics: dict[str, float] = {}
     errors: list[str] = []
@@ -377,8 +374,6 @@ def _collect(
     retryable: bool,
 ) -> TaskResult:
     """Read the run databases back; the metrics, the verdict and the trace of the task."""
-    from bench.report.runs import RunData, load_runs
-    from bench.sweep import reduce
 
     labels = dict(task.labels)
     run_specs = spec.runs()

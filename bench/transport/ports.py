@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bench.launcher import running_emulators
+
 BY_ID_DIR = Path("/dev/serial/by-id")
 """Where udev puts a stable name for each USB serial adapter."""
 
@@ -118,7 +120,6 @@ def serial_ports(by_id_folder: Path = BY_ID_DIR) -> list[SerialPort]:
 
 def list_ports() -> PortListing:
     """The serial ports and the emulators running now."""
-    from bench.launcher import running_emulators
 
     try:
         emulators = running_emulators()

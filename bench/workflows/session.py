@@ -6,6 +6,7 @@ connecting, starting the emulator when no port is given and stopping it afterwar
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 from collections.abc import AsyncIterator, Mapping
 from dataclasses import dataclass, field
@@ -104,7 +105,6 @@ async def idle_after_interruption(client: BoardClient) -> None:
     """A session that ends by an error or Ctrl-C puts the boards it commanded idle at once (shielded from
     the cancellation that ended it), so they are left idle and fault-free rather than tripped later by
     their watchdogs (docs/protocol.md, "Ownership")."""
-    import asyncio
 
     if client.observer or not client.commanded_boards or not client.is_open:
         return

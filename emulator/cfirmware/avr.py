@@ -33,7 +33,8 @@ from pathlib import Path
 from typing import Final
 
 from emulator.cfirmware import images
-from emulator.cfirmware.simavr import CYCLES_PER_US, F_CPU_HZ, Simavr, SimavrError, Status
+from emulator.cfirmware.build import build_shared_library
+from emulator.cfirmware.simavr import CYCLES_PER_US, F_CPU_HZ, Simavr, SimavrError, Status, harness_library
 from emulator.firmware.store import NvMemory
 from emulator.plant.base import Plant
 from protocol import i2c
@@ -74,8 +75,6 @@ _DEVICE_CLOCK_FIELDS: Final = ("tick_count", "reg_tick", "reg_last_lateness", "r
 def prepare() -> Path:
     """Build everything an ``AvrBoard`` needs (the image, its RAM layout, the simavr harness, the host C
     library of the bridge); the actuator image's ELF."""
-    from emulator.cfirmware.build import build_shared_library
-    from emulator.cfirmware.simavr import harness_library
 
     elf = images.build_image("avr", "actuator").elf
     images.layout("avr")

@@ -8,6 +8,7 @@ from typing import Any, Final
 
 from emulator.plant import make_plant
 from emulator.plant.base import Plant
+from emulator.plant.physical_params import PhysicalParams
 
 PLANT_IMPLS: Final = ("python", "c")
 """What integrates the physical (nonlinear) plant: the Python reference (emulator/plant/physical.py) or
@@ -38,7 +39,6 @@ def make_plant_impl(kind: str, params: Any = None, seed: int | None = None, impl
     check_plant_impl(impl, kind, params)
     if impl == "c" and kind == "nonlinear":
         from emulator.cplant.plant import CPhysicalPlant
-        from emulator.plant.physical_params import PhysicalParams
 
         if params is not None and not isinstance(params, PhysicalParams):  # as make_plant refuses it
             raise TypeError(f"make_plant('nonlinear') needs PhysicalParams, got {type(params).__name__}")

@@ -6,6 +6,7 @@ from typing import Any
 
 from emulator.plant.base import Plant
 from emulator.plant.params import LinearParams
+from emulator.plant.physical_params import PhysicalParams
 from emulator.plant.validation import one_of
 
 KINDS = ("nonlinear", "linear")
@@ -26,7 +27,6 @@ def make_plant(kind: str = "nonlinear", params: Any = None, seed: int | None = N
             raise TypeError(f"make_plant('linear') needs LinearParams, got {type(params).__name__}")
         return LinearPlant(params, seed=seed)
     from emulator.plant.physical import PhysicalPlant
-    from emulator.plant.physical_params import PhysicalParams
 
     if params is not None and not isinstance(params, PhysicalParams):
         raise TypeError(f"make_plant('nonlinear') needs PhysicalParams, got {type(params).__name__}")
