@@ -28,6 +28,7 @@ from typing import Any
 
 from bench.cli.common import EXIT_OK, EXIT_USAGE, guarded, print_json
 from bench.errors import UsageError
+from bench.launcher import use_plant_impl
 
 NAME = "fit-plant"
 HELP = "fit the physical plant's parameters to the paper's figures or to recorded runs"
@@ -125,8 +126,6 @@ def _executor_options(parser: argparse.ArgumentParser) -> None:
 def _use_plant_impl(args: argparse.Namespace) -> None:
     """The evaluations' plant implementation, set (and the C plant built) before the pool starts, whose
     workers inherit it through the emulator's environment variable (emulator/replay.py)."""
-    from bench.launcher import use_plant_impl
-
     use_plant_impl(args.plant_impl)
 
 
