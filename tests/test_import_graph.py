@@ -8,6 +8,7 @@ its launcher's public entry points, the report handed what it reports (never imp
 from __future__ import annotations
 
 import ast
+import re
 from collections import defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -41,6 +42,9 @@ class Arrow:
     line: int
     local: bool
     """Made inside a function."""
+    project: bool = True
+    """The target is a module of protocol/, emulator/ or bench/ (else a module of Python or a dependency,
+    named as the statement names it: ``from scipy.stats import norm`` -> ``scipy.stats``)."""
 
 
 def _modules() -> dict[str, Path]:
@@ -75,22 +79,26 @@ def _imports(module: str, path: Path) -> Iterator[Arrow]:
         inner = local or isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda)
         stack += [(child, inner) for child in ast.iter_child_nodes(node)]
         if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
+            names = [(alias.name, alias.name) for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
                 anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
                 base = ".".join([*anchor, base] if base else anchor)
-            names = [f"{base}.{alias.name}" for alias in node.names]
+            names = [(f"{base}.{alias.name}", base) for alias in node.names]
         else:
             continue
-        for name in names:
+        for name, outside in names:
             target = _owner(name)
-            if target is not None and target != module:
+            if target is None:
+                yield Arrow(module, outside, node.lineno, local, project=False)
+            elif target != module:
                 yield Arrow(module, target, node.lineno, local)
 
 
-ARROWS = [arrow for module, path in MODULES.items() for arrow in _imports(module, path)]
+EVERY_IMPORT = [arrow for module, path in MODULES.items() for arrow in _imports(module, path)]
+ARROWS = [arrow for arrow in EVERY_IMPORT if arrow.project]
+"""The arrows between the project's own modules."""
 
 
 def room(module: str) -> str:
@@ -143,10 +151,10 @@ def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def test_the_graph_is_read_whole() -> None:
-    # the reader sees the function-local imports the command line uses to start fast (about 230 today)
+    # the reader sees the function-local imports the command line uses to start fast (about 200 today)
     assert len(MODULES) > 250 and sum(a.local for a in ARROWS) > 100
     local = {(a.source, a.target) for a in ARROWS if a.local}
-    assert ("emulator.app", "emulator.assembly") in local  # build_bridge_for imports it when called
+    assert ("bench.cli.campaign_cmd", "bench.campaign.runner") in local  # only `campaign run` needs it
 
 
 def test_no_circle_between_rooms() -> None:
@@ -191,3 +199,252 @@ def test_the_report_never_imports_the_experiments() -> None:
         if room(a.source).startswith("bench.report") and a.target.startswith("bench.experiments")
     ]
     assert wrong == []
+
+
+LIMIT_MS = 50
+"""A function-local import saves its module's import cost until the function runs; below this, the import
+belongs at the top of its module, where a reader and a tool see it."""
+
+LOCAL_IMPORTS: dict[str, dict[str, str]] = {
+    "bench.cli.bridge_cmd": {
+        "asyncio": "start-up: +29 ms, 52 modules, pneumo-bench --help",
+        "bench.mqtt.bridge": "159 ms",
+        "bench.mqtt.commands": "98 ms",
+        "bench.mqtt.settings": "97 ms",
+        "bench.mqtt.topics": "90 ms",
+    },
+    "bench.cli.calibrate_cmd": {
+        "bench.calibration.deadzone": "132 ms",
+        "bench.calibration.knee": "138 ms",
+        "bench.calibration.speed": "141 ms",
+        "bench.workflows.calibration": "1264 ms",
+    },
+    "bench.cli.campaign_cmd": {
+        "asyncio": "start-up: +29 ms, 52 modules, pneumo-bench --help",
+        "bench.campaign.kinds_reference": "start-up: +28 ms, 17 modules, pneumo-bench --help",
+        "bench.campaign.layout": "71 ms",
+        "bench.campaign.loader": "177 ms",
+        "bench.campaign.plants": "start-up: +38 ms, 30 modules, pneumo-bench --help",
+        "bench.campaign.runner": "1892 ms",
+        "bench.campaigns": "start-up: +6 ms, 9 modules, pneumo-bench --help",
+        "bench.dashboard.server": "418 ms",
+        "bench.mqtt": "97 ms",
+        "bench.recording": "start-up: +23 ms, 7 modules, pneumo-bench --help",
+        "bench.report.build": "1652 ms",
+        "bench.report.console": "1606 ms",
+    },
+    "bench.cli.common": {
+        "asyncio": "start-up: +30 ms, 52 modules, pneumo-bench --help",
+        "bench.client.observing": "96 ms",
+        "bench.client.ownership": "97 ms",
+        "bench.workflows.session": "97 ms",
+    },
+    "bench.cli.dashboard_cmd": {
+        "asyncio": "start-up: +32 ms, 52 modules, pneumo-bench --help",
+        "bench.client": "88 ms",
+        "bench.dashboard.app": "352 ms",
+        "bench.dashboard.commands": "152 ms",
+        "bench.dashboard.embedded": "317 ms",
+        "bench.dashboard.hub": "240 ms",
+        "bench.dashboard.link": "120 ms",
+        "bench.dashboard.mqtt_source": "237 ms",
+        "bench.dashboard.security": "start-up: +14 ms, 8 modules, pneumo-bench --help",
+        "bench.dashboard.server": "432 ms",
+        "bench.mqtt.bridge": "201 ms",
+        "bench.mqtt.settings": "96 ms",
+        "bench.mqtt.topics": "104 ms",
+        "bench.workflows.session": "92 ms",
+    },
+    "bench.cli.design_cmd": {
+        "bench.design.design": "136 ms",
+        "bench.design.horizon": "134 ms",
+        "bench.design.laws": "start-up: +1 ms, 2 modules, pneumo-bench --help",
+        "bench.design.registers": "136 ms",
+        "bench.workflows.design": "1938 ms",
+    },
+    "bench.cli.export_cmd": {
+        "bench.store": "start-up: +75 ms, 30 modules, pneumo-bench --help",
+    },
+    "bench.cli.fit_cmd": {
+        "bench.campaign.loader": "198 ms",
+        "bench.fit.optimise": "1321 ms",
+        "bench.fit.recorded": "2447 ms",
+        "bench.fit.space": "start-up: +34 ms, 22 modules, pneumo-bench --help",
+        "bench.fit.workflow": "1189 ms",
+        "emulator": "start-up: +53 ms, 20 modules, pneumo-bench --help",
+        "tomllib": "start-up: +6 ms, 8 modules, pneumo-bench --help",
+    },
+    "bench.cli.get_cmd": {
+        "bench.client.convert": "140 ms",
+        "bench.mqtt.observe": "133 ms",
+        "bench.mqtt.settings": "109 ms",
+        "bench.mqtt.topics": "107 ms",
+        "difflib": "start-up: +2 ms, 3 modules, pneumo-bench --help",
+    },
+    "bench.cli.identify_cmd": {
+        "bench.identify.options": "start-up: +1 ms, 2 modules, pneumo-bench --help",
+        "bench.workflows.identification": "2332 ms",
+        "bench.workflows.identify_settings": "102 ms",
+    },
+    "bench.cli.monitor_cmd": {
+        "asyncio": "start-up: +28 ms, 52 modules, pneumo-bench --help",
+        "bench.client.observing": "90 ms",
+        "bench.mqtt.observe": "118 ms",
+        "bench.mqtt.settings": "113 ms",
+        "bench.mqtt.topics": "97 ms",
+        "bench.records": "start-up: +16 ms, 2 modules, pneumo-bench --help",
+    },
+    "bench.cli.ports_cmd": {
+        "bench.transport.ports": "start-up: +36 ms, 66 modules, pneumo-bench --help",
+    },
+    "bench.cli.set_cmd": {
+        "asyncio": "start-up: +25 ms, 52 modules, pneumo-bench --help",
+        "bench.client.convert": "96 ms",
+    },
+    "bench.cli.sweep_cmd": {
+        "bench.campaigns.sweeps": "start-up: +10 ms, 10 modules, pneumo-bench --help",
+        "bench.sweep.errors": "start-up: +13 ms, 14 modules, pneumo-bench --help",
+        "bench.sweep.executors": "390 ms",
+        "bench.sweep.layout": "273 ms",
+        "bench.sweep.report": "386 ms",
+        "bench.sweep.runner": "434 ms",
+        "bench.sweep.spec": "277 ms",
+    },
+    "bench.client.identity": {
+        "protocol.version": "start-up: +0 ms, 1 module, pneumo-bench identify --no-such-option",
+    },
+    "bench.dashboard.campaign": {
+        "bench.report.analysis": "2107 ms",
+        "bench.report.runs": "212 ms",
+    },
+    "bench.entry": {
+        "bench.cli": "107 ms",
+    },
+    "bench.fit.sensitivity": {
+        "scipy.stats": "1420 ms",
+    },
+    "bench.fit.tasks": {
+        "bench.fit.optimise": "1609 ms",
+        "bench.fit.paper": "2776 ms",
+        "bench.fit.recorded": "2576 ms",
+        "emulator.replay": "128 ms",
+    },
+    "bench.launcher": {
+        "asyncio": "start-up: +36 ms, 52 modules, pneumo-bench --help",
+        "ctypes": "start-up: +3 ms, 3 modules, pneumo-bench --help",
+        "emulator": "start-up: +40 ms, 20 modules, pneumo-bench --help",
+        "emulator.cli": "start-up: +32 ms, 21 modules, pneumo-bench --help",
+        "emulator.config": "227 ms",
+    },
+    "bench.report.kinds": {
+        "bench.report.analysis": "1593 ms",
+        "bench.report.figures": "1632 ms",
+        "bench.report.metrics": "134 ms",
+        "bench.report.sweeps": "1569 ms",
+        "bench.report.tables": "1615 ms",
+        "numpy": "119 ms",
+    },
+    "bench.sweep.catalog": {
+        "bench.report.analysis": "1475 ms",
+    },
+    "bench.sweep.executors": {
+        "distributed": "285 ms",
+    },
+    "bench.sweep.report": {
+        "bench.sweep.figures": "379 ms",
+    },
+    "bench.sweep.runner": {
+        "bench.sweep.store": "extra: pyarrow (sweep), which `sweep run` checks for after importing this",
+    },
+    "bench.sweep.sampling": {
+        "scipy.stats": "802 ms",
+    },
+    "bench.sweep.store": {
+        "pyarrow.dataset": "58 ms",
+    },
+    "bench.sweep.tasks": {
+        "bench.campaign.runner": "1734 ms",
+        "bench.report.analysis": "1422 ms",
+    },
+    "bench.transport.error_mapping": {
+        "bench.transport.ports": "start-up: +3 ms, 1 module, pneumo-bench identify --no-such-option",
+    },
+    "emulator": {
+        "emulator.assembly": "92 ms",
+        "emulator.cfirmware.avr": "69 ms",
+        "emulator.cfirmware.build": "52 ms",
+        "emulator.cplant": "start-up: +1 ms, 1 module, pneumo-bench info",
+        "emulator.plant.presets": "start-up: +0 ms, 1 module, pneumo-bench info",
+        "emulator.plant.ranges": "start-up: +2 ms, 1 module, pneumo-bench info",
+    },
+    "emulator.assembly": {
+        "emulator.cfirmware.avr": "start-up: +9 ms, 6 modules, the emulator of info",
+        "emulator.cfirmware.board": "start-up: +9 ms, 5 modules, the emulator of info",
+        "emulator.cfirmware.bridge": "start-up: +11 ms, 6 modules, the emulator of info",
+    },
+    "emulator.cli": {
+        "emulator.app": "156 ms",
+        "emulator.assembly": "85 ms",
+        "emulator.cfirmware.build": "start-up: +49 ms, 29 modules, pneumo-emulator --help",
+        "emulator.config": "142 ms",
+        "emulator.endpoints": "80 ms",
+        "emulator.logs": "start-up: +10 ms, 16 modules, pneumo-emulator --help",
+        "logging": "start-up: +3 ms, 2 modules, pneumo-emulator --help",
+        "protocol.registers": "start-up: +9 ms, 4 modules, pneumo-emulator --help",
+    },
+    "emulator.cplant": {
+        "emulator.cplant.plant": "64 ms",
+    },
+    "emulator.plant.factory": {
+        "emulator.plant.linear": "start-up: +1 ms, 1 module, pneumo-bench info",
+        "emulator.plant.physical": "start-up: +11 ms, 3 modules, pneumo-bench info",
+    },
+    "protocol.meta": {
+        "importlib.metadata": "start-up: +15 ms, 35 modules, pneumo-bench --help",
+    },
+}
+"""Every function-local import left, by importer and imported module, and why it is local: ``"N ms"``, the
+imported module's cost beyond what the importer's own imports load (over LIMIT_MS); ``"start-up: ..."``,
+what moving it to the top would add to a start-up of the command line (``pneumo-bench --help``, a command's
+refused bad option, ``info``, the emulator ``info`` starts, ``pneumo-emulator --help``); ``"extra: ..."``,
+an optional extra the module must import without; ``"circle: A -> B -> A"``, the module-level import
+circle it would close. The figures are scripts/local_import_costs.py's (median of 3 fresh processes, 9
+near the limit, on the shared 2-vCPU development machine: they move by 10-20 %; ``--dict`` prints these
+entries); the test reads the source only and measures nothing."""
+
+LISTED = {(importer, target) for importer, targets in LOCAL_IMPORTS.items() for target in targets}
+
+REASON = re.compile(r"(?P<ms>\d+) ms|start-up: \+\d+ ms, \d+ modules?, .+|extra: .+|circle: \S+( -> \S+)+")
+
+
+def unlisted(arrows: list[Arrow]) -> list[str]:
+    """The function-local imports of ``arrows`` the allowlist does not explain."""
+    return sorted(
+        {f"{a.source} -> {a.target}" for a in arrows if a.local and (a.source, a.target) not in LISTED}
+    )
+
+
+def test_every_function_local_import_is_listed_with_why_it_is_local() -> None:
+    assert unlisted(EVERY_IMPORT) == []
+
+
+def test_the_allowlist_has_no_stale_entry() -> None:
+    local = {(a.source, a.target) for a in EVERY_IMPORT if a.local}
+    assert sorted(LISTED - local) == []
+
+
+def test_each_reason_keeps_an_import_local() -> None:
+    wrong = []
+    for importer, targets in LOCAL_IMPORTS.items():
+        for target, why in targets.items():
+            found = REASON.fullmatch(why)
+            if found is None or (found["ms"] is not None and int(found["ms"]) <= LIMIT_MS):
+                wrong.append((importer, target, why))
+    assert wrong == []
+
+
+def test_a_new_local_import_is_caught(tmp_path: Path) -> None:
+    scratch = tmp_path / "scratch.py"
+    scratch.write_text("def later() -> None:\n    import difflib\n    from bench.errors import UsageError\n")
+    found = unlisted(list(_imports("bench.scratch", scratch)))
+    assert found == ["bench.scratch -> bench.errors", "bench.scratch -> difflib"]

@@ -20,6 +20,7 @@ import asyncio
 import logging
 from collections.abc import Awaitable, Callable, Mapping
 
+from bench.client import convert
 from bench.errors import UsageError
 from bench.mqtt.payloads import PayloadError, _envelope, dumps, loads_object
 from bench.mqtt.topics import format_board
@@ -128,8 +129,6 @@ class ReadService:
             self._error(board, ident, ReadError("BUSY", "too many reads queued; retry"))
 
     async def _work(self) -> None:
-        from bench.client import convert
-
         while True:
             board, names, ident = await self._queue.get()
             try:

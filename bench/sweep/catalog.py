@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,11 +19,9 @@ from bench.campaign.schema import RunSpec
 from bench.experiments.kinds import KINDS
 from bench.experiments.plan import Write
 from bench.report.kinds import ReportContext
+from bench.report.runs import RunData
 from bench.sweep import reduce
 from protocol.constants import TICK_PERIOD_S
-
-if TYPE_CHECKING:
-    from bench.report.runs import RunData
 
 SETPOINT_SUFFIX = "_SETPOINT"
 """A register whose name ends so carries the setpoint of its mode (docs/protocol.md)."""
@@ -35,7 +32,6 @@ RESPONSE_TICKS: float = 10.0
 
 def stand_in_record(run: RunSpec) -> RunData:
     """A record shaped like ``run``'s (see the module docstring): its samples say nothing about a plant."""
-    from bench.report.runs import RunData  # the report's numerics: imported when a sweep is checked
 
     plan = run.plan()
     ticks = plan.record.tick + np.arange(plan.record.duration)

@@ -42,6 +42,7 @@ from bench.sweep.layout import SweepDir
 from bench.sweep.rows import STATUS_COMPLETED, STATUSES, metric_column, param_column
 from bench.sweep.runner import nominal_verdict
 from bench.sweep.spec import Criterion, SweepSpec, run_label
+from bench.sweep.store import read_rows
 from bench.sweep.units import fmt, label
 
 FIGURES_DIR = "figures"
@@ -178,8 +179,6 @@ class _Rows:
 
 
 def _read(directory: SweepDir) -> _Rows:
-    from bench.sweep.store import read_rows
-
     spec = directory.load_spec()
     manifest = directory.manifest()
     table = read_rows(directory.root)

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from serial.tools import list_ports as pyserial_ports  # this module's list_ports() lists more
+
 from bench.launcher import running_emulators
 
 BY_ID_DIR = Path("/dev/serial/by-id")
@@ -99,11 +101,9 @@ def by_id_names(folder: Path = BY_ID_DIR) -> dict[str, list[str]]:
 
 def serial_ports(by_id_folder: Path = BY_ID_DIR) -> list[SerialPort]:
     """This machine's serial ports (pyserial's listing), each with its by-id names."""
-    from serial.tools import list_ports
-
     stable = by_id_names(by_id_folder)
     ports = []
-    for info in sorted(list_ports.comports(), key=lambda i: i.device):
+    for info in sorted(pyserial_ports.comports(), key=lambda i: i.device):
         ports.append(
             SerialPort(
                 device=info.device,
