@@ -20,6 +20,7 @@ continues where it stopped).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -27,6 +28,7 @@ from typing import Any
 
 from bench.cli.common import EXIT_OK, EXIT_USAGE, guarded, print_json
 from bench.errors import UsageError
+from bench.launcher import use_plant_impl
 
 NAME = "fit-plant"
 HELP = "fit the physical plant's parameters to the paper's figures or to recorded runs"
@@ -124,8 +126,6 @@ def _executor_options(parser: argparse.ArgumentParser) -> None:
 def _use_plant_impl(args: argparse.Namespace) -> None:
     """The evaluations' plant implementation, set (and the C plant built) before the pool starts, whose
     workers inherit it through the emulator's environment variable (emulator/replay.py)."""
-    from bench.launcher import use_plant_impl
-
     use_plant_impl(args.plant_impl)
 
 
@@ -317,8 +317,6 @@ def _runs(args: argparse.Namespace) -> int:
 def _resume(args: argparse.Namespace) -> int:
     def action() -> int:
         _use_plant_impl(args)
-        import dataclasses
-
         from bench.fit.workflow import load_state, run_fit
 
         options, space = load_state(args.dir)
@@ -336,8 +334,6 @@ def _end(args: argparse.Namespace) -> int:
 
     def action() -> int:
         _use_plant_impl(args)
-        import dataclasses
-
         from bench.fit.optimise import Journal
         from bench.fit.workflow import load_state, run_fit
 

@@ -20,8 +20,11 @@ import asyncio
 import logging
 from collections.abc import Awaitable, Callable, Mapping
 
+from bench.client import convert
+from bench.errors import UsageError
 from bench.mqtt.payloads import PayloadError, _envelope, dumps, loads_object
 from bench.mqtt.topics import format_board
+from protocol.constants import ErrorCode
 
 READ = "read"
 """The command level of a read (``.../<board>/cmd/read``)."""
@@ -126,8 +129,6 @@ class ReadService:
             self._error(board, ident, ReadError("BUSY", "too many reads queued; retry"))
 
     async def _work(self) -> None:
-        from bench.client import convert
-
         while True:
             board, names, ident = await self._queue.get()
             try:
@@ -160,13 +161,8 @@ def _read_error(exc: Exception) -> ReadError:
     if isinstance(code, str):
         return ReadError(code, str(exc), getattr(exc, "register", None))
     number = getattr(exc, "code", None)
-    if isinstance(number, int):
-        from protocol.constants import ErrorCode
-
-        if number in ErrorCode._value2member_map_:
-            return ReadError(ErrorCode(number).name, str(exc), getattr(exc, "register", None))
-    from bench.errors import UsageError
-
+    if isinstance(number, int) and number in ErrorCode._value2member_map_:
+        return ReadError(ErrorCode(number).name, str(exc), getattr(exc, "register", None))
     if isinstance(exc, UsageError):
         name = getattr(exc, "register", None)
         return ReadError("UNKNOWN_REGISTER", str(exc), name if isinstance(name, str) else None)

@@ -12,16 +12,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bench.campaign.schema import RunSpec
+from bench.experiments.kinds import KINDS
 from bench.experiments.plan import Write
+from bench.report.kinds import ReportContext
+from bench.report.runs import RunData
+from bench.sweep import reduce
 from protocol.constants import TICK_PERIOD_S
-
-if TYPE_CHECKING:
-    from bench.report.runs import RunData
 
 SETPOINT_SUFFIX = "_SETPOINT"
 """A register whose name ends so carries the setpoint of its mode (docs/protocol.md)."""
@@ -32,7 +32,6 @@ RESPONSE_TICKS: float = 10.0
 
 def stand_in_record(run: RunSpec) -> RunData:
     """A record shaped like ``run``'s (see the module docstring): its samples say nothing about a plant."""
-    from bench.report.runs import RunData  # the report's numerics: imported when a sweep is checked
 
     plan = run.plan()
     ticks = plan.record.tick + np.arange(plan.record.duration)
@@ -79,10 +78,7 @@ def run_metric_names(
 ) -> frozenset[str] | None:
     """The metric names of ``run`` when a task's row calls it ``label``; None when its summary cannot be
     made of a stand-in record (the nominal run decides then)."""
-    from bench.experiments.kinds import KINDS
     from bench.report.analysis import run_summary
-    from bench.report.kinds import ReportContext
-    from bench.sweep import reduce
 
     record = stand_in_record(run)
     summary = run_summary(record, ReportContext(deflection_delays_s=deflection_delays_s, kinds=KINDS))

@@ -17,6 +17,7 @@ Every value is written in its engineering unit (:mod:`bench.sweep.units`): a pre
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -41,6 +42,7 @@ from bench.sweep.layout import SweepDir
 from bench.sweep.rows import STATUS_COMPLETED, STATUSES, metric_column, param_column
 from bench.sweep.runner import nominal_verdict
 from bench.sweep.spec import Criterion, SweepSpec, run_label
+from bench.sweep.store import read_rows
 from bench.sweep.units import fmt, label
 
 FIGURES_DIR = "figures"
@@ -177,8 +179,6 @@ class _Rows:
 
 
 def _read(directory: SweepDir) -> _Rows:
-    from bench.sweep.store import read_rows
-
     spec = directory.load_spec()
     manifest = directory.manifest()
     table = read_rows(directory.root)
@@ -590,7 +590,6 @@ def _sessions(rows: _Rows) -> list[Block]:
 
 def _as_data(value: Any) -> Any:
     """Dataclasses of :mod:`bench.sweep.analysis` as plain mappings."""
-    import dataclasses
 
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _as_data(getattr(value, f.name)) for f in dataclasses.fields(value)}
