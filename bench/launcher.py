@@ -126,36 +126,33 @@ def runtime_dir() -> Path:
     return folder()
 
 
+def _use_build(what: str, label: str, choice: str, choices: tuple[str, ...], prepare: Any, env: str) -> None:
+    """``choice`` for every emulator this process starts from now on (and its workers'), through the
+    emulator's environment variable ``env``, built here first by ``prepare``; UsageError naming ``choices``
+    for another name, EmulatorStartError when it cannot be built."""
+    if choice not in choices:
+        raise UsageError(f"{what} must be one of {', '.join(choices)}, got {choice!r}")
+    try:
+        prepare(choice)
+    except RuntimeError as exc:  # the emulator's CompilerMissing / BuildFailed: what to install, or why
+        raise EmulatorStartError(f"the {choice} {label} cannot be built: {exc}") from exc
+    os.environ[env] = choice
+
+
 def use_firmware(firmware: str) -> None:
-    """Every emulator this process starts from now on (and its workers') runs ``firmware`` ("python", "c",
-    "avr": the emulator's ``--firmware``), through the emulator's environment variable, built here first
-    (the emulator's ``prepare_firmware``); UsageError naming the choices for another name, EmulatorStartError
-    when it cannot be built."""
+    """Every emulator started from now on runs ``firmware`` ("python", "c", "avr": the emulator's
+    ``--firmware``), built first (:func:`_use_build`)."""
     from emulator import FIRMWARE_ENV, firmwares, prepare_firmware
 
-    if firmware not in firmwares():
-        raise UsageError(f"firmware must be one of {', '.join(firmwares())}, got {firmware!r}")
-    try:
-        prepare_firmware(firmware)
-    except RuntimeError as exc:  # the emulator's CompilerMissing / BuildFailed: what to install, or why
-        raise EmulatorStartError(f"the {firmware} firmware cannot be built: {exc}") from exc
-    os.environ[FIRMWARE_ENV] = firmware
+    _use_build("firmware", "firmware", firmware, firmwares(), prepare_firmware, FIRMWARE_ENV)
 
 
 def use_plant_impl(impl: str) -> None:
-    """Every emulator this process starts from now on (and its workers') integrates its physical plant with
-    ``impl`` ("python" or "c": the emulator's ``--plant-impl``), through the emulator's environment variable,
-    built here first; UsageError naming the choices for another name, EmulatorStartError when the C plant
-    cannot be built."""
+    """Every emulator started from now on integrates its physical plant with ``impl`` ("python" or "c":
+    the emulator's ``--plant-impl``), built first (:func:`_use_build`)."""
     from emulator import PLANT_IMPL_ENV, plant_impls, prepare_plant_impl
 
-    if impl not in plant_impls():
-        raise UsageError(f"plant implementation must be one of {', '.join(plant_impls())}, got {impl!r}")
-    try:
-        prepare_plant_impl(impl)
-    except RuntimeError as exc:  # the emulator's CompilerMissing / BuildFailed: what to install, or why
-        raise EmulatorStartError(f"the {impl} plant cannot be built: {exc}") from exc
-    os.environ[PLANT_IMPL_ENV] = impl
+    _use_build("plant implementation", "plant", impl, plant_impls(), prepare_plant_impl, PLANT_IMPL_ENV)
 
 
 def running_emulators() -> list[dict[str, Any]]:
