@@ -243,12 +243,12 @@ def test_a_lossy_link_is_named_a_link_losing_frames(tmp_path: Path) -> None:
     with emulator_process(("--tcp", "0")) as info:
         url = info["tcp"]
 
-        async def lossy() -> None:  # one byte in ten lost, both ways (the emulator's link faults)
+        async def lossy() -> None:  # one byte in twenty lost, both ways (the emulator's link faults)
             async with await BoardClient.connect(url) as client:
                 # the faults apply from this write on, to its reply too: a reply lost on every retry
-                # (about one time in six at 8 attempts) still leaves the link lossy, as wanted
+                # still leaves the link lossy, as wanted
                 with contextlib.suppress(NoAnswer):
-                    await client.set_link_faults(drop_ppm=100_000)
+                    await client.set_link_faults(drop_ppm=50_000)
 
         asyncio.run(lossy())
         done = bench("campaign", "run", str(campaign), "--port", url, "--out", str(tmp_path / "out"))
@@ -257,8 +257,12 @@ def test_a_lossy_link_is_named_a_link_losing_frames(tmp_path: Path) -> None:
     assert "the link is losing frames" in error and "is this a pneumo-hil board" not in error, error
     damaged = int(re.search(r"(\d+) frames received damaged", error).group(1))
     assert damaged > 0
-    # the link may let the first requests through by chance (at one byte in ten, a request and its reply
-    # get through about one attempt in twenty-five) and fail later, after the valve calibration made the
+    # Not one byte in ten: an 8-byte identify request then arrives whole only 43 % of the time, so about
+    # one campaign in fifty had all eight attempts lost on the way in, no frame came back to count as
+    # damaged, and the host rightly could not tell a lossy link from no board. At one in twenty that is
+    # about one in 2,500 (each attempt: request lost 34 %, or its reply's end delimiter lost 3 %).
+    # The link may let the first requests through by chance (at one byte in twenty, a request and its
+    # reply get through about one attempt in twelve) and fail later, after the valve calibration made the
     # folder: then it is kept (nothing logged is lost), and nothing in it claims a completed run
     out = tmp_path / "out"
     if out.exists():

@@ -110,11 +110,9 @@ def test_monitor_get_and_info_watch_while_set_holds_the_board(cli: Cli, emulator
         assert len(samples) > 100 and set(modes) == {2}, modes  # position, at 100 Hz
     assert json.loads(read.stdout)["registers"] == {"MODE": 2, "POSITION_SETPOINT": 120.0}
     assert json.loads(info.stdout)["boards"][0]["mode"] == "position"
-    assert board_state(cli, emulator.port) == {
-        **board_state(cli, emulator.port),
-        "mode": "idle",
-        "faults": [],
-    }
+    # one read: two reads of a live board differ (max_tick_lateness_us moves with the host's load)
+    left = board_state(cli, emulator.port)
+    assert (left["mode"], left["faults"]) == ("idle", [])
 
 
 def test_a_refused_command_names_the_owner_and_how_to_reach_the_boards(
