@@ -11,8 +11,9 @@ Accuracy: the largest position error over the WHOLE free run against the same fi
 smaller step. solve_ivp (:mod:`emulator.plant.ode`: the same equations, the valves as exact functions of
 time; LSODA, RK45 and BDF in one call for the run, LSODA also one call per sample) walks a tolerance
 ladder from rtol 1e-2 down and keeps, per configuration, the loosest tolerance that is at least as
-accurate over the whole run (a rung that takes longer than :data:`RUNG_WALL_LIMIT_S` ends that
-configuration's ladder: it is slower than the best by far). Then the fixed-step plant and the fastest
+accurate over the whole run (a rung still running after :data:`RUNG_WALL_LIMIT_S`, or after twice the
+fastest accurate configuration so far, is stopped and ends that configuration's ladder: it is slower than
+the best by far). Then the fixed-step plant and the fastest
 accurate configuration are run alternately, ``--repeats`` times (so the machine's load falls on both
 alike), and the medians compared.
 
@@ -76,6 +77,9 @@ ATOL_SCALE = (
 CONFIGURATIONS = (("LSODA", True), ("LSODA", False), ("RK45", True), ("BDF", True))
 """(method, one call for the run) of solve_ivp tried; one call per sample otherwise."""
 RUNG_WALL_LIMIT_S = 15.0
+"""Wall time after which a ladder rung is stopped (from inside solve_ivp) and its configuration given up."""
+BEST_SO_FAR_FACTOR = 2.0
+"""A rung is also stopped at this multiple of the fastest accurate configuration's wall time so far."""
 
 MECHANISMS_ON: dict[str, dict[str, float]] = {
     "valves": {
@@ -169,10 +173,23 @@ def motions(params: PhysicalParams, u: list[int]) -> list[Any]:
     return out
 
 
+class _PastDeadline(Exception):
+    """A solve_ivp run passed its wall-time allowance (raised from inside its right-hand side)."""
+
+
 def run_ivp(
-    params: PhysicalParams, u: list[int], plan: list[Any], method: str, rtol: float, single_call: bool
+    params: PhysicalParams,
+    u: list[int],
+    plan: list[Any],
+    method: str,
+    rtol: float,
+    single_call: bool,
+    deadline_s: float = float("inf"),
 ) -> tuple[float, np.ndarray, bool]:
-    """(wall time, position in mm after each sample, success) of solve_ivp on :class:`PlantOde`."""
+    """(wall time, position in mm after each sample, success) of solve_ivp on :class:`PlantOde`; a run
+    still going after ``deadline_s`` of wall time is stopped from inside its right-hand side (success
+    False, wall time the allowance): one stiff rung once ran for minutes, and checking only after it
+    returned let the ladder pass the benchmark's five minutes."""
     plant0 = PhysicalPlant(params)
     ode = PlantOde(params)
     y0 = [params.initial.position_mm / MM_PER_M, 0.0, *plant0.air_masses_kg]
@@ -182,32 +199,74 @@ def run_ivp(
     ts = params.integrator.sample_time_s
     atol = [rtol * s for s in ATOL_SCALE[: len(y0)]]
     t_samples = [(k + 1) * ts for k in range(len(u))]
-    ok = True
     t0 = time.perf_counter()
-    if single_call:
-        starts = [k * ts for k in range(len(u))]
-
-        def rhs(t: float, y: list[float]) -> list[float]:
-            k = min(max(bisect.bisect_right(starts, t) - 1, 0), len(u) - 1)
-            ode.set_sample(plan[k], starts[k])
-            return ode.rhs(t, y)
-
-        sol = solve_ivp(rhs, (0.0, t_samples[-1]), y0, method=method, rtol=rtol, atol=atol, t_eval=t_samples)
-        ok = sol.status == 0 and sol.y.shape[1] == len(u)
-        xs = sol.y[0] * MM_PER_M if ok else np.full(len(u), np.nan)
-    else:
-        xs = np.empty(len(u))
-        y = y0
-        for k in range(len(u)):
-            ode.set_sample(plan[k], k * ts)
-            sol = solve_ivp(ode.rhs, (k * ts, (k + 1) * ts), y, method=method, rtol=rtol, atol=atol)
-            if sol.status != 0 or not np.all(np.isfinite(sol.y[:, -1])):
-                ok = False
-                xs[k:] = np.nan
-                break
-            y = list(sol.y[:, -1])
-            xs[k] = y[0] * MM_PER_M
+    stop_at = t0 + deadline_s
+    try:
+        if single_call:
+            xs, ok = _ivp_one_call(ode, plan, y0, t_samples, method, rtol, atol, stop_at)
+        else:
+            xs, ok = _ivp_per_sample(ode, plan, y0, ts, method, rtol, atol, stop_at)
+    except _PastDeadline:
+        return deadline_s, np.full(len(u), np.nan), False
     return time.perf_counter() - t0, xs, ok
+
+
+def _ivp_one_call(
+    ode: PlantOde,
+    plan: list[Any],
+    y0: list[float],
+    t_samples: list[float],
+    method: str,
+    rtol: float,
+    atol: list[float],
+    stop_at: float,
+) -> tuple[np.ndarray, bool]:
+    """One solve_ivp call over the whole run, the sample's valve motion looked up at each evaluation."""
+    ts = t_samples[0]
+    starts = [k * ts for k in range(len(plan))]
+    clock = time.perf_counter
+
+    def rhs(t: float, y: list[float]) -> list[float]:
+        if clock() > stop_at:
+            raise _PastDeadline
+        k = min(max(bisect.bisect_right(starts, t) - 1, 0), len(plan) - 1)
+        ode.set_sample(plan[k], starts[k])
+        return ode.rhs(t, y)
+
+    sol = solve_ivp(rhs, (0.0, t_samples[-1]), y0, method=method, rtol=rtol, atol=atol, t_eval=t_samples)
+    ok = sol.status == 0 and sol.y.shape[1] == len(plan)
+    return (sol.y[0] * MM_PER_M if ok else np.full(len(plan), np.nan)), ok
+
+
+def _ivp_per_sample(
+    ode: PlantOde,
+    plan: list[Any],
+    y0: list[float],
+    ts: float,
+    method: str,
+    rtol: float,
+    atol: list[float],
+    stop_at: float,
+) -> tuple[np.ndarray, bool]:
+    """One solve_ivp call per sample, as a sampled controller would step a plant."""
+    clock = time.perf_counter
+
+    def rhs(t: float, y: list[float]) -> list[float]:
+        if clock() > stop_at:
+            raise _PastDeadline
+        return ode.rhs(t, y)
+
+    xs = np.empty(len(plan))
+    y = y0
+    for k in range(len(plan)):
+        ode.set_sample(plan[k], k * ts)
+        sol = solve_ivp(rhs, (k * ts, (k + 1) * ts), y, method=method, rtol=rtol, atol=atol)
+        if sol.status != 0 or not np.all(np.isfinite(sol.y[:, -1])):
+            xs[k:] = np.nan
+            return xs, False
+        y = list(sol.y[:, -1])
+        xs[k] = y[0] * MM_PER_M
+    return xs, True
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -225,10 +284,13 @@ def main(argv: list[str] | None = None) -> int:
     err_fixed, x_ref = fixed_step_error(params, u_free, args.seconds)
     err_c, c_vs_python_mm = c_plant_error(params, u_free, x_ref)
     plan = motions(params, u_free)
-    chosen = [
-        tolerance_ladder(params, u_free, plan, method, single, x_ref, err_fixed)
-        for method, single in CONFIGURATIONS
-    ]
+    chosen = []
+    for method, single in CONFIGURATIONS:
+        # a rung slower than twice the fastest accurate configuration so far cannot become the best:
+        # tighter rungs only take longer
+        so_far = [c["walls"][0] for c in chosen if c["as_accurate"]]
+        allowance = min([RUNG_WALL_LIMIT_S, *(BEST_SO_FAR_FACTOR * w for w in so_far)])
+        chosen.append(tolerance_ladder(params, u_free, plan, method, single, x_ref, err_fixed, allowance))
     accurate = [c for c in chosen if c["as_accurate"]]
     best = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
     if best is not None:
@@ -331,12 +393,14 @@ def tolerance_ladder(
     single: bool,
     x_ref: np.ndarray,
     err_fixed: float,
+    allowance_s: float,
 ) -> dict[str, Any]:
     """One solve_ivp configuration down :data:`RTOL_LADDER`: the first rung at least as accurate as the fixed
-    step over the whole run (or the last tried, when a rung passes :data:`RUNG_WALL_LIMIT_S`); printed."""
+    step over the whole run (or the last tried, when a rung is stopped at ``allowance_s`` of wall time);
+    printed."""
     found = None
     for rtol in RTOL_LADDER:
-        wall, xs, ok = run_ivp(params, u, plan, method, rtol, single)
+        wall, xs, ok = run_ivp(params, u, plan, method, rtol, single, allowance_s)
         err = float(np.max(np.abs(xs - x_ref))) if ok else float("inf")
         found = {
             "method": method,
@@ -346,13 +410,13 @@ def tolerance_ladder(
             "as_accurate": err <= err_fixed,
             "walls": [wall],
         }
-        if found["as_accurate"] or wall > RUNG_WALL_LIMIT_S:
+        if found["as_accurate"] or wall >= allowance_s:
             break
     assert found is not None
     print(
         f"  solve_ivp {method:5s} {found['calls']:10s}: rtol {found['rtol']:.0e}, error "
-        f"{found['max_position_error_mm']:.4f} mm"
-        f"{'' if found['as_accurate'] else ' (not as accurate within the wall-time limit)'}"
+        f"{found['max_position_error_mm']:.4f} mm, {found['walls'][0]:.2f} s"
+        f"{'' if found['as_accurate'] else f' (not as accurate within {allowance_s:.1f} s of wall time)'}"
     )
     return found
 
