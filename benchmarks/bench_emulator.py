@@ -9,7 +9,9 @@
 (2) Speed factor (device seconds per wall second) in lockstep ("--speed max"), one board: end to end over
     a pty - the emulator as a subprocess exactly as the bench starts it, this process the client granting
     credit 20 ticks at a time and decoding every tick's telemetry - and in-process without I/O (the same
-    frames fed to ``Bridge.receive_bytes``, telemetry taken and discarded), the baseline of the pty figure.
+    frames fed to ``Bridge.receive_bytes``, telemetry taken and discarded), the baseline of the pty figure;
+    in-process with 8 boards twice, on the Python firmware and plant and on the C ones (``--firmware c
+    --plant-impl c``: the goal allows them; the line says which ran).
 
 Every board is kept active: the reader's keep-alive is a KeepAlive listing the boards (a request to the
 bridge feeds no board's watchdog), and each run ends by reading every board's MODE and FAULTS.
@@ -36,6 +38,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
+from emulator import prepare_firmware, prepare_plant_impl  # noqa: E402
 from emulator.app import Emulator, build_bridge_for  # noqa: E402
 from emulator.config import EmulatorConfig  # noqa: E402
 from emulator.devicetime import asyncio_sleep_until, wait_until  # noqa: E402
@@ -224,11 +227,19 @@ async def lateness_scenario(
 
 
 # ------------------------------------------------------------------------------------- (2) speed factors
-def speed_inprocess(seconds: float, n_boards: int = 1) -> dict[str, Any]:
+def speed_inprocess(
+    seconds: float, n_boards: int = 1, firmware: str = "python", plant_impl: str = "python"
+) -> dict[str, Any]:
     """Lockstep without I/O: the same host frames fed to the bridge, telemetry taken and dropped; every
-    board kept active (a KeepAlive listing them all after each chunk, the setpoints every 2 s)."""
+    board kept active (a KeepAlive listing them all after each chunk, the setpoints every 2 s).
+    ``firmware`` and ``plant_impl``: the emulator's --firmware and --plant-impl (C ones built first)."""
     boards = board_addresses(n_boards)
-    bridge = build_bridge_for(EmulatorConfig(addresses=boards, plant="nonlinear", seed=0, speed=None))
+    prepare_firmware(firmware)
+    prepare_plant_impl(plant_impl)
+    config = EmulatorConfig(
+        addresses=boards, plant="nonlinear", seed=0, speed=None, firmware=firmware, plant_impl=plant_impl
+    )
+    bridge = build_bridge_for(config)
     for frame in setup_frames(boards, watchdog_ms=SPEED_WATCHDOG_MS):
         bridge.receive_bytes(frame)
     bridge.take_outgoing()
@@ -251,6 +262,8 @@ def speed_inprocess(seconds: float, n_boards: int = 1) -> dict[str, Any]:
     elapsed = time.perf_counter() - start
     return {
         "boards": n_boards,
+        "firmware": firmware,
+        "plant_impl": plant_impl,
         "ticks": ticks,
         "seconds": elapsed,
         "speed_factor": ticks * TICK_PERIOD_S / elapsed,
@@ -359,7 +372,8 @@ def main(argv: list[str] | None = None) -> int:
     eight = measured[-1]
     print(
         f"goals: lockstep in-process with {MANY_BOARDS} active boards >= {GOAL_LOCKSTEP_X:g}x real time: "
-        f"{many['speed_factor']:.1f}x (Python plant, Python firmware); p99 lateness with {MANY_BOARDS} "
+        f"{many[0]['speed_factor']:.1f}x (Python plant, Python firmware), {many[1]['speed_factor']:.1f}x "
+        f"(C plant, C firmware); p99 lateness with {MANY_BOARDS} "
         f"active boards, when the telemetry leaves, < {GOAL_P99_MS:g} ms: {eight['telemetry_p99_ms']:.3f} ms"
     )
     summary = summarise(naive_baseline, normal_baseline, measured, inprocess, many, pty)
@@ -404,16 +418,20 @@ def lateness_part(
     return naive_baseline, normal_baseline, measured
 
 
-def speed_part(speed_s: float) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """Part (2): the lockstep speed factor in-process (one board, many) and end to end over a pty, printed;
-    (in-process, in-process with many boards, over a pty)."""
+def speed_part(
+    speed_s: float,
+) -> tuple[dict[str, Any], tuple[dict[str, Any], dict[str, Any]], dict[str, Any]]:
+    """Part (2): the lockstep speed factor in-process (one board; many, with the Python and with the C
+    firmware and plant) and end to end over a pty, printed; (in-process, (many Python, many C), pty)."""
     print(f"(2) lockstep speed factor, nonlinear plant, position PFC-O, {speed_s:g} s each")
     inprocess = speed_inprocess(speed_s)
     many = speed_inprocess(speed_s, MANY_BOARDS)
-    for run in (inprocess, many):
+    many_c = speed_inprocess(speed_s, MANY_BOARDS, firmware="c", plant_impl="c")
+    for run in (inprocess, many, many_c):
         print(
-            f"  in-process, no I/O, {run['boards']} board(s):  {run['speed_factor']:.1f}x real time "
-            f"({run['ticks']} ticks; {run['boards_active']} of {run['boards']} boards active at the end)"
+            f"  in-process, no I/O, {run['boards']} board(s), {run['firmware']} firmware, "
+            f"{run['plant_impl']} plant: {run['speed_factor']:.1f}x real time ({run['ticks']} ticks; "
+            f"{run['boards_active']} of {run['boards']} boards active at the end)"
         )
     pty = speed_over_pty(speed_s)
     print(
@@ -422,7 +440,7 @@ def speed_part(speed_s: float) -> tuple[dict[str, Any], dict[str, Any], dict[str
         f"{pty['startup_s']:.2f} s)"
     )
     print(f"  pty / in-process: {pty['speed_factor'] / inprocess['speed_factor']:.2f}")
-    return inprocess, many, pty
+    return inprocess, (many, many_c), pty
 
 
 def summarise(
@@ -430,15 +448,19 @@ def summarise(
     normal_baseline: dict[str, Any],
     measured: list[dict[str, Any]],
     inprocess: dict[str, Any],
-    many: dict[str, Any],
+    many: tuple[dict[str, Any], dict[str, Any]],
     pty: dict[str, Any],
 ) -> dict[str, Any]:
     """The last line's JSON object (without the run's settings): the goals' figures first."""
     eight = measured[-1]
     p99 = max(s["p99_ms"] for s in measured)
+    python, c = many
     return {
-        "lockstep_inprocess_8_boards_x": many["speed_factor"],
-        "lockstep_inprocess_8_boards_active": many["boards_active"],
+        "lockstep_inprocess_8_boards_x": python["speed_factor"],
+        "lockstep_inprocess_8_boards_active": python["boards_active"],
+        "lockstep_inprocess_8_boards_c_x": c["speed_factor"],
+        "lockstep_inprocess_8_boards_c_active": c["boards_active"],
+        "lockstep_inprocess_8_boards_c_over_python": c["speed_factor"] / python["speed_factor"],
         "p99_telemetry_lateness_8_boards_ms": eight["telemetry_p99_ms"],
         "boards_active_8": eight["reader"]["boards_active"],
         "goal_lockstep_8_boards_x": GOAL_LOCKSTEP_X,

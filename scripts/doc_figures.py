@@ -489,6 +489,11 @@ def real_parts(pairs: list[list[float]]) -> list[float]:
     return sorted((p[0] for p in pairs), reverse=True)
 
 
+def ivp(record: Mapping[str, Any], method: str, calls: str) -> Mapping[str, Any]:
+    """bench_plant's ladder result for one solve_ivp configuration (``calls``: single or per_sample)."""
+    return next(c for c in record["solve_ivp"] if c["method"] == method and c["calls"] == calls)
+
+
 HELPERS: dict[str, Callable[..., Any]] = {
     "velocity_gain": velocity_gain,
     "paper_velocity_gain": paper_velocity_gain,
@@ -502,6 +507,7 @@ HELPERS: dict[str, Callable[..., Any]] = {
     "default_preset": default_preset,
     "missed_duties": missed_duties,
     "speed_point": speed_point,
+    "ivp": ivp,
 }
 SAFE_BUILTINS = {
     **{"abs": abs, "min": min, "max": max, "sum": sum, "len": len, "round": round, "sorted": sorted},
