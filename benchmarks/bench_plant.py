@@ -269,6 +269,21 @@ def _ivp_per_sample(
     return xs, True
 
 
+def ladders(
+    params: PhysicalParams, u: list[int], plan: list[Any], x_ref: np.ndarray, err_fixed: float
+) -> list[dict[str, Any]]:
+    """Each solve_ivp configuration's tolerance ladder (:func:`tolerance_ladder`), in
+    :data:`CONFIGURATIONS` order."""
+    chosen: list[dict[str, Any]] = []
+    for method, single in CONFIGURATIONS:
+        # a rung slower than twice the fastest accurate configuration so far cannot become the best:
+        # tighter rungs only take longer
+        so_far = [c["walls"][0] for c in chosen if c["as_accurate"]]
+        allowance = min([RUNG_WALL_LIMIT_S, *(BEST_SO_FAR_FACTOR * w for w in so_far)])
+        chosen.append(tolerance_ladder(params, u, plan, method, single, x_ref, err_fixed, allowance))
+    return chosen
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per run")
@@ -284,13 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     err_fixed, x_ref = fixed_step_error(params, u_free, args.seconds)
     err_c, c_vs_python_mm = c_plant_error(params, u_free, x_ref)
     plan = motions(params, u_free)
-    chosen = []
-    for method, single in CONFIGURATIONS:
-        # a rung slower than twice the fastest accurate configuration so far cannot become the best:
-        # tighter rungs only take longer
-        so_far = [c["walls"][0] for c in chosen if c["as_accurate"]]
-        allowance = min([RUNG_WALL_LIMIT_S, *(BEST_SO_FAR_FACTOR * w for w in so_far)])
-        chosen.append(tolerance_ladder(params, u_free, plan, method, single, x_ref, err_fixed, allowance))
+    chosen = ladders(params, u_free, plan, x_ref, err_fixed)
     accurate = [c for c in chosen if c["as_accurate"]]
     best = min(accurate, key=lambda c: c["walls"][0]) if accurate else None
     if best is not None:
