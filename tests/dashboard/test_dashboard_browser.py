@@ -40,7 +40,7 @@ from dashboard_helpers import emulator
 from PIL import Image, ImageChops
 
 from bench.client import BoardClient
-from protocol.constants import Mode
+from protocol.constants import TICK_PERIOD_S, Mode
 
 BOARDS = 4
 RATE_HZ = 100
@@ -181,10 +181,14 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
         f"""(() => {{ const u = dashboard.tileObject('{COMPLIANCE}').plot;
         const i = name => u.series.findIndex(s => s.id === name);
         const values = name => u.data[i(name)].filter(v => v !== null && v !== undefined);
-        const sp = dashboard.columns().raw.setpoint;
+        const {{ setpoint: sp, tick }} = dashboard.columns().raw;
+        const drawnUntil = Math.max(...u.data[0].filter(v => v !== null));
+        // the samples that arrived since the last frame are in the tail but not drawn yet
+        const tail = dashboard.tileObject('{COMPLIANCE}').tail;
+        const drawn = tail.filter(r => r[tick] * {TICK_PERIOD_S} <= drawnUntil);
         return {{ rF: values('r_F'), rFScale: u.series[i('r_F')].scale, target: values('target'),
                   xd: values('x_d'), xdScale: u.series[i('x_d')].scale,
-                  raw: dashboard.tileObject('{COMPLIANCE}').tail.map(r => r[sp]) }}; }})()"""
+                  raw: drawn.map(r => r[sp]) }}; }})()"""
     )
     assert plotted["rFScale"] == "N" and plotted["xdScale"] == "mm"  # r_F on the newton axis, x_d on mm
     assert len(plotted["rF"]) > 50 and not plotted["target"]  # nothing on the position target's series
