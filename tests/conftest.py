@@ -6,6 +6,12 @@ from collections.abc import Iterator
 
 import pytest
 from helpers.dask_cluster import dask_cluster
+from hypothesis import settings
+
+# Hypothesis's default deadline (200 ms per example) is a wall-clock threshold: on a loaded machine, with
+# the suite on every core, a slow example would fail a test whose behaviour is right.
+settings.register_profile("suite", deadline=None)
+settings.load_profile("suite")
 
 DASK_WORKERS = 2
 

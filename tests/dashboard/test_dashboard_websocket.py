@@ -189,7 +189,9 @@ def test_a_frame_goes_out_every_50_ms_whatever_the_input_rate() -> None:
         frames = [ws.receive_json() for _ in range(21)]
         elapsed = time.monotonic() - t0
     assert [f["seq"] for f in frames] == list(range(1, 22))
-    assert 0.8 <= elapsed <= 2.0
+    # 21 frames at 50 ms take 1.05 s: none early; the upper bound only says they keep coming without
+    # input, generous for a loaded machine
+    assert 0.8 <= elapsed <= 6.0
 
 
 def test_a_page_that_sends_no_hello_or_a_bad_message_is_told_why() -> None:

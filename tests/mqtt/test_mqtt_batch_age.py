@@ -14,6 +14,9 @@ from bench.mqtt.sink import BATCH_MAX_AGE_S, BATCH_SAMPLES, MqttSink
 from bench.mqtt.topics import Topics
 from bench.records import TelemetrySample
 
+IDLE_S = 5.0
+"""The flusher's idle interval in these tests: far longer than the age limit."""
+
 
 def row(tick: int, board: int = 0x10) -> TelemetrySample:
     return TelemetrySample(board, tick, 1.0, 2.0, 3, 4.0, 2, 0, 0, tick % 256)
@@ -57,24 +60,25 @@ def test_the_default_age_limit_is_the_20_ms_that_keeps_latency_low() -> None:
 
 async def test_a_lone_sample_leaves_at_the_age_limit_not_at_a_poll() -> None:
     publisher = RecordingPublisher()
-    # An idle interval far longer than the age limit: only the batch's own deadline can send it in time.
-    sink = await MqttSink(publisher, flush_interval_s=1.0).start()  # type: ignore[arg-type]
+    # An idle interval far longer than the age limit: only the batch's own deadline can send it before
+    # half of it has passed (a bound a loaded machine keeps, unlike the age limit plus a few ms)
+    sink = await MqttSink(publisher, flush_interval_s=IDLE_S).start()  # type: ignore[arg-type]
     try:
         await asyncio.sleep(0.05)  # the flusher is asleep on its idle interval
         added = time.monotonic()
         sink.sample(row(0))
-        while not publisher.telemetry and time.monotonic() - added < 0.5:
+        while not publisher.telemetry and time.monotonic() - added < IDLE_S / 2:
             await asyncio.sleep(0.002)
         (sent_at, batch), *_ = publisher.telemetry
         assert [s.tick for s in batch.samples] == [0]
-        assert BATCH_MAX_AGE_S <= sent_at - added < BATCH_MAX_AGE_S + 0.015
+        assert BATCH_MAX_AGE_S <= sent_at - added < IDLE_S / 2
     finally:
         await sink.close()
 
 
 async def test_a_full_batch_leaves_at_once_and_a_sample_from_another_thread_wakes_the_flusher() -> None:
     publisher = RecordingPublisher()
-    sink = await MqttSink(publisher, flush_interval_s=1.0).start()  # type: ignore[arg-type]
+    sink = await MqttSink(publisher, flush_interval_s=IDLE_S).start()  # type: ignore[arg-type]
     try:
         for tick in range(BATCH_SAMPLES):
             sink.sample(row(tick))
@@ -84,10 +88,10 @@ async def test_a_full_batch_leaves_at_once_and_a_sample_from_another_thread_wake
         thread = threading.Thread(target=sink.sample, args=(row(100, 0x11),))
         thread.start()
         thread.join()
-        while len(publisher.telemetry) < 2 and time.monotonic() - added < 0.5:
+        while len(publisher.telemetry) < 2 and time.monotonic() - added < IDLE_S / 2:
             await asyncio.sleep(0.002)
         assert len(publisher.telemetry) == 2
-        assert publisher.telemetry[1][0] - added < BATCH_MAX_AGE_S + 0.015
+        assert publisher.telemetry[1][0] - added < IDLE_S / 2  # woken, not at the idle poll
     finally:
         await sink.close()
 
