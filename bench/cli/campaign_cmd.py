@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, fail, print_json, run
+from bench.cli.common import EXIT_DEVICE_ERROR, EXIT_OK, EXIT_USAGE, build_options, fail, print_json, run
 from bench.errors import EmulatorStartError, UsageError
 from bench.launcher import use_firmware, use_plant_impl
 from protocol.constants import DEFAULT_BAUD
@@ -134,19 +134,7 @@ def _connection(parser: argparse.ArgumentParser) -> None:
         help="with --dashboard: keep serving the finished campaign's page this many seconds "
         "(default: until Ctrl-C; 0: stop with the campaign)",
     )
-    parser.add_argument(
-        "--firmware",
-        metavar="{python,c,avr}",
-        help="firmware of every built-in emulator: python (default), c (the C99 build for this machine) or "
-        "avr (the boards' flashable ATmega328P image in simavr); recorded in summary.json",
-    )
-    parser.add_argument(
-        "--plant-impl",
-        dest="plant_impl",
-        metavar="{python,c}",
-        help="what integrates every built-in emulator's physical plant: python (default, the reference) or "
-        "c (the same equations compiled for this machine); recorded in summary.json and each run",
-    )
+    build_options(parser, "recorded in summary.json and each run")
     parser.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
 
 

@@ -48,6 +48,25 @@ FORCED_EXIT_INTERRUPTS: int = 3
 """The third Ctrl-C ends the process at once (exit 130): the boards it held go safe by their watchdogs."""
 
 
+def build_options(parser: argparse.ArgumentParser, recorded: str) -> None:
+    """``--firmware`` and ``--plant-impl``: the builds every built-in emulator a command starts runs
+    (:func:`bench.launcher.use_firmware`, :func:`bench.launcher.use_plant_impl`); ``recorded``: where the
+    command keeps the choice."""
+    parser.add_argument(
+        "--firmware",
+        metavar="{python,c,avr}",
+        help="firmware of every built-in emulator: python (default), c (the C99 build for this machine) or "
+        f"avr (the boards' flashable ATmega328P image in simavr); {recorded}",
+    )
+    parser.add_argument(
+        "--plant-impl",
+        dest="plant_impl",
+        metavar="{python,c}",
+        help="what integrates every built-in emulator's physical plant: python (default, the reference) or "
+        f"c (the same equations compiled for this machine); {recorded}",
+    )
+
+
 def address(text: str) -> int:
     """argparse type: an I2C address in decimal or 0x hex."""
     try:

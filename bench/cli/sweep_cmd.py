@@ -24,8 +24,9 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from bench.cli.common import EXIT_OK, EXIT_USAGE, guarded, print_json
+from bench.cli.common import EXIT_OK, EXIT_USAGE, build_options, guarded, print_json
 from bench.errors import UsageError
+from bench.launcher import use_firmware, use_plant_impl
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,6 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help="run only N of the sweep's points, spread evenly over them (a quick look; resume keeps it)",
     )
+    build_options(p_run, "recorded in the sweep's manifest (resume runs the same) and its report")
     _executor_options(p_run)
     p_run.set_defaults(func=_run)
 
@@ -221,11 +223,14 @@ def _run(args: argparse.Namespace) -> int:
         spec = load_sweep(resolve_sweep(args.file), max_tasks=args.max_tasks)
         out = args.out if args.out is not None else default_out_dir(spec)
         SweepDir.check_free(out)
+        builds = (args.firmware or "python", args.plant_impl or "python")
+        use_firmware(builds[0])  # refused or built here, before the nominal run and any worker
+        use_plant_impl(builds[1])
         executor = _connect(args)
         try:
             of = "" if spec.tasks == spec.points else f" of its {spec.points} points (--max-tasks)"
             print(f"{spec.name}: {spec.tasks} tasks{of}; running the nominal campaign first", file=sys.stderr)
-            directory = prepare(spec, out)
+            directory = prepare(spec, out, builds)
         except BaseException:
             executor.close()
             raise

@@ -40,7 +40,7 @@ from bench.report.document import (
 from bench.sweep import analysis, tomlfile
 from bench.sweep.layout import SweepDir
 from bench.sweep.rows import STATUS_COMPLETED, STATUSES, metric_column, param_column
-from bench.sweep.runner import nominal_verdict
+from bench.sweep.runner import manifest_builds, nominal_verdict
 from bench.sweep.spec import Criterion, SweepSpec, run_label
 from bench.sweep.store import read_rows
 from bench.sweep.units import fmt, label
@@ -218,6 +218,7 @@ def build_sweep_report(directory: SweepDir) -> SweepReportFiles:
 # --- sections -------------------------------------------------------------------------------------------
 def _header(rows: _Rows, directory: SweepDir, summary: dict[str, Any]) -> list[Block]:
     spec, manifest, n = rows.spec, rows.manifest, rows.n
+    firmware, plant_impl = manifest_builds(manifest)
     warning = nominal_verdict(rows.nominal)
     budget = (
         ""
@@ -238,7 +239,8 @@ def _header(rows: _Rows, directory: SweepDir, summary: dict[str, Any]) -> list[B
                 f"'{spec.column}', experiments {', '.join(spec.experiments)}",
                 f"Sampler: {spec.sampler}, seed {spec.seed}; {spec.tasks} tasks{budget}, {n} recorded"
                 + unfinished,
-                f"Code {manifest.get('code_version')}, firmware {manifest.get('firmware_version')}",
+                f"Code {manifest.get('code_version')}, firmware {manifest.get('firmware_version')} "
+                f"({firmware} build), plant integrated by the {plant_impl} implementation",
                 "Criteria: " + ("; ".join(_label(c) for c in spec.criteria) or "none (passed = completed)"),
             )
         ),
@@ -253,6 +255,8 @@ def _header(rows: _Rows, directory: SweepDir, summary: dict[str, Any]) -> list[B
             "tasks": spec.tasks,
             "points": spec.points,
             "max_tasks": spec.max_tasks,
+            "firmware": firmware,
+            "plant_impl": plant_impl,
             "nominal_warning": warning,
             "recorded": n,
             "statuses": {s: int(sum(1 for x in rows.status if x == s)) for s in STATUSES},

@@ -63,6 +63,16 @@ class SweepOutcome:
         return self.device_s / self.wall_s if self.wall_s > 0 else math.nan
 
 
+DEFAULT_BUILDS: tuple[str, str] = ("python", "python")
+"""The emulator's builds (firmware, plant implementation) when none are asked for: ``campaign run``'s."""
+
+
+def manifest_builds(manifest: Mapping[str, Any]) -> tuple[str, str]:
+    """The (firmware, plant implementation) a sweep's tasks run, from its manifest (a sweep made before
+    they were recorded ran the defaults)."""
+    return (str(manifest.get("firmware", "python")), str(manifest.get("plant_impl", "python")))
+
+
 def _finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
@@ -82,12 +92,13 @@ def _check_metric_names(spec: SweepSpec, metrics: Sequence[str]) -> None:
             )
 
 
-def nominal_run(spec: SweepSpec) -> TaskResult:
-    """The base campaign, unvaried, in this process (see the module docstring)."""
+def nominal_run(spec: SweepSpec, builds: tuple[str, str] = DEFAULT_BUILDS) -> TaskResult:
+    """The base campaign, unvaried, in this process, on the emulator ``builds`` (see the module
+    docstring)."""
     # the sweep's timeout is for its tasks (a test may set it too short on purpose): the nominal run gets
     # at least the default
     timeout_s = max(spec.timeout_s, spec.default_timeout_s)
-    result = run_task(nominal_task(spec, code_version(), timeout_s))
+    result = run_task(nominal_task(spec, code_version(), timeout_s, builds))
     if result.status != STATUS_COMPLETED:
         if result.reason.startswith(CAMPAIGN_REFUSED):
             raise SweepError(spec.path, "sweep.campaign", f"the nominal campaign is refused: {result.reason}")
@@ -134,10 +145,12 @@ def nominal_verdict(nominal: Mapping[str, Any]) -> str | None:
     )
 
 
-def prepare(spec: SweepSpec, out: Path) -> SweepDir:
-    """Run the nominal campaign, then create the sweep directory ``out`` (refused if it holds a sweep)."""
+def prepare(spec: SweepSpec, out: Path, builds: tuple[str, str] = DEFAULT_BUILDS) -> SweepDir:
+    """Run the nominal campaign, then create the sweep directory ``out`` (refused if it holds a sweep);
+    ``builds``: the firmware and plant implementation every task's emulators run (kept in the manifest, so
+    that a resume runs the same)."""
     SweepDir.check_free(out)
-    nominal = nominal_run(spec)
+    nominal = nominal_run(spec, builds)
     manifest = {
         "name": spec.name,
         "description": spec.description,
@@ -147,6 +160,8 @@ def prepare(spec: SweepSpec, out: Path) -> SweepDir:
         "campaign_sha256": spec.campaign_sha256,
         "code_version": nominal.code_version,
         "firmware_version": nominal.firmware_version,
+        "firmware": builds[0],
+        "plant_impl": builds[1],
         "created_at": utc_now(),
         "tasks": spec.tasks,
         "points": spec.points,
@@ -185,7 +200,7 @@ def run_sweep(
             f"the sweep ran under code {manifest['code_version']} and this is {code}: its rows would not "
             "compare with new ones; start a new sweep (sweep run)",
         )
-    tasks = build_tasks(spec, code, manifest["firmware_version"])
+    tasks = build_tasks(spec, code, manifest["firmware_version"], manifest_builds(manifest))
     store = RowStore.open(directory.root, dict(manifest["params"]), manifest["metrics"])
     done = store.done_ids()
     todo = [t for t in tasks if t.task_id not in done]

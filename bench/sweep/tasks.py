@@ -4,8 +4,9 @@ runs one attempt of it and reduces it to the row's content.
 A task is plain data (picklable, the same on a process pool and on a Dask worker). Its id hashes what
 decides its result: the campaign it runs (parameter values and seed included), the criteria, the trace
 policy, the code version (the package version and a hash of the bench, protocol and emulator sources, the
-Python firmware among them) and the firmware version the emulated board reports. Resume skips a task whose
-id has a row.
+Python firmware among them), the firmware version the emulated board reports and the builds the emulator
+runs (``--firmware`` and ``--plant-impl``: the C plant agrees with the Python one within an encoder count,
+not bit for bit). Resume skips a task whose id has a row.
 
 The worker (:func:`run_task`) never raises for a task's own failure: a campaign or gain design the loader
 refuses, a run that fails, the timeout (the campaign is cancelled, its emulators stopped), or any exception
@@ -41,6 +42,7 @@ from bench.campaign.layout import ResultsDir
 from bench.campaign.progress import ConsoleProgress
 from bench.errors import EmulatorStartError, LinkError, NoAnswer, UsageError
 from bench.experiments.kinds import KINDS
+from bench.launcher import use_firmware, use_plant_impl
 from bench.report.kinds import ReportContext
 from bench.report.runs import RunData, load_runs
 from bench.store import RunStore
@@ -48,6 +50,7 @@ from bench.sweep import reduce
 from bench.sweep.overrides import load_task_campaign
 from bench.sweep.rows import STATUS_COMPLETED, STATUS_FAILED, STATUS_TIMEOUT, TRACE_FIELDS
 from bench.sweep.spec import Criterion, SweepSpec, run_label
+from protocol.constants import FirmwareTarget
 from protocol.meta import package_version
 
 TASK_ID_CHARS = 20
@@ -64,6 +67,13 @@ TASK_DIR_LABEL = "<task dir>"
 
 CANCEL_RETRY_S: float = 0.05
 """A timed-out campaign is cancelled again this often until it has stopped (see ``_within``)."""
+
+FIRMWARE_TARGETS: dict[str, FirmwareTarget] = {
+    "python": FirmwareTarget.PYTHON,
+    "c": FirmwareTarget.C_HOST,
+    "avr": FirmwareTarget.AVR,
+}
+"""What an actuator board running each ``--firmware`` build reports in FIRMWARE_TARGET."""
 
 CAMPAIGN_REFUSED = "campaign refused"
 """How the reason of a task whose campaign the loader refuses begins."""
@@ -88,6 +98,10 @@ class TaskSpec:
     code_version: str
     firmware_version: str
     """What the board must report; "" to take what it reports (the nominal run learns it)."""
+    firmware: str = "python"
+    """The firmware build every emulator of the task runs (``campaign run --firmware``)."""
+    plant_impl: str = "python"
+    """What integrates its physical plant (``campaign run --plant-impl``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,14 +169,16 @@ def task_id(
     traces: str,
     code: str,
     firmware: str,
+    builds: tuple[str, str] = ("python", "python"),
 ) -> str:
-    """The hash that identifies a task (see the module docstring)."""
+    """The hash that identifies a task (see the module docstring); ``builds``: (firmware, plant_impl)."""
     content = {
         "campaign": campaign,
         "criteria": [[c.metric, c.min, c.max] for c in criteria],
         "traces": traces,
         "code_version": code,
         "firmware_version": firmware,
+        "builds": list(builds),
     }
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:TASK_ID_CHARS]
@@ -172,9 +188,11 @@ def _labels(spec: SweepSpec) -> tuple[tuple[str, str], ...]:
     return tuple((r.key, run_label(r)) for r in spec.runs())
 
 
-def build_tasks(spec: SweepSpec, code: str, firmware: str) -> tuple[TaskSpec, ...]:
+def build_tasks(
+    spec: SweepSpec, code: str, firmware: str, builds: tuple[str, str] = ("python", "python")
+) -> tuple[TaskSpec, ...]:
     """Every task of ``spec`` (the points it runs, :attr:`bench.sweep.spec.SweepSpec.indices`), in point
-    order."""
+    order, on the emulator ``builds`` (firmware, plant implementation)."""
     labels = _labels(spec)
     out = []
     for i in spec.indices:
@@ -182,7 +200,7 @@ def build_tasks(spec: SweepSpec, code: str, firmware: str) -> tuple[TaskSpec, ..
         params = tuple((p.name, v) for p, v in zip(spec.parameters, spec.design.values[i], strict=True))
         out.append(
             TaskSpec(
-                task_id=task_id(campaign, spec.criteria, spec.traces, code, firmware),
+                task_id=task_id(campaign, spec.criteria, spec.traces, code, firmware, builds),
                 index=i,
                 seed=spec.seeds[i],
                 params=params,
@@ -193,16 +211,23 @@ def build_tasks(spec: SweepSpec, code: str, firmware: str) -> tuple[TaskSpec, ..
                 traces=spec.traces,
                 code_version=code,
                 firmware_version=firmware,
+                firmware=builds[0],
+                plant_impl=builds[1],
             )
         )
     return tuple(out)
 
 
-def nominal_task(spec: SweepSpec, code: str, timeout_s: float | None = None) -> TaskSpec:
+def nominal_task(
+    spec: SweepSpec,
+    code: str,
+    timeout_s: float | None = None,
+    builds: tuple[str, str] = ("python", "python"),
+) -> TaskSpec:
     """The base campaign on the sweep's column and experiments, nothing varied: the sweep's reference."""
     campaign = spec.nominal_campaign()
     return TaskSpec(
-        task_id=task_id(campaign, spec.criteria, "none", code, ""),
+        task_id=task_id(campaign, spec.criteria, "none", code, "", builds),
         index=-1,
         seed=spec.campaign.seed,
         params=tuple((p.name, p.nominal) for p in spec.parameters),
@@ -213,6 +238,8 @@ def nominal_task(spec: SweepSpec, code: str, timeout_s: float | None = None) -> 
         traces="none",
         code_version=code,
         firmware_version="",
+        firmware=builds[0],
+        plant_impl=builds[1],
     )
 
 
@@ -290,13 +317,18 @@ async def _within(coro: Any, timeout_s: float) -> Any:
 def _attempt(task: TaskSpec, tmp: Path, base: dict[str, Any], t0: float) -> TaskResult:
     from bench.campaign.runner import run_campaign
 
+    # this worker's emulators run the sweep's builds (built here when missing; a worker without the
+    # compiler fails the task with the reason)
+    use_firmware(task.firmware)
+    use_plant_impl(task.plant_impl)
+
     try:
         spec = load_task_campaign(task.campaign, tmp / "campaign.toml")
     except CampaignError as exc:  # e.g. a gain design the designer refuses: a finding, the same every time
         where = f"{exc.key}: " if exc.key else ""
         reason = f"{CAMPAIGN_REFUSED}: {where}{exc.reason}"
         return _finish(base, t0, status=STATUS_FAILED, reason=reason, retryable=False)
-    results = ResultsDir.create(tmp / "results", spec, None)
+    results = ResultsDir.create(tmp / "results", spec, None, None, task.firmware, task.plant_impl)
     quiet = ConsoleProgress(len(spec.runs()), spec.device_s(), stream=io.StringIO())
     status, reason, retryable = STATUS_COMPLETED, "", False
     try:
@@ -342,6 +374,22 @@ def _firmware_and_faults(runs: list[Any], labels: dict[str, str]) -> tuple[str, 
                 operator.or_, (s.faults or 0 for s in store.iter_samples(info.run_id)), 0
             )
     return firmware, faults
+
+
+def _wrong_build(task: TaskSpec, runs: list[RunData]) -> str:
+    """Why a run's board was not the firmware build the task asked for ("" when every board was): its
+    FIRMWARE_TARGET, recorded with the run's registers."""
+    wanted = FIRMWARE_TARGETS.get(task.firmware)
+    for run in runs:
+        target = run.registers.get("FIRMWARE_TARGET")
+        if wanted is not None and target is not None and int(target) != wanted:
+            names = {int(t): t.name for t in FirmwareTarget}
+            got = names.get(int(target), str(int(target)))
+            return (
+                f"{run.key}: the board reports FIRMWARE_TARGET {got}, the sweep asked for the "
+                f"{task.firmware} build"
+            )
+    return ""
 
 
 def _metrics(
@@ -392,6 +440,9 @@ def _collect(
     if status == STATUS_COMPLETED and task.firmware_version and firmware != task.firmware_version:
         status, retryable = STATUS_FAILED, False
         reason = f"the board reports firmware {firmware!r}, the sweep expects {task.firmware_version!r}"
+    wrong_build = _wrong_build(task, completed)
+    if status == STATUS_COMPLETED and wrong_build:
+        status, retryable, reason = STATUS_FAILED, False, wrong_build
     metrics, errors = _metrics(completed, labels, spec, faults)
     passed: bool | None = None
     failed_criteria: tuple[str, ...] = ()
