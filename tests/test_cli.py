@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -48,3 +49,19 @@ def test_every_command_is_listed_and_builds_its_own_parser() -> None:
     for name in filter(None, names):
         help_text = parser._subparsers._group_actions[0].choices[name].format_help()  # type: ignore[union-attr]
         assert "usage: pneumo-bench " + name in help_text
+
+
+@pytest.mark.parametrize("where", ["missing.csv", "."])
+def test_a_csv_that_cannot_be_read_is_refused_before_the_fit_is_imported(tmp_path: Path, where: str) -> None:
+    path = tmp_path / where
+    code = (
+        "import json, sys\n"
+        "from bench.cli import main\n"
+        f"code = main(['identify', '--from-csv', {str(path)!r}, '--input', 'pwm', '--output', 'position_mm',"
+        " '--ts', '0.01'])\n"
+        "print(json.dumps([code, [m for m in ('scipy', 'control') if m in sys.modules]]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert json.loads(out.stdout.splitlines()[-1]) == [2, []], out.stderr
+    what = "not found" if where != "." else "is a directory"
+    assert f"CSV file {str(path)!r} {what}" in out.stderr

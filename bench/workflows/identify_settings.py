@@ -291,6 +291,9 @@ def check_options(options: IdentifyOptions) -> None:
             raise UsageError(f"--from-csv needs {', '.join(missing)}")
         if options.session.port is not None:
             raise UsageError("--from-csv and --port exclude each other: fit a file or run a board")
+        from bench.workflows.loaders import check_csv_file  # numpy only: the fit's imports take seconds
+
+        check_csv_file(Path(options.from_csv))
     elif options.model is None:
         raise UsageError("say which model to identify on the board: --model position|force (or --from-csv)")
     if options.clamp_mm is not None and (options.from_csv is not None or options.model != "force"):

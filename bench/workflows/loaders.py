@@ -91,6 +91,12 @@ def _open(path: Path):  # type: ignore[no-untyped-def]
         raise DataError(f"CSV file {str(path)!r} is a directory") from None
 
 
+def check_csv_file(path: Path) -> None:
+    """Refuse (DataError) a CSV path that cannot be opened, before any numerics are imported."""
+    with _open(path):
+        pass
+
+
 def _not_text(path: Path, exc: UnicodeDecodeError) -> DataError:
     return DataError(
         f"CSV file {str(path)!r} is not UTF-8 text (byte 0x{exc.object[exc.start]:02X} at offset "
