@@ -176,10 +176,19 @@ def boards_active(port: Any, decoder: Decoder, boards: tuple[int, ...], seq: int
 
 # ------------------------------------------------------------------------------------------ (1) lateness
 async def lateness_scenario(
-    n_boards: int, seconds: float, naive: bool, realtime_priority: bool = True
+    n_boards: int, seconds: float, naive: bool, realtime_priority: bool = True, builds: str = "python"
 ) -> dict[str, Any]:
+    """Real-time lateness of ``n_boards`` over a pty to a reader process; ``builds``: the firmware and the
+    plant implementation ("python" or "c", both alike)."""
+    prepare_firmware(builds)
+    prepare_plant_impl(builds)
     config = EmulatorConfig(
-        addresses=board_addresses(n_boards), plant="nonlinear", seed=0, realtime_priority=realtime_priority
+        addresses=board_addresses(n_boards),
+        plant="nonlinear",
+        seed=0,
+        realtime_priority=realtime_priority,
+        firmware=builds,
+        plant_impl=builds,
     )
     emulator = Emulator(config, waiter=asyncio_sleep_until if naive else wait_until)
     info = await emulator.start()
@@ -211,6 +220,7 @@ async def lateness_scenario(
         await emulator.stop()
     return {
         "boards": n_boards,
+        "builds": builds,
         "wait": ("asyncio.sleep" if naive else "hybrid") + ("" if realtime_priority else ", SCHED_OTHER"),
         "seconds": seconds,
         "ticks": ticks,
@@ -369,12 +379,13 @@ def main(argv: list[str] | None = None) -> int:
     speed_s = SPEED_QUICK_S if args.quick else SPEED_S
     naive_baseline, normal_baseline, measured = lateness_part(lateness_s, baseline_s)
     inprocess, many, pty = speed_part(speed_s)
-    eight = measured[-1]
+    eight, eight_c = measured[1], measured[2]
     print(
         f"goals: lockstep in-process with {MANY_BOARDS} active boards >= {GOAL_LOCKSTEP_X:g}x real time: "
         f"{many[0]['speed_factor']:.1f}x (Python plant, Python firmware), {many[1]['speed_factor']:.1f}x "
-        f"(C plant, C firmware); p99 lateness with {MANY_BOARDS} "
-        f"active boards, when the telemetry leaves, < {GOAL_P99_MS:g} ms: {eight['telemetry_p99_ms']:.3f} ms"
+        f"(C plant, C firmware); p99 lateness with {MANY_BOARDS} active boards, when the telemetry leaves, "
+        f"< {GOAL_P99_MS:g} ms: {eight['telemetry_p99_ms']:.3f} ms (Python), "
+        f"{eight_c['telemetry_p99_ms']:.3f} ms (C)"
     )
     summary = summarise(naive_baseline, normal_baseline, measured, inprocess, many, pty)
     summary.update({"lateness_seconds": lateness_s, "quick": args.quick})
@@ -390,18 +401,20 @@ def lateness_part(
     print(
         f"(1) real-time tick lateness over a pty, telemetry every tick to a reader process, {lateness_s:g} s"
     )
-    plan = [  # (boards, naive wait, SCHED_FIFO, seconds): two baselines, then the measured scenarios
-        (1, True, True, baseline_s),
-        (1, False, False, baseline_s),
-        (1, False, True, lateness_s),
-        (MANY_BOARDS, False, True, lateness_s),
+    plan = [  # (boards, naive wait, SCHED_FIFO, seconds, builds): two baselines, then the measured scenarios
+        (1, True, True, baseline_s, "python"),
+        (1, False, False, baseline_s, "python"),
+        (1, False, True, lateness_s, "python"),
+        (MANY_BOARDS, False, True, lateness_s, "python"),
+        (MANY_BOARDS, False, True, lateness_s, "c"),
     ]
     scenarios = []
-    for n_boards, naive, realtime_priority, seconds in plan:
-        result = asyncio.run(lateness_scenario(n_boards, seconds, naive, realtime_priority))
+    for n_boards, naive, realtime_priority, seconds, builds in plan:
+        result = asyncio.run(lateness_scenario(n_boards, seconds, naive, realtime_priority, builds))
         scenarios.append(result)
         print(
-            f"  {result['boards']} board(s), {result['wait']:>24} wait: p50 {result['p50_ms']:.3f} ms, "
+            f"  {result['boards']} board(s), {result['builds']:>6} builds, {result['wait']:>24} wait: "
+            f"p50 {result['p50_ms']:.3f} ms, "
             f"p99 {result['p99_ms']:.3f} ms, max {result['max_ms']:.3f} ms, missed {result['missed_ticks']} "
             f"of {result['ticks']} ticks; when the telemetry leaves: p99 "
             f"{result['telemetry_p99_ms']:.3f} ms, "
@@ -452,7 +465,7 @@ def summarise(
     pty: dict[str, Any],
 ) -> dict[str, Any]:
     """The last line's JSON object (without the run's settings): the goals' figures first."""
-    eight = measured[-1]
+    eight, eight_c = measured[1], measured[2]
     p99 = max(s["p99_ms"] for s in measured)
     python, c = many
     return {
@@ -463,6 +476,8 @@ def summarise(
         "lockstep_inprocess_8_boards_c_over_python": c["speed_factor"] / python["speed_factor"],
         "p99_telemetry_lateness_8_boards_ms": eight["telemetry_p99_ms"],
         "boards_active_8": eight["reader"]["boards_active"],
+        "p99_telemetry_lateness_8_boards_c_ms": eight_c["telemetry_p99_ms"],
+        "boards_active_8_c": eight_c["reader"]["boards_active"],
         "goal_lockstep_8_boards_x": GOAL_LOCKSTEP_X,
         "goal_p99_lateness_ms": GOAL_P99_MS,
         "p99_telemetry_lateness_ms": max(s["telemetry_p99_ms"] for s in measured),
@@ -472,7 +487,9 @@ def summarise(
         "missed_ticks": sum(s["missed_ticks"] for s in measured),
         "boards": [s["boards"] for s in measured],
         "lateness_by_boards": {
-            str(s["boards"]): {k: s[k] for k in ("p50_ms", "p99_ms", "max_ms", "missed_ticks")}
+            str(s["boards"]) + ("" if s["builds"] == "python" else f"_{s['builds']}"): {
+                k: s[k] for k in ("p50_ms", "p99_ms", "max_ms", "missed_ticks")
+            }
             for s in measured
         },
         "baseline_p99_lateness_ms": naive_baseline["p99_ms"],
