@@ -5,6 +5,8 @@ Measures, for full telemetry frames (4 board-samples each):
   4096-byte chunks, and byte by byte), against ``struct.pack`` / ``struct.unpack`` of exactly the same fields
   with no framing, CRC or objects;
 - bytes per board-sample on the wire (frame length / samples, COBS, CRC and delimiter included);
+- bytes per board-sample at 1, 2, 4 and 8 streamed boards, one tick's frames each (the speed issue's goal:
+  at most 16 at every count; the bridge does not batch in time, so 1 and 2 boards miss it);
 - how many boards fit at 100 Hz on 115200 baud (11,520 B/s at 8N1) and on 1 Mbaud, counting the real frames
   the bridge would send (frames of up to 4 samples per tick), against the raw 12-byte records.
 
@@ -91,6 +93,11 @@ def raw_fields(frame: Telemetry) -> tuple[int, ...]:
     return tuple(fields)
 
 
+BOARD_COUNTS = (1, 2, 4, 8)
+GOAL_BYTES_PER_SAMPLE = 16.0
+"""The speed issue's goal: at most 16 wire bytes per board-sample at any board count."""
+
+
 def wire_bytes_per_tick(boards: int) -> int:
     """Bytes the bridge sends in one tick for ``boards`` streamed boards, from the real encoder."""
     total = 0
@@ -131,7 +138,16 @@ def main(argv: list[str] | None = None) -> int:
     rates = measure_rates(frames, stream, args.repeat)
     sizes = measure_sizes(len(wire[0]))
     print_table(rates, sizes, len(wire[0]))
+    by_boards = {n: wire_bytes_per_tick(n) / n for n in BOARD_COUNTS}
+    print(
+        "bytes per board-sample by streamed boards: "
+        + ", ".join(f"{n}: {b:.1f}" for n, b in by_boards.items())
+        + f" (goal: <= {GOAL_BYTES_PER_SAMPLE:g} at every count)"
+    )
     result = {
+        "bytes_per_board_sample_by_boards": {str(n): b for n, b in by_boards.items()},
+        "goal_bytes_per_board_sample": GOAL_BYTES_PER_SAMPLE,
+        "passed_bytes": all(b <= GOAL_BYTES_PER_SAMPLE for b in by_boards.values()),
         "bytes_per_board_sample": sizes["bytes_per_sample"],
         "boards_at_115200_100hz": sizes["boards_115k"],
         "boards_at_1m_100hz": sizes["boards_1m"],
