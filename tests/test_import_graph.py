@@ -369,6 +369,9 @@ LOCAL_IMPORTS: dict[str, dict[str, str]] = {
     "bench.transport.error_mapping": {
         "bench.transport.ports": "start-up: +3 ms, 1 module, pneumo-bench identify --no-such-option",
     },
+    "bench.workflows.identify_settings": {
+        "bench.workflows.loaders": "79 ms",
+    },
     "emulator": {
         "emulator.assembly": "92 ms",
         "emulator.cfirmware.avr": "69 ms",
