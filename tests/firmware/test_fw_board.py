@@ -3,6 +3,10 @@ dead-zone compensation, compliance anti-windup, and a position step on the nonli
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -331,25 +335,39 @@ def test_position_step_on_the_nonlinear_plant_reaches_the_setpoint() -> None:
     assert np.max(np.abs(y_arr[-100:] - 150.0)) < 1.0  # within 2 % of the step over the last second
 
 
+TICK_MEMORY_SCRIPT = """
+import json, sys, tracemalloc
+from emulator.firmware.board import Board
+from emulator.plant import make_plant
+from protocol.constants import Mode
+from protocol.registers import by_name
+
+mode = Mode(int(sys.argv[1]))
+a = lambda name: by_name(name).address
+board = Board(0x10, registers={"FORCE_LIMIT": 0, "WATCHDOG_MS": 0, "SOFT_MIN": 0, "SOFT_MAX": 20_000})
+plant = make_plant("linear")
+plant.set_clamped(mode is Mode.EXCITATION)
+board.write([(a("POSITION_SETPOINT"), board.position_counts + 300), (a("MODE"), int(mode))])
+for _ in range(50):
+    board.tick(plant)
+tracemalloc.start()
+before, _ = tracemalloc.get_traced_memory()
+for _ in range(2000):
+    board.tick(plant)
+after, peak = tracemalloc.get_traced_memory()
+print(json.dumps([after - before, peak - before]))
+"""
+
+
 @pytest.mark.parametrize("mode", [Mode.POSITION, Mode.COMPLIANCE, Mode.EXCITATION])
 def test_the_tick_does_not_accumulate_memory(mode: Mode) -> None:
     """No container or object survives a tick: traced memory after 2000 more ticks is what it was, and the
-    peak in between stays within a few temporaries (Python floats are the only per-tick objects)."""
-    import tracemalloc
-
-    board = Board(ADDRESS, registers={"FORCE_LIMIT": 0, "WATCHDOG_MS": 0, "SOFT_MIN": 0, "SOFT_MAX": 20_000})
-    plant = make_plant("linear")
-    plant.set_clamped(mode is Mode.EXCITATION)
-    board.write([(a("POSITION_SETPOINT"), board.position_counts + 300), (a("MODE"), int(mode))])
-    for _ in range(50):
-        board.tick(plant)
-    tracemalloc.start()
-    try:
-        before, _ = tracemalloc.get_traced_memory()
-        for _ in range(2000):
-            board.tick(plant)
-        after, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
-    assert after - before < 512
-    assert peak - before < 2048
+    peak in between stays within a few temporaries (Python floats are the only per-tick objects). Measured
+    in a fresh interpreter: tracemalloc counts every thread's allocations, and a test runner's own threads
+    (pytest-xdist's link to its workers) allocate meanwhile."""
+    argv = [sys.executable, "-c", TICK_MEMORY_SCRIPT, str(int(mode))]
+    done = subprocess.run(argv, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    kept, peak = json.loads(done.stdout)
+    assert kept < 512
+    assert peak < 2048
