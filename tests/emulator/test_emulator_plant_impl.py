@@ -15,6 +15,7 @@ from protocol.messages import Telemetry
 
 BOARD = 0x10
 TICKS = 400
+GRANT_CHUNK = 50
 
 
 def closed_loop_script(host: HostClient) -> list[Telemetry]:
@@ -24,8 +25,11 @@ def closed_loop_script(host: HostClient) -> list[Telemetry]:
     host.sync_write(180, [(BOARD, "POSITION_SETPOINT", 7_000)])
     host.sync_write(320, [(BOARD, "MODE", Mode.OPEN_LOOP), (BOARD, "PWM_OPEN_LOOP", 90)])
     host.stream(1, [BOARD])
-    host.grant(TICKS)
-    frames = host.wait_telemetry(TICKS, timeout_s=60.0)
+    # granted a chunk at a time, as the bench does: 400 ticks at once outrun a loaded reader, and the
+    # emulator drops what the full pty cannot take (TELEMETRY_DROPPED), so the frames would never all come
+    for granted in range(GRANT_CHUNK, TICKS + 1, GRANT_CHUNK):
+        host.grant(GRANT_CHUNK)
+        frames = host.wait_telemetry(granted, timeout_s=60.0)
     return [frame for frame in frames if frame.tick < TICKS]
 
 
