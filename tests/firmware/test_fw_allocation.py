@@ -10,8 +10,9 @@ are the only objects a tick makes, as a C firmware's stack variables.
 from __future__ import annotations
 
 import dis
+import json
+import subprocess
 import sys
-import tracemalloc
 import types
 from collections.abc import Callable
 
@@ -135,23 +136,41 @@ def test_nothing_the_tick_runs_builds_a_container_or_an_object() -> None:
     assert not builders, sorted(builders)
 
 
+TRACED_TICKS_SCRIPT = """
+import json, sys, tracemalloc
+from emulator.firmware.board import Board
+from emulator.plant import make_plant
+from protocol.constants import Mode
+from protocol.registers import by_name
+
+mode = Mode(int(sys.argv[1]))
+a = lambda name: by_name(name).address
+regs = {"FORCE_LIMIT": 0, "WATCHDOG_MS": 0, "SOFT_MIN": 0, "SOFT_MAX": 20_000, "FORCE_PWM_DITHER": 1}
+board = Board(0x10, registers=regs)
+plant = make_plant("linear")
+plant.set_clamped(mode in (Mode.EXCITATION, Mode.FORCE, Mode.OPEN_LOOP))
+board.write([(a("POSITION_SETPOINT"), board.position_counts + 300), (a("PWM_OPEN_LOOP"), 30)])
+board.write([(a("FORCE_SETPOINT"), 2000), (a("MODE"), int(mode))])
+for _ in range(50):
+    board.feed_watchdog()
+    plant.step(board.fw_tick(plant.position_counts, plant.force_count))
+tracemalloc.start()
+before, _ = tracemalloc.get_traced_memory()
+for _ in range(2000):
+    board.fw_tick(plant.position_counts, plant.force_count)
+after, peak = tracemalloc.get_traced_memory()
+print(json.dumps([int(board.mode), after - before, peak - before]))
+"""
+
+
 @pytest.mark.parametrize("mode", list(Mode))
 def test_traced_memory_does_not_grow_over_the_ticks(mode: Mode) -> None:
-    regs = {"FORCE_LIMIT": 0, "WATCHDOG_MS": 0, "SOFT_MIN": 0, "SOFT_MAX": 20_000, "FORCE_PWM_DITHER": 1}
-    board = Board(ADDRESS, registers=regs)
-    plant = make_plant("linear")
-    plant.set_clamped(mode in (Mode.EXCITATION, Mode.FORCE, Mode.OPEN_LOOP))
-    board.write([(a("POSITION_SETPOINT"), board.position_counts + 300), (a("PWM_OPEN_LOOP"), 30)])
-    board.write([(a("FORCE_SETPOINT"), 2000), (a("MODE"), int(mode))])
-    drive(board, plant, 50)
-    tracemalloc.start()
-    try:
-        before, _ = tracemalloc.get_traced_memory()
-        for _ in range(2000):
-            board.fw_tick(plant.position_counts, plant.force_count)
-        after, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
-    assert board.mode == mode
-    assert after - before < 512
-    assert peak - before < 1024
+    """Measured in a fresh interpreter: tracemalloc counts every thread's allocations, and a test runner's
+    own threads (pytest-xdist's link to its workers) allocate meanwhile."""
+    argv = [sys.executable, "-c", TRACED_TICKS_SCRIPT, str(int(mode))]
+    done = subprocess.run(argv, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    board_mode, kept, peak = json.loads(done.stdout)
+    assert board_mode == mode
+    assert kept < 512
+    assert peak < 1024
