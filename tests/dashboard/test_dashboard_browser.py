@@ -177,19 +177,22 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
     readout = tile["readout"]
     assert f"x_d {TARGET_MM:.2f} mm" in readout and f"ks {KS_N_PER_MM:.3f} N/mm" in readout
     assert f"kI {KI:.3f} N/(mm s)" in readout and " r_F " in readout and "target" not in readout
-    plotted = page.evaluate(
+    # read when the last frame has drawn some of the tail's samples: those that arrived since are in the
+    # tail but not drawn yet, and a tail just pruned into a bucket may hold none that were drawn
+    plotted = page.wait_for_function(
         f"""(() => {{ const u = dashboard.tileObject('{COMPLIANCE}').plot;
         const i = name => u.series.findIndex(s => s.id === name);
         const values = name => u.data[i(name)].filter(v => v !== null && v !== undefined);
         const {{ setpoint: sp, tick }} = dashboard.columns().raw;
         const drawnUntil = Math.max(...u.data[0].filter(v => v !== null));
-        // the samples that arrived since the last frame are in the tail but not drawn yet
         const tail = dashboard.tileObject('{COMPLIANCE}').tail;
         const drawn = tail.filter(r => r[tick] * {TICK_PERIOD_S} <= drawnUntil);
+        if (!drawn.length) return null;
         return {{ rF: values('r_F'), rFScale: u.series[i('r_F')].scale, target: values('target'),
                   xd: values('x_d'), xdScale: u.series[i('x_d')].scale,
-                  raw: drawn.map(r => r[sp]) }}; }})()"""
-    )
+                  raw: drawn.map(r => r[sp]) }}; }})()""",
+        timeout=10_000,
+    ).json_value()
     assert plotted["rFScale"] == "N" and plotted["xdScale"] == "mm"  # r_F on the newton axis, x_d on mm
     assert len(plotted["rF"]) > 50 and not plotted["target"]  # nothing on the position target's series
     assert plotted["raw"] and set(plotted["raw"]) <= set(plotted["rF"])  # the samples' r_F (N) is drawn
