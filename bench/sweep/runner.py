@@ -26,6 +26,7 @@ from bench.sweep.rows import STATUS_COMPLETED, STATUSES, make_row
 from bench.sweep.spec import SweepSpec
 from bench.sweep.tasks import (
     CAMPAIGN_REFUSED,
+    DEFAULT_BUILDS,
     TaskResult,
     build_tasks,
     code_version,
@@ -63,14 +64,11 @@ class SweepOutcome:
         return self.device_s / self.wall_s if self.wall_s > 0 else math.nan
 
 
-DEFAULT_BUILDS: tuple[str, str] = ("python", "python")
-"""The emulator's builds (firmware, plant implementation) when none are asked for: ``campaign run``'s."""
-
-
 def manifest_builds(manifest: Mapping[str, Any]) -> tuple[str, str]:
     """The (firmware, plant implementation) a sweep's tasks run, from its manifest (a sweep made before
     they were recorded ran the defaults)."""
-    return (str(manifest.get("firmware", "python")), str(manifest.get("plant_impl", "python")))
+    firmware, plant_impl = DEFAULT_BUILDS
+    return (str(manifest.get("firmware", firmware)), str(manifest.get("plant_impl", plant_impl)))
 
 
 def _finite_or_none(value: float) -> float | None:

@@ -68,6 +68,9 @@ TASK_DIR_LABEL = "<task dir>"
 CANCEL_RETRY_S: float = 0.05
 """A timed-out campaign is cancelled again this often until it has stopped (see ``_within``)."""
 
+DEFAULT_BUILDS: tuple[str, str] = ("python", "python")
+"""The emulator's builds (firmware, plant implementation) when none are asked for: ``campaign run``'s."""
+
 FIRMWARE_TARGETS: dict[str, FirmwareTarget] = {
     "python": FirmwareTarget.PYTHON,
     "c": FirmwareTarget.C_HOST,
@@ -98,9 +101,9 @@ class TaskSpec:
     code_version: str
     firmware_version: str
     """What the board must report; "" to take what it reports (the nominal run learns it)."""
-    firmware: str = "python"
+    firmware: str = DEFAULT_BUILDS[0]
     """The firmware build every emulator of the task runs (``campaign run --firmware``)."""
-    plant_impl: str = "python"
+    plant_impl: str = DEFAULT_BUILDS[1]
     """What integrates its physical plant (``campaign run --plant-impl``)."""
 
 
@@ -169,7 +172,7 @@ def task_id(
     traces: str,
     code: str,
     firmware: str,
-    builds: tuple[str, str] = ("python", "python"),
+    builds: tuple[str, str] = DEFAULT_BUILDS,
 ) -> str:
     """The hash that identifies a task (see the module docstring); ``builds``: (firmware, plant_impl)."""
     content = {
@@ -189,7 +192,7 @@ def _labels(spec: SweepSpec) -> tuple[tuple[str, str], ...]:
 
 
 def build_tasks(
-    spec: SweepSpec, code: str, firmware: str, builds: tuple[str, str] = ("python", "python")
+    spec: SweepSpec, code: str, firmware: str, builds: tuple[str, str] = DEFAULT_BUILDS
 ) -> tuple[TaskSpec, ...]:
     """Every task of ``spec`` (the points it runs, :attr:`bench.sweep.spec.SweepSpec.indices`), in point
     order, on the emulator ``builds`` (firmware, plant implementation)."""
@@ -222,7 +225,7 @@ def nominal_task(
     spec: SweepSpec,
     code: str,
     timeout_s: float | None = None,
-    builds: tuple[str, str] = ("python", "python"),
+    builds: tuple[str, str] = DEFAULT_BUILDS,
 ) -> TaskSpec:
     """The base campaign on the sweep's column and experiments, nothing varied: the sweep's reference."""
     campaign = spec.nominal_campaign()
