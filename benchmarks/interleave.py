@@ -3,6 +3,11 @@
     python benchmarks/interleave.py --ref 62b62a1 --script bench_campaign.py --key wall_s --repeats 5
     python benchmarks/interleave.py --ref HEAD~3 --script bench_emulator.py --key lockstep_ticks_per_s \\
         --higher-is-better -- --quick
+    python benchmarks/interleave.py --ref 6172625 --script bench_emulator_ref.py --this-script \\
+        --key speed_factor --higher-is-better -- 1 4
+
+With ``--this-script`` both trees run this checkout's copy of the script, each with its own packages first on
+``PYTHONPATH``: for a workload written after the earlier commit, using only API both trees have.
 
 Both commits (``--ref`` and ``--new``, HEAD by default) are checked out into temporary git worktrees
 (removed afterwards), so editing the working tree meanwhile changes nothing. Each tree runs the benchmark
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -28,11 +34,15 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 
 
-def run_once(tree: Path, script: str, args: list[str], key: str) -> float:
-    """Run ``benchmarks/<script>`` in ``tree`` and return ``key`` of its last JSON line."""
+def run_once(tree: Path, script: str, args: list[str], key: str, this_script: bool = False) -> float:
+    """Run ``benchmarks/<script>`` in ``tree`` (this checkout's copy on ``tree``'s packages with
+    ``this_script``) and return ``key`` of its last JSON line."""
+    path = (REPO if this_script else tree) / "benchmarks" / script
+    env = dict(os.environ, PYTHONPATH=str(tree)) if this_script else None
     result = subprocess.run(
-        [sys.executable, str(tree / "benchmarks" / script), *args],
+        [sys.executable, str(path), *args],
         cwd=tree,
+        env=env,
         capture_output=True,
         text=True,
         check=False,
@@ -55,6 +65,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--tolerance", type=float, default=0.05)
     parser.add_argument("--higher-is-better", action="store_true", help="e.g. a speed, not a time")
+    parser.add_argument(
+        "--this-script", action="store_true", help="run this checkout's script in both trees (see above)"
+    )
     parser.add_argument("args", nargs="*", help="arguments for the benchmark (after --)")
     options = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="interleave-") as tmp:
@@ -65,9 +78,13 @@ def main(argv: list[str] | None = None) -> int:
                 check=True,
                 capture_output=True,
             )
+
+        def measure(tree: Path) -> float:
+            return run_once(tree, options.script, options.args, options.key, options.this_script)
+
         try:
             for tree in (new, previous):
-                run_once(tree, options.script, options.args, options.key)
+                measure(tree)
             new_values: list[float] = []
             old_values: list[float] = []
             for repeat in range(options.repeats):
@@ -75,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 if repeat % 2:
                     order.reverse()
                 for tree, values in order:
-                    values.append(run_once(tree, options.script, options.args, options.key))
+                    values.append(measure(tree))
                 print(f"repeat {repeat + 1}: new {new_values[-1]:.4g}, previous {old_values[-1]:.4g}")
         finally:
             for tree in (new, previous):
