@@ -161,6 +161,7 @@ class NoAnswer(DeviceError):
         self.register = None
         self.attempts = attempts
         self.answered = answered
+        self.retries = retries
         self.damaged = damaged
         head = f"no answer from 0x{address:02X} to {what} after {attempts} attempts"
         head += f" ({timeout_s:.3f} s in all)"

@@ -823,7 +823,14 @@ class BoardClient:
             try:
                 await self.identify(FIXTURE_ADDRESS)
                 self._fixture = True
-            except (NoAnswer, WrongDevice):
+            except NoAnswer as exc:
+                # Silence on a clean link is a bench without the fixture; silence on a link that damages
+                # frames says nothing about the fixture, and guessing "absent" would hand the campaign to
+                # an operator who is not there instead of naming the link
+                if exc.damaged or exc.retries:
+                    raise
+                self._fixture = False
+            except WrongDevice:
                 self._fixture = False
             except DeviceError as exc:
                 if exc.code not in (ErrorCode.NO_SUCH_BOARD, ErrorCode.BUS_TIMEOUT):

@@ -315,3 +315,23 @@ async def test_no_fixture_on_real_hardware(device: tuple[PtyPeer, FakeBoards]) -
         with pytest.raises(FixtureAbsent, match="ask the operator"):
             await client.set_payload_kg(BOARD, 3.0)
         assert not any(isinstance(m, WriteRequest) and m.address == FIXTURE_ADDRESS for m in peer.received)
+
+
+async def test_a_silent_fixture_on_a_clean_link_is_absent(device: tuple[PtyPeer, FakeBoards]) -> None:
+    peer, boards = device
+    boards.silent.add(FIXTURE_ADDRESS)  # a bench wired without a bridge: nobody answers that address
+    async with await _client(peer) as client:
+        await client.identify(BOARD)
+        assert await client.fixture_present() is False
+
+
+async def test_a_silent_fixture_on_a_link_losing_frames_names_the_link(
+    device: tuple[PtyPeer, FakeBoards],
+) -> None:
+    peer, boards = device
+    boards.silent.add(FIXTURE_ADDRESS)
+    async with await _client(peer) as client:
+        peer.drop_next_replies = 1  # an earlier request needed a retry: the link loses frames
+        await client.identify(BOARD)
+        with pytest.raises(NoAnswer, match="the link is losing frames"):
+            await client.fixture_present()
