@@ -22,6 +22,8 @@ Q_MAX: Final = INT64_MAX
 Q_MIN: Final = -INT64_MAX
 _U64: Final = (1 << 64) - 1
 _HALF: Final = 1 << 31
+# A product below this in magnitude is one no step of the core's split product saturates (_q_mul_split)
+_FAST_PRODUCT: Final = 1 << 62
 GAIN_BITS: Final = 30
 
 Gain = tuple[int, int]
@@ -57,11 +59,12 @@ def q_ratio(num: int, den: int) -> int:
 
 def q_add(a: int, b: int) -> int:
     """a + b, saturating at +-Q_MAX."""
-    if b > 0 and a > Q_MAX - b:
+    s = a + b
+    if s > Q_MAX and b > 0:
         return Q_MAX
-    if b < 0 and a < Q_MIN - b:
+    if s < Q_MIN and b < 0:
         return Q_MIN
-    return a + b
+    return s
 
 
 def q_sub(a: int, b: int) -> int:
@@ -72,6 +75,16 @@ def q_sub(a: int, b: int) -> int:
 def q_mul(gain: Gain, x: int) -> int:
     """gain * x: floor(m x / 2^s), saturating where the 64-bit core saturates."""
     m, shift = gain
+    r = (m * x) >> shift
+    if -_FAST_PRODUCT < r < _FAST_PRODUCT:
+        return r
+    return _q_mul_split(m, shift, x)
+
+
+def _q_mul_split(m: int, shift: int, x: int) -> int:
+    """gain * x by the 64-bit core's own steps (pn_fixed.c): x split in 32-bit halves, each product of
+    the mantissa shifted apart, saturating where a partial product leaves 64 bits. Below 2^62 in
+    magnitude no step saturates and the result is floor(m x / 2^s) exactly: q_mul's fast path."""
     hi = x >> 32
     lo = x & 0xFFFF_FFFF
     p1 = hi * m
