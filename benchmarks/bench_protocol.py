@@ -5,8 +5,9 @@ Measures, for full telemetry frames (4 board-samples each):
   4096-byte chunks, and byte by byte), against ``struct.pack`` / ``struct.unpack`` of exactly the same fields
   with no framing, CRC or objects;
 - bytes per board-sample on the wire (frame length / samples, COBS, CRC and delimiter included);
-- bytes per board-sample at 1, 2, 4 and 8 streamed boards, one tick's frames each (the speed issue's goal:
-  at most 16 at every count; the bridge does not batch in time, so 1 and 2 boards miss it);
+- bytes per board-sample at 1, 2, 4 and 8 streamed boards, as the emulator's bridge sends them over 400
+  ticks with the batching in time the bench's client asks for (TELEMETRY_BATCH: at 1-2 boards whole ticks
+  share a frame, each sample at most 3 ticks late; the speed issue's goal: at most 16 at every count);
 - how many boards fit at 100 Hz on 115200 baud (11,520 B/s at 8N1) and on 1 Mbaud, counting the real frames
   the bridge would send (frames of up to 4 samples per tick), against the raw 12-byte records.
 
@@ -26,6 +27,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.client.board_client import telemetry_batch
+from emulator.assembly import build_bridge
 from protocol.codec import Decoder, encode
 from protocol.constants import (
     BOARD_SAMPLE_SIZE,
@@ -40,11 +43,13 @@ from protocol.constants import (
     TELEMETRY_HEADER_SIZE,
     TICK_PERIOD_S,
     UART_BITS_PER_BYTE,
+    DeviceKind,
     FaultBit,
     Mode,
     StatusBit,
 )
-from protocol.messages import BoardSample, Telemetry
+from protocol.messages import BoardSample, StreamConfig, Telemetry, WriteRequest, sample_ticks
+from protocol.registers import by_name
 
 FAST_BAUD = 1_000_000
 SAMPLE_RATE_HZ = round(1 / TICK_PERIOD_S)
@@ -94,8 +99,28 @@ def raw_fields(frame: Telemetry) -> tuple[int, ...]:
 
 
 BOARD_COUNTS = (1, 2, 4, 8)
+TELEMETRY_BATCH = by_name("TELEMETRY_BATCH", DeviceKind.BRIDGE).address
 GOAL_BYTES_PER_SAMPLE = 16.0
 """The speed issue's goal: at most 16 wire bytes per board-sample at any board count."""
+
+
+def bridge_bytes_per_board_sample(boards: int, ticks: int = 400) -> float:
+    """Telemetry bytes per board-sample that the emulator's bridge sends streaming ``boards`` boards every
+    tick for ``ticks`` ticks, batched in time as the bench's client asks (TELEMETRY_BATCH); every sample's
+    tick is checked to come back from the frames by the host's rule."""
+    bridge = build_bridge(boards, None, "linear", seed=0)
+    batch = WriteRequest(BRIDGE_ADDRESS, 1, [(TELEMETRY_BATCH, telemetry_batch(1))])
+    bridge.receive_bytes(encode(batch) + encode(StreamConfig(BRIDGE_ADDRESS, 2, 1, [])))
+    bridge.take_outgoing()
+    sent = b""
+    for _ in range(ticks):
+        bridge.tick()
+        sent += b"".join(bridge.take_outgoing())
+    frames = Decoder().feed(sent)
+    got = [(s.board, t) for f in frames for s, t in zip(f.samples, sample_ticks(f, 1), strict=True)]
+    if got != [(b, t) for t in range(ticks) for b in bridge.board_addresses()]:
+        raise SystemExit(f"{boards} boards: the frames do not give every sample its tick")
+    return len(sent) / (boards * ticks)
 
 
 def wire_bytes_per_tick(boards: int) -> int:
@@ -138,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     rates = measure_rates(frames, stream, args.repeat)
     sizes = measure_sizes(len(wire[0]))
     print_table(rates, sizes, len(wire[0]))
-    by_boards = {n: wire_bytes_per_tick(n) / n for n in BOARD_COUNTS}
+    by_boards = {n: bridge_bytes_per_board_sample(n) for n in BOARD_COUNTS}
     print(
         "bytes per board-sample by streamed boards: "
         + ", ".join(f"{n}: {b:.1f}" for n, b in by_boards.items())

@@ -355,7 +355,8 @@ class BoardSample(_BoardSampleFields):
 
 @dataclass(frozen=True, slots=True)
 class Telemetry:
-    """Unsolicited, from the bridge: the samples of up to 4 streamed boards taken at device tick ``tick``.
+    """Unsolicited, from the bridge: up to 4 board-samples, the first taken at device tick ``tick``: one
+    tick's streamed boards in ascending address, or several whole ticks of 1-2 boards (:func:`sample_ticks`).
 
     ``seq`` counts telemetry frames (+1 per frame, wraps at 256); with several frames per tick they share
     ``tick``. Lost frames show as a seq gap, lost samples as a missing tick per board.
@@ -379,6 +380,25 @@ class Telemetry:
                 raise MessageError(
                     name, f"samples[{i}]", f"must be a BoardSample, got {type(sample).__name__}"
                 )
+
+
+def sample_ticks(message: Telemetry, period_ticks: int) -> list[int]:
+    """The device tick of each sample of a telemetry frame (docs/protocol.md, "Telemetry batching").
+
+    A bridge sends a tick's samples in ascending board address, and a frame that carries several ticks
+    (TELEMETRY_BATCH) carries whole ones: a sample whose board is not above the previous sample's begins
+    the next telemetry tick, ``period_ticks`` (0 counts as 1) after the one before. A frame of one tick
+    gives every sample the frame's tick."""
+    step = period_ticks if period_ticks > 0 else 1
+    tick = message.tick
+    ticks: list[int] = []
+    previous = -1
+    for sample in message.samples:
+        if sample.board <= previous:
+            tick += step
+        previous = sample.board
+        ticks.append(tick)
+    return ticks
 
 
 Message = (

@@ -39,6 +39,7 @@ from protocol.constants import (
     KI_SCALE,
     KS_SCALE,
     MAX_GAIN_N,
+    MAX_TELEMETRY_SAMPLES,
     PAYLOAD_SCALE_KG,
     POSITION_COUNT_MM,
     POSITION_DEADBAND_MAX_COUNTS,
@@ -293,6 +294,10 @@ BRIDGE_REGISTERS: Final[tuple[Register, ...]] = (
              "Lockstep: grant this many more ticks (adds to CREDIT_REMAINING)."),
     Register("CREDIT_REMAINING", 0x15, _B, U32, 1, "ticks", 0, U32_MAX, RO, 0,
              "Lockstep: granted ticks not yet run."),
+    Register("TELEMETRY_BATCH", 0x16, _B, U8, 1, "ticks", 1, MAX_TELEMETRY_SAMPLES, RW, 1,
+             "Most telemetry ticks one frame may carry (1 = a frame per telemetry tick): only whole ticks, "
+             "every streamed board answered, at most MAX_TELEMETRY_SAMPLES samples (docs/protocol.md, "
+             "\"Telemetry batching\")."),
     *_build(_B),
 )  # fmt: skip
 

@@ -62,6 +62,7 @@ from protocol.constants import (
     MAX_READ_REGISTERS,
     MAX_STREAM_BOARDS,
     MAX_SYNC_ENTRIES,
+    MAX_TELEMETRY_SAMPLES,
     MAX_WRITE_REGISTERS,
     NO_REGISTER,
     PROTOCOL_MAJOR,
@@ -88,10 +89,25 @@ from protocol.messages import (
     Telemetry,
     WriteReply,
     WriteRequest,
+    sample_ticks,
 )
 from protocol.register_model import Register
 from protocol.registers import device_kind_for_address
 from protocol.registers import registers as table_of
+
+TELEMETRY_BATCH_DELAY_TICKS: int = 3
+"""Most ticks a sample may wait in the bridge for the frame it shares with later ticks (TELEMETRY_BATCH):
+30 ms, within the dashboard's and MQTT's latency budgets and far inside the 20 ticks a lockstep device
+runs beyond the last commit, while at 1-2 streamed boards a frame then carries 4 samples, not 1-2
+(docs/protocol.md, "Telemetry batching")."""
+
+
+
+def telemetry_batch(period_ticks: int) -> int:
+    """The TELEMETRY_BATCH a host asks for at ``period_ticks`` (> 0): as many ticks a frame as keep each
+    sample within :data:`TELEMETRY_BATCH_DELAY_TICKS` of its tick, at most MAX_TELEMETRY_SAMPLES."""
+    return min(MAX_TELEMETRY_SAMPLES, 1 + TELEMETRY_BATCH_DELAY_TICKS // period_ticks)
+
 
 CREDIT_CHUNK_MAX: int = 0xFFFF
 """CREDIT_TICKS is u16: larger grants go in several writes."""
@@ -562,6 +578,8 @@ class BoardClient:
         for board in boards:
             if convert.device_kind(board) is not DeviceKind.ACTUATOR:
                 raise UsageError(f"only actuator boards stream telemetry; 0x{board:02X} is not one")
+        if period_ticks and not self.observer:  # an observer's own stream keeps what the holder set
+            await self._ask_for_batching(period_ticks)
         reply = await self._request(
             lambda seq: StreamConfig(BRIDGE_ADDRESS, seq, period_ticks, boards), "stream configuration"
         )
@@ -569,6 +587,15 @@ class BoardClient:
             raise WrongDevice(BRIDGE_ADDRESS, f"answered a stream configuration with {type(reply).__name__}")
         self._hub.set_period(period_ticks)
         return reply.tick
+
+    async def _ask_for_batching(self, period_ticks: int) -> None:
+        """Let the bridge put several whole ticks in a frame, each sample delayed at most
+        :data:`TELEMETRY_BATCH_DELAY_TICKS`; a bridge without TELEMETRY_BATCH sends a frame per tick."""
+        try:
+            await self.write_raw(BRIDGE_ADDRESS, {"TELEMETRY_BATCH": telemetry_batch(period_ticks)})
+        except DeviceError as exc:
+            if exc.code != ErrorCode.UNKNOWN_REGISTER:
+                raise
 
     def telemetry(self, address: int, capacity: int | None = None) -> TelemetryStream:
         """An async iterator of ``address``'s samples from now on, with lost-sample accounting
@@ -879,8 +906,14 @@ class BoardClient:
             self._legacy_bytes += data
         for event in self._decoder.feed(data):
             if isinstance(event, Telemetry):
-                tick, seq = event.tick, event.seq
-                self._hub.publish(seq, tick, [sample_from_wire(s, tick, seq) for s in event.samples])
+                seq, samples = event.seq, event.samples
+                if len(samples) == 1:
+                    tick = event.tick
+                    self._hub.publish(seq, tick, [sample_from_wire(samples[0], tick, seq)])
+                else:
+                    ticks = sample_ticks(event, self._hub.period_ticks)
+                    wire = [sample_from_wire(s, t, seq) for s, t in zip(samples, ticks, strict=True)]
+                    self._hub.publish(seq, ticks[-1] if ticks else event.tick, wire)
             elif isinstance(event, FrameError):
                 self.frame_errors += 1
             elif self._channel is not None:

@@ -61,6 +61,12 @@ DURABLE_LEAD_TICKS: int = 20
 """While a window records, a lockstep device is granted at most this many ticks beyond the last tick
 committed to the run's database: a SIGKILL of the bench then loses at most 0.2 s of the run's device time."""
 
+DURABLE_STALL_S: float = 1.0
+"""At the durable limit with nothing new committed for this long (the writer commits what arrives within
+0.2 s), the samples of the ticks past the last commit were lost on the link (the bridge sent them when its
+credit ran out): the device is granted one tick more, whose sample shows the gap (docs/protocol.md,
+"Telemetry batching"); only ticks whose samples are already lost run beyond the bound."""
+
 LOCKSTEP_LOOKAHEAD_TICKS: int = 30
 """Lockstep: most ticks granted beyond what telemetry shows has run. Grants are the only host frames
 meanwhile and telemetry lags the device, so a board may run up to lookahead + chunk ticks between two
@@ -503,6 +509,7 @@ class PlanExecutor:
         client = self.client
         state = await client.read_raw(BRIDGE_ADDRESS, ["TICK", "CREDIT_REMAINING"])
         granted = state["TICK"] + state["CREDIT_REMAINING"]
+        stalled_at, stalled_since = None, 0.0
         while granted < tick:
             run = self._run
             limit = None
@@ -512,6 +519,13 @@ class PlanExecutor:
                 if limit is not None and granted >= limit:
                     await client.settle_ended_grants()  # the samples to commit need every tick granted
                     await run.wait_commit(TICK_POLL_MAX_S)
+                    now = asyncio.get_running_loop().time()
+                    if limit != stalled_at:
+                        stalled_at, stalled_since = limit, now
+                    elif now - stalled_since >= DURABLE_STALL_S:
+                        await client.grant_ticks(1)  # see DURABLE_STALL_S
+                        granted += 1
+                        stalled_at = None
                     continue
             ticks_run = client.latest_tick or 0
             if granted - ticks_run < self._lookahead:

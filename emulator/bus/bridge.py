@@ -37,9 +37,11 @@ Requests are served as they are decoded, between ticks:
   0x00, so garbage never costs more than the frame it hits.
 
 A tick: due SyncWrites applied, then the TICK general call (every board runs its control step), then, every
-TELEMETRY_PERIOD ticks (StreamConfig), one SAMPLE read per streamed board (StreamConfig order; an empty list
-streams every board in address order), up to MAX_TELEMETRY_SAMPLES per frame, several frames per tick if
-needed; the frames' seq counts telemetry frames, their tick is the index of the tick sampled.
+TELEMETRY_PERIOD ticks (StreamConfig), one SAMPLE read per streamed board (in address order, whichever
+order StreamConfig lists them in; an empty list streams every board), up to MAX_TELEMETRY_SAMPLES per
+frame, several frames per tick if needed, or whole ticks batched into one frame when the host asks for it
+(TELEMETRY_BATCH: :mod:`emulator.bus.telemetry_frames`); the frames' seq counts telemetry frames, their
+tick is the index of the tick of their first sample.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from emulator.bus.i2cbus import BusView, I2CBus
+from emulator.bus.telemetry_frames import TelemetryPacker
 from emulator.firmware.registers import RegisterFile
 from protocol import cobs, i2c
 from protocol.codec import DELIMITER, Decoder, FrameError, encode, encode_body, encode_frame
@@ -61,7 +64,6 @@ from protocol.constants import (
     FIXTURE_ADDRESS,
     GENERAL_CALL_ADDRESS,
     IMMEDIATE_TICK,
-    MAX_TELEMETRY_SAMPLES,
     MIN_BODY,
     NO_REGISTER,
     REQUEST_TYPES,
@@ -116,6 +118,7 @@ R_TIME_MODE = _address("TIME_MODE")
 R_SPEED_X100 = _address("SPEED_X100")
 R_CREDIT_TICKS = _address("CREDIT_TICKS")
 R_CREDIT_REMAINING = _address("CREDIT_REMAINING")
+R_TELEMETRY_BATCH = _address("TELEMETRY_BATCH")
 
 _SPEED_SCALE = by_name("SPEED_X100", _KIND).scale
 _SPEED_MIN = by_name("SPEED_X100", _KIND).minimum
@@ -174,6 +177,7 @@ class Bridge(BusView):
         self._stream_period = 0
         self._stream_boards: tuple[int, ...] = self._boards
         self._telemetry_seq = 0
+        self._packer = TelemetryPacker()
         self._tick = 0
         self._credit = 0
         self.frames_in = 0
@@ -346,7 +350,11 @@ class Bridge(BusView):
                 else:
                     self.regs.apply(((register, value),))
                     if register == R_TELEMETRY_PERIOD:
+                        self._send_held_telemetry()
                         self._stream_period = value
+                    elif register == R_TELEMETRY_BATCH:
+                        self._send_held_telemetry()
+                        self._packer.batch = value
             return WriteReply(BRIDGE_ADDRESS, seq, self._tick & _U32_MASK)
         if isinstance(request, StreamConfig):
             return self._configure_stream(request)
@@ -392,7 +400,9 @@ class Bridge(BusView):
         issue = self._listed_boards_issue(request.seq, request.boards)
         if issue is not None:
             return issue
-        self._stream_boards = tuple(request.boards) if request.boards else self._boards
+        self._send_held_telemetry()
+        # ascending, whatever the host listed: a host reads a frame's ticks from that order (sample_ticks)
+        self._stream_boards = tuple(sorted(request.boards)) if request.boards else self._boards
         self._stream_period = request.period_ticks
         self.regs.apply(((R_TELEMETRY_PERIOD, request.period_ticks),))
         return WriteReply(BRIDGE_ADDRESS, request.seq, self._tick & _U32_MASK)
@@ -457,18 +467,25 @@ class Bridge(BusView):
         period = self._stream_period
         if period and self._tick % period == 0 and self._stream_boards:
             self._gather_telemetry()
+        if self._packer.holding and self._credit == 0 and self.time_mode == TimeMode.LOCKSTEP:
+            self._send_held_telemetry()  # the last granted tick: the host waits for what it holds
         self._tick += 1
 
     def _gather_telemetry(self) -> None:
-        boards = self._stream_boards
         transfer = self.bus.transfer
-        head = _U32.pack(self._tick & _U32_MASK)
-        for start in range(0, len(boards), MAX_TELEMETRY_SAMPLES):
-            payload = head
-            for address in boards[start : start + MAX_TELEMETRY_SAMPLES]:
-                raw = transfer(address, i2c.SAMPLE_WRITE)
-                if raw is not None and len(raw) == _SAMPLE_ANSWER and raw[0] == BOARD_SAMPLE_SIZE:
-                    payload += raw[1:]  # a board that does not answer loses its sample (a gap on the host)
+        samples: list[bytes | None] = []
+        for address in self._stream_boards:
+            raw = transfer(address, i2c.SAMPLE_WRITE)
+            ok = raw is not None and len(raw) == _SAMPLE_ANSWER and raw[0] == BOARD_SAMPLE_SIZE
+            samples.append(raw[1:] if ok else None)  # type: ignore[index]  # a silent board: a gap on the host
+        self._send_telemetry(self._packer.add_tick(self._tick, samples))
+
+    def _send_held_telemetry(self) -> None:
+        self._send_telemetry(self._packer.flush())
+
+    def _send_telemetry(self, frames: list[tuple[int, bytes]]) -> None:
+        for tick, samples in frames:
+            payload = _U32.pack(tick & _U32_MASK) + samples
             frame = encode_frame(BRIDGE_ADDRESS, MessageType.TELEMETRY, self._telemetry_seq, payload)
             self._outgoing.append(frame)
             self._telemetry_seq = (self._telemetry_seq + 1) % SEQUENCE_MODULUS

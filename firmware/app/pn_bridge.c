@@ -120,6 +120,8 @@ static uint8_t device_pairs(pn_bridge_t *b, pn_hal_t *hal, uint8_t command, uint
 
 /* ---- frames for the host ---------------------------------------------------------------------------- */
 
+static void send_held_telemetry(pn_bridge_t *b, pn_hal_t *hal);
+
 static void emit(pn_bridge_t *b, pn_hal_t *hal, const uint8_t *frame, uint8_t len, uint8_t telemetry)
 {
     if (len == 0u) {
@@ -228,7 +230,7 @@ static uint8_t serve_read(pn_bridge_t *b, const pn_frame_t *f)
     return pn_encode_pairs(b->out, PNEUMO_BRIDGE_ADDRESS, PNEUMO_MSG_READ_REPLY, f->seq, pairs, f->count);
 }
 
-static uint8_t serve_write(pn_bridge_t *b, const pn_frame_t *f)
+static uint8_t serve_write(pn_bridge_t *b, pn_hal_t *hal, const pn_frame_t *f)
 {
     uint8_t i;
     uint8_t j;
@@ -265,6 +267,9 @@ static uint8_t serve_write(pn_bridge_t *b, const pn_frame_t *f)
         if (pair.reg == PN_BRG_CREDIT_TICKS) {
             b->credit = pair.raw > UINT32_MAX - b->credit ? UINT32_MAX : b->credit + pair.raw;
         } else {
+            if (pair.reg == PN_BRG_TELEMETRY_PERIOD || pair.reg == PN_BRG_TELEMETRY_BATCH) {
+                send_held_telemetry(b, hal); /* the frame held was packed for the old stream */
+            }
             reg_set_index(b, (uint8_t)pn_reg_find(&brg_table, pair.reg), pair.raw);
             if (pair.reg == PN_BRG_TELEMETRY_PERIOD) {
                 b->stream_period = (uint16_t)pair.raw;
@@ -294,30 +299,37 @@ static uint8_t listed_boards_issue(pn_bridge_t *b, const pn_frame_t *f)
     return 0;
 }
 
-static uint8_t serve_stream_config(pn_bridge_t *b, const pn_frame_t *f)
+static uint8_t serve_stream_config(pn_bridge_t *b, pn_hal_t *hal, const pn_frame_t *f)
 {
     uint8_t issue = listed_boards_issue(b, f);
     uint8_t i;
     if (issue != 0u) {
         return issue;
     }
+    send_held_telemetry(b, hal);
     if (f->count == 0u) {
         for (i = 0; i < b->board_count; i++) {
             b->stream[i] = b->boards[i];
         }
         b->stream_count = b->board_count;
     } else {
+        /* ascending, whatever the host listed: a host reads a frame's ticks from that order */
+        b->stream_count = 0;
         for (i = 0; i < f->count; i++) {
-            b->stream[i] = pn_frame_board(f, i);
+            uint8_t board = pn_frame_board(f, i);
+            uint8_t j = b->stream_count++;
+            for (; j > 0u && b->stream[j - 1u] > board; j--) {
+                b->stream[j] = b->stream[j - 1u];
+            }
+            b->stream[j] = board;
         }
-        b->stream_count = f->count;
     }
     b->stream_period = pn_frame_stream_period(f);
     reg_set_index(b, PN_BRG_I_TELEMETRY_PERIOD, b->stream_period);
     return pn_encode_write_reply(b->out, PNEUMO_BRIDGE_ADDRESS, f->seq, b->tick);
 }
 
-static uint8_t serve_bridge(pn_bridge_t *b, const pn_frame_t *f)
+static uint8_t serve_bridge(pn_bridge_t *b, pn_hal_t *hal, const pn_frame_t *f)
 {
     switch (f->type) {
     case PNEUMO_MSG_IDENTIFY_REQUEST:
@@ -325,9 +337,9 @@ static uint8_t serve_bridge(pn_bridge_t *b, const pn_frame_t *f)
     case PNEUMO_MSG_READ_REQUEST:
         return serve_read(b, f);
     case PNEUMO_MSG_WRITE_REQUEST:
-        return serve_write(b, f);
+        return serve_write(b, hal, f);
     case PNEUMO_MSG_STREAM_CONFIG:
-        return serve_stream_config(b, f);
+        return serve_stream_config(b, hal, f);
     case PNEUMO_MSG_KEEPALIVE: {
         uint8_t issue = listed_boards_issue(b, f);
         return issue != 0u ? issue : pn_encode_write_reply(b->out, PNEUMO_BRIDGE_ADDRESS, f->seq, b->tick);
@@ -499,7 +511,7 @@ static uint8_t serve(pn_bridge_t *b, pn_hal_t *hal, const pn_frame_t *f, uint8_t
         return accept_sync(b, hal, f);
     }
     if (f->address == PNEUMO_BRIDGE_ADDRESS) {
-        return serve_bridge(b, f);
+        return serve_bridge(b, hal, f);
     }
     if (is_device(b, f->address)) {
         return forward(b, hal, f, body_len);
@@ -566,28 +578,102 @@ void pn_bridge_receive(pn_bridge_t *b, pn_hal_t *hal, const uint8_t *data, uint1
 
 /* ---- the tick --------------------------------------------------------------------------------------- */
 
-static void gather_telemetry(pn_bridge_t *b, pn_hal_t *hal)
+static void send_telemetry(pn_bridge_t *b, pn_hal_t *hal, uint32_t tick, const uint8_t *samples, uint8_t len)
 {
     pn_writer_t w;
+    uint8_t k;
+    pn_writer_begin(&w, PNEUMO_BRIDGE_ADDRESS, PNEUMO_MSG_TELEMETRY, b->telemetry_seq);
+    pn_writer_u32(&w, tick);
+    for (k = 0; k < len; k++) {
+        pn_writer_u8(&w, samples[k]);
+    }
+    k = pn_writer_finish(&w, b->out);
+    emit(b, hal, b->out, k, 1);
+    b->telemetry_seq++;
+}
+
+static void send_held_telemetry(pn_bridge_t *b, pn_hal_t *hal)
+{
+    if (b->held_ticks != 0u) {
+        send_telemetry(b, hal, b->held_tick, b->held, b->held_len);
+        b->held_ticks = 0;
+        b->held_len = 0;
+    }
+}
+
+/* One SAMPLE read of `board` appended to `to` at `at`; 1 if it answered. */
+static uint8_t read_sample(pn_bridge_t *b, pn_hal_t *hal, uint8_t board, uint8_t *to)
+{
+    uint8_t k;
+    b->io[0] = PNEUMO_I2C_SAMPLE;
+    if (hal_i2c_transfer(hal, board, b->io, 1, b->io, 1u + PNEUMO_BOARD_SAMPLE_SIZE) != PN_I2C_ACK ||
+        b->io[0] != PNEUMO_BOARD_SAMPLE_SIZE) {
+        return 0; /* a board that does not answer loses its sample (a gap on the host) */
+    }
+    for (k = 0; k < PNEUMO_BOARD_SAMPLE_SIZE; k++) {
+        to[k] = b->io[1u + k];
+    }
+    return 1;
+}
+
+/* Whole ticks of 1-2 boards are held until a frame carries TELEMETRY_BATCH of them, or as many as fit; a
+ * tick with a board missing is sent alone, after the ticks held (emulator/bus/telemetry_frames.py). */
+static uint8_t batch_telemetry(pn_bridge_t *b, pn_hal_t *hal)
+{
+    uint8_t per_frame = (uint8_t)reg_get_index(b, PN_BRG_I_TELEMETRY_BATCH);
+    uint8_t at = b->held_len;
+    uint8_t whole = 1;
+    uint8_t i;
+    if ((uint16_t)per_frame * b->stream_count > PNEUMO_MAX_TELEMETRY_SAMPLES) {
+        per_frame = (uint8_t)(PNEUMO_MAX_TELEMETRY_SAMPLES / b->stream_count);
+    }
+    if (per_frame < 2u) {
+        return 0;
+    }
+    for (i = 0; i < b->stream_count; i++) {
+        if (read_sample(b, hal, b->stream[i], b->held + at)) {
+            at = (uint8_t)(at + PNEUMO_BOARD_SAMPLE_SIZE);
+        } else {
+            whole = 0;
+        }
+    }
+    if (!whole) {
+        uint8_t held = b->held_len;
+        if (b->held_ticks != 0u) {
+            send_telemetry(b, hal, b->held_tick, b->held, held);
+        }
+        send_telemetry(b, hal, b->tick, b->held + held, (uint8_t)(at - held));
+        b->held_ticks = 0;
+        b->held_len = 0;
+        return 1;
+    }
+    if (b->held_ticks == 0u) {
+        b->held_tick = b->tick;
+    }
+    b->held_len = at;
+    if (++b->held_ticks >= per_frame) {
+        send_held_telemetry(b, hal);
+    }
+    return 1;
+}
+
+static void gather_telemetry(pn_bridge_t *b, pn_hal_t *hal)
+{
+    uint8_t *samples = b->held; /* free once what it held is sent: no second buffer on a small core's stack */
     uint8_t start;
     uint8_t i;
+    if (batch_telemetry(b, hal)) {
+        return;
+    }
+    send_held_telemetry(b, hal);
     for (start = 0; start < b->stream_count; start = (uint8_t)(start + PNEUMO_MAX_TELEMETRY_SAMPLES)) {
-        uint8_t len;
-        pn_writer_begin(&w, PNEUMO_BRIDGE_ADDRESS, PNEUMO_MSG_TELEMETRY, b->telemetry_seq);
-        pn_writer_u32(&w, b->tick);
+        uint8_t len = 0;
         for (i = start; i < b->stream_count && i < start + PNEUMO_MAX_TELEMETRY_SAMPLES; i++) {
-            b->io[0] = PNEUMO_I2C_SAMPLE;
-            if (hal_i2c_transfer(hal, b->stream[i], b->io, 1, b->io, 1u + PNEUMO_BOARD_SAMPLE_SIZE) == PN_I2C_ACK &&
-                b->io[0] == PNEUMO_BOARD_SAMPLE_SIZE) {
-                uint8_t k;
-                for (k = 1; k <= PNEUMO_BOARD_SAMPLE_SIZE; k++) {
-                    pn_writer_u8(&w, b->io[k]);
-                }
+            if (read_sample(b, hal, b->stream[i], samples + len)) {
+                len = (uint8_t)(len + PNEUMO_BOARD_SAMPLE_SIZE);
             }
         }
-        len = pn_writer_finish(&w, b->out);
-        emit(b, hal, b->out, len, 1);
-        b->telemetry_seq++;
+        send_telemetry(b, hal, b->tick, samples, len);
     }
 }
 
@@ -600,6 +686,9 @@ void pn_bridge_tick(pn_bridge_t *b, pn_hal_t *hal)
     (void)general_call(b, hal, 1);
     if (b->stream_period != 0u && b->tick % b->stream_period == 0u && b->stream_count != 0u) {
         gather_telemetry(b, hal);
+    }
+    if (b->held_ticks != 0u && b->credit == 0u && reg_get_index(b, PN_BRG_I_TIME_MODE) == PNEUMO_TIME_LOCKSTEP) {
+        send_held_telemetry(b, hal); /* the last granted tick: the host waits for what is held */
     }
     b->tick++;
 }

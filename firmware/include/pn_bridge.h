@@ -68,6 +68,10 @@ typedef struct {
     uint8_t fixture;                         /* the fixture answered the scan */
     uint8_t queue_len;
     uint8_t telemetry_seq;
+    uint32_t held_tick;                      /* the first of the ticks held for the next telemetry frame */
+    uint8_t held_ticks;                      /* ticks held (TELEMETRY_BATCH; 0: none) */
+    uint8_t held_len;                        /* their samples' bytes in held */
+    uint8_t held[PNEUMO_MAX_TELEMETRY_SAMPLES * PNEUMO_BOARD_SAMPLE_SIZE];
     uint8_t out[PNEUMO_MAX_WIRE_FRAME];      /* the frame being sent */
     uint8_t io[PN_I2C_ANSWER_BUFFER];        /* one I2C transaction (write, then answer) */
 } pn_bridge_t;

@@ -80,7 +80,10 @@ def _samples(results: ResultsDir) -> dict[str, list[tuple[object, ...]]]:
         with RunStore.open(db) as store:
             for info in store.runs():
                 key = f"{db.relative_to(results.root)}#{info.run_id}"
-                out[key] = [tuple(s) for s in store.iter_samples(info.run_id)]
+                # every field but the frame's sequence number: in lockstep the bridge sends the ticks it
+                # batches (TELEMETRY_BATCH) when the host's credit runs out, which depends on when the
+                # grants arrive, so the frames are numbered differently while every sample is the same
+                out[key] = [tuple(s._replace(seq=None)) for s in store.iter_samples(info.run_id)]
     return out
 
 

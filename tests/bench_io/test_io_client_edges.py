@@ -335,3 +335,27 @@ async def test_a_silent_fixture_on_a_link_losing_frames_names_the_link(
         await client.identify(BOARD)
         with pytest.raises(NoAnswer, match="the link is losing frames"):
             await client.fixture_present()
+
+
+async def test_a_frame_of_several_ticks_gives_each_sample_its_tick_and_no_gap(
+    device: tuple[PtyPeer, FakeBoards],
+) -> None:
+    peer, boards = device
+    async with await _client(peer) as client:
+        await client.configure_stream(1, [BOARD])
+        assert boards.values[BRIDGE_ADDRESS][by_name("TELEMETRY_BATCH", DeviceKind.BRIDGE).address] == 4
+        async with client.telemetry(BOARD) as stream:
+            batched = [BoardSample(BOARD, 100 + k, 0, 10, 5_000, int(Mode.POSITION), 1, 0) for k in range(4)]
+            peer.send(encode(Telemetry(BRIDGE_ADDRESS, 0, 40, batched)))
+            peer.send(_telemetry(1, 44, 104))
+            got = await _next_n(stream, 5)
+        assert [(s.tick, s.position_mm) for s in got] == [(40 + k, (100 + k) / 100) for k in range(5)]
+        assert all(s.gap is None for s in got[1:]) and client.telemetry_stats().samples_lost == {}
+
+
+async def test_a_bridge_without_batching_streams_a_frame_per_tick(device: tuple[PtyPeer, FakeBoards]) -> None:
+    peer, boards = device
+    boards.refuse[BRIDGE_ADDRESS] = ErrorReply(BRIDGE_ADDRESS, 0, ErrorCode.UNKNOWN_REGISTER, 0x16)
+    async with await _client(peer) as client:
+        await client.configure_stream(1, [BOARD])  # the refused TELEMETRY_BATCH is no error
+        assert any(isinstance(m, StreamConfig) for m in peer.received)

@@ -18,6 +18,7 @@ from bench.sync import SyncBoardClient
 from protocol.constants import (
     BRIDGE_ADDRESS,
     FIXTURE_ADDRESS,
+    MAX_TELEMETRY_SAMPLES,
     PROTOCOL_MAJOR,
     Capability,
     DeviceKind,
@@ -174,7 +175,9 @@ async def test_telemetry_counts_samples_lost_on_a_faulty_link_and_stores_the_gap
     assert lost > 0  # the faults did cost samples...
     assert len(samples) > ticks // 2  # ...but most arrived
     assert stats.samples_lost.get(BOARD, 0) >= lost
-    assert stats.frames_lost >= lost  # one board: one frame per sample (the sequence numbers agree)
+    # one board: whole frames of at most MAX_TELEMETRY_SAMPLES ticks each (TELEMETRY_BATCH), so the
+    # sequence numbers agree with the ticks lost
+    assert stats.frames_lost * MAX_TELEMETRY_SAMPLES >= lost
     with RunStore.open(db) as reopened:
         assert reopened.sample_count(run_id) == len(samples)
         stored = reopened.gaps(run_id)

@@ -218,7 +218,8 @@ def test_telemetry_period_and_board_selection() -> None:
     assert all(isinstance(f, Telemetry) for f in frames)
     assert [f.tick for f in frames] == [0, 4, 8]
     assert [f.seq for f in frames] == [0, 1, 2]
-    assert all([s.board for s in f.samples] == [0x12, 0x10] for f in frames)
+    # in address order, whichever order the host listed them in (a host reads a frame's ticks from it)
+    assert all([s.board for s in f.samples] == [0x10, 0x12] for f in frames)
     # every board: 6 samples -> two frames per tick sharing the tick
     exchange(bridge, StreamConfig(BRIDGE_ADDRESS, 2, 5, []))
     for _ in range(12, 16):
