@@ -102,7 +102,6 @@ runs beyond the last commit, while at 1-2 streamed boards a frame then carries 4
 (docs/protocol.md, "Telemetry batching")."""
 
 
-
 def telemetry_batch(period_ticks: int) -> int:
     """The TELEMETRY_BATCH a host asks for at ``period_ticks`` (> 0): as many ticks a frame as keep each
     sample within :data:`TELEMETRY_BATCH_DELAY_TICKS` of its tick, at most MAX_TELEMETRY_SAMPLES."""
