@@ -194,7 +194,9 @@ def test_the_compliance_tile_draws_r_F_on_the_force_axis_and_shows_x_d_ks_and_kI
         timeout=10_000,
     ).json_value()
     assert plotted["rFScale"] == "N" and plotted["xdScale"] == "mm"  # r_F on the newton axis, x_d on mm
-    assert len(plotted["rF"]) > 50 and not plotted["target"]  # nothing on the position target's series
+    # (more than 50 r_F points were drawn above; since then tail samples may have gone into buckets, which
+    # draw fewer points for the same samples)
+    assert plotted["rF"] and not plotted["target"]  # nothing on the position target's series
     assert plotted["raw"] and set(plotted["raw"]) <= set(plotted["rF"])  # the samples' r_F (N) is drawn
     assert plotted["xd"] and set(plotted["xd"]) == {TARGET_MM}
     assert page.evaluate("dashboard.tile('0x10').readout").count(" r_F ") == 0
