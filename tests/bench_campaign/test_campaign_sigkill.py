@@ -40,8 +40,16 @@ def test_sigkill_at_any_moment_loses_at_most_0_2_s_of_device_time(tmp_path: Path
             kill_campaign(url, tmp_path / f"kill{k}", at_s, after_window_opens=window)
             for k, (window, at_s) in enumerate(kill_moments(rng, KILLS, span_s, window_s))
         ]
-        print(f"kills over a {span_s:.1f} s campaign (None: no window open): {kills}")
         measured = [k.loss_ticks for k in kills if k.loss_ticks is not None]
+        # a kill "in a window" may still land between two runs (a run ended early, the next not begun):
+        # more kills in windows, drawn from the same seed, until half as many as drawn have measured a loss
+        while len(measured) < KILLS // 2 and len(kills) < 3 * KILLS:
+            kill = kill_campaign(url, tmp_path / f"kill{len(kills)}", rng.random() * window_s,
+                                 after_window_opens=True)  # fmt: skip
+            kills.append(kill)
+            if kill.loss_ticks is not None:
+                measured.append(kill.loss_ticks)
+        print(f"kills over a {span_s:.1f} s campaign (None: no window open): {kills}")
         assert len(measured) >= KILLS // 2, kills  # the kills did land inside recording windows
         assert max(measured) <= MAX_LOSS_TICKS, kills
         out = tmp_path / f"kill{len(kills) - 1}"
