@@ -905,14 +905,10 @@ class BoardClient:
             self._legacy_bytes += data
         for event in self._decoder.feed(data):
             if isinstance(event, Telemetry):
-                seq, samples = event.seq, event.samples
-                if len(samples) == 1:
-                    tick = event.tick
-                    self._hub.publish(seq, tick, [sample_from_wire(samples[0], tick, seq)])
-                else:
-                    ticks = sample_ticks(event, self._hub.period_ticks)
-                    wire = [sample_from_wire(s, t, seq) for s, t in zip(samples, ticks, strict=True)]
-                    self._hub.publish(seq, ticks[-1] if ticks else event.tick, wire)
+                seq = event.seq
+                ticks = sample_ticks(event, self._hub.period_ticks)
+                wire = [sample_from_wire(s, t, seq) for s, t in zip(event.samples, ticks, strict=True)]
+                self._hub.publish(seq, ticks[-1] if ticks else event.tick, wire)
             elif isinstance(event, FrameError):
                 self.frame_errors += 1
             elif self._channel is not None:
